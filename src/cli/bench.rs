@@ -1,0 +1,153 @@
+//! `jampipe bench`: throughput of the dynamics, in particle-steps per second.
+
+use super::{Model, with_threads};
+use crate::physics::State;
+use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN, Rd, RdParams};
+use crate::{Error, Result, input_err};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Measure particle-steps per second (one Heun step of one particle) against N and threads.
+///
+/// Each N starts from a random state at --phi, sheared at --gdot for --warmup steps, then
+/// timed for about --work particle-steps per thread count. Peak memory is the growth of the
+/// process's peak resident set over the N's run, per particle.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Particle numbers, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "1024,4096,16384,65536,262144")]
+    n: Vec<usize>,
+    /// Thread counts, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    threads: Vec<usize>,
+    /// Dynamics to benchmark.
+    #[arg(long, value_enum, default_value_t = Model::Rd)]
+    model: Model,
+    /// Packing fraction.
+    #[arg(long, default_value_t = 0.83)]
+    phi: f64,
+    /// Shear rate.
+    #[arg(long, default_value_t = 1e-5)]
+    gdot: f64,
+    /// Warm-up steps before timing (from a random start).
+    #[arg(long, default_value_t = 300)]
+    warmup: u64,
+    /// Particle-steps to time per row (the step count is this over N, at least 20).
+    #[arg(long, default_value_t = 4e7)]
+    work: f64,
+    /// Print a JSON array, one object per row.
+    #[arg(long)]
+    json: bool,
+    /// A previous `bench --json` output: adds the ratio of throughput against it.
+    #[arg(long)]
+    baseline: Option<PathBuf>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Row {
+    pub model: String,
+    pub n: usize,
+    pub threads: usize,
+    pub steps: u64,
+    pub seconds: f64,
+    pub particle_steps_per_s: f64,
+    pub rebuilds_per_1000_steps: f64,
+    pub bytes_per_particle: f64,
+    #[serde(default)]
+    pub ratio_to_baseline: Option<f64>,
+}
+
+/// Resident-set figures of this process from /proc (Linux), in bytes.
+fn rss_bytes(field: &str) -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with(field))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// Resets the kernel's peak-RSS mark to the current RSS (Linux clear_refs, value 5).
+fn reset_peak_rss() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
+fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
+    reset_peak_rss();
+    let rss0 = rss_bytes("VmRSS:").unwrap_or(0.0);
+    let params = RdParams { gdot: args.gdot, dt: DEFAULT_DT, skin: DEFAULT_SKIN };
+    let warm = with_threads(None, || -> Result<State> {
+        let mut sim = Rd::new(State::random(n, args.phi, 1)?, params)?;
+        for _ in 0..args.warmup {
+            sim.step(false)?;
+        }
+        Ok(sim.into_state())
+    })??;
+    let steps = ((args.work / n as f64).ceil() as u64).max(20);
+    let mut rows = Vec::new();
+    for &threads in &args.threads {
+        let row = with_threads(Some(threads), || -> Result<Row> {
+            let mut sim = Rd::new(warm.clone(), params)?;
+            sim.step(false)?; // first list build, outside the timing
+            let builds0 = sim.list_builds();
+            let start = Instant::now();
+            for _ in 0..steps {
+                sim.step(false)?;
+            }
+            let seconds = start.elapsed().as_secs_f64();
+            Ok(Row {
+                model: args.model.name().into(),
+                n,
+                threads,
+                steps,
+                seconds,
+                particle_steps_per_s: steps as f64 * n as f64 / seconds,
+                rebuilds_per_1000_steps: 1000.0 * (sim.list_builds() - builds0) as f64 / steps as f64,
+                bytes_per_particle: 0.0,
+                ratio_to_baseline: None,
+            })
+        })??;
+        rows.push(row);
+    }
+    let peak = rss_bytes("VmHWM:").unwrap_or(0.0);
+    for r in &mut rows {
+        r.bytes_per_particle = (peak - rss0).max(0.0) / n as f64;
+    }
+    Ok(rows)
+}
+
+fn load_baseline(path: &PathBuf) -> Result<Vec<Row>> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.clone(), source })?;
+    serde_json::from_str(&text).map_err(|e| input_err!("{}: not a `jampipe bench --json` output: {e}", path.display()))
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if let Some(&t) = args.threads.iter().find(|&&t| t == 0) {
+        return Err(input_err!("threads = {t}: use at least 1 thread"));
+    }
+    let baseline = args.baseline.as_ref().map(load_baseline).transpose()?;
+    if !args.json {
+        println!("{:>5} {:>8} {:>7} {:>7} {:>18} {:>14} {:>14} {:>9}", "model", "n", "threads", "steps", "particle-steps/s", "rebuilds/1000", "bytes/particle", "ratio");
+    }
+    let mut all = Vec::new();
+    for &n in &args.n {
+        for mut row in bench_n(&args, n)? {
+            row.ratio_to_baseline = baseline.as_ref().and_then(|b| {
+                b.iter()
+                    .find(|o| o.model == row.model && o.n == row.n && o.threads == row.threads)
+                    .map(|o| row.particle_steps_per_s / o.particle_steps_per_s)
+            });
+            if !args.json {
+                let ratio = row.ratio_to_baseline.map_or("-".to_string(), |r| format!("{r:.3}"));
+                println!(
+                    "{:>5} {:>8} {:>7} {:>7} {:>18.4e} {:>14.2} {:>14.1} {:>9}",
+                    row.model, row.n, row.threads, row.steps, row.particle_steps_per_s, row.rebuilds_per_1000_steps, row.bytes_per_particle, ratio
+                );
+            }
+            all.push(row);
+        }
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&all).expect("rows serialize"));
+    }
+    Ok(())
+}

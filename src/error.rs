@@ -1,0 +1,39 @@
+//! One error type for the library. `Input` errors are the user's to fix (bad values,
+//! malformed files) and map to exit code 2; the others are failures of a run.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A value or file the user gave is outside what jampipe accepts.
+    #[error("{0}")]
+    Input(String),
+    /// The dynamics left the region where the integrator is stable or the neighbour list is
+    /// valid; continuing would produce wrong numbers.
+    #[error("{0}")]
+    Unstable(String),
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// Exit code for the command line: 2 for bad input, 1 for everything else.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Input(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+/// Shorthand for an input error with a formatted message.
+#[macro_export]
+macro_rules! input_err {
+    ($($arg:tt)*) => { $crate::error::Error::Input(format!($($arg)*)) };
+}

@@ -1,0 +1,3 @@
+//! Files: configurations as extended XYZ.
+
+pub mod xyz;

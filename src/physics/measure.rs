@@ -1,0 +1,54 @@
+//! Everything `jampipe measure` reports about one configuration.
+
+use super::contacts::{ContactStats, contact_stats};
+use super::force::{Particles, forces_and_observables};
+use super::neighbor::NeighborList;
+use super::{Observables, State};
+use serde::Serialize;
+
+/// Observables and contact statistics of a configuration.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Measurement {
+    pub n: usize,
+    pub phi: f64,
+    #[serde(rename = "box")]
+    pub box_side: f64,
+    pub strain: f64,
+    pub energy: f64,
+    pub energy_per_particle: f64,
+    pub pressure: f64,
+    pub shear_stress: f64,
+    pub contacts: usize,
+    pub z: f64,
+    pub z_no_rattlers: f64,
+    pub rattlers: usize,
+}
+
+/// Observables of a state, from a zero-skin neighbour list (exactly the contacts).
+pub fn observables(state: &State) -> Observables {
+    let g = state.geometry();
+    let mut nl = NeighborList::new(0.0);
+    nl.build(&g, &state.x, &state.y, &state.radius, state.gamma_total);
+    let (mut fx, mut fy) = (vec![0.0; state.n()], vec![0.0; state.n()]);
+    let p = Particles { x: &state.x, y: &state.y, radius: &state.radius, id: &state.id };
+    forces_and_observables(&g, &p, &nl, &mut fx, &mut fy)
+}
+
+pub fn measure(state: &State) -> Measurement {
+    let obs = observables(state);
+    let ContactStats { contacts, z, z_no_rattlers, rattlers } = contact_stats(state);
+    Measurement {
+        n: state.n(),
+        phi: state.phi(),
+        box_side: state.l,
+        strain: state.gamma,
+        energy: obs.energy,
+        energy_per_particle: obs.energy / state.n() as f64,
+        pressure: obs.pressure,
+        shear_stress: obs.shear_stress,
+        contacts,
+        z,
+        z_no_rattlers,
+        rattlers,
+    }
+}

@@ -1,0 +1,23 @@
+//! The model and nothing else: bidisperse harmonic disks in a Lees-Edwards box, their
+//! forces and observables, neighbour lists, contact analysis and the RD dynamics.
+//! No I/O, no YAML, no hashing.
+
+pub mod contacts;
+pub mod force;
+pub mod geometry;
+pub mod neighbor;
+pub mod rd;
+pub mod state;
+
+pub use force::Observables;
+pub use state::State;
+
+/// Radius of the small disks (the small diameter is the unit of length).
+pub const RADIUS_SMALL: f64 = 0.5;
+/// Radius of the large disks: diameter ratio 1.4.
+pub const RADIUS_LARGE: f64 = 0.7;
+/// Dissipation constant k_d; with eps = d_s = 1 it sets the time unit tau_0.
+pub const K_D: f64 = 1.0;
+
+pub mod measure;
+pub use measure::{Measurement, measure};

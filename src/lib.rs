@@ -3,9 +3,9 @@
 //! Layers: [`physics`] (the model: state, forces, dynamics, contacts; no I/O),
 //! [`io`] (configuration files), [`cli`] (argument parsing and nothing else).
 
-pub mod error;
-pub mod physics;
-pub mod io;
 pub mod cli;
+pub mod error;
+pub mod io;
+pub mod physics;
 
 pub use error::{Error, Result};

@@ -16,7 +16,11 @@ use std::time::Instant;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Particle numbers, comma separated.
-    #[arg(long, value_delimiter = ',', default_value = "1024,4096,16384,65536,262144")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1024,4096,16384,65536,262144"
+    )]
     n: Vec<usize>,
     /// Thread counts, comma separated.
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
@@ -74,7 +78,11 @@ fn reset_peak_rss() {
 fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
     reset_peak_rss();
     let rss0 = rss_bytes("VmRSS:").unwrap_or(0.0);
-    let params = RdParams { gdot: args.gdot, dt: DEFAULT_DT, skin: DEFAULT_SKIN };
+    let params = RdParams {
+        gdot: args.gdot,
+        dt: DEFAULT_DT,
+        skin: DEFAULT_SKIN,
+    };
     let warm = with_threads(None, || -> Result<State> {
         let mut sim = Rd::new(State::random(n, args.phi, 1)?, params)?;
         for _ in 0..args.warmup {
@@ -101,7 +109,8 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
                 steps,
                 seconds,
                 particle_steps_per_s: steps as f64 * n as f64 / seconds,
-                rebuilds_per_1000_steps: 1000.0 * (sim.list_builds() - builds0) as f64 / steps as f64,
+                rebuilds_per_1000_steps: 1000.0 * (sim.list_builds() - builds0) as f64
+                    / steps as f64,
                 bytes_per_particle: 0.0,
                 ratio_to_baseline: None,
             })
@@ -116,8 +125,16 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
 }
 
 fn load_baseline(path: &PathBuf) -> Result<Vec<Row>> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.clone(), source })?;
-    serde_json::from_str(&text).map_err(|e| input_err!("{}: not a `jampipe bench --json` output: {e}", path.display()))
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.clone(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| {
+        input_err!(
+            "{}: not a `jampipe bench --json` output: {e}",
+            path.display()
+        )
+    })
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -126,7 +143,17 @@ pub fn run(args: Args) -> Result<()> {
     }
     let baseline = args.baseline.as_ref().map(load_baseline).transpose()?;
     if !args.json {
-        println!("{:>5} {:>8} {:>7} {:>7} {:>18} {:>14} {:>14} {:>9}", "model", "n", "threads", "steps", "particle-steps/s", "rebuilds/1000", "bytes/particle", "ratio");
+        println!(
+            "{:>5} {:>8} {:>7} {:>7} {:>18} {:>14} {:>14} {:>9}",
+            "model",
+            "n",
+            "threads",
+            "steps",
+            "particle-steps/s",
+            "rebuilds/1000",
+            "bytes/particle",
+            "ratio"
+        );
     }
     let mut all = Vec::new();
     for &n in &args.n {
@@ -137,17 +164,29 @@ pub fn run(args: Args) -> Result<()> {
                     .map(|o| row.particle_steps_per_s / o.particle_steps_per_s)
             });
             if !args.json {
-                let ratio = row.ratio_to_baseline.map_or("-".to_string(), |r| format!("{r:.3}"));
+                let ratio = row
+                    .ratio_to_baseline
+                    .map_or("-".to_string(), |r| format!("{r:.3}"));
                 println!(
                     "{:>5} {:>8} {:>7} {:>7} {:>18.4e} {:>14.2} {:>14.1} {:>9}",
-                    row.model, row.n, row.threads, row.steps, row.particle_steps_per_s, row.rebuilds_per_1000_steps, row.bytes_per_particle, ratio
+                    row.model,
+                    row.n,
+                    row.threads,
+                    row.steps,
+                    row.particle_steps_per_s,
+                    row.rebuilds_per_1000_steps,
+                    row.bytes_per_particle,
+                    ratio
                 );
             }
             all.push(row);
         }
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&all).expect("rows serialize"));
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&all).expect("rows serialize")
+        );
     }
     Ok(())
 }

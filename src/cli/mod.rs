@@ -56,7 +56,10 @@ pub fn main() -> i32 {
 }
 
 /// Runs `f` on a rayon pool of `threads` threads (all cores when None).
-pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> crate::Result<T> {
+pub fn with_threads<T: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> T + Send,
+) -> crate::Result<T> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
         if t == 0 {
@@ -64,6 +67,8 @@ pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Sen
         }
         builder = builder.num_threads(t);
     }
-    let pool = builder.build().map_err(|e| crate::input_err!("cannot start {threads:?} threads: {e}"))?;
+    let pool = builder
+        .build()
+        .map_err(|e| crate::input_err!("cannot start {threads:?} threads: {e}"))?;
     Ok(pool.install(f))
 }

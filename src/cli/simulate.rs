@@ -24,7 +24,7 @@ pub struct Args {
     #[arg(long, requires = "phi")]
     n: Option<usize>,
     /// Packing fraction of a random start, in (0, 1).
-    #[arg(long, requires = "n")]
+    #[arg(long, requires = "n", allow_hyphen_values = true)]
     phi: Option<f64>,
     /// Seed of a random start (Pcg64).
     #[arg(long, default_value_t = 0)]
@@ -33,16 +33,16 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Model::Rd)]
     model: Model,
     /// Shear rate gammadot in 1/tau_0 (>= 0; 0 relaxes the state).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     gdot: f64,
     /// Time step in tau_0 (Heun).
-    #[arg(long, default_value_t = DEFAULT_DT)]
+    #[arg(long, default_value_t = DEFAULT_DT, allow_hyphen_values = true)]
     dt: f64,
     /// Number of time steps.
     #[arg(long)]
     steps: Option<u64>,
     /// Strain to run, gammadot * t (instead of --steps).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     strain: Option<f64>,
     /// Write a CSV trace: step,time,strain,energy,pressure,shear_stress (row 0 is the start).
     #[arg(long)]
@@ -57,7 +57,7 @@ pub struct Args {
     #[arg(long)]
     threads: Option<usize>,
     /// Neighbour-list skin in small diameters (speed only; results are exact either way).
-    #[arg(long, default_value_t = DEFAULT_SKIN)]
+    #[arg(long, default_value_t = DEFAULT_SKIN, allow_hyphen_values = true)]
     skin: f64,
 }
 
@@ -70,7 +70,10 @@ fn step_count(args: &Args) -> Result<u64> {
                 return Err(input_err!("strain = {g}: must be finite and >= 0"));
             }
             if !(args.gdot > 0.0) {
-                return Err(input_err!("--strain {g} needs a shear rate --gdot > 0 (got {})", args.gdot));
+                return Err(input_err!(
+                    "--strain {g} needs a shear rate --gdot > 0 (got {})",
+                    args.gdot
+                ));
             }
             Ok((g / (args.gdot * args.dt) - 1e-9).ceil().max(0.0) as u64)
         }
@@ -82,41 +85,74 @@ fn initial_state(args: &Args) -> Result<State> {
     match (&args.config, args.n, args.phi) {
         (Some(path), _, _) => xyz::read(path),
         (None, Some(n), Some(phi)) => State::random(n, phi, args.seed),
-        _ => Err(input_err!("give a starting state: --config FILE.xyz, or --n N --phi PHI [--seed S]")),
+        _ => Err(input_err!(
+            "give a starting state: --config FILE.xyz, or --n N --phi PHI [--seed S]"
+        )),
     }
 }
 
 fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
     std::fs::File::create(path)
         .map(std::io::BufWriter::new)
-        .map_err(|source| Error::Io { path: path.to_owned(), source })
+        .map_err(|source| Error::Io {
+            path: path.to_owned(),
+            source,
+        })
 }
 
-fn trace_row(w: &mut impl Write, step: u64, time: f64, strain: f64, o: &Observables) -> std::io::Result<()> {
-    writeln!(w, "{step},{time},{strain},{:e},{:e},{:e}", o.energy, o.pressure, o.shear_stress)
+fn trace_row(
+    w: &mut impl Write,
+    step: u64,
+    time: f64,
+    strain: f64,
+    o: &Observables,
+) -> std::io::Result<()> {
+    writeln!(
+        w,
+        "{step},{time},{strain},{:e},{:e},{:e}",
+        o.energy, o.pressure, o.shear_stress
+    )
 }
 
 pub fn run(args: Args) -> Result<()> {
     if args.every == 0 {
-        return Err(input_err!("every = 0: the trace interval must be at least 1 step"));
+        return Err(input_err!(
+            "every = 0: the trace interval must be at least 1 step"
+        ));
     }
     let steps = step_count(&args)?;
     let state = initial_state(&args)?;
-    let params = RdParams { gdot: args.gdot, dt: args.dt, skin: args.skin };
+    let params = RdParams {
+        gdot: args.gdot,
+        dt: args.dt,
+        skin: args.skin,
+    };
     let model = args.model;
-    with_threads(args.threads, || run_dynamics(&args, model, state, params, steps))?
+    with_threads(args.threads, || {
+        run_dynamics(&args, model, state, params, steps)
+    })?
 }
 
-fn run_dynamics(args: &Args, _model: Model, state: State, params: RdParams, steps: u64) -> Result<()> {
+fn run_dynamics(
+    args: &Args,
+    _model: Model,
+    state: State,
+    params: RdParams,
+    steps: u64,
+) -> Result<()> {
     let n = state.n();
     let mut sim = Rd::new(state, params)?;
     let mut trace = args.trace.as_deref().map(create).transpose()?;
-    let io_err = |source| Error::Io { path: args.trace.clone().unwrap_or_default(), source };
+    let io_err = |source| Error::Io {
+        path: args.trace.clone().unwrap_or_default(),
+        source,
+    };
     if let Some(w) = trace.as_mut() {
         writeln!(w, "step,time,strain,energy,pressure,shear_stress").map_err(io_err)?;
     }
     let bar = ProgressBar::new(steps).with_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}").expect("a valid template"),
+        ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}")
+            .expect("a valid template"),
     );
     let start = Instant::now();
     for k in 0..steps {

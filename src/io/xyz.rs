@@ -26,24 +26,41 @@ pub fn to_string(state: &State) -> String {
         s.gamma_total
     );
     for i in 0..s.n() {
-        let _ = writeln!(out, "{} {} {} 0 {}", species(s.radius[i]), s.x[i], s.y[i], s.radius[i]);
+        let _ = writeln!(
+            out,
+            "{} {} {} 0 {}",
+            species(s.radius[i]),
+            s.x[i],
+            s.y[i],
+            s.radius[i]
+        );
     }
     out
 }
 
 /// Species letter of a radius: S for the small disks, L for the large ones.
 fn species(radius: f64) -> char {
-    if radius < 0.5 * (RADIUS_SMALL + RADIUS_LARGE) { 'S' } else { 'L' }
+    if radius < 0.5 * (RADIUS_SMALL + RADIUS_LARGE) {
+        'S'
+    } else {
+        'L'
+    }
 }
 
 pub fn write(path: &Path, state: &State) -> Result<()> {
-    std::fs::write(path, to_string(state)).map_err(|source| Error::Io { path: path.to_owned(), source })
+    std::fs::write(path, to_string(state)).map_err(|source| Error::Io {
+        path: path.to_owned(),
+        source,
+    })
 }
 
 pub fn read(path: &Path) -> Result<State> {
     let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
         std::io::ErrorKind::NotFound => input_err!("{}: no such file", path.display()),
-        _ => Error::Io { path: path.to_owned(), source: e },
+        _ => Error::Io {
+            path: path.to_owned(),
+            source: e,
+        },
     })?;
     parse(&text, &path.display().to_string())
 }
@@ -53,7 +70,9 @@ fn key_values(line: &str) -> std::result::Result<Vec<(String, String)>, String> 
     let mut pairs = Vec::new();
     let mut rest = line.trim();
     while !rest.is_empty() {
-        let eq = rest.find('=').ok_or_else(|| format!("expected key=value, found '{rest}'"))?;
+        let eq = rest
+            .find('=')
+            .ok_or_else(|| format!("expected key=value, found '{rest}'"))?;
         let key = rest[..eq].trim().to_string();
         if key.is_empty() || key.contains(char::is_whitespace) {
             return Err(format!("malformed key before '=' in '{rest}'"));
@@ -61,7 +80,9 @@ fn key_values(line: &str) -> std::result::Result<Vec<(String, String)>, String> 
         rest = &rest[eq + 1..];
         let value;
         if let Some(quoted) = rest.strip_prefix('"') {
-            let end = quoted.find('"').ok_or_else(|| format!("unterminated quote in value of {key}"))?;
+            let end = quoted
+                .find('"')
+                .ok_or_else(|| format!("unterminated quote in value of {key}"))?;
             value = quoted[..end].to_string();
             rest = &quoted[end + 1..];
         } else {
@@ -87,22 +108,34 @@ struct Columns {
 fn columns(spec: &str) -> std::result::Result<Columns, String> {
     let parts: Vec<&str> = spec.split(':').collect();
     if parts.len() % 3 != 0 {
-        return Err(format!("Properties '{spec}' is not a list of name:type:count"));
+        return Err(format!(
+            "Properties '{spec}' is not a list of name:type:count"
+        ));
     }
     let (mut species, mut pos, mut radius, mut total) = (None, None, None, 0);
     for p in parts.chunks(3) {
-        let count: usize = p[2].parse().map_err(|_| format!("Properties: count '{}' of {} is not a number", p[2], p[0]))?;
+        let count: usize = p[2]
+            .parse()
+            .map_err(|_| format!("Properties: count '{}' of {} is not a number", p[2], p[0]))?;
         match (p[0], p[1], count) {
             ("species", "S", 1) => species = Some(total),
             ("pos", "R", 2 | 3) => pos = Some(total),
             ("radius", "R", 1) => radius = Some(total),
-            ("species" | "pos" | "radius", t, c) => return Err(format!("Properties: {} has type {t} and count {c}", p[0])),
+            ("species" | "pos" | "radius", t, c) => {
+                return Err(format!("Properties: {} has type {t} and count {c}", p[0]));
+            }
             _ => {}
         }
         total += count;
     }
-    let need = |c: Option<usize>, name: &str| c.ok_or_else(|| format!("Properties has no {name} column"));
-    Ok(Columns { species: need(species, "species")?, pos: need(pos, "pos")?, radius: need(radius, "radius")?, total })
+    let need =
+        |c: Option<usize>, name: &str| c.ok_or_else(|| format!("Properties has no {name} column"));
+    Ok(Columns {
+        species: need(species, "species")?,
+        pos: need(pos, "pos")?,
+        radius: need(radius, "radius")?,
+        total,
+    })
 }
 
 fn number(text: &str, what: &str) -> std::result::Result<f64, String> {
@@ -114,14 +147,26 @@ fn number(text: &str, what: &str) -> std::result::Result<f64, String> {
 
 /// Box side and strain from `Lattice="L 0 0 gL L 0 0 0 1"`.
 fn lattice(value: &str) -> std::result::Result<(f64, f64), String> {
-    let v: Vec<f64> = value.split_whitespace().map(|t| number(t, "Lattice entry")).collect::<std::result::Result<_, _>>()?;
+    let v: Vec<f64> = value
+        .split_whitespace()
+        .map(|t| number(t, "Lattice entry"))
+        .collect::<std::result::Result<_, _>>()?;
     if v.len() != 9 {
         return Err(format!("Lattice has {} numbers, expected 9", v.len()));
     }
     let l = v[0];
     let tol = 1e-12 * l.abs();
-    if !(l > 0.0) || v[1] != 0.0 || v[2] != 0.0 || (v[4] - l).abs() > tol || v[5] != 0.0 || v[6] != 0.0 || v[7] != 0.0 {
-        return Err(format!("Lattice \"{value}\" is not a square Lees-Edwards box \"L 0 0 gL L 0 0 0 1\""));
+    if !(l > 0.0)
+        || v[1] != 0.0
+        || v[2] != 0.0
+        || (v[4] - l).abs() > tol
+        || v[5] != 0.0
+        || v[6] != 0.0
+        || v[7] != 0.0
+    {
+        return Err(format!(
+            "Lattice \"{value}\" is not a square Lees-Edwards box \"L 0 0 gL L 0 0 0 1\""
+        ));
     }
     Ok((l, v[3] / l))
 }
@@ -131,17 +176,38 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
     let err = |line: usize, what: String| input_err!("{name}:{line}: {what}");
     let mut lines = text.lines();
     let first = lines.next().ok_or_else(|| err(1, "empty file".into()))?;
-    let n: usize = first.trim().parse().map_err(|_| err(1, format!("expected the number of particles, found '{}'", first.trim())))?;
-    let header = lines.next().ok_or_else(|| err(2, "missing the comment line with Lattice and Properties".into()))?;
+    let n: usize = first.trim().parse().map_err(|_| {
+        err(
+            1,
+            format!("expected the number of particles, found '{}'", first.trim()),
+        )
+    })?;
+    let header = lines.next().ok_or_else(|| {
+        err(
+            2,
+            "missing the comment line with Lattice and Properties".into(),
+        )
+    })?;
     let pairs = key_values(header).map_err(|e| err(2, e))?;
-    let get = |key: &str| pairs.iter().find(|(k, _)| k.eq_ignore_ascii_case(key)).map(|(_, v)| v.as_str());
-    let (l, lattice_gamma) = lattice(get("Lattice").ok_or_else(|| err(2, "no Lattice=\"...\"".into()))?).map_err(|e| err(2, e))?;
-    let cols = columns(get("Properties").ok_or_else(|| err(2, "no Properties=...".into()))?).map_err(|e| err(2, e))?;
+    let get = |key: &str| {
+        pairs
+            .iter()
+            .find(|(k, _)| k.eq_ignore_ascii_case(key))
+            .map(|(_, v)| v.as_str())
+    };
+    let (l, lattice_gamma) =
+        lattice(get("Lattice").ok_or_else(|| err(2, "no Lattice=\"...\"".into()))?)
+            .map_err(|e| err(2, e))?;
+    let cols = columns(get("Properties").ok_or_else(|| err(2, "no Properties=...".into()))?)
+        .map_err(|e| err(2, e))?;
     let gamma = match get("strain") {
         Some(v) => {
             let g = number(v, "strain").map_err(|e| err(2, e))?;
             if (g - lattice_gamma).abs() > 1e-9 * (1.0 + g.abs()) {
-                return Err(err(2, format!("strain={g} disagrees with the Lattice's tilt ({lattice_gamma})")));
+                return Err(err(
+                    2,
+                    format!("strain={g} disagrees with the Lattice's tilt ({lattice_gamma})"),
+                ));
             }
             g
         }
@@ -151,16 +217,28 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
         Some(v) => number(v, "gamma_total").map_err(|e| err(2, e))?,
         None => gamma,
     };
-    let (mut x, mut y, mut radius) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut x, mut y, mut radius) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
     for k in 0..n {
         let line_no = k + 3;
-        let line = lines.next().ok_or_else(|| err(line_no, format!("file ends after {k} of {n} particles")))?;
+        let line = lines
+            .next()
+            .ok_or_else(|| err(line_no, format!("file ends after {k} of {n} particles")))?;
         let f: Vec<&str> = line.split_whitespace().collect();
         if f.len() != cols.total {
-            return Err(err(line_no, format!("{} columns, Properties says {}", f.len(), cols.total)));
+            return Err(err(
+                line_no,
+                format!("{} columns, Properties says {}", f.len(), cols.total),
+            ));
         }
         if !matches!(f[cols.species], "S" | "L") {
-            return Err(err(line_no, format!("species '{}' is neither S nor L", f[cols.species])));
+            return Err(err(
+                line_no,
+                format!("species '{}' is neither S nor L", f[cols.species]),
+            ));
         }
         x.push(number(f[cols.pos], "x").map_err(|e| err(line_no, e))?);
         y.push(number(f[cols.pos + 1], "y").map_err(|e| err(line_no, e))?);
@@ -171,7 +249,10 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
         radius.push(r);
     }
     if let Some((k, extra)) = lines.enumerate().find(|(_, l)| !l.trim().is_empty()) {
-        return Err(err(n + 3 + k, format!("unexpected line after {n} particles: '{extra}'")));
+        return Err(err(
+            n + 3 + k,
+            format!("unexpected line after {n} particles: '{extra}'"),
+        ));
     }
     State::new(l, gamma, gamma_total, x, y, radius).map_err(|e| input_err!("{name}: {e}"))
 }
@@ -187,7 +268,9 @@ mod tests {
         lines[5] = "S 1.0 zz 0 0.5";
         let e = parse(&lines.join("\n"), "f.xyz").unwrap_err().to_string();
         assert!(e.starts_with("f.xyz:6:") && e.contains("'zz'"), "{e}");
-        let e = parse(&good.replace("Lattice", "Latice"), "f.xyz").unwrap_err().to_string();
+        let e = parse(&good.replace("Lattice", "Latice"), "f.xyz")
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("f.xyz:2:") && e.contains("Lattice"), "{e}");
         let truncated: String = good.lines().take(10).collect::<Vec<_>>().join("\n");
         let e = parse(&truncated, "f.xyz").unwrap_err().to_string();

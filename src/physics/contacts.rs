@@ -26,9 +26,20 @@ pub struct ContactStats {
 pub fn contact_pairs(state: &State) -> Vec<(u32, u32)> {
     // A list with zero skin holds exactly the pairs with r^2 < d^2, the force's own test.
     let mut nl = NeighborList::new(0.0);
-    nl.build(&state.geometry(), &state.x, &state.y, &state.radius, state.gamma_total);
+    nl.build(
+        &state.geometry(),
+        &state.x,
+        &state.y,
+        &state.radius,
+        state.gamma_total,
+    );
     (0..state.n())
-        .flat_map(|i| nl.neighbors(i).iter().filter(move |&&j| (j as usize) > i).map(move |&j| (i as u32, j)))
+        .flat_map(|i| {
+            nl.neighbors(i)
+                .iter()
+                .filter(move |&&j| (j as usize) > i)
+                .map(move |&j| (i as u32, j))
+        })
         .collect()
 }
 
@@ -57,7 +68,10 @@ pub fn remove_rattlers(n: usize, pairs: &[(u32, u32)]) -> (Vec<bool>, usize) {
             }
         }
     }
-    let remaining = pairs.iter().filter(|&&(i, j)| kept[i as usize] && kept[j as usize]).count();
+    let remaining = pairs
+        .iter()
+        .filter(|&&(i, j)| kept[i as usize] && kept[j as usize])
+        .count();
     (kept, remaining)
 }
 
@@ -70,7 +84,11 @@ pub fn contact_stats(state: &State) -> ContactStats {
     ContactStats {
         contacts: pairs.len(),
         z: 2.0 * pairs.len() as f64 / n as f64,
-        z_no_rattlers: if survivors > 0 { 2.0 * remaining as f64 / survivors as f64 } else { 0.0 },
+        z_no_rattlers: if survivors > 0 {
+            2.0 * remaining as f64 / survivors as f64
+        } else {
+            0.0
+        },
         rattlers: n - survivors,
     }
 }
@@ -86,7 +104,10 @@ mod tests {
         let mut pairs = vec![(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
         pairs.extend([(3, 4), (4, 5), (5, 6)]);
         let (kept, remaining) = remove_rattlers(8, &pairs);
-        assert_eq!(kept, vec![true, true, true, true, false, false, false, false]);
+        assert_eq!(
+            kept,
+            vec![true, true, true, true, false, false, false, false]
+        );
         assert_eq!(remaining, 6);
     }
 
@@ -112,6 +133,9 @@ mod tests {
     #[test]
     fn separated_disks_are_all_rattlers() {
         let c = contact_stats(&square_lattice(4, 1.05));
-        assert_eq!((c.contacts, c.rattlers, c.z, c.z_no_rattlers), (0, 16, 0.0, 0.0));
+        assert_eq!(
+            (c.contacts, c.rattlers, c.z, c.z_no_rattlers),
+            (0, 16, 0.0, 0.0)
+        );
     }
 }

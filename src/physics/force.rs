@@ -44,13 +44,22 @@ struct Sums {
 
 impl Sums {
     fn add(self, o: Sums) -> Sums {
-        Sums { energy: self.energy + o.energy, virial: self.virial + o.virial, stress_xy: self.stress_xy + o.stress_xy }
+        Sums {
+            energy: self.energy + o.energy,
+            virial: self.virial + o.virial,
+            stress_xy: self.stress_xy + o.stress_xy,
+        }
     }
 }
 
 /// Force on particle i from its listed neighbours, and (if OBS) its share of the sums.
 #[inline(always)]
-fn particle_force<const OBS: bool>(i: usize, g: &LeesEdwards, p: &Particles, nbrs: &[u32]) -> (f64, f64, Sums) {
+fn particle_force<const OBS: bool>(
+    i: usize,
+    g: &LeesEdwards,
+    p: &Particles,
+    nbrs: &[u32],
+) -> (f64, f64, Sums) {
     let (xi, yi, ri) = (p.x[i], p.y[i], p.radius[i]);
     let (mut fx, mut fy) = (0.0, 0.0);
     let mut s = Sums::default();
@@ -86,7 +95,14 @@ fn particle_force<const OBS: bool>(i: usize, g: &LeesEdwards, p: &Particles, nbr
     (fx, fy, s)
 }
 
-fn chunk_forces<const OBS: bool>(c: usize, g: &LeesEdwards, p: &Particles, nl: &NeighborList, fx: &mut [f64], fy: &mut [f64]) -> Sums {
+fn chunk_forces<const OBS: bool>(
+    c: usize,
+    g: &LeesEdwards,
+    p: &Particles,
+    nl: &NeighborList,
+    fx: &mut [f64],
+    fy: &mut [f64],
+) -> Sums {
     let mut sums = Sums::default();
     for (k, (fxi, fyi)) in fx.iter_mut().zip(fy.iter_mut()).enumerate() {
         let i = c * CHUNK + k;
@@ -111,7 +127,13 @@ pub fn forces(g: &LeesEdwards, p: &Particles, nl: &NeighborList, fx: &mut [f64],
 }
 
 /// Forces and the observables E, p, sigma of the same configuration.
-pub fn forces_and_observables(g: &LeesEdwards, p: &Particles, nl: &NeighborList, fx: &mut [f64], fy: &mut [f64]) -> Observables {
+pub fn forces_and_observables(
+    g: &LeesEdwards,
+    p: &Particles,
+    nl: &NeighborList,
+    fx: &mut [f64],
+    fy: &mut [f64],
+) -> Observables {
     let partial: Vec<Sums> = fx
         .par_chunks_mut(CHUNK)
         .zip(fy.par_chunks_mut(CHUNK))

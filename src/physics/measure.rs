@@ -24,19 +24,36 @@ pub struct Measurement {
     pub rattlers: usize,
 }
 
-/// Observables of a state, from a zero-skin neighbour list (exactly the contacts).
-pub fn observables(state: &State) -> Observables {
+/// Forces (per slot) and observables of a state, from a zero-skin neighbour list (exactly
+/// the contacts).
+pub fn forces_and_observables_of(state: &State) -> (Vec<f64>, Vec<f64>, Observables) {
     let g = state.geometry();
     let mut nl = NeighborList::new(0.0);
     nl.build(&g, &state.x, &state.y, &state.radius, state.gamma_total);
     let (mut fx, mut fy) = (vec![0.0; state.n()], vec![0.0; state.n()]);
-    let p = Particles { x: &state.x, y: &state.y, radius: &state.radius, id: &state.id };
-    forces_and_observables(&g, &p, &nl, &mut fx, &mut fy)
+    let p = Particles {
+        x: &state.x,
+        y: &state.y,
+        radius: &state.radius,
+        id: &state.id,
+    };
+    let obs = forces_and_observables(&g, &p, &nl, &mut fx, &mut fy);
+    (fx, fy, obs)
+}
+
+/// Observables of a state.
+pub fn observables(state: &State) -> Observables {
+    forces_and_observables_of(state).2
 }
 
 pub fn measure(state: &State) -> Measurement {
     let obs = observables(state);
-    let ContactStats { contacts, z, z_no_rattlers, rattlers } = contact_stats(state);
+    let ContactStats {
+        contacts,
+        z,
+        z_no_rattlers,
+        rattlers,
+    } = contact_stats(state);
     Measurement {
         n: state.n(),
         phi: state.phi(),

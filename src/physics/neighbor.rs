@@ -41,7 +41,10 @@ impl Cells {
     /// is built by checking all pairs.
     fn new(l: f64, cutoff: f64) -> Option<Cells> {
         let nc = (l / cutoff).floor() as usize;
-        (nc >= 5).then(|| Cells { nc, inv_w: nc as f64 / l })
+        (nc >= 5).then(|| Cells {
+            nc,
+            inv_w: nc as f64 / l,
+        })
     }
 
     fn coord(&self, v: f64) -> usize {
@@ -88,7 +91,10 @@ pub fn spatial_order(g: &LeesEdwards, x: &[f64], y: &[f64], cutoff: f64) -> Opti
 impl NeighborList {
     /// An empty list with the given skin; call [`NeighborList::build`] before use.
     pub fn new(skin: f64) -> Self {
-        NeighborList { skin, ..Default::default() }
+        NeighborList {
+            skin,
+            ..Default::default()
+        }
     }
 
     /// Changes the skin used by the next build.
@@ -120,12 +126,20 @@ impl NeighborList {
 
     /// Heap bytes held by the list (for the memory report).
     pub fn heap_bytes(&self) -> usize {
-        4 * (self.start.capacity() + self.nbr.capacity()) + 8 * (self.x_ref.capacity() + self.y_ref.capacity())
+        4 * (self.start.capacity() + self.nbr.capacity())
+            + 8 * (self.x_ref.capacity() + self.y_ref.capacity())
     }
 
     /// Builds the list for positions (x, y) at strain `g.gamma` (which must lie in
     /// [-1/2, 1/2]) and accumulated strain `gamma_total`.
-    pub fn build(&mut self, g: &LeesEdwards, x: &[f64], y: &[f64], radius: &[f64], gamma_total: f64) {
+    pub fn build(
+        &mut self,
+        g: &LeesEdwards,
+        x: &[f64],
+        y: &[f64],
+        radius: &[f64],
+        gamma_total: f64,
+    ) {
         let n = x.len();
         self.d_max = 2.0 * radius.iter().cloned().fold(0.0, f64::max);
         let skin = self.skin;
@@ -153,7 +167,9 @@ impl NeighborList {
                                 let row = (cy as i64 + oy).rem_euclid(nc) as usize * cells.nc;
                                 for ox in -2..=2i64 {
                                     let cell = row + (cx as i64 + ox).rem_euclid(nc) as usize;
-                                    for &j in &sorted[start[cell] as usize..start[cell + 1] as usize] {
+                                    for &j in
+                                        &sorted[start[cell] as usize..start[cell + 1] as usize]
+                                    {
                                         if j as usize != i && in_range(i, j as usize) {
                                             list.push(j);
                                         }
@@ -161,7 +177,9 @@ impl NeighborList {
                                 }
                             }
                         }
-                        _ => list.extend((0..n as u32).filter(|&j| j as usize != i && in_range(i, j as usize))),
+                        _ => list.extend(
+                            (0..n as u32).filter(|&j| j as usize != i && in_range(i, j as usize)),
+                        ),
                     }
                     // Ascending j: a fixed order, and neighbours close in memory come together.
                     list[before..].sort_unstable();
@@ -222,7 +240,8 @@ mod tests {
             .map(|i| {
                 (0..s.n() as u32)
                     .filter(|&j| {
-                        let (dx, dy) = g.separation(s.x[i], s.y[i], s.x[j as usize], s.y[j as usize]);
+                        let (dx, dy) =
+                            g.separation(s.x[i], s.y[i], s.x[j as usize], s.y[j as usize]);
                         let rc = s.radius[i] + s.radius[j as usize] + skin;
                         j as usize != i && dx * dx + dy * dy < rc * rc
                     })
@@ -239,7 +258,10 @@ mod tests {
             s.wrap_positions();
             let mut nl = NeighborList::new(0.3);
             nl.build(&s.geometry(), &s.x, &s.y, &s.radius, 0.0);
-            assert!(Cells::new(s.l, nl.cutoff()).is_some(), "test must exercise the cell path");
+            assert!(
+                Cells::new(s.l, nl.cutoff()).is_some(),
+                "test must exercise the cell path"
+            );
             let want = brute_force(&s, 0.3);
             for i in 0..s.n() {
                 assert_eq!(nl.neighbors(i), &want[i][..], "gamma {gamma}, particle {i}");

@@ -29,7 +29,11 @@ pub struct RdParams {
 
 impl Default for RdParams {
     fn default() -> Self {
-        RdParams { gdot: 0.0, dt: DEFAULT_DT, skin: DEFAULT_SKIN }
+        RdParams {
+            gdot: 0.0,
+            dt: DEFAULT_DT,
+            skin: DEFAULT_SKIN,
+        }
     }
 }
 
@@ -37,13 +41,22 @@ impl RdParams {
     /// Errors: a negative or non-finite rate, a non-positive or non-finite dt or skin.
     pub fn validate(&self) -> Result<()> {
         if !(self.gdot.is_finite() && self.gdot >= 0.0) {
-            return Err(input_err!("gdot = {}: the shear rate must be finite and >= 0", self.gdot));
+            return Err(input_err!(
+                "gdot = {}: the shear rate must be finite and >= 0",
+                self.gdot
+            ));
         }
         if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(input_err!("dt = {}: the time step must be finite and > 0", self.dt));
+            return Err(input_err!(
+                "dt = {}: the time step must be finite and > 0",
+                self.dt
+            ));
         }
         if !(self.skin.is_finite() && self.skin > 0.0 && self.skin <= 2.0) {
-            return Err(input_err!("skin = {}: the neighbour-list skin must lie in (0, 2]", self.skin));
+            return Err(input_err!(
+                "skin = {}: the neighbour-list skin must lie in (0, 2]",
+                self.skin
+            ));
         }
         Ok(())
     }
@@ -72,7 +85,11 @@ pub const MAX_STEP_DISPLACEMENT: f64 = 1.0;
 
 /// NaN-propagating maximum: a NaN anywhere must fail the validity check, not vanish.
 fn max_nan(a: f64, b: f64) -> f64 {
-    if a.is_nan() || b.is_nan() { f64::NAN } else { a.max(b) }
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
 }
 
 impl Rd {
@@ -126,7 +143,8 @@ impl Rd {
     /// Heap bytes of the run's arrays (state, scratch, neighbour list).
     pub fn heap_bytes(&self) -> usize {
         let s = &self.state;
-        let state = 8 * (s.x.capacity() + s.y.capacity() + s.radius.capacity()) + 4 * s.id.capacity();
+        let state =
+            8 * (s.x.capacity() + s.y.capacity() + s.radius.capacity()) + 4 * s.id.capacity();
         let scratch = 8 * (self.fx.capacity() * 6);
         state + scratch + self.nl.heap_bytes()
     }
@@ -142,17 +160,23 @@ impl Rd {
     fn rebuild(&mut self, reorder: bool, skin: f64) -> Result<()> {
         let s = &self.state;
         if let Some(i) = (0..s.n()).find(|&i| !(s.x[i].is_finite() && s.y[i].is_finite())) {
-            return Err(self.unstable(&format!("particle {} reached a non-finite position", s.id[i])));
+            return Err(self.unstable(&format!(
+                "particle {} reached a non-finite position",
+                s.id[i]
+            )));
         }
         let s = &mut self.state;
         if reorder {
             s.wrap_positions();
-            if let Some(order) = spatial_order(&s.geometry(), &s.x, &s.y, s.max_contact_distance() + skin) {
+            if let Some(order) =
+                spatial_order(&s.geometry(), &s.x, &s.y, s.max_contact_distance() + skin)
+            {
                 s.permute(&order);
             }
         }
         self.nl.set_skin(skin);
-        self.nl.build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
+        self.nl
+            .build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
         self.rebuild_due = false;
         Ok(())
     }
@@ -165,9 +189,23 @@ impl Rd {
     }
 
     /// Forces (and optionally observables) at positions (x, y) and strain gamma.
-    fn eval(nl: &NeighborList, s: &State, x: &[f64], y: &[f64], gamma: f64, fx: &mut [f64], fy: &mut [f64], record: bool) -> Option<Observables> {
+    fn eval(
+        nl: &NeighborList,
+        s: &State,
+        x: &[f64],
+        y: &[f64],
+        gamma: f64,
+        fx: &mut [f64],
+        fy: &mut [f64],
+        record: bool,
+    ) -> Option<Observables> {
         let g = LeesEdwards::new(s.l, gamma);
-        let p = Particles { x, y, radius: &s.radius, id: &s.id };
+        let p = Particles {
+            x,
+            y,
+            radius: &s.radius,
+            id: &s.id,
+        };
         if record {
             Some(force::forces_and_observables(&g, &p, nl, fx, fy))
         } else {
@@ -182,7 +220,17 @@ impl Rd {
             self.rebuild(true, self.params.skin)?;
         }
         let s = &self.state;
-        Ok(Self::eval(&self.nl, s, &s.x, &s.y, s.gamma, &mut self.fx, &mut self.fy, true).unwrap())
+        Ok(Self::eval(
+            &self.nl,
+            s,
+            &s.x,
+            &s.y,
+            s.gamma,
+            &mut self.fx,
+            &mut self.fy,
+            true,
+        )
+        .unwrap())
     }
 
     /// Largest squared non-affine displacement of (x, y) since the last list build.
@@ -191,7 +239,12 @@ impl Rd {
             .zip(y.par_chunks(CHUNK))
             .enumerate()
             .map(|(c, (x, y))| {
-                (0..x.len()).fold(0.0, |m, k| max_nan(m, nl.displacement_sq(c * CHUNK + k, x[k], y[k], gamma_total)))
+                (0..x.len()).fold(0.0, |m, k| {
+                    max_nan(
+                        m,
+                        nl.displacement_sq(c * CHUNK + k, x[k], y[k], gamma_total),
+                    )
+                })
             })
             .reduce(|| 0.0, max_nan)
     }
@@ -205,15 +258,29 @@ impl Rd {
         if self.rebuild_due {
             // Far from equilibrium (a random start) one step can move a particle further
             // than half the default skin: widen the skin for such steps.
-            self.rebuild(true, self.params.skin.max(3.0 * self.last_step_displacement))?;
+            self.rebuild(
+                true,
+                self.params.skin.max(3.0 * self.last_step_displacement),
+            )?;
         }
         let (dt, gdot) = (self.params.dt, self.params.gdot);
-        let obs = Self::eval(&self.nl, &self.state, &self.state.x, &self.state.y, self.state.gamma, &mut self.fx, &mut self.fy, record);
+        let obs = Self::eval(
+            &self.nl,
+            &self.state,
+            &self.state.x,
+            &self.state.y,
+            self.state.gamma,
+            &mut self.fx,
+            &mut self.fy,
+            record,
+        );
         let gamma_p = self.state.gamma + dt * gdot;
         let gamma_total_p = self.state.gamma_total + dt * gdot;
         let step_displacement = dt * self.predict(dt, gdot).sqrt() / K_D;
         if !(step_displacement <= MAX_STEP_DISPLACEMENT) {
-            return Err(self.unstable(&format!("a particle moved {step_displacement:.3} small diameters in one step")));
+            return Err(self.unstable(&format!(
+                "a particle moved {step_displacement:.3} small diameters in one step"
+            )));
         }
         self.last_step_displacement = step_displacement;
         let moved = Self::max_displacement_sq(&self.nl, &self.xp, &self.yp, gamma_total_p);
@@ -221,20 +288,35 @@ impl Rd {
             // The predictor left the list's range: rebuild at the step's start positions
             // (no reorder: the scratch arrays must stay aligned) with a skin that covers
             // this step's displacement.
-            let skin = self.params.skin.max(3.0 * step_displacement + dt * gdot * 10.0);
+            let skin = self
+                .params
+                .skin
+                .max(3.0 * step_displacement + dt * gdot * 10.0);
             self.rebuild(false, skin)?;
             let moved = Self::max_displacement_sq(&self.nl, &self.xp, &self.yp, gamma_total_p);
             if !self.nl.is_valid(moved, gamma_total_p) {
-                return Err(self.unstable("the predicted positions left the neighbour list's range right after a build"));
+                return Err(self.unstable(
+                    "the predicted positions left the neighbour list's range right after a build",
+                ));
             }
         }
-        Self::eval(&self.nl, &self.state, &self.xp, &self.yp, gamma_p, &mut self.fx, &mut self.fy, false);
+        Self::eval(
+            &self.nl,
+            &self.state,
+            &self.xp,
+            &self.yp,
+            gamma_p,
+            &mut self.fx,
+            &mut self.fy,
+            false,
+        );
         self.correct(dt, gdot);
         self.state.gamma = gamma_p;
         self.state.gamma_total = gamma_total_p;
         self.state.remap_strain();
         self.steps += 1;
-        let moved = Self::max_displacement_sq(&self.nl, &self.state.x, &self.state.y, gamma_total_p);
+        let moved =
+            Self::max_displacement_sq(&self.nl, &self.state.x, &self.state.y, gamma_total_p);
         self.rebuild_due = !self.nl.is_valid(moved, gamma_total_p);
         Ok(obs)
     }
@@ -246,7 +328,11 @@ impl Rd {
         self.xp
             .par_chunks_mut(CHUNK)
             .zip(self.yp.par_chunks_mut(CHUNK))
-            .zip(self.vx.par_chunks_mut(CHUNK).zip(self.vy.par_chunks_mut(CHUNK)))
+            .zip(
+                self.vx
+                    .par_chunks_mut(CHUNK)
+                    .zip(self.vy.par_chunks_mut(CHUNK)),
+            )
             .enumerate()
             .map(|(c, ((xp, yp), (vx, vy)))| {
                 let mut max_f2: f64 = 0.0;
@@ -268,12 +354,15 @@ impl Rd {
         let half = 0.5 * dt;
         let (yp, fx, fy, vx, vy) = (&self.yp, &self.fx, &self.fy, &self.vx, &self.vy);
         let s = &mut self.state;
-        s.x.par_chunks_mut(CHUNK).zip(s.y.par_chunks_mut(CHUNK)).enumerate().for_each(|(c, (x, y))| {
-            for k in 0..x.len() {
-                let i = c * CHUNK + k;
-                x[k] += half * (vx[i] + (fx[i] / K_D + gdot * yp[i]));
-                y[k] += half * (vy[i] + fy[i] / K_D);
-            }
-        });
+        s.x.par_chunks_mut(CHUNK)
+            .zip(s.y.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (x, y))| {
+                for k in 0..x.len() {
+                    let i = c * CHUNK + k;
+                    x[k] += half * (vx[i] + (fx[i] / K_D + gdot * yp[i]));
+                    y[k] += half * (vy[i] + fy[i] / K_D);
+                }
+            });
     }
 }

@@ -28,14 +28,19 @@ pub struct State {
 /// Packing fraction -> box side, for the bidisperse 50:50 mixture: phi = (N/2) pi
 /// (0.5^2 + 0.7^2) / L^2.
 pub fn box_side(n: usize, phi: f64) -> f64 {
-    let area = n as f64 / 2.0 * std::f64::consts::PI * (RADIUS_SMALL.powi(2) + RADIUS_LARGE.powi(2));
+    let area =
+        n as f64 / 2.0 * std::f64::consts::PI * (RADIUS_SMALL.powi(2) + RADIUS_LARGE.powi(2));
     (area / phi).sqrt()
 }
 
 /// Radius of particle `id` of an N-particle bidisperse system: even ids small, odd large.
 /// A pure function of the id, so it is the same for every seed and every rerun.
 pub fn bidisperse_radius(id: usize) -> f64 {
-    if id % 2 == 0 { RADIUS_SMALL } else { RADIUS_LARGE }
+    if id % 2 == 0 {
+        RADIUS_SMALL
+    } else {
+        RADIUS_LARGE
+    }
 }
 
 /// Uniform random number in [0, 1) from the top 53 bits; written out here so that the
@@ -47,13 +52,20 @@ pub fn uniform(rng: &mut Pcg64) -> f64 {
 /// Checks N and phi, the inputs of every generated state.
 pub fn validate_n_phi(n: usize, phi: f64) -> Result<()> {
     if n < MIN_PARTICLES || n % 2 != 0 {
-        return Err(input_err!("n = {n}: the number of particles must be even and at least {MIN_PARTICLES}"));
+        return Err(input_err!(
+            "n = {n}: the number of particles must be even and at least {MIN_PARTICLES}"
+        ));
     }
     if n > u32::MAX as usize / 2 {
-        return Err(input_err!("n = {n}: at most {} particles are supported", u32::MAX / 2));
+        return Err(input_err!(
+            "n = {n}: at most {} particles are supported",
+            u32::MAX / 2
+        ));
     }
     if !(phi > 0.0 && phi < 1.0) {
-        return Err(input_err!("phi = {phi}: the packing fraction must lie in (0, 1)"));
+        return Err(input_err!(
+            "phi = {phi}: the packing fraction must lie in (0, 1)"
+        ));
     }
     Ok(())
 }
@@ -82,10 +94,22 @@ impl State {
     /// Errors: mismatched lengths, non-finite or non-positive values, fewer than 2
     /// particles, or a box too small for the interaction range (two images of one
     /// particle could both touch another).
-    pub fn new(l: f64, gamma: f64, gamma_total: f64, x: Vec<f64>, y: Vec<f64>, radius: Vec<f64>) -> Result<State> {
+    pub fn new(
+        l: f64,
+        gamma: f64,
+        gamma_total: f64,
+        x: Vec<f64>,
+        y: Vec<f64>,
+        radius: Vec<f64>,
+    ) -> Result<State> {
         let n = x.len();
         if y.len() != n || radius.len() != n {
-            return Err(input_err!("state arrays disagree: {} x, {} y, {} radii", n, y.len(), radius.len()));
+            return Err(input_err!(
+                "state arrays disagree: {} x, {} y, {} radii",
+                n,
+                y.len(),
+                radius.len()
+            ));
         }
         if n < 2 {
             return Err(input_err!("n = {n}: a state needs at least 2 particles"));
@@ -94,13 +118,22 @@ impl State {
             return Err(input_err!("box side L = {l}: must be finite and positive"));
         }
         if !gamma.is_finite() || !gamma_total.is_finite() {
-            return Err(input_err!("strain = {gamma}, gamma_total = {gamma_total}: must be finite"));
+            return Err(input_err!(
+                "strain = {gamma}, gamma_total = {gamma_total}: must be finite"
+            ));
         }
         if let Some(i) = (0..n).find(|&i| !(x[i].is_finite() && y[i].is_finite())) {
-            return Err(input_err!("particle {i}: position ({}, {}) is not finite", x[i], y[i]));
+            return Err(input_err!(
+                "particle {i}: position ({}, {}) is not finite",
+                x[i],
+                y[i]
+            ));
         }
         if let Some(i) = (0..n).find(|&i| !(radius[i].is_finite() && radius[i] > 0.0)) {
-            return Err(input_err!("particle {i}: radius {} must be finite and positive", radius[i]));
+            return Err(input_err!(
+                "particle {i}: radius {} must be finite and positive",
+                radius[i]
+            ));
         }
         let d_max = 2.0 * radius.iter().cloned().fold(0.0, f64::max);
         if l <= 2.0 * d_max {
@@ -109,7 +142,15 @@ impl State {
                 2.0 * d_max
             ));
         }
-        let mut state = State { l, gamma, gamma_total, x, y, radius, id: (0..n as u32).collect() };
+        let mut state = State {
+            l,
+            gamma,
+            gamma_total,
+            x,
+            y,
+            radius,
+            id: (0..n as u32).collect(),
+        };
         state.remap_strain();
         state.wrap_positions();
         Ok(state)
@@ -122,7 +163,10 @@ impl State {
     /// Packing fraction sum(pi r^2) / L^2, summed in id order so it never depends on the
     /// internal permutation.
     pub fn phi(&self) -> f64 {
-        let area: f64 = self.by_id().map(|k| std::f64::consts::PI * self.radius[k].powi(2)).sum();
+        let area: f64 = self
+            .by_id()
+            .map(|k| std::f64::consts::PI * self.radius[k].powi(2))
+            .sum();
         area / (self.l * self.l)
     }
 
@@ -203,13 +247,27 @@ mod tests {
 
     #[test]
     fn same_seed_same_state_other_seed_other_state() {
-        assert_eq!(State::random(32, 0.8, 7).unwrap(), State::random(32, 0.8, 7).unwrap());
-        assert_ne!(State::random(32, 0.8, 7).unwrap().x, State::random(32, 0.8, 8).unwrap().x);
+        assert_eq!(
+            State::random(32, 0.8, 7).unwrap(),
+            State::random(32, 0.8, 7).unwrap()
+        );
+        assert_ne!(
+            State::random(32, 0.8, 7).unwrap().x,
+            State::random(32, 0.8, 8).unwrap().x
+        );
     }
 
     #[test]
     fn bad_n_and_phi_are_input_errors() {
-        for (n, phi) in [(15, 0.8), (17, 0.8), (8, 0.8), (32, 0.0), (32, 1.0), (32, f64::NAN), (32, -0.1)] {
+        for (n, phi) in [
+            (15, 0.8),
+            (17, 0.8),
+            (8, 0.8),
+            (32, 0.0),
+            (32, 1.0),
+            (32, f64::NAN),
+            (32, -0.1),
+        ] {
             let err = State::random(n, phi, 0).unwrap_err();
             assert_eq!(err.exit_code(), 2, "n={n} phi={phi}: {err}");
         }
@@ -217,7 +275,15 @@ mod tests {
 
     #[test]
     fn tiny_box_is_rejected() {
-        let err = State::new(2.5, 0.0, 0.0, vec![0.0, 1.0], vec![0.0, 1.0], vec![0.7, 0.7]).unwrap_err();
+        let err = State::new(
+            2.5,
+            0.0,
+            0.0,
+            vec![0.0, 1.0],
+            vec![0.0, 1.0],
+            vec![0.7, 0.7],
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("too small"), "{err}");
     }
 

@@ -1,0 +1,186 @@
+//! The command line as a user meets it: outputs, files and errors.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn jampipe(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_jampipe"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("jampipe-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn simulate_writes_trace_and_state_that_measure_reads() {
+    let (trace, out) = (scratch("t.csv"), scratch("s.xyz"));
+    let o = jampipe(&[
+        "simulate",
+        "--n",
+        "64",
+        "--phi",
+        "0.85",
+        "--seed",
+        "3",
+        "--gdot",
+        "1e-3",
+        "--steps",
+        "250",
+        "--trace",
+        trace.to_str().unwrap(),
+        "--every",
+        "50",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(&trace).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows[0], "step,time,strain,energy,pressure,shear_stress");
+    assert_eq!(rows.len(), 1 + 6, "rows at steps 0, 50, ..., 250");
+    assert!(rows[1].starts_with("0,0,0,"));
+    let last: Vec<f64> = rows[6].split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(last[0], 250.0);
+    assert!((last[1] - 50.0).abs() < 1e-12 && (last[2] - 0.05).abs() < 1e-12);
+
+    let m = jampipe(&["measure", out.to_str().unwrap(), "--json"]);
+    assert!(m.status.success(), "{}", stderr(&m));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&m)).unwrap();
+    let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    keys.sort();
+    let mut want = vec![
+        "n",
+        "phi",
+        "box",
+        "strain",
+        "energy",
+        "energy_per_particle",
+        "pressure",
+        "shear_stress",
+        "contacts",
+        "z",
+        "z_no_rattlers",
+        "rattlers",
+    ];
+    want.sort();
+    assert_eq!(keys, want);
+    assert_eq!(v["n"], 64);
+    // The final state's energy agrees with the trace's last row (same configuration).
+    let e = v["energy"].as_f64().unwrap();
+    assert!(
+        (e - last[3]).abs() <= 1e-12 * e.abs(),
+        "measure {e} vs trace {}",
+        last[3]
+    );
+    assert!((v["phi"].as_f64().unwrap() - 0.85).abs() < 1e-12);
+}
+
+#[test]
+fn strain_sets_the_step_count() {
+    let trace = scratch("strain.csv");
+    let o = jampipe(&[
+        "simulate",
+        "--n",
+        "16",
+        "--phi",
+        "0.8",
+        "--gdot",
+        "0.01",
+        "--strain",
+        "0.1",
+        "--trace",
+        trace.to_str().unwrap(),
+        "--every",
+        "10",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(&trace).unwrap();
+    let last = csv.lines().last().unwrap();
+    assert!(
+        last.starts_with("50,10,"),
+        "0.1 / (0.01 * 0.2) = 50 steps; last row {last}"
+    );
+}
+
+#[test]
+fn bad_input_is_a_one_line_error_with_exit_code_2() {
+    let missing = scratch("missing.xyz");
+    let malformed = scratch("bad.xyz");
+    std::fs::write(&malformed, "3\nLattice=\"10 0 0 0 10 0 0 0 1\" Properties=species:S:1:pos:R:3:radius:R:1\nS 1 1 0 0.5\nQ 2 2 0 0.5\n").unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["simulate", "--n", "17", "--phi", "0.8", "--steps", "1"],
+            "n = 17",
+        ),
+        (
+            vec!["simulate", "--n", "8", "--phi", "0.8", "--steps", "1"],
+            "n = 8",
+        ),
+        (
+            vec!["simulate", "--n", "64", "--phi", "1.5", "--steps", "1"],
+            "phi = 1.5",
+        ),
+        (
+            vec![
+                "simulate", "--n", "64", "--phi", "0.8", "--dt", "-0.1", "--steps", "1",
+            ],
+            "dt = -0.1",
+        ),
+        (
+            vec![
+                "simulate", "--n", "64", "--phi", "0.8", "--gdot", "NaN", "--steps", "1",
+            ],
+            "gdot = NaN",
+        ),
+        (
+            vec![
+                "simulate", "--n", "64", "--phi", "0.8", "--gdot", "-1e-3", "--steps", "1",
+            ],
+            "gdot = -0.001",
+        ),
+        (
+            vec!["simulate", "--n", "64", "--phi", "0.8", "--strain", "1"],
+            "--gdot > 0",
+        ),
+        (vec!["measure", missing.to_str().unwrap()], "no such file"),
+        (
+            vec!["measure", malformed.to_str().unwrap()],
+            "bad.xyz:4: species 'Q'",
+        ),
+        (vec!["bench", "--threads", "0"], "threads = 0"),
+    ];
+    for (args, want) in cases {
+        let o = jampipe(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: expected '{want}' in: {err}");
+        assert_eq!(
+            err.trim_end().lines().count(),
+            1,
+            "{args:?}: one line, got: {err}"
+        );
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn unstable_time_step_fails_clearly() {
+    let o = jampipe(&[
+        "simulate", "--n", "64", "--phi", "0.85", "--dt", "5", "--steps", "200",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("unstable"), "{}", stderr(&o));
+}

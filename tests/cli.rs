@@ -119,30 +119,24 @@ fn strain_sets_the_step_count() {
 fn bad_input_is_a_one_line_error_with_exit_code_2() {
     let missing = scratch("missing.xyz");
     let malformed = scratch("bad.xyz");
-    std::fs::write(&malformed, "3\nLattice=\"10 0 0 0 10 0 0 0 1\" Properties=species:S:1:pos:R:3:radius:R:1\nS 1 1 0 0.5\nQ 2 2 0 0.5\n").unwrap();
+    std::fs::write(
+        &malformed,
+        "3\nLattice=\"10 0 0 0 10 0 0 0 1\" Properties=species:S:1:pos:R:3:radius:R:1\nS 1 1 0 0.5\nQ 2 2 0 0.5\n",
+    )
+    .unwrap();
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (
-            vec!["simulate", "--n", "17", "--phi", "0.8", "--steps", "1"],
-            "n = 17",
-        ),
-        (
-            vec!["simulate", "--n", "8", "--phi", "0.8", "--steps", "1"],
-            "n = 8",
-        ),
+        (vec!["simulate", "--n", "17", "--phi", "0.8", "--steps", "1"], "n = 17"),
+        (vec!["simulate", "--n", "8", "--phi", "0.8", "--steps", "1"], "n = 8"),
         (
             vec!["simulate", "--n", "64", "--phi", "1.5", "--steps", "1"],
             "phi = 1.5",
         ),
         (
-            vec![
-                "simulate", "--n", "64", "--phi", "0.8", "--dt", "-0.1", "--steps", "1",
-            ],
+            vec!["simulate", "--n", "64", "--phi", "0.8", "--dt", "-0.1", "--steps", "1"],
             "dt = -0.1",
         ),
         (
-            vec![
-                "simulate", "--n", "64", "--phi", "0.8", "--gdot", "NaN", "--steps", "1",
-            ],
+            vec!["simulate", "--n", "64", "--phi", "0.8", "--gdot", "NaN", "--steps", "1"],
             "gdot = NaN",
         ),
         (
@@ -156,10 +150,7 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
             "--gdot > 0",
         ),
         (vec!["measure", missing.to_str().unwrap()], "no such file"),
-        (
-            vec!["measure", malformed.to_str().unwrap()],
-            "bad.xyz:4: species 'Q'",
-        ),
+        (vec!["measure", malformed.to_str().unwrap()], "bad.xyz:4: species 'Q'"),
         (vec!["bench", "--threads", "0"], "threads = 0"),
     ];
     for (args, want) in cases {
@@ -167,20 +158,14 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(want), "{args:?}: expected '{want}' in: {err}");
-        assert_eq!(
-            err.trim_end().lines().count(),
-            1,
-            "{args:?}: one line, got: {err}"
-        );
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: one line, got: {err}");
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
 
 #[test]
 fn unstable_time_step_fails_clearly() {
-    let o = jampipe(&[
-        "simulate", "--n", "64", "--phi", "0.85", "--dt", "5", "--steps", "200",
-    ]);
+    let o = jampipe(&["simulate", "--n", "64", "--phi", "0.85", "--dt", "5", "--steps", "200"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("unstable"), "{}", stderr(&o));
 }

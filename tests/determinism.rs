@@ -21,23 +21,12 @@ fn run(threads: usize) -> (State, Vec<[u64; 3]>) {
         let mut trace = Vec::new();
         for k in 0..400 {
             if let Some(o) = sim.step(k % 50 == 0).unwrap() {
-                trace.push([
-                    o.energy.to_bits(),
-                    o.pressure.to_bits(),
-                    o.shear_stress.to_bits(),
-                ]);
+                trace.push([o.energy.to_bits(), o.pressure.to_bits(), o.shear_stress.to_bits()]);
             }
         }
         let o = sim.observe().unwrap();
-        trace.push([
-            o.energy.to_bits(),
-            o.pressure.to_bits(),
-            o.shear_stress.to_bits(),
-        ]);
-        assert!(
-            sim.list_builds() > 1,
-            "the run must rebuild (and reorder) its list"
-        );
+        trace.push([o.energy.to_bits(), o.pressure.to_bits(), o.shear_stress.to_bits()]);
+        assert!(sim.list_builds() > 1, "the run must rebuild (and reorder) its list");
         (sim.into_state(), trace)
     })
 }
@@ -55,10 +44,7 @@ fn bit_identical_for_1_2_and_4_threads() {
 #[test]
 fn xyz_round_trip_is_bit_exact() {
     let s = sheared_state(200, 0.85, 1e-2, 700, 22);
-    assert!(
-        s.gamma != 0.0 && s.gamma_total > 1.0,
-        "exercise a remapped strain"
-    );
+    assert!(s.gamma != 0.0 && s.gamma_total > 1.0, "exercise a remapped strain");
     let text = xyz::to_string(&s);
     let back = xyz::parse(&text, "round-trip").unwrap();
     let mut want = s.in_id_order();

@@ -5,6 +5,7 @@ mod common;
 
 use common::sheared_state;
 use jampipe::physics::State;
+use jampipe::physics::contacts::contact_pairs;
 use jampipe::physics::force::{self, Particles};
 use jampipe::physics::geometry::LeesEdwards;
 use jampipe::physics::measure::{forces_and_observables_of, observables};
@@ -39,10 +40,7 @@ fn forces_are_minus_the_energy_gradient() {
     }
     let scale = fx.iter().map(|f| f.abs()).fold(0.0, f64::max);
     assert!(scale > 1e-3, "the test state must have real forces");
-    assert!(
-        worst < 1e-7 * scale.max(1.0),
-        "largest |F + dE/dr| = {worst:e}"
-    );
+    assert!(worst < 1e-7 * scale.max(1.0), "largest |F + dE/dr| = {worst:e}");
 }
 
 #[test]
@@ -223,9 +221,7 @@ fn strain_remap_and_translation_change_no_observable() {
     let o = observables(&t);
     let near = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs();
     assert!(
-        near(o.energy, base.energy)
-            && near(o.pressure, base.pressure)
-            && near(o.shear_stress, base.shear_stress),
+        near(o.energy, base.energy) && near(o.pressure, base.pressure) && near(o.shear_stress, base.shear_stress),
         "{o:?} vs {base:?}"
     );
 }
@@ -248,9 +244,9 @@ fn coincident_particles_give_finite_forces() {
 }
 
 #[test]
-fn verlet_list_forces_equal_fresh_contact_forces_after_long_shear() {
-    // A list that has survived many steps must still hold every contact: its forces must
-    // equal, bit for bit, those of a fresh zero-skin list (same terms, same order).
+fn verlet_list_holds_every_contact_after_long_shear() {
+    // A list that has survived many steps must still hold every contact (checked against a
+    // fresh zero-skin list), and give the same forces up to summation order.
     let mut sim = Rd::new(
         State::random(512, 0.84, 18).unwrap(),
         RdParams {
@@ -259,15 +255,29 @@ fn verlet_list_forces_equal_fresh_contact_forces_after_long_shear() {
         },
     )
     .unwrap();
+    let mut checked = 0;
     for _ in 0..3000 {
         sim.step(false).unwrap();
-        if sim.steps() % 500 == 0 {
+        if sim.steps() % 250 == 0 {
             sim.observe().unwrap();
+            let nl = sim.neighbor_list();
+            for (i, j) in contact_pairs(sim.state()) {
+                assert!(
+                    nl.neighbors(i as usize).contains(&j),
+                    "contact {i}-{j} missing at step {}",
+                    sim.steps()
+                );
+                checked += 1;
+            }
             let (fx, fy) = sim.forces();
             let (gx, gy, _) = forces_and_observables_of(sim.state());
-            assert!(fx == &gx[..] && fy == &gy[..], "step {}", sim.steps());
+            let worst = (0..fx.len())
+                .map(|i| (fx[i] - gx[i]).abs().max((fy[i] - gy[i]).abs()))
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-15, "forces differ by {worst:e} at step {}", sim.steps());
         }
     }
+    assert!(checked > 1000);
     assert!(
         sim.list_builds() < 3000 / 5,
         "the list should be reused: {} builds",

@@ -16,11 +16,7 @@ use std::time::Instant;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Particle numbers, comma separated.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "1024,4096,16384,65536,262144"
-    )]
+    #[arg(long, value_delimiter = ',', default_value = "1024,4096,16384,65536,262144")]
     n: Vec<usize>,
     /// Thread counts, comma separated.
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
@@ -58,6 +54,8 @@ pub struct Row {
     pub particle_steps_per_s: f64,
     pub rebuilds_per_1000_steps: f64,
     pub bytes_per_particle: f64,
+    #[serde(default)]
+    pub neighbors_per_particle: f64,
     #[serde(default)]
     pub ratio_to_baseline: Option<f64>,
 }
@@ -109,9 +107,9 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
                 steps,
                 seconds,
                 particle_steps_per_s: steps as f64 * n as f64 / seconds,
-                rebuilds_per_1000_steps: 1000.0 * (sim.list_builds() - builds0) as f64
-                    / steps as f64,
+                rebuilds_per_1000_steps: 1000.0 * (sim.list_builds() - builds0) as f64 / steps as f64,
                 bytes_per_particle: 0.0,
+                neighbors_per_particle: sim.neighbors_per_particle(),
                 ratio_to_baseline: None,
             })
         })??;
@@ -129,12 +127,7 @@ fn load_baseline(path: &PathBuf) -> Result<Vec<Row>> {
         path: path.clone(),
         source,
     })?;
-    serde_json::from_str(&text).map_err(|e| {
-        input_err!(
-            "{}: not a `jampipe bench --json` output: {e}",
-            path.display()
-        )
-    })
+    serde_json::from_str(&text).map_err(|e| input_err!("{}: not a `jampipe bench --json` output: {e}", path.display()))
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -144,7 +137,7 @@ pub fn run(args: Args) -> Result<()> {
     let baseline = args.baseline.as_ref().map(load_baseline).transpose()?;
     if !args.json {
         println!(
-            "{:>5} {:>8} {:>7} {:>7} {:>18} {:>14} {:>14} {:>9}",
+            "{:>5} {:>8} {:>7} {:>7} {:>18} {:>14} {:>14} {:>10} {:>9}",
             "model",
             "n",
             "threads",
@@ -152,6 +145,7 @@ pub fn run(args: Args) -> Result<()> {
             "particle-steps/s",
             "rebuilds/1000",
             "bytes/particle",
+            "neighbours",
             "ratio"
         );
     }
@@ -164,11 +158,9 @@ pub fn run(args: Args) -> Result<()> {
                     .map(|o| row.particle_steps_per_s / o.particle_steps_per_s)
             });
             if !args.json {
-                let ratio = row
-                    .ratio_to_baseline
-                    .map_or("-".to_string(), |r| format!("{r:.3}"));
+                let ratio = row.ratio_to_baseline.map_or("-".to_string(), |r| format!("{r:.3}"));
                 println!(
-                    "{:>5} {:>8} {:>7} {:>7} {:>18.4e} {:>14.2} {:>14.1} {:>9}",
+                    "{:>5} {:>8} {:>7} {:>7} {:>18.4e} {:>14.2} {:>14.1} {:>10.2} {:>9}",
                     row.model,
                     row.n,
                     row.threads,
@@ -176,6 +168,7 @@ pub fn run(args: Args) -> Result<()> {
                     row.particle_steps_per_s,
                     row.rebuilds_per_1000_steps,
                     row.bytes_per_particle,
+                    row.neighbors_per_particle,
                     ratio
                 );
             }
@@ -183,10 +176,7 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&all).expect("rows serialize")
-        );
+        println!("{}", serde_json::to_string_pretty(&all).expect("rows serialize"));
     }
     Ok(())
 }

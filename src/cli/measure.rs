@@ -23,10 +23,7 @@ pub fn run(args: Args) -> Result<()> {
     let state = xyz::read(&args.file)?;
     let m = measure(&state);
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string(&m).expect("a measurement serializes")
-        );
+        println!("{}", serde_json::to_string(&m).expect("a measurement serializes"));
     } else {
         println!("n                    {}", m.n);
         println!("phi                  {}", m.phi);

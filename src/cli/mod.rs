@@ -56,10 +56,7 @@ pub fn main() -> i32 {
 }
 
 /// Runs `f` on a rayon pool of `threads` threads (all cores when None).
-pub fn with_threads<T: Send>(
-    threads: Option<usize>,
-    f: impl FnOnce() -> T + Send,
-) -> crate::Result<T> {
+pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> crate::Result<T> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
         if t == 0 {

@@ -100,13 +100,7 @@ fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
         })
 }
 
-fn trace_row(
-    w: &mut impl Write,
-    step: u64,
-    time: f64,
-    strain: f64,
-    o: &Observables,
-) -> std::io::Result<()> {
+fn trace_row(w: &mut impl Write, step: u64, time: f64, strain: f64, o: &Observables) -> std::io::Result<()> {
     writeln!(
         w,
         "{step},{time},{strain},{:e},{:e},{:e}",
@@ -116,9 +110,7 @@ fn trace_row(
 
 pub fn run(args: Args) -> Result<()> {
     if args.every == 0 {
-        return Err(input_err!(
-            "every = 0: the trace interval must be at least 1 step"
-        ));
+        return Err(input_err!("every = 0: the trace interval must be at least 1 step"));
     }
     let steps = step_count(&args)?;
     let state = initial_state(&args)?;
@@ -128,18 +120,10 @@ pub fn run(args: Args) -> Result<()> {
         skin: args.skin,
     };
     let model = args.model;
-    with_threads(args.threads, || {
-        run_dynamics(&args, model, state, params, steps)
-    })?
+    with_threads(args.threads, || run_dynamics(&args, model, state, params, steps))?
 }
 
-fn run_dynamics(
-    args: &Args,
-    _model: Model,
-    state: State,
-    params: RdParams,
-    steps: u64,
-) -> Result<()> {
+fn run_dynamics(args: &Args, _model: Model, state: State, params: RdParams, steps: u64) -> Result<()> {
     let n = state.n();
     let mut sim = Rd::new(state, params)?;
     let mut trace = args.trace.as_deref().map(create).transpose()?;
@@ -151,8 +135,7 @@ fn run_dynamics(
         writeln!(w, "step,time,strain,energy,pressure,shear_stress").map_err(io_err)?;
     }
     let bar = ProgressBar::new(steps).with_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}")
-            .expect("a valid template"),
+        ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}").expect("a valid template"),
     );
     let start = Instant::now();
     for k in 0..steps {

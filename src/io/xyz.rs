@@ -26,14 +26,7 @@ pub fn to_string(state: &State) -> String {
         s.gamma_total
     );
     for i in 0..s.n() {
-        let _ = writeln!(
-            out,
-            "{} {} {} 0 {}",
-            species(s.radius[i]),
-            s.x[i],
-            s.y[i],
-            s.radius[i]
-        );
+        let _ = writeln!(out, "{} {} {} 0 {}", species(s.radius[i]), s.x[i], s.y[i], s.radius[i]);
     }
     out
 }
@@ -108,9 +101,7 @@ struct Columns {
 fn columns(spec: &str) -> std::result::Result<Columns, String> {
     let parts: Vec<&str> = spec.split(':').collect();
     if parts.len() % 3 != 0 {
-        return Err(format!(
-            "Properties '{spec}' is not a list of name:type:count"
-        ));
+        return Err(format!("Properties '{spec}' is not a list of name:type:count"));
     }
     let (mut species, mut pos, mut radius, mut total) = (None, None, None, 0);
     for p in parts.chunks(3) {
@@ -128,8 +119,7 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
         }
         total += count;
     }
-    let need =
-        |c: Option<usize>, name: &str| c.ok_or_else(|| format!("Properties has no {name} column"));
+    let need = |c: Option<usize>, name: &str| c.ok_or_else(|| format!("Properties has no {name} column"));
     Ok(Columns {
         species: need(species, "species")?,
         pos: need(pos, "pos")?,
@@ -156,14 +146,7 @@ fn lattice(value: &str) -> std::result::Result<(f64, f64), String> {
     }
     let l = v[0];
     let tol = 1e-12 * l.abs();
-    if !(l > 0.0)
-        || v[1] != 0.0
-        || v[2] != 0.0
-        || (v[4] - l).abs() > tol
-        || v[5] != 0.0
-        || v[6] != 0.0
-        || v[7] != 0.0
-    {
+    if !(l > 0.0) || v[1] != 0.0 || v[2] != 0.0 || (v[4] - l).abs() > tol || v[5] != 0.0 || v[6] != 0.0 || v[7] != 0.0 {
         return Err(format!(
             "Lattice \"{value}\" is not a square Lees-Edwards box \"L 0 0 gL L 0 0 0 1\""
         ));
@@ -176,18 +159,13 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
     let err = |line: usize, what: String| input_err!("{name}:{line}: {what}");
     let mut lines = text.lines();
     let first = lines.next().ok_or_else(|| err(1, "empty file".into()))?;
-    let n: usize = first.trim().parse().map_err(|_| {
-        err(
-            1,
-            format!("expected the number of particles, found '{}'", first.trim()),
-        )
-    })?;
-    let header = lines.next().ok_or_else(|| {
-        err(
-            2,
-            "missing the comment line with Lattice and Properties".into(),
-        )
-    })?;
+    let n: usize = first
+        .trim()
+        .parse()
+        .map_err(|_| err(1, format!("expected the number of particles, found '{}'", first.trim())))?;
+    let header = lines
+        .next()
+        .ok_or_else(|| err(2, "missing the comment line with Lattice and Properties".into()))?;
     let pairs = key_values(header).map_err(|e| err(2, e))?;
     let get = |key: &str| {
         pairs
@@ -196,10 +174,8 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
             .map(|(_, v)| v.as_str())
     };
     let (l, lattice_gamma) =
-        lattice(get("Lattice").ok_or_else(|| err(2, "no Lattice=\"...\"".into()))?)
-            .map_err(|e| err(2, e))?;
-    let cols = columns(get("Properties").ok_or_else(|| err(2, "no Properties=...".into()))?)
-        .map_err(|e| err(2, e))?;
+        lattice(get("Lattice").ok_or_else(|| err(2, "no Lattice=\"...\"".into()))?).map_err(|e| err(2, e))?;
+    let cols = columns(get("Properties").ok_or_else(|| err(2, "no Properties=...".into()))?).map_err(|e| err(2, e))?;
     let gamma = match get("strain") {
         Some(v) => {
             let g = number(v, "strain").map_err(|e| err(2, e))?;
@@ -217,11 +193,7 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
         Some(v) => number(v, "gamma_total").map_err(|e| err(2, e))?,
         None => gamma,
     };
-    let (mut x, mut y, mut radius) = (
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-    );
+    let (mut x, mut y, mut radius) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
     for k in 0..n {
         let line_no = k + 3;
         let line = lines

@@ -26,13 +26,7 @@ pub struct ContactStats {
 pub fn contact_pairs(state: &State) -> Vec<(u32, u32)> {
     // A list with zero skin holds exactly the pairs with r^2 < d^2, the force's own test.
     let mut nl = NeighborList::new(0.0);
-    nl.build(
-        &state.geometry(),
-        &state.x,
-        &state.y,
-        &state.radius,
-        state.gamma_total,
-    );
+    nl.build(&state.geometry(), &state.x, &state.y, &state.radius, state.gamma_total);
     (0..state.n())
         .flat_map(|i| {
             nl.neighbors(i)
@@ -104,10 +98,7 @@ mod tests {
         let mut pairs = vec![(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)];
         pairs.extend([(3, 4), (4, 5), (5, 6)]);
         let (kept, remaining) = remove_rattlers(8, &pairs);
-        assert_eq!(
-            kept,
-            vec![true, true, true, true, false, false, false, false]
-        );
+        assert_eq!(kept, vec![true, true, true, true, false, false, false, false]);
         assert_eq!(remaining, 6);
     }
 
@@ -133,9 +124,6 @@ mod tests {
     #[test]
     fn separated_disks_are_all_rattlers() {
         let c = contact_stats(&square_lattice(4, 1.05));
-        assert_eq!(
-            (c.contacts, c.rattlers, c.z, c.z_no_rattlers),
-            (0, 16, 0.0, 0.0)
-        );
+        assert_eq!((c.contacts, c.rattlers, c.z, c.z_no_rattlers), (0, 16, 0.0, 0.0));
     }
 }

@@ -7,7 +7,7 @@
 
 /// Adding and subtracting 1.5 * 2^52 rounds any |v| < 2^51 to the nearest integer (ties to
 /// even) in exact IEEE arithmetic, without a libm call: the hot loop relies on it.
-const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+pub(crate) const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
 /// Nearest integer of `v` for |v| < 2^51 (ties to even).
 #[inline(always)]
@@ -22,6 +22,8 @@ pub struct LeesEdwards {
     pub l: f64,
     pub inv_l: f64,
     pub gamma: f64,
+    /// x offset of the image one row up, gamma * L.
+    pub row_shift: f64,
 }
 
 impl LeesEdwards {
@@ -30,6 +32,7 @@ impl LeesEdwards {
             l,
             inv_l: 1.0 / l,
             gamma,
+            row_shift: gamma * l,
         }
     }
 
@@ -40,7 +43,7 @@ impl LeesEdwards {
         let dy0 = yi - yj;
         let rows = nearest_int(dy0 * self.inv_l);
         let dy = dy0 - rows * self.l;
-        let dx0 = (xi - xj) - rows * self.gamma * self.l;
+        let dx0 = (xi - xj) - rows * self.row_shift;
         let dx = dx0 - nearest_int(dx0 * self.inv_l) * self.l;
         (dx, dy)
     }
@@ -49,7 +52,7 @@ impl LeesEdwards {
     pub fn wrap(&self, x: f64, y: f64) -> (f64, f64) {
         let rows = (y * self.inv_l).floor();
         let y = into_box(y - rows * self.l, self.l);
-        let x = x - rows * self.gamma * self.l;
+        let x = x - rows * self.row_shift;
         let x = into_box(x - (x * self.inv_l).floor() * self.l, self.l);
         (x, y)
     }

@@ -115,6 +115,11 @@ impl NeighborList {
         &self.nbr[self.start[i] as usize..self.start[i + 1] as usize]
     }
 
+    /// Number of particles the list was built for (0 before the first build).
+    pub fn particles(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
     /// Total entries (twice the number of listed pairs).
     pub fn len(&self) -> usize {
         self.nbr.len()
@@ -126,20 +131,12 @@ impl NeighborList {
 
     /// Heap bytes held by the list (for the memory report).
     pub fn heap_bytes(&self) -> usize {
-        4 * (self.start.capacity() + self.nbr.capacity())
-            + 8 * (self.x_ref.capacity() + self.y_ref.capacity())
+        4 * (self.start.capacity() + self.nbr.capacity()) + 8 * (self.x_ref.capacity() + self.y_ref.capacity())
     }
 
     /// Builds the list for positions (x, y) at strain `g.gamma` (which must lie in
     /// [-1/2, 1/2]) and accumulated strain `gamma_total`.
-    pub fn build(
-        &mut self,
-        g: &LeesEdwards,
-        x: &[f64],
-        y: &[f64],
-        radius: &[f64],
-        gamma_total: f64,
-    ) {
+    pub fn build(&mut self, g: &LeesEdwards, x: &[f64], y: &[f64], radius: &[f64], gamma_total: f64) {
         let n = x.len();
         self.d_max = 2.0 * radius.iter().cloned().fold(0.0, f64::max);
         let skin = self.skin;
@@ -167,9 +164,7 @@ impl NeighborList {
                                 let row = (cy as i64 + oy).rem_euclid(nc) as usize * cells.nc;
                                 for ox in -2..=2i64 {
                                     let cell = row + (cx as i64 + ox).rem_euclid(nc) as usize;
-                                    for &j in
-                                        &sorted[start[cell] as usize..start[cell + 1] as usize]
-                                    {
+                                    for &j in &sorted[start[cell] as usize..start[cell + 1] as usize] {
                                         if j as usize != i && in_range(i, j as usize) {
                                             list.push(j);
                                         }
@@ -177,9 +172,7 @@ impl NeighborList {
                                 }
                             }
                         }
-                        _ => list.extend(
-                            (0..n as u32).filter(|&j| j as usize != i && in_range(i, j as usize)),
-                        ),
+                        _ => list.extend((0..n as u32).filter(|&j| j as usize != i && in_range(i, j as usize))),
                     }
                     // Ascending j: a fixed order, and neighbours close in memory come together.
                     list[before..].sort_unstable();
@@ -240,8 +233,7 @@ mod tests {
             .map(|i| {
                 (0..s.n() as u32)
                     .filter(|&j| {
-                        let (dx, dy) =
-                            g.separation(s.x[i], s.y[i], s.x[j as usize], s.y[j as usize]);
+                        let (dx, dy) = g.separation(s.x[i], s.y[i], s.x[j as usize], s.y[j as usize]);
                         let rc = s.radius[i] + s.radius[j as usize] + skin;
                         j as usize != i && dx * dx + dy * dy < rc * rc
                     })

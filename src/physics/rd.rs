@@ -47,10 +47,7 @@ impl RdParams {
             ));
         }
         if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(input_err!(
-                "dt = {}: the time step must be finite and > 0",
-                self.dt
-            ));
+            return Err(input_err!("dt = {}: the time step must be finite and > 0", self.dt));
         }
         if !(self.skin.is_finite() && self.skin > 0.0 && self.skin <= 2.0) {
             return Err(input_err!(
@@ -85,11 +82,7 @@ pub const MAX_STEP_DISPLACEMENT: f64 = 1.0;
 
 /// NaN-propagating maximum: a NaN anywhere must fail the validity check, not vanish.
 fn max_nan(a: f64, b: f64) -> f64 {
-    if a.is_nan() || b.is_nan() {
-        f64::NAN
-    } else {
-        a.max(b)
-    }
+    if a.is_nan() || b.is_nan() { f64::NAN } else { a.max(b) }
 }
 
 impl Rd {
@@ -140,13 +133,22 @@ impl Rd {
         self.nl.builds
     }
 
+    /// Average neighbour-list length per particle (each pair counted for both partners).
+    pub fn neighbors_per_particle(&self) -> f64 {
+        self.nl.len() as f64 / self.state.n() as f64
+    }
+
     /// Heap bytes of the run's arrays (state, scratch, neighbour list).
     pub fn heap_bytes(&self) -> usize {
         let s = &self.state;
-        let state =
-            8 * (s.x.capacity() + s.y.capacity() + s.radius.capacity()) + 4 * s.id.capacity();
+        let state = 8 * (s.x.capacity() + s.y.capacity() + s.radius.capacity()) + 4 * s.id.capacity();
         let scratch = 8 * (self.fx.capacity() * 6);
         state + scratch + self.nl.heap_bytes()
+    }
+
+    /// The neighbour list as last built.
+    pub fn neighbor_list(&self) -> &NeighborList {
+        &self.nl
     }
 
     /// Forces at the current state (valid after [`Rd::observe`]).
@@ -160,23 +162,17 @@ impl Rd {
     fn rebuild(&mut self, reorder: bool, skin: f64) -> Result<()> {
         let s = &self.state;
         if let Some(i) = (0..s.n()).find(|&i| !(s.x[i].is_finite() && s.y[i].is_finite())) {
-            return Err(self.unstable(&format!(
-                "particle {} reached a non-finite position",
-                s.id[i]
-            )));
+            return Err(self.unstable(&format!("particle {} reached a non-finite position", s.id[i])));
         }
         let s = &mut self.state;
         if reorder {
             s.wrap_positions();
-            if let Some(order) =
-                spatial_order(&s.geometry(), &s.x, &s.y, s.max_contact_distance() + skin)
-            {
+            if let Some(order) = spatial_order(&s.geometry(), &s.x, &s.y, s.max_contact_distance() + skin) {
                 s.permute(&order);
             }
         }
         self.nl.set_skin(skin);
-        self.nl
-            .build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
+        self.nl.build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
         self.rebuild_due = false;
         Ok(())
     }
@@ -220,17 +216,7 @@ impl Rd {
             self.rebuild(true, self.params.skin)?;
         }
         let s = &self.state;
-        Ok(Self::eval(
-            &self.nl,
-            s,
-            &s.x,
-            &s.y,
-            s.gamma,
-            &mut self.fx,
-            &mut self.fy,
-            true,
-        )
-        .unwrap())
+        Ok(Self::eval(&self.nl, s, &s.x, &s.y, s.gamma, &mut self.fx, &mut self.fy, true).unwrap())
     }
 
     /// Largest squared non-affine displacement of (x, y) since the last list build.
@@ -240,10 +226,7 @@ impl Rd {
             .enumerate()
             .map(|(c, (x, y))| {
                 (0..x.len()).fold(0.0, |m, k| {
-                    max_nan(
-                        m,
-                        nl.displacement_sq(c * CHUNK + k, x[k], y[k], gamma_total),
-                    )
+                    max_nan(m, nl.displacement_sq(c * CHUNK + k, x[k], y[k], gamma_total))
                 })
             })
             .reduce(|| 0.0, max_nan)
@@ -258,10 +241,7 @@ impl Rd {
         if self.rebuild_due {
             // Far from equilibrium (a random start) one step can move a particle further
             // than half the default skin: widen the skin for such steps.
-            self.rebuild(
-                true,
-                self.params.skin.max(3.0 * self.last_step_displacement),
-            )?;
+            self.rebuild(true, self.params.skin.max(3.0 * self.last_step_displacement))?;
         }
         let (dt, gdot) = (self.params.dt, self.params.gdot);
         let obs = Self::eval(
@@ -288,16 +268,13 @@ impl Rd {
             // The predictor left the list's range: rebuild at the step's start positions
             // (no reorder: the scratch arrays must stay aligned) with a skin that covers
             // this step's displacement.
-            let skin = self
-                .params
-                .skin
-                .max(3.0 * step_displacement + dt * gdot * 10.0);
+            let skin = self.params.skin.max(3.0 * step_displacement + dt * gdot * 10.0);
             self.rebuild(false, skin)?;
             let moved = Self::max_displacement_sq(&self.nl, &self.xp, &self.yp, gamma_total_p);
             if !self.nl.is_valid(moved, gamma_total_p) {
-                return Err(self.unstable(
-                    "the predicted positions left the neighbour list's range right after a build",
-                ));
+                return Err(
+                    self.unstable("the predicted positions left the neighbour list's range right after a build")
+                );
             }
         }
         Self::eval(
@@ -315,8 +292,7 @@ impl Rd {
         self.state.gamma_total = gamma_total_p;
         self.state.remap_strain();
         self.steps += 1;
-        let moved =
-            Self::max_displacement_sq(&self.nl, &self.state.x, &self.state.y, gamma_total_p);
+        let moved = Self::max_displacement_sq(&self.nl, &self.state.x, &self.state.y, gamma_total_p);
         self.rebuild_due = !self.nl.is_valid(moved, gamma_total_p);
         Ok(obs)
     }
@@ -328,11 +304,7 @@ impl Rd {
         self.xp
             .par_chunks_mut(CHUNK)
             .zip(self.yp.par_chunks_mut(CHUNK))
-            .zip(
-                self.vx
-                    .par_chunks_mut(CHUNK)
-                    .zip(self.vy.par_chunks_mut(CHUNK)),
-            )
+            .zip(self.vx.par_chunks_mut(CHUNK).zip(self.vy.par_chunks_mut(CHUNK)))
             .enumerate()
             .map(|(c, ((xp, yp), (vx, vy)))| {
                 let mut max_f2: f64 = 0.0;

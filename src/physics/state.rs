@@ -28,19 +28,14 @@ pub struct State {
 /// Packing fraction -> box side, for the bidisperse 50:50 mixture: phi = (N/2) pi
 /// (0.5^2 + 0.7^2) / L^2.
 pub fn box_side(n: usize, phi: f64) -> f64 {
-    let area =
-        n as f64 / 2.0 * std::f64::consts::PI * (RADIUS_SMALL.powi(2) + RADIUS_LARGE.powi(2));
+    let area = n as f64 / 2.0 * std::f64::consts::PI * (RADIUS_SMALL.powi(2) + RADIUS_LARGE.powi(2));
     (area / phi).sqrt()
 }
 
 /// Radius of particle `id` of an N-particle bidisperse system: even ids small, odd large.
 /// A pure function of the id, so it is the same for every seed and every rerun.
 pub fn bidisperse_radius(id: usize) -> f64 {
-    if id % 2 == 0 {
-        RADIUS_SMALL
-    } else {
-        RADIUS_LARGE
-    }
+    if id % 2 == 0 { RADIUS_SMALL } else { RADIUS_LARGE }
 }
 
 /// Uniform random number in [0, 1) from the top 53 bits; written out here so that the
@@ -57,15 +52,10 @@ pub fn validate_n_phi(n: usize, phi: f64) -> Result<()> {
         ));
     }
     if n > u32::MAX as usize / 2 {
-        return Err(input_err!(
-            "n = {n}: at most {} particles are supported",
-            u32::MAX / 2
-        ));
+        return Err(input_err!("n = {n}: at most {} particles are supported", u32::MAX / 2));
     }
     if !(phi > 0.0 && phi < 1.0) {
-        return Err(input_err!(
-            "phi = {phi}: the packing fraction must lie in (0, 1)"
-        ));
+        return Err(input_err!("phi = {phi}: the packing fraction must lie in (0, 1)"));
     }
     Ok(())
 }
@@ -94,14 +84,7 @@ impl State {
     /// Errors: mismatched lengths, non-finite or non-positive values, fewer than 2
     /// particles, or a box too small for the interaction range (two images of one
     /// particle could both touch another).
-    pub fn new(
-        l: f64,
-        gamma: f64,
-        gamma_total: f64,
-        x: Vec<f64>,
-        y: Vec<f64>,
-        radius: Vec<f64>,
-    ) -> Result<State> {
+    pub fn new(l: f64, gamma: f64, gamma_total: f64, x: Vec<f64>, y: Vec<f64>, radius: Vec<f64>) -> Result<State> {
         let n = x.len();
         if y.len() != n || radius.len() != n {
             return Err(input_err!(
@@ -123,11 +106,7 @@ impl State {
             ));
         }
         if let Some(i) = (0..n).find(|&i| !(x[i].is_finite() && y[i].is_finite())) {
-            return Err(input_err!(
-                "particle {i}: position ({}, {}) is not finite",
-                x[i],
-                y[i]
-            ));
+            return Err(input_err!("particle {i}: position ({}, {}) is not finite", x[i], y[i]));
         }
         if let Some(i) = (0..n).find(|&i| !(radius[i].is_finite() && radius[i] > 0.0)) {
             return Err(input_err!(
@@ -247,10 +226,7 @@ mod tests {
 
     #[test]
     fn same_seed_same_state_other_seed_other_state() {
-        assert_eq!(
-            State::random(32, 0.8, 7).unwrap(),
-            State::random(32, 0.8, 7).unwrap()
-        );
+        assert_eq!(State::random(32, 0.8, 7).unwrap(), State::random(32, 0.8, 7).unwrap());
         assert_ne!(
             State::random(32, 0.8, 7).unwrap().x,
             State::random(32, 0.8, 8).unwrap().x
@@ -275,15 +251,7 @@ mod tests {
 
     #[test]
     fn tiny_box_is_rejected() {
-        let err = State::new(
-            2.5,
-            0.0,
-            0.0,
-            vec![0.0, 1.0],
-            vec![0.0, 1.0],
-            vec![0.7, 0.7],
-        )
-        .unwrap_err();
+        let err = State::new(2.5, 0.0, 0.0, vec![0.0, 1.0], vec![0.0, 1.0], vec![0.7, 0.7]).unwrap_err();
         assert!(err.to_string().contains("too small"), "{err}");
     }
 

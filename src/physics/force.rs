@@ -75,7 +75,12 @@ struct LaneSums {
 /// [`coincident_force`]).
 #[inline(always)]
 #[allow(dead_code)]
-fn pair_loop_scalar<const OBS: bool>(g: &LeesEdwards, p: &Particles, i: usize, nbrs: &[u32]) -> LaneSums {
+fn pair_loop_scalar<const OBS: bool, const WRAP: bool>(
+    g: &LeesEdwards,
+    p: &Particles,
+    i: usize,
+    nbrs: &[u32],
+) -> LaneSums {
     let (xi, yi, ri) = (p.x[i], p.y[i], p.radius[i]);
     let mut acc = LaneSums::default();
     for (k, &j) in nbrs.iter().enumerate() {
@@ -85,7 +90,11 @@ fn pair_loop_scalar<const OBS: bool>(g: &LeesEdwards, p: &Particles, i: usize, n
         // SAFETY: `check_sizes` ensured the list was built for arrays of this length, and a
         // list holds only slot indices below that length.
         let (xj, yj, rj) = unsafe { (*p.x.get_unchecked(j), *p.y.get_unchecked(j), *p.radius.get_unchecked(j)) };
-        let (dx, dy) = g.separation(xi, yi, xj, yj);
+        let (dx, dy) = if WRAP {
+            g.separation(xi, yi, xj, yj)
+        } else {
+            (xi - xj, yi - yj)
+        };
         let d = ri + rj;
         let r2 = dx * dx + dy * dy;
         let r = r2.sqrt();
@@ -111,7 +120,12 @@ fn pair_loop_scalar<const OBS: bool>(g: &LeesEdwards, p: &Particles, i: usize, n
 /// same IEEE operations in the same order as [`pair_loop_scalar`], hence the same bits.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn pair_loop_sse2<const OBS: bool>(g: &LeesEdwards, p: &Particles, i: usize, nbrs: &[u32]) -> LaneSums {
+fn pair_loop_sse2<const OBS: bool, const WRAP: bool>(
+    g: &LeesEdwards,
+    p: &Particles,
+    i: usize,
+    nbrs: &[u32],
+) -> LaneSums {
     use std::arch::x86_64::*;
     // SAFETY: SSE2 is always present on x86_64; loads are within bounds (see
     // `check_sizes`), and stores go to local arrays.
@@ -144,13 +158,17 @@ fn pair_loop_sse2<const OBS: bool>(g: &LeesEdwards, p: &Particles, i: usize, nbr
             } else {
                 _mm_castsi128_pd(_mm_set1_epi64x(-1))
             };
-            // Lees-Edwards minimum image, as LeesEdwards::separation.
-            let dy0 = _mm_sub_pd(yi, yj);
-            let rows = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dy0, inv_l), magic), magic);
-            let dy = _mm_sub_pd(dy0, _mm_mul_pd(rows, l));
-            let dx0 = _mm_sub_pd(_mm_sub_pd(xi, xj), _mm_mul_pd(rows, shift));
-            let cols = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dx0, inv_l), magic), magic);
-            let dx = _mm_sub_pd(dx0, _mm_mul_pd(cols, l));
+            let (dx, dy) = if WRAP {
+                // Lees-Edwards minimum image, as LeesEdwards::separation.
+                let dy0 = _mm_sub_pd(yi, yj);
+                let rows = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dy0, inv_l), magic), magic);
+                let dy = _mm_sub_pd(dy0, _mm_mul_pd(rows, l));
+                let dx0 = _mm_sub_pd(_mm_sub_pd(xi, xj), _mm_mul_pd(rows, shift));
+                let cols = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dx0, inv_l), magic), magic);
+                (_mm_sub_pd(dx0, _mm_mul_pd(cols, l)), dy)
+            } else {
+                (_mm_sub_pd(xi, xj), _mm_sub_pd(yi, yj))
+            };
             let d = _mm_add_pd(ri, rj);
             let r2 = _mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy));
             let r = _mm_sqrt_pd(r2);
@@ -188,11 +206,22 @@ fn pair_loop_sse2<const OBS: bool>(g: &LeesEdwards, p: &Particles, i: usize, nbr
 
 /// Force on particle i from its listed neighbours, and (if OBS) its share of the sums.
 #[inline(always)]
-fn particle_force<const OBS: bool>(i: usize, g: &LeesEdwards, p: &Particles, nbrs: &[u32]) -> (f64, f64, Sums) {
+fn particle_force<const OBS: bool>(i: usize, g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> (f64, f64, Sums) {
+    let nbrs = nl.neighbors(i);
+    // Without images the minimum-image arithmetic subtracts exact zeros: skipping it
+    // gives the same bits, faster.
     #[cfg(target_arch = "x86_64")]
-    let acc = pair_loop_sse2::<OBS>(g, p, i, nbrs);
+    let acc = if nl.is_interior(i) {
+        pair_loop_sse2::<OBS, false>(g, p, i, nbrs)
+    } else {
+        pair_loop_sse2::<OBS, true>(g, p, i, nbrs)
+    };
     #[cfg(not(target_arch = "x86_64"))]
-    let acc = pair_loop_scalar::<OBS>(g, p, i, nbrs);
+    let acc = if nl.is_interior(i) {
+        pair_loop_scalar::<OBS, false>(g, p, i, nbrs)
+    } else {
+        pair_loop_scalar::<OBS, true>(g, p, i, nbrs)
+    };
     let mut fx = acc.fx[0] + acc.fx[1];
     let fy = acc.fy[0] + acc.fy[1];
     if acc.coincident {
@@ -253,7 +282,7 @@ fn chunk_forces<const OBS: bool>(
     let mut sums = Sums::default();
     for (k, (fxi, fyi)) in fx.iter_mut().zip(fy.iter_mut()).enumerate() {
         let i = c * CHUNK + k;
-        let (ax, ay, s) = particle_force::<OBS>(i, g, p, nl.neighbors(i));
+        let (ax, ay, s) = particle_force::<OBS>(i, g, p, nl);
         *fxi = ax;
         *fyi = ay;
         if OBS {
@@ -334,15 +363,26 @@ mod tests {
                 id: &s.id,
             };
             let bits = |a: LaneSums| [a.fx, a.fy, a.energy, a.virial, a.stress_xy].map(|v| v.map(f64::to_bits));
-            let mut odd = 0;
+            let (mut odd, mut interior) = (0, 0);
             for i in 0..s.n() {
-                let a = pair_loop_scalar::<true>(&g, &p, i, nl.neighbors(i));
-                let b = pair_loop_sse2::<true>(&g, &p, i, nl.neighbors(i));
+                let a = pair_loop_scalar::<true, true>(&g, &p, i, nl.neighbors(i));
+                let b = pair_loop_sse2::<true, true>(&g, &p, i, nl.neighbors(i));
                 assert_eq!(bits(a), bits(b), "particle {i}");
                 assert_eq!(a.coincident, b.coincident);
+                if nl.is_interior(i) {
+                    interior += 1;
+                    let c = pair_loop_scalar::<true, false>(&g, &p, i, nl.neighbors(i));
+                    let d = pair_loop_sse2::<true, false>(&g, &p, i, nl.neighbors(i));
+                    assert_eq!(bits(a), bits(c), "particle {i}: skipping images changed the bits");
+                    assert_eq!(bits(a), bits(d), "particle {i}: skipping images changed the bits");
+                }
                 odd += nl.neighbors(i).len() % 2;
             }
             assert!(odd > 10, "exercise odd list lengths");
+            assert!(
+                interior > 100 && interior < s.n(),
+                "exercise both loops: {interior} interior"
+            );
         }
     }
 }

@@ -22,6 +22,9 @@ pub struct NeighborList {
     /// CSR: the neighbours of i are nbr[start[i]..start[i+1]].
     start: Vec<u32>,
     nbr: Vec<u32>,
+    /// interior[i]: no neighbour of i is reached through a periodic image, so the force loop
+    /// may skip the minimum-image arithmetic (it would subtract exact zeros).
+    interior: Vec<bool>,
     x_ref: Vec<f64>,
     y_ref: Vec<f64>,
     gamma_total_ref: f64,
@@ -115,6 +118,12 @@ impl NeighborList {
         &self.nbr[self.start[i] as usize..self.start[i + 1] as usize]
     }
 
+    /// Whether particle i reaches all its neighbours without a periodic image.
+    #[inline(always)]
+    pub fn is_interior(&self, i: usize) -> bool {
+        self.interior[i]
+    }
+
     /// Number of particles the list was built for (0 before the first build).
     pub fn particles(&self) -> usize {
         self.start.len().saturating_sub(1)
@@ -131,7 +140,9 @@ impl NeighborList {
 
     /// Heap bytes held by the list (for the memory report).
     pub fn heap_bytes(&self) -> usize {
-        4 * (self.start.capacity() + self.nbr.capacity()) + 8 * (self.x_ref.capacity() + self.y_ref.capacity())
+        4 * (self.start.capacity() + self.nbr.capacity())
+            + self.interior.capacity()
+            + 8 * (self.x_ref.capacity() + self.y_ref.capacity())
     }
 
     /// Builds the list for positions (x, y) at strain `g.gamma` (which must lie in
@@ -147,10 +158,17 @@ impl NeighborList {
             let rc = radius[i] + radius[j] + skin;
             dx * dx + dy * dy < rc * rc
         };
-        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BUILD_CHUNK))
+        // Raw coordinate differences of a listed pair change by less than the skin until the
+        // next build (positions are not wrapped in between); below L/4 they stay far from
+        // the L/2 where the nearest image would switch.
+        let quarter = 0.25 * g.l;
+        let may_skip_images = quarter > 2.0 * (self.cutoff() + skin);
+        let direct = |i: usize, j: usize| (x[i] - x[j]).abs() < quarter && (y[i] - y[j]).abs() < quarter;
+        let chunks: Vec<(Vec<u32>, Vec<u32>, Vec<bool>)> = (0..n.div_ceil(BUILD_CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut counts = Vec::with_capacity(BUILD_CHUNK);
+                let mut interior = Vec::with_capacity(BUILD_CHUNK);
                 let mut list = Vec::with_capacity(BUILD_CHUNK * 12);
                 for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
                     let before = list.len();
@@ -177,14 +195,17 @@ impl NeighborList {
                     // Ascending j: a fixed order, and neighbours close in memory come together.
                     list[before..].sort_unstable();
                     counts.push((list.len() - before) as u32);
+                    interior.push(may_skip_images && list[before..].iter().all(|&j| direct(i, j as usize)));
                 }
-                (counts, list)
+                (counts, list, interior)
             })
             .collect();
         self.start.clear();
         self.start.push(0);
         self.nbr.clear();
-        for (counts, list) in chunks {
+        self.interior.clear();
+        for (counts, list, interior) in chunks {
+            self.interior.extend_from_slice(&interior);
             for c in counts {
                 let last = *self.start.last().unwrap();
                 self.start.push(last + c);

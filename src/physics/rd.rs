@@ -80,9 +80,33 @@ pub struct Rd {
 /// has left its stable range: soft contact forces alone move disks far less.
 pub const MAX_STEP_DISPLACEMENT: f64 = 1.0;
 
-/// NaN-propagating maximum: a NaN anywhere must fail the validity check, not vanish.
-fn max_nan(a: f64, b: f64) -> f64 {
-    if a.is_nan() || b.is_nan() { f64::NAN } else { a.max(b) }
+/// Running maximum that remembers any NaN or infinity it saw (a plain max drops NaN, and
+/// a NaN must fail the validity checks, not vanish). Branch-free, so the update loops
+/// that carry it stay tight.
+#[derive(Clone, Copy, Default)]
+struct Largest {
+    max: f64,
+    /// 0 while every value was finite; NaN after a NaN or infinity (v * 0).
+    poison: f64,
+}
+
+impl Largest {
+    #[inline(always)]
+    fn see(&mut self, v: f64) {
+        self.max = if v > self.max { v } else { self.max };
+        self.poison += v * 0.0;
+    }
+
+    fn merge(self, o: Largest) -> Largest {
+        Largest {
+            max: self.max.max(o.max),
+            poison: self.poison + o.poison,
+        }
+    }
+
+    fn value(self) -> f64 {
+        self.max + self.poison
+    }
 }
 
 impl Rd {
@@ -225,11 +249,14 @@ impl Rd {
             .zip(y.par_chunks(CHUNK))
             .enumerate()
             .map(|(c, (x, y))| {
-                (0..x.len()).fold(0.0, |m, k| {
-                    max_nan(m, nl.displacement_sq(c * CHUNK + k, x[k], y[k], gamma_total))
-                })
+                let mut m = Largest::default();
+                for k in 0..x.len() {
+                    m.see(nl.displacement_sq(c * CHUNK + k, x[k], y[k], gamma_total));
+                }
+                m
             })
-            .reduce(|| 0.0, max_nan)
+            .reduce(Largest::default, Largest::merge)
+            .value()
     }
 
     /// One Heun step. With `record`, returns the observables of the state at the start of
@@ -256,14 +283,14 @@ impl Rd {
         );
         let gamma_p = self.state.gamma + dt * gdot;
         let gamma_total_p = self.state.gamma_total + dt * gdot;
-        let step_displacement = dt * self.predict(dt, gdot).sqrt() / K_D;
+        let (max_f2, moved) = self.predict(dt, gdot, gamma_total_p);
+        let step_displacement = dt * max_f2.sqrt() / K_D;
         if !(step_displacement <= MAX_STEP_DISPLACEMENT) {
             return Err(self.unstable(&format!(
                 "a particle moved {step_displacement:.3} small diameters in one step"
             )));
         }
         self.last_step_displacement = step_displacement;
-        let moved = Self::max_displacement_sq(&self.nl, &self.xp, &self.yp, gamma_total_p);
         if !self.nl.is_valid(moved, gamma_total_p) {
             // The predictor left the list's range: rebuild at the step's start positions
             // (no reorder: the scratch arrays must stay aligned) with a skin that covers
@@ -287,54 +314,63 @@ impl Rd {
             &mut self.fy,
             false,
         );
-        self.correct(dt, gdot);
+        let moved = self.correct(dt, gdot, gamma_total_p);
         self.state.gamma = gamma_p;
         self.state.gamma_total = gamma_total_p;
         self.state.remap_strain();
         self.steps += 1;
-        let moved = Self::max_displacement_sq(&self.nl, &self.state.x, &self.state.y, gamma_total_p);
         self.rebuild_due = !self.nl.is_valid(moved, gamma_total_p);
         Ok(obs)
     }
 
-    /// Predictor: v0 = f(r)/k_d + gdot y xhat, r_p = r + dt v0. Returns max |f|^2.
-    fn predict(&mut self, dt: f64, gdot: f64) -> f64 {
+    /// Predictor: v0 = f(r)/k_d + gdot y xhat, r_p = r + dt v0. Returns max |f|^2 and the
+    /// largest squared list displacement of r_p (at accumulated strain `gamma_total_p`).
+    fn predict(&mut self, dt: f64, gdot: f64, gamma_total_p: f64) -> (f64, f64) {
         let s = &self.state;
-        let (x, y, fx, fy) = (&s.x, &s.y, &self.fx, &self.fy);
-        self.xp
+        let (x, y, fx, fy, nl) = (&s.x, &s.y, &self.fx, &self.fy, &self.nl);
+        let (f2, moved) = self
+            .xp
             .par_chunks_mut(CHUNK)
             .zip(self.yp.par_chunks_mut(CHUNK))
             .zip(self.vx.par_chunks_mut(CHUNK).zip(self.vy.par_chunks_mut(CHUNK)))
             .enumerate()
             .map(|(c, ((xp, yp), (vx, vy)))| {
-                let mut max_f2: f64 = 0.0;
+                let (mut f2, mut moved) = (Largest::default(), Largest::default());
                 for k in 0..xp.len() {
                     let i = c * CHUNK + k;
                     vx[k] = fx[i] / K_D + gdot * y[i];
                     vy[k] = fy[i] / K_D;
                     xp[k] = x[i] + dt * vx[k];
                     yp[k] = y[i] + dt * vy[k];
-                    max_f2 = max_nan(max_f2, fx[i] * fx[i] + fy[i] * fy[i]);
+                    f2.see(fx[i] * fx[i] + fy[i] * fy[i]);
+                    moved.see(nl.displacement_sq(i, xp[k], yp[k], gamma_total_p));
                 }
-                max_f2
+                (f2, moved)
             })
-            .reduce(|| 0.0, max_nan)
+            .reduce(Default::default, |a, b| (a.0.merge(b.0), a.1.merge(b.1)));
+        (f2.value(), moved.value())
     }
 
     /// Corrector: r += dt/2 (v0 + v_p), with v_p from the forces at the predicted point.
-    fn correct(&mut self, dt: f64, gdot: f64) {
+    /// Returns the largest squared list displacement of the new positions.
+    fn correct(&mut self, dt: f64, gdot: f64, gamma_total: f64) -> f64 {
         let half = 0.5 * dt;
-        let (yp, fx, fy, vx, vy) = (&self.yp, &self.fx, &self.fy, &self.vx, &self.vy);
+        let (yp, fx, fy, vx, vy, nl) = (&self.yp, &self.fx, &self.fy, &self.vx, &self.vy, &self.nl);
         let s = &mut self.state;
         s.x.par_chunks_mut(CHUNK)
             .zip(s.y.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(|(c, (x, y))| {
+            .map(|(c, (x, y))| {
+                let mut moved = Largest::default();
                 for k in 0..x.len() {
                     let i = c * CHUNK + k;
                     x[k] += half * (vx[i] + (fx[i] / K_D + gdot * yp[i]));
                     y[k] += half * (vy[i] + fy[i] / K_D);
+                    moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total));
                 }
-            });
+                moved
+            })
+            .reduce(Largest::default, Largest::merge)
+            .value()
     }
 }

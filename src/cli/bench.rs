@@ -36,6 +36,9 @@ pub struct Args {
     /// Particle-steps to time per row (the step count is this over N, at least 20).
     #[arg(long, default_value_t = 4e7)]
     work: f64,
+    /// Neighbour-list skin.
+    #[arg(long, default_value_t = DEFAULT_SKIN)]
+    skin: f64,
     /// Print a JSON array, one object per row.
     #[arg(long)]
     json: bool,
@@ -79,7 +82,7 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
     let params = RdParams {
         gdot: args.gdot,
         dt: DEFAULT_DT,
-        skin: DEFAULT_SKIN,
+        skin: args.skin,
     };
     let warm = with_threads(None, || -> Result<State> {
         let mut sim = Rd::new(State::random(n, args.phi, 1)?, params)?;

@@ -34,20 +34,32 @@ pub struct Observables {
     pub shear_stress: f64,
 }
 
-/// Per-chunk sums over the full list (each pair counted twice).
+/// Per-chunk sums over the full list (each pair counted twice). Combine the chunks' sums
+/// with [`Sums::add`] in chunk order, then [`Sums::observables`].
 #[derive(Clone, Copy, Default)]
-struct Sums {
+pub struct Sums {
     energy: f64,
     virial: f64,
     stress_xy: f64,
 }
 
 impl Sums {
-    fn add(self, o: Sums) -> Sums {
+    pub fn add(self, o: Sums) -> Sums {
         Sums {
             energy: self.energy + o.energy,
             virial: self.virial + o.virial,
             stress_xy: self.stress_xy + o.stress_xy,
+        }
+    }
+
+    /// E, p and sigma from the sums over all particles, in a box of side `l`.
+    pub fn observables(self, l: f64) -> Observables {
+        let area = l * l;
+        // The full list counts every pair twice.
+        Observables {
+            energy: 0.5 * self.energy,
+            pressure: 0.5 * self.virial / (2.0 * area),
+            shear_stress: -0.5 * self.stress_xy / area,
         }
     }
 }
@@ -148,16 +160,7 @@ fn pair_loop_sse2<const OBS: bool, const WRAP: bool>(
         let (mut fx, mut fy) = (zero, zero);
         let (mut en, mut vir, mut sxy) = (zero, zero, zero);
         let mut coincident = zero;
-        let mut k = 0;
-        while k < nbrs.len() {
-            // An odd last entry runs in lane 0; lane 1 repeats it and is masked to zero.
-            let last = k + 1 == nbrs.len();
-            let (xj, yj, rj) = load(nbrs[k], if last { nbrs[k] } else { nbrs[k + 1] });
-            let mask = if last {
-                _mm_castsi128_pd(_mm_set_epi64x(0, -1))
-            } else {
-                _mm_castsi128_pd(_mm_set1_epi64x(-1))
-            };
+        let mut add_pairs = |xj: __m128d, yj: __m128d, rj: __m128d, mask: __m128d| {
             let (dx, dy) = if WRAP {
                 // Lees-Edwards minimum image, as LeesEdwards::separation.
                 let dy0 = _mm_sub_pd(yi, yj);
@@ -186,7 +189,18 @@ fn pair_loop_sse2<const OBS: bool, const WRAP: bool>(
                 vir = _mm_add_pd(vir, _mm_mul_pd(coef, r2));
                 sxy = _mm_add_pd(sxy, _mm_mul_pd(coef, _mm_mul_pd(dx, dy)));
             }
+        };
+        // Full pairs of entries; an odd last entry runs in lane 0 with lane 1 masked off.
+        let ones = _mm_castsi128_pd(_mm_set1_epi64x(-1));
+        let mut k = 0;
+        while k + 1 < nbrs.len() {
+            let (xj, yj, rj) = load(nbrs[k], nbrs[k + 1]);
+            add_pairs(xj, yj, rj, ones);
             k += 2;
+        }
+        if k < nbrs.len() {
+            let (xj, yj, rj) = load(nbrs[k], nbrs[k]);
+            add_pairs(xj, yj, rj, _mm_castsi128_pd(_mm_set_epi64x(0, -1)));
         }
         let lanes = |v: __m128d| {
             let mut a = [0.0; 2];
@@ -257,21 +271,19 @@ fn coincident_force(i: usize, g: &LeesEdwards, p: &Particles, nbrs: &[u32]) -> f
 
 /// The list must index exactly these particles (this is what makes the unchecked loads in
 /// the force loop sound).
-fn check_sizes(p: &Particles, nl: &NeighborList, fx: &[f64], fy: &[f64]) {
+fn check_sizes(p: &Particles, nl: &NeighborList) {
     let n = p.x.len();
     assert!(
-        p.y.len() == n
-            && p.radius.len() == n
-            && p.id.len() == n
-            && fx.len() == n
-            && fy.len() == n
-            && nl.particles() == n,
+        p.y.len() == n && p.radius.len() == n && p.id.len() == n && nl.particles() == n,
         "force arrays and neighbour list disagree in length"
     );
 }
 
-#[inline(never)]
-fn chunk_forces<const OBS: bool>(
+/// Forces on the particles of chunk `c` (slots c*CHUNK ..), into `fx`, `fy` (one entry
+/// per particle of the chunk), and with OBS the chunk's sums for the observables.
+/// Callers fuse their per-particle updates after it, chunk by chunk, while the forces are
+/// still in cache.
+pub fn chunk_forces<const OBS: bool>(
     c: usize,
     g: &LeesEdwards,
     p: &Particles,
@@ -279,6 +291,11 @@ fn chunk_forces<const OBS: bool>(
     fx: &mut [f64],
     fy: &mut [f64],
 ) -> Sums {
+    check_sizes(p, nl);
+    assert!(
+        fx.len() == fy.len() && c * CHUNK + fx.len() <= p.x.len(),
+        "chunk {c} out of range"
+    );
     let mut sums = Sums::default();
     for (k, (fxi, fyi)) in fx.iter_mut().zip(fy.iter_mut()).enumerate() {
         let i = c * CHUNK + k;
@@ -294,7 +311,7 @@ fn chunk_forces<const OBS: bool>(
 
 /// Forces alone: what the step loop computes on steps that record nothing.
 pub fn forces(g: &LeesEdwards, p: &Particles, nl: &NeighborList, fx: &mut [f64], fy: &mut [f64]) {
-    check_sizes(p, nl, fx, fy);
+    assert!(fx.len() == p.x.len() && fy.len() == p.x.len(), "one force per particle");
     fx.par_chunks_mut(CHUNK)
         .zip(fy.par_chunks_mut(CHUNK))
         .enumerate()
@@ -311,21 +328,14 @@ pub fn forces_and_observables(
     fx: &mut [f64],
     fy: &mut [f64],
 ) -> Observables {
-    check_sizes(p, nl, fx, fy);
+    assert!(fx.len() == p.x.len() && fy.len() == p.x.len(), "one force per particle");
     let partial: Vec<Sums> = fx
         .par_chunks_mut(CHUNK)
         .zip(fy.par_chunks_mut(CHUNK))
         .enumerate()
         .map(|(c, (fx, fy))| chunk_forces::<true>(c, g, p, nl, fx, fy))
         .collect();
-    let total = partial.into_iter().fold(Sums::default(), Sums::add);
-    let area = g.l * g.l;
-    // The full list counts every pair twice.
-    Observables {
-        energy: 0.5 * total.energy,
-        pressure: 0.5 * total.virial / (2.0 * area),
-        shear_stress: -0.5 * total.stress_xy / area,
-    }
+    partial.into_iter().fold(Sums::default(), Sums::add).observables(g.l)
 }
 
 /// sum_i |f_i|^2, reduced in fixed chunks (the dissipated power of RD, times k_d).

@@ -4,7 +4,7 @@
 //! In the box frame the rate is dr_i/dt = f_i / k_d + gdot y_i xhat and dgamma/dt = gdot;
 //! this is the spec's sheared-coordinate equation written for r = (x + gamma y, y).
 
-use super::force::{self, CHUNK, Observables, Particles};
+use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces, forces_and_observables};
 use super::geometry::LeesEdwards;
 use super::neighbor::{NeighborList, spatial_order};
 use super::{K_D, State};
@@ -60,14 +60,18 @@ impl RdParams {
 }
 
 /// An RD run: the state plus the integrator's scratch arrays and neighbour list.
+///
+/// A Heun step is two fused passes, each computing one chunk's forces into a small local
+/// buffer and updating that chunk's particles at once: (1) predictor, from r into v0 and
+/// r_p; (2) corrector, from r_p into r (in place: pass 2 reads neighbours from r_p only).
 pub struct Rd {
     state: State,
     params: RdParams,
     nl: NeighborList,
-    fx: Vec<f64>,
-    fy: Vec<f64>,
+    /// Velocity at the start of the step (after [`Rd::observe`]: the forces).
     vx: Vec<f64>,
     vy: Vec<f64>,
+    /// Predicted positions.
     xp: Vec<f64>,
     yp: Vec<f64>,
     steps: u64,
@@ -86,26 +90,45 @@ pub const MAX_STEP_DISPLACEMENT: f64 = 1.0;
 #[derive(Clone, Copy, Default)]
 struct Largest {
     max: f64,
-    /// 0 while every value was finite; NaN after a NaN or infinity (v * 0).
-    poison: f64,
+    /// Some value was NaN or infinite.
+    bad: bool,
 }
 
 impl Largest {
     #[inline(always)]
     fn see(&mut self, v: f64) {
         self.max = if v > self.max { v } else { self.max };
-        self.poison += v * 0.0;
+        self.bad |= !(v < f64::INFINITY);
     }
 
     fn merge(self, o: Largest) -> Largest {
         Largest {
             max: self.max.max(o.max),
-            poison: self.poison + o.poison,
+            bad: self.bad | o.bad,
         }
     }
 
     fn value(self) -> f64 {
-        self.max + self.poison
+        if self.bad { f64::NAN } else { self.max }
+    }
+}
+
+/// What a predictor pass reports: observables (if recorded), max |f|^2, and the largest
+/// squared list displacement of the predicted positions.
+#[derive(Clone, Copy, Default)]
+struct Predicted {
+    sums: Sums,
+    force_sq: Largest,
+    moved: Largest,
+}
+
+impl Predicted {
+    fn merge(self, o: Predicted) -> Predicted {
+        Predicted {
+            sums: self.sums.add(o.sums),
+            force_sq: self.force_sq.merge(o.force_sq),
+            moved: self.moved.merge(o.moved),
+        }
     }
 }
 
@@ -118,8 +141,6 @@ impl Rd {
             state,
             params,
             nl: NeighborList::new(params.skin),
-            fx: vec![0.0; n],
-            fy: vec![0.0; n],
             vx: vec![0.0; n],
             vy: vec![0.0; n],
             xp: vec![0.0; n],
@@ -166,7 +187,7 @@ impl Rd {
     pub fn heap_bytes(&self) -> usize {
         let s = &self.state;
         let state = 8 * (s.x.capacity() + s.y.capacity() + s.radius.capacity()) + 4 * s.id.capacity();
-        let scratch = 8 * (self.fx.capacity() * 6);
+        let scratch = 8 * (self.vx.capacity() + self.vy.capacity() + self.xp.capacity() + self.yp.capacity());
         state + scratch + self.nl.heap_bytes()
     }
 
@@ -175,9 +196,9 @@ impl Rd {
         &self.nl
     }
 
-    /// Forces at the current state (valid after [`Rd::observe`]).
+    /// Forces at the current state, per slot (valid right after [`Rd::observe`]).
     pub fn forces(&self) -> (&[f64], &[f64]) {
-        (&self.fx, &self.fy)
+        (&self.vx, &self.vy)
     }
 
     /// Rebuilds the neighbour list at the current positions. With `reorder`, first wraps
@@ -208,39 +229,25 @@ impl Rd {
         ))
     }
 
-    /// Forces (and optionally observables) at positions (x, y) and strain gamma.
-    fn eval(
-        nl: &NeighborList,
-        s: &State,
-        x: &[f64],
-        y: &[f64],
-        gamma: f64,
-        fx: &mut [f64],
-        fy: &mut [f64],
-        record: bool,
-    ) -> Option<Observables> {
-        let g = LeesEdwards::new(s.l, gamma);
-        let p = Particles {
-            x,
-            y,
-            radius: &s.radius,
-            id: &s.id,
-        };
-        if record {
-            Some(force::forces_and_observables(&g, &p, nl, fx, fy))
-        } else {
-            force::forces(&g, &p, nl, fx, fy);
-            None
-        }
-    }
-
-    /// Observables of the current state (and the forces, see [`Rd::forces`]).
+    /// Observables of the current state; its forces are left in [`Rd::forces`].
     pub fn observe(&mut self) -> Result<Observables> {
         if self.rebuild_due {
             self.rebuild(true, self.params.skin)?;
         }
         let s = &self.state;
-        Ok(Self::eval(&self.nl, s, &s.x, &s.y, s.gamma, &mut self.fx, &mut self.fy, true).unwrap())
+        let p = Particles {
+            x: &s.x,
+            y: &s.y,
+            radius: &s.radius,
+            id: &s.id,
+        };
+        Ok(forces_and_observables(
+            &s.geometry(),
+            &p,
+            &self.nl,
+            &mut self.vx,
+            &mut self.vy,
+        ))
     }
 
     /// Largest squared non-affine displacement of (x, y) since the last list build.
@@ -271,27 +278,21 @@ impl Rd {
             self.rebuild(true, self.params.skin.max(3.0 * self.last_step_displacement))?;
         }
         let (dt, gdot) = (self.params.dt, self.params.gdot);
-        let obs = Self::eval(
-            &self.nl,
-            &self.state,
-            &self.state.x,
-            &self.state.y,
-            self.state.gamma,
-            &mut self.fx,
-            &mut self.fy,
-            record,
-        );
         let gamma_p = self.state.gamma + dt * gdot;
         let gamma_total_p = self.state.gamma_total + dt * gdot;
-        let (max_f2, moved) = self.predict(dt, gdot, gamma_total_p);
-        let step_displacement = dt * max_f2.sqrt() / K_D;
+        let pred = if record {
+            self.predict::<true>(gamma_total_p)
+        } else {
+            self.predict::<false>(gamma_total_p)
+        };
+        let step_displacement = dt * pred.force_sq.value().sqrt() / K_D;
         if !(step_displacement <= MAX_STEP_DISPLACEMENT) {
             return Err(self.unstable(&format!(
                 "a particle moved {step_displacement:.3} small diameters in one step"
             )));
         }
         self.last_step_displacement = step_displacement;
-        if !self.nl.is_valid(moved, gamma_total_p) {
+        if !self.nl.is_valid(pred.moved.value(), gamma_total_p) {
             // The predictor left the list's range: rebuild at the step's start positions
             // (no reorder: the scratch arrays must stay aligned) with a skin that covers
             // this step's displacement.
@@ -304,69 +305,82 @@ impl Rd {
                 );
             }
         }
-        Self::eval(
-            &self.nl,
-            &self.state,
-            &self.xp,
-            &self.yp,
-            gamma_p,
-            &mut self.fx,
-            &mut self.fy,
-            false,
-        );
-        let moved = self.correct(dt, gdot, gamma_total_p);
+        let moved = self.correct(gamma_p, gamma_total_p);
         self.state.gamma = gamma_p;
         self.state.gamma_total = gamma_total_p;
         self.state.remap_strain();
         self.steps += 1;
         self.rebuild_due = !self.nl.is_valid(moved, gamma_total_p);
-        Ok(obs)
+        Ok(record.then(|| pred.sums.observables(self.state.l)))
     }
 
-    /// Predictor: v0 = f(r)/k_d + gdot y xhat, r_p = r + dt v0. Returns max |f|^2 and the
-    /// largest squared list displacement of r_p (at accumulated strain `gamma_total_p`).
-    fn predict(&mut self, dt: f64, gdot: f64, gamma_total_p: f64) -> (f64, f64) {
+    /// Pass 1, predictor: forces f at r, v0 = f/k_d + gdot y xhat, r_p = r + dt v0.
+    fn predict<const OBS: bool>(&mut self, gamma_total_p: f64) -> Predicted {
+        let (dt, gdot) = (self.params.dt, self.params.gdot);
         let s = &self.state;
-        let (x, y, fx, fy, nl) = (&s.x, &s.y, &self.fx, &self.fy, &self.nl);
-        let (f2, moved) = self
-            .xp
+        let g = s.geometry();
+        let p = Particles {
+            x: &s.x,
+            y: &s.y,
+            radius: &s.radius,
+            id: &s.id,
+        };
+        let nl = &self.nl;
+        self.xp
             .par_chunks_mut(CHUNK)
             .zip(self.yp.par_chunks_mut(CHUNK))
             .zip(self.vx.par_chunks_mut(CHUNK).zip(self.vy.par_chunks_mut(CHUNK)))
             .enumerate()
             .map(|(c, ((xp, yp), (vx, vy)))| {
-                let (mut f2, mut moved) = (Largest::default(), Largest::default());
-                for k in 0..xp.len() {
+                let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+                let len = xp.len();
+                let sums = chunk_forces::<OBS>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
+                let mut out = Predicted {
+                    sums,
+                    ..Default::default()
+                };
+                for k in 0..len {
                     let i = c * CHUNK + k;
-                    vx[k] = fx[i] / K_D + gdot * y[i];
-                    vy[k] = fy[i] / K_D;
-                    xp[k] = x[i] + dt * vx[k];
-                    yp[k] = y[i] + dt * vy[k];
-                    f2.see(fx[i] * fx[i] + fy[i] * fy[i]);
-                    moved.see(nl.displacement_sq(i, xp[k], yp[k], gamma_total_p));
+                    vx[k] = fx[k] / K_D + gdot * p.y[i];
+                    vy[k] = fy[k] / K_D;
+                    xp[k] = p.x[i] + dt * vx[k];
+                    yp[k] = p.y[i] + dt * vy[k];
+                    out.force_sq.see(fx[k] * fx[k] + fy[k] * fy[k]);
+                    out.moved.see(nl.displacement_sq(i, xp[k], yp[k], gamma_total_p));
                 }
-                (f2, moved)
+                out
             })
-            .reduce(Default::default, |a, b| (a.0.merge(b.0), a.1.merge(b.1)));
-        (f2.value(), moved.value())
+            .reduce(Predicted::default, Predicted::merge)
     }
 
-    /// Corrector: r += dt/2 (v0 + v_p), with v_p from the forces at the predicted point.
+    /// Pass 2, corrector: forces f_p at r_p (strain gamma_p), r += dt/2 (v0 + v_p).
     /// Returns the largest squared list displacement of the new positions.
-    fn correct(&mut self, dt: f64, gdot: f64, gamma_total: f64) -> f64 {
-        let half = 0.5 * dt;
-        let (yp, fx, fy, vx, vy, nl) = (&self.yp, &self.fx, &self.fy, &self.vx, &self.vy, &self.nl);
-        let s = &mut self.state;
-        s.x.par_chunks_mut(CHUNK)
-            .zip(s.y.par_chunks_mut(CHUNK))
+    fn correct(&mut self, gamma_p: f64, gamma_total_p: f64) -> f64 {
+        let (half, gdot) = (0.5 * self.params.dt, self.params.gdot);
+        let State {
+            l, x, y, radius, id, ..
+        } = &mut self.state;
+        let g = LeesEdwards::new(*l, gamma_p);
+        let p = Particles {
+            x: &self.xp,
+            y: &self.yp,
+            radius,
+            id,
+        };
+        let (vx, vy, nl) = (&self.vx, &self.vy, &self.nl);
+        x.par_chunks_mut(CHUNK)
+            .zip(y.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(c, (x, y))| {
+                let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+                let len = x.len();
+                chunk_forces::<false>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
                 let mut moved = Largest::default();
-                for k in 0..x.len() {
+                for k in 0..len {
                     let i = c * CHUNK + k;
-                    x[k] += half * (vx[i] + (fx[i] / K_D + gdot * yp[i]));
-                    y[k] += half * (vy[i] + fy[i] / K_D);
-                    moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total));
+                    x[k] += half * (vx[i] + (fx[k] / K_D + gdot * p.y[i]));
+                    y[k] += half * (vy[i] + fy[k] / K_D);
+                    moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total_p));
                 }
                 moved
             })

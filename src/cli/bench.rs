@@ -59,6 +59,9 @@ pub struct Row {
     pub bytes_per_particle: f64,
     #[serde(default)]
     pub neighbors_per_particle: f64,
+    /// Fraction of the timed wall time spent building neighbour lists.
+    #[serde(default)]
+    pub build_fraction: f64,
     #[serde(default)]
     pub ratio_to_baseline: Option<f64>,
 }
@@ -97,7 +100,7 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
         let row = with_threads(Some(threads), || -> Result<Row> {
             let mut sim = Rd::new(warm.clone(), params)?;
             sim.step(false)?; // first list build, outside the timing
-            let builds0 = sim.list_builds();
+            let (builds0, build_s0) = (sim.list_builds(), sim.build_seconds());
             let start = Instant::now();
             for _ in 0..steps {
                 sim.step(false)?;
@@ -113,6 +116,7 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
                 rebuilds_per_1000_steps: 1000.0 * (sim.list_builds() - builds0) as f64 / steps as f64,
                 bytes_per_particle: 0.0,
                 neighbors_per_particle: sim.neighbors_per_particle(),
+                build_fraction: (sim.build_seconds() - build_s0) / seconds,
                 ratio_to_baseline: None,
             })
         })??;
@@ -123,6 +127,46 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
         r.bytes_per_particle = (peak - rss0).max(0.0) / n as f64;
     }
     Ok(rows)
+}
+
+const TABLE_HEADER: [&str; 10] = [
+    "model",
+    "n",
+    "threads",
+    "steps",
+    "particle-steps/s",
+    "rebuilds/1000",
+    "build %",
+    "bytes/particle",
+    "neighbours",
+    "ratio",
+];
+
+fn table_line(cells: &[String; 10]) -> String {
+    let widths = [5, 8, 7, 7, 16, 13, 7, 14, 10, 6];
+    cells
+        .iter()
+        .zip(widths)
+        .map(|(c, w)| format!("{c:>w$}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+impl Row {
+    fn cells(&self) -> [String; 10] {
+        [
+            self.model.clone(),
+            self.n.to_string(),
+            self.threads.to_string(),
+            self.steps.to_string(),
+            format!("{:.4e}", self.particle_steps_per_s),
+            format!("{:.2}", self.rebuilds_per_1000_steps),
+            format!("{:.1}", 100.0 * self.build_fraction),
+            format!("{:.1}", self.bytes_per_particle),
+            format!("{:.2}", self.neighbors_per_particle),
+            self.ratio_to_baseline.map_or("-".into(), |r| format!("{r:.3}")),
+        ]
+    }
 }
 
 fn load_baseline(path: &PathBuf) -> Result<Vec<Row>> {
@@ -139,18 +183,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let baseline = args.baseline.as_ref().map(load_baseline).transpose()?;
     if !args.json {
-        println!(
-            "{:>5} {:>8} {:>7} {:>7} {:>18} {:>14} {:>14} {:>10} {:>9}",
-            "model",
-            "n",
-            "threads",
-            "steps",
-            "particle-steps/s",
-            "rebuilds/1000",
-            "bytes/particle",
-            "neighbours",
-            "ratio"
-        );
+        println!("{}", table_line(&TABLE_HEADER.map(String::from)));
     }
     let mut all = Vec::new();
     for &n in &args.n {
@@ -161,19 +194,7 @@ pub fn run(args: Args) -> Result<()> {
                     .map(|o| row.particle_steps_per_s / o.particle_steps_per_s)
             });
             if !args.json {
-                let ratio = row.ratio_to_baseline.map_or("-".to_string(), |r| format!("{r:.3}"));
-                println!(
-                    "{:>5} {:>8} {:>7} {:>7} {:>18.4e} {:>14.2} {:>14.1} {:>10.2} {:>9}",
-                    row.model,
-                    row.n,
-                    row.threads,
-                    row.steps,
-                    row.particle_steps_per_s,
-                    row.rebuilds_per_1000_steps,
-                    row.bytes_per_particle,
-                    row.neighbors_per_particle,
-                    ratio
-                );
+                println!("{}", table_line(&row.cells()));
             }
             all.push(row);
         }

@@ -50,10 +50,10 @@ impl LeesEdwards {
 
     /// The same point as (x, y) with y in [0, L) and x in [0, L): a lattice translation.
     pub fn wrap(&self, x: f64, y: f64) -> (f64, f64) {
-        let rows = (y * self.inv_l).floor();
+        let rows = super::neighbor::floor_i64(y * self.inv_l) as f64;
         let y = into_box(y - rows * self.l, self.l);
         let x = x - rows * self.row_shift;
-        let x = into_box(x - (x * self.inv_l).floor() * self.l, self.l);
+        let x = into_box(x - super::neighbor::floor_i64(x * self.inv_l) as f64 * self.l, self.l);
         (x, y)
     }
 

@@ -12,6 +12,9 @@
 use super::geometry::LeesEdwards;
 use rayon::prelude::*;
 
+/// Candidates tested per vectorized block of a build's scan.
+const SCAN_BLOCK: usize = 32;
+
 /// Particles per parallel work item of a build.
 const BUILD_CHUNK: usize = 1024;
 
@@ -39,6 +42,14 @@ struct Cells {
     inv_w: f64,
 }
 
+/// floor(v) as an integer without a libm call (x86_64's baseline has no rounding
+/// instruction); exact for |v| < 2^62.
+#[inline(always)]
+pub fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    t - ((t as f64) > v) as i64
+}
+
 impl Cells {
     /// None when the box is too small for a 5 x 3 stencil of distinct cells; then the list
     /// is built by checking all pairs.
@@ -51,7 +62,7 @@ impl Cells {
     }
 
     fn coord(&self, v: f64) -> usize {
-        ((v * self.inv_w).floor() as i64).rem_euclid(self.nc as i64) as usize
+        floor_i64(v * self.inv_w).rem_euclid(self.nc as i64) as usize
     }
 
     fn cell_of(&self, g: &LeesEdwards, x: f64, y: f64) -> (usize, usize) {
@@ -164,6 +175,36 @@ impl NeighborList {
         let quarter = 0.25 * g.l;
         let may_skip_images = quarter > 2.0 * (self.cutoff() + skin);
         let direct = |i: usize, j: usize| (x[i] - x[j]).abs() < quarter && (y[i] - y[j]).abs() < quarter;
+        // After a reorder the slots are in cell order, and a cell's particles are a run.
+        let slots_in_cell_order = sorted_cells
+            .as_ref()
+            .is_some_and(|(_, sorted)| sorted.iter().enumerate().all(|(k, &j)| j as usize == k));
+        // Appends the slots j in a..b (j != i) within range of i. Branch-free: the range
+        // test vectorizes and the append is a conditional advance, because a branch per
+        // candidate (most are out of range) mispredicts and dominated the build.
+        let scan = |i: usize, a: usize, b: usize, list: &mut Vec<u32>| {
+            let (xi, yi, ri) = (x[i], y[i], radius[i]);
+            let mut near = [false; SCAN_BLOCK];
+            for block in (a..b).step_by(SCAN_BLOCK) {
+                let end = (block + SCAN_BLOCK).min(b);
+                for (flag, ((&xj, &yj), &rj)) in near
+                    .iter_mut()
+                    .zip(x[block..end].iter().zip(&y[block..end]).zip(&radius[block..end]))
+                {
+                    let (dx, dy) = g.separation(xi, yi, xj, yj);
+                    let rc = ri + rj + skin;
+                    *flag = dx * dx + dy * dy < rc * rc;
+                }
+                let base = list.len();
+                list.resize(base + (end - block), 0);
+                let mut m = base;
+                for (k, &flag) in near[..end - block].iter().enumerate() {
+                    list[m] = (block + k) as u32;
+                    m += (flag && block + k != i) as usize;
+                }
+                list.truncate(m);
+            }
+        };
         let chunks: Vec<(Vec<u32>, Vec<u32>, Vec<bool>)> = (0..n.div_ceil(BUILD_CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -173,6 +214,22 @@ impl NeighborList {
                 for i in c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n) {
                     let before = list.len();
                     match (&cells, &sorted_cells) {
+                        (Some(cells), Some((start, _))) if slots_in_cell_order => {
+                            // Each stencil row's five cells are one run of slots (two runs
+                            // where the columns wrap): scan them straight from the arrays.
+                            let (cx, cy) = cells.cell_of(g, x[i], y[i]);
+                            let nc = cells.nc;
+                            for oy in [nc - 1, 0, 1] {
+                                let row = (cy + oy) % nc * nc;
+                                let (lo, hi) = ((cx + nc - 2) % nc, (cx + 2) % nc);
+                                if lo < hi {
+                                    scan(i, start[row + lo] as usize, start[row + hi + 1] as usize, &mut list);
+                                } else {
+                                    scan(i, start[row + lo] as usize, start[row + nc] as usize, &mut list);
+                                    scan(i, start[row] as usize, start[row + hi + 1] as usize, &mut list);
+                                }
+                            }
+                        }
                         (Some(cells), Some((start, sorted))) => {
                             let (cx, cy) = cells.cell_of(g, x[i], y[i]);
                             let nc = cells.nc as i64;

@@ -78,6 +78,8 @@ pub struct Rd {
     rebuild_due: bool,
     /// Largest non-affine displacement of one particle in the last step.
     last_step_displacement: f64,
+    /// Wall time spent building neighbour lists (for the benchmark's breakdown).
+    build_time: std::time::Duration,
 }
 
 /// A particle moving more than this (in small diameters) in one step means the integrator
@@ -148,6 +150,7 @@ impl Rd {
             steps: 0,
             rebuild_due: true,
             last_step_displacement: 0.0,
+            build_time: Default::default(),
         })
     }
 
@@ -178,6 +181,11 @@ impl Rd {
         self.nl.builds
     }
 
+    /// Wall time spent in neighbour-list builds (with wrapping and reordering).
+    pub fn build_seconds(&self) -> f64 {
+        self.build_time.as_secs_f64()
+    }
+
     /// Average neighbour-list length per particle (each pair counted for both partners).
     pub fn neighbors_per_particle(&self) -> f64 {
         self.nl.len() as f64 / self.state.n() as f64
@@ -205,6 +213,7 @@ impl Rd {
     /// the positions into the box and sorts the particle slots by cell for locality (only
     /// between steps: mid-step, the scratch arrays are aligned with the old order).
     fn rebuild(&mut self, reorder: bool, skin: f64) -> Result<()> {
+        let started = std::time::Instant::now();
         let s = &self.state;
         if let Some(i) = (0..s.n()).find(|&i| !(s.x[i].is_finite() && s.y[i].is_finite())) {
             return Err(self.unstable(&format!("particle {} reached a non-finite position", s.id[i])));
@@ -219,6 +228,7 @@ impl Rd {
         self.nl.set_skin(skin);
         self.nl.build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
         self.rebuild_due = false;
+        self.build_time += started.elapsed();
         Ok(())
     }
 
@@ -310,7 +320,10 @@ impl Rd {
         self.state.gamma_total = gamma_total_p;
         self.state.remap_strain();
         self.steps += 1;
-        self.rebuild_due = !self.nl.is_valid(moved, gamma_total_p);
+        // Rebuild one step early: the next predictor moves particles about one more step,
+        // and a build found due there could not reorder the particles for locality.
+        let ahead = moved.sqrt() + 2.0 * step_displacement;
+        self.rebuild_due = !self.nl.is_valid(ahead * ahead, gamma_total_p + 2.0 * dt * gdot);
         Ok(record.then(|| pred.sums.observables(self.state.l)))
     }
 

@@ -12,7 +12,7 @@ use serde::Serialize;
 
 /// Particles per parallel work item; observables are summed per chunk, then over chunks in
 /// order. Fixed, never derived from the thread count.
-pub const CHUNK: usize = 1024;
+pub const CHUNK: usize = 256;
 
 /// Borrowed positions (box frame), radii and ids of the particles a force is computed for.
 #[derive(Clone, Copy)]

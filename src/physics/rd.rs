@@ -363,7 +363,11 @@ impl Rd {
                 }
                 out
             })
-            .reduce(Predicted::default, Predicted::merge)
+            // Collected and folded in chunk order: a rayon reduce would add the observables
+            // in a tree whose shape depends on the thread count.
+            .collect::<Vec<_>>()
+            .into_iter()
+            .fold(Predicted::default(), Predicted::merge)
     }
 
     /// Pass 2, corrector: forces f_p at r_p (strain gamma_p), r += dt/2 (v0 + v_p).

@@ -31,7 +31,7 @@ pub struct Args {
     #[arg(long, default_value_t = 1e-5)]
     gdot: f64,
     /// Warm-up steps before timing (from a random start).
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 1000)]
     warmup: u64,
     /// Particle-steps to time per row (the step count is this over N, at least 20).
     #[arg(long, default_value_t = 4e7)]

@@ -167,5 +167,9 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
 fn unstable_time_step_fails_clearly() {
     let o = jampipe(&["simulate", "--n", "64", "--phi", "0.85", "--dt", "5", "--steps", "200"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    assert!(stderr(&o).contains("unstable"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("stability limit") && stderr(&o).contains("dt = 5"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -284,3 +284,82 @@ fn verlet_list_holds_every_contact_after_long_shear() {
         sim.list_builds()
     );
 }
+
+/// Largest separation of two states of the same particles (id order).
+fn max_separation(a: &State, b: &State) -> f64 {
+    let (a, b) = (a.in_id_order(), b.in_id_order());
+    let g = a.geometry();
+    (0..a.n())
+        .map(|i| {
+            let (dx, dy) = g.separation(a.x[i], a.y[i], b.x[i], b.y[i]);
+            dx.hypot(dy)
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn stability_limit_is_where_heun_starts_to_amplify_perturbations() {
+    // A jammed, relaxed state (phi = 0.86 > phi_J): its contact network is fixed, so the
+    // linear analysis applies. Two copies 1e-9 apart separate beyond the estimated limit
+    // 2 k_d / lambda_max and converge below it.
+    let mut sim = Rd::new(State::random(256, 0.86, 31).unwrap(), RdParams::default()).unwrap();
+    for _ in 0..20000 {
+        sim.step(false).unwrap();
+    }
+    let limit = sim.max_stable_dt() * 1.02; // without the margin
+    assert!((0.3..0.5).contains(&limit), "limit {limit}");
+    let base = sim.into_state();
+    let mut kicked = base.clone();
+    for i in 0..kicked.n() {
+        kicked.x[i] += 1e-9 * ((i * 7919 % 101) as f64 / 101.0 - 0.5);
+    }
+    let separation_after = |dt: f64| {
+        let run = |s: &State| {
+            let params = RdParams {
+                dt,
+                stability_check: false,
+                ..Default::default()
+            };
+            let mut sim = Rd::new(s.clone(), params).unwrap();
+            for _ in 0..400 {
+                sim.step(false).unwrap();
+            }
+            sim.into_state()
+        };
+        max_separation(&run(&base), &run(&kicked))
+    };
+    let start = max_separation(&base, &kicked);
+    let (below, above) = (separation_after(0.95 * limit), separation_after(1.05 * limit));
+    eprintln!("limit {limit:.4}: separation {start:.2e} -> {below:.2e} at 0.95x, {above:.2e} at 1.05x");
+    assert!(below < 2.0 * start, "stable side grew: {start:e} -> {below:e}");
+    // The growth saturates where the unstable mode opens a contact (at the scale of the
+    // smallest overlaps, here ~1e-7), so two decades is the clear signature.
+    assert!(
+        above > 1e2 * start,
+        "unstable side did not grow: {start:e} -> {above:e}"
+    );
+    // With the check on, the unstable time step is refused with the limit in the message.
+    let err = Rd::new(
+        base.clone(),
+        RdParams {
+            dt: 1.05 * limit,
+            ..Default::default()
+        },
+    )
+    .unwrap()
+    .step(false)
+    .unwrap_err();
+    assert!(err.to_string().contains("stability limit"), "{err}");
+    assert!(
+        Rd::new(
+            base,
+            RdParams {
+                dt: 0.95 * limit,
+                ..Default::default()
+            }
+        )
+        .unwrap()
+        .step(false)
+        .is_ok()
+    );
+}

@@ -86,6 +86,7 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
         gdot: args.gdot,
         dt: DEFAULT_DT,
         skin: args.skin,
+        ..Default::default()
     };
     let warm = with_threads(None, || -> Result<State> {
         let mut sim = Rd::new(State::random(n, args.phi, 1)?, params)?;

@@ -118,6 +118,7 @@ pub fn run(args: Args) -> Result<()> {
         gdot: args.gdot,
         dt: args.dt,
         skin: args.skin,
+        ..Default::default()
     };
     let model = args.model;
     with_threads(args.threads, || run_dynamics(&args, model, state, params, steps))?
@@ -158,9 +159,10 @@ fn run_dynamics(args: &Args, _model: Model, state: State, params: RdParams, step
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
     eprintln!(
-        "simulate: {steps} steps of {n} particles in {secs:.2} s ({:.3e} particle-steps/s), {} neighbour-list builds",
+        "simulate: {steps} steps of {n} particles in {secs:.2} s ({:.3e} particle-steps/s), {} neighbour-list builds, largest stable dt at the last check {:.4}",
         (steps as f64 * n as f64) / secs.max(1e-9),
-        sim.list_builds()
+        sim.list_builds(),
+        sim.max_stable_dt()
     );
     if let Some(path) = &args.out {
         xyz::write(path, sim.state())?;

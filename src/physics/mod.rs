@@ -7,6 +7,7 @@ pub mod force;
 pub mod geometry;
 pub mod neighbor;
 pub mod rd;
+pub mod stability;
 pub mod state;
 
 pub use force::Observables;

@@ -7,6 +7,7 @@
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces, forces_and_observables};
 use super::geometry::LeesEdwards;
 use super::neighbor::{NeighborList, spatial_order};
+use super::stability::max_stiffness;
 use super::{K_D, State};
 use crate::{Error, Result, input_err};
 use rayon::prelude::*;
@@ -25,6 +26,9 @@ pub struct RdParams {
     pub dt: f64,
     /// Neighbour-list skin, > 0.
     pub skin: f64,
+    /// Refuse a dt beyond Heun's linear stability limit (on by default; off only for
+    /// experiments that probe the limit itself).
+    pub stability_check: bool,
 }
 
 impl Default for RdParams {
@@ -33,6 +37,7 @@ impl Default for RdParams {
             gdot: 0.0,
             dt: DEFAULT_DT,
             skin: DEFAULT_SKIN,
+            stability_check: true,
         }
     }
 }
@@ -80,7 +85,14 @@ pub struct Rd {
     last_step_displacement: f64,
     /// Wall time spent building neighbour lists (for the benchmark's breakdown).
     build_time: std::time::Duration,
+    /// Largest stable dt at the last stability check (infinite before the first).
+    max_stable_dt: f64,
 }
+
+/// Steps between checks of Heun's linear stability (one is made on the first step).
+pub const STABILITY_CHECK_EVERY: u64 = 5000;
+/// The Lanczos estimate of the stiffest rate approaches it from below: a 2 % margin.
+const STABILITY_MARGIN: f64 = 1.02;
 
 /// A particle moving more than this (in small diameters) in one step means the integrator
 /// has left its stable range: soft contact forces alone move disks far less.
@@ -151,6 +163,7 @@ impl Rd {
             rebuild_due: true,
             last_step_displacement: 0.0,
             build_time: Default::default(),
+            max_stable_dt: f64::INFINITY,
         })
     }
 
@@ -179,6 +192,32 @@ impl Rd {
     /// Neighbour-list builds so far.
     pub fn list_builds(&self) -> u64 {
         self.nl.builds
+    }
+
+    /// Largest stable time step found by the last stability check, 2 k_d / lambda_max
+    /// with a margin (infinite before the first step).
+    pub fn max_stable_dt(&self) -> f64 {
+        self.max_stable_dt
+    }
+
+    /// Estimates the largest stable dt at the current state; errors when dt exceeds it.
+    fn check_stability(&mut self) -> Result<()> {
+        let s = &self.state;
+        let p = Particles {
+            x: &s.x,
+            y: &s.y,
+            radius: &s.radius,
+            id: &s.id,
+        };
+        let rate = max_stiffness(&s.geometry(), &p, &self.nl) / K_D * STABILITY_MARGIN;
+        self.max_stable_dt = if rate > 0.0 { 2.0 / rate } else { f64::INFINITY };
+        if self.params.dt > self.max_stable_dt {
+            return Err(Error::Unstable(format!(
+                "dt = {} is beyond Heun's stability limit at step {}: the stiffest mode of this state relaxes at rate {:.4}/tau_0, so dt must be at most {:.4} (2 k_d / lambda_max, with a 2% margin); reduce --dt",
+                self.params.dt, self.steps, rate, self.max_stable_dt
+            )));
+        }
+        Ok(())
     }
 
     /// Wall time spent in neighbour-list builds (with wrapping and reordering).
@@ -286,6 +325,9 @@ impl Rd {
             // Far from equilibrium (a random start) one step can move a particle further
             // than half the default skin: widen the skin for such steps.
             self.rebuild(true, self.params.skin.max(3.0 * self.last_step_displacement))?;
+        }
+        if self.params.stability_check && self.steps % STABILITY_CHECK_EVERY == 0 {
+            self.check_stability()?;
         }
         let (dt, gdot) = (self.params.dt, self.params.gdot);
         let gamma_p = self.state.gamma + dt * gdot;

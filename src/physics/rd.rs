@@ -209,8 +209,8 @@ impl Rd {
             radius: &s.radius,
             id: &s.id,
         };
-        let rate = max_stiffness(&s.geometry(), &p, &self.nl) / K_D * STABILITY_MARGIN;
-        self.max_stable_dt = if rate > 0.0 { 2.0 / rate } else { f64::INFINITY };
+        let rate = max_stiffness(&s.geometry(), &p, &self.nl) / K_D;
+        self.max_stable_dt = if rate > 0.0 { 2.0 / (rate * STABILITY_MARGIN) } else { f64::INFINITY };
         if self.params.dt > self.max_stable_dt {
             return Err(Error::Unstable(format!(
                 "dt = {} is beyond Heun's stability limit at step {}: the stiffest mode of this state relaxes at rate {:.4}/tau_0, so dt must be at most {:.4} (2 k_d / lambda_max, with a 2% margin); reduce --dt",

@@ -6,7 +6,7 @@ mod common;
 use common::sheared_state;
 use jampipe::physics::State;
 use jampipe::physics::contacts::contact_pairs;
-use jampipe::physics::force::{self, Particles};
+use jampipe::physics::force;
 use jampipe::physics::geometry::LeesEdwards;
 use jampipe::physics::measure::{forces_and_observables_of, observables};
 use jampipe::physics::neighbor::NeighborList;
@@ -183,12 +183,7 @@ fn strain_remap_and_translation_change_no_observable() {
     // The same positions with the tilt gamma + 1 (and gamma - 1): the same lattice.
     let mut nl = NeighborList::new(0.3);
     nl.build(&s.geometry(), &s.x, &s.y, &s.radius, 0.0);
-    let p = Particles {
-        x: &s.x,
-        y: &s.y,
-        radius: &s.radius,
-        id: &s.id,
-    };
+    let p = s.particles();
     let (mut fx, mut fy) = (vec![0.0; s.n()], vec![0.0; s.n()]);
     for shift in [1.0, -1.0, 2.0] {
         let g = LeesEdwards::new(s.l, s.gamma + shift);

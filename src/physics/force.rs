@@ -366,12 +366,7 @@ mod tests {
             let g = s.geometry();
             let mut nl = NeighborList::new(0.3);
             nl.build(&g, &s.x, &s.y, &s.radius, 0.0);
-            let p = Particles {
-                x: &s.x,
-                y: &s.y,
-                radius: &s.radius,
-                id: &s.id,
-            };
+            let p = s.particles();
             let bits = |a: LaneSums| [a.fx, a.fy, a.energy, a.virial, a.stress_xy].map(|v| v.map(f64::to_bits));
             let (mut odd, mut interior) = (0, 0);
             for i in 0..s.n() {

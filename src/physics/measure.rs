@@ -1,7 +1,7 @@
 //! Everything `jampipe measure` reports about one configuration.
 
 use super::contacts::{ContactStats, contact_stats};
-use super::force::{Particles, forces_and_observables};
+use super::force::forces_and_observables;
 use super::neighbor::NeighborList;
 use super::{Observables, State};
 use serde::Serialize;
@@ -31,12 +31,7 @@ pub fn forces_and_observables_of(state: &State) -> (Vec<f64>, Vec<f64>, Observab
     let mut nl = NeighborList::new(0.0);
     nl.build(&g, &state.x, &state.y, &state.radius, state.gamma_total);
     let (mut fx, mut fy) = (vec![0.0; state.n()], vec![0.0; state.n()]);
-    let p = Particles {
-        x: &state.x,
-        y: &state.y,
-        radius: &state.radius,
-        id: &state.id,
-    };
+    let p = state.particles();
     let obs = forces_and_observables(&g, &p, &nl, &mut fx, &mut fy);
     (fx, fy, obs)
 }

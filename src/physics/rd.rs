@@ -203,14 +203,13 @@ impl Rd {
     /// Estimates the largest stable dt at the current state; errors when dt exceeds it.
     fn check_stability(&mut self) -> Result<()> {
         let s = &self.state;
-        let p = Particles {
-            x: &s.x,
-            y: &s.y,
-            radius: &s.radius,
-            id: &s.id,
-        };
+        let p = s.particles();
         let rate = max_stiffness(&s.geometry(), &p, &self.nl) / K_D;
-        self.max_stable_dt = if rate > 0.0 { 2.0 / (rate * STABILITY_MARGIN) } else { f64::INFINITY };
+        self.max_stable_dt = if rate > 0.0 {
+            2.0 / (rate * STABILITY_MARGIN)
+        } else {
+            f64::INFINITY
+        };
         if self.params.dt > self.max_stable_dt {
             return Err(Error::Unstable(format!(
                 "dt = {} is beyond Heun's stability limit at step {}: the stiffest mode of this state relaxes at rate {:.4}/tau_0, so dt must be at most {:.4} (2 k_d / lambda_max, with a 2% margin); reduce --dt",
@@ -284,12 +283,7 @@ impl Rd {
             self.rebuild(true, self.params.skin)?;
         }
         let s = &self.state;
-        let p = Particles {
-            x: &s.x,
-            y: &s.y,
-            radius: &s.radius,
-            id: &s.id,
-        };
+        let p = s.particles();
         Ok(forces_and_observables(
             &s.geometry(),
             &p,
@@ -374,12 +368,7 @@ impl Rd {
         let (dt, gdot) = (self.params.dt, self.params.gdot);
         let s = &self.state;
         let g = s.geometry();
-        let p = Particles {
-            x: &s.x,
-            y: &s.y,
-            radius: &s.radius,
-            id: &s.id,
-        };
+        let p = s.particles();
         let nl = &self.nl;
         self.xp
             .par_chunks_mut(CHUNK)

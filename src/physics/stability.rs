@@ -173,12 +173,7 @@ mod hessian_tests {
         let g = s.geometry();
         let mut nl = NeighborList::new(0.3);
         nl.build(&g, &s.x, &s.y, &s.radius, 0.0);
-        let p = Particles {
-            x: &s.x,
-            y: &s.y,
-            radius: &s.radius,
-            id: &s.id,
-        };
+        let p = s.particles();
         let mut rng = Pcg64::seed_from_u64(9);
         let vx: Vec<f64> = (0..s.n()).map(|_| uniform(&mut rng) - 0.5).collect();
         let vy: Vec<f64> = (0..s.n()).map(|_| uniform(&mut rng) - 0.5).collect();

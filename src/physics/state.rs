@@ -1,5 +1,6 @@
 //! The state of N disks in a Lees-Edwards box, structure-of-arrays.
 
+use super::force::Particles;
 use super::geometry::LeesEdwards;
 use super::{RADIUS_LARGE, RADIUS_SMALL};
 use crate::{Result, input_err};
@@ -147,6 +148,16 @@ impl State {
             .map(|k| std::f64::consts::PI * self.radius[k].powi(2))
             .sum();
         area / (self.l * self.l)
+    }
+
+    /// Borrowed positions, radii and ids, as the force loop takes them.
+    pub fn particles(&self) -> Particles<'_> {
+        Particles {
+            x: &self.x,
+            y: &self.y,
+            radius: &self.radius,
+            id: &self.id,
+        }
     }
 
     pub fn geometry(&self) -> LeesEdwards {

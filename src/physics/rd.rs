@@ -272,8 +272,8 @@ impl Rd {
 
     fn unstable(&self, what: &str) -> Error {
         Error::Unstable(format!(
-            "{what} at step {} (dt = {}, gdot = {}): the dynamics is unstable at this time step; reduce dt (Heun on RD is stable up to dt ~ 0.37 on dense states)",
-            self.steps, self.params.dt, self.params.gdot
+            "{what} at step {} (dt = {}, gdot = {}): the dynamics is unstable; the last stability check allowed dt <= {:.4}; reduce dt",
+            self.steps, self.params.dt, self.params.gdot, self.max_stable_dt
         ))
     }
 

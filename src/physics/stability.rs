@@ -15,9 +15,12 @@ use rand_pcg::Pcg64;
 use rand_pcg::rand_core::SeedableRng;
 use rayon::prelude::*;
 
-/// Lanczos steps: the top Ritz value of a contact network's Hessian settles to well
-/// under a percent by then (measured on states of 1024 to 65536 disks).
-pub const LANCZOS_STEPS: usize = 40;
+/// Most Lanczos steps of one estimate.
+pub const LANCZOS_MAX_STEPS: usize = 300;
+/// The estimate has converged when the top Ritz value moved by less than this (relative)
+/// over the last [`CONVERGENCE_WINDOW`] steps.
+const CONVERGENCE_TOL: f64 = 1e-4;
+const CONVERGENCE_WINDOW: usize = 10;
 
 /// (H v)_i = sum over contacts j of K_ij (v_i - v_j), with the pair block
 /// K = V'' n n^T + (V'/r)(1 - n n^T), V'' = 1/d^2, V' = -(1 - r/d)/d.
@@ -58,6 +61,24 @@ fn hessian_times(
                 hy[k] = ay;
             }
         });
+}
+
+/// sum over contacts of V'' = 1/d^2, per particle: where the stiff modes live.
+fn local_stiffness(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> Vec<f64> {
+    (0..p.x.len())
+        .into_par_iter()
+        .map(|i| {
+            nl.neighbors(i)
+                .iter()
+                .map(|&j| {
+                    let j = j as usize;
+                    let (dx, dy) = g.separation(p.x[i], p.y[i], p.x[j], p.y[j]);
+                    let d = p.radius[i] + p.radius[j];
+                    if dx * dx + dy * dy < d * d { 1.0 / (d * d) } else { 0.0 }
+                })
+                .sum()
+        })
+        .collect()
 }
 
 /// Dot product of two 2N-vectors, reduced in fixed chunks (deterministic).
@@ -113,16 +134,30 @@ fn tridiagonal_max_eigenvalue(a: &[f64], b: &[f64]) -> f64 {
 /// Estimate of the largest eigenvalue of the Hessian at positions `p` (0 without contacts).
 pub fn max_stiffness(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> f64 {
     let n = p.x.len();
+    // The stiffest modes are localized on the most strongly connected particles; a start
+    // vector weighted towards them (local stiffness to the 4th power) overlaps those modes
+    // well even among 10^5 particles, where a uniform random start needs hundreds of
+    // steps to find them.
+    let weight = local_stiffness(g, p, nl);
+    let top = weight.iter().cloned().fold(0.0, f64::max).max(1e-300);
     let mut rng = Pcg64::seed_from_u64(0x5eed);
-    let mut qx: Vec<f64> = (0..n).map(|_| uniform(&mut rng) - 0.5).collect();
-    let mut qy: Vec<f64> = (0..n).map(|_| uniform(&mut rng) - 0.5).collect();
+    let mut qx: Vec<f64> = (0..n)
+        .map(|i| (uniform(&mut rng) - 0.5) * (weight[i] / top).powi(4))
+        .collect();
+    let mut qy: Vec<f64> = (0..n)
+        .map(|i| (uniform(&mut rng) - 0.5) * (weight[i] / top).powi(4))
+        .collect();
     let norm = dot(&qx, &qy, &qx, &qy).sqrt();
+    if !(norm > 0.0) {
+        return 0.0;
+    }
     qx.iter_mut().chain(qy.iter_mut()).for_each(|v| *v /= norm);
     let (mut px, mut py) = (vec![0.0; n], vec![0.0; n]);
     let (mut wx, mut wy) = (vec![0.0; n], vec![0.0; n]);
     let (mut alpha, mut beta) = (Vec::new(), Vec::new());
     let mut b_prev = 0.0;
-    for _ in 0..LANCZOS_STEPS.min(2 * n) {
+    let mut history = Vec::new();
+    for step in 0..LANCZOS_MAX_STEPS.min(2 * n) {
         hessian_times(g, p, nl, &qx, &qy, &mut wx, &mut wy);
         let a = dot(&wx, &wy, &qx, &qy);
         for i in 0..n {
@@ -142,6 +177,16 @@ pub fn max_stiffness(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> f64 {
             qy[i] = wy[i] / b;
         }
         b_prev = b;
+        if (step + 1) % CONVERGENCE_WINDOW == 0 {
+            let top = tridiagonal_max_eigenvalue(&alpha, &beta[..alpha.len() - 1]);
+            let settled = history
+                .last()
+                .is_some_and(|&last: &f64| (top - last).abs() <= CONVERGENCE_TOL * top.abs());
+            history.push(top);
+            if settled {
+                break;
+            }
+        }
     }
     beta.truncate(alpha.len().saturating_sub(1));
     tridiagonal_max_eigenvalue(&alpha, &beta).max(0.0)

@@ -64,49 +64,37 @@ impl Sums {
     }
 }
 
-/// Sums of one particle's pair terms: force, and (for observables) energy, virial
-/// sum r.f and sum f_x y, each over two lanes (see [`particle_force`]).
+/// One particle's sums over its list: force, and (for observables) energy, virial
+/// sum r.f and sum f_x y.
 #[derive(Clone, Copy, Default)]
-struct LaneSums {
-    fx: [f64; 2],
-    fy: [f64; 2],
-    energy: [f64; 2],
-    virial: [f64; 2],
-    stress_xy: [f64; 2],
+struct ParticleSums {
+    fx: f64,
+    fy: f64,
+    energy: f64,
+    virial: f64,
+    stress_xy: f64,
     /// Some listed pair has r = 0 exactly.
     coincident: bool,
 }
 
-/// Portable version of the pair loop; [`pair_loop_sse2`] computes exactly the same
-/// operations two lanes at a time.
+/// Particle i's sums, over its list in list order: the reference loop, used where SSE2 is
+/// absent and for a chunk's odd last particle; [`particle_pair_sse2`] does the same
+/// operations for two particles at a time.
 ///
-/// Neighbours go in pairs: entry 2k into lane 0, entry 2k+1 into lane 1; an odd last
-/// entry goes into lane 0. Each pair term is branch-free: a listed pair that does not
-/// touch has overlap 0 and adds exactly 0 (a data-dependent branch here mispredicts and
-/// stalls the sqrt/div pipeline); r = 0 adds its energy but no force (see
-/// [`coincident_force`]).
+/// Each pair term is branch-free: a listed pair that does not touch has overlap 0 and
+/// adds exactly 0 (a data-dependent branch here mispredicts and stalls the sqrt/div
+/// pipeline); r = 0 adds its energy but no force (see [`coincident_force`]).
 #[inline(always)]
-#[allow(dead_code)]
-fn pair_loop_scalar<const OBS: bool, const WRAP: bool>(
-    g: &LeesEdwards,
-    p: &Particles,
-    i: usize,
-    nbrs: &[u32],
-) -> LaneSums {
+fn particle_scalar<const OBS: bool, const WRAP: bool>(g: &LeesEdwards, p: &Particles, i: usize, nbrs: &[u32]) -> ParticleSums {
     let (xi, yi, ri) = (p.x[i], p.y[i], p.radius[i]);
-    let mut acc = LaneSums::default();
-    for (k, &j) in nbrs.iter().enumerate() {
-        let lane = if k + 1 == nbrs.len() && k % 2 == 0 { 0 } else { k % 2 };
+    let mut acc = ParticleSums::default();
+    for &j in nbrs {
         let j = j as usize;
         debug_assert!(j < p.x.len());
         // SAFETY: `check_sizes` ensured the list was built for arrays of this length, and a
         // list holds only slot indices below that length.
         let (xj, yj, rj) = unsafe { (*p.x.get_unchecked(j), *p.y.get_unchecked(j), *p.radius.get_unchecked(j)) };
-        let (dx, dy) = if WRAP {
-            g.separation(xi, yi, xj, yj)
-        } else {
-            (xi - xj, yi - yj)
-        };
+        let (dx, dy) = if WRAP { g.separation(xi, yi, xj, yj) } else { (xi - xj, yi - yj) };
         let d = ri + rj;
         let r2 = dx * dx + dy * dy;
         let r = r2.sqrt();
@@ -116,141 +104,126 @@ fn pair_loop_scalar<const OBS: bool, const WRAP: bool>(
         acc.coincident |= r2 == 0.0;
         // |f| / r = delta / (d r) with delta = 1 - r/d: one division per pair.
         let coef = overlap / (r_safe * (d * d));
-        acc.fx[lane] += coef * dx;
-        acc.fy[lane] += coef * dy;
+        acc.fx += coef * dx;
+        acc.fy += coef * dy;
         if OBS {
             let delta = overlap / d;
-            acc.energy[lane] += 0.5 * (delta * delta);
-            acc.virial[lane] += coef * r2;
-            acc.stress_xy[lane] += coef * (dx * dy);
+            acc.energy += 0.5 * (delta * delta);
+            acc.virial += coef * r2;
+            acc.stress_xy += coef * (dx * dy);
         }
     }
     acc
 }
 
-/// The pair loop with SSE2 (part of every x86_64): two neighbours per instruction, the
-/// same IEEE operations in the same order as [`pair_loop_scalar`], hence the same bits.
+/// Particles a (lane 0) and b (lane 1) with SSE2 (part of every x86_64), each walking its
+/// own list in lockstep; the lane whose list is done is masked to exact zeros, which
+/// leave its sums unchanged. Per lane these are the operations of [`particle_scalar`] in
+/// the same order, hence the same bits.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn pair_loop_sse2<const OBS: bool, const WRAP: bool>(
-    g: &LeesEdwards,
-    p: &Particles,
-    i: usize,
-    nbrs: &[u32],
-) -> LaneSums {
+fn particle_pair_sse2<const OBS: bool, const WRAP: bool>(g: &LeesEdwards, p: &Particles, a: usize, b: usize, na: &[u32], nb: &[u32]) -> [ParticleSums; 2] {
     use std::arch::x86_64::*;
-    // SAFETY: SSE2 is always present on x86_64; loads are within bounds (see
-    // `check_sizes`), and stores go to local arrays.
+    // SAFETY: SSE2 is always present on x86_64; loads are within bounds (`check_sizes`;
+    // a finished lane loads its own particle), and stores go to local arrays.
     unsafe {
-        let load = |j: u32, lane1: u32| {
-            let (a, b) = (j as usize, lane1 as usize);
-            debug_assert!(a < p.x.len() && b < p.x.len());
-            (
-                _mm_set_pd(*p.x.get_unchecked(b), *p.x.get_unchecked(a)),
-                _mm_set_pd(*p.y.get_unchecked(b), *p.y.get_unchecked(a)),
-                _mm_set_pd(*p.radius.get_unchecked(b), *p.radius.get_unchecked(a)),
-            )
+        let load2 = |v: &[f64], ja: usize, jb: usize| {
+            debug_assert!(ja < v.len() && jb < v.len());
+            _mm_set_pd(*v.get_unchecked(jb), *v.get_unchecked(ja))
         };
-        let xi = _mm_set1_pd(p.x[i]);
-        let yi = _mm_set1_pd(p.y[i]);
-        let ri = _mm_set1_pd(p.radius[i]);
+        let xi = load2(p.x, a, b);
+        let yi = load2(p.y, a, b);
+        let ri = load2(p.radius, a, b);
         let (l, inv_l, shift) = (_mm_set1_pd(g.l), _mm_set1_pd(g.inv_l), _mm_set1_pd(g.row_shift));
         let magic = _mm_set1_pd(super::geometry::ROUND_MAGIC);
         let (zero, one, half) = (_mm_setzero_pd(), _mm_set1_pd(1.0), _mm_set1_pd(0.5));
+        let all = _mm_castsi128_pd(_mm_set1_epi64x(-1));
         let (mut fx, mut fy) = (zero, zero);
         let (mut en, mut vir, mut sxy) = (zero, zero, zero);
         let mut coincident = zero;
-        let mut add_pairs = |xj: __m128d, yj: __m128d, rj: __m128d, mask: __m128d| {
-            let (dx, dy) = if WRAP {
-                // Lees-Edwards minimum image, as LeesEdwards::separation.
-                let dy0 = _mm_sub_pd(yi, yj);
-                let rows = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dy0, inv_l), magic), magic);
-                let dy = _mm_sub_pd(dy0, _mm_mul_pd(rows, l));
-                let dx0 = _mm_sub_pd(_mm_sub_pd(xi, xj), _mm_mul_pd(rows, shift));
-                let cols = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dx0, inv_l), magic), magic);
-                (_mm_sub_pd(dx0, _mm_mul_pd(cols, l)), dy)
-            } else {
-                (_mm_sub_pd(xi, xj), _mm_sub_pd(yi, yj))
-            };
-            let d = _mm_add_pd(ri, rj);
-            let r2 = _mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy));
-            let r = _mm_sqrt_pd(r2);
-            let gap = _mm_sub_pd(d, r);
-            let overlap = _mm_and_pd(_mm_and_pd(gap, _mm_cmpgt_pd(gap, zero)), mask);
-            let positive = _mm_cmpgt_pd(r2, zero);
-            let r_safe = _mm_or_pd(_mm_and_pd(positive, r), _mm_andnot_pd(positive, one));
-            coincident = _mm_or_pd(coincident, _mm_and_pd(_mm_cmpeq_pd(r2, zero), mask));
-            let coef = _mm_div_pd(overlap, _mm_mul_pd(r_safe, _mm_mul_pd(d, d)));
-            fx = _mm_add_pd(fx, _mm_mul_pd(coef, dx));
-            fy = _mm_add_pd(fy, _mm_mul_pd(coef, dy));
-            if OBS {
-                let delta = _mm_div_pd(overlap, d);
-                en = _mm_add_pd(en, _mm_mul_pd(half, _mm_mul_pd(delta, delta)));
-                vir = _mm_add_pd(vir, _mm_mul_pd(coef, r2));
-                sxy = _mm_add_pd(sxy, _mm_mul_pd(coef, _mm_mul_pd(dx, dy)));
-            }
+        let mut add = |ja: usize, jb: usize, mask: __m128d| {
+        let (xj, yj, rj) = (load2(p.x, ja, jb), load2(p.y, ja, jb), load2(p.radius, ja, jb));
+        let (dx, dy) = if WRAP {
+            // Lees-Edwards minimum image, as LeesEdwards::separation.
+            let dy0 = _mm_sub_pd(yi, yj);
+            let rows = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dy0, inv_l), magic), magic);
+            let dy = _mm_sub_pd(dy0, _mm_mul_pd(rows, l));
+            let dx0 = _mm_sub_pd(_mm_sub_pd(xi, xj), _mm_mul_pd(rows, shift));
+            let cols = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dx0, inv_l), magic), magic);
+            (_mm_sub_pd(dx0, _mm_mul_pd(cols, l)), dy)
+        } else {
+            (_mm_sub_pd(xi, xj), _mm_sub_pd(yi, yj))
         };
-        // Full pairs of entries; an odd last entry runs in lane 0 with lane 1 masked off.
-        let ones = _mm_castsi128_pd(_mm_set1_epi64x(-1));
-        let mut k = 0;
-        while k + 1 < nbrs.len() {
-            let (xj, yj, rj) = load(nbrs[k], nbrs[k + 1]);
-            add_pairs(xj, yj, rj, ones);
-            k += 2;
+        let d = _mm_add_pd(ri, rj);
+        let r2 = _mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy));
+        let r = _mm_sqrt_pd(r2);
+        let gap = _mm_sub_pd(d, r);
+        let overlap = _mm_and_pd(_mm_and_pd(gap, _mm_cmpgt_pd(gap, zero)), mask);
+        let positive = _mm_cmpgt_pd(r2, zero);
+        let r_safe = _mm_or_pd(_mm_and_pd(positive, r), _mm_andnot_pd(positive, one));
+        coincident = _mm_or_pd(coincident, _mm_and_pd(_mm_cmpeq_pd(r2, zero), mask));
+        let coef = _mm_div_pd(overlap, _mm_mul_pd(r_safe, _mm_mul_pd(d, d)));
+        fx = _mm_add_pd(fx, _mm_mul_pd(coef, dx));
+        fy = _mm_add_pd(fy, _mm_mul_pd(coef, dy));
+        if OBS {
+            let delta = _mm_div_pd(overlap, d);
+            en = _mm_add_pd(en, _mm_mul_pd(half, _mm_mul_pd(delta, delta)));
+            vir = _mm_add_pd(vir, _mm_mul_pd(coef, r2));
+            sxy = _mm_add_pd(sxy, _mm_mul_pd(coef, _mm_mul_pd(dx, dy)));
         }
-        if k < nbrs.len() {
-            let (xj, yj, rj) = load(nbrs[k], nbrs[k]);
-            add_pairs(xj, yj, rj, _mm_castsi128_pd(_mm_set_epi64x(0, -1)));
+        };
+        // Both lists in lockstep, then the rest of the longer one with the other lane off.
+        let common = na.len().min(nb.len());
+        for k in 0..common {
+            add(na[k] as usize, nb[k] as usize, all);
+        }
+        let lane_a = _mm_castsi128_pd(_mm_set_epi64x(0, -1));
+        for &j in &na[common..] {
+            add(j as usize, b, lane_a);
+        }
+        let lane_b = _mm_castsi128_pd(_mm_set_epi64x(-1, 0));
+        for &j in &nb[common..] {
+            add(a, j as usize, lane_b);
         }
         let lanes = |v: __m128d| {
-            let mut a = [0.0; 2];
-            _mm_storeu_pd(a.as_mut_ptr(), v);
-            a
+            let mut out = [0.0; 2];
+            _mm_storeu_pd(out.as_mut_ptr(), v);
+            out
         };
-        LaneSums {
-            fx: lanes(fx),
-            fy: lanes(fy),
-            energy: lanes(en),
-            virial: lanes(vir),
-            stress_xy: lanes(sxy),
-            coincident: _mm_movemask_pd(coincident) != 0,
-        }
+        let (fx, fy, en, vir, sxy) = (lanes(fx), lanes(fy), lanes(en), lanes(vir), lanes(sxy));
+        let hit = _mm_movemask_pd(coincident);
+        [0, 1].map(|k| ParticleSums {
+            fx: fx[k],
+            fy: fy[k],
+            energy: en[k],
+            virial: vir[k],
+            stress_xy: sxy[k],
+            coincident: hit & (1 << k) != 0,
+        })
     }
 }
 
-/// Force on particle i from its listed neighbours, and (if OBS) its share of the sums.
+/// Force and (with OBS) sums of particle i from its accumulated pair sums.
 #[inline(always)]
-fn particle_force<const OBS: bool>(i: usize, g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> (f64, f64, Sums) {
-    let nbrs = nl.neighbors(i);
-    // Without images the minimum-image arithmetic subtracts exact zeros: skipping it
-    // gives the same bits, faster.
-    #[cfg(target_arch = "x86_64")]
-    let acc = if nl.is_interior(i) {
-        pair_loop_sse2::<OBS, false>(g, p, i, nbrs)
-    } else {
-        pair_loop_sse2::<OBS, true>(g, p, i, nbrs)
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let acc = if nl.is_interior(i) {
-        pair_loop_scalar::<OBS, false>(g, p, i, nbrs)
-    } else {
-        pair_loop_scalar::<OBS, true>(g, p, i, nbrs)
-    };
-    let mut fx = acc.fx[0] + acc.fx[1];
-    let fy = acc.fy[0] + acc.fy[1];
+fn finish<const OBS: bool>(i: usize, g: &LeesEdwards, p: &Particles, nl: &NeighborList, acc: ParticleSums) -> (f64, f64, Sums) {
+    let mut fx = acc.fx;
     if acc.coincident {
-        fx += coincident_force(i, g, p, nbrs);
+        fx += coincident_force(i, g, p, nl.neighbors(i));
     }
-    let s = if OBS {
-        Sums {
-            energy: acc.energy[0] + acc.energy[1],
-            virial: acc.virial[0] + acc.virial[1],
-            stress_xy: acc.stress_xy[0] + acc.stress_xy[1],
-        }
+    let s = if OBS { Sums { energy: acc.energy, virial: acc.virial, stress_xy: acc.stress_xy } } else { Sums::default() };
+    (fx, acc.fy, s)
+}
+
+/// Particle i alone, through the reference loop. Without images the minimum-image
+/// arithmetic subtracts exact zeros: skipping it gives the same bits, faster.
+#[inline(always)]
+fn one_particle<const OBS: bool>(i: usize, g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> (f64, f64, Sums) {
+    let acc = if nl.is_interior(i) {
+        particle_scalar::<OBS, false>(g, p, i, nl.neighbors(i))
     } else {
-        Sums::default()
+        particle_scalar::<OBS, true>(g, p, i, nl.neighbors(i))
     };
-    (fx, fy, s)
+    finish::<OBS>(i, g, p, nl, acc)
 }
 
 /// Coincident centres have no direction: push the lower id along +x, the other along -x
@@ -296,15 +269,32 @@ pub fn chunk_forces<const OBS: bool>(
         fx.len() == fy.len() && c * CHUNK + fx.len() <= p.x.len(),
         "chunk {c} out of range"
     );
+    let (base, len) = (c * CHUNK, fx.len());
     let mut sums = Sums::default();
-    for (k, (fxi, fyi)) in fx.iter_mut().zip(fy.iter_mut()).enumerate() {
-        let i = c * CHUNK + k;
-        let (ax, ay, s) = particle_force::<OBS>(i, g, p, nl);
-        *fxi = ax;
-        *fyi = ay;
+    let mut put = |k: usize, (ax, ay, s): (f64, f64, Sums)| {
+        fx[k] = ax;
+        fy[k] = ay;
         if OBS {
             sums = sums.add(s);
         }
+    };
+    let mut k = 0;
+    #[cfg(target_arch = "x86_64")]
+    while k + 1 < len {
+        let (a, b) = (base + k, base + k + 1);
+        let (na, nb) = (nl.neighbors(a), nl.neighbors(b));
+        let [sa, sb] = if nl.is_interior(a) && nl.is_interior(b) {
+            particle_pair_sse2::<OBS, false>(g, p, a, b, na, nb)
+        } else {
+            particle_pair_sse2::<OBS, true>(g, p, a, b, na, nb)
+        };
+        put(k, finish::<OBS>(a, g, p, nl, sa));
+        put(k + 1, finish::<OBS>(b, g, p, nl, sb));
+        k += 2;
+    }
+    while k < len {
+        put(k, one_particle::<OBS>(base + k, g, p, nl));
+        k += 1;
     }
     sums
 }
@@ -353,11 +343,13 @@ mod tests {
     use super::*;
     use crate::physics::State;
 
-    /// The SSE2 loop and the portable loop must agree bit for bit (so results do not
-    /// depend on the machine), on dense states with odd and even list lengths.
+    /// The SSE2 two-particle loop and the portable loop must agree bit for bit (so results
+    /// do not depend on the machine), with and without the image arithmetic, on dense
+    /// states whose particles have lists of different lengths.
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn sse2_and_portable_pair_loops_agree_bitwise() {
+    fn sse2_and_portable_loops_agree_bitwise() {
+        let bits = |a: ParticleSums| [a.fx, a.fy, a.energy, a.virial, a.stress_xy].map(f64::to_bits);
         for (seed, gamma) in [(1, 0.0), (2, 0.37), (3, -0.49)] {
             let mut s = State::random(300, 0.86, seed).unwrap();
             s.gamma = gamma;
@@ -367,27 +359,27 @@ mod tests {
             let mut nl = NeighborList::new(0.3);
             nl.build(&g, &s.x, &s.y, &s.radius, 0.0);
             let p = s.particles();
-            let bits = |a: LaneSums| [a.fx, a.fy, a.energy, a.virial, a.stress_xy].map(|v| v.map(f64::to_bits));
-            let (mut odd, mut interior) = (0, 0);
-            for i in 0..s.n() {
-                let a = pair_loop_scalar::<true, true>(&g, &p, i, nl.neighbors(i));
-                let b = pair_loop_sse2::<true, true>(&g, &p, i, nl.neighbors(i));
-                assert_eq!(bits(a), bits(b), "particle {i}");
-                assert_eq!(a.coincident, b.coincident);
-                if nl.is_interior(i) {
+            let (mut uneven, mut interior, mut coincident) = (0, 0, 0);
+            for a in 0..s.n() - 1 {
+                let b = a + 1;
+                let (na, nb) = (nl.neighbors(a), nl.neighbors(b));
+                let [sa, sb] = particle_pair_sse2::<true, true>(&g, &p, a, b, na, nb);
+                let (ra, rb) = (particle_scalar::<true, true>(&g, &p, a, na), particle_scalar::<true, true>(&g, &p, b, nb));
+                assert_eq!((bits(sa), sa.coincident), (bits(ra), ra.coincident), "particle {a}");
+                assert_eq!((bits(sb), sb.coincident), (bits(rb), rb.coincident), "particle {b}");
+                uneven += (na.len() != nb.len()) as usize;
+                coincident += sa.coincident as usize;
+                if nl.is_interior(a) && nl.is_interior(b) {
                     interior += 1;
-                    let c = pair_loop_scalar::<true, false>(&g, &p, i, nl.neighbors(i));
-                    let d = pair_loop_sse2::<true, false>(&g, &p, i, nl.neighbors(i));
-                    assert_eq!(bits(a), bits(c), "particle {i}: skipping images changed the bits");
-                    assert_eq!(bits(a), bits(d), "particle {i}: skipping images changed the bits");
+                    let [ta, tb] = particle_pair_sse2::<true, false>(&g, &p, a, b, na, nb);
+                    let ua = particle_scalar::<true, false>(&g, &p, a, na);
+                    assert_eq!(bits(ta), bits(ra), "particle {a}: skipping images changed the bits");
+                    assert_eq!(bits(tb), bits(rb), "particle {b}: skipping images changed the bits");
+                    assert_eq!(bits(ua), bits(ra), "particle {a}: skipping images changed the bits");
                 }
-                odd += nl.neighbors(i).len() % 2;
             }
-            assert!(odd > 10, "exercise odd list lengths");
-            assert!(
-                interior > 100 && interior < s.n(),
-                "exercise both loops: {interior} interior"
-            );
+            assert!(uneven > 100 && coincident > 0, "exercise uneven lists and r = 0");
+            assert!(interior > 50 && interior < s.n(), "exercise both loops: {interior} interior pairs");
         }
     }
 }

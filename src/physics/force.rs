@@ -85,7 +85,12 @@ struct ParticleSums {
 /// adds exactly 0 (a data-dependent branch here mispredicts and stalls the sqrt/div
 /// pipeline); r = 0 adds its energy but no force (see [`coincident_force`]).
 #[inline(always)]
-fn particle_scalar<const OBS: bool, const WRAP: bool>(g: &LeesEdwards, p: &Particles, i: usize, nbrs: &[u32]) -> ParticleSums {
+fn particle_scalar<const OBS: bool, const WRAP: bool>(
+    g: &LeesEdwards,
+    p: &Particles,
+    i: usize,
+    nbrs: &[u32],
+) -> ParticleSums {
     let (xi, yi, ri) = (p.x[i], p.y[i], p.radius[i]);
     let mut acc = ParticleSums::default();
     for &j in nbrs {
@@ -94,7 +99,11 @@ fn particle_scalar<const OBS: bool, const WRAP: bool>(g: &LeesEdwards, p: &Parti
         // SAFETY: `check_sizes` ensured the list was built for arrays of this length, and a
         // list holds only slot indices below that length.
         let (xj, yj, rj) = unsafe { (*p.x.get_unchecked(j), *p.y.get_unchecked(j), *p.radius.get_unchecked(j)) };
-        let (dx, dy) = if WRAP { g.separation(xi, yi, xj, yj) } else { (xi - xj, yi - yj) };
+        let (dx, dy) = if WRAP {
+            g.separation(xi, yi, xj, yj)
+        } else {
+            (xi - xj, yi - yj)
+        };
         let d = ri + rj;
         let r2 = dx * dx + dy * dy;
         let r = r2.sqrt();
@@ -122,7 +131,14 @@ fn particle_scalar<const OBS: bool, const WRAP: bool>(g: &LeesEdwards, p: &Parti
 /// the same order, hence the same bits.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn particle_pair_sse2<const OBS: bool, const WRAP: bool>(g: &LeesEdwards, p: &Particles, a: usize, b: usize, na: &[u32], nb: &[u32]) -> [ParticleSums; 2] {
+fn particle_pair_sse2<const OBS: bool, const WRAP: bool>(
+    g: &LeesEdwards,
+    p: &Particles,
+    a: usize,
+    b: usize,
+    na: &[u32],
+    nb: &[u32],
+) -> [ParticleSums; 2] {
     use std::arch::x86_64::*;
     // SAFETY: SSE2 is always present on x86_64; loads are within bounds (`check_sizes`;
     // a finished lane loads its own particle), and stores go to local arrays.
@@ -142,35 +158,35 @@ fn particle_pair_sse2<const OBS: bool, const WRAP: bool>(g: &LeesEdwards, p: &Pa
         let (mut en, mut vir, mut sxy) = (zero, zero, zero);
         let mut coincident = zero;
         let mut add = |ja: usize, jb: usize, mask: __m128d| {
-        let (xj, yj, rj) = (load2(p.x, ja, jb), load2(p.y, ja, jb), load2(p.radius, ja, jb));
-        let (dx, dy) = if WRAP {
-            // Lees-Edwards minimum image, as LeesEdwards::separation.
-            let dy0 = _mm_sub_pd(yi, yj);
-            let rows = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dy0, inv_l), magic), magic);
-            let dy = _mm_sub_pd(dy0, _mm_mul_pd(rows, l));
-            let dx0 = _mm_sub_pd(_mm_sub_pd(xi, xj), _mm_mul_pd(rows, shift));
-            let cols = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dx0, inv_l), magic), magic);
-            (_mm_sub_pd(dx0, _mm_mul_pd(cols, l)), dy)
-        } else {
-            (_mm_sub_pd(xi, xj), _mm_sub_pd(yi, yj))
-        };
-        let d = _mm_add_pd(ri, rj);
-        let r2 = _mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy));
-        let r = _mm_sqrt_pd(r2);
-        let gap = _mm_sub_pd(d, r);
-        let overlap = _mm_and_pd(_mm_and_pd(gap, _mm_cmpgt_pd(gap, zero)), mask);
-        let positive = _mm_cmpgt_pd(r2, zero);
-        let r_safe = _mm_or_pd(_mm_and_pd(positive, r), _mm_andnot_pd(positive, one));
-        coincident = _mm_or_pd(coincident, _mm_and_pd(_mm_cmpeq_pd(r2, zero), mask));
-        let coef = _mm_div_pd(overlap, _mm_mul_pd(r_safe, _mm_mul_pd(d, d)));
-        fx = _mm_add_pd(fx, _mm_mul_pd(coef, dx));
-        fy = _mm_add_pd(fy, _mm_mul_pd(coef, dy));
-        if OBS {
-            let delta = _mm_div_pd(overlap, d);
-            en = _mm_add_pd(en, _mm_mul_pd(half, _mm_mul_pd(delta, delta)));
-            vir = _mm_add_pd(vir, _mm_mul_pd(coef, r2));
-            sxy = _mm_add_pd(sxy, _mm_mul_pd(coef, _mm_mul_pd(dx, dy)));
-        }
+            let (xj, yj, rj) = (load2(p.x, ja, jb), load2(p.y, ja, jb), load2(p.radius, ja, jb));
+            let (dx, dy) = if WRAP {
+                // Lees-Edwards minimum image, as LeesEdwards::separation.
+                let dy0 = _mm_sub_pd(yi, yj);
+                let rows = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dy0, inv_l), magic), magic);
+                let dy = _mm_sub_pd(dy0, _mm_mul_pd(rows, l));
+                let dx0 = _mm_sub_pd(_mm_sub_pd(xi, xj), _mm_mul_pd(rows, shift));
+                let cols = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dx0, inv_l), magic), magic);
+                (_mm_sub_pd(dx0, _mm_mul_pd(cols, l)), dy)
+            } else {
+                (_mm_sub_pd(xi, xj), _mm_sub_pd(yi, yj))
+            };
+            let d = _mm_add_pd(ri, rj);
+            let r2 = _mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy));
+            let r = _mm_sqrt_pd(r2);
+            let gap = _mm_sub_pd(d, r);
+            let overlap = _mm_and_pd(_mm_and_pd(gap, _mm_cmpgt_pd(gap, zero)), mask);
+            let positive = _mm_cmpgt_pd(r2, zero);
+            let r_safe = _mm_or_pd(_mm_and_pd(positive, r), _mm_andnot_pd(positive, one));
+            coincident = _mm_or_pd(coincident, _mm_and_pd(_mm_cmpeq_pd(r2, zero), mask));
+            let coef = _mm_div_pd(overlap, _mm_mul_pd(r_safe, _mm_mul_pd(d, d)));
+            fx = _mm_add_pd(fx, _mm_mul_pd(coef, dx));
+            fy = _mm_add_pd(fy, _mm_mul_pd(coef, dy));
+            if OBS {
+                let delta = _mm_div_pd(overlap, d);
+                en = _mm_add_pd(en, _mm_mul_pd(half, _mm_mul_pd(delta, delta)));
+                vir = _mm_add_pd(vir, _mm_mul_pd(coef, r2));
+                sxy = _mm_add_pd(sxy, _mm_mul_pd(coef, _mm_mul_pd(dx, dy)));
+            }
         };
         // Both lists in lockstep, then the rest of the longer one with the other lane off.
         let common = na.len().min(nb.len());
@@ -205,12 +221,26 @@ fn particle_pair_sse2<const OBS: bool, const WRAP: bool>(g: &LeesEdwards, p: &Pa
 
 /// Force and (with OBS) sums of particle i from its accumulated pair sums.
 #[inline(always)]
-fn finish<const OBS: bool>(i: usize, g: &LeesEdwards, p: &Particles, nl: &NeighborList, acc: ParticleSums) -> (f64, f64, Sums) {
+fn finish<const OBS: bool>(
+    i: usize,
+    g: &LeesEdwards,
+    p: &Particles,
+    nl: &NeighborList,
+    acc: ParticleSums,
+) -> (f64, f64, Sums) {
     let mut fx = acc.fx;
     if acc.coincident {
         fx += coincident_force(i, g, p, nl.neighbors(i));
     }
-    let s = if OBS { Sums { energy: acc.energy, virial: acc.virial, stress_xy: acc.stress_xy } } else { Sums::default() };
+    let s = if OBS {
+        Sums {
+            energy: acc.energy,
+            virial: acc.virial,
+            stress_xy: acc.stress_xy,
+        }
+    } else {
+        Sums::default()
+    };
     (fx, acc.fy, s)
 }
 
@@ -364,7 +394,10 @@ mod tests {
                 let b = a + 1;
                 let (na, nb) = (nl.neighbors(a), nl.neighbors(b));
                 let [sa, sb] = particle_pair_sse2::<true, true>(&g, &p, a, b, na, nb);
-                let (ra, rb) = (particle_scalar::<true, true>(&g, &p, a, na), particle_scalar::<true, true>(&g, &p, b, nb));
+                let (ra, rb) = (
+                    particle_scalar::<true, true>(&g, &p, a, na),
+                    particle_scalar::<true, true>(&g, &p, b, nb),
+                );
                 assert_eq!((bits(sa), sa.coincident), (bits(ra), ra.coincident), "particle {a}");
                 assert_eq!((bits(sb), sb.coincident), (bits(rb), rb.coincident), "particle {b}");
                 uneven += (na.len() != nb.len()) as usize;
@@ -379,7 +412,10 @@ mod tests {
                 }
             }
             assert!(uneven > 100 && coincident > 0, "exercise uneven lists and r = 0");
-            assert!(interior > 50 && interior < s.n(), "exercise both loops: {interior} interior pairs");
+            assert!(
+                interior > 50 && interior < s.n(),
+                "exercise both loops: {interior} interior pairs"
+            );
         }
     }
 }

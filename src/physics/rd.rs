@@ -83,6 +83,8 @@ pub struct Rd {
     rebuild_due: bool,
     /// Largest non-affine displacement of one particle in the last step.
     last_step_displacement: f64,
+    /// Largest squared list displacement of the current positions.
+    moved_sq: f64,
     /// Wall time spent building neighbour lists (for the benchmark's breakdown).
     build_time: std::time::Duration,
     /// Largest stable dt at the last stability check (infinite before the first).
@@ -127,13 +129,11 @@ impl Largest {
     }
 }
 
-/// What a predictor pass reports: observables (if recorded), max |f|^2, and the largest
-/// squared list displacement of the predicted positions.
+/// What a predictor pass reports: observables (if recorded) and max |f|^2.
 #[derive(Clone, Copy, Default)]
 struct Predicted {
     sums: Sums,
     force_sq: Largest,
-    moved: Largest,
 }
 
 impl Predicted {
@@ -141,7 +141,6 @@ impl Predicted {
         Predicted {
             sums: self.sums.add(o.sums),
             force_sq: self.force_sq.merge(o.force_sq),
-            moved: self.moved.merge(o.moved),
         }
     }
 }
@@ -162,6 +161,7 @@ impl Rd {
             steps: 0,
             rebuild_due: true,
             last_step_displacement: 0.0,
+            moved_sq: 0.0,
             build_time: Default::default(),
             max_stable_dt: f64::INFINITY,
         })
@@ -266,6 +266,7 @@ impl Rd {
         self.nl.set_skin(skin);
         self.nl.build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
         self.rebuild_due = false;
+        self.moved_sq = 0.0;
         self.build_time += started.elapsed();
         Ok(())
     }
@@ -327,9 +328,9 @@ impl Rd {
         let gamma_p = self.state.gamma + dt * gdot;
         let gamma_total_p = self.state.gamma_total + dt * gdot;
         let pred = if record {
-            self.predict::<true>(gamma_total_p)
+            self.predict::<true>()
         } else {
-            self.predict::<false>(gamma_total_p)
+            self.predict::<false>()
         };
         let step_displacement = dt * pred.force_sq.value().sqrt() / K_D;
         if !(step_displacement <= MAX_STEP_DISPLACEMENT) {
@@ -338,7 +339,16 @@ impl Rd {
             )));
         }
         self.last_step_displacement = step_displacement;
-        if !self.nl.is_valid(pred.moved.value(), gamma_total_p) {
+        // |u(r_p)| <= |u(r)| (1 + dt gdot) + dt |f|/k_d bounds the predicted displacement
+        // without reading the list's reference positions; only where the bound fails is
+        // the displacement measured.
+        let bound = self.moved_sq.sqrt() * (1.0 + dt * gdot) + step_displacement;
+        if !self.nl.is_valid(bound * bound, gamma_total_p)
+            && !self.nl.is_valid(
+                Self::max_displacement_sq(&self.nl, &self.xp, &self.yp, gamma_total_p),
+                gamma_total_p,
+            )
+        {
             // The predictor left the list's range: rebuild at the step's start positions
             // (no reorder: the scratch arrays must stay aligned) with a skin that covers
             // this step's displacement.
@@ -352,6 +362,7 @@ impl Rd {
             }
         }
         let moved = self.correct(gamma_p, gamma_total_p);
+        self.moved_sq = moved;
         self.state.gamma = gamma_p;
         self.state.gamma_total = gamma_total_p;
         self.state.remap_strain();
@@ -364,7 +375,7 @@ impl Rd {
     }
 
     /// Pass 1, predictor: forces f at r, v0 = f/k_d + gdot y xhat, r_p = r + dt v0.
-    fn predict<const OBS: bool>(&mut self, gamma_total_p: f64) -> Predicted {
+    fn predict<const OBS: bool>(&mut self) -> Predicted {
         let (dt, gdot) = (self.params.dt, self.params.gdot);
         let s = &self.state;
         let g = s.geometry();
@@ -390,7 +401,6 @@ impl Rd {
                     xp[k] = p.x[i] + dt * vx[k];
                     yp[k] = p.y[i] + dt * vy[k];
                     out.force_sq.see(fx[k] * fx[k] + fy[k] * fy[k]);
-                    out.moved.see(nl.displacement_sq(i, xp[k], yp[k], gamma_total_p));
                 }
                 out
             })

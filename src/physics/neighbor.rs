@@ -340,6 +340,24 @@ mod tests {
     }
 
     #[test]
+    fn cell_ordered_build_finds_exactly_the_brute_force_pairs() {
+        // After a reorder the build scans runs of slots straight from the arrays.
+        for gamma in [-0.45, 0.0, 0.33] {
+            let mut s = State::random(500, 0.85, 4).unwrap();
+            s.gamma = gamma;
+            s.wrap_positions();
+            let order = spatial_order(&s.geometry(), &s.x, &s.y, 1.4 + 0.3).unwrap();
+            s.permute(&order);
+            let mut nl = NeighborList::new(0.3);
+            nl.build(&s.geometry(), &s.x, &s.y, &s.radius, 0.0);
+            let want = brute_force(&s, 0.3);
+            for i in 0..s.n() {
+                assert_eq!(nl.neighbors(i), &want[i][..], "gamma {gamma}, particle {i}");
+            }
+        }
+    }
+
+    #[test]
     fn validity_budget_shrinks_with_strain_and_displacement() {
         let s = State::random(64, 0.8, 1).unwrap();
         let mut nl = NeighborList::new(0.3);

@@ -35,7 +35,9 @@ pub struct Args {
     /// Shear rate gammadot in 1/tau_0 (>= 0; 0 relaxes the state).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     gdot: f64,
-    /// Time step in tau_0 (Heun).
+    /// Time step in tau_0 (Heun). A dt beyond Heun's linear stability limit for the state
+    /// (measured at the start and every 5000 steps; about 0.25 to 0.29 on random starts,
+    /// 0.4 on sheared dense states) is refused with the limit in the message.
     #[arg(long, default_value_t = DEFAULT_DT, allow_hyphen_values = true)]
     dt: f64,
     /// Number of time steps.

@@ -173,3 +173,39 @@ fn unstable_time_step_fails_clearly() {
         stderr(&o)
     );
 }
+
+#[test]
+fn reruns_and_thread_counts_write_identical_files() {
+    let run = |threads: &str, tag: &str| {
+        let (trace, out) = (
+            scratch(&format!("rerun-{tag}.csv")),
+            scratch(&format!("rerun-{tag}.xyz")),
+        );
+        let o = jampipe(&[
+            "simulate",
+            "--n",
+            "2048",
+            "--phi",
+            "0.84",
+            "--seed",
+            "5",
+            "--gdot",
+            "1e-3",
+            "--steps",
+            "300",
+            "--threads",
+            threads,
+            "--trace",
+            trace.to_str().unwrap(),
+            "--every",
+            "25",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        (std::fs::read(trace).unwrap(), std::fs::read(out).unwrap())
+    };
+    let first = run("1", "a");
+    assert_eq!(run("1", "b"), first, "a rerun changed the output");
+    assert_eq!(run("2", "c"), first, "two threads changed the output");
+}

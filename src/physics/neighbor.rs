@@ -116,10 +116,6 @@ impl NeighborList {
         self.skin = skin;
     }
 
-    pub fn skin(&self) -> f64 {
-        self.skin
-    }
-
     /// Largest pair cutoff: the largest contact distance plus the skin.
     pub fn cutoff(&self) -> f64 {
         self.d_max + self.skin
@@ -147,13 +143,6 @@ impl NeighborList {
 
     pub fn is_empty(&self) -> bool {
         self.nbr.is_empty()
-    }
-
-    /// Heap bytes held by the list (for the memory report).
-    pub fn heap_bytes(&self) -> usize {
-        4 * (self.start.capacity() + self.nbr.capacity())
-            + self.interior.capacity()
-            + 8 * (self.x_ref.capacity() + self.y_ref.capacity())
     }
 
     /// Builds the list for positions (x, y) at strain `g.gamma` (which must lie in

@@ -229,14 +229,6 @@ impl Rd {
         self.nl.len() as f64 / self.state.n() as f64
     }
 
-    /// Heap bytes of the run's arrays (state, scratch, neighbour list).
-    pub fn heap_bytes(&self) -> usize {
-        let s = &self.state;
-        let state = 8 * (s.x.capacity() + s.y.capacity() + s.radius.capacity()) + 4 * s.id.capacity();
-        let scratch = 8 * (self.vx.capacity() + self.vy.capacity() + self.xp.capacity() + self.yp.capacity());
-        state + scratch + self.nl.heap_bytes()
-    }
-
     /// The neighbour list as last built.
     pub fn neighbor_list(&self) -> &NeighborList {
         &self.nl

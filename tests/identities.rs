@@ -154,15 +154,7 @@ fn heun_trajectories_converge_at_second_order() {
         sim.into_state().in_id_order()
     };
     let (a, b, c) = (end(0.2), end(0.1), end(0.05));
-    let dist = |s: &State, t: &State| {
-        let g = s.geometry();
-        (0..s.n())
-            .map(|i| {
-                let (dx, dy) = g.separation(s.x[i], s.y[i], t.x[i], t.y[i]);
-                dx.abs().max(dy.abs())
-            })
-            .fold(0.0, f64::max)
-    };
+    let dist = max_separation;
     let ratio = dist(&a, &b) / dist(&b, &c);
     eprintln!(
         "trajectory differences {:e} {:e}, ratio {ratio}",

@@ -329,17 +329,6 @@ pub fn chunk_forces<const OBS: bool>(
     sums
 }
 
-/// Forces alone: what the step loop computes on steps that record nothing.
-pub fn forces(g: &LeesEdwards, p: &Particles, nl: &NeighborList, fx: &mut [f64], fy: &mut [f64]) {
-    assert!(fx.len() == p.x.len() && fy.len() == p.x.len(), "one force per particle");
-    fx.par_chunks_mut(CHUNK)
-        .zip(fy.par_chunks_mut(CHUNK))
-        .enumerate()
-        .for_each(|(c, (fx, fy))| {
-            chunk_forces::<false>(c, g, p, nl, fx, fy);
-        });
-}
-
 /// Forces and the observables E, p, sigma of the same configuration.
 pub fn forces_and_observables(
     g: &LeesEdwards,

@@ -12,6 +12,15 @@ pub enum Error {
     /// valid; continuing would produce wrong numbers.
     #[error("{0}")]
     Unstable(String),
+    /// A stored object or checkpoint failed its digest or could not be decoded.
+    #[error("{0}")]
+    Corrupt(String),
+    /// Two computations of one stage gave different bytes: a determinism bug.
+    #[error("{0}")]
+    Determinism(String),
+    /// The run was asked to stop (SIGINT or SIGTERM) and left its last checkpoint.
+    #[error("{0}")]
+    Interrupted(String),
     /// Reading or writing a file failed.
     #[error("{}: {source}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
@@ -24,6 +33,8 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input(_) => 2,
+            // The shell's convention for "terminated by a signal" (128 + SIGTERM).
+            Error::Interrupted(_) => 143,
             _ => 1,
         }
     }
@@ -33,4 +44,12 @@ impl Error {
 #[macro_export]
 macro_rules! input_err {
     ($($arg:tt)*) => { $crate::error::Error::Input(format!($($arg)*)) };
+}
+
+/// An I/O error on `path`, for `map_err`.
+pub fn io_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.to_owned(),
+        source,
+    }
 }

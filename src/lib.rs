@@ -1,11 +1,16 @@
 //! jampipe: sheared soft disks near jamming (Olsson, PRE 2015), from simulation to figures.
 //!
 //! Layers: [`physics`] (the model: state, forces, dynamics, contacts; no I/O),
-//! [`io`] (configuration files), [`cli`] (argument parsing and nothing else).
+//! [`analysis`] (means and errors), [`pipeline`] (YAML, stage keys, the store, the runner),
+//! [`report`] (tables), [`io`] (configuration files), [`cli`] (argument parsing and
+//! nothing else).
 
+pub mod analysis;
 pub mod cli;
 pub mod error;
 pub mod io;
 pub mod physics;
+pub mod pipeline;
+pub mod report;
 
 pub use error::{Error, Result};

@@ -1,8 +1,13 @@
 //! Argument parsing and nothing else: one file per subcommand.
 
 mod bench;
+mod gc;
 mod measure;
+mod plan;
+mod run;
+mod show;
 mod simulate;
+mod status;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
@@ -18,9 +23,28 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    Run(run::Args),
+    Plan(plan::Args),
+    Status(status::Args),
+    Show(show::Args),
+    Gc(gc::Args),
     Measure(measure::Args),
     Simulate(simulate::Args),
     Bench(bench::Args),
+}
+
+/// Where the store is: --store, else $JAMPIPE_STORE, else .jampipe/store here.
+#[derive(clap::Args, Debug)]
+pub struct StoreArgs {
+    /// The store directory.
+    #[arg(long = "store", env = "JAMPIPE_STORE", default_value = ".jampipe/store")]
+    path: std::path::PathBuf,
+}
+
+impl StoreArgs {
+    fn open(&self) -> crate::Result<crate::pipeline::Store> {
+        crate::pipeline::Store::open(&self.path)
+    }
 }
 
 /// The dynamics a run integrates.
@@ -42,6 +66,11 @@ impl Model {
 pub fn main() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Run(a) => run::run(a),
+        Command::Plan(a) => plan::run(a),
+        Command::Status(a) => status::run(a),
+        Command::Show(a) => show::run(a),
+        Command::Gc(a) => gc::run(a),
         Command::Measure(a) => measure::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Bench(a) => bench::run(a),

@@ -1,0 +1,65 @@
+//! `jampipe gc`: remove what no kept pipeline reaches.
+
+use super::StoreArgs;
+use crate::pipeline::{Graph, Key, Pipeline};
+use crate::{Result, input_err};
+use std::collections::HashSet;
+use std::path::PathBuf;
+
+/// Remove stored objects, checkpoints and failure records that none of the kept
+/// pipelines needs, and print what and how many bytes.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Keep everything these pipelines reach (repeatable).
+    #[arg(long)]
+    keep: Vec<PathBuf>,
+    /// Keep nothing: empty the store.
+    #[arg(long, conflicts_with = "keep")]
+    all: bool,
+    /// Only list what would be removed.
+    #[arg(long)]
+    dry_run: bool,
+    #[command(flatten)]
+    store: StoreArgs,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if args.keep.is_empty() && !args.all {
+        return Err(input_err!(
+            "give --keep PIPELINE.yaml (repeatable) or, to remove everything, --all"
+        ));
+    }
+    let mut keep = HashSet::new();
+    for p in &args.keep {
+        let graph = Graph::expand(&Pipeline::read(p)?);
+        keep.extend(graph.stages.iter().map(|s| s.key));
+    }
+    let store = args.store.open()?;
+    let mut all: Vec<Key> = store.object_keys();
+    all.extend(store.partial_keys());
+    all.extend(store.failed_keys());
+    all.sort();
+    all.dedup();
+    let (mut count, mut bytes) = (0, 0);
+    for k in all.into_iter().filter(|k| !keep.contains(k)) {
+        let size = store.bytes_of(&k);
+        let label = store
+            .manifest(&k)
+            .map(|m| m.label)
+            .unwrap_or_else(|| "(unfinished)".into());
+        println!(
+            "{} {} {} {size} bytes",
+            if args.dry_run { "would remove" } else { "removed" },
+            k.short(),
+            label
+        );
+        if !args.dry_run {
+            store.remove(&k);
+        }
+        count += 1;
+        bytes += size;
+    }
+    let verb = if args.dry_run { "would free" } else { "freed" };
+    println!("{count} stages, {verb} {:.1} MB ({bytes} bytes)", bytes as f64 / 1e6);
+    Ok(())
+}

@@ -1,0 +1,107 @@
+//! `jampipe run`: compute what a pipeline needs and is missing, then write its results.
+
+use super::{StoreArgs, with_threads};
+use crate::pipeline::runner::{self, Options, Summary};
+use crate::pipeline::{Graph, Pipeline, results, sysinfo};
+use crate::{Error, Result, input_err};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Run a pipeline: every stage it needs that is not in the store, resuming partial stages
+/// from their last checkpoint, then write results/<study>/ (shear.csv, timings.csv).
+///
+/// Stopping with Ctrl-C or SIGTERM saves a checkpoint first; run the same command again to
+/// go on. Several runs may share one store: a stage another run is computing is waited
+/// for, not computed twice.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The pipeline file (YAML), e.g. pipelines/quick.yaml.
+    pipeline: PathBuf,
+    #[command(flatten)]
+    store: StoreArgs,
+    /// Stages run at once (independent branches; default: the number of cores). They
+    /// share one pool of --threads threads, so small systems keep every core busy.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Threads for the force computation (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Directory for the study's results (default: results/<study>).
+    #[arg(long)]
+    results: Option<PathBuf>,
+    /// Wall-clock seconds between mid-stage checkpoints.
+    #[arg(long, default_value_t = 300.0)]
+    checkpoint_seconds: f64,
+    /// Run stages again that failed in an earlier run (e.g. after lowering dt).
+    #[arg(long)]
+    retry_failed: bool,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let started = Instant::now();
+    let pipeline = Pipeline::read(&args.pipeline)?;
+    if !(args.checkpoint_seconds >= 0.0 && args.checkpoint_seconds.is_finite()) {
+        return Err(input_err!(
+            "--checkpoint-seconds {}: must be finite and >= 0",
+            args.checkpoint_seconds
+        ));
+    }
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 {
+        return Err(input_err!("--jobs 0: run at least 1 stage at a time"));
+    }
+    let graph = Graph::expand(&pipeline);
+    let store = args.store.open()?;
+    let stop = sysinfo::stop_on_signals();
+    let opts = Options {
+        jobs,
+        checkpoint_every: Duration::from_secs_f64(args.checkpoint_seconds),
+        retry_failed: args.retry_failed,
+        bars: std::io::stdout().is_terminal(),
+    };
+    println!(
+        "study {}: {} stages, store {}",
+        pipeline.study.0,
+        graph.stages.len(),
+        store.root().display()
+    );
+    let summary = with_threads(args.threads, || runner::run(&graph, &store, &opts, stop))??;
+    let dir = args
+        .results
+        .unwrap_or_else(|| PathBuf::from("results").join(&pipeline.study.0));
+    let (files, missing) = results::write(&graph, &store, &dir)?;
+    report(&summary, started.elapsed().as_secs_f64());
+    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    println!("results: {}", names.join(", "));
+    if missing > 0 {
+        println!("{missing} branches are incomplete and left out of the results");
+    }
+    if summary.failed.is_empty() {
+        Ok(())
+    } else {
+        Err(Error::Unstable(format!(
+            "{} stages failed ({} skipped below them); `jampipe plan {}` lists them, and --retry-failed runs them again",
+            summary.failed.len(),
+            summary.blocked,
+            args.pipeline.display()
+        )))
+    }
+}
+
+fn report(s: &Summary, wall: f64) {
+    let work: u64 = s.ran.iter().map(|(_, _, w)| w).sum();
+    println!(
+        "ran {} stages ({work:.3e} particle-steps), reused {}, finished by other runs {}, failed {}, skipped {}; wall time {wall:.1} s",
+        s.ran.len(),
+        s.reused,
+        s.by_others,
+        s.failed.len(),
+        s.blocked
+    );
+    for (label, why) in &s.failed {
+        println!("failed: {label}: {why}");
+    }
+}

@@ -1,0 +1,249 @@
+//! Expansion of a pipeline file into its stage graph: init -> equilibrate (one per rung of
+//! the rate ladder, then the grid rate) -> snapshot 1 -> snapshot 2 -> ...
+//!
+//! The steady shear is the chain of snapshot stages: snapshot k continues snapshot k - 1
+//! for one snapshot interval. Its key depends on k and on what came before it, never on
+//! how many snapshots follow, so lengthening the shear reuses every existing snapshot.
+
+use super::key::{Key, KeyInput, Param};
+use super::spec::{DEFAULT_SEGMENT_STEPS, Model, Pipeline};
+use crate::physics::rd::DEFAULT_SKIN;
+use std::collections::HashMap;
+
+/// The kinds of stage, each with its own version: bump it when what the stage computes
+/// changes, and every key below it changes with it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kind {
+    Init,
+    Equilibrate,
+    Snapshot,
+}
+
+impl Kind {
+    pub const ALL: [Kind; 3] = [Kind::Init, Kind::Equilibrate, Kind::Snapshot];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Init => "init",
+            Kind::Equilibrate => "equilibrate",
+            Kind::Snapshot => "snapshot",
+        }
+    }
+
+    pub fn version(self) -> u32 {
+        1
+    }
+}
+
+/// What a stage computes.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Work {
+    /// Uniformly random positions, seeded from the stage key.
+    Init { n: usize, phi: f64 },
+    /// Shear the parent's state at `gdot` for `steps` steps, sampling every `sample_steps`.
+    Shear {
+        model: Model,
+        gdot: f64,
+        dt: f64,
+        steps: u64,
+        sample_steps: u64,
+        segment_steps: u64,
+        skin: f64,
+    },
+}
+
+#[derive(Clone, Debug)]
+pub struct Stage {
+    pub kind: Kind,
+    pub key: Key,
+    pub input: KeyInput,
+    pub work: Work,
+    /// Particles in the stage's system.
+    pub n: usize,
+    /// A human-readable name for logs, e.g. "snapshot 3/8 rd n=256 phi=0.83 gdot=1e-4 seed=0".
+    pub label: String,
+}
+
+impl Stage {
+    pub fn parent(&self) -> Option<Key> {
+        self.input.parent
+    }
+
+    /// Steps this stage integrates (0 for init).
+    pub fn steps(&self) -> u64 {
+        match self.work {
+            Work::Init { .. } => 0,
+            Work::Shear { steps, .. } => steps,
+        }
+    }
+
+    /// Work in particle-steps.
+    pub fn particle_steps(&self) -> u64 {
+        self.steps() * self.n as u64
+    }
+}
+
+/// One steady shear of the grid: a (model, n, phi, gdot, seed) and its stages.
+#[derive(Clone, Debug)]
+pub struct Branch {
+    pub model: Model,
+    pub n: usize,
+    pub phi: f64,
+    pub gdot: f64,
+    pub seed: u64,
+    /// Init and the equilibrate stages, in order.
+    pub preparation: Vec<Key>,
+    /// Snapshot stages 1..K, in order: together the steady shear.
+    pub snapshots: Vec<Key>,
+}
+
+/// The stages of a pipeline, parents before children, each once.
+#[derive(Debug)]
+pub struct Graph {
+    pub stages: Vec<Stage>,
+    index: HashMap<Key, usize>,
+    pub branches: Vec<Branch>,
+}
+
+impl Graph {
+    pub fn get(&self, key: &Key) -> Option<&Stage> {
+        self.position(key).map(|i| &self.stages[i])
+    }
+
+    /// Where a stage is in [`Graph::stages`].
+    pub fn position(&self, key: &Key) -> Option<usize> {
+        self.index.get(key).copied()
+    }
+
+    /// Expands the grid (model x n x phi x gdot x seed, in that order).
+    pub fn expand(p: &Pipeline) -> Graph {
+        let mut g = Graph {
+            stages: Vec::new(),
+            index: HashMap::new(),
+            branches: Vec::new(),
+        };
+        for &model in &p.model.0 {
+            for n in &p.grid.n {
+                for phi in &p.grid.phi {
+                    for gdot in &p.grid.gdot {
+                        for &seed in &p.seeds.0 {
+                            let b = g.branch(p, model, n.0 as usize, phi.0, gdot.0, seed);
+                            g.branches.push(b);
+                        }
+                    }
+                }
+            }
+        }
+        g
+    }
+
+    fn add(&mut self, stage: Stage) -> Key {
+        let key = stage.key;
+        if !self.index.contains_key(&key) {
+            self.index.insert(key, self.stages.len());
+            self.stages.push(stage);
+        }
+        key
+    }
+
+    fn branch(&mut self, p: &Pipeline, model: Model, n: usize, phi: f64, gdot: f64, seed: u64) -> Branch {
+        let tag = format!("{} n={n} phi={phi} gdot={gdot:e} seed={seed}", model.name());
+        let init = KeyInput::new(Kind::Init.name(), Kind::Init.version(), None)
+            .param("n", Param::U64(n as u64))
+            .param("phi", Param::F64(phi))
+            .param("seed", Param::U64(seed));
+        let mut parent = self.add(Stage {
+            kind: Kind::Init,
+            key: init.key(),
+            input: init,
+            work: Work::Init { n, phi },
+            n,
+            label: format!("init n={n} phi={phi} seed={seed}"),
+        });
+        let mut preparation = vec![parent];
+        let mut rates = p.rungs_above(gdot);
+        rates.push(gdot);
+        for (i, &rate) in rates.iter().enumerate() {
+            let strain = match (i, p.shear.start_strain) {
+                (0, Some(s)) => s.0,
+                _ => p.shear.equilibrate_strain.0,
+            };
+            let input = shear_input(p, Kind::Equilibrate, parent, model, rate, strain);
+            let from = match i {
+                0 => "the random start".to_string(),
+                _ => format!("gdot={:e}", rates[i - 1]),
+            };
+            let label = format!(
+                "equilibrate {} n={n} phi={phi} seed={seed} at gdot={rate:e} from {from}",
+                model.name()
+            );
+            parent = self.add(shear_stage(p, Kind::Equilibrate, input, model, n, rate, strain, label));
+            preparation.push(parent);
+        }
+        let count = p.snapshots();
+        let mut snapshots = Vec::new();
+        for k in 1..=count {
+            let strain = p.shear.snapshot_every.0;
+            let input = shear_input(p, Kind::Snapshot, parent, model, gdot, strain).param("index", Param::U64(k));
+            let label = format!("snapshot {k}/{count} {tag}");
+            parent = self.add(shear_stage(p, Kind::Snapshot, input, model, n, gdot, strain, label));
+            snapshots.push(parent);
+        }
+        Branch {
+            model,
+            n,
+            phi,
+            gdot,
+            seed,
+            preparation,
+            snapshots,
+        }
+    }
+}
+
+/// The key input shared by equilibrate and snapshot stages.
+fn shear_input(p: &Pipeline, kind: Kind, parent: Key, model: Model, gdot: f64, strain: f64) -> KeyInput {
+    KeyInput::new(kind.name(), kind.version(), Some(parent))
+        .param("model", Param::Str(model.name().into()))
+        .param("gdot", Param::F64(gdot))
+        .param("dt", Param::F64(p.dt.0))
+        .param("strain", Param::F64(strain))
+        .param("sample_every", Param::F64(p.shear.sample_every.0))
+        .param_unless("skin", Param::F64(p.numerics.skin.0), Param::F64(DEFAULT_SKIN))
+        .param_unless(
+            "segment_steps",
+            Param::U64(p.numerics.segment_steps.0),
+            Param::U64(DEFAULT_SEGMENT_STEPS),
+        )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn shear_stage(
+    p: &Pipeline,
+    kind: Kind,
+    input: KeyInput,
+    model: Model,
+    n: usize,
+    gdot: f64,
+    strain: f64,
+    label: String,
+) -> Stage {
+    let dt = p.dt.0;
+    let strain_per_step = gdot * dt;
+    Stage {
+        kind,
+        key: input.key(),
+        input,
+        work: Work::Shear {
+            model,
+            gdot,
+            dt,
+            steps: (strain / strain_per_step).round() as u64,
+            sample_steps: ((p.shear.sample_every.0 / strain_per_step).round() as u64).max(1),
+            segment_steps: p.numerics.segment_steps.0,
+            skin: p.numerics.skin.0,
+        },
+        n,
+        label,
+    }
+}

@@ -1,0 +1,390 @@
+//! The pipeline file's schema: typed fields with their ranges, checked while parsing (so an
+//! error names the line), and the checks across fields after it.
+
+use super::yaml;
+use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN};
+use crate::physics::state::validate_n_phi;
+use crate::{Error, Result};
+use serde::Deserialize;
+use std::fmt;
+use std::path::Path;
+
+/// A parsed and checked pipeline file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pipeline {
+    /// The study's name: results go to results/<study>/.
+    pub study: StudyName,
+    /// One model or a list.
+    #[serde(default)]
+    pub model: Models,
+    /// Heun time step in tau_0.
+    #[serde(default = "default_dt")]
+    pub dt: TimeStep,
+    pub grid: Grid,
+    /// Independent shear runs per grid point: a count (seeds 0..count) or a list.
+    #[serde(default)]
+    pub seeds: Seeds,
+    pub shear: Shear,
+    /// Settings that change how a run goes, never what it computes.
+    #[serde(default)]
+    pub numerics: Numerics,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grid {
+    pub n: Vec<ParticleCount>,
+    pub phi: Vec<Fraction>,
+    pub gdot: Vec<Rate>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shear {
+    /// Higher shear rates passed through on the way down from the random start, highest
+    /// first: a grid rate starts from the steady state of the next higher rung.
+    #[serde(default)]
+    pub ladder: Vec<Rate>,
+    /// Strain sheared at the first rate after the random start (default:
+    /// equilibrate_strain).
+    #[serde(default)]
+    pub start_strain: Option<Strain>,
+    /// Strain sheared and discarded at every later rate (each rung and the grid rate).
+    pub equilibrate_strain: Strain,
+    /// Strain of steady shear that is sampled and snapshotted.
+    pub strain: PositiveStrain,
+    /// Strain between snapshots; the steady shear is strain / snapshot_every segments.
+    pub snapshot_every: PositiveStrain,
+    /// Strain between samples of E, p, sigma and z.
+    #[serde(default = "default_sample_every")]
+    pub sample_every: PositiveStrain,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Numerics {
+    /// Neighbour-list skin (part of the keys: it fixes the summation order of forces).
+    #[serde(default = "default_skin")]
+    pub skin: Skin,
+    /// Steps after which a simulation restarts from its canonical state: the points where
+    /// checkpoints can be taken, so a resumed run gives the same bits (part of the keys).
+    #[serde(default = "default_segment")]
+    pub segment_steps: SegmentSteps,
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Numerics {
+            skin: default_skin(),
+            segment_steps: default_segment(),
+        }
+    }
+}
+
+/// Steps between canonical restarts unless the file says otherwise.
+pub const DEFAULT_SEGMENT_STEPS: u64 = 10_000;
+/// Strain between samples unless the file says otherwise.
+pub const DEFAULT_SAMPLE_EVERY: f64 = 0.01;
+
+fn default_dt() -> TimeStep {
+    TimeStep(DEFAULT_DT)
+}
+fn default_skin() -> Skin {
+    Skin(DEFAULT_SKIN)
+}
+fn default_segment() -> SegmentSteps {
+    SegmentSteps(DEFAULT_SEGMENT_STEPS)
+}
+fn default_sample_every() -> PositiveStrain {
+    PositiveStrain(DEFAULT_SAMPLE_EVERY)
+}
+
+/// Declares a newtype over a number that is checked while it is parsed.
+macro_rules! checked {
+    ($name:ident, $t:ty, $ts:literal, $check:expr, $what:literal) => {
+        #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+        #[serde(try_from = $ts)]
+        pub struct $name(pub $t);
+
+        impl TryFrom<$t> for $name {
+            type Error = String;
+            fn try_from(v: $t) -> std::result::Result<Self, String> {
+                let ok: fn($t) -> bool = $check;
+                if ok(v) {
+                    Ok($name(v))
+                } else {
+                    Err(format!("{v} is out of range: {}", $what))
+                }
+            }
+        }
+    };
+}
+
+checked!(
+    TimeStep,
+    f64,
+    "f64",
+    |v| v > 0.0 && v <= 1.0,
+    "dt must lie in (0, 1] tau_0"
+);
+checked!(Fraction, f64, "f64", |v| v > 0.0 && v < 1.0, "phi must lie in (0, 1)");
+checked!(
+    Rate,
+    f64,
+    "f64",
+    |v| v > 0.0 && v <= 0.1,
+    "gdot must lie in (0, 0.1] per tau_0"
+);
+checked!(
+    Strain,
+    f64,
+    "f64",
+    |v| v >= 0.0 && v <= 1e4,
+    "a strain must lie in [0, 1e4]"
+);
+checked!(
+    PositiveStrain,
+    f64,
+    "f64",
+    |v| v > 0.0 && v <= 1e4,
+    "this strain must lie in (0, 1e4]"
+);
+checked!(
+    Skin,
+    f64,
+    "f64",
+    |v| v > 0.0 && v <= 5.0,
+    "skin must lie in (0, 5] small diameters"
+);
+checked!(
+    ParticleCount,
+    u64,
+    "u64",
+    |v| v >= 16 && v % 2 == 0 && v <= 1 << 26,
+    "n must be even, at least 16 and at most 2^26"
+);
+checked!(SegmentSteps, u64, "u64", |v| v >= 1, "segment_steps must be at least 1");
+
+/// The study's name, used as a directory name.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "String")]
+pub struct StudyName(pub String);
+
+impl TryFrom<String> for StudyName {
+    type Error = String;
+    fn try_from(s: String) -> std::result::Result<Self, String> {
+        let ok =
+            !s.is_empty() && s.len() <= 64 && s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+        if ok {
+            Ok(StudyName(s))
+        } else {
+            Err(format!(
+                "study name {s:?} must be 1 to 64 letters, digits, '-' or '_' (it names a directory)"
+            ))
+        }
+    }
+}
+
+/// The dynamics of a study.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Model {
+    /// Reservoir dissipation (m = 0).
+    Rd,
+}
+
+impl Model {
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Rd => "rd",
+        }
+    }
+}
+
+/// `model: rd` or `model: [rd, ...]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Models(pub Vec<Model>);
+
+impl Default for Models {
+    fn default() -> Self {
+        Models(vec![Model::Rd])
+    }
+}
+
+impl<'de> Deserialize<'de> for Models {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum OneOrMany {
+            One(Model),
+            Many(Vec<Model>),
+        }
+        // Untagged enums hide the inner error; try the common case directly first so a
+        // misspelt model gets the "allowed values" message.
+        let v = serde_yaml::Value::deserialize(d)?;
+        let parsed = match &v {
+            serde_yaml::Value::Sequence(_) => Vec::<Model>::deserialize(v).map(OneOrMany::Many),
+            _ => Model::deserialize(v).map(OneOrMany::One),
+        };
+        match parsed.map_err(serde::de::Error::custom)? {
+            OneOrMany::One(m) => Ok(Models(vec![m])),
+            OneOrMany::Many(ms) => Ok(Models(ms)),
+        }
+    }
+}
+
+/// `seeds: 4` (seeds 0, 1, 2, 3) or `seeds: [1, 5]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Seeds(pub Vec<u64>);
+
+impl Default for Seeds {
+    fn default() -> Self {
+        Seeds(vec![0])
+    }
+}
+
+impl<'de> Deserialize<'de> for Seeds {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Seeds;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a count of seeds (1 to 100000) or a list of seed numbers")
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<Seeds, E> {
+                if (1..=100_000).contains(&v) {
+                    Ok(Seeds((0..v).collect()))
+                } else {
+                    Err(E::custom(format!(
+                        "seeds: {v} is out of range: a count must lie in [1, 100000]"
+                    )))
+                }
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Seeds, E> {
+                Err(E::custom(format!(
+                    "seeds: {v} is out of range: a count must lie in [1, 100000]"
+                )))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Seeds, A::Error> {
+                let mut out = Vec::new();
+                while let Some(s) = seq.next_element::<u64>()? {
+                    out.push(s);
+                }
+                Ok(Seeds(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl Pipeline {
+    /// Reads and checks a pipeline file.
+    pub fn read(path: &Path) -> Result<Pipeline> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        Pipeline::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses and checks the text of a pipeline file named `file` (for messages).
+    pub fn parse(text: &str, file: &str) -> Result<Pipeline> {
+        let p: Pipeline = yaml::parse(text, file)?;
+        p.check()
+            .map_err(|(path, msg)| yaml::field_error(text, file, path, &msg))?;
+        Ok(p)
+    }
+
+    /// Checks across fields; an error is (field path, message).
+    fn check(&self) -> std::result::Result<(), (&'static str, String)> {
+        let g = &self.grid;
+        non_empty("model", self.model.0.len())?;
+        non_empty("grid.n", g.n.len())?;
+        non_empty("grid.phi", g.phi.len())?;
+        non_empty("grid.gdot", g.gdot.len())?;
+        non_empty("seeds", self.seeds.0.len())?;
+        distinct("model", &self.model.0)?;
+        distinct("grid.n", &g.n.iter().map(|v| v.0).collect::<Vec<_>>())?;
+        distinct("grid.phi", &g.phi.iter().map(|v| v.0).collect::<Vec<_>>())?;
+        distinct("grid.gdot", &g.gdot.iter().map(|v| v.0).collect::<Vec<_>>())?;
+        distinct("seeds", &self.seeds.0)?;
+        for n in &g.n {
+            for phi in &g.phi {
+                validate_n_phi(n.0 as usize, phi.0).map_err(|e| ("grid.n", e.to_string()))?;
+            }
+        }
+        let s = &self.shear;
+        if s.ladder.windows(2).any(|w| w[1].0 >= w[0].0) {
+            return Err((
+                "shear.ladder",
+                "the rungs must be strictly decreasing (highest rate first)".into(),
+            ));
+        }
+        if s.snapshot_every.0 > s.strain.0 * (1.0 + 1e-12) {
+            return Err((
+                "shear.snapshot_every",
+                format!(
+                    "{} is larger than shear.strain = {}: there would be no snapshot",
+                    s.snapshot_every.0, s.strain.0
+                ),
+            ));
+        }
+        if s.sample_every.0 > s.snapshot_every.0 * (1.0 + 1e-12) {
+            return Err((
+                "shear.sample_every",
+                format!(
+                    "{} is larger than shear.snapshot_every = {}",
+                    s.sample_every.0, s.snapshot_every.0
+                ),
+            ));
+        }
+        let snapshots = (s.strain.0 / s.snapshot_every.0 + 1e-9).floor();
+        if snapshots > 1e5 {
+            return Err((
+                "shear.snapshot_every",
+                format!("strain / snapshot_every = {snapshots:.0} snapshots: at most 100000"),
+            ));
+        }
+        for gdot in &g.gdot {
+            let strain_per_step = gdot.0 * self.dt.0;
+            if s.sample_every.0 < strain_per_step {
+                return Err((
+                    "shear.sample_every",
+                    format!(
+                        "{} is less than one step's strain (gdot dt = {strain_per_step:e}): sample at least one step apart",
+                        s.sample_every.0
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Snapshots per steady shear: the largest k with k * snapshot_every <= strain.
+    pub fn snapshots(&self) -> u64 {
+        (self.shear.strain.0 / self.shear.snapshot_every.0 + 1e-9).floor() as u64
+    }
+
+    /// The rungs a grid rate passes through: the ladder's rates above it.
+    pub fn rungs_above(&self, gdot: f64) -> Vec<f64> {
+        self.shear.ladder.iter().map(|r| r.0).filter(|&r| r > gdot).collect()
+    }
+}
+
+fn non_empty(path: &'static str, len: usize) -> std::result::Result<(), (&'static str, String)> {
+    if len == 0 {
+        Err((path, "the list is empty: give at least one value".into()))
+    } else {
+        Ok(())
+    }
+}
+
+fn distinct<T: PartialEq + fmt::Debug>(path: &'static str, v: &[T]) -> std::result::Result<(), (&'static str, String)> {
+    for (i, a) in v.iter().enumerate() {
+        if v[..i].contains(a) {
+            return Err((path, format!("{a:?} is listed twice")));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,382 @@
+//! The content-addressed store: one immutable object per finished stage, mid-stage
+//! checkpoints, and failure records.
+//!
+//! Layout under the root:
+//!
+//!     objects/<first 2 hex>/<key>/manifest.json, payload.zst   finished stages
+//!     partial/<key>/ckpt-<done steps>.bin                       checkpoints (digest + zstd)
+//!     failed/<key>.json                                         why a stage failed
+//!     leases/<key>.lease                                        who is computing a stage
+//!     tmp/                                                      writes in progress
+//!
+//! Every write goes to `tmp/` and is renamed into place, so a reader (or a process killed
+//! mid-write) never leaves or sees half an object. A missing object means "not computed".
+//! An object whose payload fails its digest is moved aside with a warning and recomputed.
+
+use super::key::Key;
+use crate::error::io_err;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// zstd level: fast, and positions compress little beyond it.
+const ZSTD_LEVEL: i32 = 3;
+/// Checkpoints kept per stage: the newest, and one before it in case the newest is bad.
+const CHECKPOINTS_KEPT: usize = 2;
+
+/// What is known about a stored object besides its payload.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub key: String,
+    pub kind: String,
+    pub version: u32,
+    pub label: String,
+    /// The canonical text the key is the SHA-256 of.
+    pub encoding: String,
+    pub params: serde_json::Map<String, serde_json::Value>,
+    pub parent: Option<String>,
+    /// SHA-256 of the uncompressed payload.
+    pub digest: String,
+    pub payload_bytes: u64,
+    pub stored_bytes: u64,
+    pub particle_steps: u64,
+    pub jampipe_version: String,
+    pub git_commit: String,
+    pub host: String,
+    pub started: String,
+    pub finished: String,
+    pub wall_seconds: f64,
+    /// CPU seconds of the whole process over the stage (shared when stages ran at once).
+    pub cpu_seconds: f64,
+    /// Stages of this process running at the same time, this one included.
+    pub concurrent_stages: usize,
+}
+
+/// How a publication went.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Published {
+    /// This process put the object in place.
+    New,
+    /// Another process had published the same key with the same payload digest.
+    AlreadyThere,
+}
+
+#[derive(Clone, Debug)]
+pub struct Store {
+    root: PathBuf,
+}
+
+static UNIQUE: AtomicU64 = AtomicU64::new(0);
+
+impl Store {
+    /// Opens (creating when needed) the store at `root`.
+    ///
+    /// Errors: the directories cannot be created.
+    pub fn open(root: &Path) -> Result<Store> {
+        for sub in ["objects", "partial", "failed", "leases", "tmp"] {
+            let d = root.join(sub);
+            fs::create_dir_all(&d).map_err(io_err(&d))?;
+        }
+        Ok(Store { root: root.to_owned() })
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    fn object_dir(&self, key: &Key) -> PathBuf {
+        let hex = key.hex();
+        self.root.join("objects").join(&hex[..2]).join(hex)
+    }
+
+    pub(crate) fn lease_path(&self, key: &Key) -> PathBuf {
+        self.root.join("leases").join(format!("{}.lease", key.hex()))
+    }
+
+    fn partial_dir(&self, key: &Key) -> PathBuf {
+        self.root.join("partial").join(key.hex())
+    }
+
+    fn failed_path(&self, key: &Key) -> PathBuf {
+        self.root.join("failed").join(format!("{}.json", key.hex()))
+    }
+
+    /// A fresh path under tmp/ that no other writer uses.
+    pub(crate) fn temp_path(&self, what: &str) -> PathBuf {
+        let n = UNIQUE.fetch_add(1, Ordering::Relaxed);
+        self.root.join("tmp").join(format!("{what}-{}-{n}", std::process::id()))
+    }
+
+    /// Whether a finished object exists (not verified: see [`Store::load`]).
+    pub fn has(&self, key: &Key) -> bool {
+        self.object_dir(key).join("manifest.json").is_file()
+    }
+
+    /// The manifest of a finished object.
+    pub fn manifest(&self, key: &Key) -> Option<Manifest> {
+        let text = fs::read_to_string(self.object_dir(key).join("manifest.json")).ok()?;
+        serde_json::from_str(&text).ok()
+    }
+
+    /// The verified, uncompressed payload of a finished object. A corrupt object is moved
+    /// aside with a warning on stderr and reported as missing (None), so it is recomputed.
+    pub fn load(&self, key: &Key) -> Option<(Manifest, Vec<u8>)> {
+        if !self.has(key) {
+            return None;
+        }
+        match self.read_verified(key) {
+            Ok(found) => Some(found),
+            Err(why) => {
+                eprintln!(
+                    "warning: stored object {} is corrupt ({why}); it is removed and will be recomputed",
+                    key.short()
+                );
+                self.discard(key);
+                None
+            }
+        }
+    }
+
+    fn read_verified(&self, key: &Key) -> std::result::Result<(Manifest, Vec<u8>), String> {
+        let dir = self.object_dir(key);
+        let text = fs::read_to_string(dir.join("manifest.json")).map_err(|e| format!("manifest: {e}"))?;
+        let m: Manifest = serde_json::from_str(&text).map_err(|e| format!("manifest: {e}"))?;
+        if m.key != key.hex() {
+            return Err(format!("manifest names key {}", m.key));
+        }
+        let packed = fs::read(dir.join("payload.zst")).map_err(|e| format!("payload: {e}"))?;
+        let bytes = zstd::decode_all(&packed[..]).map_err(|e| format!("payload does not decompress: {e}"))?;
+        let digest = Key::digest(&bytes).hex();
+        if digest != m.digest {
+            return Err(format!(
+                "payload digest {} but manifest says {}",
+                &digest[..12],
+                &m.digest[..12]
+            ));
+        }
+        Ok((m, bytes))
+    }
+
+    /// Moves an object out of the way (to tmp/, then deletes it).
+    fn discard(&self, key: &Key) {
+        let aside = self.temp_path("corrupt");
+        if fs::rename(self.object_dir(key), &aside).is_ok() {
+            let _ = fs::remove_dir_all(aside);
+        }
+    }
+
+    /// Publishes a finished stage: payload and manifest are written under tmp/ and the
+    /// directory renamed into place in one step.
+    ///
+    /// Errors: I/O; or an object of this key already exists with another payload digest
+    /// ([`Error::Determinism`]: same inputs gave different bytes).
+    pub fn publish(&self, mut manifest: Manifest, payload: &[u8]) -> Result<Published> {
+        let key = Key::from_hex(&manifest.key).expect("manifests carry full keys");
+        let packed = zstd::encode_all(payload, ZSTD_LEVEL).map_err(io_err(&self.root))?;
+        manifest.digest = Key::digest(payload).hex();
+        manifest.payload_bytes = payload.len() as u64;
+        manifest.stored_bytes = packed.len() as u64;
+        let tmp = self.temp_path(&key.short());
+        fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
+        write_synced(&tmp.join("payload.zst"), &packed)?;
+        let json = serde_json::to_string_pretty(&manifest).expect("manifests serialize") + "\n";
+        write_synced(&tmp.join("manifest.json"), json.as_bytes())?;
+        let dest = self.object_dir(&key);
+        let parent = dest.parent().expect("objects/<xx>");
+        fs::create_dir_all(parent).map_err(io_err(parent))?;
+        if fs::rename(&tmp, &dest).is_ok() {
+            sync_dir(parent);
+            return Ok(Published::New);
+        }
+        // The key exists already: another process finished the same stage.
+        let _ = fs::remove_dir_all(&tmp);
+        match self.read_verified(&key) {
+            Ok((theirs, _)) if theirs.digest == manifest.digest => Ok(Published::AlreadyThere),
+            Ok((theirs, _)) => Err(Error::Determinism(format!(
+                "determinism bug: stage {} ({}) was computed twice with different results: payload digest {} here, {} in the store",
+                key.short(),
+                manifest.label,
+                &manifest.digest[..12],
+                &theirs.digest[..12]
+            ))),
+            Err(why) => {
+                eprintln!("warning: replacing corrupt object {} ({why})", key.short());
+                self.discard(&key);
+                self.publish(manifest, payload)
+            }
+        }
+    }
+
+    /// Saves a checkpoint of a running stage, keeping the newest few.
+    pub fn save_checkpoint(&self, key: &Key, done_steps: u64, bytes: &[u8]) -> Result<()> {
+        let dir = self.partial_dir(key);
+        fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        let mut framed = Key::digest(bytes).0.to_vec();
+        framed.extend(zstd::encode_all(bytes, ZSTD_LEVEL).map_err(io_err(&dir))?);
+        let tmp = self.temp_path("ckpt");
+        write_synced(&tmp, &framed)?;
+        let dest = dir.join(format!("ckpt-{done_steps:020}.bin"));
+        fs::rename(&tmp, &dest).map_err(io_err(&dest))?;
+        sync_dir(&dir);
+        for (_, old) in self.checkpoint_files(key).into_iter().rev().skip(CHECKPOINTS_KEPT) {
+            let _ = fs::remove_file(old);
+        }
+        Ok(())
+    }
+
+    /// Checkpoint files of a stage, oldest first.
+    fn checkpoint_files(&self, key: &Key) -> Vec<(u64, PathBuf)> {
+        let Ok(dir) = fs::read_dir(self.partial_dir(key)) else {
+            return Vec::new();
+        };
+        let mut found: Vec<(u64, PathBuf)> = dir
+            .filter_map(|e| e.ok())
+            .filter_map(|e| {
+                let name = e.file_name().into_string().ok()?;
+                let done = name.strip_prefix("ckpt-")?.strip_suffix(".bin")?.parse().ok()?;
+                Some((done, e.path()))
+            })
+            .collect();
+        found.sort();
+        found
+    }
+
+    /// Steps done by the newest checkpoint (not verified), for progress reports.
+    pub fn checkpoint_progress(&self, key: &Key) -> Option<u64> {
+        self.checkpoint_files(key).last().map(|(done, _)| *done)
+    }
+
+    /// The newest checkpoint that passes its digest, as (steps done, bytes). Bad ones are
+    /// removed with a warning.
+    pub fn load_checkpoint(&self, key: &Key) -> Option<(u64, Vec<u8>)> {
+        for (done, path) in self.checkpoint_files(key).into_iter().rev() {
+            match read_checkpoint(&path) {
+                Ok(bytes) => return Some((done, bytes)),
+                Err(why) => {
+                    eprintln!("warning: checkpoint {} is unusable ({why}); removed", path.display());
+                    let _ = fs::remove_file(&path);
+                }
+            }
+        }
+        None
+    }
+
+    /// Removes the checkpoints of a stage (after it is published).
+    pub fn clear_checkpoints(&self, key: &Key) {
+        let _ = fs::remove_dir_all(self.partial_dir(key));
+    }
+
+    pub fn mark_failed(&self, key: &Key, label: &str, message: &str) -> Result<()> {
+        let json = serde_json::json!({ "key": key.hex(), "label": label, "error": message });
+        let tmp = self.temp_path("failed");
+        write_synced(&tmp, (json.to_string() + "\n").as_bytes())?;
+        let dest = self.failed_path(key);
+        fs::rename(&tmp, &dest).map_err(io_err(&dest))
+    }
+
+    /// Why a stage failed, when it did.
+    pub fn failure(&self, key: &Key) -> Option<String> {
+        let text = fs::read_to_string(self.failed_path(key)).ok()?;
+        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+        Some(v["error"].as_str().unwrap_or("unknown error").to_string())
+    }
+
+    pub fn clear_failure(&self, key: &Key) {
+        let _ = fs::remove_file(self.failed_path(key));
+    }
+
+    /// Keys of every finished object.
+    pub fn object_keys(&self) -> Vec<Key> {
+        keys_in(&self.root.join("objects"), true)
+    }
+
+    /// Keys of every stage with checkpoints.
+    pub fn partial_keys(&self) -> Vec<Key> {
+        keys_in(&self.root.join("partial"), false)
+    }
+
+    /// Keys of every failure record.
+    pub fn failed_keys(&self) -> Vec<Key> {
+        let Ok(dir) = fs::read_dir(self.root.join("failed")) else {
+            return Vec::new();
+        };
+        let mut keys: Vec<Key> = dir
+            .filter_map(|e| Key::from_hex(e.ok()?.file_name().to_str()?.strip_suffix(".json")?))
+            .collect();
+        keys.sort();
+        keys
+    }
+
+    /// Bytes on disk of an object, a stage's checkpoints, or a failure record.
+    pub fn bytes_of(&self, key: &Key) -> u64 {
+        dir_bytes(&self.object_dir(key)) + dir_bytes(&self.partial_dir(key)) + dir_bytes(&self.failed_path(key))
+    }
+
+    /// Removes everything stored for a key.
+    pub fn remove(&self, key: &Key) {
+        self.discard(key);
+        self.clear_checkpoints(key);
+        self.clear_failure(key);
+    }
+
+    /// Bytes on disk of the whole store.
+    pub fn total_bytes(&self) -> u64 {
+        dir_bytes(&self.root)
+    }
+}
+
+fn read_checkpoint(path: &Path) -> std::result::Result<Vec<u8>, String> {
+    let framed = fs::read(path).map_err(|e| e.to_string())?;
+    if framed.len() < 32 {
+        return Err("truncated".into());
+    }
+    let bytes = zstd::decode_all(&framed[32..]).map_err(|e| format!("does not decompress: {e}"))?;
+    if Key::digest(&bytes).0[..] != framed[..32] {
+        return Err("digest mismatch".into());
+    }
+    Ok(bytes)
+}
+
+/// Keys named by the entries of `dir` (one level of 2-hex fan-out when `fanned`).
+fn keys_in(dir: &Path, fanned: bool) -> Vec<Key> {
+    let mut keys = Vec::new();
+    let Ok(entries) = fs::read_dir(dir) else {
+        return keys;
+    };
+    for e in entries.filter_map(|e| e.ok()) {
+        if fanned {
+            keys.extend(keys_in(&e.path(), false));
+        } else if let Some(k) = e.file_name().to_str().and_then(Key::from_hex) {
+            keys.push(k);
+        }
+    }
+    keys.sort();
+    keys
+}
+
+fn dir_bytes(path: &Path) -> u64 {
+    match fs::symlink_metadata(path) {
+        Ok(m) if m.is_dir() => fs::read_dir(path)
+            .map(|d| d.filter_map(|e| e.ok()).map(|e| dir_bytes(&e.path())).sum())
+            .unwrap_or(0),
+        Ok(m) => m.len(),
+        Err(_) => 0,
+    }
+}
+
+/// Writes a file and flushes it to disk, so that a rename after it publishes whole data.
+pub(crate) fn write_synced(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut f = fs::File::create(path).map_err(io_err(path))?;
+    f.write_all(bytes).map_err(io_err(path))?;
+    f.sync_all().map_err(io_err(path))
+}
+
+/// Flushes a directory's entries (the rename itself) to disk; best effort.
+fn sync_dir(dir: &Path) {
+    if let Ok(d) = fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+}

@@ -1,0 +1,97 @@
+//! All YAML goes through here: parsing a pipeline file strictly, and turning the
+//! deserializer's errors into messages that name the file, the line, the field path, the
+//! allowed values and, for a misspelt name, the closest allowed one.
+
+use crate::{Error, input_err};
+use serde::de::DeserializeOwned;
+
+/// Parses `text` (the contents of `file`) into `T`, whose types reject unknown fields and
+/// out-of-range values.
+///
+/// Errors: an [`Error::Input`] of the form `FILE:LINE:COLUMN: PATH: what is wrong`.
+pub fn parse<T: DeserializeOwned>(text: &str, file: &str) -> Result<T, Error> {
+    serde_yaml::from_str::<T>(text).map_err(|e| {
+        let place = match e.location() {
+            Some(l) => format!("{file}:{}:{}", l.line(), l.column()),
+            None => file.to_string(),
+        };
+        Error::Input(format!("{place}: {}", explain(&strip_location(&e.to_string()))))
+    })
+}
+
+/// An error for a value that only a check across fields rejects: located at the first
+/// line where `field` (the last part of the path) is written, when there is one.
+pub fn field_error(text: &str, file: &str, path: &str, message: &str) -> Error {
+    let name = path.rsplit('.').next().unwrap_or(path);
+    let name = name.split('[').next().unwrap_or(name);
+    let line = text.lines().position(|l| {
+        let t = l.trim_start().trim_start_matches(['{', '-', ' ']);
+        t.starts_with(&format!("{name}:")) || l.contains(&format!(" {name}:")) || l.contains(&format!("{{{name}:"))
+    });
+    match line {
+        Some(k) => input_err!("{file}:{}: {path}: {message}", k + 1),
+        None => input_err!("{file}: {path}: {message}"),
+    }
+}
+
+/// The deserializer appends " at line L column C"; the location is printed first instead.
+fn strip_location(msg: &str) -> String {
+    match msg.rfind(" at line ") {
+        Some(k) if msg[k..].contains(" column ") => msg[..k].to_string(),
+        _ => msg.to_string(),
+    }
+}
+
+/// Rewrites serde's "unknown field `x`, expected one of `a`, `b`" (and the same for enum
+/// variants) to name the allowed values and the closest one.
+fn explain(msg: &str) -> String {
+    for what in ["unknown field", "unknown variant"] {
+        let Some(start) = msg.find(what) else { continue };
+        let quoted = backquoted(&msg[start..]);
+        let Some((given, allowed)) = quoted.split_first() else {
+            continue;
+        };
+        let prefix = &msg[..start];
+        if allowed.is_empty() {
+            return format!("{prefix}{what} `{given}`: nothing is allowed here");
+        }
+        let list = allowed.iter().map(|a| format!("`{a}`")).collect::<Vec<_>>().join(", ");
+        let hint = match closest(given, allowed) {
+            Some(c) => format!("; did you mean `{c}`?"),
+            None => String::new(),
+        };
+        return format!("{prefix}{what} `{given}`; allowed: {list}{hint}");
+    }
+    msg.to_string()
+}
+
+/// The strings between pairs of backquotes, in order.
+fn backquoted(s: &str) -> Vec<String> {
+    s.split('`').skip(1).step_by(2).map(str::to_string).collect()
+}
+
+/// The allowed name nearest to `given`, when it is near enough to be a misspelling.
+fn closest<'a>(given: &str, allowed: &'a [String]) -> Option<&'a str> {
+    allowed
+        .iter()
+        .map(|a| (strsim::damerau_levenshtein(given, a), a))
+        .filter(|(d, a)| *d <= 2.max(a.len() / 3))
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, a)| a.as_str())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn suggests_the_nearest_field() {
+        let m = explain("grid: unknown field `phii`, expected one of `n`, `phi`, `gdot`");
+        assert_eq!(
+            m,
+            "grid: unknown field `phii`; allowed: `n`, `phi`, `gdot`; did you mean `phi`?"
+        );
+        let m = explain("unknown field `zzzzzz`, expected `n` or `phi`");
+        assert_eq!(m, "unknown field `zzzzzz`; allowed: `n`, `phi`");
+    }
+}

@@ -1,0 +1,266 @@
+//! The pipeline's promises, in-process: stable keys, identical results on reruns and
+//! thread counts, resumption that changes no bit, reuse when a shear is lengthened, and
+//! corruption that is detected and repaired.
+
+mod common;
+
+use common::on_threads;
+use jampipe::pipeline::exec::{self, Control};
+use jampipe::pipeline::payload::{self, Payload};
+use jampipe::pipeline::runner::{self, Options, Summary};
+use jampipe::pipeline::{Graph, Kind, Pipeline, Store, results};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Two seeds of 64 disks; snapshots of 50 steps in segments of 20 (so checkpoints fall
+/// mid-stage and segments straddle stage ends).
+const TINY: &str = "
+study: tiny
+grid: {n: [64], phi: [0.82], gdot: [1.0e-2]}
+seeds: 2
+shear: {start_strain: 0.5, equilibrate_strain: 0.2, strain: 0.4, snapshot_every: 0.1, sample_every: 0.02}
+numerics: {segment_steps: 20}
+";
+
+fn graph(text: &str) -> Graph {
+    Graph::expand(&Pipeline::parse(text, "test.yaml").unwrap())
+}
+
+fn run_in(text: &str, dir: &Path, threads: usize) -> Summary {
+    let g = graph(text);
+    let store = Store::open(dir).unwrap();
+    let opts = Options {
+        jobs: 2,
+        checkpoint_every: Duration::ZERO,
+        retry_failed: false,
+        bars: false,
+    };
+    let stop = AtomicBool::new(false);
+    on_threads(threads, || runner::run(&g, &store, &opts, &stop)).unwrap()
+}
+
+/// (key, payload digest) of every stage of the graph, from the store's manifests.
+fn digests(text: &str, dir: &Path) -> Vec<(String, String)> {
+    let store = Store::open(dir).unwrap();
+    graph(text)
+        .stages
+        .iter()
+        .map(|s| (s.key.hex(), store.manifest(&s.key).expect("finished").digest))
+        .collect()
+}
+
+fn results_of(text: &str, dir: &Path) -> String {
+    let out = dir.join("results");
+    results::write(&graph(text), &Store::open(dir).unwrap(), &out).unwrap();
+    std::fs::read_to_string(out.join("shear.csv")).unwrap()
+}
+
+#[test]
+fn keys_are_pinned() {
+    // The canonical encoding of the first branch's stages and their keys. A change here
+    // invalidates every store: it must come with a stage version bump and say so.
+    let g = graph(TINY);
+    let b = &g.branches[0];
+    let mut text = String::new();
+    for key in b.preparation.iter().chain(&b.snapshots[..1]) {
+        let s = g.get(key).unwrap();
+        text += &format!("{} {}\n{}\n", s.key.hex(), s.label, s.input.encoding());
+    }
+    insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false}, {
+        insta::assert_snapshot!("pipeline_keys", text);
+    });
+}
+
+#[test]
+fn formatting_and_explicit_defaults_change_no_key() {
+    let reformatted = "
+# the same study, written differently
+seeds: [0, 1]            # a list instead of a count
+shear:
+  sample_every: 2.0e-2
+  snapshot_every: 0.10
+  strain: 4.0e-1
+  equilibrate_strain: 0.2
+  start_strain: 5e-1
+grid:
+  gdot: [0.01]
+  phi: [0.820]
+  n: [64]
+numerics: {segment_steps: 20, skin: 0.3}   # skin 0.3 is the default
+dt: 0.2
+model: [rd]
+study: other-name        # the study name is not part of any key
+";
+    let keys = |g: Graph| g.stages.iter().map(|s| s.key).collect::<Vec<_>>();
+    assert_eq!(keys(graph(TINY)), keys(graph(reformatted)));
+}
+
+#[test]
+fn snapshot_keys_do_not_depend_on_the_shear_length() {
+    let short = graph(TINY);
+    let long = graph(&TINY.replace("strain: 0.4", "strain: 0.8"));
+    assert_eq!(short.branches[0].snapshots.len(), 4);
+    assert_eq!(long.branches[0].snapshots.len(), 8);
+    assert_eq!(short.branches[0].snapshots[..], long.branches[0].snapshots[..4]);
+}
+
+#[test]
+fn a_ladder_is_shared_and_recorded_in_the_keys() {
+    let text = TINY
+        .replace("gdot: [1.0e-2]", "gdot: [1.0e-2, 2.0e-3]")
+        .replace("shear: {", "shear: {ladder: [1.0e-2], ");
+    let g = graph(text.as_str());
+    let [hi, lo] = [&g.branches[0], &g.branches[2]];
+    assert_eq!((hi.gdot, lo.gdot), (1e-2, 2e-3));
+    // init, then the rung at 1e-2 (shared with the 1e-2 branch), then 2e-3.
+    assert_eq!(lo.preparation.len(), 3);
+    assert_eq!(lo.preparation[..2], hi.preparation[..2]);
+    let rung = g.get(&lo.preparation[2]).unwrap();
+    assert_eq!(rung.parent(), Some(hi.preparation[1]));
+    assert_eq!(rung.kind, Kind::Equilibrate);
+    // 2 seeds x (init + rung 1e-2 + rung 2e-3 + 2 x 4 snapshots): shared stages appear once.
+    assert_eq!(g.stages.len(), 2 * (3 + 8));
+}
+
+#[test]
+fn reruns_and_thread_counts_give_identical_objects_and_results() {
+    let big = TINY.replace("n: [64]", "n: [600]").replace("seeds: 2", "seeds: 1");
+    let (a, b, c) = (
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+    );
+    let first = run_in(&big, a.path(), 1);
+    assert_eq!(first.ran.len(), graph(&big).stages.len());
+    run_in(&big, b.path(), 1);
+    run_in(&big, c.path(), 2);
+    let d = digests(&big, a.path());
+    assert_eq!(d, digests(&big, b.path()), "rerun");
+    assert_eq!(d, digests(&big, c.path()), "two threads");
+    let r = results_of(&big, a.path());
+    assert_eq!(r, results_of(&big, b.path()));
+    assert_eq!(r, results_of(&big, c.path()));
+    assert_eq!(r.lines().count(), 2, "header and one branch:\n{r}");
+    // A second run on a full store computes nothing.
+    let again = run_in(&big, a.path(), 2);
+    assert!(again.ran.is_empty());
+    assert_eq!(again.reused, d.len());
+}
+
+#[test]
+fn an_interrupted_stage_resumes_to_the_same_bits() {
+    let g = graph(TINY);
+    let stage = g.get(&g.branches[0].preparation[1]).unwrap();
+    assert_eq!(stage.steps(), 250);
+    let parent = Payload::Init {
+        state: payload::StateData::of(
+            &jampipe::physics::State::random(64, 0.82, g.branches[0].preparation[0].seed()).unwrap(),
+        ),
+    };
+    let (whole, parts) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let never = AtomicBool::new(false);
+    let uninterrupted = exec::run(
+        stage,
+        Some(&parent),
+        &Store::open(whole.path()).unwrap(),
+        &Control {
+            checkpoint_every: Duration::from_secs(3600),
+            stop: &never,
+            progress: &|_| {},
+        },
+    )
+    .unwrap();
+    let store = Store::open(parts.path()).unwrap();
+    // Stop twice, at different points: each time the last finished segment is kept.
+    for stop_after in [40, 180] {
+        let stop = AtomicBool::new(false);
+        let progress = |done: u64| {
+            if done >= stop_after {
+                stop.store(true, Ordering::Relaxed)
+            }
+        };
+        let ctl = Control {
+            checkpoint_every: Duration::from_secs(3600),
+            stop: &stop,
+            progress: &progress,
+        };
+        let err = exec::run(stage, Some(&parent), &store, &ctl).unwrap_err();
+        assert!(matches!(err, jampipe::Error::Interrupted(_)), "{err}");
+        assert_eq!(store.checkpoint_progress(&stage.key), Some(stop_after));
+    }
+    let resumed = exec::run(
+        stage,
+        Some(&parent),
+        &store,
+        &Control {
+            checkpoint_every: Duration::from_secs(3600),
+            stop: &never,
+            progress: &|_| {},
+        },
+    )
+    .unwrap();
+    assert_eq!(payload::encode(&resumed), payload::encode(&uninterrupted));
+}
+
+#[test]
+fn lengthening_the_shear_reuses_every_snapshot() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = run_in(TINY, dir.path(), 2);
+    let longer = TINY.replace("strain: 0.4", "strain: 0.6");
+    let second = run_in(&longer, dir.path(), 2);
+    assert_eq!(second.reused, first.ran.len());
+    // Only the two new snapshots of each of the two seeds ran.
+    assert_eq!(second.ran.len(), 4);
+    assert!(
+        second
+            .ran
+            .iter()
+            .all(|(_, label, _)| label.starts_with("snapshot 5/6") || label.starts_with("snapshot 6/6"))
+    );
+    // And they equal what a fresh run of the longer shear computes.
+    let fresh = tempfile::tempdir().unwrap();
+    run_in(&longer, fresh.path(), 2);
+    assert_eq!(digests(&longer, dir.path()), digests(&longer, fresh.path()));
+}
+
+#[test]
+fn a_flipped_byte_is_detected_and_the_stage_recomputed() {
+    let dir = tempfile::tempdir().unwrap();
+    run_in(TINY, dir.path(), 1);
+    let before = digests(TINY, dir.path());
+    let g = graph(TINY);
+    let victim = g.branches[1].snapshots[2];
+    let store = Store::open(dir.path()).unwrap();
+    let hex = victim.hex();
+    let file = dir
+        .path()
+        .join("objects")
+        .join(&hex[..2])
+        .join(&hex)
+        .join("payload.zst");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0x10;
+    std::fs::write(&file, bytes).unwrap();
+    assert!(store.load(&victim).is_none(), "a corrupt object must not load");
+    assert!(!store.has(&victim), "and is moved out of the store");
+    let again = run_in(TINY, dir.path(), 1);
+    assert_eq!(again.ran.len(), 1, "only the damaged stage is recomputed");
+    assert_eq!(again.ran[0].0, victim);
+    assert_eq!(digests(TINY, dir.path()), before);
+}
+
+#[test]
+fn an_unstable_time_step_fails_its_stages_with_a_clear_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = TINY.replace("study: tiny", "study: tiny\ndt: 0.9");
+    let s = run_in(&text, dir.path(), 1);
+    assert!(s.ran.iter().all(|(_, l, _)| l.starts_with("init")));
+    assert_eq!(s.failed.len(), 2, "{:?}", s.failed);
+    assert!(s.failed[0].1.contains("dt = 0.9"), "{}", s.failed[0].1);
+    assert!(s.blocked > 0);
+    // The failure is remembered, not retried blindly.
+    let again = run_in(&text, dir.path(), 1);
+    assert!(again.ran.is_empty() && again.failed.len() == 2);
+}

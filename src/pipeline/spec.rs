@@ -100,71 +100,106 @@ fn default_sample_every() -> PositiveStrain {
     PositiveStrain(DEFAULT_SAMPLE_EVERY)
 }
 
-/// Declares a newtype over a number that is checked while it is parsed.
+/// Declares a newtype over a number that is checked while it is parsed. The check runs
+/// inside the deserializer's visit, so its error carries the value's line and path.
 macro_rules! checked {
-    ($name:ident, $t:ty, $ts:literal, $check:expr, $what:literal) => {
-        #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
-        #[serde(try_from = $ts)]
+    ($name:ident, $t:ty, $check:expr, $what:literal) => {
+        #[derive(Clone, Copy, Debug, PartialEq)]
         pub struct $name(pub $t);
 
-        impl TryFrom<$t> for $name {
-            type Error = String;
-            fn try_from(v: $t) -> std::result::Result<Self, String> {
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+                struct V;
+                impl<'de> serde::de::Visitor<'de> for V {
+                    type Value = $name;
+                    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                        write!(f, "a number ({})", $what)
+                    }
+                    fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<$name, E> {
+                        $name::check(<$t as Number>::from_f64(v).map_err(E::custom)?)
+                    }
+                    fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<$name, E> {
+                        $name::check(<$t as Number>::from_u64(v))
+                    }
+                    fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<$name, E> {
+                        match u64::try_from(v) {
+                            Ok(u) => self.visit_u64(u),
+                            Err(_) => match <$t as Number>::from_f64(v as f64) {
+                                Ok(x) => $name::check(x),
+                                Err(_) => Err(E::custom(format!("{v} is out of range: {}", $what))),
+                            },
+                        }
+                    }
+                }
+                d.deserialize_any(V)
+            }
+        }
+
+        impl $name {
+            fn check<E: serde::de::Error>(v: $t) -> std::result::Result<$name, E> {
                 let ok: fn($t) -> bool = $check;
                 if ok(v) {
                     Ok($name(v))
                 } else {
-                    Err(format!("{v} is out of range: {}", $what))
+                    Err(E::custom(format!("{v} is out of range: {}", $what)))
                 }
             }
         }
     };
 }
 
-checked!(
-    TimeStep,
-    f64,
-    "f64",
-    |v| v > 0.0 && v <= 1.0,
-    "dt must lie in (0, 1] tau_0"
-);
-checked!(Fraction, f64, "f64", |v| v > 0.0 && v < 1.0, "phi must lie in (0, 1)");
+/// The number types of checked fields, built from what the YAML parser reads.
+trait Number: Sized {
+    fn from_f64(v: f64) -> std::result::Result<Self, String>;
+    fn from_u64(v: u64) -> Self;
+}
+
+impl Number for f64 {
+    fn from_f64(v: f64) -> std::result::Result<f64, String> {
+        Ok(v)
+    }
+    fn from_u64(v: u64) -> f64 {
+        v as f64
+    }
+}
+
+impl Number for u64 {
+    fn from_f64(v: f64) -> std::result::Result<u64, String> {
+        Err(format!("{v} is not a whole number"))
+    }
+    fn from_u64(v: u64) -> u64 {
+        v
+    }
+}
+
+checked!(TimeStep, f64, |v| v > 0.0 && v <= 1.0, "dt must lie in (0, 1] tau_0");
+checked!(Fraction, f64, |v| v > 0.0 && v < 1.0, "phi must lie in (0, 1)");
 checked!(
     Rate,
     f64,
-    "f64",
     |v| v > 0.0 && v <= 0.1,
     "gdot must lie in (0, 0.1] per tau_0"
 );
-checked!(
-    Strain,
-    f64,
-    "f64",
-    |v| v >= 0.0 && v <= 1e4,
-    "a strain must lie in [0, 1e4]"
-);
+checked!(Strain, f64, |v| v >= 0.0 && v <= 1e4, "a strain must lie in [0, 1e4]");
 checked!(
     PositiveStrain,
     f64,
-    "f64",
     |v| v > 0.0 && v <= 1e4,
     "this strain must lie in (0, 1e4]"
 );
 checked!(
     Skin,
     f64,
-    "f64",
     |v| v > 0.0 && v <= 5.0,
     "skin must lie in (0, 5] small diameters"
 );
 checked!(
     ParticleCount,
     u64,
-    "u64",
     |v| v >= 16 && v % 2 == 0 && v <= 1 << 26,
     "n must be even, at least 16 and at most 2^26"
 );
-checked!(SegmentSteps, u64, "u64", |v| v >= 1, "segment_steps must be at least 1");
+checked!(SegmentSteps, u64, |v| v >= 1, "segment_steps must be at least 1");
 
 /// The study's name, used as a directory name.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -187,8 +222,7 @@ impl TryFrom<String> for StudyName {
 }
 
 /// The dynamics of a study.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Model {
     /// Reservoir dissipation (m = 0).
     Rd,
@@ -214,23 +248,37 @@ impl Default for Models {
 
 impl<'de> Deserialize<'de> for Models {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
-        #[derive(Deserialize)]
-        #[serde(untagged)]
-        enum OneOrMany {
-            One(Model),
-            Many(Vec<Model>),
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Models;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a model name or a list of them")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Models, E> {
+                model_named(v).map(|m| Models(vec![m]))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Models, A::Error> {
+                let mut out = Vec::new();
+                while let Some(name) = seq.next_element::<String>()? {
+                    out.push(model_named(&name)?);
+                }
+                Ok(Models(out))
+            }
         }
-        // Untagged enums hide the inner error; try the common case directly first so a
-        // misspelt model gets the "allowed values" message.
-        let v = serde_yaml::Value::deserialize(d)?;
-        let parsed = match &v {
-            serde_yaml::Value::Sequence(_) => Vec::<Model>::deserialize(v).map(OneOrMany::Many),
-            _ => Model::deserialize(v).map(OneOrMany::One),
-        };
-        match parsed.map_err(serde::de::Error::custom)? {
-            OneOrMany::One(m) => Ok(Models(vec![m])),
-            OneOrMany::Many(ms) => Ok(Models(ms)),
-        }
+        d.deserialize_any(V)
+    }
+}
+
+/// The model of a name, with serde's "unknown variant" error (which the YAML layer turns
+/// into the allowed values and a suggestion).
+fn model_named<E: serde::de::Error>(name: &str) -> std::result::Result<Model, E> {
+    const ALLOWED: &[&str] = &["rd"];
+    match name {
+        "rd" => Ok(Model::Rd),
+        "cd" => Err(E::custom(
+            "model `cd` (contact dissipation) is not implemented yet; allowed: `rd`",
+        )),
+        other => Err(E::unknown_variant(other, ALLOWED)),
     }
 }
 
@@ -257,13 +305,13 @@ impl<'de> Deserialize<'de> for Seeds {
                     Ok(Seeds((0..v).collect()))
                 } else {
                     Err(E::custom(format!(
-                        "seeds: {v} is out of range: a count must lie in [1, 100000]"
+                        "{v} is out of range: a count must lie in [1, 100000]"
                     )))
                 }
             }
             fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Seeds, E> {
                 Err(E::custom(format!(
-                    "seeds: {v} is out of range: a count must lie in [1, 100000]"
+                    "{v} is out of range: a count must lie in [1, 100000]"
                 )))
             }
             fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Seeds, A::Error> {

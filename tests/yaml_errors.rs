@@ -1,0 +1,85 @@
+//! Every kind of bad pipeline file gets one clear message: file, line, field path, the
+//! allowed values, and a suggestion for a misspelt name. Pinned with insta.
+
+use jampipe::pipeline::Pipeline;
+
+const GOOD: &str = "study: s
+model: rd
+grid:
+  n: [256]
+  phi: [0.80, 0.83]
+  gdot: [1.0e-3]
+seeds: 2
+shear:
+  equilibrate_strain: 1.0
+  strain: 2.0
+  snapshot_every: 0.5
+";
+
+/// (what is wrong, the text with it).
+fn cases() -> Vec<(&'static str, String)> {
+    vec![
+        ("misspelt section", GOOD.replace("shear:", "sheer:")),
+        ("misspelt grid field", GOOD.replace("phi:", "phii:")),
+        ("misspelt shear field", GOOD.replace("snapshot_every", "snapshot_evry")),
+        ("unknown model", GOOD.replace("model: rd", "model: rdd")),
+        ("unknown model in a list", GOOD.replace("model: rd", "model: [rd, cd]")),
+        ("phi out of range", GOOD.replace("0.83", "1.2")),
+        ("odd n", GOOD.replace("[256]", "[255]")),
+        ("n not a number", GOOD.replace("[256]", "[many]")),
+        ("zero seeds", GOOD.replace("seeds: 2", "seeds: 0")),
+        ("negative seed count", GOOD.replace("seeds: 2", "seeds: -3")),
+        ("seeds of the wrong type", GOOD.replace("seeds: 2", "seeds: lots")),
+        ("dt out of range", GOOD.replace("model: rd", "model: rd\ndt: 0")),
+        ("negative shear rate", GOOD.replace("[1.0e-3]", "[-1.0e-3]")),
+        (
+            "missing section",
+            GOOD.replace(
+                "shear:\n  equilibrate_strain: 1.0\n  strain: 2.0\n  snapshot_every: 0.5\n",
+                "",
+            ),
+        ),
+        ("missing field", GOOD.replace("  strain: 2.0\n", "")),
+        ("empty list", GOOD.replace("[0.80, 0.83]", "[]")),
+        ("repeated value", GOOD.replace("[0.80, 0.83]", "[0.80, 0.80]")),
+        (
+            "snapshot interval beyond the strain",
+            GOOD.replace("snapshot_every: 0.5", "snapshot_every: 5.0"),
+        ),
+        (
+            "ladder not decreasing",
+            GOOD.replace("shear:", "shear:\n  ladder: [1.0e-4, 1.0e-3]"),
+        ),
+        ("bad study name", GOOD.replace("study: s", "study: ../elsewhere")),
+        ("YAML syntax", GOOD.replace("phi: [0.80, 0.83]", "phi: [0.80, 0.83")),
+        ("not a mapping", "- just\n- a list\n".to_string()),
+        (
+            "sample interval below one step",
+            GOOD.replace("snapshot_every: 0.5", "snapshot_every: 0.5\n  sample_every: 1.0e-6"),
+        ),
+    ]
+}
+
+#[test]
+fn the_good_file_parses() {
+    let p = Pipeline::parse(GOOD, "pipelines/s.yaml").unwrap();
+    assert_eq!(p.snapshots(), 4);
+}
+
+#[test]
+fn bad_files_get_clear_messages() {
+    let mut out = String::new();
+    for (what, text) in cases() {
+        let e = Pipeline::parse(&text, "pipelines/s.yaml").expect_err(what);
+        assert!(matches!(e, jampipe::Error::Input(_)), "{what}: {e}");
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with("pipelines/s.yaml"),
+            "{what}: the message names the file: {msg}"
+        );
+        out += &format!("{what}:\n  {msg}\n");
+    }
+    insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false, omit_expression => true}, {
+        insta::assert_snapshot!("yaml_errors", out);
+    });
+}

@@ -59,7 +59,12 @@ pub fn run(args: Args) -> Result<()> {
         count += 1;
         bytes += size;
     }
+    let (tmp_count, tmp_bytes) = store.clean_tmp(args.dry_run);
     let verb = if args.dry_run { "would free" } else { "freed" };
-    println!("{count} stages, {verb} {:.1} MB ({bytes} bytes)", bytes as f64 / 1e6);
+    println!(
+        "{count} stages and {tmp_count} leftovers of killed writes, {verb} {:.1} MB ({} bytes)",
+        (bytes + tmp_bytes) as f64 / 1e6,
+        bytes + tmp_bytes
+    );
     Ok(())
 }

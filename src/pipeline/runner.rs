@@ -30,7 +30,7 @@ pub struct Options {
 /// What a run did.
 #[derive(Debug, Default)]
 pub struct Summary {
-    /// Stages computed here: (key, label, particle-steps).
+    /// Stages computed here: (key, label, particle-steps integrated by this run).
     pub ran: Vec<(Key, String, u64)>,
     /// Stages found in the store at the start.
     pub reused: usize,
@@ -249,6 +249,9 @@ fn attempt(
             None => return Outcome::ParentLost(p),
         },
     };
+    // Work already done by an earlier, interrupted attempt is not this run's work.
+    let resumed = store.checkpoint_progress(&stage.key).unwrap_or(0).min(stage.steps());
+    let work = (stage.steps() - resumed) * stage.n as u64;
     let started = sysinfo::now_rfc3339();
     let (wall0, cpu0) = (Instant::now(), sysinfo::cpu_seconds());
     let concurrent = running();
@@ -281,7 +284,7 @@ fn attempt(
     match store.publish(manifest, &payload::encode(&payload)) {
         Ok(published) => {
             store.clear_checkpoints(&stage.key);
-            let rate = stage.particle_steps() as f64 / wall.max(1e-9);
+            let rate = work as f64 / wall.max(1e-9);
             let how = if published == Published::AlreadyThere {
                 " (same bytes as another process's)"
             } else {
@@ -292,7 +295,7 @@ fn attempt(
                 stage.label,
                 stage.key.short()
             ));
-            Outcome::Ran(stage.particle_steps())
+            Outcome::Ran(work)
         }
         Err(e) => Outcome::Fatal(e),
     }

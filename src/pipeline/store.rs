@@ -322,6 +322,28 @@ impl Store {
         self.clear_failure(key);
     }
 
+    /// Removes leftovers in tmp/ of processes that no longer run (a kill mid-write leaves
+    /// them; nothing reads them). Returns (entries, bytes) removed.
+    pub fn clean_tmp(&self, dry_run: bool) -> (usize, u64) {
+        let (mut count, mut bytes) = (0, 0);
+        let Ok(dir) = fs::read_dir(self.root.join("tmp")) else {
+            return (0, 0);
+        };
+        for e in dir.filter_map(|e| e.ok()) {
+            let name = e.file_name().to_string_lossy().into_owned();
+            // Names are <what>-<pid>-<counter>.
+            let pid = name.rsplit('-').nth(1).and_then(|p| p.parse::<u32>().ok());
+            if pid.is_some_and(|p| !super::sysinfo::process_alive(p)) {
+                bytes += dir_bytes(&e.path());
+                count += 1;
+                if !dry_run {
+                    let _ = fs::remove_dir_all(e.path()).or_else(|_| fs::remove_file(e.path()));
+                }
+            }
+        }
+        (count, bytes)
+    }
+
     /// Bytes on disk of the whole store.
     pub fn total_bytes(&self) -> u64 {
         dir_bytes(&self.root)

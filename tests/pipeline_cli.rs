@@ -1,0 +1,195 @@
+//! `jampipe run` as a process: killed with SIGKILL at several moments and resumed, it ends
+//! with the same store objects and results as an uninterrupted run; two runs on one store
+//! share the work without computing any stage twice.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_jampipe");
+
+/// One branch of 1024 disks, 15000 steps in segments of 100, checkpointed after every
+/// segment (--checkpoint-seconds 0): about a second of work on one thread.
+const KILLABLE: &str = "
+study: killable
+grid: {n: [1024], phi: [0.82], gdot: [1.0e-3]}
+seeds: 1
+shear: {start_strain: 1.0, equilibrate_strain: 0.0, strain: 2.0, snapshot_every: 0.5, sample_every: 0.02}
+numerics: {segment_steps: 100}
+";
+
+/// Four independent branches for two processes to share.
+const SHARED: &str = "
+study: shared
+grid: {n: [256], phi: [0.8, 0.82], gdot: [1.0e-3]}
+seeds: 2
+shear: {start_strain: 1.0, equilibrate_strain: 0.0, strain: 1.0, snapshot_every: 0.25, sample_every: 0.02}
+numerics: {segment_steps: 500}
+";
+
+fn write_pipeline(dir: &Path, text: &str) -> std::path::PathBuf {
+    let p = dir.join("pipeline.yaml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn jampipe(dir: &Path, args: &[&str]) -> Command {
+    let mut c = Command::new(BIN);
+    c.current_dir(dir).args(args).env_remove("JAMPIPE_STORE");
+    c
+}
+
+/// Runs to the end with results in `<store>-results`.
+fn run_to_end(dir: &Path, store: &str) -> Output {
+    let results = format!("{store}-results");
+    let args = ["run", "pipeline.yaml", "--store", store, "--results", &results, "--threads", "1", "--jobs", "1"];
+    let out = jampipe(dir, &args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+/// (key, status, digest) of every stage, from `jampipe plan --json`.
+fn plan(dir: &Path, store: &str) -> Vec<(String, String, String)> {
+    let out = jampipe(dir, &["plan", "pipeline.yaml", "--json", "--store", store]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["key"].as_str().unwrap().to_string(),
+                s["status"].as_str().unwrap().to_string(),
+                s["digest"].as_str().unwrap_or("").to_string(),
+            )
+        })
+        .collect()
+}
+
+fn ran_count(out: &Output) -> usize {
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().find(|l| l.starts_with("ran ")).expect("a summary line");
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[test]
+fn killed_runs_resume_to_the_same_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), KILLABLE);
+    run_to_end(dir.path(), "reference");
+    let reference = plan(dir.path(), "reference");
+    assert!(reference.iter().all(|(_, status, _)| status == "done"));
+
+    // Kill at a few moments spread over the run (fixed, so the test is repeatable; the
+    // work done before each kill still varies with the machine's speed).
+    let mut kills = 0;
+    for delay_ms in [150, 400, 250, 600, 300] {
+        let mut child = jampipe(
+            dir.path(),
+            &["run", "pipeline.yaml", "--store", "killed", "--threads", "1", "--jobs", "1", "--checkpoint-seconds", "0"],
+        )
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+        let started = Instant::now();
+        while started.elapsed() < Duration::from_millis(delay_ms) {
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if child.try_wait().unwrap().is_none() {
+            child.kill().unwrap(); // SIGKILL
+            kills += 1;
+        }
+        child.wait().unwrap();
+        // Whatever is in the store after a kill is either finished and right, or absent.
+        for ((key, status, digest), (rkey, _, rdigest)) in plan(dir.path(), "killed").iter().zip(&reference) {
+            assert_eq!(key, rkey);
+            if status == "done" {
+                assert_eq!(digest, rdigest, "a finished stage after a kill differs");
+            }
+        }
+    }
+    assert!(kills >= 2, "the run must be killed mid-way at least twice (only {kills})");
+    run_to_end(dir.path(), "killed");
+    assert_eq!(plan(dir.path(), "killed"), reference);
+    let csv = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/shear.csv"))).unwrap();
+    assert_eq!(csv("killed"), csv("reference"));
+}
+
+#[test]
+fn two_runs_on_one_store_compute_each_stage_once() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    let spawn = || {
+        jampipe(dir.path(), &["run", "pipeline.yaml", "--store", "store", "--threads", "1", "--jobs", "1"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn(), spawn());
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    assert!(a.status.success() && b.status.success());
+    let stages = plan(dir.path(), "store");
+    let (ran_a, ran_b) = (ran_count(&a), ran_count(&b));
+    assert_eq!(ran_a + ran_b, stages.len(), "every stage computed exactly once: {ran_a} + {ran_b}");
+    assert!(ran_a > 0 && ran_b > 0, "both runs did work: {ran_a}, {ran_b}");
+    // And the shared store equals one computed by a single run.
+    run_to_end(dir.path(), "alone");
+    assert_eq!(plan(dir.path(), "alone"), stages);
+}
+
+#[test]
+fn a_rerun_writes_identical_results_and_computes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    let first = run_to_end(dir.path(), "s1");
+    let second = run_to_end(dir.path(), "s2");
+    assert_eq!(plan(dir.path(), "s1"), plan(dir.path(), "s2"));
+    let again = run_to_end(dir.path(), "s1");
+    assert_eq!(ran_count(&again), 0);
+    assert!(ran_count(&first) > 0 && ran_count(&second) > 0);
+    let shear = |store: &str| std::fs::read_to_string(dir.path().join(format!("{store}-results/shear.csv"))).unwrap();
+    assert_eq!(shear("s1"), shear("s2"));
+    assert_eq!(shear("s1").lines().count(), 5, "a header and four branches");
+    // Besides shear.csv only timings.csv is written: the one file that may differ.
+    let mut files: Vec<String> = std::fs::read_dir(dir.path().join("s1-results"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    files.sort();
+    assert_eq!(files, ["shear.csv", "timings.csv"]);
+}
+
+#[test]
+fn gc_keeps_what_a_pipeline_reaches_and_removes_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    run_to_end(dir.path(), "store");
+    let all = plan(dir.path(), "store").len();
+    // Keep a pipeline with one density and two of the four snapshots.
+    let kept = SHARED.replace("phi: [0.8, 0.82]", "phi: [0.8]").replace(", strain: 1.0,", ", strain: 0.5,");
+    std::fs::write(dir.path().join("kept.yaml"), &kept).unwrap();
+    let gc = |extra: &[&str]| {
+        let mut args = vec!["gc", "--keep", "kept.yaml", "--store", "store"];
+        args.extend(extra);
+        let out = jampipe(dir.path(), &args).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let dry = gc(&["--dry-run"]);
+    // Removed: both seeds of phi 0.82 (init, equilibrate, 4 snapshots) and the last two
+    // snapshots of each seed of phi 0.8.
+    let removed = 2 * 6 + 2 * 2;
+    assert!(dry.contains(&format!("{removed} stages")), "{dry}");
+    assert_eq!(plan(dir.path(), "store").len(), all, "a dry run removes nothing");
+    let real = gc(&[]);
+    assert!(real.contains(&format!("{removed} stages")), "{real}");
+    std::fs::write(dir.path().join("pipeline.yaml"), &kept).unwrap();
+    assert!(plan(dir.path(), "store").iter().all(|(_, status, _)| status == "done"));
+    let refused = jampipe(dir.path(), &["gc", "--store", "store"]).output().unwrap();
+    assert_eq!(refused.status.code(), Some(2), "gc without --keep or --all is refused");
+}

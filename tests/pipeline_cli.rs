@@ -42,7 +42,18 @@ fn jampipe(dir: &Path, args: &[&str]) -> Command {
 /// Runs to the end with results in `<store>-results`.
 fn run_to_end(dir: &Path, store: &str) -> Output {
     let results = format!("{store}-results");
-    let args = ["run", "pipeline.yaml", "--store", store, "--results", &results, "--threads", "1", "--jobs", "1"];
+    let args = [
+        "run",
+        "pipeline.yaml",
+        "--store",
+        store,
+        "--results",
+        &results,
+        "--threads",
+        "1",
+        "--jobs",
+        "1",
+    ];
     let out = jampipe(dir, &args).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     out
@@ -50,7 +61,9 @@ fn run_to_end(dir: &Path, store: &str) -> Output {
 
 /// (key, status, digest) of every stage, from `jampipe plan --json`.
 fn plan(dir: &Path, store: &str) -> Vec<(String, String, String)> {
-    let out = jampipe(dir, &["plan", "pipeline.yaml", "--json", "--store", store]).output().unwrap();
+    let out = jampipe(dir, &["plan", "pipeline.yaml", "--json", "--store", store])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     v.as_array()
@@ -86,7 +99,18 @@ fn killed_runs_resume_to_the_same_bits() {
     for delay_ms in [150, 400, 250, 600, 300] {
         let mut child = jampipe(
             dir.path(),
-            &["run", "pipeline.yaml", "--store", "killed", "--threads", "1", "--jobs", "1", "--checkpoint-seconds", "0"],
+            &[
+                "run",
+                "pipeline.yaml",
+                "--store",
+                "killed",
+                "--threads",
+                "1",
+                "--jobs",
+                "1",
+                "--checkpoint-seconds",
+                "0",
+            ],
         )
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -112,7 +136,10 @@ fn killed_runs_resume_to_the_same_bits() {
             }
         }
     }
-    assert!(kills >= 2, "the run must be killed mid-way at least twice (only {kills})");
+    assert!(
+        kills >= 2,
+        "the run must be killed mid-way at least twice (only {kills})"
+    );
     run_to_end(dir.path(), "killed");
     assert_eq!(plan(dir.path(), "killed"), reference);
     let csv = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/shear.csv"))).unwrap();
@@ -124,18 +151,34 @@ fn two_runs_on_one_store_compute_each_stage_once() {
     let dir = tempfile::tempdir().unwrap();
     write_pipeline(dir.path(), SHARED);
     let spawn = || {
-        jampipe(dir.path(), &["run", "pipeline.yaml", "--store", "store", "--threads", "1", "--jobs", "1"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
+        jampipe(
+            dir.path(),
+            &[
+                "run",
+                "pipeline.yaml",
+                "--store",
+                "store",
+                "--threads",
+                "1",
+                "--jobs",
+                "1",
+            ],
+        )
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
     };
     let (a, b) = (spawn(), spawn());
     let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
     assert!(a.status.success() && b.status.success());
     let stages = plan(dir.path(), "store");
     let (ran_a, ran_b) = (ran_count(&a), ran_count(&b));
-    assert_eq!(ran_a + ran_b, stages.len(), "every stage computed exactly once: {ran_a} + {ran_b}");
+    assert_eq!(
+        ran_a + ran_b,
+        stages.len(),
+        "every stage computed exactly once: {ran_a} + {ran_b}"
+    );
     assert!(ran_a > 0 && ran_b > 0, "both runs did work: {ran_a}, {ran_b}");
     // And the shared store equals one computed by a single run.
     run_to_end(dir.path(), "alone");
@@ -171,7 +214,9 @@ fn gc_keeps_what_a_pipeline_reaches_and_removes_the_rest() {
     run_to_end(dir.path(), "store");
     let all = plan(dir.path(), "store").len();
     // Keep a pipeline with one density and two of the four snapshots.
-    let kept = SHARED.replace("phi: [0.8, 0.82]", "phi: [0.8]").replace(", strain: 1.0,", ", strain: 0.5,");
+    let kept = SHARED
+        .replace("phi: [0.8, 0.82]", "phi: [0.8]")
+        .replace(", strain: 1.0,", ", strain: 0.5,");
     std::fs::write(dir.path().join("kept.yaml"), &kept).unwrap();
     let gc = |extra: &[&str]| {
         let mut args = vec!["gc", "--keep", "kept.yaml", "--store", "store"];

@@ -1,6 +1,8 @@
 //! The mean of a correlated time series with its error from blocking (Flyvbjerg and
 //! Petersen 1989): average neighbouring pairs repeatedly; the naive error of the block
 //! means grows until the blocks are longer than the correlation time and then levels off.
+//! The block size is chosen by the criterion of Lee, Needs and Drummond (2011):
+//! the smallest B = 2^k with B^3 > 2 n (e_B / e_1)^4.
 
 /// Fewest blocks a level must have for its error estimate to count.
 const MIN_BLOCKS: usize = 16;
@@ -13,8 +15,9 @@ pub struct MeanError {
     pub samples: usize,
 }
 
-/// The mean of `x` with the largest blocked error over the levels that keep at least
-/// [`MIN_BLOCKS`] blocks (the plateau, or a conservative bound before it is reached).
+/// The mean of `x` with its blocked error at the optimal block size; when the series is
+/// too short for the criterion, the largest error over the levels that keep at least
+/// [`MIN_BLOCKS`] blocks (a conservative bound).
 pub fn blocked_mean(x: &[f64]) -> MeanError {
     let n = x.len();
     let mean = x.iter().sum::<f64>() / n as f64;
@@ -26,11 +29,21 @@ pub fn blocked_mean(x: &[f64]) -> MeanError {
         };
     }
     let mut level = x.to_vec();
-    let mut error = naive_error(&level);
+    let mut errors = vec![naive_error(&level)];
     while level.len() / 2 >= MIN_BLOCKS {
         level = level.chunks_exact(2).map(|p| 0.5 * (p[0] + p[1])).collect();
-        error = error.max(naive_error(&level));
+        errors.push(naive_error(&level));
     }
+    let e1 = errors[0];
+    let optimal = errors.iter().enumerate().find(|&(k, &e)| {
+        let b = (1u64 << k) as f64;
+        let ratio = if e1 > 0.0 { (e / e1).powi(2) } else { 1.0 };
+        b.powi(3) > 2.0 * n as f64 * ratio * ratio
+    });
+    let error = match optimal {
+        Some((_, &e)) => e,
+        None => errors.iter().cloned().fold(0.0, f64::max),
+    };
     MeanError {
         mean,
         error: Some(error),

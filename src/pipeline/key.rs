@@ -42,7 +42,7 @@ impl Key {
         for (i, byte) in k.iter_mut().enumerate() {
             *byte = u8::from_str_radix(&s[2 * i..2 * i + 2], 16).ok()?;
         }
-        Some(k).map(Key)
+        Some(Key(k))
     }
 
     /// A seed for a random generator, derived from the key (its first 8 bytes): every

@@ -90,10 +90,10 @@ pub fn claim(store: &Store, key: &Key) -> Result<Claim> {
 fn is_stale(path: &std::path::Path, holder: &str) -> bool {
     if let Ok(v) = serde_json::from_str::<serde_json::Value>(holder) {
         let same_host = v["host"].as_str() == Some(sysinfo::host().as_str());
-        if let (true, Some(pid)) = (same_host, v["pid"].as_u64()) {
-            if !sysinfo::process_alive(pid as u32) {
-                return true;
-            }
+        if let (true, Some(pid)) = (same_host, v["pid"].as_u64())
+            && !sysinfo::process_alive(pid as u32)
+        {
+            return true;
         }
     }
     let age = fs::metadata(path)

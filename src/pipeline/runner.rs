@@ -96,11 +96,11 @@ impl Sched {
     /// Marks every stage below a failed one as blocked.
     fn block_descendants(&mut self, graph: &Graph) {
         for (i, st) in graph.stages.iter().enumerate() {
-            if let (Status::Pending, Some(p)) = (&self.status[i], st.parent()) {
-                if matches!(self.status[index(graph, &p)], Status::Failed | Status::Blocked) {
-                    self.status[i] = Status::Blocked;
-                    self.summary.blocked += 1;
-                }
+            if let (Status::Pending, Some(p)) = (&self.status[i], st.parent())
+                && matches!(self.status[index(graph, &p)], Status::Failed | Status::Blocked)
+            {
+                self.status[i] = Status::Blocked;
+                self.summary.blocked += 1;
             }
         }
     }

@@ -180,7 +180,12 @@ checked!(
     |v| v > 0.0 && v <= 0.1,
     "gdot must lie in (0, 0.1] per tau_0"
 );
-checked!(Strain, f64, |v| v >= 0.0 && v <= 1e4, "a strain must lie in [0, 1e4]");
+checked!(
+    Strain,
+    f64,
+    |v| (0.0..=1e4).contains(&v),
+    "a strain must lie in [0, 1e4]"
+);
 checked!(
     PositiveStrain,
     f64,

@@ -65,16 +65,6 @@ pub fn git_commit() -> &'static str {
     option_env!("JAMPIPE_GIT_COMMIT").unwrap_or("unknown")
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn civil_dates() {
-        assert_eq!(super::rfc3339(0), "1970-01-01T00:00:00Z");
-        assert_eq!(super::rfc3339(951_782_400), "2000-02-29T00:00:00Z");
-        assert_eq!(super::rfc3339(1_797_120_000 + 3661), "2026-12-13T01:01:01Z");
-    }
-}
-
 static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 extern "C" fn on_signal(_: libc::c_int) {
@@ -95,4 +85,14 @@ pub fn stop_on_signals() -> &'static std::sync::atomic::AtomicBool {
         libc::signal(libc::SIGTERM, handler);
     }
     &STOP
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn civil_dates() {
+        assert_eq!(super::rfc3339(0), "1970-01-01T00:00:00Z");
+        assert_eq!(super::rfc3339(951_782_400), "2000-02-29T00:00:00Z");
+        assert_eq!(super::rfc3339(1_797_120_000 + 3661), "2026-12-13T01:01:01Z");
+    }
 }

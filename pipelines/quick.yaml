@@ -1,12 +1,13 @@
 # A small study through every stage that exists: 256 disks at two densities and two shear
-# rates, two seeds each. The lower rate starts from the steady state of the higher one
-# (a one-rung ladder), so only a short strain is discarded there. About 10 s on 2 cores.
+# rates, two seeds each, four snapshots per steady shear and a relaxation from each.
+# The lower rate starts from the steady state of the higher one (a one-rung ladder), so
+# only a short strain is discarded there. See README.md for the measured run time.
 study: quick
 model: rd
 dt: 0.2
 grid:
   n: [256]
-  phi: [0.80, 0.83]
+  phi: [0.78, 0.80]
   gdot: [1.0e-3, 1.0e-4]
 seeds: 2
 shear:
@@ -16,3 +17,6 @@ shear:
   strain: 2.0               # steady shear, sampled every sample_every
   snapshot_every: 0.5       # 4 snapshots per branch
   sample_every: 0.01
+relax:
+  floor: 1.0e-13            # run until p < floor (the paper's protocol)
+  fit_max: 1.0e-7           # tau_1 from ln p over 10 floor < p < fit_max

@@ -5,10 +5,14 @@
 //! [`report`] (tables), [`io`] (configuration files), [`cli`] (argument parsing and
 //! nothing else).
 
+// `!(x > 0.0)` is written on purpose throughout: unlike `x <= 0.0` it is also true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod analysis;
 pub mod cli;
 pub mod error;
 pub mod io;
+pub mod numeric;
 pub mod physics;
 pub mod pipeline;
 pub mod report;

@@ -167,7 +167,7 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
         &Control {
             checkpoint_every: Duration::from_secs(3600),
             stop: &never,
-            progress: &|_| {},
+            progress: &|_, _| {},
         },
     )
     .unwrap();
@@ -175,7 +175,7 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
     // Stop twice, at different points: each time the last finished segment is kept.
     for stop_after in [40, 180] {
         let stop = AtomicBool::new(false);
-        let progress = |done: u64| {
+        let progress = |done: u64, _total: u64| {
             if done >= stop_after {
                 stop.store(true, Ordering::Relaxed)
             }
@@ -196,7 +196,7 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
         &Control {
             checkpoint_every: Duration::from_secs(3600),
             stop: &never,
-            progress: &|_| {},
+            progress: &|_, _| {},
         },
     )
     .unwrap();

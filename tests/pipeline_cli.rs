@@ -8,13 +8,15 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_jampipe");
 
-/// One branch of 1024 disks, 15000 steps in segments of 100, checkpointed after every
-/// segment (--checkpoint-seconds 0): about a second of work on one thread.
+/// One branch of 1024 disks: 10000 shear steps and two relaxations (about 14000 steps
+/// each), in segments of 100 checkpointed after every segment (--checkpoint-seconds 0):
+/// about 2.5 s of work on one thread.
 const KILLABLE: &str = "
 study: killable
-grid: {n: [1024], phi: [0.82], gdot: [1.0e-3]}
+grid: {n: [1024], phi: [0.80], gdot: [1.0e-3]}
 seeds: 1
-shear: {start_strain: 1.0, equilibrate_strain: 0.0, strain: 2.0, snapshot_every: 0.5, sample_every: 0.02}
+shear: {start_strain: 1.0, equilibrate_strain: 0.0, strain: 1.0, snapshot_every: 0.5, sample_every: 0.02}
+relax: {}
 numerics: {segment_steps: 100}
 ";
 
@@ -96,7 +98,7 @@ fn killed_runs_resume_to_the_same_bits() {
     // Kill at a few moments spread over the run (fixed, so the test is repeatable; the
     // work done before each kill still varies with the machine's speed).
     let mut kills = 0;
-    for delay_ms in [150, 400, 250, 600, 300] {
+    for delay_ms in [300, 900, 600, 1500, 450, 1100] {
         let mut child = jampipe(
             dir.path(),
             &[
@@ -142,8 +144,14 @@ fn killed_runs_resume_to_the_same_bits() {
     );
     run_to_end(dir.path(), "killed");
     assert_eq!(plan(dir.path(), "killed"), reference);
-    let csv = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/shear.csv"))).unwrap();
-    assert_eq!(csv("killed"), csv("reference"));
+    for file in [
+        "shear.csv",
+        "relaxations.csv",
+        "curves/rd_n1024_phi0.8_gdot1e-3_seed0_snap2.csv",
+    ] {
+        let read = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/{file}"))).unwrap();
+        assert_eq!(read("killed"), read("reference"), "{file}");
+    }
 }
 
 #[test]

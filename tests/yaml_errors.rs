@@ -57,6 +57,13 @@ fn cases() -> Vec<(&'static str, String)> {
             "sample interval below one step",
             GOOD.replace("snapshot_every: 0.5", "snapshot_every: 0.5\n  sample_every: 1.0e-6"),
         ),
+        ("misspelt relax field", format!("{GOOD}relax: {{flor: 1.0e-13}}\n")),
+        (
+            "no fit window",
+            format!("{GOOD}relax: {{floor: 1.0e-8, fit_max: 1.0e-8}}\n"),
+        ),
+        ("floor out of range", format!("{GOOD}relax:\n  floor: -1.0e-13\n")),
+        ("early_stop not a bool", format!("{GOOD}relax: {{early_stop: maybe}}\n")),
     ]
 }
 

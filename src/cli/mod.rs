@@ -4,6 +4,7 @@ mod bench;
 mod gc;
 mod measure;
 mod plan;
+mod relax;
 mod run;
 mod show;
 mod simulate;
@@ -29,6 +30,7 @@ enum Command {
     Show(show::Args),
     Gc(gc::Args),
     Measure(measure::Args),
+    Relax(relax::Args),
     Simulate(simulate::Args),
     Bench(bench::Args),
 }
@@ -72,6 +74,7 @@ pub fn main() -> i32 {
         Command::Show(a) => show::run(a),
         Command::Gc(a) => gc::run(a),
         Command::Measure(a) => measure::run(a),
+        Command::Relax(a) => relax::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Bench(a) => bench::run(a),
     };

@@ -2,7 +2,8 @@
 
 use super::StoreArgs;
 use crate::Result;
-use crate::pipeline::{Graph, Pipeline, StageStatus};
+use crate::pipeline::graph::RELAX_STEPS_GUESS;
+use crate::pipeline::{Graph, Pipeline, Stage, StageStatus, Store};
 use std::path::PathBuf;
 
 /// Throughput assumed for the time estimate: one core of this project's benchmark machine.
@@ -25,51 +26,106 @@ pub fn run(args: Args) -> Result<()> {
     let pipeline = Pipeline::read(&args.pipeline)?;
     let graph = Graph::expand(&pipeline);
     let store = args.store.open()?;
-    let rows: Vec<(StageStatus, &crate::pipeline::Stage)> =
-        graph.stages.iter().map(|s| (StageStatus::of(s, &store), s)).collect();
+    let rows: Vec<(StageStatus, &Stage)> = graph.stages.iter().map(|s| (StageStatus::of(s, &store), s)).collect();
     if args.json {
         let out: Vec<serde_json::Value> = rows.iter().map(|(st, s)| stage_json(st, s)).collect();
         println!("{}", serde_json::to_string_pretty(&out).expect("json"));
         return Ok(());
     }
+    let guess = relax_steps_guess(&rows, &store);
     println!(
-        "{:<12}  {:<11}  {:<13}  {:>14}  stage",
+        "{:<12}  {:<11}  {:<13}  {:>15}  stage",
         "key", "kind", "status", "particle-steps"
     );
+    let (mut total, mut left) = (0.0, 0.0);
     for (st, s) in &rows {
+        let (work, known) = work_of(st, s, &store, guess);
+        let done = match st {
+            StageStatus::Done { .. } => work,
+            StageStatus::Partial { done_steps } => (*done_steps * s.n as u64) as f64,
+            _ => 0.0,
+        };
+        total += work;
+        left += (work - done).max(0.0);
         println!(
-            "{:<12}  {:<11}  {:<13}  {:>14.3e}  {}",
+            "{:<12}  {:<11}  {:<13}  {}{:>14.3e}  {}",
             s.key.short(),
             s.kind.name(),
             status_text(st, s),
-            s.particle_steps() as f64,
+            if known { " " } else { "~" },
+            work,
             s.label
         );
     }
-    let left: u64 = rows.iter().map(|(st, s)| st.remaining_work(s)).sum();
-    let total: u64 = rows.iter().map(|(_, s)| s.particle_steps()).sum();
-    let hours = left as f64 / PARTICLE_STEPS_PER_CORE_SECOND / 3600.0;
+    if rows
+        .iter()
+        .any(|(st, s)| !s.steps_known() && !matches!(st, StageStatus::Done { .. }))
+    {
+        println!(
+            "~ a relaxation's length is a guess: {guess:.0} steps, {}",
+            if rows
+                .iter()
+                .any(|(st, s)| !s.steps_known() && matches!(st, StageStatus::Done { .. }))
+            {
+                "the mean of the finished ones"
+            } else {
+                "until some have finished"
+            }
+        );
+    }
+    let hours = left / PARTICLE_STEPS_PER_CORE_SECOND / 3600.0;
     println!(
         "{} stages; work {:.3e} particle-steps in all, {:.3e} left: about {:.2} core-hours at {:.1e} particle-steps per core-second",
         rows.len(),
-        total as f64,
-        left as f64,
+        total,
+        left,
         hours,
         PARTICLE_STEPS_PER_CORE_SECOND
     );
     Ok(())
 }
 
-fn status_text(st: &StageStatus, s: &crate::pipeline::Stage) -> String {
+/// Steps of a relaxation not yet run: the mean of the finished ones, else the default guess.
+fn relax_steps_guess(rows: &[(StageStatus, &Stage)], store: &Store) -> f64 {
+    let done: Vec<f64> = rows
+        .iter()
+        .filter(|(st, s)| !s.steps_known() && matches!(st, StageStatus::Done { .. }))
+        .filter_map(|(_, s)| store.manifest(&s.key).map(|m| m.particle_steps as f64 / s.n as f64))
+        .collect();
+    if done.is_empty() {
+        RELAX_STEPS_GUESS as f64
+    } else {
+        done.iter().sum::<f64>() / done.len() as f64
+    }
+}
+
+/// A stage's work in particle-steps and whether it is known (finished, or fixed in
+/// advance) rather than guessed.
+fn work_of(st: &StageStatus, s: &Stage, store: &Store, relax_guess: f64) -> (f64, bool) {
+    if let (StageStatus::Done { .. }, Some(m)) = (st, store.manifest(&s.key)) {
+        return (m.particle_steps as f64, true);
+    }
+    if s.steps_known() {
+        (s.particle_steps() as f64, true)
+    } else {
+        (relax_guess * s.n as f64, false)
+    }
+}
+
+fn status_text(st: &StageStatus, s: &Stage) -> String {
     match st {
         StageStatus::Partial { done_steps } => {
-            format!("partial {:.0}%", 100.0 * *done_steps as f64 / s.steps().max(1) as f64)
+            if s.steps_known() {
+                format!("partial {:.0}%", 100.0 * *done_steps as f64 / s.steps().max(1) as f64)
+            } else {
+                format!("partial {done_steps}")
+            }
         }
         other => other.name().to_string(),
     }
 }
 
-fn stage_json(st: &StageStatus, s: &crate::pipeline::Stage) -> serde_json::Value {
+fn stage_json(st: &StageStatus, s: &Stage) -> serde_json::Value {
     let digest = match st {
         StageStatus::Done { digest } => Some(digest.clone()),
         _ => None,

@@ -37,6 +37,49 @@ pub fn contact_pairs(state: &State) -> Vec<(u32, u32)> {
         .collect()
 }
 
+/// A contact's geometry: slots i and j, the unit vector from j to i, the contact distance
+/// d = R_i + R_j and the overlap delta = 1 - r/d (> 0).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactGeometry {
+    pub i: u32,
+    pub j: u32,
+    pub nx: f64,
+    pub ny: f64,
+    pub d: f64,
+    pub overlap: f64,
+}
+
+/// Every contact of a state with its geometry, and the smallest gap r - d between two
+/// particles that do not touch but lie within `range` of touching (infinite when none).
+pub fn contact_geometry(state: &State, range: f64) -> (Vec<ContactGeometry>, f64) {
+    let mut nl = NeighborList::new(range);
+    nl.build(&state.geometry(), &state.x, &state.y, &state.radius, state.gamma_total);
+    let g = state.geometry();
+    let mut contacts = Vec::new();
+    let mut gap = f64::INFINITY;
+    for i in 0..state.n() {
+        for &j in nl.neighbors(i).iter().filter(|&&j| (j as usize) > i) {
+            let j_ = j as usize;
+            let (dx, dy) = g.separation(state.x[i], state.y[i], state.x[j_], state.y[j_]);
+            let d = state.radius[i] + state.radius[j_];
+            let r = (dx * dx + dy * dy).sqrt();
+            if r < d && r > 0.0 {
+                contacts.push(ContactGeometry {
+                    i: i as u32,
+                    j,
+                    nx: dx / r,
+                    ny: dy / r,
+                    d,
+                    overlap: 1.0 - r / d,
+                });
+            } else if r >= d {
+                gap = gap.min(r - d);
+            }
+        }
+    }
+    (contacts, gap)
+}
+
 /// Which particles survive rattler removal, and how many contacts remain among them.
 pub fn remove_rattlers(n: usize, pairs: &[(u32, u32)]) -> (Vec<bool>, usize) {
     let mut adjacency = vec![Vec::new(); n];

@@ -189,6 +189,11 @@ impl Rd {
         self.steps as f64 * self.params.dt
     }
 
+    /// The largest distance a particle moved in the last step's predictor, dt |f|_max / k_d.
+    pub fn last_step_displacement(&self) -> f64 {
+        self.last_step_displacement
+    }
+
     /// Neighbour-list builds so far.
     pub fn list_builds(&self) -> u64 {
         self.nl.builds

@@ -11,6 +11,7 @@ use super::force::{CHUNK, Particles};
 use super::geometry::LeesEdwards;
 use super::neighbor::NeighborList;
 use super::state::uniform;
+use crate::numeric::tridiagonal::max_eigenvalue;
 use rand_pcg::Pcg64;
 use rand_pcg::rand_core::SeedableRng;
 use rayon::prelude::*;
@@ -93,44 +94,6 @@ fn dot(ax: &[f64], ay: &[f64], bx: &[f64], by: &[f64]) -> f64 {
     parts.into_iter().sum()
 }
 
-/// Largest eigenvalue of the symmetric tridiagonal matrix (diagonal a, off-diagonal b),
-/// by bisection on the Sturm sequence count.
-fn tridiagonal_max_eigenvalue(a: &[f64], b: &[f64]) -> f64 {
-    // Gershgorin bounds bracket every eigenvalue.
-    let radius = |i: usize| (if i > 0 { b[i - 1].abs() } else { 0.0 }) + (if i < b.len() { b[i].abs() } else { 0.0 });
-    let hi0 = (0..a.len()).map(|i| a[i] + radius(i)).fold(f64::MIN, f64::max);
-    let lo0 = (0..a.len()).map(|i| a[i] - radius(i)).fold(f64::MAX, f64::min);
-    // Number of eigenvalues below x.
-    let below = |x: f64| {
-        let mut count = 0;
-        let mut q = 1.0;
-        for i in 0..a.len() {
-            let off = if i > 0 { b[i - 1] * b[i - 1] } else { 0.0 };
-            q = a[i] - x - if i > 0 { off / q } else { 0.0 };
-            if q == 0.0 {
-                q = -1e-300;
-            }
-            if q < 0.0 {
-                count += 1;
-            }
-        }
-        count
-    };
-    let (mut lo, mut hi) = (lo0, hi0);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if below(mid) >= a.len() {
-            hi = mid
-        } else {
-            lo = mid
-        }
-        if hi - lo <= 1e-12 * hi.abs().max(1e-300) {
-            break;
-        }
-    }
-    hi
-}
-
 /// Estimate of the largest eigenvalue of the Hessian at positions `p` (0 without contacts).
 pub fn max_stiffness(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> f64 {
     let n = p.x.len();
@@ -178,7 +141,7 @@ pub fn max_stiffness(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> f64 {
         }
         b_prev = b;
         if (step + 1) % CONVERGENCE_WINDOW == 0 {
-            let top = tridiagonal_max_eigenvalue(&alpha, &beta[..alpha.len() - 1]);
+            let top = max_eigenvalue(&alpha, &beta[..alpha.len() - 1]);
             let settled = history
                 .last()
                 .is_some_and(|&last: &f64| (top - last).abs() <= CONVERGENCE_TOL * top.abs());
@@ -189,21 +152,7 @@ pub fn max_stiffness(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> f64 {
         }
     }
     beta.truncate(alpha.len().saturating_sub(1));
-    tridiagonal_max_eigenvalue(&alpha, &beta).max(0.0)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn tridiagonal_bisection_finds_the_top_eigenvalue() {
-        // The 1D Laplacian tridiag(-1, 2, -1) of size m has top eigenvalue 2 + 2 cos(pi/(m+1)).
-        let m = 30;
-        let top = tridiagonal_max_eigenvalue(&vec![2.0; m], &vec![-1.0; m - 1]);
-        let want = 2.0 + 2.0 * (std::f64::consts::PI / (m as f64 + 1.0)).cos();
-        assert!((top - want).abs() < 1e-10, "{top} vs {want}");
-    }
+    max_eigenvalue(&alpha, &beta).max(0.0)
 }
 
 #[cfg(test)]

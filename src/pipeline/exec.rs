@@ -4,6 +4,7 @@
 
 use super::graph::{Stage, Work};
 use super::payload::{self, Checkpoint, Payload, Sample, StateData};
+use super::relax::{self, Next, RelaxSettings};
 use super::spec::Model;
 use super::store::Store;
 use crate::physics::State;
@@ -19,8 +20,9 @@ pub struct Control<'a> {
     pub checkpoint_every: Duration,
     /// Set when the run must stop (a signal): the stage returns [`Error::Interrupted`].
     pub stop: &'a AtomicBool,
-    /// Called after each segment with the steps done so far.
-    pub progress: &'a (dyn Fn(u64) + Sync),
+    /// Called after each segment with the steps done so far and the total expected (for a
+    /// relaxation, an estimate from the decay of p so far).
+    pub progress: &'a (dyn Fn(u64, u64) + Sync),
 }
 
 /// Computes a stage from its parent's payload, resuming from its newest checkpoint.
@@ -55,8 +57,75 @@ pub fn run(stage: &Stage, parent: Option<&Payload>, store: &Store, ctl: &Control
                 sample_steps: *sample_steps,
                 segment_steps: *segment_steps,
             };
-            shear(stage, &plan, parent.state(), store, ctl)
+            shear(stage, &plan, parent_state(parent)?, store, ctl)
         }
+        Work::Relax {
+            settings,
+            segment_steps,
+            ..
+        } => {
+            let parent = parent.expect("a relax stage has a parent");
+            relax_stage(stage, settings, *segment_steps, parent_state(parent)?, store, ctl)
+        }
+    }
+}
+
+fn parent_state(parent: &Payload) -> Result<&StateData> {
+    parent
+        .state()
+        .ok_or_else(|| Error::Corrupt("the parent stage holds no state to continue from".into()))
+}
+
+/// Runs a relaxation in segments, checkpointing like a shear stage.
+fn relax_stage(
+    stage: &Stage,
+    settings: &RelaxSettings,
+    segment_steps: u64,
+    start: &StateData,
+    store: &Store,
+    ctl: &Control,
+) -> Result<Payload> {
+    let mut at = match store.load_checkpoint(&stage.key) {
+        Some((_, bytes)) => payload::decode::<relax::Progress>(&bytes)?,
+        None => relax::start(&start.to_state()?, settings),
+    };
+    let mut last_checkpoint = Instant::now();
+    loop {
+        let before = at.clone();
+        match relax::advance(at, segment_steps, settings, ctl.stop) {
+            Ok(Next::Done(r)) => {
+                (ctl.progress)(r.steps, r.steps);
+                return Ok(Payload::Relax(r));
+            }
+            Ok(Next::Continue(next)) => at = next,
+            Err(e @ Error::Interrupted(_)) => {
+                if before.done_steps > store.checkpoint_progress(&stage.key).unwrap_or(0) {
+                    store.save_checkpoint(&stage.key, before.done_steps, &payload::encode(&before))?;
+                }
+                return Err(e);
+            }
+            Err(e) => return Err(e),
+        }
+        (ctl.progress)(at.done_steps, expected_relax_steps(&at, settings));
+        if last_checkpoint.elapsed() >= ctl.checkpoint_every {
+            store.save_checkpoint(&stage.key, at.done_steps, &payload::encode(&at))?;
+            last_checkpoint = Instant::now();
+        }
+    }
+}
+
+/// Steps a relaxation will take if ln p keeps falling at its average rate so far.
+fn expected_relax_steps(at: &relax::Progress, s: &RelaxSettings) -> u64 {
+    let limit = (s.time_limit / s.dt) as u64;
+    let (Some(first), Some(last)) = (at.curve.first(), at.curve.last()) else {
+        return limit;
+    };
+    let fallen = (first.pressure / last.pressure).ln();
+    let total = (first.pressure / s.floor).ln();
+    if fallen > 0.0 && total > 0.0 {
+        ((at.done_steps as f64 * total / fallen) as u64).clamp(at.done_steps, limit)
+    } else {
+        limit
     }
 }
 
@@ -77,7 +146,7 @@ fn shear(stage: &Stage, plan: &ShearPlan, start: &StateData, store: &Store, ctl:
         },
     };
     let mut last_checkpoint = Instant::now();
-    (ctl.progress)(at.done_steps);
+    (ctl.progress)(at.done_steps, plan.steps);
     while at.done_steps < plan.steps {
         let len = plan.segment_steps.min(plan.steps - at.done_steps);
         at = match segment(&at, len, plan, ctl.stop) {
@@ -91,7 +160,7 @@ fn shear(stage: &Stage, plan: &ShearPlan, start: &StateData, store: &Store, ctl:
             }
             Err(e) => return Err(e),
         };
-        (ctl.progress)(at.done_steps);
+        (ctl.progress)(at.done_steps, plan.steps);
         if at.done_steps < plan.steps && last_checkpoint.elapsed() >= ctl.checkpoint_every {
             store.save_checkpoint(&stage.key, at.done_steps, &payload::encode(&at))?;
             last_checkpoint = Instant::now();

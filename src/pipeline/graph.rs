@@ -6,7 +6,9 @@
 //! how many snapshots follow, so lengthening the shear reuses every existing snapshot.
 
 use super::key::{Key, KeyInput, Param};
-use super::spec::{DEFAULT_SEGMENT_STEPS, Model, Pipeline};
+use super::relax::RelaxSettings;
+use super::spec::{DEFAULT_SEGMENT_STEPS, Model, Pipeline, Relax};
+use crate::analysis::fit::FitWindow;
 use crate::physics::rd::DEFAULT_SKIN;
 use std::collections::HashMap;
 
@@ -17,16 +19,18 @@ pub enum Kind {
     Init,
     Equilibrate,
     Snapshot,
+    Relax,
 }
 
 impl Kind {
-    pub const ALL: [Kind; 3] = [Kind::Init, Kind::Equilibrate, Kind::Snapshot];
+    pub const ALL: [Kind; 4] = [Kind::Init, Kind::Equilibrate, Kind::Snapshot, Kind::Relax];
 
     pub fn name(self) -> &'static str {
         match self {
             Kind::Init => "init",
             Kind::Equilibrate => "equilibrate",
             Kind::Snapshot => "snapshot",
+            Kind::Relax => "relax",
         }
     }
 
@@ -50,7 +54,16 @@ pub enum Work {
         segment_steps: u64,
         skin: f64,
     },
+    /// Relax the parent's state at gdot = 0 (the length is not known in advance).
+    Relax {
+        model: Model,
+        settings: RelaxSettings,
+        segment_steps: u64,
+    },
 }
+
+/// A guess of a relaxation's length for plans, before any has finished.
+pub const RELAX_STEPS_GUESS: u64 = 200_000;
 
 #[derive(Clone, Debug)]
 pub struct Stage {
@@ -69,15 +82,22 @@ impl Stage {
         self.input.parent
     }
 
-    /// Steps this stage integrates (0 for init).
+    /// Steps this stage integrates (0 for init; for a relaxation, which stops when p has
+    /// decayed, a guess: [`RELAX_STEPS_GUESS`] within the time limit).
     pub fn steps(&self) -> u64 {
         match self.work {
             Work::Init { .. } => 0,
             Work::Shear { steps, .. } => steps,
+            Work::Relax { settings, .. } => RELAX_STEPS_GUESS.min((settings.time_limit / settings.dt) as u64),
         }
     }
 
-    /// Work in particle-steps.
+    /// Whether [`Stage::steps`] is known in advance (not a guess).
+    pub fn steps_known(&self) -> bool {
+        !matches!(self.work, Work::Relax { .. })
+    }
+
+    /// Work in particle-steps (a guess for a relaxation).
     pub fn particle_steps(&self) -> u64 {
         self.steps() * self.n as u64
     }
@@ -95,6 +115,8 @@ pub struct Branch {
     pub preparation: Vec<Key>,
     /// Snapshot stages 1..K, in order: together the steady shear.
     pub snapshots: Vec<Key>,
+    /// One relaxation per snapshot, in the same order (empty without a relax section).
+    pub relaxations: Vec<Key>,
 }
 
 /// The stages of a pipeline, parents before children, each once.
@@ -103,6 +125,8 @@ pub struct Graph {
     pub stages: Vec<Stage>,
     index: HashMap<Key, usize>,
     pub branches: Vec<Branch>,
+    /// The tau_1 fit window of the relaxations (None without a relax section).
+    pub fit: Option<FitWindow>,
 }
 
 impl Graph {
@@ -121,6 +145,11 @@ impl Graph {
             stages: Vec::new(),
             index: HashMap::new(),
             branches: Vec::new(),
+            fit: p.relax.map(|r| FitWindow {
+                p_max: r.fit_max.0,
+                p_min: 10.0 * r.floor.0,
+                min_points: r.min_points.0 as usize,
+            }),
         };
         for &model in &p.model.0 {
             for n in &p.grid.n {
@@ -189,6 +218,17 @@ impl Graph {
             parent = self.add(shear_stage(p, Kind::Snapshot, input, model, n, gdot, strain, label));
             snapshots.push(parent);
         }
+        let relaxations = match &p.relax {
+            Some(r) => snapshots
+                .iter()
+                .enumerate()
+                .map(|(k, &snap)| {
+                    let label = format!("relax snapshot {}/{count} {tag}", k + 1);
+                    self.add(relax_stage(p, r, snap, model, n, label))
+                })
+                .collect(),
+            None => Vec::new(),
+        };
         Branch {
             model,
             n,
@@ -197,7 +237,51 @@ impl Graph {
             seed,
             preparation,
             snapshots,
+            relaxations,
         }
+    }
+}
+
+/// The relax stage from snapshot `parent`. The fit settings are analysis, not part of the
+/// key, except that an early stop is checked only below fit_max.
+fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n: usize, label: String) -> Stage {
+    let settings = RelaxSettings {
+        dt: p.dt.0,
+        skin: p.numerics.skin.0,
+        floor: r.floor.0,
+        time_limit: r.time_limit.0,
+        stall_time: r.stall_time.0,
+        fit_max: r.fit_max.0,
+        early_stop: r.early_stop,
+    };
+    let mut input = KeyInput::new(Kind::Relax.name(), Kind::Relax.version(), Some(parent))
+        .param("model", Param::Str(model.name().into()))
+        .param("dt", Param::F64(settings.dt))
+        .param("floor", Param::F64(settings.floor))
+        .param("time_limit", Param::F64(settings.time_limit))
+        .param("stall_time", Param::F64(settings.stall_time))
+        .param_unless("skin", Param::F64(settings.skin), Param::F64(DEFAULT_SKIN))
+        .param_unless(
+            "segment_steps",
+            Param::U64(p.numerics.segment_steps.0),
+            Param::U64(DEFAULT_SEGMENT_STEPS),
+        );
+    if r.early_stop {
+        input = input
+            .param("early_stop", Param::Str("slowest_mode".into()))
+            .param("fit_max", Param::F64(settings.fit_max));
+    }
+    Stage {
+        kind: Kind::Relax,
+        key: input.key(),
+        input,
+        work: Work::Relax {
+            model,
+            settings,
+            segment_steps: p.numerics.segment_steps.0,
+        },
+        n,
+        label,
     }
 }
 

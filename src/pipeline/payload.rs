@@ -1,6 +1,7 @@
 //! What stored objects and checkpoints hold, and their byte encoding (postcard: fixed
 //! little-endian floats, so equal values give equal bytes).
 
+use super::relax::Relaxation;
 use crate::physics::State;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -76,12 +77,25 @@ pub enum Payload {
         steps: u64,
         samples: Vec<Sample>,
     },
+    /// A relaxation's record (its final state is not kept: nothing downstream needs it).
+    Relax(Box<Relaxation>),
 }
 
 impl Payload {
-    pub fn state(&self) -> &StateData {
+    /// The state a child stage starts from (None for a relaxation, which has no children).
+    pub fn state(&self) -> Option<&StateData> {
         match self {
-            Payload::Init { state } | Payload::Shear { state, .. } => state,
+            Payload::Init { state } | Payload::Shear { state, .. } => Some(state),
+            Payload::Relax(_) => None,
+        }
+    }
+
+    /// Steps the stage integrated.
+    pub fn steps(&self) -> u64 {
+        match self {
+            Payload::Init { .. } => 0,
+            Payload::Shear { steps, .. } => *steps,
+            Payload::Relax(r) => r.steps,
         }
     }
 }
@@ -139,7 +153,10 @@ mod tests {
         };
         let bytes = encode(&p);
         assert_eq!(decode::<Payload>(&bytes).unwrap(), p);
-        assert_eq!(StateData::of(&p.state().to_state().unwrap()), *p.state());
+        assert_eq!(
+            StateData::of(&p.state().unwrap().to_state().unwrap()),
+            *p.state().unwrap()
+        );
         assert!(decode::<Payload>(&bytes[..bytes.len() - 3]).is_err());
     }
 }

@@ -2,16 +2,20 @@
 //!
 //! - `shear.csv`: steady-shear averages per branch (model, n, phi, gdot, seed), with
 //!   blocking errors, over the samples of all its snapshot stages;
+//! - `relaxations.csv`: one row per relaxation (tau_1 fitted here from the stored p(t),
+//!   tau_spec, contacts), and `curves/<branch>_snap<k>.csv` with each p(t), E(t);
 //! - `timings.csv`: per stage, the work and the wall and CPU time it cost when computed.
 //!
 //! Everything but `timings.csv` is a pure function of the stored payloads, so two runs
 //! with the same seeds write byte-identical files.
 
-use super::graph::{Branch, Graph};
+use super::graph::{Branch, Graph, Work};
 use super::payload::{self, Payload, Sample};
+use super::relax::{Relaxation, summarize};
 use super::store::Store;
 use crate::Result;
 use crate::analysis::blocking::{MeanError, blocked_mean};
+use crate::analysis::fit::FitWindow;
 use crate::error::io_err;
 use crate::report::{Table, num, opt, text};
 use std::path::{Path, PathBuf};
@@ -30,10 +34,136 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, 
             None => missing += 1,
         }
     }
-    let files = vec![dir.join("shear.csv"), dir.join("timings.csv")];
+    let mut files = vec![dir.join("shear.csv"), dir.join("timings.csv")];
     shear.write(&files[0])?;
     timings(graph, store).write(&files[1])?;
+    if let Some(window) = &graph.fit {
+        let (table, curves_missing) = relaxations(graph, store, window, &dir.join("curves"))?;
+        files.push(dir.join("relaxations.csv"));
+        table.write(&files[2])?;
+        missing += curves_missing;
+    }
     Ok((files, missing))
+}
+
+const RELAX_COLUMNS: [&str; 26] = [
+    "model",
+    "n",
+    "phi",
+    "gdot",
+    "seed",
+    "snapshot",
+    "strain",
+    "tau1",
+    "tau1_err",
+    "tau_spec",
+    "z1",
+    "z1_start",
+    "dz1",
+    "rattlers",
+    "rattlers_start",
+    "p_start",
+    "p_end",
+    "jammed",
+    "ending",
+    "fit",
+    "fit_points",
+    "fit_t_start",
+    "fit_t_end",
+    "fit_max_deviation",
+    "steps",
+    "particle_steps",
+];
+
+/// The relaxation table, writing each curve on the way; also the number of branches with
+/// relaxations missing.
+fn relaxations(graph: &Graph, store: &Store, window: &FitWindow, curves: &Path) -> Result<(Table, usize)> {
+    std::fs::create_dir_all(curves).map_err(io_err(curves))?;
+    let mut t = Table::new(&RELAX_COLUMNS);
+    let mut missing = 0;
+    for b in &graph.branches {
+        let mut complete = true;
+        for (k, (snap, relax)) in b.snapshots.iter().zip(&b.relaxations).enumerate() {
+            let (Some(snap), Some(relax)) = (load(store, snap)?, load(store, relax)?) else {
+                complete = false;
+                continue;
+            };
+            let Payload::Relax(r) = relax else {
+                unreachable!("relax stages hold relaxations")
+            };
+            let dt = match graph.get(&b.relaxations[k]).map(|s| &s.work) {
+                Some(Work::Relax { settings, .. }) => settings.dt,
+                _ => unreachable!("a relax stage"),
+            };
+            let name = format!(
+                "{}_n{}_phi{}_gdot{:e}_seed{}_snap{}.csv",
+                b.model.name(),
+                b.n,
+                b.phi,
+                b.gdot,
+                b.seed,
+                k + 1
+            );
+            curve_table(&r, dt).write(&curves.join(name))?;
+            let strain = snap.state().map_or(f64::NAN, |s| s.gamma_total);
+            t.push(relax_row(b, k + 1, strain, &r, dt, window));
+        }
+        missing += usize::from(!complete);
+    }
+    Ok((t, missing))
+}
+
+fn load(store: &Store, key: &super::key::Key) -> Result<Option<Payload>> {
+    match store.load(key) {
+        Some((_, bytes)) => Ok(Some(payload::decode::<Payload>(&bytes)?)),
+        None => Ok(None),
+    }
+}
+
+fn curve_table(r: &Relaxation, dt: f64) -> Table {
+    let mut t = Table::new(&["step", "time", "energy", "pressure"]);
+    for c in &r.curve {
+        t.push(vec![
+            c.step.to_string(),
+            num(c.step as f64 * dt),
+            num(c.energy),
+            num(c.pressure),
+        ]);
+    }
+    t
+}
+
+/// One relaxation's row.
+fn relax_row(b: &Branch, snapshot: usize, strain: f64, r: &Relaxation, dt: f64, window: &FitWindow) -> Vec<String> {
+    let s = summarize(r, dt, window);
+    vec![
+        text(b.model.name()),
+        b.n.to_string(),
+        b.phi.to_string(),
+        num(b.gdot),
+        b.seed.to_string(),
+        snapshot.to_string(),
+        num(strain),
+        opt(s.tau1),
+        opt(s.tau1_err),
+        opt(s.tau_spec),
+        opt(s.z1),
+        opt(s.z1_start),
+        opt(s.dz1),
+        s.rattlers.to_string(),
+        s.rattlers_start.to_string(),
+        num(s.p_start),
+        num(s.p_end),
+        s.jammed.to_string(),
+        s.ending.into(),
+        s.fit,
+        s.fit_points.map_or(String::new(), |k| k.to_string()),
+        opt(s.fit_t_start),
+        opt(s.fit_t_end),
+        opt(s.fit_max_deviation),
+        s.steps.to_string(),
+        (s.steps * b.n as u64).to_string(),
+    ]
 }
 
 const SHEAR_COLUMNS: [&str; 19] = [
@@ -67,7 +197,7 @@ fn branch_samples(b: &Branch, store: &Store) -> Result<Option<Vec<Sample>>> {
         };
         match payload::decode::<Payload>(&bytes)? {
             Payload::Shear { samples, .. } => all.extend(samples),
-            Payload::Init { .. } => unreachable!("snapshot stages hold shear payloads"),
+            _ => unreachable!("snapshot stages hold shear payloads"),
         }
     }
     Ok(Some(all))
@@ -115,7 +245,7 @@ fn shear_row(graph: &Graph, b: &Branch, samples: &[Sample]) -> Vec<String> {
 /// Strain of one snapshot interval, as integrated (steps * gdot * dt).
 fn strain_of(graph: &Graph, b: &Branch) -> f64 {
     match b.snapshots.first().and_then(|k| graph.get(k)).map(|s| &s.work) {
-        Some(super::graph::Work::Shear { gdot, dt, steps, .. }) => *steps as f64 * gdot * dt,
+        Some(Work::Shear { gdot, dt, steps, .. }) => *steps as f64 * gdot * dt,
         _ => 0.0,
     }
 }

@@ -250,13 +250,12 @@ fn attempt(
         },
     };
     // Work already done by an earlier, interrupted attempt is not this run's work.
-    let resumed = store.checkpoint_progress(&stage.key).unwrap_or(0).min(stage.steps());
-    let work = (stage.steps() - resumed) * stage.n as u64;
+    let resumed = store.checkpoint_progress(&stage.key).unwrap_or(0);
     let started = sysinfo::now_rfc3339();
     let (wall0, cpu0) = (Instant::now(), sysinfo::cpu_seconds());
     let concurrent = running();
     let bar = bars.start(stage);
-    let progress = |done: u64| bar.set(done);
+    let progress = |done: u64, total: u64| bar.set(done, total);
     let ctl = Control {
         checkpoint_every: opts.checkpoint_every,
         stop,
@@ -280,7 +279,9 @@ fn attempt(
             };
         }
     };
-    let manifest = manifest_of(stage, started, wall, cpu, concurrent);
+    let steps = payload.steps();
+    let work = steps.saturating_sub(resumed) * stage.n as u64;
+    let manifest = manifest_of(stage, steps * stage.n as u64, started, wall, cpu, concurrent);
     match store.publish(manifest, &payload::encode(&payload)) {
         Ok(published) => {
             store.clear_checkpoints(&stage.key);
@@ -301,7 +302,14 @@ fn attempt(
     }
 }
 
-fn manifest_of(stage: &Stage, started: String, wall: f64, cpu: f64, concurrent: usize) -> Manifest {
+fn manifest_of(
+    stage: &Stage,
+    particle_steps: u64,
+    started: String,
+    wall: f64,
+    cpu: f64,
+    concurrent: usize,
+) -> Manifest {
     Manifest {
         key: stage.key.hex(),
         kind: stage.kind.name().into(),
@@ -318,7 +326,7 @@ fn manifest_of(stage: &Stage, started: String, wall: f64, cpu: f64, concurrent: 
         digest: String::new(),
         payload_bytes: 0,
         stored_bytes: 0,
-        particle_steps: stage.particle_steps(),
+        particle_steps,
         jampipe_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: sysinfo::git_commit().into(),
         host: sysinfo::host(),
@@ -343,7 +351,8 @@ struct Bar<'a> {
     bars: &'a Bars,
     bar: Option<ProgressBar>,
     label: String,
-    total: u64,
+    /// Whether the stage's length is known (a relaxation's is estimated as it goes).
+    known: bool,
     last_log: Mutex<Instant>,
     started: Instant,
 }
@@ -365,9 +374,8 @@ impl Bars {
     }
 
     fn start(&self, stage: &Stage) -> Bar<'_> {
-        let total = stage.steps().max(1);
         let bar = self.multi.as_ref().map(|m| {
-            let b = m.add(ProgressBar::new(total));
+            let b = m.add(ProgressBar::new(stage.steps().max(1)));
             b.set_style(
                 ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} ({eta} left)").expect("a valid template"),
             );
@@ -386,7 +394,7 @@ impl Bars {
             bars: self,
             bar,
             label: stage.label.clone(),
-            total,
+            known: stage.steps_known(),
             last_log: Mutex::new(Instant::now()),
             started: Instant::now(),
         }
@@ -394,14 +402,17 @@ impl Bars {
 }
 
 impl Bar<'_> {
-    fn set(&self, done: u64) {
+    fn set(&self, done: u64, total: u64) {
         match &self.bar {
-            Some(b) => b.set_position(done),
+            Some(b) => {
+                b.set_length(total.max(1));
+                b.set_position(done);
+            }
             None => {
                 let mut last = self.last_log.lock().unwrap();
-                if last.elapsed() >= LOG_EVERY && done < self.total {
+                if last.elapsed() >= LOG_EVERY && done < total {
                     *last = Instant::now();
-                    let frac = done as f64 / self.total as f64;
+                    let frac = done as f64 / total as f64;
                     let elapsed = self.started.elapsed().as_secs_f64();
                     let eta = if frac > 0.0 {
                         elapsed * (1.0 - frac) / frac
@@ -409,10 +420,10 @@ impl Bar<'_> {
                         f64::NAN
                     };
                     self.bars.log(&format!(
-                        "  {} {:.1}% ({done} of {} steps), about {eta:.0} s left",
+                        "  {} {:.1}% ({done} of {}{total} steps), about {eta:.0} s left",
                         self.label,
                         100.0 * frac,
-                        self.total
+                        if self.known { "" } else { "about " }
                     ));
                 }
             }

@@ -26,6 +26,9 @@ pub struct Pipeline {
     #[serde(default)]
     pub seeds: Seeds,
     pub shear: Shear,
+    /// Relaxations from every snapshot (absent: none).
+    #[serde(default)]
+    pub relax: Option<Relax>,
     /// Settings that change how a run goes, never what it computes.
     #[serde(default)]
     pub numerics: Numerics,
@@ -59,6 +62,50 @@ pub struct Shear {
     /// Strain between samples of E, p, sigma and z.
     #[serde(default = "default_sample_every")]
     pub sample_every: PositiveStrain,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Relax {
+    /// Stop once p falls below this.
+    #[serde(default = "default_floor")]
+    pub floor: Pressure,
+    /// Top of the tau_1 fit window (the paper: 1e-7); the bottom is 10 x floor.
+    #[serde(default = "default_fit_max")]
+    pub fit_max: Pressure,
+    /// Fewest points in the fit window for a fit.
+    #[serde(default = "default_min_points")]
+    pub min_points: MinPoints,
+    /// A relaxation still above the floor after this time (tau_0) is jammed.
+    #[serde(default = "default_time_limit")]
+    pub time_limit: Time,
+    /// A relaxation whose p has not fallen by a decade for this long (tau_0) is jammed.
+    #[serde(default = "default_stall_time")]
+    pub stall_time: Time,
+    /// Stop once the slowest mode provably dominates and report tau_spec as tau_1.
+    #[serde(default)]
+    pub early_stop: bool,
+}
+
+pub const DEFAULT_FLOOR: f64 = 1e-13;
+pub const DEFAULT_FIT_MAX: f64 = 1e-7;
+pub const DEFAULT_TIME_LIMIT: f64 = 1e6;
+pub const DEFAULT_STALL_TIME: f64 = 1e5;
+
+fn default_floor() -> Pressure {
+    Pressure(DEFAULT_FLOOR)
+}
+fn default_fit_max() -> Pressure {
+    Pressure(DEFAULT_FIT_MAX)
+}
+fn default_min_points() -> MinPoints {
+    MinPoints(5)
+}
+fn default_time_limit() -> Time {
+    Time(DEFAULT_TIME_LIMIT)
+}
+fn default_stall_time() -> Time {
+    Time(DEFAULT_STALL_TIME)
 }
 
 #[derive(Clone, Copy, Debug, Deserialize)]
@@ -126,7 +173,11 @@ macro_rules! checked {
                             Ok(u) => self.visit_u64(u),
                             Err(_) => match <$t as Number>::from_f64(v as f64) {
                                 Ok(x) => $name::check(x),
-                                Err(_) => Err(E::custom(format!("{v} is out of range: {}", $what))),
+                                Err(_) => Err(E::custom(format!(
+                                    "{} is out of range: {}",
+                                    show_f64(v as f64),
+                                    $what
+                                ))),
                             },
                         }
                     }
@@ -141,7 +192,7 @@ macro_rules! checked {
                 if ok(v) {
                     Ok($name(v))
                 } else {
-                    Err(E::custom(format!("{v} is out of range: {}", $what)))
+                    Err(E::custom(format!("{} is out of range: {}", v.show(), $what)))
                 }
             }
         }
@@ -152,6 +203,17 @@ macro_rules! checked {
 trait Number: Sized {
     fn from_f64(v: f64) -> std::result::Result<Self, String>;
     fn from_u64(v: u64) -> Self;
+    /// The value as a message shows it.
+    fn show(&self) -> String;
+}
+
+/// A float as a message shows it: plain for everyday magnitudes, else with an exponent.
+pub fn show_f64(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
 }
 
 impl Number for f64 {
@@ -161,6 +223,9 @@ impl Number for f64 {
     fn from_u64(v: u64) -> f64 {
         v as f64
     }
+    fn show(&self) -> String {
+        show_f64(*self)
+    }
 }
 
 impl Number for u64 {
@@ -169,6 +234,9 @@ impl Number for u64 {
     }
     fn from_u64(v: u64) -> u64 {
         v
+    }
+    fn show(&self) -> String {
+        self.to_string()
     }
 }
 
@@ -203,6 +271,14 @@ checked!(
     u64,
     |v| v >= 16 && v % 2 == 0 && v <= 1 << 26,
     "n must be even, at least 16 and at most 2^26"
+);
+checked!(Pressure, f64, |v| v > 0.0 && v < 1.0, "a pressure must lie in (0, 1)");
+checked!(Time, f64, |v| v > 0.0 && v <= 1e9, "a time must lie in (0, 1e9] tau_0");
+checked!(
+    MinPoints,
+    u64,
+    |v| (3..=1000).contains(&v),
+    "min_points must lie in [3, 1000]"
 );
 checked!(SegmentSteps, u64, |v| v >= 1, "segment_steps must be at least 1");
 
@@ -399,14 +475,33 @@ impl Pipeline {
                 format!("strain / snapshot_every = {snapshots:.0} snapshots: at most 100000"),
             ));
         }
+        if let Some(r) = &self.relax {
+            if r.fit_max.0 <= 10.0 * r.floor.0 {
+                return Err((
+                    "relax.fit_max",
+                    format!(
+                        "{} leaves no fit window above 10 x floor = {}",
+                        show_f64(r.fit_max.0),
+                        show_f64(10.0 * r.floor.0)
+                    ),
+                ));
+            }
+            if r.time_limit.0 < 100.0 * self.dt.0 {
+                return Err((
+                    "relax.time_limit",
+                    format!("{} is shorter than 100 steps", r.time_limit.0),
+                ));
+            }
+        }
         for gdot in &g.gdot {
             let strain_per_step = gdot.0 * self.dt.0;
             if s.sample_every.0 < strain_per_step {
                 return Err((
                     "shear.sample_every",
                     format!(
-                        "{} is less than one step's strain (gdot dt = {strain_per_step:e}): sample at least one step apart",
-                        s.sample_every.0
+                        "{} is less than one step's strain (gdot dt = {}): sample at least one step apart",
+                        show_f64(s.sample_every.0),
+                        show_f64(strain_per_step)
                     ),
                 ));
             }

@@ -1,0 +1,163 @@
+//! `jampipe relax`: one relaxation of a configuration file, measured as the pipeline does.
+
+use super::{Model, with_threads};
+use crate::analysis::fit::FitWindow;
+use crate::io::xyz;
+use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN};
+use crate::pipeline::relax::{self, RelaxSettings, Summary};
+use crate::pipeline::spec::{DEFAULT_FIT_MAX, DEFAULT_FLOOR, DEFAULT_STALL_TIME, DEFAULT_TIME_LIMIT};
+use crate::report::{Table, num};
+use crate::{Result, input_err};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+/// Relax a configuration (shear rate 0, at the strain in the file) until p falls below the
+/// floor, and report tau_1 (fitted to ln p over floor * 10 < p < fit-max), tau_spec (1 /
+/// lambda_min of the final contact network), z_1 at both ends and the number of rattlers.
+/// A relaxation whose p stops decaying is reported as jammed and not fitted.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The configuration (extended XYZ, as `simulate --out` writes).
+    config: PathBuf,
+    /// Dynamics: rd.
+    #[arg(long, value_enum, default_value_t = Model::Rd)]
+    model: Model,
+    /// Time step in tau_0.
+    #[arg(long, default_value_t = DEFAULT_DT, allow_hyphen_values = true)]
+    dt: f64,
+    /// Stop once p is below this.
+    #[arg(long, default_value_t = DEFAULT_FLOOR, allow_hyphen_values = true)]
+    floor: f64,
+    /// Top of the fit window.
+    #[arg(long, default_value_t = DEFAULT_FIT_MAX, allow_hyphen_values = true)]
+    fit_max: f64,
+    /// Fewest points in the fit window for a fit.
+    #[arg(long, default_value_t = 5)]
+    min_points: usize,
+    /// Jammed if still above the floor after this time (tau_0).
+    #[arg(long, default_value_t = DEFAULT_TIME_LIMIT, allow_hyphen_values = true)]
+    time_limit: f64,
+    /// Jammed if p has not fallen by a decade for this long (tau_0).
+    #[arg(long, default_value_t = DEFAULT_STALL_TIME, allow_hyphen_values = true)]
+    stall_time: f64,
+    /// Stop once the slowest mode provably dominates; tau_1 is then tau_spec.
+    #[arg(long)]
+    early_stop: bool,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Write p(t) and E(t): step,time,energy,pressure.
+    #[arg(long)]
+    curve: Option<PathBuf>,
+    /// Threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let settings = settings(&args)?;
+    let window = FitWindow {
+        p_max: args.fit_max,
+        p_min: 10.0 * args.floor,
+        min_points: args.min_points,
+    };
+    let state = xyz::read(&args.config)?;
+    let bar = if std::io::stderr().is_terminal() && !args.json {
+        let b = ProgressBar::new_spinner();
+        b.set_style(ProgressStyle::with_template("{spinner} {msg}").expect("a valid template"));
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let stop = AtomicBool::new(false);
+    let started = std::time::Instant::now();
+    let r = with_threads(args.threads, || {
+        relax::run_to_end(&state, &settings, &stop, |done| {
+            bar.set_message(format!("{done} steps"))
+        })
+    })??;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(path) = &args.curve {
+        let mut t = Table::new(&["step", "time", "energy", "pressure"]);
+        for c in &r.curve {
+            t.push(vec![
+                c.step.to_string(),
+                num(c.step as f64 * args.dt),
+                num(c.energy),
+                num(c.pressure),
+            ]);
+        }
+        t.write(path)?;
+    }
+    let s = relax::summarize(&r, args.dt, &window);
+    if args.json {
+        println!("{}", serde_json::to_string(&s).expect("json"));
+    } else {
+        print_summary(&s, state.n(), wall);
+    }
+    Ok(())
+}
+
+fn settings(a: &Args) -> Result<RelaxSettings> {
+    for (name, v) in [
+        ("dt", a.dt),
+        ("floor", a.floor),
+        ("fit-max", a.fit_max),
+        ("time-limit", a.time_limit),
+        ("stall-time", a.stall_time),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(input_err!("--{name} {v}: must be finite and positive"));
+        }
+    }
+    if a.fit_max <= 10.0 * a.floor {
+        return Err(input_err!(
+            "--fit-max {} leaves no fit window above 10 x --floor = {:e}",
+            a.fit_max,
+            10.0 * a.floor
+        ));
+    }
+    if a.min_points < 3 {
+        return Err(input_err!(
+            "--min-points {}: a fit needs at least 3 points",
+            a.min_points
+        ));
+    }
+    Ok(RelaxSettings {
+        dt: a.dt,
+        skin: DEFAULT_SKIN,
+        floor: a.floor,
+        time_limit: a.time_limit,
+        stall_time: a.stall_time,
+        fit_max: a.fit_max,
+        early_stop: a.early_stop,
+    })
+}
+
+fn print_summary(s: &Summary, n: usize, wall: f64) {
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.6e}"));
+    println!(
+        "ending      {}{}",
+        s.ending,
+        if s.jammed { " (jammed: not fitted)" } else { "" }
+    );
+    println!("tau1        {} +- {} ({})", show(s.tau1), show(s.tau1_err), s.fit);
+    println!("tau_spec    {}", show(s.tau_spec));
+    println!(
+        "z1          {} (start {}), dz1 {}",
+        show(s.z1),
+        show(s.z1_start),
+        show(s.dz1)
+    );
+    println!("rattlers    {} (start {})", s.rattlers, s.rattlers_start);
+    println!("p           {:.4e} -> {:.4e}", s.p_start, s.p_end);
+    println!(
+        "steps       {} ({:.3e} particle-steps, {wall:.2} s, {:.3e} particle-steps/s)",
+        s.steps,
+        (s.steps * n as u64) as f64,
+        (s.steps * n as u64) as f64 / wall.max(1e-9)
+    );
+}

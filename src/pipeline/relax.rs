@@ -1,0 +1,452 @@
+//! A relaxation: the shear stopped (gdot = 0), the same dynamics run until the pressure
+//! falls below a floor, stalls, or a time limit passes; p(t) and E(t) recorded on a
+//! log-spaced time grid; contacts counted at both ends; the slowest rate of the final
+//! contact network as a cross-check of the fitted tau_1.
+//!
+//! The loop advances in segments from a canonical state (see [`super::exec`]), so a
+//! [`Progress`] is also the checkpoint and resuming changes no bit.
+
+use super::payload::StateData;
+use crate::analysis::fit::{FitWindow, NoFit, fit_decay};
+use crate::analysis::spectrum::{Contact, lambda_min, slowest_by_component};
+use crate::physics::State;
+use crate::physics::contacts::{ContactGeometry, contact_geometry, contact_stats};
+use crate::physics::rd::{Rd, RdParams};
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Points of the time grid per decade of steps.
+const GRID_PER_DECADE: f64 = 100.0;
+/// Steps between pressure checks against the floor and the stall rules.
+const CHECK_EVERY: u64 = 10;
+/// A step moving no particle by more than this many units in the last place of the box
+/// side makes no progress (see [`Ending::Frozen`]).
+const FROZEN_ULPS: f64 = 1.0;
+/// Range beyond contact within which the early stop looks for gaps that could close.
+const GAP_RANGE: f64 = 0.5;
+
+/// What a relaxation does (all of it is part of the relax stage's key).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelaxSettings {
+    pub dt: f64,
+    pub skin: f64,
+    /// Stop once p is below this.
+    pub floor: f64,
+    /// Stop (jammed) after this time in tau_0.
+    pub time_limit: f64,
+    /// Stop (jammed) when p has not fallen by a decade for this long.
+    pub stall_time: f64,
+    /// The early stop is considered only below this pressure (the fit window's top).
+    pub fit_max: f64,
+    /// Stop as soon as the slowest mode provably dominates (see [`early_stop_margin`]).
+    pub early_stop: bool,
+}
+
+/// How a relaxation ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Ending {
+    /// p fell below the floor.
+    Floor,
+    /// The slowest mode dominates and no contact can open or close: tau_spec is final.
+    EarlyStop,
+    /// No decade of decrease for stall_time, or p would not reach the floor in time.
+    Stalled,
+    /// The time limit passed above the floor.
+    TimeLimit,
+    /// Within a decade of the floor, the steps stopped moving any particle by more than a
+    /// unit in the last place of the positions (dt |f|_max < ulp(L)): round-off,
+    /// not the dynamics, sets p from here on and the floor cannot be reached. Not
+    /// jammed: the decay down to here is recorded and fitted as usual.
+    Frozen,
+}
+
+impl Ending {
+    pub fn jammed(self) -> bool {
+        matches!(self, Ending::Stalled | Ending::TimeLimit)
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Ending::Floor => "floor",
+            Ending::EarlyStop => "early_stop",
+            Ending::Stalled => "stalled",
+            Ending::TimeLimit => "time_limit",
+            Ending::Frozen => "frozen",
+        }
+    }
+}
+
+/// One point of p(t), E(t) (time = step * dt).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    pub step: u64,
+    pub energy: f64,
+    pub pressure: f64,
+}
+
+/// Contacts of one configuration.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Contacts {
+    pub contacts: usize,
+    /// z without rattlers; None when rattler removal leaves no particle.
+    pub z1: Option<f64>,
+    pub rattlers: usize,
+}
+
+impl Contacts {
+    pub fn of(state: &State) -> Contacts {
+        let c = contact_stats(state);
+        Contacts {
+            contacts: c.contacts,
+            z1: (c.rattlers < state.n()).then_some(c.z_no_rattlers),
+            rattlers: c.rattlers,
+        }
+    }
+}
+
+/// A relaxation part-way: everything the next segment needs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    pub done_steps: u64,
+    pub state: StateData,
+    pub curve: Vec<CurvePoint>,
+    pub start: Contacts,
+    /// Index of the next time-grid point.
+    grid_index: u32,
+    /// The last decade mark: p fell below p_ref / 10 last at step step_ref.
+    p_ref: f64,
+    step_ref: u64,
+    /// The next pressure at which the early stop is checked.
+    next_early_check: f64,
+}
+
+/// A finished relaxation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Relaxation {
+    pub ending: Ending,
+    pub steps: u64,
+    pub curve: Vec<CurvePoint>,
+    pub start: Contacts,
+    pub end: Contacts,
+    pub p_start: f64,
+    pub p_end: f64,
+    /// 1 / lambda_min of the final contact network (None: no contacts, jammed, or the
+    /// iteration did not converge).
+    pub tau_spec: Option<f64>,
+    /// For an early stop: min_c (a v_c) / |r| at the stop (> 2 by construction).
+    pub early_margin: Option<f64>,
+}
+
+/// The step of grid point m: round(10^(m / GRID_PER_DECADE)), and 0 for m = 0.
+fn grid_step(m: u32) -> u64 {
+    if m == 0 {
+        0
+    } else {
+        10f64.powf((m - 1) as f64 / GRID_PER_DECADE).round() as u64
+    }
+}
+
+/// A relaxation about to start from `state`.
+pub fn start(state: &State, s: &RelaxSettings) -> Progress {
+    Progress {
+        done_steps: 0,
+        state: StateData::of(state),
+        curve: Vec::new(),
+        start: Contacts::of(state),
+        grid_index: 0,
+        p_ref: f64::INFINITY,
+        step_ref: 0,
+        next_early_check: s.fit_max,
+    }
+}
+
+/// Either the relaxation goes on, or it has ended.
+pub enum Next {
+    Continue(Progress),
+    Done(Box<Relaxation>),
+}
+
+/// Advances a relaxation by at most `len` steps.
+///
+/// Errors: unstable dynamics, or `stop` was set.
+pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool) -> Result<Next> {
+    let params = RdParams {
+        gdot: 0.0,
+        dt: s.dt,
+        skin: s.skin,
+        ..Default::default()
+    };
+    let mut sim = Rd::new(at.state.to_state()?, params)?;
+    let end = at.done_steps + len;
+    for k in at.done_steps..end {
+        if stop.load(Ordering::Relaxed) {
+            return Err(Error::Interrupted(format!("stopped at step {k}")));
+        }
+        let on_grid = k >= grid_step(at.grid_index);
+        let Some(o) = sim.step(on_grid || k % CHECK_EVERY == 0)? else {
+            continue;
+        };
+        let point = CurvePoint {
+            step: k,
+            energy: o.energy,
+            pressure: o.pressure,
+        };
+        if on_grid {
+            at.curve.push(point);
+            while grid_step(at.grid_index) <= k {
+                at.grid_index += 1;
+            }
+        }
+        let moved = sim.last_step_displacement();
+        if let Some(ending) = ending_at(&mut at, &point, moved, sim.state().l, s) {
+            return Ok(Next::Done(Box::new(finish(at, point, ending, sim.state(), None))));
+        }
+        if s.early_stop && point.pressure < at.next_early_check {
+            // Checked once per half decade of p below the fit window's top.
+            at.next_early_check = point.pressure / 10f64.sqrt();
+            if let Some((tau, margin)) = early_stop_margin(sim.state()).filter(|&(_, m)| m > 2.0) {
+                let r = finish(at, point, Ending::EarlyStop, sim.state(), Some(tau));
+                return Ok(Next::Done(Box::new(Relaxation {
+                    early_margin: Some(margin),
+                    ..r
+                })));
+            }
+        }
+    }
+    at.done_steps = end;
+    at.state = StateData::of(sim.state());
+    Ok(Next::Continue(at))
+}
+
+/// The floor, stall and time-limit rules, at a point of p(t).
+fn ending_at(
+    at: &mut Progress,
+    point: &CurvePoint,
+    step_displacement: f64,
+    box_side: f64,
+    s: &RelaxSettings,
+) -> Option<Ending> {
+    let p = point.pressure;
+    if p < s.floor {
+        return Some(Ending::Floor);
+    }
+    if p < at.p_ref / 10.0 {
+        at.p_ref = p;
+        at.step_ref = point.step;
+    }
+    // Near the floor, a step that moves no particle by more than a few units in the last
+    // place of the positions cannot make progress: the dynamics is frozen by round-off.
+    if p <= 10.0 * s.floor && step_displacement < FROZEN_ULPS * f64::EPSILON * box_side {
+        return Some(Ending::Frozen);
+    }
+    let t = point.step as f64 * s.dt;
+    if (point.step - at.step_ref) as f64 * s.dt > s.stall_time {
+        return Some(Ending::Stalled);
+    }
+    // Past a hundredth of the time limit, project the decay rate of the later half of
+    // the run: if even that would not reach the floor in the time left, p has stalled.
+    if t > s.time_limit / 100.0 {
+        let half = at
+            .curve
+            .iter()
+            .rev()
+            .find(|c| (c.step as f64) <= 0.5 * point.step as f64);
+        if let Some(h) = half {
+            let rate = (h.pressure / p).ln() / ((point.step - h.step) as f64 * s.dt);
+            if !(rate > 0.0) || (p / s.floor).ln() / rate > s.time_limit - t {
+                return Some(Ending::Stalled);
+            }
+        }
+    }
+    if t >= s.time_limit {
+        return Some(Ending::TimeLimit);
+    }
+    None
+}
+
+fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Option<f64>) -> Relaxation {
+    let mut curve = at.curve;
+    if curve.last().is_none_or(|c| c.step != last.step) {
+        curve.push(last);
+    }
+    let tau_spec = match (ending, tau) {
+        (_, Some(t)) => Some(t),
+        (Ending::Floor | Ending::Frozen, None) => spectral_tau(state),
+        _ => None,
+    };
+    Relaxation {
+        ending,
+        steps: last.step + 1,
+        p_start: curve.first().map_or(last.pressure, |c| c.pressure),
+        p_end: last.pressure,
+        curve,
+        start: at.start,
+        end: Contacts::of(state),
+        tau_spec,
+        early_margin: None,
+    }
+}
+
+fn network_of(contacts: &[ContactGeometry]) -> Vec<Contact> {
+    contacts
+        .iter()
+        .map(|c| Contact {
+            i: c.i,
+            j: c.j,
+            nx: c.nx,
+            ny: c.ny,
+            d: c.d,
+        })
+        .collect()
+}
+
+/// 1 / lambda_min of the contact network of `state` (eps = k_d = 1).
+pub fn spectral_tau(state: &State) -> Option<f64> {
+    let (contacts, _) = contact_geometry(state, 0.0);
+    let lambda = lambda_min(state.n(), &network_of(&contacts))?;
+    (lambda > 0.0).then(|| 1.0 / lambda)
+}
+
+/// Whether the slowest modes provably dominate the rest of the relaxation; returns
+/// (tau_spec, margin) when they do, the margin being the smallest over the network's
+/// connected components of min_c(a v_c) / |r| (the caller demands more than 2).
+///
+/// Each component relaxes on its own (M is block-diagonal over them). In a component with
+/// slowest unit mode v, write its overlaps as delta = a v + r, r in the faster modes.
+/// Under the linear dynamics of the fixed network every delta_c(t) keeps the sign of
+/// a v_c as long as a v_c > |r| on every contact (r decays faster than v): no contact
+/// opens. No contact closes if the smallest gap between non-touching neighbours exceeds
+/// twice the distance a particle can still travel, bounded by (|f|_max + sqrt(2 m_max) |r|)
+/// / lambda with m_max the largest diagonal entry of M. With the network fixed, tau_spec
+/// (and z_1) are final.
+pub fn early_stop_margin(state: &State) -> Option<(f64, f64)> {
+    let (geometry, gap) = contact_geometry(state, GAP_RANGE);
+    let net = network_of(&geometry);
+    let modes = slowest_by_component(state.n(), &net)?;
+    let lambda = modes.iter().map(|(_, m)| m.lambda).min_by(f64::total_cmp)?;
+    if !(lambda > 0.0) {
+        return None;
+    }
+    let mut margin = f64::INFINITY;
+    let mut r_total = 0.0f64;
+    for (members, mode) in &modes {
+        let delta: Vec<f64> = members.iter().map(|&k| geometry[k].overlap).collect();
+        let a: f64 = delta.iter().zip(&mode.vector).map(|(d, v)| d * v).sum();
+        let r2: f64 = delta.iter().zip(&mode.vector).map(|(d, v)| (d - a * v).powi(2)).sum();
+        let min_main = mode.vector.iter().map(|v| a * v).fold(f64::INFINITY, f64::min);
+        let r = r2.sqrt();
+        margin = margin.min(if r > 0.0 {
+            min_main / r
+        } else if min_main > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        });
+        r_total = r_total.max(r);
+    }
+    let f_max = max_force(state.n(), &geometry);
+    let m_max = geometry.iter().map(|c| 2.0 / (c.d * c.d)).fold(0.0, f64::max);
+    let travel = (f_max + (m_max).sqrt() * r_total) / lambda;
+    (gap > 2.0 * travel).then_some((1.0 / lambda, margin))
+}
+
+/// The largest net contact force on a particle, |sum_c (delta_c / d_c) n_c|.
+fn max_force(n: usize, contacts: &[ContactGeometry]) -> f64 {
+    let mut f = vec![0.0; 2 * n];
+    for c in contacts {
+        let k = c.overlap / c.d;
+        let (i, j) = (2 * c.i as usize, 2 * c.j as usize);
+        f[i] += k * c.nx;
+        f[i + 1] += k * c.ny;
+        f[j] -= k * c.nx;
+        f[j + 1] -= k * c.ny;
+    }
+    f.chunks(2)
+        .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
+        .fold(0.0, f64::max)
+}
+
+/// Runs a relaxation to its end in one go (no checkpoints): for single configurations.
+///
+/// Errors: unstable dynamics, or `stop` was set.
+pub fn run_to_end(state: &State, s: &RelaxSettings, stop: &AtomicBool, progress: impl Fn(u64)) -> Result<Relaxation> {
+    let mut at = start(state, s);
+    loop {
+        match advance(at, crate::pipeline::spec::DEFAULT_SEGMENT_STEPS, s, stop)? {
+            Next::Done(r) => return Ok(*r),
+            Next::Continue(next) => {
+                progress(next.done_steps);
+                at = next;
+            }
+        }
+    }
+}
+
+/// What a relaxation measured, with tau_1 fitted: the row of relaxations.csv and the
+/// object `jampipe relax --json` prints.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    pub tau1: Option<f64>,
+    pub tau1_err: Option<f64>,
+    pub tau_spec: Option<f64>,
+    pub z1: Option<f64>,
+    pub z1_start: Option<f64>,
+    pub dz1: Option<f64>,
+    pub rattlers: usize,
+    pub rattlers_start: usize,
+    pub p_start: f64,
+    pub p_end: f64,
+    pub jammed: bool,
+    pub ending: &'static str,
+    /// How tau1 was obtained: fitted, tau_spec (early stop), jammed, not_decaying, or
+    /// too_few_points_K.
+    pub fit: String,
+    pub fit_points: Option<usize>,
+    pub fit_t_start: Option<f64>,
+    pub fit_t_end: Option<f64>,
+    pub fit_max_deviation: Option<f64>,
+    pub steps: u64,
+}
+
+/// Fits tau_1 over `window`, unless the relaxation jammed (never fitted) or stopped early
+/// (tau_1 = tau_spec, which the early stop certified).
+pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
+    let t: Vec<f64> = r.curve.iter().map(|c| c.step as f64 * dt).collect();
+    let p: Vec<f64> = r.curve.iter().map(|c| c.pressure).collect();
+    let fit = match r.ending {
+        Ending::EarlyStop => Err("tau_spec".to_string()),
+        e if e.jammed() => Err("jammed".to_string()),
+        _ => fit_decay(&t, &p, window).map_err(|e| match e {
+            NoFit::TooFewPoints(k) => format!("too_few_points_{k}"),
+            NoFit::NotDecaying => "not_decaying".to_string(),
+        }),
+    };
+    let decay = fit.as_ref().ok();
+    Summary {
+        tau1: match r.ending {
+            Ending::EarlyStop => r.tau_spec,
+            _ => decay.map(|d| d.tau),
+        },
+        tau1_err: decay.map(|d| d.tau_err),
+        tau_spec: r.tau_spec,
+        z1: r.end.z1,
+        z1_start: r.start.z1,
+        dz1: r.end.z1.map(|z| 4.0 - z),
+        rattlers: r.end.rattlers,
+        rattlers_start: r.start.rattlers,
+        p_start: r.p_start,
+        p_end: r.p_end,
+        jammed: r.ending.jammed(),
+        ending: r.ending.name(),
+        fit: match &fit {
+            Ok(_) => "fitted".to_string(),
+            Err(why) => why.clone(),
+        },
+        fit_points: decay.map(|d| d.points),
+        fit_t_start: decay.map(|d| d.t_start),
+        fit_t_end: decay.map(|d| d.t_end),
+        fit_max_deviation: decay.map(|d| d.max_deviation),
+        steps: r.steps,
+    }
+}

@@ -1,0 +1,185 @@
+//! Relaxations: tau_1 and z_1 of a small fixed state pinned, tau_spec against tau_1, the
+//! early stop against the full relaxation, jammed and dilute states, and resumption.
+
+mod common;
+
+use common::sheared_state;
+use jampipe::analysis::fit::FitWindow;
+use jampipe::physics::State;
+use jampipe::pipeline::relax::{self, Ending, RelaxSettings, Summary};
+use std::sync::atomic::AtomicBool;
+
+fn settings() -> RelaxSettings {
+    RelaxSettings {
+        dt: 0.2,
+        skin: 0.3,
+        floor: 1e-13,
+        time_limit: 1e6,
+        stall_time: 1e5,
+        fit_max: 1e-7,
+        early_stop: false,
+    }
+}
+
+const WINDOW: FitWindow = FitWindow {
+    p_max: 1e-7,
+    p_min: 1e-12,
+    min_points: 5,
+};
+
+fn relax(state: &State, s: &RelaxSettings) -> (relax::Relaxation, Summary) {
+    let r = relax::run_to_end(state, s, &AtomicBool::new(false), |_| {}).unwrap();
+    let summary = relax::summarize(&r, s.dt, &WINDOW);
+    (r, summary)
+}
+
+/// 128 disks at phi = 0.82 sheared at gdot = 1e-3 for a strain of 1 (seed 1).
+fn sheared_082() -> State {
+    sheared_state(128, 0.82, 1e-3, 5000, 1)
+}
+
+fn sig(v: Option<f64>, digits: usize) -> String {
+    v.map_or("none".into(), |v| format!("{:.*e}", digits - 1, v))
+}
+
+#[test]
+fn a_small_relaxation_is_pinned_and_tau_spec_agrees_with_tau_1() {
+    let (r, s) = relax(&sheared_082(), &settings());
+    assert!(matches!(r.ending, Ending::Floor | Ending::Frozen), "{:?}", r.ending);
+    let (tau1, spec) = (s.tau1.unwrap(), s.tau_spec.unwrap());
+    assert!((spec / tau1 - 1.0).abs() < 0.03, "tau_spec {spec} vs tau_1 {tau1}");
+    assert!(s.fit_points.unwrap() >= 20, "{s:?}");
+    // At this high shear rate the sheared state has no rigid core (every particle is a
+    // rattler) and the relaxed one has: z_1^start is undefined here.
+    assert_eq!((s.z1_start, s.rattlers_start), (None, 128));
+    assert!(s.z1.unwrap() < 4.0);
+    let text = format!(
+        "tau1 = {}\ntau_spec = {}\nz1 = {}\nz1_start = {}\nrattlers = {}\nrattlers_start = {}\nending = {}\n",
+        sig(s.tau1, 5),
+        sig(s.tau_spec, 5),
+        sig(s.z1, 8),
+        sig(s.z1_start, 8),
+        s.rattlers,
+        s.rattlers_start,
+        s.ending
+    );
+    insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false, omit_expression => true}, {
+        insta::assert_snapshot!("relaxation_n128_phi082", text);
+    });
+}
+
+#[test]
+fn the_early_stop_gives_the_full_relaxations_tau_1_and_z_1_for_less() {
+    let state = sheared_082();
+    // Run the full relaxation to 1e-12: below that, contacts whose overlap falls under the
+    // positions' round-off are lost (see README), which is not what is compared here.
+    let full = relax(
+        &state,
+        &RelaxSettings {
+            floor: 1e-12,
+            ..settings()
+        },
+    );
+    let early = relax(
+        &state,
+        &RelaxSettings {
+            early_stop: true,
+            ..settings()
+        },
+    );
+    assert_eq!(early.0.ending, Ending::EarlyStop);
+    assert!(early.0.early_margin.unwrap() > 2.0);
+    let (t_full, t_early) = (full.1.tau1.unwrap(), early.1.tau1.unwrap());
+    assert!((t_early / t_full - 1.0).abs() < 1e-3, "{t_early} vs {t_full}");
+    assert_eq!(early.1.z1, full.1.z1);
+    assert_eq!(early.1.rattlers, full.1.rattlers);
+    assert!(
+        early.0.steps < full.0.steps * 2 / 3,
+        "{} vs {} steps",
+        early.0.steps,
+        full.0.steps
+    );
+}
+
+#[test]
+fn a_state_above_jamming_is_reported_jammed_not_fitted() {
+    let (r, s) = relax(&State::random(64, 0.90, 3).unwrap(), &settings());
+    assert!(r.ending.jammed(), "{:?}", r.ending);
+    assert!(s.jammed && s.tau1.is_none() && s.tau_spec.is_none(), "{s:?}");
+    assert_eq!(s.fit, "jammed");
+    assert!(s.p_end > 1e-4, "a jammed state keeps its pressure: {}", s.p_end);
+    assert!(s.z1.unwrap() > 4.0, "above isostatic: {:?}", s.z1);
+}
+
+#[test]
+fn a_dilute_state_without_contacts_ends_at_once_without_tau_1() {
+    // 64 disks on a square grid of spacing 2 (phi = 0.29): no contact, p = 0.
+    let (x, y): (Vec<f64>, Vec<f64>) = (0..64)
+        .map(|k| (1.0 + 2.0 * (k % 8) as f64, 1.0 + 2.0 * (k / 8) as f64))
+        .unzip();
+    let radius = (0..64).map(jampipe::physics::state::bidisperse_radius).collect();
+    let state = State::new(16.0, 0.0, 0.0, x, y, radius).unwrap();
+    let (r, s) = relax(&state, &settings());
+    assert_eq!((r.ending, r.steps, s.p_end), (Ending::Floor, 1, 0.0));
+    assert!(s.tau1.is_none() && s.tau_spec.is_none() && !s.jammed, "{s:?}");
+    assert_eq!(s.fit, "too_few_points_0");
+    assert_eq!((r.end.contacts, s.z1, s.rattlers), (0, None, 64));
+}
+
+#[test]
+fn a_dilute_random_start_separates_its_overlapping_pairs() {
+    // phi = 0.3 from random positions: the few overlapping pairs and clusters push apart
+    // with rates of order 2 / d^2, which is what tau_1 measures; no rigid core exists.
+    let (r, s) = relax(&State::random(64, 0.3, 4).unwrap(), &settings());
+    assert!(!r.ending.jammed(), "{:?}", r.ending);
+    let tau = s.tau1.unwrap();
+    assert!(tau > 0.1 && tau < 10.0, "{s:?}");
+    assert_eq!((s.z1, s.rattlers), (None, 64));
+}
+
+#[test]
+fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
+    // Stop after two segments, keep the progress (what a checkpoint holds), go on.
+    let state = sheared_state(64, 0.8, 1e-3, 2000, 5);
+    let s = settings();
+    let stop = AtomicBool::new(false);
+    let whole = relax::run_to_end(&state, &s, &stop, |_| {}).unwrap();
+    let mut at = relax::start(&state, &s);
+    for _ in 0..2 {
+        match relax::advance(at, 700, &s, &stop).unwrap() {
+            relax::Next::Continue(next) => at = next,
+            relax::Next::Done(_) => panic!("the relaxation must outlast two segments"),
+        }
+    }
+    let bytes = jampipe::pipeline::payload::encode(&at);
+    let mut at: relax::Progress = jampipe::pipeline::payload::decode(&bytes).unwrap();
+    let resumed = loop {
+        match relax::advance(at, 10_000, &s, &stop).unwrap() {
+            relax::Next::Continue(next) => at = next,
+            relax::Next::Done(r) => break *r,
+        }
+    };
+    // Segments restart the dynamics from the canonical state, so only segment lengths that
+    // agree give the same bits: compare with the same segmentation done in one process.
+    let mut at = relax::start(&state, &s);
+    for _ in 0..2 {
+        if let relax::Next::Continue(next) = relax::advance(at, 700, &s, &stop).unwrap() {
+            at = next;
+        } else {
+            unreachable!()
+        }
+    }
+    let straight = loop {
+        match relax::advance(at, 10_000, &s, &stop).unwrap() {
+            relax::Next::Continue(next) => at = next,
+            relax::Next::Done(r) => break *r,
+        }
+    };
+    assert_eq!(resumed, straight);
+    // And the physics does not depend on the segmentation beyond round-off.
+    let (a, b) = (
+        relax::summarize(&whole, 0.2, &WINDOW),
+        relax::summarize(&resumed, 0.2, &WINDOW),
+    );
+    assert!((a.tau1.unwrap() / b.tau1.unwrap() - 1.0).abs() < 1e-6);
+}

@@ -57,10 +57,15 @@ pub enum Model {
 }
 
 impl Model {
-    pub fn name(self) -> &'static str {
+    /// The physics' model this option names.
+    pub fn model(self) -> crate::physics::Model {
         match self {
-            Model::Rd => "rd",
+            Model::Rd => crate::physics::Model::Rd,
         }
+    }
+
+    pub fn name(self) -> &'static str {
+        self.model().name()
     }
 }
 

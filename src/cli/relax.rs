@@ -155,9 +155,10 @@ fn print_summary(s: &Summary, n: usize, wall: f64) {
     println!("rattlers    {} (start {})", s.rattlers, s.rattlers_start);
     println!("p           {:.4e} -> {:.4e}", s.p_start, s.p_end);
     println!(
-        "steps       {} ({:.3e} particle-steps, {wall:.2} s, {:.3e} particle-steps/s)",
+        "steps       {} ({:.3e} particle-steps, {wall:.2} s, {:.3e} particle-steps/s), {} list builds",
         s.steps,
         (s.steps * n as u64) as f64,
-        (s.steps * n as u64) as f64 / wall.max(1e-9)
+        (s.steps * n as u64) as f64 / wall.max(1e-9),
+        s.list_builds
     );
 }

@@ -13,6 +13,21 @@ pub mod state;
 pub use force::Observables;
 pub use state::State;
 
+/// The dynamics: how the disks dissipate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Model {
+    /// Reservoir dissipation: drag against the affine flow (m = 0).
+    Rd,
+}
+
+impl Model {
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Rd => "rd",
+        }
+    }
+}
+
 /// Radius of the small disks (the small diameter is the unit of length).
 pub const RADIUS_SMALL: f64 = 0.5;
 /// Radius of the large disks: diameter ratio 1.4.

@@ -119,6 +119,8 @@ pub struct Progress {
     step_ref: u64,
     /// The next pressure at which the early stop is checked.
     next_early_check: f64,
+    /// Neighbour-list builds so far (one per segment start, and any the motion needs).
+    pub list_builds: u64,
 }
 
 /// A finished relaxation.
@@ -126,6 +128,8 @@ pub struct Progress {
 pub struct Relaxation {
     pub ending: Ending,
     pub steps: u64,
+    /// Neighbour-list builds of the whole relaxation.
+    pub list_builds: u64,
     pub curve: Vec<CurvePoint>,
     pub start: Contacts,
     pub end: Contacts,
@@ -158,6 +162,7 @@ pub fn start(state: &State, s: &RelaxSettings) -> Progress {
         p_ref: f64::INFINITY,
         step_ref: 0,
         next_early_check: s.fit_max,
+        list_builds: 0,
     }
 }
 
@@ -200,12 +205,14 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         }
         let moved = sim.last_step_displacement();
         if let Some(ending) = ending_at(&mut at, &point, moved, sim.state().l, s) {
+            at.list_builds += sim.list_builds();
             return Ok(Next::Done(Box::new(finish(at, point, ending, sim.state(), None))));
         }
         if s.early_stop && point.pressure < at.next_early_check {
             // Checked once per half decade of p below the fit window's top.
             at.next_early_check = point.pressure / 10f64.sqrt();
             if let Some((tau, margin)) = early_stop_margin(sim.state()).filter(|&(_, m)| m > 2.0) {
+                at.list_builds += sim.list_builds();
                 let r = finish(at, point, Ending::EarlyStop, sim.state(), Some(tau));
                 return Ok(Next::Done(Box::new(Relaxation {
                     early_margin: Some(margin),
@@ -215,6 +222,7 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         }
     }
     at.done_steps = end;
+    at.list_builds += sim.list_builds();
     at.state = StateData::of(sim.state());
     Ok(Next::Continue(at))
 }
@@ -278,6 +286,7 @@ fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Op
     Relaxation {
         ending,
         steps: last.step + 1,
+        list_builds: at.list_builds,
         p_start: curve.first().map_or(last.pressure, |c| c.pressure),
         p_end: last.pressure,
         curve,
@@ -407,6 +416,7 @@ pub struct Summary {
     pub fit_t_end: Option<f64>,
     pub fit_max_deviation: Option<f64>,
     pub steps: u64,
+    pub list_builds: u64,
 }
 
 /// Fits tau_1 over `window`, unless the relaxation jammed (never fitted) or stopped early
@@ -448,5 +458,6 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         fit_t_end: decay.map(|d| d.t_end),
         fit_max_deviation: decay.map(|d| d.max_deviation),
         steps: r.steps,
+        list_builds: r.list_builds,
     }
 }

@@ -136,12 +136,8 @@ fn curve_table(r: &Relaxation, dt: f64) -> Table {
 /// One relaxation's row.
 fn relax_row(b: &Branch, snapshot: usize, strain: f64, r: &Relaxation, dt: f64, window: &FitWindow) -> Vec<String> {
     let s = summarize(r, dt, window);
-    vec![
-        text(b.model.name()),
-        b.n.to_string(),
-        b.phi.to_string(),
-        num(b.gdot),
-        b.seed.to_string(),
+    let mut row = branch_cells(b);
+    row.extend(vec![
         snapshot.to_string(),
         num(strain),
         opt(s.tau1),
@@ -163,6 +159,18 @@ fn relax_row(b: &Branch, snapshot: usize, strain: f64, r: &Relaxation, dt: f64, 
         opt(s.fit_max_deviation),
         s.steps.to_string(),
         (s.steps * b.n as u64).to_string(),
+    ]);
+    row
+}
+
+/// The cells naming a branch: model, n, phi, gdot, seed.
+fn branch_cells(b: &Branch) -> Vec<String> {
+    vec![
+        text(b.model.name()),
+        b.n.to_string(),
+        b.phi.to_string(),
+        num(b.gdot),
+        b.seed.to_string(),
     ]
 }
 
@@ -219,12 +227,8 @@ fn shear_row(graph: &Graph, b: &Branch, samples: &[Sample]) -> Vec<String> {
     let strain: f64 = b.snapshots.len() as f64 * strain_of(graph, b);
     let scaled = |m: MeanError| (num(m.mean / n), opt(m.error.map(|x| x / n)));
     let (e_mean, e_err) = scaled(e);
-    vec![
-        text(b.model.name()),
-        b.n.to_string(),
-        b.phi.to_string(),
-        num(b.gdot),
-        b.seed.to_string(),
+    let mut row = branch_cells(b);
+    row.extend(vec![
         b.snapshots.len().to_string(),
         num(strain),
         samples.len().to_string(),
@@ -239,7 +243,8 @@ fn shear_row(graph: &Graph, b: &Branch, samples: &[Sample]) -> Vec<String> {
         opt(z.error),
         work(&b.preparation).to_string(),
         work(&b.snapshots).to_string(),
-    ]
+    ]);
+    row
 }
 
 /// Strain of one snapshot interval, as integrated (steps * gdot * dt).

@@ -302,20 +302,7 @@ impl TryFrom<String> for StudyName {
     }
 }
 
-/// The dynamics of a study.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Model {
-    /// Reservoir dissipation (m = 0).
-    Rd,
-}
-
-impl Model {
-    pub fn name(self) -> &'static str {
-        match self {
-            Model::Rd => "rd",
-        }
-    }
-}
+pub use crate::physics::Model;
 
 /// `model: rd` or `model: [rd, ...]`.
 #[derive(Clone, Debug, PartialEq)]

@@ -264,3 +264,41 @@ fn an_unstable_time_step_fails_its_stages_with_a_clear_message() {
     let again = run_in(&text, dir.path(), 1);
     assert!(again.ran.is_empty() && again.failed.len() == 2);
 }
+
+#[test]
+fn two_publishers_of_one_key_must_agree() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(dir.path()).unwrap();
+    let key = jampipe::pipeline::Key::digest(b"some stage");
+    let manifest = jampipe::pipeline::store::Manifest {
+        key: key.hex(),
+        kind: "init".into(),
+        version: 1,
+        label: "a stage".into(),
+        encoding: String::new(),
+        params: Default::default(),
+        parent: None,
+        digest: String::new(),
+        payload_bytes: 0,
+        stored_bytes: 0,
+        particle_steps: 0,
+        jampipe_version: String::new(),
+        git_commit: String::new(),
+        host: String::new(),
+        started: String::new(),
+        finished: String::new(),
+        wall_seconds: 0.0,
+        cpu_seconds: 0.0,
+        concurrent_stages: 1,
+    };
+    use jampipe::pipeline::store::Published;
+    assert_eq!(store.publish(manifest.clone(), b"payload").unwrap(), Published::New);
+    assert_eq!(
+        store.publish(manifest.clone(), b"payload").unwrap(),
+        Published::AlreadyThere
+    );
+    let err = store.publish(manifest, b"other bytes").unwrap_err();
+    assert!(matches!(err, jampipe::Error::Determinism(_)), "{err}");
+    assert!(err.to_string().contains("determinism bug"), "{err}");
+    assert_eq!(store.load(&key).unwrap().1, b"payload", "the first object stays");
+}

@@ -302,3 +302,54 @@ fn two_publishers_of_one_key_must_agree() {
     assert!(err.to_string().contains("determinism bug"), "{err}");
     assert_eq!(store.load(&key).unwrap().1, b"payload", "the first object stays");
 }
+
+/// Three densities of 64 disks with relaxations: enough points for every fit to run.
+const ANALYZED: &str = "
+study: analyzed
+grid: {n: [64], phi: [0.76, 0.78, 0.80], gdot: [1.0e-3]}
+seeds: 2
+shear: {start_strain: 0.5, equilibrate_strain: 0.0, strain: 0.4, snapshot_every: 0.1, sample_every: 0.01}
+relax: {}
+analysis: {dz_max: 0.5}
+";
+
+/// Numbers of a CSV or JSON text rounded to `digits` significant digits.
+fn rounded(text: &str, digits: usize) -> String {
+    let mut out = String::new();
+    let mut token = String::new();
+    let flush = |token: &mut String, out: &mut String| {
+        match token.parse::<f64>() {
+            Ok(v) if token.contains(['.', 'e']) => out.push_str(&format!("{:.*e}", digits - 1, v)),
+            _ => out.push_str(token),
+        }
+        token.clear();
+    };
+    for c in text.chars() {
+        if c.is_ascii_alphanumeric() || c == '.' || c == '-' || c == '+' || c == '_' {
+            token.push(c);
+        } else {
+            flush(&mut token, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut token, &mut out);
+    out
+}
+
+#[test]
+fn the_analysis_of_a_small_study_is_pinned() {
+    let dir = tempfile::tempdir().unwrap();
+    run_in(ANALYZED, dir.path(), 2);
+    let out = dir.path().join("results");
+    results::write(&graph(ANALYZED), &Store::open(dir.path()).unwrap(), &out).unwrap();
+    let points = std::fs::read_to_string(out.join("points.csv")).unwrap();
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert_eq!(points.lines().count(), 4, "a header and three points");
+    let v: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    let fit = &v["tau_against_phi_j_minus_phi"][0]["tau"];
+    assert!(fit["beta"].as_f64().unwrap() > 0.0, "tau grows towards phi_J: {fit}");
+    let text = format!("{}\n{}", rounded(&points, 4), rounded(&summary, 4));
+    insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false, omit_expression => true}, {
+        insta::assert_snapshot!("analysis_small_study", text);
+    });
+}

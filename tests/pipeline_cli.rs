@@ -203,16 +203,24 @@ fn a_rerun_writes_identical_results_and_computes_nothing() {
     let again = run_to_end(dir.path(), "s1");
     assert_eq!(ran_count(&again), 0);
     assert!(ran_count(&first) > 0 && ran_count(&second) > 0);
-    let shear = |store: &str| std::fs::read_to_string(dir.path().join(format!("{store}-results/shear.csv"))).unwrap();
-    assert_eq!(shear("s1"), shear("s2"));
-    assert_eq!(shear("s1").lines().count(), 5, "a header and four branches");
-    // Besides shear.csv only timings.csv is written: the one file that may differ.
+    let read =
+        |store: &str, file: &str| std::fs::read_to_string(dir.path().join(format!("{store}-results/{file}"))).unwrap();
+    assert_eq!(read("s1", "shear.csv").lines().count(), 5, "a header and four branches");
     let mut files: Vec<String> = std::fs::read_dir(dir.path().join("s1-results"))
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
     files.sort();
-    assert_eq!(files, ["shear.csv", "timings.csv"]);
+    assert_eq!(files, ["points.csv", "shear.csv", "summary.json", "timings.csv"]);
+    // Every file but timings.csv (measured seconds) is identical between the two runs.
+    for file in ["points.csv", "shear.csv", "summary.json"] {
+        assert_eq!(read("s1", file), read("s2", file), "{file}");
+    }
+    assert_ne!(
+        read("s1", "timings.csv"),
+        read("s2", "timings.csv"),
+        "timings hold measured seconds"
+    );
 }
 
 #[test]

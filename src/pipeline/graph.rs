@@ -7,7 +7,7 @@
 
 use super::key::{Key, KeyInput, Param};
 use super::relax::RelaxSettings;
-use super::spec::{DEFAULT_SEGMENT_STEPS, Model, Pipeline, Relax};
+use super::spec::{Analysis, DEFAULT_SEGMENT_STEPS, Model, Pipeline, Relax};
 use crate::analysis::fit::FitWindow;
 use crate::physics::rd::DEFAULT_SKIN;
 use std::collections::HashMap;
@@ -35,7 +35,11 @@ impl Kind {
     }
 
     pub fn version(self) -> u32 {
-        1
+        match self {
+            // 2: the relaxation record gained its list-build count and an optional z_1.
+            Kind::Relax => 2,
+            _ => 1,
+        }
     }
 }
 
@@ -127,6 +131,8 @@ pub struct Graph {
     pub branches: Vec<Branch>,
     /// The tau_1 fit window of the relaxations (None without a relax section).
     pub fit: Option<FitWindow>,
+    /// How points and fits are computed.
+    pub analysis: Analysis,
 }
 
 impl Graph {
@@ -150,6 +156,7 @@ impl Graph {
                 p_min: 10.0 * r.floor.0,
                 min_points: r.min_points.0 as usize,
             }),
+            analysis: p.analysis,
         };
         for &model in &p.model.0 {
             for n in &p.grid.n {

@@ -11,7 +11,8 @@
 
 use super::graph::{Branch, Graph, Work};
 use super::payload::{self, Payload, Sample};
-use super::relax::{Relaxation, summarize};
+use super::points;
+use super::relax::{Relaxation, Summary, summarize};
 use super::store::Store;
 use crate::Result;
 use crate::analysis::blocking::{MeanError, blocked_mean};
@@ -28,21 +29,31 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, 
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let mut shear = Table::new(&SHEAR_COLUMNS);
     let mut missing = 0;
+    let mut means = Vec::new();
     for b in &graph.branches {
-        match branch_samples(b, store)? {
-            Some(samples) => shear.push(shear_row(graph, b, &samples)),
+        let m = branch_samples(b, store)?.map(|samples| shear_means(graph, b, &samples));
+        match &m {
+            Some(m) => shear.push(shear_row(graph, b, m)),
             None => missing += 1,
         }
+        means.push(m);
     }
     let mut files = vec![dir.join("shear.csv"), dir.join("timings.csv")];
     shear.write(&files[0])?;
     timings(graph, store).write(&files[1])?;
+    let mut summaries = vec![Vec::new(); graph.branches.len()];
     if let Some(window) = &graph.fit {
-        let (table, curves_missing) = relaxations(graph, store, window, &dir.join("curves"))?;
+        let (table, curves_missing) = relaxations(graph, store, window, &dir.join("curves"), &mut summaries)?;
         files.push(dir.join("relaxations.csv"));
         table.write(&files[2])?;
         missing += curves_missing;
     }
+    let (table, summary) = points::analyze(graph, store, &means, &summaries);
+    files.push(dir.join("points.csv"));
+    table.write(&files[files.len() - 1])?;
+    files.push(dir.join("summary.json"));
+    let json = serde_json::to_string_pretty(&summary).expect("json") + "\n";
+    crate::report::write_atomic(&files[files.len() - 1], json.as_bytes())?;
     Ok((files, missing))
 }
 
@@ -77,11 +88,17 @@ const RELAX_COLUMNS: [&str; 26] = [
 
 /// The relaxation table, writing each curve on the way; also the number of branches with
 /// relaxations missing.
-fn relaxations(graph: &Graph, store: &Store, window: &FitWindow, curves: &Path) -> Result<(Table, usize)> {
+fn relaxations(
+    graph: &Graph,
+    store: &Store,
+    window: &FitWindow,
+    curves: &Path,
+    summaries: &mut [Vec<Summary>],
+) -> Result<(Table, usize)> {
     std::fs::create_dir_all(curves).map_err(io_err(curves))?;
     let mut t = Table::new(&RELAX_COLUMNS);
     let mut missing = 0;
-    for b in &graph.branches {
+    for (bi, b) in graph.branches.iter().enumerate() {
         let mut complete = true;
         for (k, (snap, relax)) in b.snapshots.iter().zip(&b.relaxations).enumerate() {
             let (Some(snap), Some(relax)) = (load(store, snap)?, load(store, relax)?) else {
@@ -106,7 +123,9 @@ fn relaxations(graph: &Graph, store: &Store, window: &FitWindow, curves: &Path) 
             );
             curve_table(&r, dt).write(&curves.join(name))?;
             let strain = snap.state().map_or(f64::NAN, |s| s.gamma_total);
-            t.push(relax_row(b, k + 1, strain, &r, dt, window));
+            let s = summarize(&r, dt, window);
+            t.push(relax_row(b, k + 1, strain, &s));
+            summaries[bi].push(s);
         }
         missing += usize::from(!complete);
     }
@@ -134,8 +153,7 @@ fn curve_table(r: &Relaxation, dt: f64) -> Table {
 }
 
 /// One relaxation's row.
-fn relax_row(b: &Branch, snapshot: usize, strain: f64, r: &Relaxation, dt: f64, window: &FitWindow) -> Vec<String> {
-    let s = summarize(r, dt, window);
+fn relax_row(b: &Branch, snapshot: usize, strain: f64, s: &Summary) -> Vec<String> {
     let mut row = branch_cells(b);
     row.extend(vec![
         snapshot.to_string(),
@@ -152,7 +170,7 @@ fn relax_row(b: &Branch, snapshot: usize, strain: f64, r: &Relaxation, dt: f64, 
         num(s.p_end),
         s.jammed.to_string(),
         s.ending.into(),
-        s.fit,
+        s.fit.clone(),
         s.fit_points.map_or(String::new(), |k| k.to_string()),
         opt(s.fit_t_start),
         opt(s.fit_t_end),
@@ -164,7 +182,7 @@ fn relax_row(b: &Branch, snapshot: usize, strain: f64, r: &Relaxation, dt: f64, 
 }
 
 /// The cells naming a branch: model, n, phi, gdot, seed.
-fn branch_cells(b: &Branch) -> Vec<String> {
+pub(crate) fn branch_cells(b: &Branch) -> Vec<String> {
     vec![
         text(b.model.name()),
         b.n.to_string(),
@@ -211,27 +229,46 @@ fn branch_samples(b: &Branch, store: &Store) -> Result<Option<Vec<Sample>>> {
     Ok(Some(all))
 }
 
-fn shear_row(graph: &Graph, b: &Branch, samples: &[Sample]) -> Vec<String> {
+/// Steady-shear averages of one branch, each with its blocking error.
+#[derive(Clone, Copy, Debug)]
+pub struct ShearMeans {
+    /// Total energy E (not per particle).
+    pub energy: MeanError,
+    pub pressure: MeanError,
+    pub shear_stress: MeanError,
+    pub z: MeanError,
+    pub strain: f64,
+    pub samples: usize,
+}
+
+fn shear_means(graph: &Graph, b: &Branch, samples: &[Sample]) -> ShearMeans {
     let series = |f: fn(&Sample) -> f64| blocked_mean(&samples.iter().map(f).collect::<Vec<_>>());
+    ShearMeans {
+        energy: series(|s| s.energy),
+        pressure: series(|s| s.pressure),
+        shear_stress: series(|s| s.shear_stress),
+        z: series(|s| s.z),
+        strain: b.snapshots.len() as f64 * strain_of(graph, b),
+        samples: samples.len(),
+    }
+}
+
+fn shear_row(graph: &Graph, b: &Branch, m: &ShearMeans) -> Vec<String> {
     let n = b.n as f64;
-    let e = series(|s| s.energy);
-    let p = series(|s| s.pressure);
-    let sigma = series(|s| s.shear_stress);
-    let z = series(|s| s.z);
+    let (e, p, sigma, z) = (m.energy, m.pressure, m.shear_stress, m.z);
     let work = |keys: &[super::key::Key]| -> u64 {
         keys.iter()
             .filter_map(|k| graph.get(k))
             .map(|s| s.particle_steps())
             .sum()
     };
-    let strain: f64 = b.snapshots.len() as f64 * strain_of(graph, b);
     let scaled = |m: MeanError| (num(m.mean / n), opt(m.error.map(|x| x / n)));
     let (e_mean, e_err) = scaled(e);
     let mut row = branch_cells(b);
     row.extend(vec![
         b.snapshots.len().to_string(),
-        num(strain),
-        samples.len().to_string(),
+        num(m.strain),
+        m.samples.to_string(),
         e_mean,
         e_err,
         num(p.mean),

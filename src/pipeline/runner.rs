@@ -127,7 +127,17 @@ pub fn run(graph: &Graph, store: &Store, opts: &Options, stop: &AtomicBool) -> R
         fatal: None,
     };
     for (i, st) in graph.stages.iter().enumerate() {
-        if store.load(&st.key).is_some() {
+        let readable = match store.load(&st.key) {
+            Some((_, bytes)) => match payload::decode::<Payload>(&bytes) {
+                Ok(_) => true,
+                Err(e) => {
+                    store.quarantine(&st.key, &e.to_string());
+                    false
+                }
+            },
+            None => false,
+        };
+        if readable {
             sched.status[i] = Status::Done;
             sched.summary.reused += 1;
         } else if let Some(why) = store.failure(&st.key) {
@@ -245,7 +255,10 @@ fn attempt(
         None => None,
         Some(p) => match store.load(&p).map(|(_, bytes)| payload::decode::<Payload>(&bytes)) {
             Some(Ok(payload)) => Some(payload),
-            Some(Err(e)) => return Outcome::Fatal(e),
+            Some(Err(e)) => {
+                store.quarantine(&p, &e.to_string());
+                return Outcome::ParentLost(p);
+            }
             None => return Outcome::ParentLost(p),
         },
     };

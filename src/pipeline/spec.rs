@@ -29,6 +29,9 @@ pub struct Pipeline {
     /// Relaxations from every snapshot (absent: none).
     #[serde(default)]
     pub relax: Option<Relax>,
+    /// How points and fits are computed from the results (part of no key).
+    #[serde(default)]
+    pub analysis: Analysis,
     /// Settings that change how a run goes, never what it computes.
     #[serde(default)]
     pub numerics: Numerics,
@@ -85,6 +88,33 @@ pub struct Relax {
     /// Stop once the slowest mode provably dominates and report tau_spec as tau_1.
     #[serde(default)]
     pub early_stop: bool,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Analysis {
+    /// The jamming density of the fits tau ~ (phi_J - phi)^-beta (the paper: 0.8433).
+    #[serde(default = "default_phi_j")]
+    pub phi_j: Fraction,
+    /// tau_1 against delta z_1 is fitted over delta z_1 < dz_max (the paper: 0.08).
+    #[serde(default = "default_dz_max")]
+    pub dz_max: DeltaZ,
+}
+
+impl Default for Analysis {
+    fn default() -> Self {
+        Analysis {
+            phi_j: default_phi_j(),
+            dz_max: default_dz_max(),
+        }
+    }
+}
+
+fn default_phi_j() -> Fraction {
+    Fraction(0.8433)
+}
+fn default_dz_max() -> DeltaZ {
+    DeltaZ(0.08)
 }
 
 pub const DEFAULT_FLOOR: f64 = 1e-13;
@@ -280,6 +310,7 @@ checked!(
     |v| (3..=1000).contains(&v),
     "min_points must lie in [3, 1000]"
 );
+checked!(DeltaZ, f64, |v| v > 0.0 && v <= 4.0, "dz_max must lie in (0, 4]");
 checked!(SegmentSteps, u64, |v| v >= 1, "segment_steps must be at least 1");
 
 /// The study's name, used as a directory name.

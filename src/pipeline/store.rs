@@ -160,6 +160,17 @@ impl Store {
         Ok((m, bytes))
     }
 
+    /// Removes an object whose payload could not be decoded (written by another version
+    /// of jampipe with the same key: a stage version that should have been bumped), with
+    /// a warning, so that it is recomputed.
+    pub fn quarantine(&self, key: &Key, why: &str) {
+        eprintln!(
+            "warning: stored object {} is unreadable ({why}); it is removed and will be recomputed",
+            key.short()
+        );
+        self.discard(key);
+    }
+
     /// Moves an object out of the way (to tmp/, then deletes it).
     fn discard(&self, key: &Key) {
         let aside = self.temp_path("corrupt");

@@ -1,0 +1,102 @@
+//! Power laws y = A x^b fitted by weighted least squares of ln y against ln x, each point
+//! weighted by its relative error when it has one.
+
+use serde::Serialize;
+
+/// A fitted power law.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PowerLaw {
+    pub exponent: f64,
+    pub exponent_err: f64,
+    pub amplitude: f64,
+    pub points: usize,
+    /// chi^2 per degree of freedom (with weights), or the mean squared residual of ln y
+    /// without them.
+    pub chi2_per_dof: f64,
+    pub x_min: f64,
+    pub x_max: f64,
+}
+
+/// Fits ln y = ln A + b ln x over the points with x, y > 0 and finite. `y_err`, when
+/// given, are absolute errors of y (the weight of a point is (y / y_err)^2); without
+/// them the exponent's error comes from the scatter.
+///
+/// Returns None with fewer than 3 usable points.
+pub fn fit_power_law(x: &[f64], y: &[f64], y_err: Option<&[f64]>) -> Option<PowerLaw> {
+    let mut pts = Vec::new();
+    for k in 0..x.len() {
+        let w = match y_err {
+            Some(e) if e[k] > 0.0 && e[k].is_finite() => (y[k] / e[k]).powi(2),
+            Some(_) => continue,
+            None => 1.0,
+        };
+        if x[k] > 0.0 && y[k] > 0.0 && x[k].is_finite() && y[k].is_finite() {
+            pts.push((x[k].ln(), y[k].ln(), w));
+        }
+    }
+    let n = pts.len();
+    if n < 3 {
+        return None;
+    }
+    let sw: f64 = pts.iter().map(|p| p.2).sum();
+    let mx = pts.iter().map(|p| p.2 * p.0).sum::<f64>() / sw;
+    let my = pts.iter().map(|p| p.2 * p.1).sum::<f64>() / sw;
+    let sxx: f64 = pts.iter().map(|p| p.2 * (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| p.2 * (p.0 - mx) * (p.1 - my)).sum();
+    if !(sxx > 0.0) {
+        return None;
+    }
+    let b = sxy / sxx;
+    let a = my - b * mx;
+    let chi2: f64 = pts.iter().map(|p| p.2 * (p.1 - a - b * p.0).powi(2)).sum();
+    let dof = (n - 2) as f64;
+    let chi2_per_dof = chi2 / dof;
+    // With weights from errors, var(b) = 1 / sxx, scaled up by chi2/dof when the scatter
+    // exceeds the errors; without, the scatter sets it.
+    let var_b = match y_err {
+        Some(_) => chi2_per_dof.max(1.0) / sxx,
+        None => chi2_per_dof / sxx,
+    };
+    let xs = pts.iter().map(|p| p.0.exp());
+    Some(PowerLaw {
+        exponent: b,
+        exponent_err: var_b.sqrt(),
+        amplitude: a.exp(),
+        points: n,
+        chi2_per_dof,
+        x_min: xs.clone().fold(f64::INFINITY, f64::min),
+        x_max: xs.fold(0.0, f64::max),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovers_a_known_exponent_within_its_error() {
+        // y = 3 x^-2.7 with a deterministic 2% wiggle and 2% errors.
+        let x: Vec<f64> = (1..30).map(|k| 0.001 * k as f64).collect();
+        let y: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(k, &x)| 3.0 * x.powf(-2.7) * (1.0 + 0.02 * ((k as f64) * 2.3).sin()))
+            .collect();
+        let e: Vec<f64> = y.iter().map(|y| 0.02 * y).collect();
+        let f = fit_power_law(&x, &y, Some(&e)).unwrap();
+        assert!((f.exponent + 2.7).abs() < 2.0 * f.exponent_err, "{f:?}");
+        assert!(f.exponent_err < 0.05 && f.points == 29, "{f:?}");
+        let unweighted = fit_power_law(&x, &y, None).unwrap();
+        assert!(
+            (unweighted.exponent + 2.7).abs() < 3.0 * unweighted.exponent_err,
+            "{unweighted:?}"
+        );
+    }
+
+    #[test]
+    fn too_few_or_degenerate_points_give_no_fit() {
+        assert!(fit_power_law(&[1.0, 2.0], &[1.0, 2.0], None).is_none());
+        assert!(fit_power_law(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0], None).is_none());
+        assert!(fit_power_law(&[1.0, -2.0, 3.0, 0.0], &[1.0, 2.0, 3.0, 4.0], None).is_none());
+    }
+}

@@ -1,0 +1,404 @@
+//! The analysis of a study per point (model, n, phi, gdot): steady-shear averages over the
+//! seeds, relaxation statistics, and the power-law fits across points, written as
+//! `points.csv` and `summary.json`.
+//!
+//! Errors: steady-shear means combine the seeds' blocking errors as independent runs;
+//! ratios (mu, tau_diss, tau / eta_p) propagate them to first order as if independent
+//! (an overestimate for positively correlated quantities such as E and sigma);
+//! relaxation statistics use the jackknife over the relaxations of the point.
+
+use super::graph::{Graph, Kind};
+use super::key::Key;
+use super::relax::Summary;
+use super::results::ShearMeans;
+use super::store::Store;
+use crate::analysis::blocking::MeanError;
+use crate::analysis::powerlaw::{PowerLaw, fit_power_law};
+use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, relative_spread, spread};
+use crate::physics::Model;
+use crate::physics::state::box_side;
+use crate::report::{Table, num, opt, text};
+use serde_json::{Value, json};
+use std::collections::HashMap;
+
+/// One point of the study and everything measured at it.
+struct Point {
+    model: Model,
+    n: usize,
+    phi: f64,
+    gdot: f64,
+    seeds: usize,
+    strain: f64,
+    energy_per_particle: Estimate,
+    pressure: Estimate,
+    shear_stress: Estimate,
+    z: Estimate,
+    relax: Vec<Summary>,
+    /// This point's share of the work of its stages (a shared stage is split between
+    /// the branches that use it).
+    shear_work: f64,
+    relax_work: f64,
+}
+
+const COLUMNS: [&str; 43] = [
+    "model",
+    "n",
+    "phi",
+    "gdot",
+    "seeds",
+    "strain",
+    "energy_per_particle",
+    "energy_per_particle_err",
+    "pressure",
+    "pressure_err",
+    "shear_stress",
+    "shear_stress_err",
+    "mu",
+    "mu_err",
+    "z",
+    "z_err",
+    "eta_p",
+    "eta_p_err",
+    "eta",
+    "eta_err",
+    "tau_diss",
+    "tau_diss_err",
+    "relaxations",
+    "jammed",
+    "fitted",
+    "tau_a",
+    "tau_a_err",
+    "tau_g",
+    "tau_g_err",
+    "with_z1",
+    "dz_a",
+    "dz_a_err",
+    "dz_g",
+    "dz_g_err",
+    "s_z1",
+    "s_z1_err",
+    "s_tau1_rel",
+    "s_tau1_rel_err",
+    "tau_over_eta_p",
+    "tau_over_eta_p_err",
+    "particle_steps",
+    "particle_steps_shear",
+    "particle_steps_relax",
+];
+
+/// points.csv and the fits of summary.json.
+pub fn analyze(graph: &Graph, store: &Store, means: &[Option<ShearMeans>], relax: &[Vec<Summary>]) -> (Table, Value) {
+    let points = collect(graph, store, means, relax);
+    let mut t = Table::new(&COLUMNS);
+    for p in &points {
+        t.push(row(p));
+    }
+    (t, fits(graph, &points))
+}
+
+/// Groups the branches by point, in grid order; branches without shear results are left
+/// out.
+fn collect(graph: &Graph, store: &Store, means: &[Option<ShearMeans>], relax: &[Vec<Summary>]) -> Vec<Point> {
+    let shares = stage_shares(graph);
+    let mut order: Vec<(Model, usize, u64, u64)> = Vec::new();
+    let mut groups: HashMap<(Model, usize, u64, u64), Vec<usize>> = HashMap::new();
+    for (i, b) in graph.branches.iter().enumerate() {
+        if means[i].is_none() {
+            continue;
+        }
+        let k = (b.model, b.n, b.phi.to_bits(), b.gdot.to_bits());
+        if !groups.contains_key(&k) {
+            order.push(k);
+        }
+        groups.entry(k).or_default().push(i);
+    }
+    order
+        .iter()
+        .map(|k| {
+            let members = &groups[k];
+            let b0 = &graph.branches[members[0]];
+            let ms: Vec<&ShearMeans> = members.iter().filter_map(|&i| means[i].as_ref()).collect();
+            let n = b0.n as f64;
+            let (mut shear_work, mut relax_work) = (0.0, 0.0);
+            for &i in members {
+                let b = &graph.branches[i];
+                for key in b.preparation.iter().chain(&b.snapshots).chain(&b.relaxations) {
+                    let work = stage_work(graph, store, key) / shares[key] as f64;
+                    match graph.get(key).map(|s| s.kind) {
+                        Some(Kind::Relax) => relax_work += work,
+                        _ => shear_work += work,
+                    }
+                }
+            }
+            Point {
+                model: b0.model,
+                n: b0.n,
+                phi: b0.phi,
+                gdot: b0.gdot,
+                seeds: members.len(),
+                strain: ms.iter().map(|m| m.strain).sum(),
+                energy_per_particle: scale(combine(ms.iter().map(|m| m.energy)), 1.0 / n),
+                pressure: combine(ms.iter().map(|m| m.pressure)),
+                shear_stress: combine(ms.iter().map(|m| m.shear_stress)),
+                z: combine(ms.iter().map(|m| m.z)),
+                relax: members.iter().flat_map(|&i| relax[i].iter().cloned()).collect(),
+                shear_work,
+                relax_work,
+            }
+        })
+        .collect()
+}
+
+/// The quantities derived from the steady-shear means.
+struct Derived {
+    mu: Estimate,
+    eta_p: Estimate,
+    eta: Estimate,
+    tau_diss: Estimate,
+}
+
+impl Point {
+    fn derived(&self) -> Derived {
+        let v = box_side(self.n, self.phi).powi(2);
+        let (p, sigma) = (self.pressure, self.shear_stress);
+        let energy = scale(self.energy_per_particle, self.n as f64);
+        Derived {
+            mu: product(sigma.value / p.value, &[(sigma, 1.0), (p, -1.0)]),
+            eta_p: scale(p, 1.0 / self.gdot),
+            eta: scale(sigma, 1.0 / self.gdot),
+            // tau_diss = 2 E / (V sigma gdot), E the total energy.
+            tau_diss: product(
+                2.0 * energy.value / (v * sigma.value * self.gdot),
+                &[(energy, 1.0), (sigma, -1.0)],
+            ),
+        }
+    }
+}
+
+/// How many branches use each stage (a shared ladder rung is split between them).
+fn stage_shares(graph: &Graph) -> HashMap<Key, usize> {
+    let mut shares = HashMap::new();
+    for b in &graph.branches {
+        for key in b.preparation.iter().chain(&b.snapshots).chain(&b.relaxations) {
+            *shares.entry(*key).or_insert(0) += 1;
+        }
+    }
+    shares
+}
+
+/// A stage's work: as recorded when it was computed, else as planned.
+fn stage_work(graph: &Graph, store: &Store, key: &Key) -> f64 {
+    match store.manifest(key) {
+        Some(m) => m.particle_steps as f64,
+        None => graph.get(key).map_or(0.0, |s| s.particle_steps() as f64),
+    }
+}
+
+/// The mean over independent runs of equal length, with the error of the mean of means.
+fn combine(runs: impl Iterator<Item = MeanError>) -> Estimate {
+    let runs: Vec<MeanError> = runs.collect();
+    let k = runs.len() as f64;
+    let value = runs.iter().map(|r| r.mean).sum::<f64>() / k;
+    let error = runs
+        .iter()
+        .map(|r| r.error.map(|e| e * e))
+        .sum::<Option<f64>>()
+        .map(|v| v.sqrt() / k);
+    Estimate { value, error }
+}
+
+fn scale(e: Estimate, f: f64) -> Estimate {
+    Estimate {
+        value: e.value * f,
+        error: e.error.map(|x| x * f.abs()),
+    }
+}
+
+/// a * b^s * c^t ... with relative errors added in quadrature.
+fn product(value: f64, parts: &[(Estimate, f64)]) -> Estimate {
+    let rel2 = parts
+        .iter()
+        .map(|(e, power)| e.error.map(|x| (power * x / e.value).powi(2)))
+        .sum::<Option<f64>>();
+    Estimate {
+        value,
+        error: rel2.map(|r| r.sqrt() * value.abs()),
+    }
+}
+
+/// Relaxation statistics of a point.
+struct RelaxStats {
+    count: usize,
+    jammed: usize,
+    fitted: usize,
+    tau_a: Option<Estimate>,
+    tau_g: Option<Estimate>,
+    with_z1: usize,
+    dz_a: Option<Estimate>,
+    dz_g: Option<Estimate>,
+    s_z1: Option<Estimate>,
+    s_tau1_rel: Option<Estimate>,
+}
+
+fn relax_stats(relax: &[Summary]) -> RelaxStats {
+    let taus: Vec<f64> = relax.iter().filter(|s| !s.jammed).filter_map(|s| s.tau1).collect();
+    let dz: Vec<f64> = relax
+        .iter()
+        .filter(|s| !s.jammed)
+        .filter_map(|s| s.dz1)
+        .filter(|d| *d > 0.0)
+        .collect();
+    let z1: Vec<f64> = relax.iter().filter(|s| !s.jammed).filter_map(|s| s.z1).collect();
+    let some = |x: &[f64], f: fn(&[f64]) -> f64, min: usize| (x.len() >= min).then(|| jackknife(x, f));
+    RelaxStats {
+        count: relax.len(),
+        jammed: relax.iter().filter(|s| s.jammed).count(),
+        fitted: taus.len(),
+        tau_a: some(&taus, mean, 1),
+        tau_g: some(&taus, geometric_mean, 1),
+        with_z1: dz.len(),
+        dz_a: some(&dz, mean, 1),
+        dz_g: some(&dz, geometric_mean, 1),
+        s_z1: some(&z1, spread, 3),
+        s_tau1_rel: some(&taus, relative_spread, 3),
+    }
+}
+
+fn est(e: Option<Estimate>) -> [String; 2] {
+    [opt(e.map(|e| e.value)), opt(e.and_then(|e| e.error))]
+}
+
+fn row(p: &Point) -> Vec<String> {
+    let Derived {
+        mu,
+        eta_p,
+        eta,
+        tau_diss,
+    } = p.derived();
+    let r = relax_stats(&p.relax);
+    let tau_over = r
+        .tau_a
+        .map(|t| product(t.value / eta_p.value, &[(t, 1.0), (eta_p, -1.0)]));
+    let mut cells = vec![
+        text(p.model.name()),
+        p.n.to_string(),
+        p.phi.to_string(),
+        num(p.gdot),
+        p.seeds.to_string(),
+        num(p.strain),
+    ];
+    for e in [
+        p.energy_per_particle,
+        p.pressure,
+        p.shear_stress,
+        mu,
+        p.z,
+        eta_p,
+        eta,
+        tau_diss,
+    ] {
+        cells.extend(est(Some(e)));
+    }
+    cells.extend([r.count.to_string(), r.jammed.to_string(), r.fitted.to_string()]);
+    cells.extend(est(r.tau_a));
+    cells.extend(est(r.tau_g));
+    cells.push(r.with_z1.to_string());
+    for e in [r.dz_a, r.dz_g, r.s_z1, r.s_tau1_rel, tau_over] {
+        cells.extend(est(e));
+    }
+    cells.extend([num(p.shear_work + p.relax_work), num(p.shear_work), num(p.relax_work)]);
+    cells
+}
+
+/// The fits across points and relaxations, as JSON.
+fn fits(graph: &Graph, points: &[Point]) -> Value {
+    let phi_j = graph.analysis.phi_j.0;
+    let dz_max = graph.analysis.dz_max.0;
+    let mut out = serde_json::Map::new();
+    out.insert("phi_j".into(), json!(phi_j));
+    out.insert("dz_max".into(), json!(dz_max));
+    // tau and tau_diss against phi_J - phi, per (model, n, gdot).
+    let mut tau_phi = Vec::new();
+    let mut keys: Vec<(Model, usize, u64)> = points.iter().map(|p| (p.model, p.n, p.gdot.to_bits())).collect();
+    keys.sort();
+    keys.dedup();
+    for (model, n, gdot) in keys {
+        let at: Vec<&Point> = points
+            .iter()
+            .filter(|p| p.model == model && p.n == n && p.gdot.to_bits() == gdot && p.phi < phi_j)
+            .collect();
+        let x: Vec<f64> = at.iter().map(|p| phi_j - p.phi).collect();
+        let stats: Vec<RelaxStats> = at.iter().map(|p| relax_stats(&p.relax)).collect();
+        let tau: Vec<f64> = stats.iter().map(|r| r.tau_a.map_or(f64::NAN, |t| t.value)).collect();
+        let tau_err: Vec<f64> = stats
+            .iter()
+            .map(|r| r.tau_a.and_then(|t| t.error).unwrap_or(f64::NAN))
+            .collect();
+        let diss: Vec<Estimate> = at.iter().map(|p| p.derived().tau_diss).collect();
+        let d: Vec<f64> = diss.iter().map(|e| e.value).collect();
+        let d_err: Vec<f64> = diss.iter().map(|e| e.error.unwrap_or(f64::NAN)).collect();
+        tau_phi.push(json!({
+            "model": model.name(), "n": n, "gdot": f64::from_bits(gdot),
+            "tau": beta_fit(fit_power_law(&x, &tau, Some(&tau_err))),
+            "tau_diss": beta_fit(fit_power_law(&x, &d, Some(&d_err))),
+        }));
+    }
+    out.insert("tau_against_phi_j_minus_phi".into(), Value::Array(tau_phi));
+    // tau_1 against delta z_1, per model: individual relaxations and the point means.
+    let mut tau_dz = Vec::new();
+    let mut models: Vec<Model> = points.iter().map(|p| p.model).collect();
+    models.sort();
+    models.dedup();
+    for model in models {
+        let at: Vec<&Point> = points.iter().filter(|p| p.model == model).collect();
+        let (x, y): (Vec<f64>, Vec<f64>) = at
+            .iter()
+            .flat_map(|p| p.relax.iter())
+            .filter(|s| !s.jammed)
+            .filter_map(|s| Some((s.dz1?, s.tau1?)))
+            .filter(|(dz, _)| *dz > 0.0 && *dz < dz_max)
+            .unzip();
+        let stats: Vec<RelaxStats> = at.iter().map(|p| relax_stats(&p.relax)).collect();
+        let means = |pick: fn(&RelaxStats) -> (Option<Estimate>, Option<Estimate>)| {
+            let (x, y): (Vec<f64>, Vec<f64>) = stats
+                .iter()
+                .filter_map(|r| {
+                    let (dz, tau) = pick(r);
+                    Some((dz?.value, tau?.value))
+                })
+                .filter(|(dz, _)| *dz < dz_max)
+                .unzip();
+            fit_power_law(&x, &y, None)
+        };
+        tau_dz.push(json!({
+            "model": model.name(),
+            "individual": exponent_fit(fit_power_law(&x, &y, None)),
+            "arithmetic_means": exponent_fit(means(|r| (r.dz_a, r.tau_a))),
+            "geometric_means": exponent_fit(means(|r| (r.dz_g, r.tau_g))),
+        }));
+    }
+    out.insert("tau1_against_dz1".into(), Value::Array(tau_dz));
+    Value::Object(out)
+}
+
+/// tau = A x^-beta: the fit with beta = -exponent.
+fn beta_fit(f: Option<PowerLaw>) -> Value {
+    match f {
+        Some(f) => json!({
+            "beta": -f.exponent, "beta_err": f.exponent_err, "amplitude": f.amplitude,
+            "points": f.points, "chi2_per_dof": f.chi2_per_dof, "x_min": f.x_min, "x_max": f.x_max,
+        }),
+        None => json!({"note": "fewer than 3 points with data"}),
+    }
+}
+
+/// tau_1 = A (dz_1)^-(beta/u_z): the fit with beta_over_uz = -exponent.
+fn exponent_fit(f: Option<PowerLaw>) -> Value {
+    match f {
+        Some(f) => json!({
+            "beta_over_uz": -f.exponent, "beta_over_uz_err": f.exponent_err, "amplitude": f.amplitude,
+            "points": f.points, "chi2_per_dof": f.chi2_per_dof, "x_min": f.x_min, "x_max": f.x_max,
+        }),
+        None => json!({"note": "fewer than 3 relaxations (or points) with 0 < dz1 < dz_max"}),
+    }
+}

@@ -5,6 +5,11 @@
 //! then one line per particle in id order: species (S or L), box-frame position x y 0,
 //! radius. Floats are written in Rust's shortest round-trip form, so reading a file back
 //! gives the same bits. Reading accepts any strain (it remaps) and any position (it wraps).
+//!
+//! A CD state adds `velo:R:3`, the lab-frame velocity v = u + gdot y xhat (for viewers),
+//! `velo_nonaffine:R:2`, the non-affine u that the dynamics uses (exact: v - gdot y would
+//! lose bits), and `gdot=` on the comment line. Reading takes u from `velo_nonaffine`, else
+//! from `velo` and `gdot`, else starts at rest.
 
 use crate::physics::{RADIUS_LARGE, RADIUS_SMALL, State};
 use crate::{Error, Result, input_err};
@@ -13,20 +18,40 @@ use std::path::Path;
 
 /// The file's text for a state (particles in id order, positions wrapped into the box).
 pub fn to_string(state: &State) -> String {
+    text(state, None)
+}
+
+/// The file's text with velocities, lab-frame at shear rate `gdot` and non-affine.
+pub fn to_string_with_velocities(state: &State, gdot: f64) -> String {
+    text(state, Some(gdot))
+}
+
+fn text(state: &State, velocities: Option<f64>) -> String {
     let mut s = state.in_id_order();
     s.wrap_positions();
     let l = s.l;
-    let mut out = String::with_capacity(64 + 48 * s.n());
+    let mut out = String::with_capacity(64 + 96 * s.n());
     let _ = writeln!(out, "{}", s.n());
+    let (props, rate) = match velocities {
+        Some(g) => (
+            "species:S:1:pos:R:3:radius:R:1:velo:R:3:velo_nonaffine:R:2",
+            format!(" gdot={g}"),
+        ),
+        None => ("species:S:1:pos:R:3:radius:R:1", String::new()),
+    };
     let _ = writeln!(
         out,
-        "Lattice=\"{l} 0 0 {} {l} 0 0 0 1\" Properties=species:S:1:pos:R:3:radius:R:1 strain={} gamma_total={} pbc=\"T T F\"",
+        "Lattice=\"{l} 0 0 {} {l} 0 0 0 1\" Properties={props} strain={} gamma_total={}{rate} pbc=\"T T F\"",
         s.gamma * l,
         s.gamma,
         s.gamma_total
     );
     for i in 0..s.n() {
-        let _ = writeln!(out, "{} {} {} 0 {}", species(s.radius[i]), s.x[i], s.y[i], s.radius[i]);
+        let _ = write!(out, "{} {} {} 0 {}", species(s.radius[i]), s.x[i], s.y[i], s.radius[i]);
+        if let Some(g) = velocities {
+            let _ = write!(out, " {} {} 0 {} {}", s.ux[i] + g * s.y[i], s.uy[i], s.ux[i], s.uy[i]);
+        }
+        out.push('\n');
     }
     out
 }
@@ -41,7 +66,16 @@ fn species(radius: f64) -> char {
 }
 
 pub fn write(path: &Path, state: &State) -> Result<()> {
-    std::fs::write(path, to_string(state)).map_err(|source| Error::Io {
+    write_text(path, to_string(state))
+}
+
+/// Writes a state with its velocities (CD), lab-frame at shear rate `gdot`.
+pub fn write_with_velocities(path: &Path, state: &State, gdot: f64) -> Result<()> {
+    write_text(path, to_string_with_velocities(state, gdot))
+}
+
+fn write_text(path: &Path, text: String) -> Result<()> {
+    std::fs::write(path, text).map_err(|source| Error::Io {
         path: path.to_owned(),
         source,
     })
@@ -95,6 +129,8 @@ struct Columns {
     species: usize,
     pos: usize,
     radius: usize,
+    velo: Option<usize>,
+    velo_nonaffine: Option<usize>,
     total: usize,
 }
 
@@ -104,6 +140,7 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
         return Err(format!("Properties '{spec}' is not a list of name:type:count"));
     }
     let (mut species, mut pos, mut radius, mut total) = (None, None, None, 0);
+    let (mut velo, mut velo_nonaffine) = (None, None);
     for p in parts.chunks(3) {
         let count: usize = p[2]
             .parse()
@@ -112,7 +149,9 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
             ("species", "S", 1) => species = Some(total),
             ("pos", "R", 2 | 3) => pos = Some(total),
             ("radius", "R", 1) => radius = Some(total),
-            ("species" | "pos" | "radius", t, c) => {
+            ("velo", "R", 2 | 3) => velo = Some(total),
+            ("velo_nonaffine", "R", 2) => velo_nonaffine = Some(total),
+            ("species" | "pos" | "radius" | "velo" | "velo_nonaffine", t, c) => {
                 return Err(format!("Properties: {} has type {t} and count {c}", p[0]));
             }
             _ => {}
@@ -124,6 +163,8 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
         species: need(species, "species")?,
         pos: need(pos, "pos")?,
         radius: need(radius, "radius")?,
+        velo,
+        velo_nonaffine,
         total,
     })
 }
@@ -193,7 +234,12 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
         Some(v) => number(v, "gamma_total").map_err(|e| err(2, e))?,
         None => gamma,
     };
+    let gdot = match get("gdot") {
+        Some(v) => number(v, "gdot").map_err(|e| err(2, e))?,
+        None => 0.0,
+    };
     let (mut x, mut y, mut radius) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut ux, mut uy) = (vec![0.0; n], vec![0.0; n]);
     for k in 0..n {
         let line_no = k + 3;
         let line = lines
@@ -219,6 +265,13 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
             return Err(err(line_no, format!("radius {r} must be positive")));
         }
         radius.push(r);
+        let read = |col: usize, what: &str| number(f[col], what).map_err(|e| err(line_no, e));
+        if let Some(c) = cols.velo_nonaffine {
+            (ux[k], uy[k]) = (read(c, "u_x")?, read(c + 1, "u_y")?);
+        } else if let Some(c) = cols.velo {
+            // The lab frame's affine part at this y (as written, before any wrapping).
+            (ux[k], uy[k]) = (read(c, "v_x")? - gdot * y[k], read(c + 1, "v_y")?);
+        }
     }
     if let Some((k, extra)) = lines.enumerate().find(|(_, l)| !l.trim().is_empty()) {
         return Err(err(
@@ -226,7 +279,10 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
             format!("unexpected line after {n} particles: '{extra}'"),
         ));
     }
-    State::new(l, gamma, gamma_total, x, y, radius).map_err(|e| input_err!("{name}: {e}"))
+    // Wrapping a position changes no non-affine velocity, so u is set after State::new.
+    State::new(l, gamma, gamma_total, x, y, radius)
+        .and_then(|s| s.with_velocities(ux, uy))
+        .map_err(|e| input_err!("{name}: {e}"))
 }
 
 #[cfg(test)]

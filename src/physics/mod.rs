@@ -2,6 +2,7 @@
 //! forces and observables, neighbour lists, contact analysis and the RD dynamics.
 //! No I/O, no YAML, no hashing.
 
+pub mod cd;
 pub mod contacts;
 pub mod force;
 pub mod geometry;

@@ -94,7 +94,7 @@ pub struct Rd {
 /// Steps between checks of Heun's linear stability (one is made on the first step).
 pub const STABILITY_CHECK_EVERY: u64 = 5000;
 /// The Lanczos estimate of the stiffest rate approaches it from below: a 2 % margin.
-const STABILITY_MARGIN: f64 = 1.02;
+pub const STABILITY_MARGIN: f64 = 1.02;
 
 /// A particle moving more than this (in small diameters) in one step means the integrator
 /// has left its stable range: soft contact forces alone move disks far less.

@@ -24,6 +24,11 @@ pub struct State {
     pub y: Vec<f64>,
     pub radius: Vec<f64>,
     pub id: Vec<u32>,
+    /// Non-affine velocities u = v - gdot y xhat (CD carries them; zero for RD, which is
+    /// overdamped). With u an image across the Lees-Edwards boundary moves exactly like
+    /// its original, so wrapping a position changes no velocity.
+    pub ux: Vec<f64>,
+    pub uy: Vec<f64>,
 }
 
 /// Packing fraction -> box side, for the bidisperse 50:50 mixture: phi = (N/2) pi
@@ -130,6 +135,8 @@ impl State {
             y,
             radius,
             id: (0..n as u32).collect(),
+            ux: vec![0.0; n],
+            uy: vec![0.0; n],
         };
         state.remap_strain();
         state.wrap_positions();
@@ -198,6 +205,37 @@ impl State {
         permute_vec(&mut self.y, order);
         permute_vec(&mut self.radius, order);
         permute_vec(&mut self.id, order);
+        permute_vec(&mut self.ux, order);
+        permute_vec(&mut self.uy, order);
+    }
+
+    /// The same state with non-affine velocities (per slot).
+    ///
+    /// Errors: wrong lengths or non-finite values.
+    pub fn with_velocities(mut self, ux: Vec<f64>, uy: Vec<f64>) -> Result<State> {
+        if ux.len() != self.n() || uy.len() != self.n() {
+            return Err(input_err!(
+                "{} and {} velocities for {} particles",
+                ux.len(),
+                uy.len(),
+                self.n()
+            ));
+        }
+        if let Some(i) = (0..self.n()).find(|&i| !(ux[i].is_finite() && uy[i].is_finite())) {
+            return Err(input_err!(
+                "particle {i}: velocity ({}, {}) is not finite",
+                ux[i],
+                uy[i]
+            ));
+        }
+        self.ux = ux;
+        self.uy = uy;
+        Ok(self)
+    }
+
+    /// Whether any particle moves (beyond the affine flow).
+    pub fn has_velocities(&self) -> bool {
+        self.ux.iter().chain(&self.uy).any(|&v| v != 0.0)
     }
 
     /// Slots in id order: the order in which files and reports list particles.

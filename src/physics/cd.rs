@@ -1,0 +1,496 @@
+//! CD, contact dissipation with mass: m dv_i/dt = f_i^el - k_d sum_{j in contact} (v_i - v_j).
+//!
+//! Written for the non-affine velocity u = v - gdot y xhat, so that the velocity of an
+//! image across the Lees-Edwards boundary is exact: v_i - v_j = u_i - u_j + gdot dy_ij xhat
+//! with dy_ij the minimum-image separation. The lab-frame equation is kept exactly:
+//!
+//!     dr/dt = u + gdot y xhat,    m du/dt = f^el + f^dis - m gdot u_y xhat,
+//!
+//! integrated by Heun like RD. The dissipative pair forces carry stress too:
+//! sigma_dis = -(1/L^2) sum_{i<j} f^dis_ij,x y_ij, and the dissipated power is
+//! sum over contacts k_d |v_i - v_j|^2.
+
+use super::K_D;
+use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces};
+use super::geometry::LeesEdwards;
+use super::neighbor::{NeighborList, spatial_order};
+use super::rd::{DEFAULT_DT, DEFAULT_SKIN, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN};
+use super::stability::{cd_max_stable_dt, max_damping, max_stiffness};
+use super::state::State;
+use crate::{Error, Result, input_err};
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Mass of a disk unless the run says otherwise.
+pub const DEFAULT_MASS: f64 = 1.0;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CdParams {
+    /// Shear rate gammadot (any finite value; 0 relaxes).
+    pub gdot: f64,
+    pub dt: f64,
+    /// Disk mass m (> 0).
+    pub mass: f64,
+    pub skin: f64,
+    /// Check Heun's linear stability every [`STABILITY_CHECK_EVERY`] steps.
+    pub stability_check: bool,
+}
+
+impl Default for CdParams {
+    fn default() -> Self {
+        CdParams {
+            gdot: 0.0,
+            dt: DEFAULT_DT,
+            mass: DEFAULT_MASS,
+            skin: DEFAULT_SKIN,
+            stability_check: true,
+        }
+    }
+}
+
+impl CdParams {
+    /// Errors: a non-finite rate, or a non-positive dt, mass or skin.
+    pub fn validate(&self) -> Result<()> {
+        if !self.gdot.is_finite() {
+            return Err(input_err!("gdot = {}: must be finite", self.gdot));
+        }
+        for (name, v) in [("dt", self.dt), ("mass", self.mass), ("skin", self.skin)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(input_err!("{name} = {v}: must be finite and positive"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Observables of a CD state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct CdObservables {
+    pub energy: f64,
+    pub pressure: f64,
+    /// sigma_el + sigma_dis.
+    pub shear_stress: f64,
+    pub shear_stress_el: f64,
+    pub shear_stress_dis: f64,
+    /// (m/2) sum |u|^2 (non-affine).
+    pub kinetic_energy: f64,
+    /// sum over contacts k_d |v_i - v_j|^2.
+    pub dissipated_power: f64,
+}
+
+/// Per-chunk sums of the dissipative terms over the full list (pairs counted twice).
+#[derive(Clone, Copy, Default)]
+struct DisSums {
+    stress_xy: f64,
+    power: f64,
+    kinetic: f64,
+}
+
+impl DisSums {
+    fn add(self, o: DisSums) -> DisSums {
+        DisSums {
+            stress_xy: self.stress_xy + o.stress_xy,
+            power: self.power + o.power,
+            kinetic: self.kinetic + o.kinetic,
+        }
+    }
+}
+
+fn observables(el: Sums, dis: DisSums, l: f64, mass: f64) -> CdObservables {
+    let Observables {
+        energy,
+        pressure,
+        shear_stress,
+    } = el.observables(l);
+    let sigma_dis = -0.5 * dis.stress_xy / (l * l);
+    CdObservables {
+        energy,
+        pressure,
+        shear_stress: shear_stress + sigma_dis,
+        shear_stress_el: shear_stress,
+        shear_stress_dis: sigma_dis,
+        kinetic_energy: 0.5 * mass * dis.kinetic,
+        dissipated_power: 0.5 * dis.power,
+    }
+}
+
+/// Adds the dissipative forces -k_d sum_j (v_i - v_j) over the contacts of the chunk's
+/// particles to `fx`, `fy`; with OBS, returns the chunk's dissipative sums.
+#[allow(clippy::too_many_arguments)]
+fn add_dissipation<const OBS: bool>(
+    c: usize,
+    g: &LeesEdwards,
+    p: &Particles,
+    ux: &[f64],
+    uy: &[f64],
+    gdot: f64,
+    nl: &NeighborList,
+    fx: &mut [f64],
+    fy: &mut [f64],
+) -> DisSums {
+    let mut sums = DisSums::default();
+    for k in 0..fx.len() {
+        let i = c * CHUNK + k;
+        let (xi, yi, ri, uxi, uyi) = (p.x[i], p.y[i], p.radius[i], ux[i], uy[i]);
+        let interior = nl.is_interior(i);
+        let (mut ax, mut ay) = (0.0, 0.0);
+        for &j in nl.neighbors(i) {
+            let j = j as usize;
+            let (dx, dy) = if interior {
+                (xi - p.x[j], yi - p.y[j])
+            } else {
+                g.separation(xi, yi, p.x[j], p.y[j])
+            };
+            let d = ri + p.radius[j];
+            if dx * dx + dy * dy < d * d {
+                // v_i - v_j of the image actually touching i.
+                let dvx = uxi - ux[j] + gdot * dy;
+                let dvy = uyi - uy[j];
+                ax -= K_D * dvx;
+                ay -= K_D * dvy;
+                if OBS {
+                    sums.stress_xy += -K_D * dvx * dy;
+                    sums.power += K_D * (dvx * dvx + dvy * dvy);
+                }
+            }
+        }
+        fx[k] += ax;
+        fy[k] += ay;
+        if OBS {
+            sums.kinetic += uxi * uxi + uyi * uyi;
+        }
+    }
+    sums
+}
+
+/// Elastic plus dissipative forces on chunk `c`, into chunk-local buffers.
+#[allow(clippy::too_many_arguments)]
+fn chunk_total<const OBS: bool>(
+    c: usize,
+    g: &LeesEdwards,
+    p: &Particles,
+    ux: &[f64],
+    uy: &[f64],
+    gdot: f64,
+    nl: &NeighborList,
+    fx: &mut [f64],
+    fy: &mut [f64],
+) -> (Sums, DisSums) {
+    let el = chunk_forces::<OBS>(c, g, p, nl, fx, fy);
+    let dis = add_dissipation::<OBS>(c, g, p, ux, uy, gdot, nl, fx, fy);
+    (el, dis)
+}
+
+/// A CD run: the state (with velocities), the neighbour list and Heun's scratch arrays.
+pub struct Cd {
+    state: State,
+    params: CdParams,
+    nl: NeighborList,
+    /// Rates at the step's start: dr/dt and du/dt.
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    ax: Vec<f64>,
+    ay: Vec<f64>,
+    /// The predictor's state.
+    xp: Vec<f64>,
+    yp: Vec<f64>,
+    uxp: Vec<f64>,
+    uyp: Vec<f64>,
+    /// Forces of the last `observe`.
+    fx: Vec<f64>,
+    fy: Vec<f64>,
+    steps: u64,
+    rebuild_due: bool,
+    last_step_displacement: f64,
+    max_stable_dt: f64,
+}
+
+impl Cd {
+    /// Errors: invalid parameters.
+    pub fn new(state: State, params: CdParams) -> Result<Cd> {
+        params.validate()?;
+        let n = state.n();
+        let z = || vec![0.0; n];
+        Ok(Cd {
+            state,
+            params,
+            nl: NeighborList::new(params.skin),
+            vx: z(),
+            vy: z(),
+            ax: z(),
+            ay: z(),
+            xp: z(),
+            yp: z(),
+            uxp: z(),
+            uyp: z(),
+            fx: z(),
+            fy: z(),
+            steps: 0,
+            rebuild_due: true,
+            last_step_displacement: 0.0,
+            max_stable_dt: f64::INFINITY,
+        })
+    }
+
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    pub fn into_state(self) -> State {
+        self.state
+    }
+
+    pub fn params(&self) -> &CdParams {
+        &self.params
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    pub fn list_builds(&self) -> u64 {
+        self.nl.builds
+    }
+
+    /// Largest stable dt found by the last stability check (infinite before it).
+    pub fn max_stable_dt(&self) -> f64 {
+        self.max_stable_dt
+    }
+
+    /// Total forces (elastic plus dissipative) per slot, valid right after [`Cd::observe`].
+    pub fn forces(&self) -> (&[f64], &[f64]) {
+        (&self.fx, &self.fy)
+    }
+
+    fn rebuild(&mut self, reorder: bool, skin: f64) -> Result<()> {
+        let s = &self.state;
+        let bad = (0..s.n())
+            .find(|&i| !(s.x[i].is_finite() && s.y[i].is_finite() && s.ux[i].is_finite() && s.uy[i].is_finite()));
+        if let Some(i) = bad {
+            return Err(self.unstable(&format!(
+                "particle {} reached a non-finite position or velocity",
+                s.id[i]
+            )));
+        }
+        let s = &mut self.state;
+        if reorder {
+            s.wrap_positions();
+            if let Some(order) = spatial_order(&s.geometry(), &s.x, &s.y, s.max_contact_distance() + skin) {
+                s.permute(&order);
+            }
+        }
+        self.nl.set_skin(skin);
+        self.nl.build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
+        self.rebuild_due = false;
+        Ok(())
+    }
+
+    fn unstable(&self, what: &str) -> Error {
+        Error::Unstable(format!(
+            "{what} at step {} (dt = {}, m = {}, gdot = {}): the CD dynamics is unstable; the last stability check allowed dt <= {:.4}; reduce dt or raise the mass",
+            self.steps, self.params.dt, self.params.mass, self.params.gdot, self.max_stable_dt
+        ))
+    }
+
+    /// Estimates the largest stable dt at the current state; errors when dt exceeds it.
+    fn check_stability(&mut self) -> Result<()> {
+        let s = &self.state;
+        let (g, p) = (s.geometry(), s.particles());
+        let (stiffness, damping) = (max_stiffness(&g, &p, &self.nl), max_damping(&g, &p, &self.nl));
+        // rho = max 1/d^2 over contacts: the smallest pair (two small disks) bounds it.
+        let d_min = 2.0 * s.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+        let rho = 1.0 / (d_min * d_min);
+        self.max_stable_dt = cd_max_stable_dt(stiffness, damping, rho, self.params.mass, K_D) / STABILITY_MARGIN;
+        if self.params.dt > self.max_stable_dt {
+            return Err(Error::Unstable(format!(
+                "dt = {} with m = {} is beyond Heun's stability limit for CD at step {}: the contact damping reaches rate {:.4}/tau_0 (k_d lambda_max(L) / m) and the stiffness {:.4}/tau_0^2, so dt must be at most {:.4} (with a 2% margin); reduce --dt, or raise --mass, or start from an RD-relaxed state",
+                self.params.dt,
+                self.params.mass,
+                self.steps,
+                K_D * damping / self.params.mass,
+                stiffness / self.params.mass,
+                self.max_stable_dt
+            )));
+        }
+        Ok(())
+    }
+
+    /// Observables of the current state; its total forces are left in [`Cd::forces`].
+    pub fn observe(&mut self) -> Result<CdObservables> {
+        if self.rebuild_due {
+            self.rebuild(true, self.params.skin)?;
+        }
+        let s = &self.state;
+        let (g, p, nl, gdot) = (s.geometry(), s.particles(), &self.nl, self.params.gdot);
+        let (ux, uy) = (&s.ux, &s.uy);
+        let parts: Vec<(Sums, DisSums)> = self
+            .fx
+            .par_chunks_mut(CHUNK)
+            .zip(self.fy.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (fx, fy))| chunk_total::<true>(c, &g, &p, ux, uy, gdot, nl, fx, fy))
+            .collect();
+        let (el, dis) = fold(parts);
+        Ok(observables(el, dis, s.l, self.params.mass))
+    }
+
+    /// One Heun step; with `record`, the observables of the state at the step's start.
+    ///
+    /// Errors: the state is beyond the stability limit, or the dynamics blew up.
+    pub fn step(&mut self, record: bool) -> Result<Option<CdObservables>> {
+        if self.rebuild_due {
+            self.rebuild(true, self.params.skin.max(3.0 * self.last_step_displacement))?;
+        }
+        if self.params.stability_check && self.steps.is_multiple_of(STABILITY_CHECK_EVERY) {
+            self.check_stability()?;
+        }
+        let (dt, gdot) = (self.params.dt, self.params.gdot);
+        let gamma_p = self.state.gamma + dt * gdot;
+        let gamma_total_p = self.state.gamma_total + dt * gdot;
+        let (sums, step_displacement) = if record {
+            self.predict::<true>()
+        } else {
+            self.predict::<false>()
+        };
+        if !(step_displacement <= MAX_STEP_DISPLACEMENT) {
+            return Err(self.unstable(&format!(
+                "a particle moved {step_displacement:.3} small diameters in one step"
+            )));
+        }
+        self.last_step_displacement = step_displacement;
+        let moved = self.max_displacement_sq(&self.xp, &self.yp, gamma_total_p);
+        if !self.nl.is_valid(moved, gamma_total_p) {
+            let skin = self.params.skin.max(3.0 * step_displacement + dt * gdot.abs() * 10.0);
+            self.rebuild(false, skin)?;
+            let moved = self.max_displacement_sq(&self.xp, &self.yp, gamma_total_p);
+            if !self.nl.is_valid(moved, gamma_total_p) {
+                return Err(
+                    self.unstable("the predicted positions left the neighbour list's range right after a build")
+                );
+            }
+        }
+        self.correct(gamma_p);
+        self.state.gamma = gamma_p;
+        self.state.gamma_total = gamma_total_p;
+        self.state.remap_strain();
+        self.steps += 1;
+        let moved = self
+            .max_displacement_sq(&self.state.x, &self.state.y, gamma_total_p)
+            .sqrt();
+        let ahead = moved + 2.0 * step_displacement;
+        self.rebuild_due = !self.nl.is_valid(ahead * ahead, gamma_total_p + 2.0 * dt * gdot.abs());
+        Ok(record.then(|| observables(sums.0, sums.1, self.state.l, self.params.mass)))
+    }
+
+    fn max_displacement_sq(&self, x: &[f64], y: &[f64], gamma_total: f64) -> f64 {
+        let nl = &self.nl;
+        let parts: Vec<f64> = x
+            .par_chunks(CHUNK)
+            .zip(y.par_chunks(CHUNK))
+            .enumerate()
+            .map(|(c, (x, y))| {
+                (0..x.len())
+                    .map(|k| nl.displacement_sq(c * CHUNK + k, x[k], y[k], gamma_total))
+                    .fold(0.0, f64::max)
+            })
+            .collect();
+        parts.into_iter().fold(0.0, f64::max)
+    }
+
+    /// Pass 1: rates at the start, the predicted state; returns the start's sums and the
+    /// largest distance a particle moves in the step, dt |v|_max.
+    fn predict<const OBS: bool>(&mut self) -> ((Sums, DisSums), f64) {
+        let (dt, gdot, m) = (self.params.dt, self.params.gdot, self.params.mass);
+        let s = &self.state;
+        let (g, p, nl) = (s.geometry(), s.particles(), &self.nl);
+        let (ux, uy) = (&s.ux, &s.uy);
+        let parts: Vec<((Sums, DisSums), f64)> = self
+            .xp
+            .par_chunks_mut(CHUNK)
+            .zip(self.yp.par_chunks_mut(CHUNK))
+            .zip(self.uxp.par_chunks_mut(CHUNK).zip(self.uyp.par_chunks_mut(CHUNK)))
+            .zip(
+                self.vx
+                    .par_chunks_mut(CHUNK)
+                    .zip(self.vy.par_chunks_mut(CHUNK))
+                    .zip(self.ax.par_chunks_mut(CHUNK).zip(self.ay.par_chunks_mut(CHUNK))),
+            )
+            .enumerate()
+            .map(|(c, (((xp, yp), (uxp, uyp)), ((vx, vy), (ax, ay))))| {
+                let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+                let len = xp.len();
+                let sums = chunk_total::<OBS>(c, &g, &p, ux, uy, gdot, nl, &mut fx[..len], &mut fy[..len]);
+                let mut fastest: f64 = 0.0;
+                for k in 0..len {
+                    let i = c * CHUNK + k;
+                    vx[k] = ux[i] + gdot * p.y[i];
+                    vy[k] = uy[i];
+                    ax[k] = fx[k] / m - gdot * uy[i];
+                    ay[k] = fy[k] / m;
+                    xp[k] = p.x[i] + dt * vx[k];
+                    yp[k] = p.y[i] + dt * vy[k];
+                    uxp[k] = ux[i] + dt * ax[k];
+                    uyp[k] = uy[i] + dt * ay[k];
+                    // The non-affine motion; the affine part is the list's budget in strain.
+                    fastest = fastest.max(uxp[k].abs().max(ux[i].abs()) + uyp[k].abs().max(uy[i].abs()));
+                }
+                (sums, dt * fastest)
+            })
+            .collect();
+        let mut fastest: f64 = 0.0;
+        let mut sums = (Sums::default(), DisSums::default());
+        for ((el, dis), f) in parts {
+            sums = (sums.0.add(el), sums.1.add(dis));
+            fastest = fastest.max(f);
+        }
+        (sums, fastest)
+    }
+
+    /// Pass 2: rates at the predicted state, then r += dt/2 (v0 + v_p), u += dt/2 (a0 + a_p).
+    fn correct(&mut self, gamma_p: f64) {
+        let (half, gdot, m) = (0.5 * self.params.dt, self.params.gdot, self.params.mass);
+        let State {
+            l,
+            x,
+            y,
+            radius,
+            id,
+            ux,
+            uy,
+            ..
+        } = &mut self.state;
+        let g = LeesEdwards::new(*l, gamma_p);
+        let p = Particles {
+            x: &self.xp,
+            y: &self.yp,
+            radius,
+            id,
+        };
+        let (uxp, uyp, nl) = (&self.uxp, &self.uyp, &self.nl);
+        let (vx, vy, ax, ay) = (&self.vx, &self.vy, &self.ax, &self.ay);
+        x.par_chunks_mut(CHUNK)
+            .zip(y.par_chunks_mut(CHUNK))
+            .zip(ux.par_chunks_mut(CHUNK).zip(uy.par_chunks_mut(CHUNK)))
+            .enumerate()
+            .for_each(|(c, ((x, y), (ux, uy)))| {
+                let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+                let len = x.len();
+                chunk_total::<false>(c, &g, &p, uxp, uyp, gdot, nl, &mut fx[..len], &mut fy[..len]);
+                for k in 0..len {
+                    let i = c * CHUNK + k;
+                    x[k] += half * (vx[i] + (uxp[i] + gdot * p.y[i]));
+                    y[k] += half * (vy[i] + uyp[i]);
+                    ux[k] += half * (ax[i] + (fx[k] / m - gdot * uyp[i]));
+                    uy[k] += half * (ay[i] + fy[k] / m);
+                }
+            });
+    }
+}
+
+fn fold(parts: Vec<(Sums, DisSums)>) -> (Sums, DisSums) {
+    parts
+        .into_iter()
+        .fold((Sums::default(), DisSums::default()), |(a, b), (c, d)| {
+            (a.add(c), b.add(d))
+        })
+}

@@ -1,0 +1,198 @@
+//! CD's identities: total force zero, momentum conserved at rest, the energy balance to
+//! second order in dt; determinism; velocities through XYZ files; the stability guard.
+
+mod common;
+
+use common::{on_threads, sheared_state};
+use jampipe::io::xyz;
+use jampipe::physics::State;
+use jampipe::physics::cd::{Cd, CdParams};
+use jampipe::physics::state::uniform;
+use rand_pcg::Pcg64;
+use rand_pcg::rand_core::SeedableRng;
+
+/// An RD-sheared dense state with small random non-affine velocities.
+fn moving_state(n: usize, phi: f64, seed: u64) -> State {
+    let s = sheared_state(n, phi, 1e-3, 2000, seed);
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let mut v = || 1e-3 * (uniform(&mut rng) - 0.5);
+    let (ux, uy) = (0..n).map(|_| (v(), v())).unzip();
+    s.with_velocities(ux, uy).unwrap()
+}
+
+fn params(gdot: f64, dt: f64) -> CdParams {
+    CdParams {
+        gdot,
+        dt,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn total_force_is_zero_and_momentum_is_conserved_at_rest() {
+    let mut cd = Cd::new(moving_state(400, 0.84, 1), params(0.0, 0.2)).unwrap();
+    cd.observe().unwrap();
+    let (fx, fy) = cd.forces();
+    let scale: f64 = fx.iter().chain(fy).map(|f| f.abs()).sum();
+    assert!(fx.iter().sum::<f64>().abs() < 1e-13 * scale && fy.iter().sum::<f64>().abs() < 1e-13 * scale);
+    let momentum = |s: &State| (s.ux.iter().sum::<f64>(), s.uy.iter().sum::<f64>());
+    let p0 = momentum(cd.state());
+    assert!(p0.0.abs() > 1e-4, "the test needs a net momentum: {p0:?}");
+    for _ in 0..1000 {
+        cd.step(false).unwrap();
+    }
+    let p1 = momentum(cd.state());
+    assert!(
+        (p1.0 - p0.0).abs() < 1e-14 && (p1.1 - p0.1).abs() < 1e-14,
+        "{p0:?} -> {p1:?}"
+    );
+}
+
+/// |(E + K)(t) - (E + K)(0) - integral of (V sigma gdot - P_diss - m gdot sum u_x u_y)|
+/// over t = 8 (the last term is the kinetic part of the stress).
+fn balance_error(dt: f64) -> f64 {
+    let gdot = 1e-2;
+    let mut cd = Cd::new(moving_state(300, 0.84, 2), params(gdot, dt)).unwrap();
+    let steps = (8.0 / dt).round() as usize;
+    let power = |cd: &mut Cd| {
+        let o = cd.observe().unwrap();
+        let s = cd.state();
+        let v = s.l * s.l;
+        let kinetic_stress: f64 = s.ux.iter().zip(&s.uy).map(|(a, b)| a * b).sum::<f64>();
+        (
+            o.energy + o.kinetic_energy,
+            v * o.shear_stress * gdot - o.dissipated_power - gdot * kinetic_stress,
+        )
+    };
+    let (e0, mut w_prev) = power(&mut cd);
+    let mut work = 0.0;
+    for _ in 0..steps {
+        cd.step(false).unwrap();
+        let (_, w) = power(&mut cd);
+        work += 0.5 * dt * (w_prev + w);
+        w_prev = w;
+    }
+    let (e1, _) = power(&mut cd);
+    (e1 - e0 - work).abs()
+}
+
+#[test]
+fn energy_balance_holds_to_second_order_in_dt() {
+    let errs: Vec<f64> = [0.2, 0.1, 0.05].iter().map(|&dt| balance_error(dt)).collect();
+    for w in errs.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!(
+            ratio > 3.0 && ratio < 5.5,
+            "errors {errs:?}: halving dt must divide the error by about 4"
+        );
+    }
+    assert!(errs[0] < 1e-3, "{errs:?}");
+}
+
+#[test]
+fn bit_identical_for_1_2_and_4_threads() {
+    let run = |threads| {
+        on_threads(threads, || {
+            let mut cd = Cd::new(moving_state(3000, 0.84, 3), params(1e-3, 0.2)).unwrap();
+            let mut trace = Vec::new();
+            for k in 0..300 {
+                if let Some(o) = cd.step(k % 50 == 0).unwrap() {
+                    trace.push([o.energy, o.shear_stress_dis, o.kinetic_energy, o.dissipated_power].map(f64::to_bits));
+                }
+            }
+            (cd.into_state(), trace)
+        })
+    };
+    let one = run(1);
+    assert!(one.0.has_velocities());
+    assert_eq!(run(2), one);
+    assert_eq!(run(4), one);
+}
+
+#[test]
+fn velocities_round_trip_through_xyz_bit_exactly() {
+    let mut cd = Cd::new(moving_state(200, 0.84, 4), params(1e-2, 0.2)).unwrap();
+    for _ in 0..500 {
+        cd.step(false).unwrap();
+    }
+    let s = cd.into_state();
+    let text = xyz::to_string_with_velocities(&s, 1e-2);
+    assert!(text.lines().nth(1).unwrap().contains("velo:R:3") && text.contains(" gdot=0.01 "));
+    let back = xyz::parse(&text, "t").unwrap();
+    let mut want = s.in_id_order();
+    want.wrap_positions();
+    assert_eq!(back, want);
+    assert_eq!(xyz::to_string_with_velocities(&back, 1e-2), text);
+    // Without velocity columns a state starts at rest.
+    assert!(!xyz::parse(&xyz::to_string(&s), "t").unwrap().has_velocities());
+    // Lab-frame velocities alone are converted with the file's gdot.
+    let lab_only = text.replace(":velo_nonaffine:R:2", "");
+    let lab_only: String = lab_only
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            if k < 2 {
+                l.to_string()
+            } else {
+                l.split(' ').take(8).collect::<Vec<_>>().join(" ")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let approx = xyz::parse(&lab_only, "t").unwrap();
+    let worst = approx
+        .ux
+        .iter()
+        .zip(&want.ux)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-15, "{worst}");
+}
+
+#[test]
+fn a_random_start_at_dt_0_2_is_refused_and_an_rd_prepared_one_runs() {
+    let mut cd = Cd::new(State::random(1024, 0.83, 5).unwrap(), params(1e-3, 0.2)).unwrap();
+    let e = cd.step(false).unwrap_err().to_string();
+    assert!(
+        e.contains("dt = 0.2") && e.contains("m = 1") && e.contains("at most 0.1"),
+        "{e}"
+    );
+    let mut cd = Cd::new(sheared_state(1024, 0.83, 1e-3, 2000, 5), params(1e-3, 0.2)).unwrap();
+    for _ in 0..200 {
+        cd.step(false).unwrap();
+    }
+    assert!(
+        cd.max_stable_dt() > 0.22 && cd.max_stable_dt() < 0.3,
+        "{}",
+        cd.max_stable_dt()
+    );
+}
+
+#[test]
+fn the_estimated_limit_separates_stable_from_unstable_runs() {
+    let state = moving_state(400, 0.84, 6);
+    let mut probe = Cd::new(state.clone(), params(0.0, 0.01)).unwrap();
+    probe.step(false).unwrap();
+    let limit = probe.max_stable_dt() * 1.02;
+    let run = |dt: f64| {
+        let p = CdParams {
+            stability_check: false,
+            ..params(0.0, dt)
+        };
+        let mut cd = Cd::new(state.clone(), p).unwrap();
+        for _ in 0..2000 {
+            if cd.step(false).is_err() {
+                return f64::INFINITY;
+            }
+        }
+        cd.observe().unwrap().kinetic_energy
+    };
+    // Released elastic energy keeps K near 1e-5 in a stable run; an unstable one grows
+    // until the step-size guard stops it (infinite here).
+    let (below, above) = (run(0.9 * limit), run(1.15 * limit));
+    assert!(below < 1e-3, "stable at 0.9 x the limit {limit}: K = {below:e}");
+    assert!(
+        above > 1e3 * below,
+        "unstable at 1.15 x the limit {limit}: K = {above:e}"
+    );
+}

@@ -209,3 +209,89 @@ fn reruns_and_thread_counts_write_identical_files() {
     assert_eq!(run("1", "b"), first, "a rerun changed the output");
     assert_eq!(run("2", "c"), first, "two threads changed the output");
 }
+
+#[test]
+fn cd_runs_from_an_rd_state_and_its_files_carry_velocities() {
+    let (rd_out, cd_out, trace) = (scratch("rd.xyz"), scratch("cd.xyz"), scratch("cd.csv"));
+    let s = |p: &PathBuf| p.to_str().unwrap().to_string();
+    let o = jampipe(&[
+        "simulate",
+        "--n",
+        "256",
+        "--phi",
+        "0.84",
+        "--gdot",
+        "1e-3",
+        "--steps",
+        "2000",
+        "--out",
+        &s(&rd_out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // From random positions CD at dt = 0.2 is refused with the limit named.
+    let o = jampipe(&[
+        "simulate", "--model", "cd", "--n", "256", "--phi", "0.84", "--steps", "10",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("dt = 0.2 with m = 1") && stderr(&o).contains("at most"),
+        "{}",
+        stderr(&o)
+    );
+    let o = jampipe(&[
+        "simulate",
+        "--model",
+        "cd",
+        "--mass",
+        "1",
+        "--config",
+        &s(&rd_out),
+        "--gdot",
+        "1e-3",
+        "--steps",
+        "500",
+        "--trace",
+        &s(&trace),
+        "--every",
+        "100",
+        "--out",
+        &s(&cd_out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = std::fs::read_to_string(&trace).unwrap();
+    assert!(
+        t.starts_with(
+            "step,time,strain,energy,pressure,shear_stress,kinetic_energy,shear_stress_el,shear_stress_dis\n"
+        ),
+        "{t}"
+    );
+    assert_eq!(t.lines().count(), 7);
+    let m = jampipe(&["measure", &s(&cd_out), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&m.stdout).unwrap();
+    let (el, dis, total) = (
+        v["shear_stress_el"].as_f64().unwrap(),
+        v["shear_stress_dis"].as_f64().unwrap(),
+        v["shear_stress"].as_f64().unwrap(),
+    );
+    assert!(
+        (el + dis - total).abs() < 1e-15 && dis > 0.0 && v["kinetic_energy"].as_f64().unwrap() > 0.0,
+        "{v}"
+    );
+    // CD relaxations: no spectral cross-check, no early stop.
+    let r = jampipe(&[
+        "relax",
+        &s(&cd_out),
+        "--model",
+        "cd",
+        "--json",
+        "--floor",
+        "1e-9",
+        "--fit-max",
+        "1e-5",
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert!(v["tau_spec"].is_null() && v["steps"].as_u64().unwrap() > 0, "{v}");
+    let r = jampipe(&["relax", &s(&cd_out), "--model", "cd", "--early-stop"]);
+    assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+}

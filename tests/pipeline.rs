@@ -353,3 +353,22 @@ fn the_analysis_of_a_small_study_is_pinned() {
         insta::assert_snapshot!("analysis_small_study", text);
     });
 }
+
+#[test]
+fn a_cd_branch_starts_from_the_rd_state_of_its_grid_point() {
+    let text = TINY.replace("study: tiny", "study: tiny\nmodel: [rd, cd]\nmass: 2.0");
+    let g = graph(&text);
+    let (rd, cd) = (&g.branches[0], &g.branches[2]);
+    assert_eq!((rd.model.name(), cd.model.name()), ("rd", "cd"));
+    // init and RD's equilibrate from the random start are shared; CD then equilibrates.
+    assert_eq!(cd.preparation[..2], rd.preparation[..2]);
+    let first_cd = g.get(&cd.preparation[2]).unwrap();
+    assert!(first_cd.input.encoding().contains("param model str:\"cd\""));
+    assert!(first_cd.input.encoding().contains(&format!("param mass f64:{:016x}", 2.0f64.to_bits())));
+    // RD keys are unchanged by adding CD to the study.
+    assert_eq!(graph(TINY).branches[0].snapshots, rd.snapshots);
+    // And the CD branch runs.
+    let dir = tempfile::tempdir().unwrap();
+    let s = run_in(&text, dir.path(), 2);
+    assert!(s.failed.is_empty(), "{:?}", s.failed);
+}

@@ -11,6 +11,8 @@ use std::sync::atomic::AtomicBool;
 
 fn settings() -> RelaxSettings {
     RelaxSettings {
+        model: jampipe::physics::Model::Rd,
+        mass: 0.0,
         dt: 0.2,
         skin: 0.3,
         floor: 1e-13,

@@ -23,7 +23,7 @@ fn cases() -> Vec<(&'static str, String)> {
         ("misspelt grid field", GOOD.replace("phi:", "phii:")),
         ("misspelt shear field", GOOD.replace("snapshot_every", "snapshot_evry")),
         ("unknown model", GOOD.replace("model: rd", "model: rdd")),
-        ("unknown model in a list", GOOD.replace("model: rd", "model: [rd, cd]")),
+        ("unknown model in a list", GOOD.replace("model: rd", "model: [rd, dc]")),
         ("phi out of range", GOOD.replace("0.83", "1.2")),
         ("odd n", GOOD.replace("[256]", "[255]")),
         ("n not a number", GOOD.replace("[256]", "[many]")),
@@ -56,6 +56,18 @@ fn cases() -> Vec<(&'static str, String)> {
         (
             "sample interval below one step",
             GOOD.replace("snapshot_every: 0.5", "snapshot_every: 0.5\n  sample_every: 1.0e-6"),
+        ),
+        (
+            "mass in an RD-only study",
+            GOOD.replace("model: rd", "model: rd\nmass: 2.0"),
+        ),
+        ("mass out of range", GOOD.replace("model: rd", "model: cd\nmass: 0")),
+        (
+            "early stop for CD",
+            format!(
+                "{}relax: {{early_stop: true}}\n",
+                GOOD.replace("model: rd", "model: [rd, cd]")
+            ),
         ),
         ("misspelt relax field", format!("{GOOD}relax: {{flor: 1.0e-13}}\n")),
         (

@@ -2,7 +2,8 @@
 
 use super::{Model, with_threads};
 use crate::physics::State;
-use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN, Rd, RdParams};
+use crate::physics::dynamics::{Dynamics, Settings};
+use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN};
 use crate::{Error, Result, input_err};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -82,14 +83,20 @@ fn reset_peak_rss() {
 fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
     reset_peak_rss();
     let rss0 = rss_bytes("VmRSS:").unwrap_or(0.0);
-    let params = RdParams {
+    let settings = Settings {
+        model: args.model.model(),
         gdot: args.gdot,
         dt: DEFAULT_DT,
+        mass: crate::physics::cd::DEFAULT_MASS,
         skin: args.skin,
-        ..Default::default()
     };
+    let rd = Settings {
+        model: crate::physics::Model::Rd,
+        ..settings
+    };
+    // The warm-up is RD for both models: CD from a random start is unstable at dt = 0.2.
     let warm = with_threads(None, || -> Result<State> {
-        let mut sim = Rd::new(State::random(n, args.phi, 1)?, params)?;
+        let mut sim = Dynamics::new(State::random(n, args.phi, 1)?, &rd)?;
         for _ in 0..args.warmup {
             sim.step(false)?;
         }
@@ -99,7 +106,7 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     for &threads in &args.threads {
         let row = with_threads(Some(threads), || -> Result<Row> {
-            let mut sim = Rd::new(warm.clone(), params)?;
+            let mut sim = Dynamics::new(warm.clone(), &settings)?;
             sim.step(false)?; // first list build, outside the timing
             let (builds0, build_s0) = (sim.list_builds(), sim.build_seconds());
             let start = Instant::now();

@@ -2,7 +2,7 @@
 
 use crate::Result;
 use crate::io::xyz;
-use crate::physics::measure;
+use crate::physics::measure::{measure, measure_cd};
 use std::path::PathBuf;
 
 /// Print energy, pressure, shear stress and contact numbers of a configuration.
@@ -14,14 +14,26 @@ pub struct Args {
     /// Extended XYZ file (as written by `jampipe simulate --out`).
     file: PathBuf,
     /// Print one JSON object with keys n, phi, box, strain, energy, energy_per_particle,
-    /// pressure, shear_stress, contacts, z, z_no_rattlers, rattlers.
+    /// pressure, shear_stress, contacts, z, z_no_rattlers, rattlers; for a file with
+    /// velocities (CD) also shear_stress_el, shear_stress_dis, kinetic_energy,
+    /// dissipated_power.
     #[arg(long)]
     json: bool,
+    /// Disk mass for the kinetic energy of a file with velocities (CD).
+    #[arg(long, default_value_t = crate::physics::cd::DEFAULT_MASS, allow_hyphen_values = true)]
+    mass: f64,
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let state = xyz::read(&args.file)?;
-    let m = measure(&state);
+    let (state, gdot) = xyz::read_with_rate(&args.file)?;
+    let text = std::fs::read_to_string(&args.file).unwrap_or_default();
+    // A file with velocity columns is a CD state: its dissipative stress needs them (and
+    // the shear rate they were written at).
+    let m = if xyz::has_velocity_columns(&text) {
+        measure_cd(&state, gdot, args.mass)?
+    } else {
+        measure(&state)
+    };
     if args.json {
         println!("{}", serde_json::to_string(&m).expect("a measurement serializes"));
     } else {
@@ -37,6 +49,12 @@ pub fn run(args: Args) -> Result<()> {
         println!("z                    {}", m.z);
         println!("z_no_rattlers        {}", m.z_no_rattlers);
         println!("rattlers             {}", m.rattlers);
+        if let Some(cd) = m.cd {
+            println!("shear_stress_el      {:e}", cd.shear_stress_el);
+            println!("shear_stress_dis     {:e}", cd.shear_stress_dis);
+            println!("kinetic_energy       {:e}", cd.kinetic_energy);
+            println!("dissipated_power     {:e}", cd.dissipated_power);
+        }
     }
     Ok(())
 }

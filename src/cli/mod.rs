@@ -54,6 +54,8 @@ impl StoreArgs {
 pub enum Model {
     /// Reservoir dissipation: drag against the affine flow (m = 0).
     Rd,
+    /// Contact dissipation: drag between disks in contact, with mass (--mass).
+    Cd,
 }
 
 impl Model {
@@ -61,6 +63,7 @@ impl Model {
     pub fn model(self) -> crate::physics::Model {
         match self {
             Model::Rd => crate::physics::Model::Rd,
+            Model::Cd => crate::physics::Model::Cd,
         }
     }
 

@@ -21,9 +21,12 @@ use std::sync::atomic::AtomicBool;
 pub struct Args {
     /// The configuration (extended XYZ, as `simulate --out` writes).
     config: PathBuf,
-    /// Dynamics: rd.
+    /// Dynamics: rd, or cd (velocities from the file; no tau_spec, no early stop).
     #[arg(long, value_enum, default_value_t = Model::Rd)]
     model: Model,
+    /// Disk mass of CD.
+    #[arg(long, default_value_t = crate::physics::cd::DEFAULT_MASS, allow_hyphen_values = true)]
+    mass: f64,
     /// Time step in tau_0.
     #[arg(long, default_value_t = DEFAULT_DT, allow_hyphen_values = true)]
     dt: f64,
@@ -126,7 +129,17 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
             a.min_points
         ));
     }
+    if a.early_stop && a.model == Model::Cd {
+        return Err(input_err!(
+            "--early-stop rests on RD's overdamped network dynamics: it is not available for --model cd"
+        ));
+    }
+    if !(a.mass.is_finite() && a.mass > 0.0) {
+        return Err(input_err!("--mass {}: must be finite and positive", a.mass));
+    }
     Ok(RelaxSettings {
+        model: a.model.model(),
+        mass: a.mass,
         dt: a.dt,
         skin: DEFAULT_SKIN,
         floor: a.floor,

@@ -2,8 +2,10 @@
 
 use super::{Model, with_threads};
 use crate::io::xyz;
-use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN, Rd, RdParams};
-use crate::physics::{Observables, State};
+use crate::physics::State;
+use crate::physics::cd::CdObservables;
+use crate::physics::dynamics::{Dynamics, Settings};
+use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN, RdParams};
 use crate::{Error, Result, input_err};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
@@ -29,9 +31,14 @@ pub struct Args {
     /// Seed of a random start (Pcg64).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Dynamics: rd (drag against the affine flow).
+    /// Dynamics: rd (drag against the affine flow) or cd (drag between disks in contact,
+    /// with mass; a CD run from a random start is refused at dt = 0.2 as unstable: start
+    /// it from an RD-sheared file).
     #[arg(long, value_enum, default_value_t = Model::Rd)]
     model: Model,
+    /// Disk mass of CD (> 0).
+    #[arg(long, default_value_t = crate::physics::cd::DEFAULT_MASS, allow_hyphen_values = true)]
+    mass: f64,
     /// Shear rate gammadot in 1/tau_0 (>= 0; 0 relaxes the state).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     gdot: f64,
@@ -46,13 +53,14 @@ pub struct Args {
     /// Strain to run, gammadot * t (instead of --steps).
     #[arg(long, allow_hyphen_values = true)]
     strain: Option<f64>,
-    /// Write a CSV trace: step,time,strain,energy,pressure,shear_stress (row 0 is the start).
+    /// Write a CSV trace: step,time,strain,energy,pressure,shear_stress (row 0 is the start);
+    /// CD adds kinetic_energy,shear_stress_el,shear_stress_dis.
     #[arg(long)]
     trace: Option<PathBuf>,
     /// Steps between trace rows.
     #[arg(long, default_value_t = 100, requires = "trace")]
     every: u64,
-    /// Write the final state as extended XYZ.
+    /// Write the final state as extended XYZ (CD: with velocities).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Threads for the force computation (default: all cores). Results do not depend on it.
@@ -102,12 +110,27 @@ fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
         })
 }
 
-fn trace_row(w: &mut impl Write, step: u64, time: f64, strain: f64, o: &Observables) -> std::io::Result<()> {
-    writeln!(
+fn trace_row(
+    w: &mut impl Write,
+    model: Model,
+    step: u64,
+    time: f64,
+    strain: f64,
+    o: &CdObservables,
+) -> std::io::Result<()> {
+    write!(
         w,
         "{step},{time},{strain},{:e},{:e},{:e}",
         o.energy, o.pressure, o.shear_stress
-    )
+    )?;
+    if model == Model::Cd {
+        write!(
+            w,
+            ",{:e},{:e},{:e}",
+            o.kinetic_energy, o.shear_stress_el, o.shear_stress_dis
+        )?;
+    }
+    writeln!(w)
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -116,36 +139,52 @@ pub fn run(args: Args) -> Result<()> {
     }
     let steps = step_count(&args)?;
     let state = initial_state(&args)?;
-    let params = RdParams {
+    let settings = Settings {
+        model: args.model.model(),
         gdot: args.gdot,
         dt: args.dt,
+        mass: args.mass,
         skin: args.skin,
-        ..Default::default()
     };
-    let model = args.model;
-    with_threads(args.threads, || run_dynamics(&args, model, state, params, steps))?
+    if args.model == Model::Rd {
+        RdParams {
+            gdot: args.gdot,
+            dt: args.dt,
+            skin: args.skin,
+            ..Default::default()
+        }
+        .validate()?;
+    }
+    with_threads(args.threads, || run_dynamics(&args, state, &settings, steps))?
 }
 
-fn run_dynamics(args: &Args, _model: Model, state: State, params: RdParams, steps: u64) -> Result<()> {
+fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> Result<()> {
     let n = state.n();
-    let mut sim = Rd::new(state, params)?;
+    let model = args.model;
+    let mut sim = Dynamics::new(state, settings)?;
     let mut trace = args.trace.as_deref().map(create).transpose()?;
     let io_err = |source| Error::Io {
         path: args.trace.clone().unwrap_or_default(),
         source,
     };
     if let Some(w) = trace.as_mut() {
-        writeln!(w, "step,time,strain,energy,pressure,shear_stress").map_err(io_err)?;
+        let extra = if model == Model::Cd {
+            ",kinetic_energy,shear_stress_el,shear_stress_dis"
+        } else {
+            ""
+        };
+        writeln!(w, "step,time,strain,energy,pressure,shear_stress{extra}").map_err(io_err)?;
     }
     let bar = ProgressBar::new(steps).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}").expect("a valid template"),
     );
     let start = Instant::now();
+    let time = |sim: &Dynamics| sim.steps() as f64 * settings.dt;
     for k in 0..steps {
         let record = trace.is_some() && k % args.every == 0;
-        let (time, strain) = (sim.time(), sim.state().gamma_total);
+        let (t, strain) = (time(&sim), sim.state().gamma_total);
         if let Some(obs) = sim.step(record)? {
-            trace_row(trace.as_mut().unwrap(), k, time, strain, &obs).map_err(io_err)?;
+            trace_row(trace.as_mut().unwrap(), model, k, t, strain, &obs).map_err(io_err)?;
         }
         if k % 256 == 0 {
             bar.set_position(k);
@@ -154,7 +193,7 @@ fn run_dynamics(args: &Args, _model: Model, state: State, params: RdParams, step
     if let Some(w) = trace.as_mut() {
         if steps % args.every == 0 {
             let obs = sim.observe()?;
-            trace_row(w, steps, sim.time(), sim.state().gamma_total, &obs).map_err(io_err)?;
+            trace_row(w, model, steps, time(&sim), sim.state().gamma_total, &obs).map_err(io_err)?;
         }
         w.flush().map_err(io_err)?;
     }
@@ -167,7 +206,10 @@ fn run_dynamics(args: &Args, _model: Model, state: State, params: RdParams, step
         sim.max_stable_dt()
     );
     if let Some(path) = &args.out {
-        xyz::write(path, sim.state())?;
+        match model {
+            Model::Rd => xyz::write(path, sim.state())?,
+            Model::Cd => xyz::write_with_velocities(path, sim.state(), settings.gdot)?,
+        }
     }
     Ok(())
 }

@@ -82,14 +82,7 @@ fn write_text(path: &Path, text: String) -> Result<()> {
 }
 
 pub fn read(path: &Path) -> Result<State> {
-    let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => input_err!("{}: no such file", path.display()),
-        _ => Error::Io {
-            path: path.to_owned(),
-            source: e,
-        },
-    })?;
-    parse(&text, &path.display().to_string())
+    read_with_rate(path).map(|(s, _)| s)
 }
 
 /// Splits the comment line into key=value pairs; values may be "quoted".
@@ -197,6 +190,28 @@ fn lattice(value: &str) -> std::result::Result<(f64, f64), String> {
 
 /// Parses a file's text; `name` is used in error messages (name:line: what).
 pub fn parse(text: &str, name: &str) -> Result<State> {
+    parse_with_rate(text, name).map(|(s, _)| s)
+}
+
+/// Reads a file and the shear rate its velocities were written at (`gdot=`, 0 if absent).
+pub fn read_with_rate(path: &Path) -> Result<(State, f64)> {
+    let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => input_err!("{}: no such file", path.display()),
+        _ => Error::Io {
+            path: path.to_owned(),
+            source: e,
+        },
+    })?;
+    parse_with_rate(&text, &path.display().to_string())
+}
+
+/// Whether a file's text has velocity columns.
+pub fn has_velocity_columns(text: &str) -> bool {
+    text.lines().nth(1).is_some_and(|l| l.contains(":velo"))
+}
+
+/// [`parse`], also returning the file's `gdot=` (0 if absent).
+pub fn parse_with_rate(text: &str, name: &str) -> Result<(State, f64)> {
     let err = |line: usize, what: String| input_err!("{name}:{line}: {what}");
     let mut lines = text.lines();
     let first = lines.next().ok_or_else(|| err(1, "empty file".into()))?;
@@ -282,6 +297,7 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
     // Wrapping a position changes no non-affine velocity, so u is set after State::new.
     State::new(l, gamma, gamma_total, x, y, radius)
         .and_then(|s| s.with_velocities(ux, uy))
+        .map(|s| (s, gdot))
         .map_err(|e| input_err!("{name}: {e}"))
 }
 

@@ -128,39 +128,76 @@ fn add_dissipation<const OBS: bool>(
     fx: &mut [f64],
     fy: &mut [f64],
 ) -> DisSums {
+    let n = p.x.len();
+    assert!(
+        p.y.len() == n && p.radius.len() == n && ux.len() == n && uy.len() == n && nl.particles() == n,
+        "dissipation arrays and neighbour list disagree in length"
+    );
     let mut sums = DisSums::default();
     for k in 0..fx.len() {
         let i = c * CHUNK + k;
-        let (xi, yi, ri, uxi, uyi) = (p.x[i], p.y[i], p.radius[i], ux[i], uy[i]);
-        let interior = nl.is_interior(i);
-        let (mut ax, mut ay) = (0.0, 0.0);
-        for &j in nl.neighbors(i) {
-            let j = j as usize;
-            let (dx, dy) = if interior {
-                (xi - p.x[j], yi - p.y[j])
-            } else {
-                g.separation(xi, yi, p.x[j], p.y[j])
-            };
-            let d = ri + p.radius[j];
-            if dx * dx + dy * dy < d * d {
-                // v_i - v_j of the image actually touching i.
-                let dvx = uxi - ux[j] + gdot * dy;
-                let dvy = uyi - uy[j];
-                ax -= K_D * dvx;
-                ay -= K_D * dvy;
-                if OBS {
-                    sums.stress_xy += -K_D * dvx * dy;
-                    sums.power += K_D * (dvx * dvx + dvy * dvy);
-                }
-            }
-        }
-        fx[k] += ax;
-        fy[k] += ay;
+        let acc = if nl.is_interior(i) {
+            particle_dissipation::<OBS, false>(g, p, ux, uy, gdot, i, nl.neighbors(i))
+        } else {
+            particle_dissipation::<OBS, true>(g, p, ux, uy, gdot, i, nl.neighbors(i))
+        };
+        fx[k] += acc[0];
+        fy[k] += acc[1];
         if OBS {
-            sums.kinetic += uxi * uxi + uyi * uyi;
+            sums.stress_xy += acc[2];
+            sums.power += acc[3];
+            sums.kinetic += ux[i] * ux[i] + uy[i] * uy[i];
         }
     }
     sums
+}
+
+/// One particle's dissipative force and (with OBS) stress and power terms, over its list.
+/// Branch-free: a listed pair out of contact is weighted by exactly 0 (a branch on the
+/// contact test mispredicts often and costs more than the arithmetic it saves).
+#[inline(always)]
+fn particle_dissipation<const OBS: bool, const WRAP: bool>(
+    g: &LeesEdwards,
+    p: &Particles,
+    ux: &[f64],
+    uy: &[f64],
+    gdot: f64,
+    i: usize,
+    nbrs: &[u32],
+) -> [f64; 4] {
+    let (xi, yi, ri, uxi, uyi) = (p.x[i], p.y[i], p.radius[i], ux[i], uy[i]);
+    let (mut ax, mut ay, mut stress, mut power) = (0.0, 0.0, 0.0, 0.0);
+    for &j in nbrs {
+        let j = j as usize;
+        // SAFETY: add_dissipation checked that every array has the list's length, and a
+        // list holds only slot indices below it.
+        let (xj, yj, rj, uxj, uyj) = unsafe {
+            (
+                *p.x.get_unchecked(j),
+                *p.y.get_unchecked(j),
+                *p.radius.get_unchecked(j),
+                *ux.get_unchecked(j),
+                *uy.get_unchecked(j),
+            )
+        };
+        let (dx, dy) = if WRAP {
+            g.separation(xi, yi, xj, yj)
+        } else {
+            (xi - xj, yi - yj)
+        };
+        let d = ri + rj;
+        let w = if dx * dx + dy * dy < d * d { K_D } else { 0.0 };
+        // v_i - v_j of the image actually touching i.
+        let dvx = uxi - uxj + gdot * dy;
+        let dvy = uyi - uyj;
+        ax -= w * dvx;
+        ay -= w * dvy;
+        if OBS {
+            stress -= w * dvx * dy;
+            power += w * (dvx * dvx + dvy * dvy);
+        }
+    }
+    [ax, ay, stress, power]
 }
 
 /// Elastic plus dissipative forces on chunk `c`, into chunk-local buffers.
@@ -203,6 +240,7 @@ pub struct Cd {
     rebuild_due: bool,
     last_step_displacement: f64,
     max_stable_dt: f64,
+    build_time: std::time::Duration,
 }
 
 impl Cd {
@@ -229,6 +267,7 @@ impl Cd {
             rebuild_due: true,
             last_step_displacement: 0.0,
             max_stable_dt: f64::INFINITY,
+            build_time: Default::default(),
         })
     }
 
@@ -252,6 +291,21 @@ impl Cd {
         self.nl.builds
     }
 
+    /// Wall time spent in neighbour-list builds.
+    pub fn build_seconds(&self) -> f64 {
+        self.build_time.as_secs_f64()
+    }
+
+    /// Average neighbour-list length per particle.
+    pub fn neighbors_per_particle(&self) -> f64 {
+        self.nl.len() as f64 / self.state.n() as f64
+    }
+
+    /// The largest distance a particle moved in the last step, dt |u|_max.
+    pub fn last_step_displacement(&self) -> f64 {
+        self.last_step_displacement
+    }
+
     /// Largest stable dt found by the last stability check (infinite before it).
     pub fn max_stable_dt(&self) -> f64 {
         self.max_stable_dt
@@ -263,6 +317,7 @@ impl Cd {
     }
 
     fn rebuild(&mut self, reorder: bool, skin: f64) -> Result<()> {
+        let started = std::time::Instant::now();
         let s = &self.state;
         let bad = (0..s.n())
             .find(|&i| !(s.x[i].is_finite() && s.y[i].is_finite() && s.ux[i].is_finite() && s.uy[i].is_finite()));
@@ -282,6 +337,7 @@ impl Cd {
         self.nl.set_skin(skin);
         self.nl.build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
         self.rebuild_due = false;
+        self.build_time += started.elapsed();
         Ok(())
     }
 

@@ -22,6 +22,41 @@ pub struct Measurement {
     pub z: f64,
     pub z_no_rattlers: f64,
     pub rattlers: usize,
+    /// CD's parts, for a state with velocities: `shear_stress` is then their sum.
+    #[serde(flatten)]
+    pub cd: Option<CdParts>,
+}
+
+/// The elastic and dissipative shear stress, kinetic energy and dissipated power of a
+/// CD state.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CdParts {
+    pub shear_stress_el: f64,
+    pub shear_stress_dis: f64,
+    pub kinetic_energy: f64,
+    pub dissipated_power: f64,
+}
+
+/// The measurement of a CD state moving at shear rate `gdot` (disk mass `mass`).
+///
+/// Errors: invalid gdot or mass.
+pub fn measure_cd(state: &State, gdot: f64, mass: f64) -> crate::Result<Measurement> {
+    let params = super::cd::CdParams {
+        gdot,
+        mass,
+        stability_check: false,
+        ..Default::default()
+    };
+    let o = super::cd::Cd::new(state.clone(), params)?.observe()?;
+    let mut m = measure(state);
+    m.shear_stress = o.shear_stress;
+    m.cd = Some(CdParts {
+        shear_stress_el: o.shear_stress_el,
+        shear_stress_dis: o.shear_stress_dis,
+        kinetic_energy: o.kinetic_energy,
+        dissipated_power: o.dissipated_power,
+    });
+    Ok(m)
 }
 
 /// Forces (per slot) and observables of a state, from a zero-skin neighbour list (exactly
@@ -62,5 +97,6 @@ pub fn measure(state: &State) -> Measurement {
         z,
         z_no_rattlers,
         rattlers,
+        cd: None,
     }
 }

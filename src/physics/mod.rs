@@ -4,6 +4,7 @@
 
 pub mod cd;
 pub mod contacts;
+pub mod dynamics;
 pub mod force;
 pub mod geometry;
 pub mod neighbor;
@@ -19,12 +20,15 @@ pub use state::State;
 pub enum Model {
     /// Reservoir dissipation: drag against the affine flow (m = 0).
     Rd,
+    /// Contact dissipation: drag between disks in contact, with mass.
+    Cd,
 }
 
 impl Model {
     pub fn name(self) -> &'static str {
         match self {
             Model::Rd => "rd",
+            Model::Cd => "cd",
         }
     }
 }

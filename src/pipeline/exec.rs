@@ -5,11 +5,10 @@
 use super::graph::{Stage, Work};
 use super::payload::{self, Checkpoint, Payload, Sample, StateData};
 use super::relax::{self, Next, RelaxSettings};
-use super::spec::Model;
 use super::store::Store;
 use crate::physics::State;
 use crate::physics::contacts::contact_stats;
-use crate::physics::rd::{Rd, RdParams};
+use crate::physics::dynamics::{Dynamics, Settings};
 use crate::{Error, Result};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -37,22 +36,21 @@ pub fn run(stage: &Stage, parent: Option<&Payload>, store: &Store, ctl: &Control
             model,
             gdot,
             dt,
+            mass,
             steps,
             sample_steps,
             segment_steps,
             skin,
         } => {
             let parent = parent.expect("a shear stage has a parent");
-            let params = match model {
-                Model::Rd => RdParams {
+            let plan = ShearPlan {
+                settings: Settings {
+                    model: *model,
                     gdot: *gdot,
                     dt: *dt,
+                    mass: *mass,
                     skin: *skin,
-                    ..Default::default()
                 },
-            };
-            let plan = ShearPlan {
-                params,
                 steps: *steps,
                 sample_steps: *sample_steps,
                 segment_steps: *segment_steps,
@@ -130,7 +128,7 @@ fn expected_relax_steps(at: &relax::Progress, s: &RelaxSettings) -> u64 {
 }
 
 struct ShearPlan {
-    params: RdParams,
+    settings: Settings,
     steps: u64,
     sample_steps: u64,
     segment_steps: u64,
@@ -177,7 +175,7 @@ fn shear(stage: &Stage, plan: &ShearPlan, start: &StateData, store: &Store, ctl:
 fn segment(at: &Checkpoint, len: u64, plan: &ShearPlan, stop: &AtomicBool) -> Result<Checkpoint> {
     let done_steps = at.done_steps;
     let mut samples = at.samples.clone();
-    let mut sim = Rd::new(at.state.to_state()?, plan.params)?;
+    let mut sim = Dynamics::new(at.state.to_state()?, &plan.settings)?;
     for k in done_steps..done_steps + len {
         if stop.load(Ordering::Relaxed) {
             return Err(Error::Interrupted(format!("stopped at step {k}")));
@@ -194,6 +192,8 @@ fn segment(at: &Checkpoint, len: u64, plan: &ShearPlan, stop: &AtomicBool) -> Re
                 energy: o.energy,
                 pressure: o.pressure,
                 shear_stress: o.shear_stress,
+                shear_stress_dis: o.shear_stress_dis,
+                kinetic_energy: o.kinetic_energy,
                 z,
             });
         }

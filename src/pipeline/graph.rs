@@ -53,6 +53,8 @@ pub enum Work {
         model: Model,
         gdot: f64,
         dt: f64,
+        /// Disk mass (CD; 0 for RD).
+        mass: f64,
         steps: u64,
         sample_steps: u64,
         segment_steps: u64,
@@ -199,14 +201,37 @@ impl Graph {
         let mut preparation = vec![parent];
         let mut rates = p.rungs_above(gdot);
         rates.push(gdot);
+        if model == Model::Cd {
+            // CD from random positions is unstable at dt = 0.2 (the overlaps make its
+            // contact damping too fast): it starts from RD's state at the first rate,
+            // the same stage an RD branch of this grid point uses.
+            let strain = p.shear.start_strain.map_or(p.shear.equilibrate_strain.0, |s| s.0);
+            let input = shear_input(p, Kind::Equilibrate, parent, Model::Rd, rates[0], strain);
+            let label = format!(
+                "equilibrate rd n={n} phi={phi} seed={seed} at gdot={:e} from the random start",
+                rates[0]
+            );
+            parent = self.add(shear_stage(
+                p,
+                Kind::Equilibrate,
+                input,
+                Model::Rd,
+                n,
+                rates[0],
+                strain,
+                label,
+            ));
+            preparation.push(parent);
+        }
         for (i, &rate) in rates.iter().enumerate() {
-            let strain = match (i, p.shear.start_strain) {
-                (0, Some(s)) => s.0,
+            let strain = match (i, p.shear.start_strain, model) {
+                (0, Some(s), Model::Rd) => s.0,
                 _ => p.shear.equilibrate_strain.0,
             };
             let input = shear_input(p, Kind::Equilibrate, parent, model, rate, strain);
-            let from = match i {
-                0 => "the random start".to_string(),
+            let from = match (i, model) {
+                (0, Model::Rd) => "the random start".to_string(),
+                (0, Model::Cd) => format!("rd at gdot={:e}", rates[0]),
                 _ => format!("gdot={:e}", rates[i - 1]),
             };
             let label = format!(
@@ -253,6 +278,8 @@ impl Graph {
 /// key, except that an early stop is checked only below fit_max.
 fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n: usize, label: String) -> Stage {
     let settings = RelaxSettings {
+        model,
+        mass: mass_of(p, model),
         dt: p.dt.0,
         skin: p.numerics.skin.0,
         floor: r.floor.0,
@@ -261,18 +288,21 @@ fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n: usize, lab
         fit_max: r.fit_max.0,
         early_stop: r.early_stop,
     };
-    let mut input = KeyInput::new(Kind::Relax.name(), Kind::Relax.version(), Some(parent))
-        .param("model", Param::Str(model.name().into()))
-        .param("dt", Param::F64(settings.dt))
-        .param("floor", Param::F64(settings.floor))
-        .param("time_limit", Param::F64(settings.time_limit))
-        .param("stall_time", Param::F64(settings.stall_time))
-        .param_unless("skin", Param::F64(settings.skin), Param::F64(DEFAULT_SKIN))
-        .param_unless(
-            "segment_steps",
-            Param::U64(p.numerics.segment_steps.0),
-            Param::U64(DEFAULT_SEGMENT_STEPS),
-        );
+    let mut input = with_model(
+        KeyInput::new(Kind::Relax.name(), Kind::Relax.version(), Some(parent)),
+        p,
+        model,
+    )
+    .param("dt", Param::F64(settings.dt))
+    .param("floor", Param::F64(settings.floor))
+    .param("time_limit", Param::F64(settings.time_limit))
+    .param("stall_time", Param::F64(settings.stall_time))
+    .param_unless("skin", Param::F64(settings.skin), Param::F64(DEFAULT_SKIN))
+    .param_unless(
+        "segment_steps",
+        Param::U64(p.numerics.segment_steps.0),
+        Param::U64(DEFAULT_SEGMENT_STEPS),
+    );
     if r.early_stop {
         input = input
             .param("early_stop", Param::Str("slowest_mode".into()))
@@ -292,10 +322,26 @@ fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n: usize, lab
     }
 }
 
+/// The disk mass of a model's stages: CD's (default 1), nothing for RD.
+fn mass_of(p: &Pipeline, model: Model) -> f64 {
+    match model {
+        Model::Rd => 0.0,
+        Model::Cd => p.mass.map_or(crate::physics::cd::DEFAULT_MASS, |m| m.0),
+    }
+}
+
+/// The model's own parameters in a key: CD's mass; RD has none.
+fn with_model(input: KeyInput, p: &Pipeline, model: Model) -> KeyInput {
+    let input = input.param("model", Param::Str(model.name().into()));
+    match model {
+        Model::Rd => input,
+        Model::Cd => input.param("mass", Param::F64(mass_of(p, model))),
+    }
+}
+
 /// The key input shared by equilibrate and snapshot stages.
 fn shear_input(p: &Pipeline, kind: Kind, parent: Key, model: Model, gdot: f64, strain: f64) -> KeyInput {
-    KeyInput::new(kind.name(), kind.version(), Some(parent))
-        .param("model", Param::Str(model.name().into()))
+    with_model(KeyInput::new(kind.name(), kind.version(), Some(parent)), p, model)
         .param("gdot", Param::F64(gdot))
         .param("dt", Param::F64(p.dt.0))
         .param("strain", Param::F64(strain))
@@ -329,6 +375,7 @@ fn shear_stage(
             model,
             gdot,
             dt,
+            mass: mass_of(p, model),
             steps: (strain / strain_per_step).round() as u64,
             sample_steps: ((p.shear.sample_every.0 / strain_per_step).round() as u64).max(1),
             segment_steps: p.numerics.segment_steps.0,

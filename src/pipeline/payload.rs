@@ -7,7 +7,7 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// Bump when the layout of [`Payload`] or [`Checkpoint`] changes.
-const FORMAT: u32 = 1;
+const FORMAT: u32 = 2;
 
 /// A state in canonical form: particles in id order, positions wrapped into the box.
 /// Every simulation segment starts from this form, so a run resumed from a stored state
@@ -20,6 +20,9 @@ pub struct StateData {
     pub x: Vec<f64>,
     pub y: Vec<f64>,
     pub radius: Vec<f64>,
+    /// Non-affine velocities (CD; zeros for RD).
+    pub ux: Vec<f64>,
+    pub uy: Vec<f64>,
 }
 
 impl StateData {
@@ -33,6 +36,8 @@ impl StateData {
             x: s.x,
             y: s.y,
             radius: s.radius,
+            ux: s.ux,
+            uy: s.uy,
         }
     }
 
@@ -45,7 +50,8 @@ impl StateData {
             self.x.clone(),
             self.y.clone(),
             self.radius.clone(),
-        )
+        )?
+        .with_velocities(self.ux.clone(), self.uy.clone())
     }
 
     pub fn n(&self) -> usize {
@@ -61,7 +67,12 @@ pub struct Sample {
     pub strain: f64,
     pub energy: f64,
     pub pressure: f64,
+    /// sigma_el + sigma_dis.
     pub shear_stress: f64,
+    /// The dissipative part of the shear stress (CD; 0 for RD).
+    pub shear_stress_dis: f64,
+    /// (m/2) sum |u|^2 (CD; 0 for RD).
+    pub kinetic_energy: f64,
     /// Contact number 2 N_c / N (all particles).
     pub z: f64,
 }
@@ -148,6 +159,8 @@ mod tests {
                 energy: 1e-300,
                 pressure: -0.0,
                 shear_stress: 3.0,
+                shear_stress_dis: 0.5,
+                kinetic_energy: 0.0,
                 z: 4.5,
             }],
         };

@@ -9,9 +9,10 @@
 use super::payload::StateData;
 use crate::analysis::fit::{FitWindow, NoFit, fit_decay};
 use crate::analysis::spectrum::{Contact, lambda_min, slowest_by_component};
+use crate::physics::Model;
 use crate::physics::State;
 use crate::physics::contacts::{ContactGeometry, contact_geometry, contact_stats};
-use crate::physics::rd::{Rd, RdParams};
+use crate::physics::dynamics::{Dynamics, Settings};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,8 +28,11 @@ const FROZEN_ULPS: f64 = 1.0;
 const GAP_RANGE: f64 = 0.5;
 
 /// What a relaxation does (all of it is part of the relax stage's key).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RelaxSettings {
+    pub model: Model,
+    /// Disk mass (CD; 0 for RD).
+    pub mass: f64,
     pub dt: f64,
     pub skin: f64,
     /// Stop once p is below this.
@@ -176,13 +180,14 @@ pub enum Next {
 ///
 /// Errors: unstable dynamics, or `stop` was set.
 pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool) -> Result<Next> {
-    let params = RdParams {
+    let settings = Settings {
+        model: s.model,
         gdot: 0.0,
         dt: s.dt,
+        mass: s.mass,
         skin: s.skin,
-        ..Default::default()
     };
-    let mut sim = Rd::new(at.state.to_state()?, params)?;
+    let mut sim = Dynamics::new(at.state.to_state()?, &settings)?;
     let end = at.done_steps + len;
     for k in at.done_steps..end {
         if stop.load(Ordering::Relaxed) {
@@ -206,14 +211,21 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         let moved = sim.last_step_displacement();
         if let Some(ending) = ending_at(&mut at, &point, moved, sim.state().l, s) {
             at.list_builds += sim.list_builds();
-            return Ok(Next::Done(Box::new(finish(at, point, ending, sim.state(), None))));
+            return Ok(Next::Done(Box::new(finish(
+                at,
+                point,
+                ending,
+                sim.state(),
+                None,
+                s.model,
+            ))));
         }
         if s.early_stop && point.pressure < at.next_early_check {
             // Checked once per half decade of p below the fit window's top.
             at.next_early_check = point.pressure / 10f64.sqrt();
             if let Some((tau, margin)) = early_stop_margin(sim.state()).filter(|&(_, m)| m > 2.0) {
                 at.list_builds += sim.list_builds();
-                let r = finish(at, point, Ending::EarlyStop, sim.state(), Some(tau));
+                let r = finish(at, point, Ending::EarlyStop, sim.state(), Some(tau), s.model);
                 return Ok(Next::Done(Box::new(Relaxation {
                     early_margin: Some(margin),
                     ..r
@@ -273,14 +285,15 @@ fn ending_at(
     None
 }
 
-fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Option<f64>) -> Relaxation {
+fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Option<f64>, model: Model) -> Relaxation {
     let mut curve = at.curve;
     if curve.last().is_none_or(|c| c.step != last.step) {
         curve.push(last);
     }
-    let tau_spec = match (ending, tau) {
-        (_, Some(t)) => Some(t),
-        (Ending::Floor | Ending::Frozen, None) => spectral_tau(state),
+    // The spectral prediction is RD's overdamped network dynamics; CD has none.
+    let tau_spec = match (ending, tau, model) {
+        (_, Some(t), _) => Some(t),
+        (Ending::Floor | Ending::Frozen, None, Model::Rd) => spectral_tau(state),
         _ => None,
     };
     Relaxation {

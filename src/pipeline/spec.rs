@@ -21,6 +21,9 @@ pub struct Pipeline {
     /// Heun time step in tau_0.
     #[serde(default = "default_dt")]
     pub dt: TimeStep,
+    /// Disk mass of CD (default 1); only for studies with model cd.
+    #[serde(default)]
+    pub mass: Option<Mass>,
     pub grid: Grid,
     /// Independent shear runs per grid point: a count (seeds 0..count) or a list.
     #[serde(default)]
@@ -311,6 +314,7 @@ checked!(
     "min_points must lie in [3, 1000]"
 );
 checked!(DeltaZ, f64, |v| v > 0.0 && v <= 4.0, "dz_max must lie in (0, 4]");
+checked!(Mass, f64, |v| v > 0.0 && v <= 1e6, "the mass must lie in (0, 1e6]");
 checked!(SegmentSteps, u64, |v| v >= 1, "segment_steps must be at least 1");
 
 /// The study's name, used as a directory name.
@@ -371,12 +375,10 @@ impl<'de> Deserialize<'de> for Models {
 /// The model of a name, with serde's "unknown variant" error (which the YAML layer turns
 /// into the allowed values and a suggestion).
 fn model_named<E: serde::de::Error>(name: &str) -> std::result::Result<Model, E> {
-    const ALLOWED: &[&str] = &["rd"];
+    const ALLOWED: &[&str] = &["rd", "cd"];
     match name {
         "rd" => Ok(Model::Rd),
-        "cd" => Err(E::custom(
-            "model `cd` (contact dissipation) is not implemented yet; allowed: `rd`",
-        )),
+        "cd" => Ok(Model::Cd),
         other => Err(E::unknown_variant(other, ALLOWED)),
     }
 }
@@ -493,7 +495,17 @@ impl Pipeline {
                 format!("strain / snapshot_every = {snapshots:.0} snapshots: at most 100000"),
             ));
         }
+        let has_cd = self.model.0.contains(&Model::Cd);
+        if self.mass.is_some() && !has_cd {
+            return Err(("mass", "is used only by model cd; this study is RD only".into()));
+        }
         if let Some(r) = &self.relax {
+            if r.early_stop && has_cd {
+                return Err((
+                    "relax.early_stop",
+                    "rests on RD's overdamped network dynamics: it is not available for model cd".into(),
+                ));
+            }
             if r.fit_max.0 <= 10.0 * r.floor.0 {
                 return Err((
                     "relax.fit_max",

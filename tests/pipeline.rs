@@ -364,7 +364,12 @@ fn a_cd_branch_starts_from_the_rd_state_of_its_grid_point() {
     assert_eq!(cd.preparation[..2], rd.preparation[..2]);
     let first_cd = g.get(&cd.preparation[2]).unwrap();
     assert!(first_cd.input.encoding().contains("param model str:\"cd\""));
-    assert!(first_cd.input.encoding().contains(&format!("param mass f64:{:016x}", 2.0f64.to_bits())));
+    assert!(
+        first_cd
+            .input
+            .encoding()
+            .contains(&format!("param mass f64:{:016x}", 2.0f64.to_bits()))
+    );
     // RD keys are unchanged by adding CD to the study.
     assert_eq!(graph(TINY).branches[0].snapshots, rd.snapshots);
     // And the CD branch runs.

@@ -13,7 +13,7 @@
 use super::K_D;
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces};
 use super::geometry::LeesEdwards;
-use super::neighbor::{NeighborList, spatial_order};
+use super::neighbor::{NeighborList, rebuild_for};
 use super::rd::{DEFAULT_DT, DEFAULT_SKIN, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN};
 use super::stability::{cd_max_stable_dt, max_damping, max_stiffness};
 use super::state::State;
@@ -327,15 +327,7 @@ impl Cd {
                 s.id[i]
             )));
         }
-        let s = &mut self.state;
-        if reorder {
-            s.wrap_positions();
-            if let Some(order) = spatial_order(&s.geometry(), &s.x, &s.y, s.max_contact_distance() + skin) {
-                s.permute(&order);
-            }
-        }
-        self.nl.set_skin(skin);
-        self.nl.build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
+        rebuild_for(&mut self.state, &mut self.nl, reorder, skin);
         self.rebuild_due = false;
         self.build_time += started.elapsed();
         Ok(())

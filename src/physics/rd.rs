@@ -6,7 +6,7 @@
 
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces, forces_and_observables};
 use super::geometry::LeesEdwards;
-use super::neighbor::{NeighborList, spatial_order};
+use super::neighbor::{NeighborList, rebuild_for};
 use super::stability::max_stiffness;
 use super::{K_D, State};
 use crate::{Error, Result, input_err};
@@ -253,15 +253,7 @@ impl Rd {
         if let Some(i) = (0..s.n()).find(|&i| !(s.x[i].is_finite() && s.y[i].is_finite())) {
             return Err(self.unstable(&format!("particle {} reached a non-finite position", s.id[i])));
         }
-        let s = &mut self.state;
-        if reorder {
-            s.wrap_positions();
-            if let Some(order) = spatial_order(&s.geometry(), &s.x, &s.y, s.max_contact_distance() + skin) {
-                s.permute(&order);
-            }
-        }
-        self.nl.set_skin(skin);
-        self.nl.build(&s.geometry(), &s.x, &s.y, &s.radius, s.gamma_total);
+        rebuild_for(&mut self.state, &mut self.nl, reorder, skin);
         self.rebuild_due = false;
         self.moved_sq = 0.0;
         self.build_time += started.elapsed();

@@ -23,9 +23,10 @@ pub const LANCZOS_MAX_STEPS: usize = 300;
 const CONVERGENCE_TOL: f64 = 1e-4;
 const CONVERGENCE_WINDOW: usize = 10;
 
-/// (H v)_i = sum over contacts j of K_ij (v_i - v_j), with the pair block
-/// K = V'' n n^T + (V'/r)(1 - n n^T), V'' = 1/d^2, V' = -(1 - r/d)/d.
-fn hessian_times(
+/// (A v)_i = sum over the contacts j of i of `pair`(separation, d, v_i - v_j): a
+/// symmetric operator built from pair blocks, applied over the neighbour list.
+#[allow(clippy::too_many_arguments)]
+fn contact_operator(
     g: &LeesEdwards,
     p: &Particles,
     nl: &NeighborList,
@@ -33,6 +34,7 @@ fn hessian_times(
     vy: &[f64],
     hx: &mut [f64],
     hy: &mut [f64],
+    pair: impl Fn(f64, f64, f64, f64, f64) -> (f64, f64) + Sync,
 ) {
     hx.par_chunks_mut(CHUNK)
         .zip(hy.par_chunks_mut(CHUNK))
@@ -45,23 +47,41 @@ fn hessian_times(
                     let j = j as usize;
                     let (dx, dy) = g.separation(p.x[i], p.y[i], p.x[j], p.y[j]);
                     let d = p.radius[i] + p.radius[j];
-                    let r2 = dx * dx + dy * dy;
-                    if r2 >= d * d || r2 == 0.0 {
-                        continue;
+                    if dx * dx + dy * dy < d * d {
+                        let (bx, by) = pair(dx, dy, d, vx[i] - vx[j], vy[i] - vy[j]);
+                        ax += bx;
+                        ay += by;
                     }
-                    let r = r2.sqrt();
-                    let (nx, ny) = (dx / r, dy / r);
-                    let k_n = 1.0 / (d * d);
-                    let k_t = -(1.0 - r / d) / (d * r);
-                    let (ux, uy) = (vx[i] - vx[j], vy[i] - vy[j]);
-                    let along = nx * ux + ny * uy;
-                    ax += k_t * ux + (k_n - k_t) * along * nx;
-                    ay += k_t * uy + (k_n - k_t) * along * ny;
                 }
                 hx[k] = ax;
                 hy[k] = ay;
             }
         });
+}
+
+/// (H v)_i = sum over contacts j of K_ij (v_i - v_j), with the pair block
+/// K = V'' n n^T + (V'/r)(1 - n n^T), V'' = 1/d^2, V' = -(1 - r/d)/d.
+fn hessian_times(
+    g: &LeesEdwards,
+    p: &Particles,
+    nl: &NeighborList,
+    vx: &[f64],
+    vy: &[f64],
+    hx: &mut [f64],
+    hy: &mut [f64],
+) {
+    contact_operator(g, p, nl, vx, vy, hx, hy, |dx, dy, d, ux, uy| {
+        let r2 = dx * dx + dy * dy;
+        if r2 == 0.0 {
+            return (0.0, 0.0);
+        }
+        let r = r2.sqrt();
+        let (nx, ny) = (dx / r, dy / r);
+        let k_n = 1.0 / (d * d);
+        let k_t = -(1.0 - r / d) / (d * r);
+        let along = nx * ux + ny * uy;
+        (k_t * ux + (k_n - k_t) * along * nx, k_t * uy + (k_n - k_t) * along * ny)
+    });
 }
 
 /// sum over contacts of V'' = 1/d^2, per particle: where the stiff modes live.
@@ -111,26 +131,7 @@ fn laplacian_times(
     hx: &mut [f64],
     hy: &mut [f64],
 ) {
-    hx.par_chunks_mut(CHUNK)
-        .zip(hy.par_chunks_mut(CHUNK))
-        .enumerate()
-        .for_each(|(c, (hx, hy))| {
-            for k in 0..hx.len() {
-                let i = c * CHUNK + k;
-                let (mut ax, mut ay) = (0.0, 0.0);
-                for &j in nl.neighbors(i) {
-                    let j = j as usize;
-                    let (dx, dy) = g.separation(p.x[i], p.y[i], p.x[j], p.y[j]);
-                    let d = p.radius[i] + p.radius[j];
-                    if dx * dx + dy * dy < d * d {
-                        ax += vx[i] - vx[j];
-                        ay += vy[i] - vy[j];
-                    }
-                }
-                hx[k] = ax;
-                hy[k] = ay;
-            }
-        });
+    contact_operator(g, p, nl, vx, vy, hx, hy, |_, _, _, ux, uy| (ux, uy));
 }
 
 /// Estimate of the largest eigenvalue of the contact Laplacian (0 without contacts): the

@@ -149,7 +149,7 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     let mut at = relax::start(&state, &s);
     for _ in 0..2 {
         match relax::advance(at, 700, &s, &stop).unwrap() {
-            relax::Next::Continue(next) => at = next,
+            relax::Next::Continue(next) => at = *next,
             relax::Next::Done(_) => panic!("the relaxation must outlast two segments"),
         }
     }
@@ -157,7 +157,7 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     let mut at: relax::Progress = jampipe::pipeline::payload::decode(&bytes).unwrap();
     let resumed = loop {
         match relax::advance(at, 10_000, &s, &stop).unwrap() {
-            relax::Next::Continue(next) => at = next,
+            relax::Next::Continue(next) => at = *next,
             relax::Next::Done(r) => break *r,
         }
     };
@@ -166,14 +166,14 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     let mut at = relax::start(&state, &s);
     for _ in 0..2 {
         if let relax::Next::Continue(next) = relax::advance(at, 700, &s, &stop).unwrap() {
-            at = next;
+            at = *next;
         } else {
             unreachable!()
         }
     }
     let straight = loop {
         match relax::advance(at, 10_000, &s, &stop).unwrap() {
-            relax::Next::Continue(next) => at = next,
+            relax::Next::Continue(next) => at = *next,
             relax::Next::Done(r) => break *r,
         }
     };

@@ -181,7 +181,7 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
     let start = Instant::now();
     let time = |sim: &Dynamics| sim.steps() as f64 * settings.dt;
     for k in 0..steps {
-        let record = trace.is_some() && k % args.every == 0;
+        let record = trace.is_some() && k.is_multiple_of(args.every);
         let (t, strain) = (time(&sim), sim.state().gamma_total);
         if let Some(obs) = sim.step(record)? {
             trace_row(trace.as_mut().unwrap(), model, k, t, strain, &obs).map_err(io_err)?;
@@ -191,7 +191,7 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
         }
     }
     if let Some(w) = trace.as_mut() {
-        if steps % args.every == 0 {
+        if steps.is_multiple_of(args.every) {
             let obs = sim.observe()?;
             trace_row(w, model, steps, time(&sim), sim.state().gamma_total, &obs).map_err(io_err)?;
         }

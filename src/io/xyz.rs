@@ -129,7 +129,7 @@ struct Columns {
 
 fn columns(spec: &str) -> std::result::Result<Columns, String> {
     let parts: Vec<&str> = spec.split(':').collect();
-    if parts.len() % 3 != 0 {
+    if !parts.len().is_multiple_of(3) {
         return Err(format!("Properties '{spec}' is not a list of name:type:count"));
     }
     let (mut species, mut pos, mut radius, mut total) = (None, None, None, 0);

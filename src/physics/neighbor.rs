@@ -288,6 +288,25 @@ impl NeighborList {
     }
 }
 
+/// Builds `nl` for `state` with `skin`. With `reorder`, first wraps the positions into the
+/// box and sorts the particle slots by cell for memory locality (only between steps: a
+/// caller's mid-step scratch arrays are aligned with the old order).
+pub fn rebuild_for(state: &mut super::State, nl: &mut NeighborList, reorder: bool, skin: f64) {
+    if reorder {
+        state.wrap_positions();
+        if let Some(order) = spatial_order(
+            &state.geometry(),
+            &state.x,
+            &state.y,
+            state.max_contact_distance() + skin,
+        ) {
+            state.permute(&order);
+        }
+    }
+    nl.set_skin(skin);
+    nl.build(&state.geometry(), &state.x, &state.y, &state.radius, state.gamma_total);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -357,23 +376,4 @@ mod tests {
         assert!(!nl.is_valid(0.0, 0.3 / 1.7));
         assert!(!nl.is_valid(f64::NAN, 0.0));
     }
-}
-
-/// Builds `nl` for `state` with `skin`. With `reorder`, first wraps the positions into the
-/// box and sorts the particle slots by cell for memory locality (only between steps: a
-/// caller's mid-step scratch arrays are aligned with the old order).
-pub fn rebuild_for(state: &mut super::State, nl: &mut NeighborList, reorder: bool, skin: f64) {
-    if reorder {
-        state.wrap_positions();
-        if let Some(order) = spatial_order(
-            &state.geometry(),
-            &state.x,
-            &state.y,
-            state.max_contact_distance() + skin,
-        ) {
-            state.permute(&order);
-        }
-    }
-    nl.set_skin(skin);
-    nl.build(&state.geometry(), &state.x, &state.y, &state.radius, state.gamma_total);
 }

@@ -310,7 +310,7 @@ impl Rd {
             // than half the default skin: widen the skin for such steps.
             self.rebuild(true, self.params.skin.max(3.0 * self.last_step_displacement))?;
         }
-        if self.params.stability_check && self.steps % STABILITY_CHECK_EVERY == 0 {
+        if self.params.stability_check && self.steps.is_multiple_of(STABILITY_CHECK_EVERY) {
             self.check_stability()?;
         }
         let (dt, gdot) = (self.params.dt, self.params.gdot);

@@ -95,7 +95,7 @@ fn relax_stage(
                 (ctl.progress)(r.steps, r.steps);
                 return Ok(Payload::Relax(r));
             }
-            Ok(Next::Continue(next)) => at = next,
+            Ok(Next::Continue(next)) => at = *next,
             Err(e @ Error::Interrupted(_)) => {
                 if before.done_steps > store.checkpoint_progress(&stage.key).unwrap_or(0) {
                     store.save_checkpoint(&stage.key, before.done_steps, &payload::encode(&before))?;

@@ -346,6 +346,7 @@ fn fits(graph: &Graph, points: &[Point]) -> Value {
     out.insert("tau_against_phi_j_minus_phi".into(), Value::Array(tau_phi));
     // tau_1 against delta z_1, per model: individual relaxations and the point means.
     let mut tau_dz = Vec::new();
+    let mut f_tau = HashMap::new();
     let mut models: Vec<Model> = points.iter().map(|p| p.model).collect();
     models.sort();
     models.dedup();
@@ -370,15 +371,78 @@ fn fits(graph: &Graph, points: &[Point]) -> Value {
                 .unzip();
             fit_power_law(&x, &y, None)
         };
+        let individual = fit_power_law(&x, &y, None);
+        if let Some(f) = individual {
+            f_tau.insert(model, f);
+        }
         tau_dz.push(json!({
             "model": model.name(),
-            "individual": exponent_fit(fit_power_law(&x, &y, None)),
+            "individual": exponent_fit(individual),
             "arithmetic_means": exponent_fit(means(|r| (r.dz_a, r.tau_a))),
             "geometric_means": exponent_fit(means(|r| (r.dz_g, r.tau_g))),
         }));
     }
     out.insert("tau1_against_dz1".into(), Value::Array(tau_dz));
+    out.insert("spreads_against_n".into(), spread_fits(points, &f_tau));
     Value::Object(out)
+}
+
+/// The spreads s(z_1), s(tau_1)/tau_a and s[tau_1 / f_tau(z_1)] against N, each fitted as
+/// a power of N, per (model, phi, gdot) with at least three system sizes. f_tau is the
+/// model's power-law fit of tau_1 against delta z_1 over the individual relaxations.
+fn spread_fits(points: &[Point], f_tau: &HashMap<Model, PowerLaw>) -> Value {
+    let mut keys: Vec<(Model, u64, u64)> = points
+        .iter()
+        .map(|p| (p.model, p.phi.to_bits(), p.gdot.to_bits()))
+        .collect();
+    keys.sort();
+    keys.dedup();
+    let mut out = Vec::new();
+    for (model, phi, gdot) in keys {
+        let mut at: Vec<&Point> = points
+            .iter()
+            .filter(|p| p.model == model && p.phi.to_bits() == phi && p.gdot.to_bits() == gdot)
+            .collect();
+        if at.len() < 3 {
+            continue;
+        }
+        at.sort_by_key(|p| p.n);
+        let n: Vec<f64> = at.iter().map(|p| p.n as f64).collect();
+        let fit = |pick: &dyn Fn(&Point) -> Option<Estimate>| {
+            let e: Vec<Option<Estimate>> = at.iter().map(|p| pick(p)).collect();
+            let y: Vec<f64> = e.iter().map(|e| e.map_or(f64::NAN, |e| e.value)).collect();
+            let err: Vec<f64> = e.iter().map(|e| e.and_then(|e| e.error).unwrap_or(f64::NAN)).collect();
+            power_fit(fit_power_law(&n, &y, Some(&err)))
+        };
+        let scaled = |p: &Point| -> Option<Estimate> {
+            let f = f_tau.get(&model)?;
+            let r: Vec<f64> = p
+                .relax
+                .iter()
+                .filter(|s| !s.jammed)
+                .filter_map(|s| Some(s.tau1? / (f.amplitude * s.dz1.filter(|d| *d > 0.0)?.powf(f.exponent))))
+                .collect();
+            (r.len() >= 3).then(|| jackknife(&r, spread))
+        };
+        out.push(json!({
+            "model": model.name(), "phi": f64::from_bits(phi), "gdot": f64::from_bits(gdot),
+            "s_z1": fit(&|p| relax_stats(&p.relax).s_z1),
+            "s_tau1_rel": fit(&|p| relax_stats(&p.relax).s_tau1_rel),
+            "s_tau1_over_f_tau": fit(&scaled),
+        }));
+    }
+    Value::Array(out)
+}
+
+/// y = A N^exponent.
+fn power_fit(f: Option<PowerLaw>) -> Value {
+    match f {
+        Some(f) => json!({
+            "exponent": f.exponent, "exponent_err": f.exponent_err, "amplitude": f.amplitude,
+            "points": f.points, "chi2_per_dof": f.chi2_per_dof, "x_min": f.x_min, "x_max": f.x_max,
+        }),
+        None => json!({"note": "fewer than 3 system sizes with data"}),
+    }
 }
 
 /// tau = A x^-beta: the fit with beta = -exponent.
@@ -400,5 +464,88 @@ fn exponent_fit(f: Option<PowerLaw>) -> Value {
             "points": f.points, "chi2_per_dof": f.chi2_per_dof, "x_min": f.x_min, "x_max": f.x_max,
         }),
         None => json!({"note": "fewer than 3 relaxations (or points) with 0 < dz1 < dz_max"}),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point of `n` disks whose relaxations spread in z_1 and tau_1 as n^-1/2.
+    fn point(n: usize) -> Point {
+        let width = 0.5 / (n as f64).sqrt();
+        let relax = (0..40)
+            .map(|k| {
+                // A fixed, symmetric pattern of deviations in [-1, 1].
+                let u = ((k * 17) % 40) as f64 / 19.5 - 1.0;
+                let z1 = 3.9 + width * u;
+                Summary {
+                    tau1: Some(100.0 * (1.0 + width * u)),
+                    tau1_err: None,
+                    tau_spec: None,
+                    z1: Some(z1),
+                    z1_start: None,
+                    dz1: Some(4.0 - z1),
+                    rattlers: 0,
+                    rattlers_start: 0,
+                    p_start: 1e-3,
+                    p_end: 1e-13,
+                    jammed: false,
+                    ending: "floor",
+                    fit: "fitted".into(),
+                    fit_points: None,
+                    fit_t_start: None,
+                    fit_t_end: None,
+                    fit_max_deviation: None,
+                    steps: 1,
+                    list_builds: 1,
+                }
+            })
+            .collect();
+        let e = Estimate {
+            value: 1.0,
+            error: Some(0.1),
+        };
+        Point {
+            model: Model::Rd,
+            n,
+            phi: 0.838,
+            gdot: 1e-7,
+            seeds: 1,
+            strain: 1.0,
+            energy_per_particle: e,
+            pressure: e,
+            shear_stress: e,
+            z: e,
+            relax,
+            shear_work: 0.0,
+            relax_work: 0.0,
+        }
+    }
+
+    #[test]
+    fn spreads_recover_a_known_power_of_n() {
+        let points: Vec<Point> = [256, 1024, 4096, 16384].into_iter().map(point).collect();
+        let f_tau = HashMap::from([(
+            Model::Rd,
+            PowerLaw {
+                exponent: 0.0,
+                exponent_err: 0.0,
+                amplitude: 100.0,
+                points: 3,
+                chi2_per_dof: 0.0,
+                x_min: 0.0,
+                x_max: 0.0,
+            },
+        )]);
+        let v = spread_fits(&points, &f_tau);
+        for what in ["s_z1", "s_tau1_rel", "s_tau1_over_f_tau"] {
+            let fit = &v[0][what];
+            let (e, err) = (fit["exponent"].as_f64().unwrap(), fit["exponent_err"].as_f64().unwrap());
+            assert!(
+                (e + 0.5).abs() < 0.02 && (e + 0.5).abs() <= 3.0 * err.max(1e-3),
+                "{what}: {fit}"
+            );
+        }
     }
 }

@@ -172,7 +172,7 @@ pub fn start(state: &State, s: &RelaxSettings) -> Progress {
 
 /// Either the relaxation goes on, or it has ended.
 pub enum Next {
-    Continue(Progress),
+    Continue(Box<Progress>),
     Done(Box<Relaxation>),
 }
 
@@ -236,7 +236,7 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
     at.done_steps = end;
     at.list_builds += sim.list_builds();
     at.state = StateData::of(sim.state());
-    Ok(Next::Continue(at))
+    Ok(Next::Continue(Box::new(at)))
 }
 
 /// The floor, stall and time-limit rules, at a point of p(t).
@@ -399,7 +399,7 @@ pub fn run_to_end(state: &State, s: &RelaxSettings, stop: &AtomicBool, progress:
             Next::Done(r) => return Ok(*r),
             Next::Continue(next) => {
                 progress(next.done_steps);
-                at = next;
+                at = *next;
             }
         }
     }

@@ -1,0 +1,20 @@
+# The paper's finite-size study: phi = 0.838, gdot = 1e-7, N = 1024, 4096, 65536, RD;
+# 40 relaxations per seed (one per 0.25 of strain over a steady shear of 10), reached
+# through the steady states at 1e-5 and 1e-6. Cluster-sized: `jampipe plan` shows its
+# cost (README.md quotes it); nobody is expected to finish it on a laptop.
+study: fss
+model: rd
+grid:
+  n: [1024, 4096, 65536]
+  phi: [0.838]
+  gdot: [1.0e-7]
+seeds: 4
+shear:
+  ladder: [1.0e-5, 1.0e-6]
+  start_strain: 1.0          # at 1e-5 from the random start
+  equilibrate_strain: 0.5    # at 1e-6 and at 1e-7
+  strain: 10.0
+  snapshot_every: 0.25
+  sample_every: 0.01
+relax: {floor: 1.0e-13, fit_max: 1.0e-7}
+analysis: {phi_j: 0.8433, dz_max: 0.08}

@@ -60,13 +60,4 @@ impl StageStatus {
             StageStatus::Pending => "pending",
         }
     }
-
-    /// Particle-steps still to do for `stage`.
-    pub fn remaining_work(&self, stage: &Stage) -> u64 {
-        match self {
-            StageStatus::Done { .. } => 0,
-            StageStatus::Partial { done_steps } => stage.steps().saturating_sub(*done_steps) * stage.n as u64,
-            _ => stage.particle_steps(),
-        }
-    }
 }

@@ -348,6 +348,24 @@ fn the_analysis_of_a_small_study_is_pinned() {
     let v: serde_json::Value = serde_json::from_str(&summary).unwrap();
     let fit = &v["tau_against_phi_j_minus_phi"][0]["tau"];
     assert!(fit["beta"].as_f64().unwrap() > 0.0, "tau grows towards phi_J: {fit}");
+    // Each listed figure exists as SVG and PNG; one without data (no relaxation of this
+    // small study has a rigid core at both ends) is skipped, not drawn empty.
+    let drawn: Vec<&str> = v["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    assert!(
+        drawn.contains(&"tau_against_phi") && !drawn.contains(&"z1_against_z1_start"),
+        "{drawn:?}"
+    );
+    for name in &drawn {
+        for ext in ["svg", "png"] {
+            let f = out.join("figures").join(format!("{name}.{ext}"));
+            assert!(std::fs::metadata(&f).unwrap().len() > 1000, "{}", f.display());
+        }
+    }
     let text = format!("{}\n{}", rounded(&points, 4), rounded(&summary, 4));
     insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false, omit_expression => true}, {
         insta::assert_snapshot!("analysis_small_study", text);

@@ -211,11 +211,24 @@ fn a_rerun_writes_identical_results_and_computes_nothing() {
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
     files.sort();
-    assert_eq!(files, ["points.csv", "shear.csv", "summary.json", "timings.csv"]);
-    // Every file but timings.csv (measured seconds) is identical between the two runs.
+    assert_eq!(
+        files,
+        ["figures", "points.csv", "shear.csv", "summary.json", "timings.csv"]
+    );
+    // Every file but timings.csv (measured seconds) is identical between the two runs,
+    // figures included.
     for file in ["points.csv", "shear.csv", "summary.json"] {
         assert_eq!(read("s1", file), read("s2", file), "{file}");
     }
+    let figures = std::fs::read_dir(dir.path().join("s1-results/figures")).unwrap();
+    let mut count = 0;
+    for f in figures {
+        let name = f.unwrap().file_name().into_string().unwrap();
+        let bytes = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/figures/{name}"))).unwrap();
+        assert_eq!(bytes("s1"), bytes("s2"), "{name}");
+        count += 1;
+    }
+    assert!(count >= 2, "the figures of the steady shear are drawn");
     assert_ne!(
         read("s1", "timings.csv"),
         read("s2", "timings.csv"),

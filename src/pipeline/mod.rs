@@ -7,6 +7,7 @@ pub mod graph;
 pub mod key;
 pub mod lease;
 pub mod payload;
+pub mod plots;
 pub mod points;
 pub mod relax;
 pub mod results;

@@ -22,18 +22,18 @@ use serde_json::{Value, json};
 use std::collections::HashMap;
 
 /// One point of the study and everything measured at it.
-struct Point {
-    model: Model,
-    n: usize,
-    phi: f64,
-    gdot: f64,
+pub(super) struct Point {
+    pub(super) model: Model,
+    pub(super) n: usize,
+    pub(super) phi: f64,
+    pub(super) gdot: f64,
     seeds: usize,
     strain: f64,
     energy_per_particle: Estimate,
     pressure: Estimate,
     shear_stress: Estimate,
     z: Estimate,
-    relax: Vec<Summary>,
+    pub(super) relax: Vec<Summary>,
     /// This point's share of the work of its stages (a shared stage is split between
     /// the branches that use it).
     shear_work: f64,
@@ -86,14 +86,29 @@ const COLUMNS: [&str; 43] = [
     "particle_steps_relax",
 ];
 
-/// points.csv and the fits of summary.json.
-pub fn analyze(graph: &Graph, store: &Store, means: &[Option<ShearMeans>], relax: &[Vec<Summary>]) -> (Table, Value) {
+/// What the analysis of a study produces.
+pub struct Analysis {
+    /// points.csv.
+    pub table: Table,
+    /// summary.json: the fits, and which figures were drawn or skipped.
+    pub summary: Value,
+    pub figures: Vec<crate::report::figures::Figure>,
+}
+
+/// points.csv, the fits of summary.json and the figures of the points.
+pub fn analyze(graph: &Graph, store: &Store, means: &[Option<ShearMeans>], relax: &[Vec<Summary>]) -> Analysis {
     let points = collect(graph, store, means, relax);
-    let mut t = Table::new(&COLUMNS);
+    let mut table = Table::new(&COLUMNS);
     for p in &points {
-        t.push(row(p));
+        table.push(row(p));
     }
-    (t, fits(graph, &points))
+    let summary = fits(graph, &points);
+    let figures = super::plots::figures(graph, &points, &summary);
+    Analysis {
+        table,
+        summary,
+        figures,
+    }
 }
 
 /// Groups the branches by point, in grid order; branches without shear results are left
@@ -150,15 +165,15 @@ fn collect(graph: &Graph, store: &Store, means: &[Option<ShearMeans>], relax: &[
 }
 
 /// The quantities derived from the steady-shear means.
-struct Derived {
+pub(super) struct Derived {
     mu: Estimate,
-    eta_p: Estimate,
+    pub(super) eta_p: Estimate,
     eta: Estimate,
-    tau_diss: Estimate,
+    pub(super) tau_diss: Estimate,
 }
 
 impl Point {
-    fn derived(&self) -> Derived {
+    pub(super) fn derived(&self) -> Derived {
         let v = box_side(self.n, self.phi).powi(2);
         let (p, sigma) = (self.pressure, self.shear_stress);
         let energy = scale(self.energy_per_particle, self.n as f64);
@@ -227,20 +242,20 @@ fn product(value: f64, parts: &[(Estimate, f64)]) -> Estimate {
 }
 
 /// Relaxation statistics of a point.
-struct RelaxStats {
+pub(super) struct RelaxStats {
     count: usize,
     jammed: usize,
     fitted: usize,
-    tau_a: Option<Estimate>,
-    tau_g: Option<Estimate>,
+    pub(super) tau_a: Option<Estimate>,
+    pub(super) tau_g: Option<Estimate>,
     with_z1: usize,
     dz_a: Option<Estimate>,
     dz_g: Option<Estimate>,
-    s_z1: Option<Estimate>,
-    s_tau1_rel: Option<Estimate>,
+    pub(super) s_z1: Option<Estimate>,
+    pub(super) s_tau1_rel: Option<Estimate>,
 }
 
-fn relax_stats(relax: &[Summary]) -> RelaxStats {
+pub(super) fn relax_stats(relax: &[Summary]) -> RelaxStats {
     let taus: Vec<f64> = relax.iter().filter(|s| !s.jammed).filter_map(|s| s.tau1).collect();
     let dz: Vec<f64> = relax
         .iter()

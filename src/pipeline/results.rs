@@ -18,6 +18,7 @@ use crate::Result;
 use crate::analysis::blocking::{MeanError, blocked_mean};
 use crate::analysis::fit::FitWindow;
 use crate::error::io_err;
+use crate::report::figures::{Figure, Series, draw};
 use crate::report::{Table, num, opt, text};
 use std::path::{Path, PathBuf};
 
@@ -42,17 +43,28 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, 
     shear.write(&files[0])?;
     timings(graph, store).write(&files[1])?;
     let mut summaries = vec![Vec::new(); graph.branches.len()];
+    let mut curves = Vec::new();
     if let Some(window) = &graph.fit {
-        let (table, curves_missing) = relaxations(graph, store, window, &dir.join("curves"), &mut summaries)?;
+        let (table, curves_missing, figure) = relaxations(graph, store, window, &dir.join("curves"), &mut summaries)?;
+        curves.extend(figure);
         files.push(dir.join("relaxations.csv"));
         table.write(&files[2])?;
         missing += curves_missing;
     }
-    let (table, summary) = points::analyze(graph, store, &means, &summaries);
+    let mut analysis = points::analyze(graph, store, &means, &summaries);
     files.push(dir.join("points.csv"));
-    table.write(&files[files.len() - 1])?;
+    analysis.table.write(&files[files.len() - 1])?;
+    analysis.figures.extend(curves);
+    let figures = dir.join("figures");
+    std::fs::create_dir_all(&figures).map_err(io_err(&figures))?;
+    let mut drawn = Vec::new();
+    for fig in &analysis.figures {
+        files.extend(draw(fig, &figures)?);
+        drawn.push(fig.name.clone());
+    }
+    analysis.summary["figures"] = serde_json::json!(drawn);
     files.push(dir.join("summary.json"));
-    let json = serde_json::to_string_pretty(&summary).expect("json") + "\n";
+    let json = serde_json::to_string_pretty(&analysis.summary).expect("json") + "\n";
     crate::report::write_atomic(&files[files.len() - 1], json.as_bytes())?;
     Ok((files, missing))
 }
@@ -94,10 +106,12 @@ fn relaxations(
     window: &FitWindow,
     curves: &Path,
     summaries: &mut [Vec<Summary>],
-) -> Result<(Table, usize)> {
+) -> Result<(Table, usize, Option<Figure>)> {
     std::fs::create_dir_all(curves).map_err(io_err(curves))?;
     let mut t = Table::new(&RELAX_COLUMNS);
     let mut missing = 0;
+    // The first few relaxations of the study, for the figure of p(t).
+    let mut shown = Vec::new();
     for (bi, b) in graph.branches.iter().enumerate() {
         let mut complete = true;
         for (k, (snap, relax)) in b.snapshots.iter().zip(&b.relaxations).enumerate() {
@@ -122,6 +136,20 @@ fn relaxations(
                 k + 1
             );
             curve_table(&r, dt).write(&curves.join(name))?;
+            if shown.len() < CURVES_SHOWN {
+                shown.push(Series {
+                    label: format!(
+                        "{} phi={} gdot={:e} seed={} snapshot {}",
+                        b.model.name(),
+                        b.phi,
+                        b.gdot,
+                        b.seed,
+                        k + 1
+                    ),
+                    points: r.curve.iter().map(|c| (c.step as f64 * dt, c.pressure, None)).collect(),
+                    line: true,
+                });
+            }
             let strain = snap.state().map_or(f64::NAN, |s| s.gamma_total);
             let s = summarize(&r, dt, window);
             t.push(relax_row(b, k + 1, strain, &s));
@@ -129,8 +157,22 @@ fn relaxations(
         }
         missing += usize::from(!complete);
     }
-    Ok((t, missing))
+    let figure = (!shown.is_empty()).then(|| Figure {
+        name: "relaxation_curves".into(),
+        title: "Pressure during relaxations".into(),
+        x_label: "t / τ₀".into(),
+        y_label: "p".into(),
+        log_x: false,
+        log_y: true,
+        series: shown,
+        fits: vec![],
+        diagonal: false,
+    });
+    Ok((t, missing, figure))
 }
+
+/// Relaxations drawn in the figure of p(t).
+const CURVES_SHOWN: usize = 4;
 
 fn load(store: &Store, key: &super::key::Key) -> Result<Option<Payload>> {
     match store.load(key) {

@@ -1,5 +1,7 @@
-//! Tables (CSV) from analysis results. Numbers are written in Rust's shortest round-trip
+//! Tables (CSV) and figures (SVG, PNG) from analysis results. Numbers are written in Rust's shortest round-trip
 //! form, so equal results give byte-identical files.
+
+pub mod figures;
 
 use crate::Result;
 use crate::error::io_err;

@@ -5,7 +5,7 @@
 
 use super::graph::Graph;
 use super::points::{Point, relax_stats};
-use crate::analysis::stats::Estimate;
+use crate::analysis::stats::{Estimate, jackknife, mean};
 use crate::physics::Model;
 use crate::report::figures::{Figure, FitLine, Series};
 use serde_json::Value;
@@ -24,6 +24,7 @@ pub(super) fn figures(graph: &Graph, points: &[Point], summary: &Value) -> Vec<F
         means(points),
         z1_against_start(points),
         spreads(points, summary),
+        error_against_cost(points),
     ]
     .into_iter()
     .flatten()
@@ -272,6 +273,57 @@ fn spreads(points: &[Point], summary: &Value) -> Option<Figure> {
         log_y: true,
         series,
         fits,
+        diagonal: false,
+    })
+}
+
+/// How the error of tau_a shrinks as relaxations are added, against the work they cost:
+/// the point's share of the shear plus its first k relaxations, in particle-steps (CPU
+/// time is this divided by the throughput; timings.csv has the seconds, which are not
+/// reproducible and so are not drawn). An error falling as the inverse square root of the
+/// work is the line of slope -1/2.
+fn error_against_cost(points: &[Point]) -> Option<Figure> {
+    let series: Vec<Series> = points
+        .iter()
+        .filter_map(|p| {
+            let done: Vec<(f64, f64)> = p
+                .relax
+                .iter()
+                .filter(|s| !s.jammed)
+                .filter_map(|s| Some((s.tau1?, (s.steps * p.n as u64) as f64)))
+                .collect();
+            if done.len() < 4 {
+                return None;
+            }
+            let mut work = p.shear_work;
+            let mut pts = Vec::new();
+            for k in 0..done.len() {
+                work += done[k].1;
+                if k >= 2 {
+                    let taus: Vec<f64> = done[..=k].iter().map(|d| d.0).collect();
+                    let e = jackknife(&taus, mean);
+                    pts.push((work, e.error? / e.value, None));
+                }
+            }
+            Some(Series {
+                label: format!("{} N={} phi={} gdot={:e}", p.model.name(), p.n, p.phi, p.gdot),
+                points: pts,
+                line: true,
+            })
+        })
+        .collect();
+    if series.is_empty() {
+        return None;
+    }
+    Some(Figure {
+        name: "error_against_cost".into(),
+        title: "Relative error of τ_a against the work spent".into(),
+        x_label: "particle-steps (shear share + relaxations so far)".into(),
+        y_label: "error of τ_a / τ_a".into(),
+        log_x: true,
+        log_y: true,
+        series,
+        fits: vec![],
         diagonal: false,
     })
 }

@@ -36,7 +36,7 @@ pub(super) struct Point {
     pub(super) relax: Vec<Summary>,
     /// This point's share of the work of its stages (a shared stage is split between
     /// the branches that use it).
-    shear_work: f64,
+    pub(super) shear_work: f64,
     relax_work: f64,
 }
 

@@ -279,10 +279,6 @@ impl Cd {
         self.state
     }
 
-    pub fn params(&self) -> &CdParams {
-        &self.params
-    }
-
     pub fn steps(&self) -> u64 {
         self.steps
     }

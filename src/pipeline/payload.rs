@@ -53,10 +53,6 @@ impl StateData {
         )?
         .with_velocities(self.ux.clone(), self.uy.clone())
     }
-
-    pub fn n(&self) -> usize {
-        self.x.len()
-    }
 }
 
 /// Observables of the state at the start of step `step` of a stage.

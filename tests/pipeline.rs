@@ -290,6 +290,7 @@ fn two_publishers_of_one_key_must_agree() {
         wall_seconds: 0.0,
         cpu_seconds: 0.0,
         concurrent_stages: 1,
+        resumed_particle_steps: 0,
     };
     use jampipe::pipeline::store::Published;
     assert_eq!(store.publish(manifest.clone(), b"payload").unwrap(), Published::New);
@@ -336,12 +337,46 @@ fn rounded(text: &str, digits: usize) -> String {
     out
 }
 
+/// The stages' CPU seconds (two run at once) add up to no more than the process spent,
+/// and cost.csv's error of tau_a shrinks against growing work and CPU time.
+fn cost_is_accounted_once(out: &Path, process_cpu: f64) {
+    let col = |file: &str, name: &str| -> Vec<f64> {
+        let text = std::fs::read_to_string(out.join(file)).unwrap();
+        let mut lines = text.lines();
+        let i = lines.next().unwrap().split(',').position(|h| h == name).unwrap();
+        lines.map(|l| l.split(',').nth(i).unwrap().parse().unwrap()).collect()
+    };
+    let stages: f64 = col("timings.csv", "cpu_seconds").iter().sum();
+    assert!(stages > 0.0 && stages <= process_cpu + 1e-3, "{stages} > {process_cpu}");
+    let (work, secs, rel) = (
+        col("cost.csv", "particle_steps"),
+        col("cost.csv", "cpu_seconds"),
+        col("cost.csv", "tau_a_rel_err"),
+    );
+    let (tau, err) = (col("cost.csv", "tau_a"), col("cost.csv", "tau_a_err"));
+    assert!(work.len() >= 2, "cost.csv has steps");
+    for i in 0..work.len() {
+        assert!((rel[i] - err[i] / tau[i]).abs() <= 1e-12 * rel[i]);
+        assert!(secs[i] > 0.0 && secs[i] <= stages);
+    }
+    // Within one point (rows in order of relaxations), work and seconds only grow.
+    let relaxations = col("cost.csv", "relaxations");
+    for i in 1..work.len() {
+        if relaxations[i] > relaxations[i - 1] {
+            assert!(work[i] > work[i - 1] && secs[i] >= secs[i - 1]);
+        }
+    }
+}
+
 #[test]
 fn the_analysis_of_a_small_study_is_pinned() {
     let dir = tempfile::tempdir().unwrap();
+    let cpu0 = jampipe::pipeline::sysinfo::cpu_seconds();
     run_in(ANALYZED, dir.path(), 2);
+    let cpu = jampipe::pipeline::sysinfo::cpu_seconds() - cpu0;
     let out = dir.path().join("results");
     results::write(&graph(ANALYZED), &Store::open(dir.path()).unwrap(), &out).unwrap();
+    cost_is_accounted_once(&out, cpu);
     let points = std::fs::read_to_string(out.join("points.csv")).unwrap();
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert_eq!(points.lines().count(), 4, "a header and three points");

@@ -213,10 +213,17 @@ fn a_rerun_writes_identical_results_and_computes_nothing() {
     files.sort();
     assert_eq!(
         files,
-        ["figures", "points.csv", "shear.csv", "summary.json", "timings.csv"]
+        [
+            "cost.csv",
+            "figures",
+            "points.csv",
+            "shear.csv",
+            "summary.json",
+            "timings.csv"
+        ]
     );
-    // Every file but timings.csv (measured seconds) is identical between the two runs,
-    // figures included.
+    // Every file but the measured seconds (timings.csv, cost.csv and the figure of the
+    // error against CPU time) is identical between the two runs, figures included.
     for file in ["points.csv", "shear.csv", "summary.json"] {
         assert_eq!(read("s1", file), read("s2", file), "{file}");
     }
@@ -224,6 +231,9 @@ fn a_rerun_writes_identical_results_and_computes_nothing() {
     let mut count = 0;
     for f in figures {
         let name = f.unwrap().file_name().into_string().unwrap();
+        if name.starts_with("error_against_cpu_time") {
+            continue;
+        }
         let bytes = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/figures/{name}"))).unwrap();
         assert_eq!(bytes("s1"), bytes("s2"), "{name}");
         count += 1;

@@ -2,6 +2,8 @@
 //! content-addressed keys, the store (zstd objects, checkpoints, leases), the local runner,
 //! and the study's result files.
 
+mod cost;
+mod cpu;
 pub mod exec;
 pub mod graph;
 pub mod key;

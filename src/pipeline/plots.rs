@@ -3,9 +3,10 @@
 //! means, z_1 against z_1^start, and the spreads against N. A figure whose data the study
 //! lacks is not drawn; summary.json lists the figures that were.
 
+use super::cost;
 use super::graph::Graph;
 use super::points::{Point, relax_stats};
-use crate::analysis::stats::{Estimate, jackknife, mean};
+use crate::analysis::stats::Estimate;
 use crate::physics::Model;
 use crate::report::figures::{Figure, FitLine, Series};
 use serde_json::Value;
@@ -24,7 +25,8 @@ pub(super) fn figures(graph: &Graph, points: &[Point], summary: &Value) -> Vec<F
         means(points),
         z1_against_start(points),
         spreads(points, summary),
-        error_against_cost(points),
+        error_against_work(points, false),
+        error_against_work(points, true),
     ]
     .into_iter()
     .flatten()
@@ -277,35 +279,24 @@ fn spreads(points: &[Point], summary: &Value) -> Option<Figure> {
     })
 }
 
-/// How the error of tau_a shrinks as relaxations are added, against the work they cost:
-/// the point's share of the shear plus its first k relaxations, in particle-steps (CPU
-/// time is this divided by the throughput; timings.csv has the seconds, which are not
-/// reproducible and so are not drawn). An error falling as the inverse square root of the
-/// work is the line of slope -1/2.
-fn error_against_cost(points: &[Point]) -> Option<Figure> {
+/// How the error of tau_a shrinks as relaxations are added, against the work they cost
+/// (see `cost`): in particle-steps, which every run reproduces, or in CPU seconds as
+/// measured (`error_against_cpu_time`, which differs between runs like timings.csv). An
+/// error falling as the inverse square root of the work is a line of slope -1/2.
+fn error_against_work(points: &[Point], seconds: bool) -> Option<Figure> {
     let series: Vec<Series> = points
         .iter()
         .filter_map(|p| {
-            let done: Vec<(f64, f64)> = p
-                .relax
+            let steps = cost::steps(p);
+            let pts: Option<Vec<_>> = steps
                 .iter()
-                .filter(|s| !s.jammed)
-                .filter_map(|s| Some((s.tau1?, (s.steps * p.n as u64) as f64)))
+                .map(|s| {
+                    let x = if seconds { s.cpu_seconds? } else { s.particle_steps };
+                    Some((x, s.tau_a_err / s.tau_a, None))
+                })
                 .collect();
-            if done.len() < 4 {
-                return None;
-            }
-            let mut work = p.shear_work;
-            let mut pts = Vec::new();
-            for k in 0..done.len() {
-                work += done[k].1;
-                if k >= 2 {
-                    let taus: Vec<f64> = done[..=k].iter().map(|d| d.0).collect();
-                    let e = jackknife(&taus, mean);
-                    pts.push((work, e.error? / e.value, None));
-                }
-            }
-            Some(Series {
+            let pts = pts?;
+            (pts.len() >= 2).then(|| Series {
                 label: format!("{} N={} phi={} gdot={:e}", p.model.name(), p.n, p.phi, p.gdot),
                 points: pts,
                 line: true,
@@ -315,10 +306,21 @@ fn error_against_cost(points: &[Point]) -> Option<Figure> {
     if series.is_empty() {
         return None;
     }
+    let (name, x_label) = if seconds {
+        (
+            "error_against_cpu_time",
+            "CPU seconds (shear share + relaxations so far)",
+        )
+    } else {
+        (
+            "error_against_cost",
+            "particle-steps (shear share + relaxations so far)",
+        )
+    };
     Some(Figure {
-        name: "error_against_cost".into(),
+        name: name.into(),
         title: "Relative error of τ_a against the work spent".into(),
-        x_label: "particle-steps (shear share + relaxations so far)".into(),
+        x_label: x_label.into(),
         y_label: "error of τ_a / τ_a".into(),
         log_x: true,
         log_y: true,

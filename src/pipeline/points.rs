@@ -38,6 +38,9 @@ pub(super) struct Point {
     /// the branches that use it).
     pub(super) shear_work: f64,
     relax_work: f64,
+    /// The same share of the CPU seconds of the equilibrate and snapshot stages, as
+    /// measured (not reproducible: only cost.csv and its figure use it).
+    pub(super) shear_cpu: f64,
 }
 
 const COLUMNS: [&str; 43] = [
@@ -90,6 +93,8 @@ const COLUMNS: [&str; 43] = [
 pub struct Analysis {
     /// points.csv.
     pub table: Table,
+    /// cost.csv: the error of tau_a against the work and CPU time spent (see `cost`).
+    pub cost: Table,
     /// summary.json: the fits, and which figures were drawn or skipped.
     pub summary: Value,
     pub figures: Vec<crate::report::figures::Figure>,
@@ -106,6 +111,7 @@ pub fn analyze(graph: &Graph, store: &Store, means: &[Option<ShearMeans>], relax
     let figures = super::plots::figures(graph, &points, &summary);
     Analysis {
         table,
+        cost: super::cost::table(&points),
         summary,
         figures,
     }
@@ -134,14 +140,18 @@ fn collect(graph: &Graph, store: &Store, means: &[Option<ShearMeans>], relax: &[
             let b0 = &graph.branches[members[0]];
             let ms: Vec<&ShearMeans> = members.iter().filter_map(|&i| means[i].as_ref()).collect();
             let n = b0.n as f64;
-            let (mut shear_work, mut relax_work) = (0.0, 0.0);
+            let (mut shear_work, mut relax_work, mut shear_cpu) = (0.0, 0.0, 0.0);
             for &i in members {
                 let b = &graph.branches[i];
                 for key in b.preparation.iter().chain(&b.snapshots).chain(&b.relaxations) {
-                    let work = stage_work(graph, store, key) / shares[key] as f64;
+                    let share = shares[key] as f64;
+                    let work = stage_work(graph, store, key) / share;
                     match graph.get(key).map(|s| s.kind) {
                         Some(Kind::Relax) => relax_work += work,
-                        _ => shear_work += work,
+                        _ => {
+                            shear_work += work;
+                            shear_cpu += store.manifest(key).map_or(0.0, |m| m.stage_cpu_seconds()) / share;
+                        }
                     }
                 }
             }
@@ -159,6 +169,7 @@ fn collect(graph: &Graph, store: &Store, means: &[Option<ShearMeans>], relax: &[
                 relax: members.iter().flat_map(|&i| relax[i].iter().cloned()).collect(),
                 shear_work,
                 relax_work,
+                shear_cpu,
             }
         })
         .collect()
@@ -514,6 +525,7 @@ mod tests {
                     fit_max_deviation: None,
                     steps: 1,
                     list_builds: 1,
+                    cpu_seconds: None,
                 }
             })
             .collect();
@@ -535,6 +547,7 @@ mod tests {
             relax,
             shear_work: 0.0,
             relax_work: 0.0,
+            shear_cpu: 0.0,
         }
     }
 

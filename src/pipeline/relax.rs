@@ -430,6 +430,9 @@ pub struct Summary {
     pub fit_max_deviation: Option<f64>,
     pub steps: u64,
     pub list_builds: u64,
+    /// CPU seconds the relaxation cost when it was computed (from its stage's manifest;
+    /// measured, so not reproducible: only cost.csv and its figure use it).
+    pub cpu_seconds: Option<f64>,
 }
 
 /// Fits tau_1 over `window`, unless the relaxation jammed (never fitted) or stopped early
@@ -472,5 +475,6 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         fit_max_deviation: decay.map(|d| d.max_deviation),
         steps: r.steps,
         list_builds: r.list_builds,
+        cpu_seconds: None,
     }
 }

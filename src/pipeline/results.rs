@@ -4,10 +4,14 @@
 //!   blocking errors, over the samples of all its snapshot stages;
 //! - `relaxations.csv`: one row per relaxation (tau_1 fitted here from the stored p(t),
 //!   tau_spec, contacts), and `curves/<branch>_snap<k>.csv` with each p(t), E(t);
-//! - `timings.csv`: per stage, the work and the wall and CPU time it cost when computed.
+//! - `timings.csv`: per stage, the work and the wall and CPU time it cost when computed;
+//! - `points.csv`, `summary.json`, `figures/` (see `points`, `plots`);
+//! - `cost.csv` and `figures/error_against_cpu_time.*`: the error of tau_a against the
+//!   work and the CPU seconds spent (see `cost`).
 //!
-//! Everything but `timings.csv` is a pure function of the stored payloads, so two runs
-//! with the same seeds write byte-identical files.
+//! Everything but the measured seconds (`timings.csv`, `cost.csv`,
+//! `error_against_cpu_time`) is a pure function of the stored payloads, so two runs with
+//! the same seeds write byte-identical files.
 
 use super::graph::{Branch, Graph, Work};
 use super::payload::{self, Payload, Sample};
@@ -54,6 +58,8 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, 
     let mut analysis = points::analyze(graph, store, &means, &summaries);
     files.push(dir.join("points.csv"));
     analysis.table.write(&files[files.len() - 1])?;
+    files.push(dir.join("cost.csv"));
+    analysis.cost.write(&files[files.len() - 1])?;
     analysis.figures.extend(curves);
     let figures = dir.join("figures");
     std::fs::create_dir_all(&figures).map_err(io_err(&figures))?;
@@ -151,7 +157,8 @@ fn relaxations(
                 });
             }
             let strain = snap.state().map_or(f64::NAN, |s| s.gamma_total);
-            let s = summarize(&r, dt, window);
+            let mut s = summarize(&r, dt, window);
+            s.cpu_seconds = store.manifest(&b.relaxations[k]).map(|m| m.stage_cpu_seconds());
             t.push(relax_row(b, k + 1, strain, &s));
             summaries[bi].push(s);
         }
@@ -363,6 +370,7 @@ fn timings(graph: &Graph, store: &Store) -> Table {
         "wall_seconds",
         "cpu_seconds",
         "concurrent_stages",
+        "resumed_particle_steps",
         "host",
         "finished",
     ]);
@@ -376,6 +384,7 @@ fn timings(graph: &Graph, store: &Store) -> Table {
                 num(m.wall_seconds),
                 num(m.cpu_seconds),
                 m.concurrent_stages.to_string(),
+                m.resumed_particle_steps.to_string(),
                 text(&m.host),
                 m.finished,
             ]);

@@ -2,6 +2,7 @@
 //! `jobs` worker threads (rayon inside each stage), with leases against other processes
 //! on the same store, progress bars on a terminal and log lines otherwise.
 
+use super::cpu::Accountant;
 use super::exec::{self, Control};
 use super::graph::{Graph, Stage};
 use super::key::Key;
@@ -152,9 +153,10 @@ pub fn run(graph: &Graph, store: &Store, opts: &Options, stop: &AtomicBool) -> R
     sched.block_descendants(graph);
     let shared = (Mutex::new(sched), Condvar::new());
     let bars = Bars::new(opts.bars);
+    let cpu = Accountant::new();
     std::thread::scope(|scope| {
         for _ in 0..opts.jobs.max(1) {
-            scope.spawn(|| worker(graph, store, opts, stop, &shared, &bars));
+            scope.spawn(|| worker(graph, store, opts, stop, &shared, &bars, &cpu));
         }
     });
     let sched = shared.0.into_inner().expect("no worker panicked");
@@ -171,6 +173,7 @@ fn worker(
     stop: &AtomicBool,
     shared: &(Mutex<Sched>, Condvar),
     bars: &Bars,
+    cpu: &Accountant,
 ) {
     let (lock, wake) = shared;
     loop {
@@ -185,7 +188,7 @@ fn worker(
             Pick::Run(i) => i,
         };
         let stage = &graph.stages[i];
-        let outcome = attempt(stage, store, opts, stop, bars, || lock.lock().unwrap().running());
+        let outcome = attempt(stage, store, opts, stop, bars, cpu, || lock.lock().unwrap().running());
         let mut s = lock.lock().unwrap();
         match outcome {
             Outcome::Ran(particle_steps) => {
@@ -237,6 +240,7 @@ fn attempt(
     opts: &Options,
     stop: &AtomicBool,
     bars: &Bars,
+    cpu: &Accountant,
     running: impl Fn() -> usize,
 ) -> Outcome {
     if store.has(&stage.key) {
@@ -265,7 +269,8 @@ fn attempt(
     // Work already done by an earlier, interrupted attempt is not this run's work.
     let resumed = store.checkpoint_progress(&stage.key).unwrap_or(0);
     let started = sysinfo::now_rfc3339();
-    let (wall0, cpu0) = (Instant::now(), sysinfo::cpu_seconds());
+    let wall0 = Instant::now();
+    let slot = cpu.enter();
     let concurrent = running();
     let bar = bars.start(stage);
     let progress = |done: u64, total: u64| bar.set(done, total);
@@ -276,7 +281,7 @@ fn attempt(
     };
     let result = exec::run(stage, parent.as_ref(), store, &ctl);
     let wall = wall0.elapsed().as_secs_f64();
-    let cpu = sysinfo::cpu_seconds() - cpu0;
+    let cpu = cpu.leave(slot);
     let payload = match result {
         Ok(p) => p,
         Err(e @ (Error::Interrupted(_) | Error::Io { .. } | Error::Corrupt(_))) => {
@@ -294,7 +299,8 @@ fn attempt(
     };
     let steps = payload.steps();
     let work = steps.saturating_sub(resumed) * stage.n as u64;
-    let manifest = manifest_of(stage, steps * stage.n as u64, started, wall, cpu, concurrent);
+    let mut manifest = manifest_of(stage, steps * stage.n as u64, started, wall, cpu, concurrent);
+    manifest.resumed_particle_steps = resumed.min(steps) * stage.n as u64;
     match store.publish(manifest, &payload::encode(&payload)) {
         Ok(published) => {
             store.clear_checkpoints(&stage.key);
@@ -348,6 +354,7 @@ fn manifest_of(
         wall_seconds: wall,
         cpu_seconds: cpu,
         concurrent_stages: concurrent,
+        resumed_particle_steps: 0,
     }
 }
 

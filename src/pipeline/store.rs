@@ -49,10 +49,27 @@ pub struct Manifest {
     pub started: String,
     pub finished: String,
     pub wall_seconds: f64,
-    /// CPU seconds of the whole process over the stage (shared when stages ran at once).
+    /// CPU seconds of this attempt: the process's CPU time while the stage ran, split
+    /// equally among the stages running at the same time (see `pipeline::cpu`).
     pub cpu_seconds: f64,
-    /// Stages of this process running at the same time, this one included.
+    /// Stages of this process running at the same time, this one included (at its start).
     pub concurrent_stages: usize,
+    /// Particle-steps an earlier, interrupted attempt did (resumed from its checkpoint);
+    /// their CPU time is not in `cpu_seconds`.
+    #[serde(default)]
+    pub resumed_particle_steps: u64,
+}
+
+impl Manifest {
+    /// The CPU seconds of the whole stage: this attempt's, with the work of an earlier
+    /// attempt charged at this attempt's rate.
+    pub fn stage_cpu_seconds(&self) -> f64 {
+        let this = self.particle_steps.saturating_sub(self.resumed_particle_steps);
+        if this == 0 || self.resumed_particle_steps == 0 {
+            return self.cpu_seconds;
+        }
+        self.cpu_seconds * self.particle_steps as f64 / this as f64
+    }
 }
 
 /// How a publication went.

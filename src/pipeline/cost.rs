@@ -1,0 +1,90 @@
+//! What a point's tau costs: how the error of tau_a shrinks as its relaxations are added
+//! one by one, against the work spent so far — the point's share of the equilibrate and
+//! snapshot stages plus its first k relaxations (jammed ones included: they cost time
+//! too). Work is counted in particle-steps, which are reproducible, and in CPU seconds as
+//! measured when the stages ran, which are not (`cost.csv` holds both, like timings.csv).
+
+use super::points::Point;
+use crate::analysis::stats::{jackknife, mean};
+use crate::report::{Table, num, opt, text};
+
+/// The state of a point's estimate after its first `relaxations` relaxations.
+pub(super) struct Step {
+    pub(super) relaxations: usize,
+    pub(super) fitted: usize,
+    pub(super) particle_steps: f64,
+    /// None when a stage's CPU time is unknown.
+    pub(super) cpu_seconds: Option<f64>,
+    pub(super) tau_a: f64,
+    pub(super) tau_a_err: f64,
+}
+
+/// Fewest fitted relaxations for which the jackknife error of the mean is shown.
+const MIN_FITTED: usize = 3;
+
+/// The steps of one point, from the first with MIN_FITTED fitted relaxations on.
+pub(super) fn steps(p: &Point) -> Vec<Step> {
+    let mut work = p.shear_work;
+    let mut cpu = Some(p.shear_cpu);
+    let mut taus = Vec::new();
+    let mut out = Vec::new();
+    for (k, s) in p.relax.iter().enumerate() {
+        work += (s.steps * p.n as u64) as f64;
+        cpu = cpu.zip(s.cpu_seconds).map(|(a, b)| a + b);
+        if let (Some(t), false) = (s.tau1, s.jammed) {
+            taus.push(t);
+        }
+        if taus.len() < MIN_FITTED {
+            continue;
+        }
+        let e = jackknife(&taus, mean);
+        if let Some(err) = e.error {
+            out.push(Step {
+                relaxations: k + 1,
+                fitted: taus.len(),
+                particle_steps: work,
+                cpu_seconds: cpu,
+                tau_a: e.value,
+                tau_a_err: err,
+            });
+        }
+    }
+    out
+}
+
+const COLUMNS: [&str; 11] = [
+    "model",
+    "n",
+    "phi",
+    "gdot",
+    "relaxations",
+    "fitted",
+    "particle_steps",
+    "cpu_seconds",
+    "tau_a",
+    "tau_a_err",
+    "tau_a_rel_err",
+];
+
+/// cost.csv: every step of every point.
+pub(super) fn table(points: &[Point]) -> Table {
+    let mut t = Table::new(&COLUMNS);
+    for p in points {
+        for s in steps(p) {
+            t.push(vec![
+                text(p.model.name()),
+                p.n.to_string(),
+                p.phi.to_string(),
+                num(p.gdot),
+                s.relaxations.to_string(),
+                s.fitted.to_string(),
+                num(s.particle_steps),
+                opt(s.cpu_seconds),
+                num(s.tau_a),
+                num(s.tau_a_err),
+                num(s.tau_a_err / s.tau_a),
+            ]);
+        }
+    }
+    t
+}

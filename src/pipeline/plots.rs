@@ -53,7 +53,7 @@ fn groups<K: PartialEq + Copy>(points: &[Point], key: impl Fn(&Point) -> K) -> V
 
 /// A fit line from a summary.json entry with amplitude, x range and the exponent under
 /// `exponent_key` (negated when `negate`, for beta-style entries).
-fn fit_line(entry: &Value, exponent_key: &str, negate: bool, label: String) -> Option<FitLine> {
+fn fit_line(entry: &Value, exponent_key: &str, negate: bool, label: String, of_series: usize) -> Option<FitLine> {
     let exponent = entry[exponent_key].as_f64()?;
     let err = entry[format!("{exponent_key}_err")].as_f64().unwrap_or(f64::NAN);
     Some(FitLine {
@@ -62,6 +62,7 @@ fn fit_line(entry: &Value, exponent_key: &str, negate: bool, label: String) -> O
         exponent: if negate { -exponent } else { exponent },
         x_min: entry["x_min"].as_f64()?,
         x_max: entry["x_max"].as_f64()?,
+        of_series: Some(of_series),
     })
 }
 
@@ -92,7 +93,13 @@ fn tau_against_phi(points: &[Point], summary: &Value, phi_j: f64, which: &str) -
                 .find(|f| f["model"] == model.name() && f["n"] == n && f["gdot"].as_f64() == Some(gdot))
         });
         if let Some(entry) = entry {
-            fits.extend(fit_line(&entry[which], "beta", true, format!("{tag}: β")));
+            fits.extend(fit_line(
+                &entry[which],
+                "beta",
+                true,
+                format!("{tag}: β"),
+                series.len() - 1,
+            ));
         }
     }
     let symbol = if which == "tau" { "τ" } else { "τ_diss" };
@@ -167,6 +174,7 @@ fn tau1_against_dz1(points: &[Point], summary: &Value) -> Option<Figure> {
                 "beta_over_uz",
                 true,
                 format!("{}: β/u_z", model.name()),
+                series.len() - 1,
             ));
         }
     }
@@ -263,7 +271,13 @@ fn spreads(points: &[Point], summary: &Value) -> Option<Figure> {
                 points: pts,
                 line: false,
             });
-            fits.extend(fit_line(&entry[what], "exponent", false, format!("{symbol}: exponent")));
+            fits.extend(fit_line(
+                &entry[what],
+                "exponent",
+                false,
+                format!("{symbol} {model} φ={phi}: exponent"),
+                series.len() - 1,
+            ));
         }
     }
     Some(Figure {

@@ -28,6 +28,8 @@ pub struct FitLine {
     pub exponent: f64,
     pub x_min: f64,
     pub x_max: f64,
+    /// The series this line fits (index into `Figure::series`): drawn in its colour.
+    pub of_series: Option<usize>,
 }
 
 #[derive(Clone, Debug)]
@@ -116,6 +118,77 @@ fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     Some((lo - pad, hi + pad))
 }
 
+/// A fit line in plotted coordinates, within the data's y range (a steep line would
+/// otherwise stretch the axes far beyond the points).
+fn fit_points(f: &FitLine, fig: &Figure) -> Vec<(f64, f64)> {
+    let ys = fig
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter_map(|&(_, y, _)| axis(y, fig.log_y));
+    let Some((y0, y1)) = range(ys) else {
+        return Vec::new();
+    };
+    (0..=50)
+        .filter_map(|i| {
+            let x = f.x_min * (f.x_max / f.x_min).powf(i as f64 / 50.0);
+            Some((axis(x, fig.log_x)?, axis(f.amplitude * x.powf(f.exponent), fig.log_y)?))
+        })
+        .filter(|&(_, y)| y >= y0 && y <= y1)
+        .collect()
+}
+
+/// Plot area in pixels (the figure less margins, caption and label areas), for placing
+/// the legend.
+const PLOT_AREA: (f64, f64) = (690.0, 480.0);
+
+/// Where the legend goes: the corner where its box covers the fewest drawn points; when
+/// every corner covers some, the y range is raised so the legend sits above the data.
+/// Returns the corner and the (maybe raised) top of the y range.
+fn legend_place(
+    fig: &Figure,
+    drawn: &[(f64, f64)],
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> (SeriesLabelPosition, f64) {
+    let labels: Vec<&str> = fig
+        .series
+        .iter()
+        .map(|s| s.label.as_str())
+        .chain(fig.fits.iter().map(|f| f.label.as_str()))
+        .chain(fig.diagonal.then_some("y = x"))
+        .collect();
+    // The box's size as fractions of the plot area (14 px text, 7 px a character).
+    let widest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64;
+    let w = ((widest * 7.0 + 50.0) / PLOT_AREA.0).min(1.0);
+    let h = ((labels.len() as f64 * 20.0 + 20.0) / PLOT_AREA.1).min(0.9);
+    let unit: Vec<(f64, f64)> = drawn
+        .iter()
+        .map(|&(x, y)| ((x - x0) / (x1 - x0), (y - y0) / (y1 - y0)))
+        .collect();
+    let covered = |left: bool, top: bool| {
+        unit.iter()
+            .filter(|&&(u, v)| (if left { u <= w } else { u >= 1.0 - w }) && (if top { v >= 1.0 - h } else { v <= h }))
+            .count()
+    };
+    let corners = [
+        (SeriesLabelPosition::UpperLeft, true, true),
+        (SeriesLabelPosition::UpperRight, false, true),
+        (SeriesLabelPosition::LowerLeft, true, false),
+        (SeriesLabelPosition::LowerRight, false, false),
+    ];
+    let (best, left, top) = corners
+        .iter()
+        .min_by_key(|(_, l, t)| covered(*l, *t))
+        .cloned()
+        .expect("four corners");
+    if covered(left, top) == 0 {
+        return (best, y1);
+    }
+    // Raise the top so that the data fill the lower 1 - h of the plot.
+    (SeriesLabelPosition::UpperLeft, y0 + (y1 - y0) / (1.0 - h))
+}
+
 fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std::result::Result<(), String> {
     let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
     let pts: Vec<(f64, f64)> = fig
@@ -126,6 +199,9 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
         .collect();
     let (x0, x1) = range(pts.iter().map(|p| p.0)).ok_or("no finite point to draw")?;
     let (y0, y1) = range(pts.iter().map(|p| p.1)).ok_or("no finite point to draw")?;
+    let fit_lines: Vec<Vec<(f64, f64)>> = fig.fits.iter().map(|f| fit_points(f, fig)).collect();
+    let drawn: Vec<(f64, f64)> = pts.iter().chain(fit_lines.iter().flatten()).copied().collect();
+    let (corner, y1) = legend_place(fig, &drawn, (x0, x1), (y0, y1));
     root.fill(&WHITE).map_err(e)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(&fig.title, (FONT, 22))
@@ -183,15 +259,8 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
             )
             .map_err(e)?;
     }
-    for (k, f) in fig.fits.iter().enumerate() {
-        let color = Palette99::pick(k + 20).to_rgba();
-        let line: Vec<(f64, f64)> = (0..=50)
-            .filter_map(|i| {
-                let x = f.x_min * (f.x_max / f.x_min).powf(i as f64 / 50.0);
-                Some((axis(x, lx)?, axis(f.amplitude * x.powf(f.exponent), ly)?))
-            })
-            .filter(|&(_, y)| y >= y0 && y <= y1)
-            .collect();
+    for (k, (f, line)) in fig.fits.iter().zip(fit_lines).enumerate() {
+        let color = Palette99::pick(f.of_series.unwrap_or(k + 20)).to_rgba();
         chart
             .draw_series(LineSeries::new(line, color.stroke_width(2)))
             .map_err(e)?
@@ -211,7 +280,7 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
         .label_font((FONT, 14))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(corner)
         .draw()
         .map_err(e)?;
     root.present().map_err(e)
@@ -244,6 +313,7 @@ mod tests {
                 exponent: -1.0,
                 x_min: 0.01,
                 x_max: 0.05,
+                of_series: Some(0),
             }],
             diagonal: false,
         };

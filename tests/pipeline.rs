@@ -4,7 +4,6 @@
 
 mod common;
 
-use common::on_threads;
 use jampipe::pipeline::exec::{self, Control};
 use jampipe::pipeline::payload::{self, Payload};
 use jampipe::pipeline::runner::{self, Options, Summary};
@@ -32,12 +31,13 @@ fn run_in(text: &str, dir: &Path, threads: usize) -> Summary {
     let store = Store::open(dir).unwrap();
     let opts = Options {
         jobs: 2,
+        threads: Some(threads),
         checkpoint_every: Duration::ZERO,
         retry_failed: false,
         bars: false,
     };
     let stop = AtomicBool::new(false);
-    on_threads(threads, || runner::run(&g, &store, &opts, &stop)).unwrap()
+    runner::run(&g, &store, &opts, &stop).unwrap()
 }
 
 /// (key, payload digest) of every stage of the graph, from the store's manifests.

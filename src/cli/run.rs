@@ -1,6 +1,6 @@
 //! `jampipe run`: compute what a pipeline needs and is missing, then write its results.
 
-use super::{StoreArgs, with_threads};
+use super::StoreArgs;
 use crate::pipeline::runner::{self, Options, Summary};
 use crate::pipeline::{Graph, Pipeline, results, sysinfo};
 use crate::{Error, Result, input_err};
@@ -56,8 +56,12 @@ pub fn run(args: Args) -> Result<()> {
     let graph = Graph::expand(&pipeline);
     let store = args.store.open()?;
     let stop = sysinfo::stop_on_signals();
+    if args.threads == Some(0) {
+        return Err(input_err!("--threads 0: use at least 1 thread"));
+    }
     let opts = Options {
         jobs,
+        threads: args.threads,
         checkpoint_every: Duration::from_secs_f64(args.checkpoint_seconds),
         retry_failed: args.retry_failed,
         bars: std::io::stdout().is_terminal(),
@@ -68,7 +72,7 @@ pub fn run(args: Args) -> Result<()> {
         graph.stages.len(),
         store.root().display()
     );
-    let summary = with_threads(args.threads, || runner::run(&graph, &store, &opts, stop))??;
+    let summary = runner::run(&graph, &store, &opts, stop)?;
     let dir = args
         .results
         .unwrap_or_else(|| PathBuf::from("results").join(&pipeline.study.0));

@@ -1,6 +1,12 @@
 //! The local runner: runs the missing stages of a graph, independent branches on
-//! `jobs` worker threads (rayon inside each stage), with leases against other processes
-//! on the same store, progress bars on a terminal and log lines otherwise.
+//! `jobs` worker threads, with leases against other processes on the same store, progress
+//! bars on a terminal and log lines otherwise.
+//!
+//! Every stage runs *on* a thread of one pool of `threads` threads (installed there by its
+//! worker), not merely calling into it: a stage's parallel loops then split on the thread
+//! that runs it, and an idle pool thread steals from whichever stage has work. Calling the
+//! pool from outside instead hands every loop across threads and back, which at 1024
+//! particles cost half the throughput of two stages at once in system time.
 
 use super::cpu::Accountant;
 use super::exec::{self, Control};
@@ -18,8 +24,10 @@ use std::time::{Duration, Instant};
 
 /// How to run (nothing here changes a result).
 pub struct Options {
-    /// Stages run at once.
+    /// Stages run at once (at most `threads` do).
     pub jobs: usize,
+    /// Threads of the pool the stages run on (None: one per core). No result depends on it.
+    pub threads: Option<usize>,
     /// Wall time between mid-stage checkpoints.
     pub checkpoint_every: Duration,
     /// Run stages again that failed in an earlier run.
@@ -154,9 +162,17 @@ pub fn run(graph: &Graph, store: &Store, opts: &Options, stop: &AtomicBool) -> R
     let shared = (Mutex::new(sched), Condvar::new());
     let bars = Bars::new(opts.bars);
     let cpu = Accountant::new();
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = opts.threads {
+        pool = pool.num_threads(t.max(1));
+    }
+    let pool = pool
+        .build()
+        .map_err(|e| Error::Input(format!("cannot start {:?} threads: {e}", opts.threads)))?;
+    let pool = &pool;
     std::thread::scope(|scope| {
         for _ in 0..opts.jobs.max(1) {
-            scope.spawn(|| worker(graph, store, opts, stop, &shared, &bars, &cpu));
+            scope.spawn(|| worker(graph, store, opts, stop, &shared, &bars, &cpu, pool));
         }
     });
     let sched = shared.0.into_inner().expect("no worker panicked");
@@ -174,6 +190,7 @@ fn worker(
     shared: &(Mutex<Sched>, Condvar),
     bars: &Bars,
     cpu: &Accountant,
+    pool: &rayon::ThreadPool,
 ) {
     let (lock, wake) = shared;
     loop {
@@ -188,7 +205,7 @@ fn worker(
             Pick::Run(i) => i,
         };
         let stage = &graph.stages[i];
-        let outcome = attempt(stage, store, opts, stop, bars, cpu, || lock.lock().unwrap().running());
+        let outcome = pool.install(|| attempt(stage, store, opts, stop, bars, cpu, || lock.lock().unwrap().running()));
         let mut s = lock.lock().unwrap();
         match outcome {
             Outcome::Ran(particle_steps) => {

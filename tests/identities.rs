@@ -245,7 +245,7 @@ fn verlet_list_holds_every_contact_after_long_shear() {
     let mut checked = 0;
     for _ in 0..3000 {
         sim.step(false).unwrap();
-        if sim.steps() % 250 == 0 {
+        if sim.steps().is_multiple_of(250) {
             sim.observe().unwrap();
             let nl = sim.neighbor_list();
             for (i, j) in contact_pairs(sim.state()) {

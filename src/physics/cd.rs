@@ -87,7 +87,7 @@ struct DisSums {
 }
 
 impl DisSums {
-    fn add(self, o: DisSums) -> DisSums {
+    fn plus(self, o: DisSums) -> DisSums {
         DisSums {
             stress_xy: self.stress_xy + o.stress_xy,
             power: self.power + o.power,
@@ -484,7 +484,7 @@ impl Cd {
         let mut fastest: f64 = 0.0;
         let mut sums = (Sums::default(), DisSums::default());
         for ((el, dis), f) in parts {
-            sums = (sums.0.add(el), sums.1.add(dis));
+            sums = (sums.0.plus(el), sums.1.plus(dis));
             fastest = fastest.max(f);
         }
         (sums, fastest)
@@ -535,6 +535,6 @@ fn fold(parts: Vec<(Sums, DisSums)>) -> (Sums, DisSums) {
     parts
         .into_iter()
         .fold((Sums::default(), DisSums::default()), |(a, b), (c, d)| {
-            (a.add(c), b.add(d))
+            (a.plus(c), b.plus(d))
         })
 }

@@ -35,7 +35,7 @@ pub struct Observables {
 }
 
 /// Per-chunk sums over the full list (each pair counted twice). Combine the chunks' sums
-/// with [`Sums::add`] in chunk order, then [`Sums::observables`].
+/// with [`Sums::plus`] in chunk order, then [`Sums::observables`].
 #[derive(Clone, Copy, Default)]
 pub struct Sums {
     energy: f64,
@@ -44,7 +44,7 @@ pub struct Sums {
 }
 
 impl Sums {
-    pub fn add(self, o: Sums) -> Sums {
+    pub fn plus(self, o: Sums) -> Sums {
         Sums {
             energy: self.energy + o.energy,
             virial: self.virial + o.virial,
@@ -305,7 +305,7 @@ pub fn chunk_forces<const OBS: bool>(
         fx[k] = ax;
         fy[k] = ay;
         if OBS {
-            sums = sums.add(s);
+            sums = sums.plus(s);
         }
     };
     let mut k = 0;
@@ -344,7 +344,7 @@ pub fn forces_and_observables(
         .enumerate()
         .map(|(c, (fx, fy))| chunk_forces::<true>(c, g, p, nl, fx, fy))
         .collect();
-    partial.into_iter().fold(Sums::default(), Sums::add).observables(g.l)
+    partial.into_iter().fold(Sums::default(), Sums::plus).observables(g.l)
 }
 
 /// sum_i |f_i|^2, reduced in fixed chunks (the dissipated power of RD, times k_d).

@@ -341,8 +341,8 @@ mod tests {
                 "test must exercise the cell path"
             );
             let want = brute_force(&s, 0.3);
-            for i in 0..s.n() {
-                assert_eq!(nl.neighbors(i), &want[i][..], "gamma {gamma}, particle {i}");
+            for (i, w) in want.iter().enumerate() {
+                assert_eq!(nl.neighbors(i), &w[..], "gamma {gamma}, particle {i}");
             }
         }
     }
@@ -359,8 +359,8 @@ mod tests {
             let mut nl = NeighborList::new(0.3);
             nl.build(&s.geometry(), &s.x, &s.y, &s.radius, 0.0);
             let want = brute_force(&s, 0.3);
-            for i in 0..s.n() {
-                assert_eq!(nl.neighbors(i), &want[i][..], "gamma {gamma}, particle {i}");
+            for (i, w) in want.iter().enumerate() {
+                assert_eq!(nl.neighbors(i), &w[..], "gamma {gamma}, particle {i}");
             }
         }
     }

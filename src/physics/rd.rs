@@ -139,7 +139,7 @@ struct Predicted {
 impl Predicted {
     fn merge(self, o: Predicted) -> Predicted {
         Predicted {
-            sums: self.sums.add(o.sums),
+            sums: self.sums.plus(o.sums),
             force_sq: self.force_sq.merge(o.force_sq),
         }
     }

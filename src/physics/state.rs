@@ -41,7 +41,11 @@ pub fn box_side(n: usize, phi: f64) -> f64 {
 /// Radius of particle `id` of an N-particle bidisperse system: even ids small, odd large.
 /// A pure function of the id, so it is the same for every seed and every rerun.
 pub fn bidisperse_radius(id: usize) -> f64 {
-    if id % 2 == 0 { RADIUS_SMALL } else { RADIUS_LARGE }
+    if id.is_multiple_of(2) {
+        RADIUS_SMALL
+    } else {
+        RADIUS_LARGE
+    }
 }
 
 /// Uniform random number in [0, 1) from the top 53 bits; written out here so that the
@@ -52,7 +56,7 @@ pub fn uniform(rng: &mut Pcg64) -> f64 {
 
 /// Checks N and phi, the inputs of every generated state.
 pub fn validate_n_phi(n: usize, phi: f64) -> Result<()> {
-    if n < MIN_PARTICLES || n % 2 != 0 {
+    if n < MIN_PARTICLES || !n.is_multiple_of(2) {
         return Err(input_err!(
             "n = {n}: the number of particles must be even and at least {MIN_PARTICLES}"
         ));

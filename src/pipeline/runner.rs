@@ -169,10 +169,16 @@ pub fn run(graph: &Graph, store: &Store, opts: &Options, stop: &AtomicBool) -> R
     let pool = pool
         .build()
         .map_err(|e| Error::Input(format!("cannot start {:?} threads: {e}", opts.threads)))?;
-    let pool = &pool;
+    let run = Run {
+        store,
+        opts,
+        stop,
+        bars: &bars,
+        cpu: &cpu,
+    };
     std::thread::scope(|scope| {
         for _ in 0..opts.jobs.max(1) {
-            scope.spawn(|| worker(graph, store, opts, stop, &shared, &bars, &cpu, pool));
+            scope.spawn(|| worker(graph, &run, &shared, &pool));
         }
     });
     let sched = shared.0.into_inner().expect("no worker panicked");
@@ -182,16 +188,23 @@ pub fn run(graph: &Graph, store: &Store, opts: &Options, stop: &AtomicBool) -> R
     }
 }
 
-fn worker(
-    graph: &Graph,
-    store: &Store,
-    opts: &Options,
-    stop: &AtomicBool,
-    shared: &(Mutex<Sched>, Condvar),
-    bars: &Bars,
-    cpu: &Accountant,
-    pool: &rayon::ThreadPool,
-) {
+/// What every stage of one run shares.
+struct Run<'a> {
+    store: &'a Store,
+    opts: &'a Options,
+    stop: &'a AtomicBool,
+    bars: &'a Bars,
+    cpu: &'a Accountant,
+}
+
+fn worker(graph: &Graph, run: &Run, shared: &(Mutex<Sched>, Condvar), pool: &rayon::ThreadPool) {
+    let Run {
+        store,
+        opts,
+        stop,
+        bars,
+        cpu,
+    } = *run;
     let (lock, wake) = shared;
     loop {
         let pick = lock.lock().unwrap().pick(graph);

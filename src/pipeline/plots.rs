@@ -87,6 +87,7 @@ fn tau_against_phi(points: &[Point], summary: &Value, phi_j: f64, which: &str) -
             label: tag.clone(),
             points: pts,
             line: false,
+            ..Default::default()
         });
         let entry = summary["tau_against_phi_j_minus_phi"].as_array().and_then(|a| {
             a.iter()
@@ -118,7 +119,11 @@ fn tau_against_phi(points: &[Point], summary: &Value, phi_j: f64, which: &str) -
 
 fn tau_and_eta_p(points: &[Point]) -> Option<Figure> {
     let mut series = Vec::new();
-    for ((model, n, gdot), at) in groups(points, |p| (p.model, p.n, p.gdot.to_bits())) {
+    // One colour per system: tau as discs, A_p eta_p as open circles.
+    for (k, ((model, n, gdot), at)) in groups(points, |p| (p.model, p.n, p.gdot.to_bits()))
+        .into_iter()
+        .enumerate()
+    {
         let tag = format!("{} N={n} gdot={:e}", model.name(), f64::from_bits(gdot));
         series.push(Series {
             label: format!("τ, {tag}"),
@@ -126,7 +131,8 @@ fn tau_and_eta_p(points: &[Point]) -> Option<Figure> {
                 .iter()
                 .filter_map(|p| point(p.phi, relax_stats(&p.relax).tau_a))
                 .collect(),
-            line: false,
+            colour: Some(k),
+            ..Default::default()
         });
         series.push(Series {
             label: format!("{A_P} η_p, {tag}"),
@@ -137,7 +143,9 @@ fn tau_and_eta_p(points: &[Point]) -> Option<Figure> {
                     (p.phi, A_P * e.value, e.error.map(|x| A_P * x))
                 })
                 .collect(),
-            line: false,
+            colour: Some(k),
+            hollow: true,
+            ..Default::default()
         });
     }
     Some(Figure {
@@ -167,6 +175,7 @@ fn tau1_against_dz1(points: &[Point], summary: &Value) -> Option<Figure> {
             label: format!("{} relaxations", model.name()),
             points: pts,
             line: false,
+            ..Default::default()
         });
         if let Some(entry) = entry_for(summary, "tau1_against_dz1", model) {
             fits.extend(fit_line(
@@ -215,6 +224,7 @@ fn means(points: &[Point]) -> Option<Figure> {
             label: "points".into(),
             points: pts,
             line: false,
+            ..Default::default()
         }],
         fits: vec![],
         diagonal: true,
@@ -232,6 +242,7 @@ fn z1_against_start(points: &[Point]) -> Option<Figure> {
                 .filter_map(|s| Some((s.z1_start?, s.z1?, None)))
                 .collect(),
             line: false,
+            ..Default::default()
         })
         .collect();
     Some(Figure {
@@ -270,6 +281,7 @@ fn spreads(points: &[Point], summary: &Value) -> Option<Figure> {
                 label: format!("{symbol} {model} φ={phi}"),
                 points: pts,
                 line: false,
+                ..Default::default()
             });
             fits.extend(fit_line(
                 &entry[what],
@@ -314,6 +326,7 @@ fn error_against_work(points: &[Point], seconds: bool) -> Option<Figure> {
                 label: format!("{} N={} phi={} gdot={:e}", p.model.name(), p.n, p.phi, p.gdot),
                 points: pts,
                 line: true,
+                ..Default::default()
             })
         })
         .collect();

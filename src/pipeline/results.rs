@@ -145,8 +145,9 @@ fn relaxations(
             if shown.len() < CURVES_SHOWN {
                 shown.push(Series {
                     label: format!(
-                        "{} phi={} gdot={:e} seed={} snapshot {}",
+                        "{} N={} phi={} gdot={:e} seed={} snapshot {}",
                         b.model.name(),
+                        b.n,
                         b.phi,
                         b.gdot,
                         b.seed,
@@ -154,6 +155,7 @@ fn relaxations(
                     ),
                     points: r.curve.iter().map(|c| (c.step as f64 * dt, c.pressure, None)).collect(),
                     line: true,
+                    ..Default::default()
                 });
             }
             let strain = snap.state().map_or(f64::NAN, |s| s.gamma_total);

@@ -12,12 +12,17 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 /// One set of points: (x, y, error of y).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Series {
     pub label: String,
     pub points: Vec<(f64, f64, Option<f64>)>,
     /// Join the points with a line (a curve) instead of marking them.
     pub line: bool,
+    /// Palette index of the colour (default: the series' own index), so that two series
+    /// of one system (e.g. tau and A_p eta_p) can share a colour.
+    pub colour: Option<usize>,
+    /// Open circles instead of discs (the second of two series sharing a colour).
+    pub hollow: bool,
 }
 
 /// A fitted power law y = amplitude x^exponent drawn over [x_min, x_max].
@@ -223,13 +228,18 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
         .draw()
         .map_err(e)?;
     for (k, s) in fig.series.iter().enumerate() {
-        let color = Palette99::pick(k).to_rgba();
+        let color = Palette99::pick(s.colour.unwrap_or(k)).to_rgba();
+        let style = if s.hollow {
+            color.stroke_width(2)
+        } else {
+            color.filled()
+        };
         let xy: Vec<(f64, f64)> = s
             .points
             .iter()
             .filter_map(|&(x, y, _)| Some((axis(x, lx)?, axis(y, ly)?)))
             .collect();
-        let legend = move |(x, y): (i32, i32)| Circle::new((x + 10, y), 4, color.filled());
+        let legend = move |(x, y): (i32, i32)| Circle::new((x + 10, y), 4, style);
         if s.line {
             chart
                 .draw_series(LineSeries::new(xy, color.stroke_width(2)))
@@ -239,7 +249,7 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
             continue;
         }
         chart
-            .draw_series(xy.iter().map(|&p| Circle::new(p, 4, color.filled())))
+            .draw_series(xy.iter().map(|&p| Circle::new(p, 4, style)))
             .map_err(e)?
             .label(&s.label)
             .legend(legend);
@@ -260,7 +270,10 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
             .map_err(e)?;
     }
     for (k, (f, line)) in fig.fits.iter().zip(fit_lines).enumerate() {
-        let color = Palette99::pick(f.of_series.unwrap_or(k + 20)).to_rgba();
+        let of = f
+            .of_series
+            .map(|i| fig.series.get(i).and_then(|s| s.colour).unwrap_or(i));
+        let color = Palette99::pick(of.unwrap_or(k + 20)).to_rgba();
         chart
             .draw_series(LineSeries::new(line, color.stroke_width(2)))
             .map_err(e)?
@@ -306,6 +319,7 @@ mod tests {
                     .map(|k| (0.01 * k as f64, 10.0 / (0.01 * k as f64), Some(1.0)))
                     .collect(),
                 line: false,
+                ..Default::default()
             }],
             fits: vec![FitLine {
                 label: "beta = 1.00(2)".into(),

@@ -85,6 +85,33 @@ fn the_good_file_parses() {
     assert_eq!(p.snapshots(), 4);
 }
 
+/// Every pipeline shipped in pipelines/ reads and expands (a broken example is a bug).
+#[test]
+fn the_shipped_pipelines_parse() {
+    fn yaml_files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let path = e.unwrap().path();
+            if path.is_dir() {
+                yaml_files(&path, out);
+            } else if path.extension().is_some_and(|x| x == "yaml") {
+                out.push(path);
+            }
+        }
+    }
+    let mut files = Vec::new();
+    yaml_files(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines"),
+        &mut files,
+    );
+    files.sort();
+    assert!(files.len() >= 8, "{files:?}");
+    for f in &files {
+        let p = Pipeline::read(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        let g = jampipe::pipeline::graph::Graph::expand(&p);
+        assert!(!g.stages.is_empty(), "{}", f.display());
+    }
+}
+
 #[test]
 fn bad_files_get_clear_messages() {
     let mut out = String::new();

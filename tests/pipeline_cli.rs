@@ -152,6 +152,22 @@ fn killed_runs_resume_to_the_same_bits() {
         let read = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/{file}"))).unwrap();
         assert_eq!(read("killed"), read("reference"), "{file}");
     }
+    // The stages that resumed from a checkpoint say how much an earlier attempt did (its
+    // CPU seconds are not in theirs); a kill lands mid-stage unless within the first
+    // 100-step segment (a few ms) of one.
+    let timings = std::fs::read_to_string(dir.path().join("killed-results/timings.csv")).unwrap();
+    let mut lines = timings.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (total, resumed) = (col("particle_steps"), col("resumed_particle_steps"));
+    let mut resumed_stages = 0;
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        let (t, r): (u64, u64) = (cells[total].parse().unwrap(), cells[resumed].parse().unwrap());
+        assert!(r <= t, "{line}");
+        resumed_stages += usize::from(r > 0);
+    }
+    assert!(resumed_stages >= 1, "some stage resumed from a checkpoint:\n{timings}");
 }
 
 #[test]

@@ -11,7 +11,7 @@ use super::graph::{Graph, Kind};
 use super::key::Key;
 use super::relax::Summary;
 use super::results::ShearMeans;
-use super::store::Store;
+use super::store::{Manifest, Store};
 use crate::analysis::blocking::MeanError;
 use crate::analysis::powerlaw::{PowerLaw, fit_power_law};
 use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, relative_spread, spread};
@@ -145,12 +145,13 @@ fn collect(graph: &Graph, store: &Store, means: &[Option<ShearMeans>], relax: &[
                 let b = &graph.branches[i];
                 for key in b.preparation.iter().chain(&b.snapshots).chain(&b.relaxations) {
                     let share = shares[key] as f64;
-                    let work = stage_work(graph, store, key) / share;
+                    let manifest = store.manifest(key);
+                    let work = stage_work(graph, manifest.as_ref(), key) / share;
                     match graph.get(key).map(|s| s.kind) {
                         Some(Kind::Relax) => relax_work += work,
                         _ => {
                             shear_work += work;
-                            shear_cpu += store.manifest(key).map_or(0.0, |m| m.stage_cpu_seconds()) / share;
+                            shear_cpu += manifest.map_or(0.0, |m| m.stage_cpu_seconds()) / share;
                         }
                     }
                 }
@@ -213,8 +214,8 @@ fn stage_shares(graph: &Graph) -> HashMap<Key, usize> {
 }
 
 /// A stage's work: as recorded when it was computed, else as planned.
-fn stage_work(graph: &Graph, store: &Store, key: &Key) -> f64 {
-    match store.manifest(key) {
+fn stage_work(graph: &Graph, manifest: Option<&Manifest>, key: &Key) -> f64 {
+    match manifest {
         Some(m) => m.particle_steps as f64,
         None => graph.get(key).map_or(0.0, |s| s.particle_steps() as f64),
     }

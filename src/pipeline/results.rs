@@ -17,7 +17,7 @@ use super::graph::{Branch, Graph, Work};
 use super::payload::{self, Payload, Sample};
 use super::points;
 use super::relax::{Relaxation, Summary, summarize};
-use super::store::Store;
+use super::store::{Manifest, Store};
 use crate::Result;
 use crate::analysis::blocking::{MeanError, blocked_mean};
 use crate::analysis::fit::FitWindow;
@@ -121,7 +121,7 @@ fn relaxations(
     for (bi, b) in graph.branches.iter().enumerate() {
         let mut complete = true;
         for (k, (snap, relax)) in b.snapshots.iter().zip(&b.relaxations).enumerate() {
-            let (Some(snap), Some(relax)) = (load(store, snap)?, load(store, relax)?) else {
+            let (Some(snap), Some((manifest, relax))) = (load(store, snap)?, load_with_manifest(store, relax)?) else {
                 complete = false;
                 continue;
             };
@@ -160,7 +160,7 @@ fn relaxations(
             }
             let strain = snap.state().map_or(f64::NAN, |s| s.gamma_total);
             let mut s = summarize(&r, dt, window);
-            s.cpu_seconds = store.manifest(&b.relaxations[k]).map(|m| m.stage_cpu_seconds());
+            s.cpu_seconds = Some(manifest.stage_cpu_seconds());
             t.push(relax_row(b, k + 1, strain, &s));
             summaries[bi].push(s);
         }
@@ -184,8 +184,12 @@ fn relaxations(
 const CURVES_SHOWN: usize = 4;
 
 fn load(store: &Store, key: &super::key::Key) -> Result<Option<Payload>> {
+    Ok(load_with_manifest(store, key)?.map(|(_, p)| p))
+}
+
+fn load_with_manifest(store: &Store, key: &super::key::Key) -> Result<Option<(Manifest, Payload)>> {
     match store.load(key) {
-        Some((_, bytes)) => Ok(Some(payload::decode::<Payload>(&bytes)?)),
+        Some((m, bytes)) => Ok(Some((m, payload::decode::<Payload>(&bytes)?))),
         None => Ok(None),
     }
 }

@@ -303,6 +303,38 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
 mod tests {
     use super::*;
 
+    fn scatter(points: Vec<(f64, f64)>) -> Figure {
+        Figure {
+            name: "t".into(),
+            title: String::new(),
+            x_label: String::new(),
+            y_label: String::new(),
+            log_x: false,
+            log_y: false,
+            series: vec![Series {
+                label: "data".into(),
+                points: points.iter().map(|&(x, y)| (x, y, None)).collect(),
+                ..Default::default()
+            }],
+            fits: vec![],
+            diagonal: false,
+        }
+    }
+
+    #[test]
+    fn the_legend_avoids_the_data() {
+        // A falling line leaves the upper right and the lower left empty.
+        let line: Vec<(f64, f64)> = (0..=20).map(|i| (i as f64, 20.0 - i as f64)).collect();
+        let fig = scatter(line.clone());
+        let (corner, top) = legend_place(&fig, &line, (0.0, 20.0), (0.0, 20.0));
+        assert!(matches!(corner, SeriesLabelPosition::UpperRight), "{corner:?}");
+        assert_eq!(top, 20.0);
+        // Data in every corner: the y range is raised above them.
+        let corners = vec![(0.0, 0.0), (0.0, 20.0), (20.0, 0.0), (20.0, 20.0)];
+        let (_, top) = legend_place(&scatter(corners.clone()), &corners, (0.0, 20.0), (0.0, 20.0));
+        assert!(top > 20.0, "{top}");
+    }
+
     #[test]
     fn draws_a_log_log_figure_with_fit_and_error_bars() {
         let dir = tempfile::tempdir().unwrap();

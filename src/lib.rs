@@ -10,11 +10,14 @@
 
 pub mod analysis;
 pub mod cli;
+pub mod engine;
 pub mod error;
 pub mod io;
 pub mod numeric;
 pub mod physics;
-pub mod pipeline;
+pub mod protocol;
 pub mod report;
+pub mod results;
+pub mod study;
 
 pub use error::{Error, Result};

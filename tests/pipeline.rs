@@ -4,10 +4,12 @@
 
 mod common;
 
-use jampipe::pipeline::exec::{self, Control};
-use jampipe::pipeline::payload::{self, Payload};
-use jampipe::pipeline::runner::{self, Options, Summary};
-use jampipe::pipeline::{Graph, Kind, Pipeline, Store, results};
+use jampipe::engine::Store;
+use jampipe::engine::runner::{self, Options, Summary};
+use jampipe::results;
+use jampipe::study::exec::{self, Control};
+use jampipe::study::payload::{self, Payload};
+use jampipe::study::{Graph, Kind, Pipeline};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -269,8 +271,8 @@ fn an_unstable_time_step_fails_its_stages_with_a_clear_message() {
 fn two_publishers_of_one_key_must_agree() {
     let dir = tempfile::tempdir().unwrap();
     let store = Store::open(dir.path()).unwrap();
-    let key = jampipe::pipeline::Key::digest(b"some stage");
-    let manifest = jampipe::pipeline::store::Manifest {
+    let key = jampipe::engine::Key::digest(b"some stage");
+    let manifest = jampipe::engine::store::Manifest {
         key: key.hex(),
         kind: "init".into(),
         version: 1,
@@ -292,7 +294,7 @@ fn two_publishers_of_one_key_must_agree() {
         concurrent_stages: 1,
         resumed_particle_steps: 0,
     };
-    use jampipe::pipeline::store::Published;
+    use jampipe::engine::store::Published;
     assert_eq!(store.publish(manifest.clone(), b"payload").unwrap(), Published::New);
     assert_eq!(
         store.publish(manifest.clone(), b"payload").unwrap(),
@@ -371,9 +373,9 @@ fn cost_is_accounted_once(out: &Path, process_cpu: f64) {
 #[test]
 fn the_analysis_of_a_small_study_is_pinned() {
     let dir = tempfile::tempdir().unwrap();
-    let cpu0 = jampipe::pipeline::sysinfo::cpu_seconds();
+    let cpu0 = jampipe::engine::sysinfo::cpu_seconds();
     run_in(ANALYZED, dir.path(), 2);
-    let cpu = jampipe::pipeline::sysinfo::cpu_seconds() - cpu0;
+    let cpu = jampipe::engine::sysinfo::cpu_seconds() - cpu0;
     let out = dir.path().join("results");
     results::write(&graph(ANALYZED), &Store::open(dir.path()).unwrap(), &out).unwrap();
     cost_is_accounted_once(&out, cpu);

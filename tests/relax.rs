@@ -6,7 +6,7 @@ mod common;
 use common::sheared_state;
 use jampipe::analysis::fit::FitWindow;
 use jampipe::physics::State;
-use jampipe::pipeline::relax::{self, Ending, RelaxSettings, Summary};
+use jampipe::protocol::relax::{self, Ending, RelaxSettings, Summary};
 use std::sync::atomic::AtomicBool;
 
 fn settings() -> RelaxSettings {
@@ -153,8 +153,8 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
             relax::Next::Done(_) => panic!("the relaxation must outlast two segments"),
         }
     }
-    let bytes = jampipe::pipeline::payload::encode(&at);
-    let mut at: relax::Progress = jampipe::pipeline::payload::decode(&bytes).unwrap();
+    let bytes = jampipe::study::payload::encode(&at);
+    let mut at: relax::Progress = jampipe::study::payload::decode(&bytes).unwrap();
     let resumed = loop {
         match relax::advance(at, 10_000, &s, &stop).unwrap() {
             relax::Next::Continue(next) => at = *next,

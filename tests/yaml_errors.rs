@@ -1,7 +1,7 @@
 //! Every kind of bad pipeline file gets one clear message: file, line, field path, the
 //! allowed values, and a suggestion for a misspelt name. Pinned with insta.
 
-use jampipe::pipeline::Pipeline;
+use jampipe::study::Pipeline;
 
 const GOOD: &str = "study: s
 model: rd
@@ -107,7 +107,7 @@ fn the_shipped_pipelines_parse() {
     assert!(files.len() >= 8, "{files:?}");
     for f in &files {
         let p = Pipeline::read(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
-        let g = jampipe::pipeline::graph::Graph::expand(&p);
+        let g = jampipe::study::graph::Graph::expand(&p);
         assert!(!g.stages.is_empty(), "{}", f.display());
     }
 }

@@ -1,7 +1,8 @@
 //! `jampipe gc`: remove what no kept pipeline reaches.
 
 use super::StoreArgs;
-use crate::pipeline::{Graph, Key, Pipeline};
+use crate::engine::Key;
+use crate::study::{Graph, Pipeline};
 use crate::{Result, input_err};
 use std::collections::HashSet;
 use std::path::PathBuf;

@@ -44,8 +44,8 @@ pub struct StoreArgs {
 }
 
 impl StoreArgs {
-    fn open(&self) -> crate::Result<crate::pipeline::Store> {
-        crate::pipeline::Store::open(&self.path)
+    fn open(&self) -> crate::Result<crate::engine::Store> {
+        crate::engine::Store::open(&self.path)
     }
 }
 

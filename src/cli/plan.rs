@@ -2,8 +2,9 @@
 
 use super::StoreArgs;
 use crate::Result;
-use crate::pipeline::graph::RELAX_STEPS_GUESS;
-use crate::pipeline::{Graph, Pipeline, Stage, StageStatus, Store};
+use crate::engine::{StageStatus, Store};
+use crate::study::graph::RELAX_STEPS_GUESS;
+use crate::study::{Graph, Pipeline, Stage};
 use std::path::PathBuf;
 
 /// Throughput assumed for the time estimate: one core of this project's benchmark machine.
@@ -26,7 +27,11 @@ pub fn run(args: Args) -> Result<()> {
     let pipeline = Pipeline::read(&args.pipeline)?;
     let graph = Graph::expand(&pipeline);
     let store = args.store.open()?;
-    let rows: Vec<(StageStatus, &Stage)> = graph.stages.iter().map(|s| (StageStatus::of(s, &store), s)).collect();
+    let rows: Vec<(StageStatus, &Stage)> = graph
+        .stages
+        .iter()
+        .map(|s| (StageStatus::of(&s.key, &store), s))
+        .collect();
     if args.json {
         let out: Vec<serde_json::Value> = rows.iter().map(|(st, s)| stage_json(st, s)).collect();
         println!("{}", serde_json::to_string_pretty(&out).expect("json"));

@@ -1,8 +1,10 @@
 //! `jampipe run`: compute what a pipeline needs and is missing, then write its results.
 
 use super::StoreArgs;
-use crate::pipeline::runner::{self, Options, Summary};
-use crate::pipeline::{Graph, Pipeline, results, sysinfo};
+use crate::engine::runner::{self, Options, Summary};
+use crate::engine::sysinfo;
+use crate::results;
+use crate::study::{Graph, Pipeline};
 use crate::{Error, Result, input_err};
 use std::io::IsTerminal;
 use std::path::PathBuf;

@@ -1,7 +1,7 @@
 //! `jampipe show KEY`: one stored stage's manifest, the chain of its parents and its children.
 
 use super::StoreArgs;
-use crate::pipeline::Key;
+use crate::engine::Key;
 use crate::{Result, input_err};
 
 /// Show a stored stage: its manifest, its parents up to the root and its children.

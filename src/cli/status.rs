@@ -2,7 +2,8 @@
 
 use super::StoreArgs;
 use crate::Result;
-use crate::pipeline::{Graph, Kind, Pipeline, StageStatus};
+use crate::engine::StageStatus;
+use crate::study::{Graph, Kind, Pipeline};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -34,7 +35,9 @@ pub fn run(args: Args) -> Result<()> {
             .iter_mut()
             .find(|(k, _)| *k == s.kind.name())
             .expect("every kind");
-        *row.1.get_mut(StageStatus::of(s, &store).name()).expect("every status") += 1;
+        *row.1
+            .get_mut(StageStatus::of(&s.key, &store).name())
+            .expect("every status") += 1;
     }
     let bytes = store.total_bytes();
     if args.json {

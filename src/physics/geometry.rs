@@ -50,10 +50,10 @@ impl LeesEdwards {
 
     /// The same point as (x, y) with y in [0, L) and x in [0, L): a lattice translation.
     pub fn wrap(&self, x: f64, y: f64) -> (f64, f64) {
-        let rows = super::neighbor::floor_i64(y * self.inv_l) as f64;
+        let rows = floor_i64(y * self.inv_l) as f64;
         let y = into_box(y - rows * self.l, self.l);
         let x = x - rows * self.row_shift;
-        let x = into_box(x - super::neighbor::floor_i64(x * self.inv_l) as f64 * self.l, self.l);
+        let x = into_box(x - floor_i64(x * self.inv_l) as f64 * self.l, self.l);
         (x, y)
     }
 
@@ -68,6 +68,14 @@ impl LeesEdwards {
 /// Guard against v == L after a floor-based wrap of a value just below 0 (rounding).
 fn into_box(v: f64, l: f64) -> f64 {
     if v >= l || v < 0.0 { 0.0 } else { v }
+}
+
+/// floor(v) as an integer without a libm call (x86_64's baseline has no rounding
+/// instruction); exact for |v| < 2^62.
+#[inline(always)]
+pub fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    t - ((t as f64) > v) as i64
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@
 //! accumulated since the build. No unlisted pair can come into contact while
 //! 2 max|u| + |dgamma| (d_max + skin) < skin.
 
-use super::geometry::LeesEdwards;
+use super::geometry::{LeesEdwards, floor_i64};
 use rayon::prelude::*;
 
 /// Candidates tested per vectorized block of a build's scan.
@@ -40,14 +40,6 @@ pub struct NeighborList {
 struct Cells {
     nc: usize,
     inv_w: f64,
-}
-
-/// floor(v) as an integer without a libm call (x86_64's baseline has no rounding
-/// instruction); exact for |v| < 2^62.
-#[inline(always)]
-pub fn floor_i64(v: f64) -> i64 {
-    let t = v as i64;
-    t - ((t as f64) > v) as i64
 }
 
 impl Cells {

@@ -1,27 +1,15 @@
-//! The pipeline: the YAML schema and its checks, expansion into a graph of stages with
-//! content-addressed keys, the store (zstd objects, checkpoints, leases), the local runner,
-//! and the study's result files.
+//! The stage engine: content-addressed stages (keys over canonical parameter encodings),
+//! the store of their payloads and checkpoints, leases between processes, CPU accounting,
+//! and the local runner.
 
-mod cost;
-mod cpu;
-pub mod exec;
-pub mod graph;
+pub mod cpu;
 pub mod key;
 pub mod lease;
-pub mod payload;
-pub mod plots;
-pub mod points;
-pub mod relax;
-pub mod results;
 pub mod runner;
-pub mod spec;
 pub mod store;
 pub mod sysinfo;
-pub mod yaml;
 
-pub use graph::{Graph, Kind, Stage};
 pub use key::Key;
-pub use spec::Pipeline;
 pub use store::Store;
 
 /// Where a stage stands in a store.
@@ -41,15 +29,15 @@ pub enum StageStatus {
 }
 
 impl StageStatus {
-    /// The status of `stage` from the store's records, without reading payloads.
-    pub fn of(stage: &Stage, store: &Store) -> StageStatus {
-        if let Some(m) = store.manifest(&stage.key) {
+    /// The status of the stage `key` from the store's records, without reading payloads.
+    pub fn of(key: &Key, store: &Store) -> StageStatus {
+        if let Some(m) = store.manifest(key) {
             return StageStatus::Done { digest: m.digest };
         }
-        if let Some(why) = store.failure(&stage.key) {
+        if let Some(why) = store.failure(key) {
             return StageStatus::Failed(why);
         }
-        match store.checkpoint_progress(&stage.key) {
+        match store.checkpoint_progress(key) {
             Some(done_steps) => StageStatus::Partial { done_steps },
             None => StageStatus::Pending,
         }

@@ -4,11 +4,11 @@
 
 use super::graph::{Stage, Work};
 use super::payload::{self, Checkpoint, Payload, Sample, StateData};
-use super::relax::{self, Next, RelaxSettings};
-use super::store::Store;
+use crate::engine::store::Store;
 use crate::physics::State;
 use crate::physics::contacts::contact_stats;
 use crate::physics::dynamics::{Dynamics, Settings};
+use crate::protocol::relax::{self, Next, RelaxSettings};
 use crate::{Error, Result};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};

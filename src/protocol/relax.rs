@@ -3,16 +3,16 @@
 //! log-spaced time grid; contacts counted at both ends; the slowest rate of the final
 //! contact network as a cross-check of the fitted tau_1.
 //!
-//! The loop advances in segments from a canonical state (see [`super::exec`]), so a
+//! The loop advances in segments from a canonical state (see `study::exec`), so a
 //! [`Progress`] is also the checkpoint and resuming changes no bit.
 
-use super::payload::StateData;
 use crate::analysis::fit::{FitWindow, NoFit, fit_decay};
 use crate::analysis::spectrum::{Contact, lambda_min, slowest_by_component};
 use crate::physics::Model;
 use crate::physics::State;
 use crate::physics::contacts::{ContactGeometry, contact_geometry, contact_stats};
 use crate::physics::dynamics::{Dynamics, Settings};
+use crate::study::payload::StateData;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -395,7 +395,7 @@ fn max_force(n: usize, contacts: &[ContactGeometry]) -> f64 {
 pub fn run_to_end(state: &State, s: &RelaxSettings, stop: &AtomicBool, progress: impl Fn(u64)) -> Result<Relaxation> {
     let mut at = start(state, s);
     loop {
-        match advance(at, crate::pipeline::spec::DEFAULT_SEGMENT_STEPS, s, stop)? {
+        match advance(at, crate::study::spec::DEFAULT_SEGMENT_STEPS, s, stop)? {
             Next::Done(r) => return Ok(*r),
             Next::Continue(next) => {
                 progress(next.done_steps);

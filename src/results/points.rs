@@ -7,17 +7,17 @@
 //! (an overestimate for positively correlated quantities such as E and sigma);
 //! relaxation statistics use the jackknife over the relaxations of the point.
 
-use super::graph::{Graph, Kind};
-use super::key::Key;
-use super::relax::Summary;
-use super::results::ShearMeans;
-use super::store::{Manifest, Store};
+use super::ShearMeans;
 use crate::analysis::blocking::MeanError;
 use crate::analysis::powerlaw::{PowerLaw, fit_power_law};
 use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, relative_spread, spread};
+use crate::engine::key::Key;
+use crate::engine::store::{Manifest, Store};
 use crate::physics::Model;
 use crate::physics::state::box_side;
+use crate::protocol::relax::Summary;
 use crate::report::{Table, num, opt, text};
+use crate::study::graph::{Graph, Kind};
 use serde_json::{Value, json};
 use std::collections::HashMap;
 

@@ -5,11 +5,11 @@
 //! for one snapshot interval. Its key depends on k and on what came before it, never on
 //! how many snapshots follow, so lengthening the shear reuses every existing snapshot.
 
-use super::key::{Key, KeyInput, Param};
-use super::relax::RelaxSettings;
 use super::spec::{Analysis, DEFAULT_SEGMENT_STEPS, Model, Pipeline, Relax};
 use crate::analysis::fit::FitWindow;
+use crate::engine::key::{Key, KeyInput, Param};
 use crate::physics::rd::DEFAULT_SKIN;
+use crate::protocol::relax::RelaxSettings;
 use std::collections::HashMap;
 
 /// The kinds of stage, each with its own version: bump it when what the stage computes

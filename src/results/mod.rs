@@ -13,15 +13,19 @@
 //! `error_against_cpu_time`) is a pure function of the stored payloads, so two runs with
 //! the same seeds write byte-identical files.
 
-use super::graph::{Branch, Graph, Work};
-use super::payload::{self, Payload, Sample};
-use super::points;
-use super::relax::{Relaxation, Summary, summarize};
-use super::store::{Manifest, Store};
+mod cost;
+mod plots;
+pub mod points;
+
+use crate::study::graph::{Branch, Graph, Work};
+use crate::study::payload::{self, Payload, Sample};
+
 use crate::Result;
 use crate::analysis::blocking::{MeanError, blocked_mean};
 use crate::analysis::fit::FitWindow;
+use crate::engine::store::{Manifest, Store};
 use crate::error::io_err;
+use crate::protocol::relax::{Relaxation, Summary, summarize};
 use crate::report::figures::{Figure, Series, draw};
 use crate::report::{Table, num, opt, text};
 use std::path::{Path, PathBuf};
@@ -183,11 +187,11 @@ fn relaxations(
 /// Relaxations drawn in the figure of p(t).
 const CURVES_SHOWN: usize = 4;
 
-fn load(store: &Store, key: &super::key::Key) -> Result<Option<Payload>> {
+fn load(store: &Store, key: &crate::engine::key::Key) -> Result<Option<Payload>> {
     Ok(load_with_manifest(store, key)?.map(|(_, p)| p))
 }
 
-fn load_with_manifest(store: &Store, key: &super::key::Key) -> Result<Option<(Manifest, Payload)>> {
+fn load_with_manifest(store: &Store, key: &crate::engine::key::Key) -> Result<Option<(Manifest, Payload)>> {
     match store.load(key) {
         Some((m, bytes)) => Ok(Some((m, payload::decode::<Payload>(&bytes)?))),
         None => Ok(None),
@@ -323,7 +327,7 @@ fn shear_means(graph: &Graph, b: &Branch, samples: &[Sample]) -> ShearMeans {
 fn shear_row(graph: &Graph, b: &Branch, m: &ShearMeans) -> Vec<String> {
     let n = b.n as f64;
     let (e, p, sigma, z) = (m.energy, m.pressure, m.shear_stress, m.z);
-    let work = |keys: &[super::key::Key]| -> u64 {
+    let work = |keys: &[crate::engine::key::Key]| -> u64 {
         keys.iter()
             .filter_map(|k| graph.get(k))
             .map(|s| s.particle_steps())

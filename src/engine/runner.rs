@@ -9,13 +9,13 @@
 //! particles cost half the throughput of two stages at once in system time.
 
 use super::cpu::Accountant;
-use super::exec::{self, Control};
-use super::graph::{Graph, Stage};
 use super::key::Key;
 use super::lease::{self, Claim};
-use super::payload::{self, Payload};
 use super::store::{Manifest, Published, Store};
 use super::sysinfo;
+use crate::study::exec::{self, Control};
+use crate::study::graph::{Graph, Stage};
+use crate::study::payload::{self, Payload};
 use crate::{Error, Result};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -50,7 +50,7 @@ pub struct Manifest {
     pub finished: String,
     pub wall_seconds: f64,
     /// CPU seconds of this attempt: the process's CPU time while the stage ran, split
-    /// equally among the stages running at the same time (see `pipeline::cpu`).
+    /// equally among the stages running at the same time (see `engine::cpu`).
     pub cpu_seconds: f64,
     /// Stages of this process running at the same time, this one included (at its start).
     pub concurrent_stages: usize,

@@ -1,8 +1,8 @@
 //! What stored objects and checkpoints hold, and their byte encoding (postcard: fixed
 //! little-endian floats, so equal values give equal bytes).
 
-use super::relax::Relaxation;
 use crate::physics::State;
+use crate::protocol::relax::Relaxation;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 

@@ -4,11 +4,11 @@
 //! lacks is not drawn; summary.json lists the figures that were.
 
 use super::cost;
-use super::graph::Graph;
 use super::points::{Point, relax_stats};
 use crate::analysis::stats::Estimate;
 use crate::physics::Model;
 use crate::report::figures::{Figure, FitLine, Series};
+use crate::study::graph::Graph;
 use serde_json::Value;
 
 /// The paper's A_p: tau -> A_p eta_p as gdot -> 0.

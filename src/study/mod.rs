@@ -1,0 +1,11 @@
+//! The jamming study: the pipeline file's schema and checks, its expansion into a graph of
+//! stages, what each stage stores, and how each stage kind is computed.
+
+pub mod exec;
+pub mod graph;
+pub mod payload;
+pub mod spec;
+pub mod yaml;
+
+pub use graph::{Graph, Kind, Stage};
+pub use spec::Pipeline;

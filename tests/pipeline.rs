@@ -5,9 +5,9 @@
 mod common;
 
 use jampipe::engine::Store;
+use jampipe::engine::exec::{self, Control};
 use jampipe::engine::runner::{self, Options, Summary};
 use jampipe::results;
-use jampipe::study::exec::{self, Control};
 use jampipe::study::payload::{self, Payload};
 use jampipe::study::{Graph, Kind, Pipeline};
 use std::path::Path;
@@ -39,7 +39,7 @@ fn run_in(text: &str, dir: &Path, threads: usize) -> Summary {
         bars: false,
     };
     let stop = AtomicBool::new(false);
-    runner::run(&g, &store, &opts, &stop).unwrap()
+    runner::run(&g.stages, &store, &opts, &stop).unwrap()
 }
 
 /// (key, payload digest) of every stage of the graph, from the store's manifests.
@@ -156,15 +156,16 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
     let stage = g.get(&g.branches[0].preparation[1]).unwrap();
     assert_eq!(stage.steps(), 250);
     let parent = Payload::Init {
-        state: payload::StateData::of(
+        state: jampipe::protocol::canonical::StateData::of(
             &jampipe::physics::State::random(64, 0.82, g.branches[0].preparation[0].seed()).unwrap(),
         ),
     };
+    let parents = [payload::encode(&parent)];
     let (whole, parts) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let never = AtomicBool::new(false);
     let uninterrupted = exec::run(
         stage,
-        Some(&parent),
+        &parents,
         &Store::open(whole.path()).unwrap(),
         &Control {
             checkpoint_every: Duration::from_secs(3600),
@@ -187,13 +188,13 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
             stop: &stop,
             progress: &progress,
         };
-        let err = exec::run(stage, Some(&parent), &store, &ctl).unwrap_err();
+        let err = exec::run(stage, &parents, &store, &ctl).unwrap_err();
         assert!(matches!(err, jampipe::Error::Interrupted(_)), "{err}");
         assert_eq!(store.checkpoint_progress(&stage.key), Some(stop_after));
     }
     let resumed = exec::run(
         stage,
-        Some(&parent),
+        &parents,
         &store,
         &Control {
             checkpoint_every: Duration::from_secs(3600),
@@ -202,7 +203,7 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
         },
     )
     .unwrap();
-    assert_eq!(payload::encode(&resumed), payload::encode(&uninterrupted));
+    assert_eq!(resumed.payload, uninterrupted.payload);
 }
 
 #[test]
@@ -280,6 +281,7 @@ fn two_publishers_of_one_key_must_agree() {
         encoding: String::new(),
         params: Default::default(),
         parent: None,
+        parents: Vec::new(),
         digest: String::new(),
         payload_bytes: 0,
         stored_bytes: 0,

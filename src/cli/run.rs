@@ -74,7 +74,7 @@ pub fn run(args: Args) -> Result<()> {
         graph.stages.len(),
         store.root().display()
     );
-    let summary = runner::run(&graph, &store, &opts, stop)?;
+    let summary = runner::run(&graph.stages, &store, &opts, stop)?;
     let dir = args
         .results
         .unwrap_or_else(|| PathBuf::from("results").join(&pipeline.study.0));

@@ -98,18 +98,29 @@ impl Param {
 pub struct KeyInput {
     pub kind: &'static str,
     pub version: u32,
-    pub parent: Option<Key>,
+    parents: Vec<Key>,
     params: Vec<(&'static str, Param)>,
 }
 
 impl KeyInput {
+    /// A stage with at most one parent.
     pub fn new(kind: &'static str, version: u32, parent: Option<Key>) -> KeyInput {
+        KeyInput::with_parents(kind, version, parent.into_iter().collect())
+    }
+
+    /// A stage computed from several parents, in this order (an analysis of many stages).
+    pub fn with_parents(kind: &'static str, version: u32, parents: Vec<Key>) -> KeyInput {
         KeyInput {
             kind,
             version,
-            parent,
+            parents,
             params: Vec::new(),
         }
+    }
+
+    /// The stages this one is computed from, in order.
+    pub fn parents(&self) -> &[Key] {
+        &self.parents
     }
 
     /// Adds a parameter. Panics on a repeated name (a programming error).
@@ -139,9 +150,13 @@ impl KeyInput {
     /// The canonical encoding that is hashed.
     pub fn encoding(&self) -> String {
         let mut out = format!("{ENCODING}\nkind {}\nversion {}\n", self.kind, self.version);
-        match &self.parent {
-            Some(p) => out += &format!("parent {}\n", p.hex()),
-            None => out += "parent none\n",
+        // One line per parent; a stage with none says so (the encoding of a single parent
+        // is the one every key had before stages could have several).
+        if self.parents.is_empty() {
+            out += "parent none\n";
+        }
+        for p in &self.parents {
+            out += &format!("parent {}\n", p.hex());
         }
         for (name, value) in self.params() {
             out += &format!("param {name} {}\n", value.canonical());
@@ -176,6 +191,16 @@ mod tests {
         assert_eq!(old.key(), new.key());
         let changed = old.clone().param_unless("skin", Param::F64(0.4), Param::F64(0.3));
         assert_ne!(old.key(), changed.key());
+    }
+
+    #[test]
+    fn parents_are_keyed_in_order() {
+        let (a, b) = (Key::digest(b"a"), Key::digest(b"b"));
+        let one = KeyInput::new("x", 1, Some(a));
+        assert_eq!(one.key(), KeyInput::with_parents("x", 1, vec![a]).key());
+        let ab = KeyInput::with_parents("x", 1, vec![a, b]).key();
+        assert_ne!(ab, one.key());
+        assert_ne!(ab, KeyInput::with_parents("x", 1, vec![b, a]).key());
     }
 
     #[test]

@@ -1,16 +1,21 @@
 //! The stage engine: content-addressed stages (keys over canonical parameter encodings),
-//! the store of their payloads and checkpoints, leases between processes, CPU accounting,
-//! and the local runner.
+//! the [`Task`] a stage kind implements, the one checkpoint/resume loop, the store of
+//! payloads and checkpoints, leases between processes, CPU accounting, and the local
+//! runner. It knows bytes, keys and parents, and nothing of what a stage computes.
 
 pub mod cpu;
+pub mod exec;
 pub mod key;
 pub mod lease;
+mod progress;
 pub mod runner;
 pub mod store;
 pub mod sysinfo;
+pub mod task;
 
 pub use key::Key;
 pub use store::Store;
+pub use task::Task;
 
 /// Where a stage stands in a store.
 #[derive(Clone, Debug, PartialEq)]

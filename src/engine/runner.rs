@@ -1,4 +1,4 @@
-//! The local runner: runs the missing stages of a graph, independent branches on
+//! The local runner: runs the missing stages of a list of tasks (parents before children), independent branches on
 //! `jobs` worker threads, with leases against other processes on the same store, progress
 //! bars on a terminal and log lines otherwise.
 //!
@@ -9,15 +9,15 @@
 //! particles cost half the throughput of two stages at once in system time.
 
 use super::cpu::Accountant;
+use super::exec::{self, Control};
 use super::key::Key;
 use super::lease::{self, Claim};
+use super::progress::Bars;
 use super::store::{Manifest, Published, Store};
 use super::sysinfo;
-use crate::study::exec::{self, Control};
-use crate::study::graph::{Graph, Stage};
-use crate::study::payload::{self, Payload};
+use super::task::Task;
 use crate::{Error, Result};
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
@@ -60,7 +60,11 @@ enum Status {
     Blocked,
 }
 
-struct Sched {
+/// The stages of a run and where each stands.
+struct Sched<'t, T> {
+    tasks: &'t [T],
+    /// Positions of each stage's parents in `tasks`.
+    parents: Vec<Vec<usize>>,
     status: Vec<Status>,
     /// When a stage held by another process may be tried again.
     retry_at: Vec<Instant>,
@@ -75,14 +79,36 @@ enum Pick {
     Finished,
 }
 
-impl Sched {
-    fn pick(&mut self, graph: &Graph) -> Pick {
+impl<'t, T: Task> Sched<'t, T> {
+    fn new(tasks: &'t [T]) -> Sched<'t, T> {
+        let index: HashMap<Key, usize> = tasks.iter().enumerate().map(|(i, t)| (t.key(), i)).collect();
+        let parents = tasks
+            .iter()
+            .map(|t| {
+                t.input()
+                    .parents()
+                    .iter()
+                    .map(|p| *index.get(p).expect("parents come before their children"))
+                    .collect()
+            })
+            .collect();
+        Sched {
+            tasks,
+            parents,
+            status: vec![Status::Pending; tasks.len()],
+            retry_at: vec![Instant::now(); tasks.len()],
+            summary: Summary::default(),
+            fatal: None,
+        }
+    }
+
+    fn pick(&mut self) -> Pick {
         if self.fatal.is_some() {
             return Pick::Finished;
         }
         let now = Instant::now();
         let mut waiting = false;
-        for (i, st) in graph.stages.iter().enumerate() {
+        for i in 0..self.tasks.len() {
             match self.status[i] {
                 Status::Pending => waiting = true,
                 Status::Running => {
@@ -91,10 +117,8 @@ impl Sched {
                 }
                 _ => continue,
             }
-            let parent_done = st
-                .parent()
-                .is_none_or(|p| self.status[index(graph, &p)] == Status::Done);
-            if parent_done && self.retry_at[i] <= now {
+            let parents_done = self.parents[i].iter().all(|&p| self.status[p] == Status::Done);
+            if parents_done && self.retry_at[i] <= now {
                 self.status[i] = Status::Running;
                 return Pick::Run(i);
             }
@@ -103,11 +127,12 @@ impl Sched {
     }
 
     /// Marks every stage below a failed one as blocked.
-    fn block_descendants(&mut self, graph: &Graph) {
-        for (i, st) in graph.stages.iter().enumerate() {
-            if let (Status::Pending, Some(p)) = (&self.status[i], st.parent())
-                && matches!(self.status[index(graph, &p)], Status::Failed | Status::Blocked)
-            {
+    fn block_descendants(&mut self) {
+        for i in 0..self.tasks.len() {
+            let below_failure = self.parents[i]
+                .iter()
+                .any(|&p| matches!(self.status[p], Status::Failed | Status::Blocked));
+            if self.status[i] == Status::Pending && below_failure {
                 self.status[i] = Status::Blocked;
                 self.summary.blocked += 1;
             }
@@ -117,48 +142,83 @@ impl Sched {
     fn running(&self) -> usize {
         self.status.iter().filter(|s| **s == Status::Running).count()
     }
-}
 
-fn index(graph: &Graph, key: &Key) -> usize {
-    graph.position(key).expect("parents are in the graph")
-}
-
-/// Runs every stage of `graph` that is not in the store.
-///
-/// Errors: the run was interrupted, or the store failed. Stages whose physics fails
-/// (e.g. an unstable time step) do not stop the run: they are recorded in the store and
-/// the summary, and the stages below them are skipped.
-pub fn run(graph: &Graph, store: &Store, opts: &Options, stop: &AtomicBool) -> Result<Summary> {
-    let mut sched = Sched {
-        status: vec![Status::Pending; graph.stages.len()],
-        retry_at: vec![Instant::now(); graph.stages.len()],
-        summary: Summary::default(),
-        fatal: None,
-    };
-    for (i, st) in graph.stages.iter().enumerate() {
-        let readable = match store.load(&st.key) {
-            Some((_, bytes)) => match payload::decode::<Payload>(&bytes) {
-                Ok(_) => true,
-                Err(e) => {
-                    store.quarantine(&st.key, &e.to_string());
-                    false
+    /// Finds what the store holds already: readable objects are done, recorded failures
+    /// failed (or cleared with `retry_failed`); unreadable objects are moved aside.
+    fn survey(&mut self, store: &Store, retry_failed: bool) {
+        for (i, task) in self.tasks.iter().enumerate() {
+            let key = task.key();
+            let readable = match store.load(&key) {
+                Some((_, bytes)) => match task.check(&bytes) {
+                    Ok(()) => true,
+                    Err(e) => {
+                        store.quarantine(&key, &e.to_string());
+                        false
+                    }
+                },
+                None => false,
+            };
+            if readable {
+                self.status[i] = Status::Done;
+                self.summary.reused += 1;
+            } else if let Some(why) = store.failure(&key) {
+                if retry_failed {
+                    store.clear_failure(&key);
+                } else {
+                    self.status[i] = Status::Failed;
+                    self.summary.failed.push((task.label().to_string(), why));
                 }
-            },
-            None => false,
-        };
-        if readable {
-            sched.status[i] = Status::Done;
-            sched.summary.reused += 1;
-        } else if let Some(why) = store.failure(&st.key) {
-            if opts.retry_failed {
-                store.clear_failure(&st.key);
-            } else {
-                sched.status[i] = Status::Failed;
-                sched.summary.failed.push((st.label.clone(), why));
+            }
+        }
+        self.block_descendants();
+    }
+
+    /// Records how an attempt at stage `i` went.
+    fn record(&mut self, i: usize, outcome: Outcome, bars: &Bars, stop: &AtomicBool) {
+        let task = &self.tasks[i];
+        match outcome {
+            Outcome::Ran(particle_steps) => {
+                self.status[i] = Status::Done;
+                self.summary
+                    .ran
+                    .push((task.key(), task.label().to_string(), particle_steps));
+            }
+            Outcome::DoneElsewhere => {
+                self.status[i] = Status::Done;
+                self.summary.by_others += 1;
+            }
+            Outcome::Held => {
+                self.status[i] = Status::Pending;
+                self.retry_at[i] = Instant::now() + Duration::from_millis(500);
+            }
+            Outcome::ParentLost(p) => {
+                // The parent's object was corrupt and removed: compute it again first.
+                self.status[self.parents[i][p]] = Status::Pending;
+                self.status[i] = Status::Pending;
+            }
+            Outcome::Failed(why) => {
+                bars.log(&format!("failed {} [{}]: {why}", task.label(), task.key().short()));
+                self.status[i] = Status::Failed;
+                self.summary.failed.push((task.label().to_string(), why));
+                self.block_descendants();
+            }
+            Outcome::Fatal(e) => {
+                self.status[i] = Status::Pending;
+                self.fatal.get_or_insert(e);
+                stop.store(true, Ordering::Relaxed);
             }
         }
     }
-    sched.block_descendants(graph);
+}
+
+/// Runs every stage of `tasks` (parents before children) that is not in the store.
+///
+/// Errors: the run was interrupted, or the store failed. Stages whose computation fails
+/// (e.g. an unstable time step) do not stop the run: they are recorded in the store and
+/// the summary, and the stages below them are skipped.
+pub fn run<T: Task>(tasks: &[T], store: &Store, opts: &Options, stop: &AtomicBool) -> Result<Summary> {
+    let mut sched = Sched::new(tasks);
+    sched.survey(store, opts.retry_failed);
     let shared = (Mutex::new(sched), Condvar::new());
     let bars = Bars::new(opts.bars);
     let cpu = Accountant::new();
@@ -178,7 +238,7 @@ pub fn run(graph: &Graph, store: &Store, opts: &Options, stop: &AtomicBool) -> R
     };
     std::thread::scope(|scope| {
         for _ in 0..opts.jobs.max(1) {
-            scope.spawn(|| worker(graph, &run, &shared, &pool));
+            scope.spawn(|| worker(&run, &shared, &pool));
         }
     });
     let sched = shared.0.into_inner().expect("no worker panicked");
@@ -197,17 +257,10 @@ struct Run<'a> {
     cpu: &'a Accountant,
 }
 
-fn worker(graph: &Graph, run: &Run, shared: &(Mutex<Sched>, Condvar), pool: &rayon::ThreadPool) {
-    let Run {
-        store,
-        opts,
-        stop,
-        bars,
-        cpu,
-    } = *run;
+fn worker<T: Task>(run: &Run, shared: &(Mutex<Sched<T>>, Condvar), pool: &rayon::ThreadPool) {
     let (lock, wake) = shared;
     loop {
-        let pick = lock.lock().unwrap().pick(graph);
+        let pick = lock.lock().unwrap().pick();
         let i = match pick {
             Pick::Finished => return,
             Pick::Wait => {
@@ -217,39 +270,15 @@ fn worker(graph: &Graph, run: &Run, shared: &(Mutex<Sched>, Condvar), pool: &ray
             }
             Pick::Run(i) => i,
         };
-        let stage = &graph.stages[i];
-        let outcome = pool.install(|| attempt(stage, store, opts, stop, bars, cpu, || lock.lock().unwrap().running()));
-        let mut s = lock.lock().unwrap();
-        match outcome {
-            Outcome::Ran(particle_steps) => {
-                s.status[i] = Status::Done;
-                s.summary.ran.push((stage.key, stage.label.clone(), particle_steps));
-            }
-            Outcome::DoneElsewhere => {
-                s.status[i] = Status::Done;
-                s.summary.by_others += 1;
-            }
-            Outcome::Held => {
-                s.status[i] = Status::Pending;
-                s.retry_at[i] = Instant::now() + Duration::from_millis(500);
-            }
-            Outcome::ParentLost(p) => {
-                // The parent's object was corrupt and removed: compute it again first.
-                s.status[index(graph, &p)] = Status::Pending;
-                s.status[i] = Status::Pending;
-            }
-            Outcome::Failed(why) => {
-                bars.log(&format!("failed {} [{}]: {why}", stage.label, stage.key.short()));
-                s.status[i] = Status::Failed;
-                s.summary.failed.push((stage.label.clone(), why));
-                s.block_descendants(graph);
-            }
-            Outcome::Fatal(e) => {
-                s.status[i] = Status::Pending;
-                s.fatal.get_or_insert(e);
-                stop.store(true, Ordering::Relaxed);
-            }
-        }
+        let (task, parents) = {
+            let s = lock.lock().unwrap();
+            (
+                &s.tasks[i],
+                s.parents[i].iter().map(|&p| &s.tasks[p]).collect::<Vec<&T>>(),
+            )
+        };
+        let outcome = pool.install(|| attempt(task, &parents, run, || lock.lock().unwrap().running()));
+        lock.lock().unwrap().record(i, outcome, run.bars, run.stop);
         wake.notify_all();
     }
 }
@@ -258,82 +287,94 @@ enum Outcome {
     Ran(u64),
     DoneElsewhere,
     Held,
-    ParentLost(Key),
+    /// The parent at this position of the stage's parents was unreadable.
+    ParentLost(usize),
     Failed(String),
     Fatal(Error),
 }
 
+/// The verified payloads of a stage's parents; Err(position) for one that is missing or
+/// unreadable (moved aside, to be computed again).
+fn load_parents<T: Task>(parents: &[&T], store: &Store) -> std::result::Result<Vec<Vec<u8>>, usize> {
+    let mut loaded = Vec::with_capacity(parents.len());
+    for (at, parent) in parents.iter().enumerate() {
+        let key = parent.key();
+        let Some((_, bytes)) = store.load(&key) else {
+            return Err(at);
+        };
+        if let Err(e) = parent.check(&bytes) {
+            store.quarantine(&key, &e.to_string());
+            return Err(at);
+        }
+        loaded.push(bytes);
+    }
+    Ok(loaded)
+}
+
 /// Claims, computes and publishes one stage.
-fn attempt(
-    stage: &Stage,
-    store: &Store,
-    opts: &Options,
-    stop: &AtomicBool,
-    bars: &Bars,
-    cpu: &Accountant,
-    running: impl Fn() -> usize,
-) -> Outcome {
-    if store.has(&stage.key) {
+fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: impl Fn() -> usize) -> Outcome {
+    let Run {
+        store,
+        opts,
+        stop,
+        bars,
+        cpu,
+    } = *run;
+    let key = task.key();
+    if store.has(&key) {
         return Outcome::DoneElsewhere;
     }
-    let _lease = match lease::claim(store, &stage.key) {
+    let _lease = match lease::claim(store, &key) {
         Ok(Claim::Got(l)) => l,
         Ok(Claim::Held(_)) => return Outcome::Held,
         Err(e) => return Outcome::Fatal(e),
     };
     // Another process may have published between our check and our claim.
-    if store.has(&stage.key) {
+    if store.has(&key) {
         return Outcome::DoneElsewhere;
     }
-    let parent = match stage.parent() {
-        None => None,
-        Some(p) => match store.load(&p).map(|(_, bytes)| payload::decode::<Payload>(&bytes)) {
-            Some(Ok(payload)) => Some(payload),
-            Some(Err(e)) => {
-                store.quarantine(&p, &e.to_string());
-                return Outcome::ParentLost(p);
-            }
-            None => return Outcome::ParentLost(p),
-        },
+    let parents = match load_parents(parents, store) {
+        Ok(p) => p,
+        Err(at) => return Outcome::ParentLost(at),
     };
     // Work already done by an earlier, interrupted attempt is not this run's work.
-    let resumed = store.checkpoint_progress(&stage.key).unwrap_or(0);
+    let resumed = store.checkpoint_progress(&key).unwrap_or(0);
     let started = sysinfo::now_rfc3339();
     let wall0 = Instant::now();
     let slot = cpu.enter();
     let concurrent = running();
-    let bar = bars.start(stage);
+    let bar = bars.start(task);
     let progress = |done: u64, total: u64| bar.set(done, total);
     let ctl = Control {
         checkpoint_every: opts.checkpoint_every,
         stop,
         progress: &progress,
     };
-    let result = exec::run(stage, parent.as_ref(), store, &ctl);
+    let result = exec::run(task, &parents, store, &ctl);
     let wall = wall0.elapsed().as_secs_f64();
     let cpu = cpu.leave(slot);
-    let payload = match result {
-        Ok(p) => p,
+    let output = match result {
+        Ok(out) => out,
         Err(e @ (Error::Interrupted(_) | Error::Io { .. } | Error::Corrupt(_))) => {
-            bar.finish(&format!("stopped {}: {e}", stage.label));
+            bar.finish(&format!("stopped {}: {e}", task.label()));
             return Outcome::Fatal(e);
         }
         Err(e) => {
-            bar.finish(&format!("failed {}", stage.label));
+            bar.finish(&format!("failed {}", task.label()));
             let why = e.to_string();
-            return match store.mark_failed(&stage.key, &stage.label, &why) {
+            return match store.mark_failed(&key, task.label(), &why) {
                 Ok(()) => Outcome::Failed(why),
                 Err(io) => Outcome::Fatal(io),
             };
         }
     };
-    let steps = payload.steps();
-    let work = steps.saturating_sub(resumed) * stage.n as u64;
-    let mut manifest = manifest_of(stage, steps * stage.n as u64, started, wall, cpu, concurrent);
-    manifest.resumed_particle_steps = resumed.min(steps) * stage.n as u64;
-    match store.publish(manifest, &payload::encode(&payload)) {
+    let steps = output.steps;
+    let work = steps.saturating_sub(resumed) * task.size();
+    let mut manifest = manifest_of(task, steps * task.size(), started, wall, cpu, concurrent);
+    manifest.resumed_particle_steps = resumed.min(steps) * task.size();
+    match store.publish(manifest, &output.payload) {
         Ok(published) => {
-            store.clear_checkpoints(&stage.key);
+            store.clear_checkpoints(&key);
             let rate = work as f64 / wall.max(1e-9);
             let how = if published == Published::AlreadyThere {
                 " (same bytes as another process's)"
@@ -342,8 +383,8 @@ fn attempt(
             };
             bar.finish(&format!(
                 "done {} [{}] in {wall:.1} s, {rate:.3e} particle-steps/s{how}",
-                stage.label,
-                stage.key.short()
+                task.label(),
+                key.short()
             ));
             Outcome::Ran(work)
         }
@@ -352,26 +393,32 @@ fn attempt(
 }
 
 fn manifest_of(
-    stage: &Stage,
+    task: &dyn Task,
     particle_steps: u64,
     started: String,
     wall: f64,
     cpu: f64,
     concurrent: usize,
 ) -> Manifest {
+    let input = task.input();
+    let parents = input.parents();
     Manifest {
-        key: stage.key.hex(),
-        kind: stage.kind.name().into(),
-        version: stage.kind.version(),
-        label: stage.label.clone(),
-        encoding: stage.input.encoding(),
-        params: stage
-            .input
+        key: task.key().hex(),
+        kind: input.kind.into(),
+        version: input.version,
+        label: task.label().to_string(),
+        encoding: input.encoding(),
+        params: input
             .params()
             .into_iter()
             .map(|(n, v)| (n.to_string(), v.to_json()))
             .collect(),
-        parent: stage.parent().map(|p| p.hex()),
+        parent: parents.first().map(|p| p.hex()),
+        parents: if parents.len() > 1 {
+            parents.iter().map(|p| p.hex()).collect()
+        } else {
+            Vec::new()
+        },
         digest: String::new(),
         payload_bytes: 0,
         stored_bytes: 0,
@@ -385,105 +432,5 @@ fn manifest_of(
         cpu_seconds: cpu,
         concurrent_stages: concurrent,
         resumed_particle_steps: 0,
-    }
-}
-
-/// Progress display: one bar per running stage on a terminal, or log lines (a start line,
-/// one every 30 s, and an end line) when output goes to a file.
-struct Bars {
-    multi: Option<MultiProgress>,
-}
-
-/// Seconds between progress lines in log mode.
-const LOG_EVERY: Duration = Duration::from_secs(30);
-
-struct Bar<'a> {
-    bars: &'a Bars,
-    bar: Option<ProgressBar>,
-    label: String,
-    /// Whether the stage's length is known (a relaxation's is estimated as it goes).
-    known: bool,
-    last_log: Mutex<Instant>,
-    started: Instant,
-}
-
-impl Bars {
-    fn new(bars: bool) -> Bars {
-        Bars {
-            multi: bars.then(|| MultiProgress::with_draw_target(ProgressDrawTarget::stderr())),
-        }
-    }
-
-    fn log(&self, line: &str) {
-        match &self.multi {
-            Some(m) => {
-                let _ = m.println(line);
-            }
-            None => println!("{line}"),
-        }
-    }
-
-    fn start(&self, stage: &Stage) -> Bar<'_> {
-        let bar = self.multi.as_ref().map(|m| {
-            let b = m.add(ProgressBar::new(stage.steps().max(1)));
-            b.set_style(
-                ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} ({eta} left)").expect("a valid template"),
-            );
-            b.set_message(stage.label.clone());
-            b
-        });
-        if bar.is_none() {
-            self.log(&format!(
-                "start {} [{}], {} steps",
-                stage.label,
-                stage.key.short(),
-                stage.steps()
-            ));
-        }
-        Bar {
-            bars: self,
-            bar,
-            label: stage.label.clone(),
-            known: stage.steps_known(),
-            last_log: Mutex::new(Instant::now()),
-            started: Instant::now(),
-        }
-    }
-}
-
-impl Bar<'_> {
-    fn set(&self, done: u64, total: u64) {
-        match &self.bar {
-            Some(b) => {
-                b.set_length(total.max(1));
-                b.set_position(done);
-            }
-            None => {
-                let mut last = self.last_log.lock().unwrap();
-                if last.elapsed() >= LOG_EVERY && done < total {
-                    *last = Instant::now();
-                    let frac = done as f64 / total as f64;
-                    let elapsed = self.started.elapsed().as_secs_f64();
-                    let eta = if frac > 0.0 {
-                        elapsed * (1.0 - frac) / frac
-                    } else {
-                        f64::NAN
-                    };
-                    self.bars.log(&format!(
-                        "  {} {:.1}% ({done} of {}{total} steps), about {eta:.0} s left",
-                        self.label,
-                        100.0 * frac,
-                        if self.known { "" } else { "about " }
-                    ));
-                }
-            }
-        }
-    }
-
-    fn finish(&self, line: &str) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
-        self.bars.log(line);
     }
 }

@@ -37,7 +37,11 @@ pub struct Manifest {
     /// The canonical text the key is the SHA-256 of.
     pub encoding: String,
     pub params: serde_json::Map<String, serde_json::Value>,
+    /// The first parent (the only one of a simulation stage).
     pub parent: Option<String>,
+    /// Every parent, in order, when there are several (an analysis stage).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parents: Vec<String>,
     /// SHA-256 of the uncompressed payload.
     pub digest: String,
     pub payload_bytes: u64,

@@ -1,4 +1,7 @@
-//! The paper's measurements on one state, knowing no store and no pipeline file: the
-//! relaxation after the shear stops and what is measured from it.
+//! The paper's measurements on one state, knowing no store and no pipeline file: steady
+//! shear with sampling, the relaxation after the shear stops and what is measured from it,
+//! and the canonical form in which states are kept between segments.
 
+pub mod canonical;
 pub mod relax;
+pub mod shear;

@@ -6,13 +6,13 @@
 //! The loop advances in segments from a canonical state (see `study::exec`), so a
 //! [`Progress`] is also the checkpoint and resuming changes no bit.
 
+use super::canonical::StateData;
 use crate::analysis::fit::{FitWindow, NoFit, fit_decay};
 use crate::analysis::spectrum::{Contact, lambda_min, slowest_by_component};
 use crate::physics::Model;
 use crate::physics::State;
 use crate::physics::contacts::{ContactGeometry, contact_geometry, contact_stats};
 use crate::physics::dynamics::{Dynamics, Settings};
-use crate::study::payload::StateData;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};

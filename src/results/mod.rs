@@ -17,8 +17,9 @@ mod cost;
 mod plots;
 pub mod points;
 
+use crate::protocol::shear::Sample;
 use crate::study::graph::{Branch, Graph, Work};
-use crate::study::payload::{self, Payload, Sample};
+use crate::study::payload::{self, Payload};
 
 use crate::Result;
 use crate::analysis::blocking::{MeanError, blocked_mean};

@@ -85,7 +85,7 @@ pub struct Stage {
 
 impl Stage {
     pub fn parent(&self) -> Option<Key> {
-        self.input.parent
+        self.input.parents().first().copied()
     }
 
     /// Steps this stage integrates (0 for init; for a relaxation, which stops when p has

@@ -1,0 +1,95 @@
+//! Steady shear with sampling: the observables of the state at regular steps, and the
+//! segment loop that restarts from the canonical state so that a checkpoint can be taken
+//! at any segment boundary without changing a bit of the result.
+
+use super::canonical::StateData;
+use crate::physics::contacts::contact_stats;
+use crate::physics::dynamics::{Dynamics, Settings};
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Observables of the state at the start of step `step` of a stage.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    pub step: u64,
+    /// Accumulated strain gamma_total.
+    pub strain: f64,
+    pub energy: f64,
+    pub pressure: f64,
+    /// sigma_el + sigma_dis.
+    pub shear_stress: f64,
+    /// The dissipative part of the shear stress (CD; 0 for RD).
+    pub shear_stress_dis: f64,
+    /// (m/2) sum |u|^2 (CD; 0 for RD).
+    pub kinetic_energy: f64,
+    /// Contact number 2 N_c / N (all particles).
+    pub z: f64,
+}
+
+/// A steady shear part-way: what the next segment needs, and nothing else (also its
+/// checkpoint).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShearProgress {
+    pub done_steps: u64,
+    pub state: StateData,
+    pub samples: Vec<Sample>,
+}
+
+/// A steady shear: the dynamics, its length and how often it is sampled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShearPlan {
+    pub settings: Settings,
+    pub steps: u64,
+    pub sample_steps: u64,
+    pub segment_steps: u64,
+}
+
+impl ShearProgress {
+    /// A shear about to start from `state`.
+    pub fn start(state: StateData) -> ShearProgress {
+        ShearProgress {
+            done_steps: 0,
+            state,
+            samples: Vec::new(),
+        }
+    }
+}
+
+/// Runs the next segment (at most `plan.segment_steps` steps) from a canonical state and
+/// returns the canonical state after it.
+///
+/// Errors: unstable dynamics, or `stop` was set (then nothing of the segment is kept).
+pub fn segment(at: &ShearProgress, plan: &ShearPlan, stop: &AtomicBool) -> Result<ShearProgress> {
+    let done_steps = at.done_steps;
+    let len = plan.segment_steps.min(plan.steps.saturating_sub(done_steps));
+    let mut samples = at.samples.clone();
+    let mut sim = Dynamics::new(at.state.to_state()?, &plan.settings)?;
+    for k in done_steps..done_steps + len {
+        if stop.load(Ordering::Relaxed) {
+            return Err(Error::Interrupted(format!("stopped at step {k}")));
+        }
+        let record = k % plan.sample_steps == 0;
+        // The contact number of the state the step starts from, which is what
+        // `step(true)` reports the observables of.
+        let z = if record { contact_stats(sim.state()).z } else { 0.0 };
+        let strain = sim.state().gamma_total;
+        if let Some(o) = sim.step(record)? {
+            samples.push(Sample {
+                step: k,
+                strain,
+                energy: o.energy,
+                pressure: o.pressure,
+                shear_stress: o.shear_stress,
+                shear_stress_dis: o.shear_stress_dis,
+                kinetic_energy: o.kinetic_energy,
+                z,
+            });
+        }
+    }
+    Ok(ShearProgress {
+        done_steps: done_steps + len,
+        state: StateData::of(sim.state()),
+        samples,
+    })
+}

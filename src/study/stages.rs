@@ -1,0 +1,232 @@
+//! How each stage kind of the study is computed: the engine's [`Task`] for a [`Stage`],
+//! between the parent's payload bytes and this stage's, through the protocol's segment
+//! loops (which restart from the canonical state, so a checkpoint at any segment boundary
+//! changes no bit of the result).
+
+use super::graph::{RELAX_STEPS_GUESS, Stage, Work};
+use super::payload::{self, Payload};
+use crate::engine::key::{Key, KeyInput};
+use crate::engine::task::{Advance, Progress, Task};
+use crate::physics::State;
+use crate::physics::dynamics::Settings;
+use crate::protocol::canonical::StateData;
+use crate::protocol::relax::{self, Next, RelaxSettings};
+use crate::protocol::shear::{self, ShearPlan, ShearProgress};
+use crate::{Error, Result};
+use std::sync::atomic::AtomicBool;
+
+impl Task for Stage {
+    fn input(&self) -> &KeyInput {
+        &self.input
+    }
+
+    fn key(&self) -> Key {
+        self.key
+    }
+
+    fn label(&self) -> &str {
+        &self.label
+    }
+
+    fn size(&self) -> u64 {
+        self.n as u64
+    }
+
+    fn planned_steps(&self) -> (u64, bool) {
+        (self.steps(), self.steps_known())
+    }
+
+    fn check(&self, bytes: &[u8]) -> Result<()> {
+        payload::decode::<Payload>(bytes).map(|_| ())
+    }
+
+    fn begin(&self, parents: &[Vec<u8>], checkpoint: Option<&[u8]>) -> Result<Box<dyn Progress + '_>> {
+        Ok(match &self.work {
+            Work::Init { n, phi } => Box::new(InitRun {
+                n: *n,
+                phi: *phi,
+                seed: self.key.seed(),
+            }),
+            Work::Shear {
+                model,
+                gdot,
+                dt,
+                mass,
+                steps,
+                sample_steps,
+                segment_steps,
+                skin,
+            } => {
+                let plan = ShearPlan {
+                    settings: Settings {
+                        model: *model,
+                        gdot: *gdot,
+                        dt: *dt,
+                        mass: *mass,
+                        skin: *skin,
+                    },
+                    steps: *steps,
+                    sample_steps: *sample_steps,
+                    segment_steps: *segment_steps,
+                };
+                let at = match checkpoint {
+                    Some(bytes) => payload::decode::<ShearProgress>(bytes)?,
+                    None => ShearProgress::start(parent_state(parents)?),
+                };
+                Box::new(ShearRun { plan, at })
+            }
+            Work::Relax {
+                settings,
+                segment_steps,
+                ..
+            } => {
+                let at = match checkpoint {
+                    Some(bytes) => payload::decode::<relax::Progress>(bytes)?,
+                    None => relax::start(&parent_state(parents)?.to_state()?, settings),
+                };
+                Box::new(RelaxRun {
+                    settings: *settings,
+                    segment_steps: *segment_steps,
+                    at: Some(at),
+                })
+            }
+        })
+    }
+}
+
+/// The state a child starts from: its one parent's.
+fn parent_state(parents: &[Vec<u8>]) -> Result<StateData> {
+    let [bytes] = parents else {
+        return Err(Error::Corrupt(format!(
+            "a stage needs one parent, given {}",
+            parents.len()
+        )));
+    };
+    payload::decode::<Payload>(bytes)?
+        .into_state()
+        .ok_or_else(|| Error::Corrupt("the parent stage holds no state to continue from".into()))
+}
+
+/// Random positions: done in one go.
+struct InitRun {
+    n: usize,
+    phi: f64,
+    seed: u64,
+}
+
+impl Progress for InitRun {
+    fn done_steps(&self) -> u64 {
+        0
+    }
+
+    fn expected_steps(&self) -> u64 {
+        0
+    }
+
+    fn advance(&mut self, _stop: &AtomicBool) -> Result<Advance> {
+        let state = StateData::of(&State::random(self.n, self.phi, self.seed)?);
+        Ok(Advance::Finished {
+            payload: payload::encode(&Payload::Init { state }),
+            steps: 0,
+        })
+    }
+
+    fn checkpoint(&self) -> Vec<u8> {
+        Vec::new()
+    }
+}
+
+struct ShearRun {
+    plan: ShearPlan,
+    at: ShearProgress,
+}
+
+impl Progress for ShearRun {
+    fn done_steps(&self) -> u64 {
+        self.at.done_steps
+    }
+
+    fn expected_steps(&self) -> u64 {
+        self.plan.steps
+    }
+
+    fn advance(&mut self, stop: &AtomicBool) -> Result<Advance> {
+        if self.at.done_steps < self.plan.steps {
+            self.at = shear::segment(&self.at, &self.plan, stop)?;
+        }
+        if self.at.done_steps < self.plan.steps {
+            return Ok(Advance::Continue);
+        }
+        // Once per stage, so the copy costs nothing beside the steps.
+        Ok(Advance::Finished {
+            payload: payload::encode(&Payload::Shear {
+                state: self.at.state.clone(),
+                steps: self.plan.steps,
+                samples: self.at.samples.clone(),
+            }),
+            steps: self.plan.steps,
+        })
+    }
+
+    fn checkpoint(&self) -> Vec<u8> {
+        payload::encode(&self.at)
+    }
+}
+
+struct RelaxRun {
+    settings: RelaxSettings,
+    segment_steps: u64,
+    /// None only after the relaxation has finished.
+    at: Option<relax::Progress>,
+}
+
+impl Progress for RelaxRun {
+    fn done_steps(&self) -> u64 {
+        self.at.as_ref().map_or(0, |at| at.done_steps)
+    }
+
+    fn expected_steps(&self) -> u64 {
+        match &self.at {
+            Some(at) => expected_relax_steps(at, &self.settings),
+            None => RELAX_STEPS_GUESS,
+        }
+    }
+
+    fn advance(&mut self, stop: &AtomicBool) -> Result<Advance> {
+        let at = self.at.take().expect("advance after the relaxation finished");
+        // The segment consumes its start; on an interruption the start is kept.
+        match relax::advance(at.clone(), self.segment_steps, &self.settings, stop) {
+            Ok(Next::Continue(next)) => {
+                self.at = Some(*next);
+                Ok(Advance::Continue)
+            }
+            Ok(Next::Done(r)) => Ok(Advance::Finished {
+                steps: r.steps,
+                payload: payload::encode(&Payload::Relax(r)),
+            }),
+            Err(e) => {
+                self.at = Some(at);
+                Err(e)
+            }
+        }
+    }
+
+    fn checkpoint(&self) -> Vec<u8> {
+        payload::encode(self.at.as_ref().expect("a checkpoint before the relaxation finished"))
+    }
+}
+
+/// Steps a relaxation will take if ln p keeps falling at its average rate so far.
+fn expected_relax_steps(at: &relax::Progress, s: &RelaxSettings) -> u64 {
+    let limit = (s.time_limit / s.dt) as u64;
+    let (Some(first), Some(last)) = (at.curve.first(), at.curve.last()) else {
+        return limit;
+    };
+    let fallen = (first.pressure / last.pressure).ln();
+    let total = (first.pressure / s.floor).ln();
+    if fallen > 0.0 && total > 0.0 {
+        ((at.done_steps as f64 * total / fallen) as u64).clamp(at.done_steps, limit)
+    } else {
+        limit
+    }
+}

@@ -165,13 +165,19 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
 
 #[test]
 fn unstable_time_step_fails_clearly() {
-    let o = jampipe(&["simulate", "--n", "64", "--phi", "0.85", "--dt", "5", "--steps", "200"]);
+    let o = jampipe(&[
+        "simulate", "--n", "64", "--phi", "0.85", "--dt", "0.9", "--steps", "200",
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("stability limit") && stderr(&o).contains("dt = 5"),
+        stderr(&o).contains("stability limit") && stderr(&o).contains("dt = 0.9"),
         "{}",
         stderr(&o)
     );
+    // Beyond the range any state accepts: an input error before any step.
+    let o = jampipe(&["simulate", "--n", "64", "--phi", "0.85", "--dt", "5", "--steps", "200"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("dt must lie in (0, 1] tau_0"), "{}", stderr(&o));
 }
 
 #[test]

@@ -3,7 +3,7 @@
 use super::{Model, with_threads};
 use crate::physics::State;
 use crate::physics::dynamics::{Dynamics, Settings};
-use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN};
+use crate::protocol::defaults::{DT, SKIN};
 use crate::{Error, Result, input_err};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -38,7 +38,7 @@ pub struct Args {
     #[arg(long, default_value_t = 4e7)]
     work: f64,
     /// Neighbour-list skin.
-    #[arg(long, default_value_t = DEFAULT_SKIN)]
+    #[arg(long, default_value_t = SKIN.default)]
     skin: f64,
     /// Print a JSON array, one object per row.
     #[arg(long)]
@@ -86,8 +86,8 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
     let settings = Settings {
         model: args.model.model(),
         gdot: args.gdot,
-        dt: DEFAULT_DT,
-        mass: crate::physics::cd::DEFAULT_MASS,
+        dt: DT.default,
+        mass: crate::protocol::defaults::MASS.default,
         skin: args.skin,
     };
     let rd = Settings {

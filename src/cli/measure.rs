@@ -20,7 +20,7 @@ pub struct Args {
     #[arg(long)]
     json: bool,
     /// Disk mass for the kinetic energy of a file with velocities (CD).
-    #[arg(long, default_value_t = crate::physics::cd::DEFAULT_MASS, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = crate::protocol::defaults::MASS.default, allow_hyphen_values = true)]
     mass: f64,
 }
 

@@ -3,10 +3,9 @@
 use super::{Model, with_threads};
 use crate::analysis::fit::FitWindow;
 use crate::io::xyz;
-use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN};
+use crate::protocol::defaults::{self, DT, FIT_MAX, FLOOR, MASS, MIN_POINTS, SKIN, STALL_TIME, TIME_LIMIT};
 use crate::protocol::relax::{self, RelaxSettings, Summary};
 use crate::report::{Table, num};
-use crate::study::spec::{DEFAULT_FIT_MAX, DEFAULT_FLOOR, DEFAULT_STALL_TIME, DEFAULT_TIME_LIMIT};
 use crate::{Result, input_err};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -25,25 +24,25 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Model::Rd)]
     model: Model,
     /// Disk mass of CD.
-    #[arg(long, default_value_t = crate::physics::cd::DEFAULT_MASS, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = MASS.default, allow_hyphen_values = true)]
     mass: f64,
     /// Time step in tau_0.
-    #[arg(long, default_value_t = DEFAULT_DT, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DT.default, allow_hyphen_values = true)]
     dt: f64,
     /// Stop once p is below this.
-    #[arg(long, default_value_t = DEFAULT_FLOOR, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = FLOOR.default, allow_hyphen_values = true)]
     floor: f64,
     /// Top of the fit window.
-    #[arg(long, default_value_t = DEFAULT_FIT_MAX, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = FIT_MAX.default, allow_hyphen_values = true)]
     fit_max: f64,
     /// Fewest points in the fit window for a fit.
-    #[arg(long, default_value_t = 5)]
-    min_points: usize,
+    #[arg(long, default_value_t = MIN_POINTS.default)]
+    min_points: u64,
     /// Jammed if still above the floor after this time (tau_0).
-    #[arg(long, default_value_t = DEFAULT_TIME_LIMIT, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = TIME_LIMIT.default, allow_hyphen_values = true)]
     time_limit: f64,
     /// Jammed if p has not fallen by a decade for this long (tau_0).
-    #[arg(long, default_value_t = DEFAULT_STALL_TIME, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = STALL_TIME.default, allow_hyphen_values = true)]
     stall_time: f64,
     /// Stop once the slowest mode provably dominates; tau_1 is then tau_spec.
     #[arg(long)]
@@ -64,7 +63,7 @@ pub fn run(args: Args) -> Result<()> {
     let window = FitWindow {
         p_max: args.fit_max,
         p_min: 10.0 * args.floor,
-        min_points: args.min_points,
+        min_points: args.min_points as usize,
     };
     let state = xyz::read(&args.config)?;
     let bar = if std::io::stderr().is_terminal() && !args.json {
@@ -105,49 +104,41 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 fn settings(a: &Args) -> Result<RelaxSettings> {
-    for (name, v) in [
-        ("dt", a.dt),
-        ("floor", a.floor),
-        ("fit-max", a.fit_max),
-        ("time-limit", a.time_limit),
-        ("stall-time", a.stall_time),
+    DT.check("--dt", a.dt)?;
+    MASS.check("--mass", a.mass)?;
+    for (name, limit, v) in [
+        ("--floor", FLOOR, a.floor),
+        ("--fit-max", FIT_MAX, a.fit_max),
+        ("--time-limit", TIME_LIMIT, a.time_limit),
+        ("--stall-time", STALL_TIME, a.stall_time),
     ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(input_err!("--{name} {v}: must be finite and positive"));
-        }
+        limit.check(name, v)?;
     }
-    if a.fit_max <= 10.0 * a.floor {
-        return Err(input_err!(
-            "--fit-max {} leaves no fit window above 10 x --floor = {:e}",
-            a.fit_max,
-            10.0 * a.floor
-        ));
+    if !MIN_POINTS.contains(a.min_points) {
+        return Err(input_err!("--min-points = {}: {}", a.min_points, MIN_POINTS.rule()));
     }
-    if a.min_points < 3 {
-        return Err(input_err!(
-            "--min-points {}: a fit needs at least 3 points",
-            a.min_points
-        ));
-    }
-    if a.early_stop && a.model == Model::Cd {
-        return Err(input_err!(
-            "--early-stop rests on RD's overdamped network dynamics: it is not available for --model cd"
-        ));
-    }
-    if !(a.mass.is_finite() && a.mass > 0.0) {
-        return Err(input_err!("--mass {}: must be finite and positive", a.mass));
+    let model = a.model.model();
+    if let Some((field, message)) =
+        defaults::relax_conflict(model, a.dt, a.floor, a.fit_max, a.time_limit, a.early_stop)
+    {
+        return Err(input_err!("{}: {message}", flag(field)));
     }
     Ok(RelaxSettings {
-        model: a.model.model(),
+        model,
         mass: a.mass,
         dt: a.dt,
-        skin: DEFAULT_SKIN,
+        skin: SKIN.default,
         floor: a.floor,
         time_limit: a.time_limit,
         stall_time: a.stall_time,
         fit_max: a.fit_max,
         early_stop: a.early_stop,
     })
+}
+
+/// The flag of a pipeline field: relax.fit_max -> --fit-max.
+fn flag(field: &str) -> String {
+    format!("--{}", field.trim_start_matches("relax.").replace('_', "-"))
 }
 
 fn print_summary(s: &Summary, n: usize, wall: f64) {

@@ -5,7 +5,8 @@ use crate::io::xyz;
 use crate::physics::State;
 use crate::physics::cd::CdObservables;
 use crate::physics::dynamics::{Dynamics, Settings};
-use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN, RdParams};
+use crate::physics::rd::RdParams;
+use crate::protocol::defaults::{DT, SKIN};
 use crate::{Error, Result, input_err};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
@@ -37,7 +38,7 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Model::Rd)]
     model: Model,
     /// Disk mass of CD (> 0).
-    #[arg(long, default_value_t = crate::physics::cd::DEFAULT_MASS, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = crate::protocol::defaults::MASS.default, allow_hyphen_values = true)]
     mass: f64,
     /// Shear rate gammadot in 1/tau_0 (>= 0; 0 relaxes the state).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
@@ -45,7 +46,7 @@ pub struct Args {
     /// Time step in tau_0 (Heun). A dt beyond Heun's linear stability limit for the state
     /// (measured at the start and every 5000 steps; about 0.25 to 0.29 on random starts,
     /// 0.4 on sheared dense states) is refused with the limit in the message.
-    #[arg(long, default_value_t = DEFAULT_DT, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = DT.default, allow_hyphen_values = true)]
     dt: f64,
     /// Number of time steps.
     #[arg(long)]
@@ -67,7 +68,7 @@ pub struct Args {
     #[arg(long)]
     threads: Option<usize>,
     /// Neighbour-list skin in small diameters (speed only; results are exact either way).
-    #[arg(long, default_value_t = DEFAULT_SKIN, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = SKIN.default, allow_hyphen_values = true)]
     skin: f64,
 }
 

@@ -13,16 +13,14 @@
 use super::K_D;
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces};
 use super::geometry::LeesEdwards;
+use super::limits;
 use super::neighbor::{NeighborList, rebuild_for};
-use super::rd::{DEFAULT_DT, DEFAULT_SKIN, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN};
+use super::rd::{MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN};
 use super::stability::{cd_max_stable_dt, max_damping, max_stiffness};
 use super::state::State;
 use crate::{Error, Result, input_err};
 use rayon::prelude::*;
 use serde::Serialize;
-
-/// Mass of a disk unless the run says otherwise.
-pub const DEFAULT_MASS: f64 = 1.0;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CdParams {
@@ -40,25 +38,23 @@ impl Default for CdParams {
     fn default() -> Self {
         CdParams {
             gdot: 0.0,
-            dt: DEFAULT_DT,
-            mass: DEFAULT_MASS,
-            skin: DEFAULT_SKIN,
+            dt: limits::DT.default,
+            mass: limits::MASS.default,
+            skin: limits::SKIN.default,
             stability_check: true,
         }
     }
 }
 
 impl CdParams {
-    /// Errors: a non-finite rate, or a non-positive dt, mass or skin.
+    /// Errors: a non-finite rate, or a dt, mass or skin outside its [`limits`] range.
     pub fn validate(&self) -> Result<()> {
         if !self.gdot.is_finite() {
             return Err(input_err!("gdot = {}: must be finite", self.gdot));
         }
-        for (name, v) in [("dt", self.dt), ("mass", self.mass), ("skin", self.skin)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(input_err!("{name} = {v}: must be finite and positive"));
-            }
-        }
+        limits::DT.check("dt", self.dt)?;
+        limits::MASS.check("mass", self.mass)?;
+        limits::SKIN.check("skin", self.skin)?;
         Ok(())
     }
 }

@@ -6,16 +6,12 @@
 
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces, forces_and_observables};
 use super::geometry::LeesEdwards;
+use super::limits;
 use super::neighbor::{NeighborList, rebuild_for};
 use super::stability::max_stiffness;
 use super::{K_D, State};
 use crate::{Error, Result, input_err};
 use rayon::prelude::*;
-
-/// The paper's time step, in units of tau_0.
-pub const DEFAULT_DT: f64 = 0.2;
-/// Default neighbour-list skin (in small diameters): measured fastest at phi ~ 0.83.
-pub const DEFAULT_SKIN: f64 = 0.3;
 
 /// Parameters of an RD run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -35,15 +31,16 @@ impl Default for RdParams {
     fn default() -> Self {
         RdParams {
             gdot: 0.0,
-            dt: DEFAULT_DT,
-            skin: DEFAULT_SKIN,
+            dt: limits::DT.default,
+            skin: limits::SKIN.default,
             stability_check: true,
         }
     }
 }
 
 impl RdParams {
-    /// Errors: a negative or non-finite rate, a non-positive or non-finite dt or skin.
+    /// Errors: a negative or non-finite rate, a dt or skin outside [`limits::DT`],
+    /// [`limits::SKIN`].
     pub fn validate(&self) -> Result<()> {
         if !(self.gdot.is_finite() && self.gdot >= 0.0) {
             return Err(input_err!(
@@ -51,15 +48,8 @@ impl RdParams {
                 self.gdot
             ));
         }
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(input_err!("dt = {}: the time step must be finite and > 0", self.dt));
-        }
-        if !(self.skin.is_finite() && self.skin > 0.0 && self.skin <= 2.0) {
-            return Err(input_err!(
-                "skin = {}: the neighbour-list skin must lie in (0, 2]",
-                self.skin
-            ));
-        }
+        limits::DT.check("dt", self.dt)?;
+        limits::SKIN.check("skin", self.skin)?;
         Ok(())
     }
 }

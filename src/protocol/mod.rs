@@ -3,5 +3,6 @@
 //! and the canonical form in which states are kept between segments.
 
 pub mod canonical;
+pub mod defaults;
 pub mod relax;
 pub mod shear;

@@ -395,7 +395,7 @@ fn max_force(n: usize, contacts: &[ContactGeometry]) -> f64 {
 pub fn run_to_end(state: &State, s: &RelaxSettings, stop: &AtomicBool, progress: impl Fn(u64)) -> Result<Relaxation> {
     let mut at = start(state, s);
     loop {
-        match advance(at, crate::study::spec::DEFAULT_SEGMENT_STEPS, s, stop)? {
+        match advance(at, super::defaults::SEGMENT_STEPS.default, s, stop)? {
             Next::Done(r) => return Ok(*r),
             Next::Continue(next) => {
                 progress(next.done_steps);

@@ -5,10 +5,9 @@
 //! for one snapshot interval. Its key depends on k and on what came before it, never on
 //! how many snapshots follow, so lengthening the shear reuses every existing snapshot.
 
-use super::spec::{Analysis, DEFAULT_SEGMENT_STEPS, Model, Pipeline, Relax};
+use super::spec::{Analysis, Model, Pipeline, Relax};
 use crate::analysis::fit::FitWindow;
 use crate::engine::key::{Key, KeyInput, Param};
-use crate::physics::rd::DEFAULT_SKIN;
 use crate::protocol::relax::RelaxSettings;
 use std::collections::HashMap;
 
@@ -67,6 +66,13 @@ pub enum Work {
         segment_steps: u64,
     },
 }
+
+/// The skin that stage keys leave out: the value every stage had before skin became a
+/// parameter. Frozen, unlike the default (`protocol::defaults::SKIN`), which may be retuned:
+/// a key must never stand for results computed with another value.
+const KEYLESS_SKIN: f64 = 0.3;
+/// The segment length that stage keys leave out, frozen for the same reason.
+const KEYLESS_SEGMENT_STEPS: u64 = 10_000;
 
 /// A guess of a relaxation's length for plans, before any has finished.
 pub const RELAX_STEPS_GUESS: u64 = 200_000;
@@ -297,11 +303,11 @@ fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n: usize, lab
     .param("floor", Param::F64(settings.floor))
     .param("time_limit", Param::F64(settings.time_limit))
     .param("stall_time", Param::F64(settings.stall_time))
-    .param_unless("skin", Param::F64(settings.skin), Param::F64(DEFAULT_SKIN))
+    .param_unless("skin", Param::F64(settings.skin), Param::F64(KEYLESS_SKIN))
     .param_unless(
         "segment_steps",
         Param::U64(p.numerics.segment_steps.0),
-        Param::U64(DEFAULT_SEGMENT_STEPS),
+        Param::U64(KEYLESS_SEGMENT_STEPS),
     );
     if r.early_stop {
         input = input
@@ -326,7 +332,7 @@ fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n: usize, lab
 fn mass_of(p: &Pipeline, model: Model) -> f64 {
     match model {
         Model::Rd => 0.0,
-        Model::Cd => p.mass.map_or(crate::physics::cd::DEFAULT_MASS, |m| m.0),
+        Model::Cd => p.mass.map_or(crate::protocol::defaults::MASS.default, |m| m.0),
     }
 }
 
@@ -346,11 +352,11 @@ fn shear_input(p: &Pipeline, kind: Kind, parent: Key, model: Model, gdot: f64, s
         .param("dt", Param::F64(p.dt.0))
         .param("strain", Param::F64(strain))
         .param("sample_every", Param::F64(p.shear.sample_every.0))
-        .param_unless("skin", Param::F64(p.numerics.skin.0), Param::F64(DEFAULT_SKIN))
+        .param_unless("skin", Param::F64(p.numerics.skin.0), Param::F64(KEYLESS_SKIN))
         .param_unless(
             "segment_steps",
             Param::U64(p.numerics.segment_steps.0),
-            Param::U64(DEFAULT_SEGMENT_STEPS),
+            Param::U64(KEYLESS_SEGMENT_STEPS),
         )
 }
 

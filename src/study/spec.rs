@@ -2,8 +2,11 @@
 //! error names the line), and the checks across fields after it.
 
 use super::yaml;
-use crate::physics::rd::{DEFAULT_DT, DEFAULT_SKIN};
 use crate::physics::state::validate_n_phi;
+use crate::protocol::defaults::{
+    self, DT, DZ_MAX, FIT_MAX, FLOOR, MASS, MIN_POINTS, PHI_J, SAMPLE_EVERY, SEGMENT_STEPS, SKIN, STALL_TIME,
+    TIME_LIMIT,
+};
 use crate::{Error, Result};
 use serde::Deserialize;
 use std::fmt;
@@ -114,31 +117,25 @@ impl Default for Analysis {
 }
 
 fn default_phi_j() -> Fraction {
-    Fraction(0.8433)
+    Fraction(PHI_J.default)
 }
 fn default_dz_max() -> DeltaZ {
-    DeltaZ(0.08)
+    DeltaZ(DZ_MAX.default)
 }
-
-pub const DEFAULT_FLOOR: f64 = 1e-13;
-pub const DEFAULT_FIT_MAX: f64 = 1e-7;
-pub const DEFAULT_TIME_LIMIT: f64 = 1e6;
-pub const DEFAULT_STALL_TIME: f64 = 1e5;
-
 fn default_floor() -> Pressure {
-    Pressure(DEFAULT_FLOOR)
+    Pressure(FLOOR.default)
 }
 fn default_fit_max() -> Pressure {
-    Pressure(DEFAULT_FIT_MAX)
+    Pressure(FIT_MAX.default)
 }
 fn default_min_points() -> MinPoints {
-    MinPoints(5)
+    MinPoints(MIN_POINTS.default)
 }
 fn default_time_limit() -> Time {
-    Time(DEFAULT_TIME_LIMIT)
+    Time(TIME_LIMIT.default)
 }
 fn default_stall_time() -> Time {
-    Time(DEFAULT_STALL_TIME)
+    Time(STALL_TIME.default)
 }
 
 #[derive(Clone, Copy, Debug, Deserialize)]
@@ -162,28 +159,23 @@ impl Default for Numerics {
     }
 }
 
-/// Steps between canonical restarts unless the file says otherwise.
-pub const DEFAULT_SEGMENT_STEPS: u64 = 10_000;
-/// Strain between samples unless the file says otherwise.
-pub const DEFAULT_SAMPLE_EVERY: f64 = 0.01;
-
 fn default_dt() -> TimeStep {
-    TimeStep(DEFAULT_DT)
+    TimeStep(DT.default)
 }
 fn default_skin() -> Skin {
-    Skin(DEFAULT_SKIN)
+    Skin(SKIN.default)
 }
 fn default_segment() -> SegmentSteps {
-    SegmentSteps(DEFAULT_SEGMENT_STEPS)
+    SegmentSteps(SEGMENT_STEPS.default)
 }
 fn default_sample_every() -> PositiveStrain {
-    PositiveStrain(DEFAULT_SAMPLE_EVERY)
+    PositiveStrain(SAMPLE_EVERY.default)
 }
 
 /// Declares a newtype over a number that is checked while it is parsed. The check runs
 /// inside the deserializer's visit, so its error carries the value's line and path.
 macro_rules! checked {
-    ($name:ident, $t:ty, $check:expr, $what:literal) => {
+    ($name:ident, $t:ty, $check:expr, $what:expr) => {
         #[derive(Clone, Copy, Debug, PartialEq)]
         pub struct $name(pub $t);
 
@@ -240,14 +232,8 @@ trait Number: Sized {
     fn show(&self) -> String;
 }
 
-/// A float as a message shows it: plain for everyday magnitudes, else with an exponent.
-pub fn show_f64(v: f64) -> String {
-    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
-}
+/// A float as a message shows it.
+pub use defaults::show as show_f64;
 
 impl Number for f64 {
     fn from_f64(v: f64) -> std::result::Result<f64, String> {
@@ -273,7 +259,7 @@ impl Number for u64 {
     }
 }
 
-checked!(TimeStep, f64, |v| v > 0.0 && v <= 1.0, "dt must lie in (0, 1] tau_0");
+checked!(TimeStep, f64, |v| DT.contains(v), DT.rule());
 checked!(Fraction, f64, |v| v > 0.0 && v < 1.0, "phi must lie in (0, 1)");
 checked!(
     Rate,
@@ -287,35 +273,20 @@ checked!(
     |v| (0.0..=1e4).contains(&v),
     "a strain must lie in [0, 1e4]"
 );
-checked!(
-    PositiveStrain,
-    f64,
-    |v| v > 0.0 && v <= 1e4,
-    "this strain must lie in (0, 1e4]"
-);
-checked!(
-    Skin,
-    f64,
-    |v| v > 0.0 && v <= 5.0,
-    "skin must lie in (0, 5] small diameters"
-);
+checked!(PositiveStrain, f64, |v| SAMPLE_EVERY.contains(v), SAMPLE_EVERY.rule());
+checked!(Skin, f64, |v| SKIN.contains(v), SKIN.rule());
 checked!(
     ParticleCount,
     u64,
     |v| v >= 16 && v % 2 == 0 && v <= 1 << 26,
     "n must be even, at least 16 and at most 2^26"
 );
-checked!(Pressure, f64, |v| v > 0.0 && v < 1.0, "a pressure must lie in (0, 1)");
-checked!(Time, f64, |v| v > 0.0 && v <= 1e9, "a time must lie in (0, 1e9] tau_0");
-checked!(
-    MinPoints,
-    u64,
-    |v| (3..=1000).contains(&v),
-    "min_points must lie in [3, 1000]"
-);
-checked!(DeltaZ, f64, |v| v > 0.0 && v <= 4.0, "dz_max must lie in (0, 4]");
-checked!(Mass, f64, |v| v > 0.0 && v <= 1e6, "the mass must lie in (0, 1e6]");
-checked!(SegmentSteps, u64, |v| v >= 1, "segment_steps must be at least 1");
+checked!(Pressure, f64, |v| FLOOR.contains(v), FLOOR.rule());
+checked!(Time, f64, |v| TIME_LIMIT.contains(v), TIME_LIMIT.rule());
+checked!(MinPoints, u64, |v| MIN_POINTS.contains(v), MIN_POINTS.rule());
+checked!(DeltaZ, f64, |v| DZ_MAX.contains(v), DZ_MAX.rule());
+checked!(Mass, f64, |v| MASS.contains(v), MASS.rule());
+checked!(SegmentSteps, u64, |v| SEGMENT_STEPS.contains(v), SEGMENT_STEPS.rule());
 
 /// The study's name, used as a directory name.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -500,27 +471,11 @@ impl Pipeline {
             return Err(("mass", "is used only by model cd; this study is RD only".into()));
         }
         if let Some(r) = &self.relax {
-            if r.early_stop && has_cd {
-                return Err((
-                    "relax.early_stop",
-                    "rests on RD's overdamped network dynamics: it is not available for model cd".into(),
-                ));
-            }
-            if r.fit_max.0 <= 10.0 * r.floor.0 {
-                return Err((
-                    "relax.fit_max",
-                    format!(
-                        "{} leaves no fit window above 10 x floor = {}",
-                        show_f64(r.fit_max.0),
-                        show_f64(10.0 * r.floor.0)
-                    ),
-                ));
-            }
-            if r.time_limit.0 < 100.0 * self.dt.0 {
-                return Err((
-                    "relax.time_limit",
-                    format!("{} is shorter than 100 steps", r.time_limit.0),
-                ));
+            for &model in &self.model.0 {
+                let (dt, floor, fit_max, time_limit) = (self.dt.0, r.floor.0, r.fit_max.0, r.time_limit.0);
+                if let Some(e) = defaults::relax_conflict(model, dt, floor, fit_max, time_limit, r.early_stop) {
+                    return Err(e);
+                }
             }
         }
         for gdot in &g.gdot {

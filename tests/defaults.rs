@@ -48,7 +48,7 @@ fn settings_of(g: &Graph) -> Vec<Settings> {
                 mass: r.mass,
                 skin: r.skin,
             }),
-            Work::Init { .. } => None,
+            _ => None,
         })
         .collect()
 }

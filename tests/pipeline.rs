@@ -121,8 +121,14 @@ fn a_ladder_is_shared_and_recorded_in_the_keys() {
     let rung = g.get(&lo.preparation[2]).unwrap();
     assert_eq!(rung.parent(), Some(hi.preparation[1]));
     assert_eq!(rung.kind, Kind::Equilibrate);
-    // 2 seeds x (init + rung 1e-2 + rung 2e-3 + 2 x 4 snapshots): shared stages appear once.
-    assert_eq!(g.stages.len(), 2 * (3 + 8));
+    // 2 seeds x (init + rung 1e-2 + rung 2e-3 + 2 x 4 snapshots): shared stages appear once;
+    // then an analyze stage per point (two rates) and the fit across them.
+    assert_eq!(g.stages.len(), 2 * (3 + 8) + 2 + 1);
+    assert_eq!(g.points.len(), 2);
+    assert_eq!(
+        g.get(&g.fits).unwrap().input.parents(),
+        [g.points[0].analysis, g.points[1].analysis]
+    );
 }
 
 #[test]
@@ -212,15 +218,17 @@ fn lengthening_the_shear_reuses_every_snapshot() {
     let first = run_in(TINY, dir.path(), 2);
     let longer = TINY.replace("strain: 0.4", "strain: 0.6");
     let second = run_in(&longer, dir.path(), 2);
-    assert_eq!(second.reused, first.ran.len());
-    // Only the two new snapshots of each of the two seeds ran.
-    assert_eq!(second.ran.len(), 4);
-    assert!(
-        second
-            .ran
-            .iter()
-            .all(|(_, label, _)| label.starts_with("snapshot 5/6") || label.starts_with("snapshot 6/6"))
-    );
+    // Every simulation stage is reused; the analysis of the point and the fit have new
+    // parents, so new keys.
+    let analysis = |label: &str| label.starts_with("analyze") || label.starts_with("fit");
+    let simulated = first.ran.iter().filter(|(_, label, _)| !analysis(label)).count();
+    assert_eq!(first.ran.len() - simulated, 2);
+    assert_eq!(second.reused, simulated);
+    // Only the two new snapshots of each of the two seeds ran, and the analysis again.
+    assert_eq!(second.ran.len(), 4 + 2);
+    assert!(second.ran.iter().all(|(_, label, _)| {
+        label.starts_with("snapshot 5/6") || label.starts_with("snapshot 6/6") || analysis(label)
+    }));
     // And they equal what a fresh run of the longer shear computes.
     let fresh = tempfile::tempdir().unwrap();
     run_in(&longer, fresh.path(), 2);
@@ -433,4 +441,53 @@ fn a_cd_branch_starts_from_the_rd_state_of_its_grid_point() {
     let dir = tempfile::tempdir().unwrap();
     let s = run_in(&text, dir.path(), 2);
     assert!(s.failed.is_empty(), "{:?}", s.failed);
+}
+
+#[test]
+fn the_analysis_is_stored_and_keyed_by_its_inputs_and_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = run_in(ANALYZED, dir.path(), 2);
+    let g = graph(ANALYZED);
+    // The kinds of stage a run ran, by the first word of their labels.
+    let kinds = |s: &Summary| {
+        let mut k: Vec<String> = s
+            .ran
+            .iter()
+            .map(|(_, label, _)| label.split(' ').next().unwrap().into())
+            .collect();
+        k.sort();
+        k.dedup();
+        k
+    };
+    assert_eq!(first.failed, vec![]);
+    // One analysis per point, over both seeds' snapshots and relaxations, and one fit.
+    assert_eq!(g.points.len(), 3);
+    let point = g.get(&g.points[0].analysis).unwrap();
+    assert_eq!(point.kind, Kind::Analyze);
+    assert_eq!(point.input.parents().len(), 2 * (4 + 4));
+    assert_eq!(g.get(&g.fits).unwrap().input.parents().len(), 3);
+    // The stored fit is what summary.json shows.
+    let store = Store::open(dir.path()).unwrap();
+    let (_, bytes) = store.load(&g.fits).unwrap();
+    let Payload::Fits(fits) = payload::decode::<Payload>(&bytes).unwrap() else {
+        panic!("the fit stage holds the fits")
+    };
+    let out = dir.path().join("results");
+    results::write(&g, &store, &out).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let beta = -fits.tau_against_phi[0].tau.unwrap().exponent;
+    assert_eq!(v["tau_against_phi_j_minus_phi"][0]["tau"]["beta"].as_f64(), Some(beta));
+    // Another phi_J is another fit, and nothing else; the first fit stays stored.
+    let other_phi_j = ANALYZED.replace("{dz_max: 0.5}", "{dz_max: 0.5, phi_j: 0.85}");
+    let second = run_in(&other_phi_j, dir.path(), 2);
+    assert_eq!(second.ran.len(), 1);
+    assert_eq!(kinds(&second), ["fit"]);
+    assert!(store.has(&g.fits));
+    // Another fit window is another analysis of every point (and so another fit), with
+    // no simulation.
+    let other_window = ANALYZED.replace("relax: {}", "relax: {fit_max: 1.0e-8}");
+    let third = run_in(&other_window, dir.path(), 2);
+    assert_eq!(third.ran.len(), 3 + 1);
+    assert_eq!(kinds(&third), ["analyze", "fit"]);
 }

@@ -281,15 +281,28 @@ fn gc_keeps_what_a_pipeline_reaches_and_removes_the_rest() {
         String::from_utf8(out.stdout).unwrap()
     };
     let dry = gc(&["--dry-run"]);
-    // Removed: both seeds of phi 0.82 (init, equilibrate, 4 snapshots) and the last two
-    // snapshots of each seed of phi 0.8.
-    let removed = 2 * 6 + 2 * 2;
+    // Removed: both seeds of phi 0.82 (init, equilibrate, 4 snapshots), the last two
+    // snapshots of each seed of phi 0.8, and the analysis of both points and their fit
+    // (the kept pipeline's point at phi 0.8 has other snapshots, so another analysis).
+    let removed = 2 * 6 + 2 * 2 + 3;
     assert!(dry.contains(&format!("{removed} stages")), "{dry}");
     assert_eq!(plan(dir.path(), "store").len(), all, "a dry run removes nothing");
     let real = gc(&[]);
     assert!(real.contains(&format!("{removed} stages")), "{real}");
     std::fs::write(dir.path().join("pipeline.yaml"), &kept).unwrap();
-    assert!(plan(dir.path(), "store").iter().all(|(_, status, _)| status == "done"));
+    // Every simulation stage is kept; only the analysis of the shorter shear is to do.
+    let out = jampipe(dir.path(), &["plan", "pipeline.yaml", "--json", "--store", "store"])
+        .output()
+        .unwrap();
+    let stages: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let to_do: Vec<&str> = stages
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s["status"] != "done")
+        .map(|s| s["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(to_do, ["analyze", "fit"]);
     let refused = jampipe(dir.path(), &["gc", "--store", "store"]).output().unwrap();
     assert_eq!(refused.status.code(), Some(2), "gc without --keep or --all is refused");
 }

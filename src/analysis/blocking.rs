@@ -7,7 +7,7 @@
 /// Fewest blocks a level must have for its error estimate to count.
 const MIN_BLOCKS: usize = 16;
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MeanError {
     pub mean: f64,
     /// Standard error of the mean; None with fewer than 2 samples.

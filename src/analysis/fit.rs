@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Which points enter the fit and how many it needs.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FitWindow {
     /// Only points with p below this (the paper: 1e-7).
     pub p_max: f64,

@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 /// A fitted power law.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct PowerLaw {
     pub exponent: f64,
     pub exponent_err: f64,

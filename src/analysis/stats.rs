@@ -4,7 +4,7 @@
 
 /// A value with its statistical error (None when it cannot be estimated, e.g. from one
 /// measurement).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Estimate {
     pub value: f64,
     pub error: Option<f64>,

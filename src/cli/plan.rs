@@ -145,6 +145,7 @@ fn stage_json(st: &StageStatus, s: &Stage) -> serde_json::Value {
         "kind": s.kind.name(),
         "label": s.label,
         "parent": s.parent().map(|p| p.hex()),
+        "parents": s.input.parents().iter().map(|p| p.hex()).collect::<Vec<_>>(),
         "status": st.name(),
         "steps": s.steps(),
         "done_steps": done,

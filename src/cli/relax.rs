@@ -145,7 +145,7 @@ fn print_summary(s: &Summary, n: usize, wall: f64) {
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.6e}"));
     println!(
         "ending      {}{}",
-        s.ending,
+        s.ending.name(),
         if s.jammed { " (jammed: not fitted)" } else { "" }
     );
     println!("tau1        {} +- {} ({})", show(s.tau1), show(s.tau1_err), s.fit);

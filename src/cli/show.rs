@@ -1,4 +1,5 @@
-//! `jampipe show KEY`: one stored stage's manifest, the chain of its parents and its children.
+//! `jampipe show KEY`: one stored stage's manifest, what it was computed from (every input
+//! of an analysis, and the chain of first parents to the root) and its children.
 
 use super::StoreArgs;
 use crate::engine::Key;
@@ -45,25 +46,36 @@ pub fn run(args: Args) -> Result<()> {
         return Ok(());
     };
     println!("{}", serde_json::to_string_pretty(&m).expect("json"));
+    if m.parents.len() > 1 {
+        // An analysis: every stage it was computed from.
+        println!("inputs:");
+        for p in m.parents.iter().filter_map(|p| Key::from_hex(p)) {
+            println!("  {} {}", p.short(), label_of(&store, &p));
+        }
+    }
     println!("parents:");
+    let mut seen = std::collections::HashSet::new();
     let mut parent = m.parent.clone();
-    while let Some(p) = parent.and_then(|p| Key::from_hex(&p)) {
-        let pm = store.manifest(&p);
-        println!(
-            "  {} {}",
-            p.short(),
-            pm.as_ref().map(|m| m.label.as_str()).unwrap_or("(not in the store)")
-        );
-        parent = pm.and_then(|m| m.parent);
+    // A chain that comes back to a key it passed (a tampered manifest) ends there.
+    while let Some(p) = parent.and_then(|p| Key::from_hex(&p)).filter(|p| seen.insert(*p)) {
+        println!("  {} {}", p.short(), label_of(&store, &p));
+        parent = store.manifest(&p).and_then(|m| m.parent);
     }
     println!("children:");
     for k in store.object_keys() {
         if let Some(c) = store
             .manifest(&k)
-            .filter(|c| c.parent.as_deref() == Some(m.key.as_str()))
+            .filter(|c| c.parent.as_deref() == Some(m.key.as_str()) || c.parents.contains(&m.key))
         {
             println!("  {} {}", k.short(), c.label);
         }
     }
     Ok(())
+}
+
+/// A stored stage's label, or a note that it is not in the store.
+fn label_of(store: &crate::engine::Store, key: &Key) -> String {
+    store
+        .manifest(key)
+        .map_or_else(|| "(not in the store)".to_string(), |m| m.label)
 }

@@ -17,7 +17,7 @@ pub use force::Observables;
 pub use state::State;
 
 /// The dynamics: how the disks dissipate.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
 pub enum Model {
     /// Reservoir dissipation: drag against the affine flow (m = 0).
     Rd,

@@ -49,6 +49,7 @@ pub struct RelaxSettings {
 
 /// How a relaxation ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Ending {
     /// p fell below the floor.
     Floor,
@@ -78,6 +79,12 @@ impl Ending {
             Ending::TimeLimit => "time_limit",
             Ending::Frozen => "frozen",
         }
+    }
+}
+
+impl std::fmt::Display for Ending {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -407,7 +414,7 @@ pub fn run_to_end(state: &State, s: &RelaxSettings, stop: &AtomicBool, progress:
 
 /// What a relaxation measured, with tau_1 fitted: the row of relaxations.csv and the
 /// object `jampipe relax --json` prints.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub tau1: Option<f64>,
     pub tau1_err: Option<f64>,
@@ -420,7 +427,7 @@ pub struct Summary {
     pub p_start: f64,
     pub p_end: f64,
     pub jammed: bool,
-    pub ending: &'static str,
+    pub ending: Ending,
     /// How tau1 was obtained: fitted, tau_spec (early stop), jammed, not_decaying, or
     /// too_few_points_K.
     pub fit: String,
@@ -464,7 +471,7 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         p_start: r.p_start,
         p_end: r.p_end,
         jammed: r.ending.jammed(),
-        ending: r.ending.name(),
+        ending: r.ending,
         fit: match &fit {
             Ok(_) => "fitted".to_string(),
             Err(why) => why.clone(),

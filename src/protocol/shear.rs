@@ -3,6 +3,7 @@
 //! at any segment boundary without changing a bit of the result.
 
 use super::canonical::StateData;
+use crate::analysis::blocking::{MeanError, blocked_mean};
 use crate::physics::contacts::contact_stats;
 use crate::physics::dynamics::{Dynamics, Settings};
 use crate::{Error, Result};
@@ -92,4 +93,38 @@ pub fn segment(at: &ShearProgress, plan: &ShearPlan, stop: &AtomicBool) -> Resul
         state: StateData::of(sim.state()),
         samples,
     })
+}
+
+/// Steady-shear averages of one run, each with its blocking error.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShearMeans {
+    /// Total energy E (not per particle).
+    pub energy: MeanError,
+    pub pressure: MeanError,
+    pub shear_stress: MeanError,
+    pub shear_stress_el: MeanError,
+    pub shear_stress_dis: MeanError,
+    pub kinetic_energy: MeanError,
+    pub z: MeanError,
+    /// Strain sheared over the samples.
+    pub strain: f64,
+    pub samples: usize,
+}
+
+impl ShearMeans {
+    /// The averages of a run's samples, taken over `strain`.
+    pub fn of(samples: &[Sample], strain: f64) -> ShearMeans {
+        let series = |f: fn(&Sample) -> f64| blocked_mean(&samples.iter().map(f).collect::<Vec<_>>());
+        ShearMeans {
+            energy: series(|s| s.energy),
+            pressure: series(|s| s.pressure),
+            shear_stress: series(|s| s.shear_stress),
+            shear_stress_el: series(|s| s.shear_stress - s.shear_stress_dis),
+            shear_stress_dis: series(|s| s.shear_stress_dis),
+            kinetic_energy: series(|s| s.kinetic_energy),
+            z: series(|s| s.z),
+            strain,
+            samples: samples.len(),
+        }
+    }
 }

@@ -4,7 +4,7 @@
 //! too). Work is counted in particle-steps, which are reproducible, and in CPU seconds as
 //! measured when the stages ran, which are not (`cost.csv` holds both, like timings.csv).
 
-use super::points::Point;
+use super::PointResult;
 use crate::analysis::stats::{jackknife, mean};
 use crate::report::{Table, num, opt, text};
 
@@ -23,14 +23,15 @@ pub(super) struct Step {
 const MIN_FITTED: usize = 3;
 
 /// The steps of one point, from the first with MIN_FITTED fitted relaxations on.
-pub(super) fn steps(p: &Point) -> Vec<Step> {
-    let mut work = p.shear_work;
-    let mut cpu = Some(p.shear_cpu);
+pub(super) fn steps(p: &PointResult) -> Vec<Step> {
+    let mut work = p.work.shear;
+    let mut cpu = Some(p.work.shear_cpu);
     let mut taus = Vec::new();
     let mut out = Vec::new();
-    for (k, s) in p.relax.iter().enumerate() {
-        work += (s.steps * p.n as u64) as f64;
-        cpu = cpu.zip(s.cpu_seconds).map(|(a, b)| a + b);
+    let relaxations = p.analysis.relaxations.iter().map(|r| &r.summary);
+    for (k, (s, relax_cpu)) in relaxations.zip(&p.work.relax_cpu).enumerate() {
+        work += (s.steps * p.analysis.id.n as u64) as f64;
+        cpu = cpu.zip(*relax_cpu).map(|(a, b)| a + b);
         if let (Some(t), false) = (s.tau1, s.jammed) {
             taus.push(t);
         }
@@ -67,15 +68,16 @@ const COLUMNS: [&str; 11] = [
 ];
 
 /// cost.csv: every step of every point.
-pub(super) fn table(points: &[Point]) -> Table {
+pub(super) fn table(points: &[PointResult]) -> Table {
     let mut t = Table::new(&COLUMNS);
     for p in points {
+        let id = &p.analysis.id;
         for s in steps(p) {
             t.push(vec![
-                text(p.model.name()),
-                p.n.to_string(),
-                p.phi.to_string(),
-                num(p.gdot),
+                text(id.model.name()),
+                id.n.to_string(),
+                id.phi.to_string(),
+                num(id.gdot),
                 s.relaxations.to_string(),
                 s.fitted.to_string(),
                 num(s.particle_steps),

@@ -3,30 +3,30 @@
 //! means, z_1 against z_1^start, and the spreads against N. A figure whose data the study
 //! lacks is not drawn; summary.json lists the figures that were.
 
-use super::cost;
-use super::points::{Point, relax_stats};
+use super::{PointResult, cost};
+use crate::analysis::powerlaw::PowerLaw;
 use crate::analysis::stats::Estimate;
-use crate::physics::Model;
 use crate::report::figures::{Figure, FitLine, Series};
-use crate::study::graph::Graph;
-use serde_json::Value;
+use crate::study::fits::Fits;
+use crate::study::point::PointAnalysis;
 
 /// The paper's A_p: tau -> A_p eta_p as gdot -> 0.
 const A_P: f64 = 36.0;
 
 /// The figures the study's data support.
-pub(super) fn figures(graph: &Graph, points: &[Point], summary: &Value) -> Vec<Figure> {
-    let phi_j = graph.analysis.phi_j.0;
+pub(super) fn figures(results: &[PointResult], fits: &Fits) -> Vec<Figure> {
+    let points: Vec<&PointAnalysis> = results.iter().map(|r| &r.analysis).collect();
+    let points = points.as_slice();
     [
-        tau_against_phi(points, summary, phi_j, "tau"),
-        tau_against_phi(points, summary, phi_j, "tau_diss"),
+        tau_against_phi(points, fits, Which::Tau),
+        tau_against_phi(points, fits, Which::TauDiss),
         tau_and_eta_p(points),
-        tau1_against_dz1(points, summary),
+        tau1_against_dz1(points, fits),
         means(points),
         z1_against_start(points),
-        spreads(points, summary),
-        error_against_work(points, false),
-        error_against_work(points, true),
+        spreads(points, fits),
+        error_against_work(results, false),
+        error_against_work(results, true),
     ]
     .into_iter()
     .flatten()
@@ -39,9 +39,12 @@ fn point(x: f64, e: Option<Estimate>) -> Option<(f64, f64, Option<f64>)> {
 }
 
 /// Groups of points by a key, in first-appearance order.
-fn groups<K: PartialEq + Copy>(points: &[Point], key: impl Fn(&Point) -> K) -> Vec<(K, Vec<&Point>)> {
-    let mut out: Vec<(K, Vec<&Point>)> = Vec::new();
-    for p in points {
+fn groups<'a, K: PartialEq + Copy>(
+    points: &[&'a PointAnalysis],
+    key: impl Fn(&PointAnalysis) -> K,
+) -> Vec<(K, Vec<&'a PointAnalysis>)> {
+    let mut out: Vec<(K, Vec<&PointAnalysis>)> = Vec::new();
+    for &p in points {
         let k = key(p);
         match out.iter_mut().find(|(g, _)| *g == k) {
             Some((_, v)) => v.push(p),
@@ -51,35 +54,49 @@ fn groups<K: PartialEq + Copy>(points: &[Point], key: impl Fn(&Point) -> K) -> V
     out
 }
 
-/// A fit line from a summary.json entry with amplitude, x range and the exponent under
-/// `exponent_key` (negated when `negate`, for beta-style entries).
-fn fit_line(entry: &Value, exponent_key: &str, negate: bool, label: String, of_series: usize) -> Option<FitLine> {
-    let exponent = entry[exponent_key].as_f64()?;
-    let err = entry[format!("{exponent_key}_err")].as_f64().unwrap_or(f64::NAN);
+/// The line of a power-law fit, labelled with its exponent (negated when `negate`, as
+/// beta is for tau ~ x^-beta); None when the fit has no finite line.
+fn fit_line(f: Option<&PowerLaw>, negate: bool, label: String, of_series: usize) -> Option<FitLine> {
+    let f = f?;
+    if ![f.exponent, f.amplitude, f.x_min, f.x_max]
+        .iter()
+        .all(|v| v.is_finite())
+    {
+        return None;
+    }
+    let shown = if negate { -f.exponent } else { f.exponent };
     Some(FitLine {
-        label: format!("{label} = {exponent:.2} ± {err:.2}"),
-        amplitude: entry["amplitude"].as_f64()?,
-        exponent: if negate { -exponent } else { exponent },
-        x_min: entry["x_min"].as_f64()?,
-        x_max: entry["x_max"].as_f64()?,
+        label: format!("{label} = {shown:.2} ± {:.2}", f.exponent_err),
+        amplitude: f.amplitude,
+        exponent: f.exponent,
+        x_min: f.x_min,
+        x_max: f.x_max,
         of_series: Some(of_series),
     })
 }
 
-fn tau_against_phi(points: &[Point], summary: &Value, phi_j: f64, which: &str) -> Option<Figure> {
+/// tau_a or tau_diss.
+#[derive(Clone, Copy, PartialEq)]
+enum Which {
+    Tau,
+    TauDiss,
+}
+
+fn tau_against_phi(points: &[&PointAnalysis], fits: &Fits, which: Which) -> Option<Figure> {
+    let phi_j = fits.phi_j;
     let mut series = Vec::new();
-    let mut fits = Vec::new();
-    for ((model, n, gdot), at) in groups(points, |p| (p.model, p.n, p.gdot.to_bits())) {
+    let mut lines = Vec::new();
+    for ((model, n, gdot), at) in groups(points, |p| (p.id.model, p.id.n, p.id.gdot.to_bits())) {
         let gdot = f64::from_bits(gdot);
         let pts = at
             .iter()
-            .filter(|p| p.phi < phi_j)
+            .filter(|p| p.id.phi < phi_j)
             .filter_map(|p| {
                 let e = match which {
-                    "tau" => relax_stats(&p.relax).tau_a,
-                    _ => Some(p.derived().tau_diss),
+                    Which::Tau => p.stats.tau_a,
+                    Which::TauDiss => Some(p.derived.tau_diss),
                 };
-                point(phi_j - p.phi, e)
+                point(phi_j - p.id.phi, e)
             })
             .collect();
         let tag = format!("{} N={n} gdot={gdot:e}", model.name());
@@ -89,48 +106,39 @@ fn tau_against_phi(points: &[Point], summary: &Value, phi_j: f64, which: &str) -
             line: false,
             ..Default::default()
         });
-        let entry = summary["tau_against_phi_j_minus_phi"].as_array().and_then(|a| {
-            a.iter()
-                .find(|f| f["model"] == model.name() && f["n"] == n && f["gdot"].as_f64() == Some(gdot))
-        });
-        if let Some(entry) = entry {
-            fits.extend(fit_line(
-                &entry[which],
-                "beta",
-                true,
-                format!("{tag}: β"),
-                series.len() - 1,
-            ));
+        if let Some(f) = fits.phi_fit(model, n, gdot) {
+            let law = if which == Which::Tau { &f.tau } else { &f.tau_diss };
+            lines.extend(fit_line(law.as_ref(), true, format!("{tag}: β"), series.len() - 1));
         }
     }
-    let symbol = if which == "tau" { "τ" } else { "τ_diss" };
+    let (name, symbol) = match which {
+        Which::Tau => ("tau", "τ"),
+        Which::TauDiss => ("tau_diss", "τ_diss"),
+    };
     Some(Figure {
-        name: format!("{which}_against_phi"),
+        name: format!("{name}_against_phi"),
         title: format!("{symbol} against φ_J − φ (φ_J = {phi_j})"),
         x_label: "φ_J − φ".into(),
         y_label: symbol.into(),
         log_x: true,
         log_y: true,
         series,
-        fits,
+        fits: lines,
         diagonal: false,
     })
 }
 
-fn tau_and_eta_p(points: &[Point]) -> Option<Figure> {
+fn tau_and_eta_p(points: &[&PointAnalysis]) -> Option<Figure> {
     let mut series = Vec::new();
     // One colour per system: tau as discs, A_p eta_p as open circles.
-    for (k, ((model, n, gdot), at)) in groups(points, |p| (p.model, p.n, p.gdot.to_bits()))
+    for (k, ((model, n, gdot), at)) in groups(points, |p| (p.id.model, p.id.n, p.id.gdot.to_bits()))
         .into_iter()
         .enumerate()
     {
         let tag = format!("{} N={n} gdot={:e}", model.name(), f64::from_bits(gdot));
         series.push(Series {
             label: format!("τ, {tag}"),
-            points: at
-                .iter()
-                .filter_map(|p| point(p.phi, relax_stats(&p.relax).tau_a))
-                .collect(),
+            points: at.iter().filter_map(|p| point(p.id.phi, p.stats.tau_a)).collect(),
             colour: Some(k),
             ..Default::default()
         });
@@ -139,8 +147,8 @@ fn tau_and_eta_p(points: &[Point]) -> Option<Figure> {
             points: at
                 .iter()
                 .map(|p| {
-                    let e = p.derived().eta_p;
-                    (p.phi, A_P * e.value, e.error.map(|x| A_P * x))
+                    let e = p.derived.eta_p;
+                    (p.id.phi, A_P * e.value, e.error.map(|x| A_P * x))
                 })
                 .collect(),
             colour: Some(k),
@@ -161,14 +169,13 @@ fn tau_and_eta_p(points: &[Point]) -> Option<Figure> {
     })
 }
 
-fn tau1_against_dz1(points: &[Point], summary: &Value) -> Option<Figure> {
+fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
     let mut series = Vec::new();
-    let mut fits = Vec::new();
-    for (model, at) in groups(points, |p| p.model) {
+    let mut lines = Vec::new();
+    for (model, at) in groups(points, |p| p.id.model) {
         let pts = at
             .iter()
-            .flat_map(|p| p.relax.iter())
-            .filter(|s| !s.jammed)
+            .flat_map(|p| p.unjammed())
             .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, None)))
             .collect();
         series.push(Series {
@@ -177,10 +184,9 @@ fn tau1_against_dz1(points: &[Point], summary: &Value) -> Option<Figure> {
             line: false,
             ..Default::default()
         });
-        if let Some(entry) = entry_for(summary, "tau1_against_dz1", model) {
-            fits.extend(fit_line(
-                &entry["individual"],
-                "beta_over_uz",
+        if let Some(f) = fits.dz_fit(model) {
+            lines.extend(fit_line(
+                f.individual.as_ref(),
                 true,
                 format!("{}: β/u_z", model.name()),
                 series.len() - 1,
@@ -195,21 +201,16 @@ fn tau1_against_dz1(points: &[Point], summary: &Value) -> Option<Figure> {
         log_x: true,
         log_y: true,
         series,
-        fits,
+        fits: lines,
         diagonal: false,
     })
 }
 
-fn entry_for<'a>(summary: &'a Value, key: &str, model: Model) -> Option<&'a Value> {
-    summary[key].as_array()?.iter().find(|f| f["model"] == model.name())
-}
-
-fn means(points: &[Point]) -> Option<Figure> {
+fn means(points: &[&PointAnalysis]) -> Option<Figure> {
     let pts: Vec<(f64, f64, Option<f64>)> = points
         .iter()
         .filter_map(|p| {
-            let r = relax_stats(&p.relax);
-            let (a, g) = (r.tau_a?, r.tau_g?);
+            let (a, g) = (p.stats.tau_a?, p.stats.tau_g?);
             Some((a.value, g.value, g.error))
         })
         .collect();
@@ -231,14 +232,14 @@ fn means(points: &[Point]) -> Option<Figure> {
     })
 }
 
-fn z1_against_start(points: &[Point]) -> Option<Figure> {
-    let series = groups(points, |p| p.model)
+fn z1_against_start(points: &[&PointAnalysis]) -> Option<Figure> {
+    let series = groups(points, |p| p.id.model)
         .into_iter()
         .map(|(model, at)| Series {
             label: format!("{} relaxations", model.name()),
             points: at
                 .iter()
-                .flat_map(|p| p.relax.iter())
+                .flat_map(|p| p.relaxations.iter().map(|r| &r.summary))
                 .filter_map(|s| Some((s.z1_start?, s.z1?, None)))
                 .collect(),
             line: false,
@@ -258,24 +259,20 @@ fn z1_against_start(points: &[Point]) -> Option<Figure> {
     })
 }
 
-fn spreads(points: &[Point], summary: &Value) -> Option<Figure> {
-    let fits_of = summary["spreads_against_n"].as_array()?;
+fn spreads(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
     let mut series = Vec::new();
-    let mut fits = Vec::new();
-    for entry in fits_of {
-        let (phi, gdot) = (entry["phi"].as_f64()?, entry["gdot"].as_f64()?);
-        let model = entry["model"].as_str()?;
-        let at: Vec<&Point> = points
+    let mut lines = Vec::new();
+    for f in &fits.spreads_against_n {
+        let (model, phi, gdot) = (f.model.name(), f.phi, f.gdot);
+        let at: Vec<&PointAnalysis> = points
             .iter()
-            .filter(|p| p.model.name() == model && p.phi == phi && p.gdot == gdot)
+            .copied()
+            .filter(|p| p.id.model == f.model && p.id.phi == phi && p.id.gdot == gdot)
             .collect();
-        for (what, symbol) in [("s_z1", "s(z₁)"), ("s_tau1_rel", "s(τ₁)/τ_a")] {
+        for (of_z1, symbol, law) in [(true, "s(z₁)", &f.s_z1), (false, "s(τ₁)/τ_a", &f.s_tau1_rel)] {
             let pts = at
                 .iter()
-                .filter_map(|p| {
-                    let r = relax_stats(&p.relax);
-                    point(p.n as f64, if what == "s_z1" { r.s_z1 } else { r.s_tau1_rel })
-                })
+                .filter_map(|p| point(p.id.n as f64, if of_z1 { p.stats.s_z1 } else { p.stats.s_tau1_rel }))
                 .collect();
             series.push(Series {
                 label: format!("{symbol} {model} φ={phi}"),
@@ -283,9 +280,8 @@ fn spreads(points: &[Point], summary: &Value) -> Option<Figure> {
                 line: false,
                 ..Default::default()
             });
-            fits.extend(fit_line(
-                &entry[what],
-                "exponent",
+            lines.extend(fit_line(
+                law.as_ref(),
                 false,
                 format!("{symbol} {model} φ={phi}: exponent"),
                 series.len() - 1,
@@ -300,7 +296,7 @@ fn spreads(points: &[Point], summary: &Value) -> Option<Figure> {
         log_x: true,
         log_y: true,
         series,
-        fits,
+        fits: lines,
         diagonal: false,
     })
 }
@@ -309,7 +305,7 @@ fn spreads(points: &[Point], summary: &Value) -> Option<Figure> {
 /// (see `cost`): in particle-steps, which every run reproduces, or in CPU seconds as
 /// measured (`error_against_cpu_time`, which differs between runs like timings.csv). An
 /// error falling as the inverse square root of the work is a line of slope -1/2.
-fn error_against_work(points: &[Point], seconds: bool) -> Option<Figure> {
+fn error_against_work(points: &[PointResult], seconds: bool) -> Option<Figure> {
     let series: Vec<Series> = points
         .iter()
         .filter_map(|p| {
@@ -323,7 +319,10 @@ fn error_against_work(points: &[Point], seconds: bool) -> Option<Figure> {
                 .collect();
             let pts = pts?;
             (pts.len() >= 2).then(|| Series {
-                label: format!("{} N={} phi={} gdot={:e}", p.model.name(), p.n, p.phi, p.gdot),
+                label: {
+                    let id = &p.analysis.id;
+                    format!("{} N={} phi={} gdot={:e}", id.model.name(), id.n, id.phi, id.gdot)
+                },
                 points: pts,
                 line: true,
                 ..Default::default()

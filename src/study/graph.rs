@@ -1,11 +1,14 @@
 //! Expansion of a pipeline file into its stage graph: init -> equilibrate (one per rung of
-//! the rate ladder, then the grid rate) -> snapshot 1 -> snapshot 2 -> ...
+//! the rate ladder, then the grid rate) -> snapshot 1 -> snapshot 2 -> ..., a relaxation
+//! from every snapshot, an analyze stage per point over its seeds' snapshots and
+//! relaxations, and one fit stage over the points.
 //!
 //! The steady shear is the chain of snapshot stages: snapshot k continues snapshot k - 1
 //! for one snapshot interval. Its key depends on k and on what came before it, never on
 //! how many snapshots follow, so lengthening the shear reuses every existing snapshot.
 
-use super::spec::{Analysis, Model, Pipeline, Relax};
+use super::point::{Method, PointId};
+use super::spec::{Model, Pipeline, Relax};
 use crate::analysis::fit::FitWindow;
 use crate::engine::key::{Key, KeyInput, Param};
 use crate::protocol::relax::RelaxSettings;
@@ -19,10 +22,21 @@ pub enum Kind {
     Equilibrate,
     Snapshot,
     Relax,
+    /// The analysis of one point over its seeds.
+    Analyze,
+    /// The fits across the points of a study.
+    Fit,
 }
 
 impl Kind {
-    pub const ALL: [Kind; 4] = [Kind::Init, Kind::Equilibrate, Kind::Snapshot, Kind::Relax];
+    pub const ALL: [Kind; 6] = [
+        Kind::Init,
+        Kind::Equilibrate,
+        Kind::Snapshot,
+        Kind::Relax,
+        Kind::Analyze,
+        Kind::Fit,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -30,6 +44,8 @@ impl Kind {
             Kind::Equilibrate => "equilibrate",
             Kind::Snapshot => "snapshot",
             Kind::Relax => "relax",
+            Kind::Analyze => "analyze",
+            Kind::Fit => "fit",
         }
     }
 
@@ -65,6 +81,17 @@ pub enum Work {
         settings: RelaxSettings,
         segment_steps: u64,
     },
+    /// Analyse one point from its parents: for each seed in turn, its snapshot stages and
+    /// then (with relaxations) its relax stages.
+    Analyze {
+        id: PointId,
+        method: Method,
+        seeds: Vec<u64>,
+        snapshots: usize,
+        relaxations: bool,
+    },
+    /// Fit across the points, the parents (analyze stages) in grid order.
+    Fit { phi_j: f64, dz_max: f64 },
 }
 
 /// The skin that stage keys leave out: the value every stage had before skin became a
@@ -98,7 +125,7 @@ impl Stage {
     /// decayed, a guess: [`RELAX_STEPS_GUESS`] within the time limit).
     pub fn steps(&self) -> u64 {
         match self.work {
-            Work::Init { .. } => 0,
+            Work::Init { .. } | Work::Analyze { .. } | Work::Fit { .. } => 0,
             Work::Shear { steps, .. } => steps,
             Work::Relax { settings, .. } => RELAX_STEPS_GUESS.min((settings.time_limit / settings.dt) as u64),
         }
@@ -131,16 +158,25 @@ pub struct Branch {
     pub relaxations: Vec<Key>,
 }
 
+/// A point of the grid: its branches (one per seed) and its analyze stage.
+#[derive(Clone, Debug)]
+pub struct Point {
+    pub id: PointId,
+    /// Positions in [`Graph::branches`], in seed order.
+    pub branches: Vec<usize>,
+    pub analysis: Key,
+}
+
 /// The stages of a pipeline, parents before children, each once.
 #[derive(Debug)]
 pub struct Graph {
     pub stages: Vec<Stage>,
     index: HashMap<Key, usize>,
     pub branches: Vec<Branch>,
-    /// The tau_1 fit window of the relaxations (None without a relax section).
-    pub fit: Option<FitWindow>,
-    /// How points and fits are computed.
-    pub analysis: Analysis,
+    /// The points in grid order (model x n x phi x gdot).
+    pub points: Vec<Point>,
+    /// The stage of the fits across the points.
+    pub fits: Key,
 }
 
 impl Graph {
@@ -159,26 +195,82 @@ impl Graph {
             stages: Vec::new(),
             index: HashMap::new(),
             branches: Vec::new(),
-            fit: p.relax.map(|r| FitWindow {
-                p_max: r.fit_max.0,
-                p_min: 10.0 * r.floor.0,
-                min_points: r.min_points.0 as usize,
-            }),
-            analysis: p.analysis,
+            points: Vec::new(),
+            fits: Key([0; 32]),
         };
         for &model in &p.model.0 {
             for n in &p.grid.n {
                 for phi in &p.grid.phi {
                     for gdot in &p.grid.gdot {
+                        let id = PointId {
+                            model,
+                            n: n.0 as usize,
+                            phi: phi.0,
+                            gdot: gdot.0,
+                        };
+                        let first = g.branches.len();
                         for &seed in &p.seeds.0 {
-                            let b = g.branch(p, model, n.0 as usize, phi.0, gdot.0, seed);
+                            let b = g.branch(p, model, id.n, id.phi, id.gdot, seed);
                             g.branches.push(b);
                         }
+                        let point = g.point(p, id, first..g.branches.len());
+                        g.points.push(point);
                     }
                 }
             }
         }
+        g.fits = g.add(fit_stage(p, g.points.iter().map(|pt| pt.analysis).collect()));
         g
+    }
+
+    /// The analyze stage of a point over the branches `members`.
+    fn point(&mut self, p: &Pipeline, id: PointId, members: std::ops::Range<usize>) -> Point {
+        let branches: Vec<&Branch> = self.branches[members.clone()].iter().collect();
+        let parents: Vec<Key> = branches
+            .iter()
+            .flat_map(|b| b.snapshots.iter().chain(&b.relaxations).copied())
+            .collect();
+        let snapshot_strain = match branches[0].snapshots.first().and_then(|k| self.get(k)).map(|s| &s.work) {
+            Some(Work::Shear { gdot, dt, steps, .. }) => *steps as f64 * gdot * dt,
+            _ => 0.0,
+        };
+        let window = fit_window(p);
+        let mut input = KeyInput::with_parents(Kind::Analyze.name(), Kind::Analyze.version(), parents);
+        if let Some(w) = &window {
+            input = input
+                .param("fit_max", Param::F64(w.p_max))
+                .param("min_points", Param::U64(w.min_points as u64));
+        }
+        let seeds: Vec<u64> = branches.iter().map(|b| b.seed).collect();
+        let stage = Stage {
+            kind: Kind::Analyze,
+            key: input.key(),
+            input,
+            work: Work::Analyze {
+                id,
+                method: Method {
+                    snapshot_strain,
+                    dt: p.dt.0,
+                    window,
+                },
+                seeds,
+                snapshots: branches[0].snapshots.len(),
+                relaxations: p.relax.is_some(),
+            },
+            n: 0,
+            label: format!(
+                "analyze {} n={} phi={} gdot={:e}",
+                id.model.name(),
+                id.n,
+                id.phi,
+                id.gdot
+            ),
+        };
+        Point {
+            id,
+            branches: members.collect(),
+            analysis: self.add(stage),
+        }
     }
 
     fn add(&mut self, stage: Stage) -> Key {
@@ -277,6 +369,31 @@ impl Graph {
             snapshots,
             relaxations,
         }
+    }
+}
+
+/// The tau_1 fit window of a study's relaxations (None without a relax section).
+fn fit_window(p: &Pipeline) -> Option<FitWindow> {
+    p.relax.map(|r| FitWindow {
+        p_max: r.fit_max.0,
+        p_min: 10.0 * r.floor.0,
+        min_points: r.min_points.0 as usize,
+    })
+}
+
+/// The fit stage over the analyze stages `points`, in grid order.
+fn fit_stage(p: &Pipeline, points: Vec<Key>) -> Stage {
+    let (phi_j, dz_max) = (p.analysis.phi_j.0, p.analysis.dz_max.0);
+    let input = KeyInput::with_parents(Kind::Fit.name(), Kind::Fit.version(), points)
+        .param("phi_j", Param::F64(phi_j))
+        .param("dz_max", Param::F64(dz_max));
+    Stage {
+        kind: Kind::Fit,
+        key: input.key(),
+        input,
+        work: Work::Fit { phi_j, dz_max },
+        n: 0,
+        label: "fit across the points".into(),
     }
 }
 

@@ -1,8 +1,12 @@
 //! The jamming study: the pipeline file's schema and checks, its expansion into a graph of
-//! stages, what each stage stores, and how each stage kind is computed.
+//! stages, what each stage stores, how each stage kind is computed, and the analysis of
+//! its points and the fits across them.
 
+pub mod analyze;
+pub mod fits;
 pub mod graph;
 pub mod payload;
+pub mod point;
 pub mod spec;
 mod stages;
 pub mod yaml;

@@ -1,6 +1,8 @@
 //! What stored objects and checkpoints hold, and their byte encoding (postcard: fixed
 //! little-endian floats, so equal values give equal bytes).
 
+use super::fits::Fits;
+use super::point::PointAnalysis;
 use crate::protocol::canonical::StateData;
 use crate::protocol::relax::Relaxation;
 use crate::protocol::shear::Sample;
@@ -24,6 +26,10 @@ pub enum Payload {
     },
     /// A relaxation's record (its final state is not kept: nothing downstream needs it).
     Relax(Box<Relaxation>),
+    /// The analysis of one point.
+    Point(Box<PointAnalysis>),
+    /// The fits across the points.
+    Fits(Box<Fits>),
 }
 
 impl Payload {
@@ -31,7 +37,7 @@ impl Payload {
     pub fn state(&self) -> Option<&StateData> {
         match self {
             Payload::Init { state } | Payload::Shear { state, .. } => Some(state),
-            Payload::Relax(_) => None,
+            _ => None,
         }
     }
 
@@ -39,7 +45,7 @@ impl Payload {
     pub fn into_state(self) -> Option<StateData> {
         match self {
             Payload::Init { state } | Payload::Shear { state, .. } => Some(state),
-            Payload::Relax(_) => None,
+            _ => None,
         }
     }
 
@@ -49,6 +55,7 @@ impl Payload {
             Payload::Init { .. } => 0,
             Payload::Shear { steps, .. } => *steps,
             Payload::Relax(r) => r.steps,
+            Payload::Point(_) | Payload::Fits(_) => 0,
         }
     }
 }

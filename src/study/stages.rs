@@ -3,6 +3,7 @@
 //! loops (which restart from the canonical state, so a checkpoint at any segment boundary
 //! changes no bit of the result).
 
+use super::analyze::{self, PointPlan};
 use super::graph::{RELAX_STEPS_GUESS, Stage, Work};
 use super::payload::{self, Payload};
 use crate::engine::key::{Key, KeyInput};
@@ -42,11 +43,31 @@ impl Task for Stage {
 
     fn begin(&self, parents: &[Vec<u8>], checkpoint: Option<&[u8]>) -> Result<Box<dyn Progress + '_>> {
         Ok(match &self.work {
-            Work::Init { n, phi } => Box::new(InitRun {
-                n: *n,
-                phi: *phi,
-                seed: self.key.seed(),
-            }),
+            Work::Init { n, phi } => {
+                let state = StateData::of(&State::random(*n, *phi, self.key.seed())?);
+                Box::new(Computed(Some(payload::encode(&Payload::Init { state }))))
+            }
+            Work::Analyze {
+                id,
+                method,
+                seeds,
+                snapshots,
+                relaxations,
+            } => {
+                let plan = PointPlan {
+                    id: *id,
+                    method,
+                    seeds,
+                    snapshots: *snapshots,
+                    relaxations: *relaxations,
+                };
+                let point = analyze::point_from(&plan, decode_all(parents)?)?;
+                Box::new(Computed(Some(payload::encode(&Payload::Point(Box::new(point))))))
+            }
+            Work::Fit { phi_j, dz_max } => {
+                let fits = analyze::fits_from(*phi_j, *dz_max, decode_all(parents)?)?;
+                Box::new(Computed(Some(payload::encode(&Payload::Fits(Box::new(fits))))))
+            }
             Work::Shear {
                 model,
                 gdot,
@@ -107,14 +128,15 @@ fn parent_state(parents: &[Vec<u8>]) -> Result<StateData> {
         .ok_or_else(|| Error::Corrupt("the parent stage holds no state to continue from".into()))
 }
 
-/// Random positions: done in one go.
-struct InitRun {
-    n: usize,
-    phi: f64,
-    seed: u64,
+fn decode_all(parents: &[Vec<u8>]) -> Result<Vec<Payload>> {
+    parents.iter().map(|b| payload::decode::<Payload>(b)).collect()
 }
 
-impl Progress for InitRun {
+/// A stage computed in one go when it begins (random positions, an analysis): its
+/// payload, until the engine takes it.
+struct Computed(Option<Vec<u8>>);
+
+impl Progress for Computed {
     fn done_steps(&self) -> u64 {
         0
     }
@@ -124,11 +146,8 @@ impl Progress for InitRun {
     }
 
     fn advance(&mut self, _stop: &AtomicBool) -> Result<Advance> {
-        let state = StateData::of(&State::random(self.n, self.phi, self.seed)?);
-        Ok(Advance::Finished {
-            payload: payload::encode(&Payload::Init { state }),
-            steps: 0,
-        })
+        let payload = self.0.take().expect("advance after the stage finished");
+        Ok(Advance::Finished { payload, steps: 0 })
     }
 
     fn checkpoint(&self) -> Vec<u8> {

@@ -1,0 +1,69 @@
+//! `summary.json`: the study's fits (as stored by its fit stage) and the figures drawn.
+
+use crate::analysis::powerlaw::PowerLaw;
+use crate::study::fits::Fits;
+use serde_json::{Value, json};
+
+/// The fits as JSON, with the names of the figures drawn.
+pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
+    let tau_phi: Vec<Value> = fits
+        .tau_against_phi
+        .iter()
+        .map(|f| {
+            json!({
+                "model": f.model.name(), "n": f.n, "gdot": f.gdot,
+                "tau": law(f.tau, "beta", true, "fewer than 3 points with data"),
+                "tau_diss": law(f.tau_diss, "beta", true, "fewer than 3 points with data"),
+            })
+        })
+        .collect();
+    let dz_note = "fewer than 3 relaxations (or points) with 0 < dz1 < dz_max";
+    let tau_dz: Vec<Value> = fits
+        .tau1_against_dz1
+        .iter()
+        .map(|f| {
+            json!({
+                "model": f.model.name(),
+                "individual": law(f.individual, "beta_over_uz", true, dz_note),
+                "arithmetic_means": law(f.arithmetic_means, "beta_over_uz", true, dz_note),
+                "geometric_means": law(f.geometric_means, "beta_over_uz", true, dz_note),
+            })
+        })
+        .collect();
+    let n_note = "fewer than 3 system sizes with data";
+    let spreads: Vec<Value> = fits
+        .spreads_against_n
+        .iter()
+        .map(|f| {
+            json!({
+                "model": f.model.name(), "phi": f.phi, "gdot": f.gdot,
+                "s_z1": law(f.s_z1, "exponent", false, n_note),
+                "s_tau1_rel": law(f.s_tau1_rel, "exponent", false, n_note),
+                "s_tau1_over_f_tau": law(f.s_tau1_over_f_tau, "exponent", false, n_note),
+            })
+        })
+        .collect();
+    json!({
+        "phi_j": fits.phi_j,
+        "dz_max": fits.dz_max,
+        "tau_against_phi_j_minus_phi": tau_phi,
+        "tau1_against_dz1": tau_dz,
+        "spreads_against_n": spreads,
+        "figures": figures,
+    })
+}
+
+/// A power law with its exponent under `name` (negated when `negate`: tau ~ x^-beta is
+/// reported as beta), or a note saying why there is none.
+fn law(f: Option<PowerLaw>, name: &str, negate: bool, note: &str) -> Value {
+    let Some(f) = f else {
+        return json!({ "note": note });
+    };
+    let mut v = json!({
+        "amplitude": f.amplitude, "points": f.points, "chi2_per_dof": f.chi2_per_dof,
+        "x_min": f.x_min, "x_max": f.x_max,
+    });
+    v[name] = json!(if negate { -f.exponent } else { f.exponent });
+    v[format!("{name}_err")] = json!(f.exponent_err);
+    v
+}

@@ -1,0 +1,307 @@
+//! The per-branch and per-stage tables: `shear.csv` (steady-shear means of each seed),
+//! `relaxations.csv` with `curves/` (each relaxation's measurements and its p(t), E(t)),
+//! and `timings.csv` (the measured cost of each stage).
+
+use super::PointResult;
+use crate::Result;
+use crate::analysis::blocking::MeanError;
+use crate::engine::Key;
+use crate::engine::store::Store;
+use crate::error::io_err;
+use crate::protocol::relax::Relaxation;
+use crate::protocol::shear::ShearMeans;
+use crate::report::figures::{Figure, Series};
+use crate::report::{Table, num, opt, text};
+use crate::study::graph::{Branch, Graph, Point, Work};
+use crate::study::payload::{self, Payload};
+use crate::study::point::RelaxRecord;
+use std::path::Path;
+
+/// Relaxations drawn in the figure of p(t).
+const CURVES_SHOWN: usize = 4;
+
+/// The branch of `point` with `seed`.
+fn branch_of<'g>(graph: &'g Graph, point: &Point, seed: u64) -> &'g Branch {
+    point
+        .branches
+        .iter()
+        .map(|&b| &graph.branches[b])
+        .find(|b| b.seed == seed)
+        .expect("an analysed seed is a branch of its point")
+}
+
+/// shear.csv: one row per seed of every analysed point.
+pub(super) fn shear(graph: &Graph, points: &[PointResult]) -> Table {
+    let mut t = Table::new(&SHEAR_COLUMNS);
+    for p in points {
+        for s in &p.analysis.shear {
+            t.push(shear_row(graph, branch_of(graph, p.point, s.seed), &s.means));
+        }
+    }
+    t
+}
+
+/// relaxations.csv, writing each relaxation's curve into `curves` on the way, and the
+/// figure of the first few curves.
+pub(super) fn relaxations(
+    graph: &Graph,
+    store: &Store,
+    points: &[PointResult],
+    curves: &Path,
+) -> Result<(Table, Option<Figure>)> {
+    std::fs::create_dir_all(curves).map_err(io_err(curves))?;
+    let mut t = Table::new(&RELAX_COLUMNS);
+    let mut shown = Vec::new();
+    for p in points {
+        for r in &p.analysis.relaxations {
+            let b = branch_of(graph, p.point, r.seed);
+            let key = b.relaxations[r.snapshot - 1];
+            let (relaxation, dt) = stored_relaxation(graph, store, &key)?;
+            let name = format!(
+                "{}_n{}_phi{}_gdot{:e}_seed{}_snap{}.csv",
+                b.model.name(),
+                b.n,
+                b.phi,
+                b.gdot,
+                b.seed,
+                r.snapshot
+            );
+            curve_table(&relaxation, dt).write(&curves.join(name))?;
+            if shown.len() < CURVES_SHOWN {
+                shown.push(curve_series(b, r.snapshot, &relaxation, dt));
+            }
+            t.push(relax_row(b, r));
+        }
+    }
+    let figure = (!shown.is_empty()).then(|| Figure {
+        name: "relaxation_curves".into(),
+        title: "Pressure during relaxations".into(),
+        x_label: "t / τ₀".into(),
+        y_label: "p".into(),
+        log_x: false,
+        log_y: true,
+        series: shown,
+        fits: vec![],
+        diagonal: false,
+    });
+    Ok((t, figure))
+}
+
+/// A relaxation's stored record and its time step.
+///
+/// Errors: the record is missing or unreadable (it was analysed a moment ago).
+fn stored_relaxation(graph: &Graph, store: &Store, key: &Key) -> Result<(Relaxation, f64)> {
+    let dt = match graph.get(key).map(|s| &s.work) {
+        Some(Work::Relax { settings, .. }) => settings.dt,
+        _ => unreachable!("a relax stage"),
+    };
+    let bytes = store
+        .load(key)
+        .ok_or_else(|| crate::Error::Corrupt(format!("relaxation {} went missing", key.short())))?
+        .1;
+    match payload::decode::<Payload>(&bytes)? {
+        Payload::Relax(r) => Ok((*r, dt)),
+        _ => Err(crate::Error::Corrupt(format!(
+            "stage {} holds no relaxation",
+            key.short()
+        ))),
+    }
+}
+
+fn curve_series(b: &Branch, snapshot: usize, r: &Relaxation, dt: f64) -> Series {
+    Series {
+        label: format!(
+            "{} N={} phi={} gdot={:e} seed={} snapshot {snapshot}",
+            b.model.name(),
+            b.n,
+            b.phi,
+            b.gdot,
+            b.seed,
+        ),
+        points: r.curve.iter().map(|c| (c.step as f64 * dt, c.pressure, None)).collect(),
+        line: true,
+        ..Default::default()
+    }
+}
+
+const RELAX_COLUMNS: [&str; 26] = [
+    "model",
+    "n",
+    "phi",
+    "gdot",
+    "seed",
+    "snapshot",
+    "strain",
+    "tau1",
+    "tau1_err",
+    "tau_spec",
+    "z1",
+    "z1_start",
+    "dz1",
+    "rattlers",
+    "rattlers_start",
+    "p_start",
+    "p_end",
+    "jammed",
+    "ending",
+    "fit",
+    "fit_points",
+    "fit_t_start",
+    "fit_t_end",
+    "fit_max_deviation",
+    "steps",
+    "particle_steps",
+];
+
+fn curve_table(r: &Relaxation, dt: f64) -> Table {
+    let mut t = Table::new(&["step", "time", "energy", "pressure"]);
+    for c in &r.curve {
+        t.push(vec![
+            c.step.to_string(),
+            num(c.step as f64 * dt),
+            num(c.energy),
+            num(c.pressure),
+        ]);
+    }
+    t
+}
+
+/// One relaxation's row.
+fn relax_row(b: &Branch, r: &RelaxRecord) -> Vec<String> {
+    let s = &r.summary;
+    let mut row = branch_cells(b);
+    row.extend(vec![
+        r.snapshot.to_string(),
+        num(r.strain),
+        opt(s.tau1),
+        opt(s.tau1_err),
+        opt(s.tau_spec),
+        opt(s.z1),
+        opt(s.z1_start),
+        opt(s.dz1),
+        s.rattlers.to_string(),
+        s.rattlers_start.to_string(),
+        num(s.p_start),
+        num(s.p_end),
+        s.jammed.to_string(),
+        s.ending.name().into(),
+        s.fit.clone(),
+        s.fit_points.map_or(String::new(), |k| k.to_string()),
+        opt(s.fit_t_start),
+        opt(s.fit_t_end),
+        opt(s.fit_max_deviation),
+        s.steps.to_string(),
+        (s.steps * b.n as u64).to_string(),
+    ]);
+    row
+}
+
+/// The cells naming a branch: model, n, phi, gdot, seed.
+fn branch_cells(b: &Branch) -> Vec<String> {
+    vec![
+        text(b.model.name()),
+        b.n.to_string(),
+        b.phi.to_string(),
+        num(b.gdot),
+        b.seed.to_string(),
+    ]
+}
+
+const SHEAR_COLUMNS: [&str; 25] = [
+    "model",
+    "n",
+    "phi",
+    "gdot",
+    "seed",
+    "snapshots",
+    "strain",
+    "samples",
+    "energy_per_particle",
+    "energy_per_particle_err",
+    "pressure",
+    "pressure_err",
+    "shear_stress",
+    "shear_stress_err",
+    "shear_stress_el",
+    "shear_stress_el_err",
+    "shear_stress_dis",
+    "shear_stress_dis_err",
+    "kinetic_energy",
+    "kinetic_energy_err",
+    "mu",
+    "z",
+    "z_err",
+    "preparation_particle_steps",
+    "shear_particle_steps",
+];
+
+fn shear_row(graph: &Graph, b: &Branch, m: &ShearMeans) -> Vec<String> {
+    let n = b.n as f64;
+    let (e, p, sigma, z) = (m.energy, m.pressure, m.shear_stress, m.z);
+    let work = |keys: &[Key]| -> u64 {
+        keys.iter()
+            .filter_map(|k| graph.get(k))
+            .map(|s| s.particle_steps())
+            .sum()
+    };
+    let scaled = |m: MeanError| (num(m.mean / n), opt(m.error.map(|x| x / n)));
+    let (e_mean, e_err) = scaled(e);
+    let mut row = branch_cells(b);
+    row.extend(vec![
+        b.snapshots.len().to_string(),
+        num(m.strain),
+        m.samples.to_string(),
+        e_mean,
+        e_err,
+        num(p.mean),
+        opt(p.error),
+        num(sigma.mean),
+        opt(sigma.error),
+        num(m.shear_stress_el.mean),
+        opt(m.shear_stress_el.error),
+        num(m.shear_stress_dis.mean),
+        opt(m.shear_stress_dis.error),
+        num(m.kinetic_energy.mean),
+        opt(m.kinetic_energy.error),
+        num(sigma.mean / p.mean),
+        num(z.mean),
+        opt(z.error),
+        work(&b.preparation).to_string(),
+        work(&b.snapshots).to_string(),
+    ]);
+    row
+}
+
+/// Wall and CPU time per stage as recorded when it was computed (these differ between
+/// runs: they are kept out of every other file).
+pub(super) fn timings(graph: &Graph, store: &Store) -> Table {
+    let mut t = Table::new(&[
+        "key",
+        "kind",
+        "label",
+        "particle_steps",
+        "wall_seconds",
+        "cpu_seconds",
+        "concurrent_stages",
+        "resumed_particle_steps",
+        "host",
+        "finished",
+    ]);
+    for st in &graph.stages {
+        if let Some(m) = store.manifest(&st.key) {
+            t.push(vec![
+                m.key,
+                m.kind,
+                text(&m.label),
+                m.particle_steps.to_string(),
+                num(m.wall_seconds),
+                num(m.cpu_seconds),
+                m.concurrent_stages.to_string(),
+                m.resumed_particle_steps.to_string(),
+                text(&m.host),
+                m.finished,
+            ]);
+        }
+    }
+    t
+}

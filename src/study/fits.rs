@@ -1,0 +1,289 @@
+//! The study's fits across points, computed once by its fit stage and stored: tau and
+//! tau_diss against phi_J - phi, tau_1 against delta z_1, and the spreads against N.
+//! summary.json and the figures both read these structs.
+
+use super::point::{PointAnalysis, RelaxStats};
+use crate::analysis::powerlaw::{PowerLaw, fit_power_law};
+use crate::analysis::stats::{Estimate, jackknife, spread};
+use crate::physics::Model;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// tau = A (phi_J - phi)^-beta and the same for tau_diss, for one (model, n, gdot).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PhiFit {
+    pub model: Model,
+    pub n: usize,
+    pub gdot: f64,
+    pub tau: Option<PowerLaw>,
+    pub tau_diss: Option<PowerLaw>,
+}
+
+/// tau_1 = A (delta z_1)^-(beta/u_z) for one model: over the individual relaxations, and
+/// over the points' arithmetic and geometric means.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DzFit {
+    pub model: Model,
+    pub individual: Option<PowerLaw>,
+    pub arithmetic_means: Option<PowerLaw>,
+    pub geometric_means: Option<PowerLaw>,
+}
+
+/// The spreads against N for one (model, phi, gdot), each as a power of N.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpreadFit {
+    pub model: Model,
+    pub phi: f64,
+    pub gdot: f64,
+    pub s_z1: Option<PowerLaw>,
+    pub s_tau1_rel: Option<PowerLaw>,
+    pub s_tau1_over_f_tau: Option<PowerLaw>,
+}
+
+/// Every fit of a study.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Fits {
+    pub phi_j: f64,
+    pub dz_max: f64,
+    pub tau_against_phi: Vec<PhiFit>,
+    pub tau1_against_dz1: Vec<DzFit>,
+    pub spreads_against_n: Vec<SpreadFit>,
+}
+
+impl Fits {
+    pub fn phi_fit(&self, model: Model, n: usize, gdot: f64) -> Option<&PhiFit> {
+        self.tau_against_phi
+            .iter()
+            .find(|f| f.model == model && f.n == n && f.gdot == gdot)
+    }
+
+    pub fn dz_fit(&self, model: Model) -> Option<&DzFit> {
+        self.tau1_against_dz1.iter().find(|f| f.model == model)
+    }
+}
+
+/// Fits the points of a study (in grid order).
+pub fn fit(points: &[PointAnalysis], phi_j: f64, dz_max: f64) -> Fits {
+    let (tau1_against_dz1, f_tau) = dz_fits(points, dz_max);
+    Fits {
+        phi_j,
+        dz_max,
+        tau_against_phi: phi_fits(points, phi_j),
+        spreads_against_n: spread_fits(points, &f_tau),
+        tau1_against_dz1,
+    }
+}
+
+/// Values and errors of estimates, NaN where missing (a power-law fit skips those).
+fn values(e: &[Option<Estimate>]) -> (Vec<f64>, Vec<f64>) {
+    let y = e.iter().map(|e| e.map_or(f64::NAN, |e| e.value)).collect();
+    let err = e.iter().map(|e| e.and_then(|e| e.error).unwrap_or(f64::NAN)).collect();
+    (y, err)
+}
+
+/// tau and tau_diss against phi_J - phi, per (model, n, gdot), below phi_J.
+fn phi_fits(points: &[PointAnalysis], phi_j: f64) -> Vec<PhiFit> {
+    let mut keys: Vec<(Model, usize, u64)> = points
+        .iter()
+        .map(|p| (p.id.model, p.id.n, p.id.gdot.to_bits()))
+        .collect();
+    keys.sort();
+    keys.dedup();
+    keys.into_iter()
+        .map(|(model, n, gdot)| {
+            let at: Vec<&PointAnalysis> = points
+                .iter()
+                .filter(|p| p.id.model == model && p.id.n == n && p.id.gdot.to_bits() == gdot && p.id.phi < phi_j)
+                .collect();
+            let x: Vec<f64> = at.iter().map(|p| phi_j - p.id.phi).collect();
+            let (tau, tau_err) = values(&at.iter().map(|p| p.stats.tau_a).collect::<Vec<_>>());
+            let (d, d_err) = values(&at.iter().map(|p| Some(p.derived.tau_diss)).collect::<Vec<_>>());
+            PhiFit {
+                model,
+                n,
+                gdot: f64::from_bits(gdot),
+                tau: fit_power_law(&x, &tau, Some(&tau_err)),
+                tau_diss: fit_power_law(&x, &d, Some(&d_err)),
+            }
+        })
+        .collect()
+}
+
+/// tau_1 against delta z_1 per model, and each model's fit over individual relaxations
+/// (f_tau, which the spreads scale by).
+fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> (Vec<DzFit>, HashMap<Model, PowerLaw>) {
+    let mut fits = Vec::new();
+    let mut f_tau = HashMap::new();
+    let mut models: Vec<Model> = points.iter().map(|p| p.id.model).collect();
+    models.sort();
+    models.dedup();
+    for model in models {
+        let at: Vec<&PointAnalysis> = points.iter().filter(|p| p.id.model == model).collect();
+        let (x, y): (Vec<f64>, Vec<f64>) = at
+            .iter()
+            .flat_map(|p| p.unjammed())
+            .filter_map(|s| Some((s.dz1?, s.tau1?)))
+            .filter(|(dz, _)| *dz > 0.0 && *dz < dz_max)
+            .unzip();
+        let means = |pick: fn(&RelaxStats) -> (Option<Estimate>, Option<Estimate>)| {
+            let (x, y): (Vec<f64>, Vec<f64>) = at
+                .iter()
+                .filter_map(|p| {
+                    let (dz, tau) = pick(&p.stats);
+                    Some((dz?.value, tau?.value))
+                })
+                .filter(|(dz, _)| *dz < dz_max)
+                .unzip();
+            fit_power_law(&x, &y, None)
+        };
+        let individual = fit_power_law(&x, &y, None);
+        if let Some(f) = individual {
+            f_tau.insert(model, f);
+        }
+        fits.push(DzFit {
+            model,
+            individual,
+            arithmetic_means: means(|r| (r.dz_a, r.tau_a)),
+            geometric_means: means(|r| (r.dz_g, r.tau_g)),
+        });
+    }
+    (fits, f_tau)
+}
+
+/// The spreads s(z_1), s(tau_1)/tau_a and s[tau_1 / f_tau(z_1)] against N, each fitted as
+/// a power of N, per (model, phi, gdot) with at least three system sizes. f_tau is the
+/// model's power-law fit of tau_1 against delta z_1 over the individual relaxations.
+fn spread_fits(points: &[PointAnalysis], f_tau: &HashMap<Model, PowerLaw>) -> Vec<SpreadFit> {
+    let mut keys: Vec<(Model, u64, u64)> = points
+        .iter()
+        .map(|p| (p.id.model, p.id.phi.to_bits(), p.id.gdot.to_bits()))
+        .collect();
+    keys.sort();
+    keys.dedup();
+    let mut out = Vec::new();
+    for (model, phi, gdot) in keys {
+        let mut at: Vec<&PointAnalysis> = points
+            .iter()
+            .filter(|p| p.id.model == model && p.id.phi.to_bits() == phi && p.id.gdot.to_bits() == gdot)
+            .collect();
+        if at.len() < 3 {
+            continue;
+        }
+        at.sort_by_key(|p| p.id.n);
+        let n: Vec<f64> = at.iter().map(|p| p.id.n as f64).collect();
+        let fit = |pick: &dyn Fn(&PointAnalysis) -> Option<Estimate>| {
+            let (y, err) = values(&at.iter().map(|p| pick(p)).collect::<Vec<_>>());
+            fit_power_law(&n, &y, Some(&err))
+        };
+        let scaled = |p: &PointAnalysis| -> Option<Estimate> {
+            let f = f_tau.get(&model)?;
+            let r: Vec<f64> = p
+                .unjammed()
+                .filter_map(|s| Some(s.tau1? / (f.amplitude * s.dz1.filter(|d| *d > 0.0)?.powf(f.exponent))))
+                .collect();
+            (r.len() >= 3).then(|| jackknife(&r, spread))
+        };
+        out.push(SpreadFit {
+            model,
+            phi: f64::from_bits(phi),
+            gdot: f64::from_bits(gdot),
+            s_z1: fit(&|p| p.stats.s_z1),
+            s_tau1_rel: fit(&|p| p.stats.s_tau1_rel),
+            s_tau1_over_f_tau: fit(&scaled),
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::relax::{Ending, Summary};
+    use crate::study::point::{Method, PointId, RelaxRecord, analyze};
+
+    /// A point of `n` disks whose relaxations spread in z_1 and tau_1 as n^-1/2.
+    fn point(n: usize) -> PointAnalysis {
+        let width = 0.5 / (n as f64).sqrt();
+        let id = PointId {
+            model: Model::Rd,
+            n,
+            phi: 0.838,
+            gdot: 1e-7,
+        };
+        let method = Method {
+            snapshot_strain: 1.0,
+            dt: 0.2,
+            window: None,
+        };
+        let mut p = analyze(id, &method, Vec::new());
+        p.relaxations = (0..40)
+            .map(|k| {
+                // A fixed, symmetric pattern of deviations in [-1, 1].
+                let u = ((k * 17) % 40) as f64 / 19.5 - 1.0;
+                let z1 = 3.9 + width * u;
+                let summary = Summary {
+                    tau1: Some(100.0 * (1.0 + width * u)),
+                    tau1_err: None,
+                    tau_spec: None,
+                    z1: Some(z1),
+                    z1_start: None,
+                    dz1: Some(4.0 - z1),
+                    rattlers: 0,
+                    rattlers_start: 0,
+                    p_start: 1e-3,
+                    p_end: 1e-13,
+                    jammed: false,
+                    ending: Ending::Floor,
+                    fit: "fitted".into(),
+                    fit_points: None,
+                    fit_t_start: None,
+                    fit_t_end: None,
+                    fit_max_deviation: None,
+                    steps: 1,
+                    list_builds: 1,
+                    cpu_seconds: None,
+                };
+                RelaxRecord {
+                    seed: 0,
+                    snapshot: k + 1,
+                    strain: 1.0,
+                    summary,
+                }
+            })
+            .collect();
+        let summaries: Vec<&Summary> = p.relaxations.iter().map(|r| &r.summary).collect();
+        p.stats = crate::study::point::relax_stats(&summaries);
+        p
+    }
+
+    #[test]
+    fn spreads_recover_a_known_power_of_n() {
+        let points: Vec<PointAnalysis> = [256, 1024, 4096, 16384].into_iter().map(point).collect();
+        let f_tau = HashMap::from([(
+            Model::Rd,
+            PowerLaw {
+                exponent: 0.0,
+                exponent_err: 0.0,
+                amplitude: 100.0,
+                points: 3,
+                chi2_per_dof: 0.0,
+                x_min: 0.0,
+                x_max: 0.0,
+            },
+        )]);
+        let fits = spread_fits(&points, &f_tau);
+        let f = &fits[0];
+        for (what, law) in [
+            ("s_z1", f.s_z1),
+            ("s_tau1_rel", f.s_tau1_rel),
+            ("s_tau1_over_f_tau", f.s_tau1_over_f_tau),
+        ] {
+            let law = law.unwrap_or_else(|| panic!("{what}: no fit"));
+            let (e, err) = (law.exponent, law.exponent_err);
+            assert!(
+                (e + 0.5).abs() < 0.02 && (e + 0.5).abs() <= 3.0 * err.max(1e-3),
+                "{what}: {law:?}"
+            );
+        }
+    }
+}

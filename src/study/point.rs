@@ -1,0 +1,235 @@
+//! The analysis of one point (model, n, phi, gdot) of the study, computed once by the
+//! point's analyze stage and stored: each seed's steady-shear means and their combination,
+//! each relaxation's tau_1 fit and contacts, and the point's relaxation statistics.
+//!
+//! Errors: steady-shear means combine the seeds' blocking errors as independent runs;
+//! ratios (mu, tau_diss, tau / eta_p) propagate them to first order as if independent
+//! (an overestimate for positively correlated quantities such as E and sigma);
+//! relaxation statistics use the jackknife over the relaxations of the point.
+
+use crate::analysis::blocking::MeanError;
+use crate::analysis::fit::FitWindow;
+use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, relative_spread, spread};
+use crate::physics::Model;
+use crate::physics::state::box_side;
+use crate::protocol::relax::{Relaxation, Summary, summarize};
+use crate::protocol::shear::{Sample, ShearMeans};
+use serde::{Deserialize, Serialize};
+
+/// Where a point is in the grid.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointId {
+    pub model: Model,
+    pub n: usize,
+    pub phi: f64,
+    pub gdot: f64,
+}
+
+/// One seed's steady-shear means.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SeedShear {
+    pub seed: u64,
+    /// Snapshots the steady shear was cut into.
+    pub snapshots: usize,
+    pub means: ShearMeans,
+}
+
+/// One relaxation: which snapshot it started from, and what was measured.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelaxRecord {
+    pub seed: u64,
+    /// 1 for the first snapshot of the seed's steady shear.
+    pub snapshot: usize,
+    /// The accumulated strain of the snapshot.
+    pub strain: f64,
+    pub summary: Summary,
+}
+
+/// The quantities derived from the steady-shear means.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Derived {
+    pub mu: Estimate,
+    pub eta_p: Estimate,
+    pub eta: Estimate,
+    pub tau_diss: Estimate,
+}
+
+/// Relaxation statistics of a point (jammed relaxations are counted, never averaged).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RelaxStats {
+    pub count: usize,
+    pub jammed: usize,
+    pub fitted: usize,
+    pub tau_a: Option<Estimate>,
+    pub tau_g: Option<Estimate>,
+    pub with_z1: usize,
+    pub dz_a: Option<Estimate>,
+    pub dz_g: Option<Estimate>,
+    pub s_z1: Option<Estimate>,
+    pub s_tau1_rel: Option<Estimate>,
+}
+
+/// Everything measured at one point.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointAnalysis {
+    pub id: PointId,
+    pub seeds: usize,
+    /// Strain of steady shear, summed over the seeds.
+    pub strain: f64,
+    pub energy_per_particle: Estimate,
+    pub pressure: Estimate,
+    pub shear_stress: Estimate,
+    pub z: Estimate,
+    pub derived: Derived,
+    pub stats: RelaxStats,
+    /// tau_a / eta_p (the paper's A_p as gdot -> 0).
+    pub tau_over_eta_p: Option<Estimate>,
+    /// The seeds, in order.
+    pub shear: Vec<SeedShear>,
+    /// The relaxations, seed by seed, snapshot by snapshot.
+    pub relaxations: Vec<RelaxRecord>,
+}
+
+/// What one seed contributes: its steady-shear samples, and each relaxation with the
+/// strain of the snapshot it started from.
+pub struct SeedInput {
+    pub seed: u64,
+    pub snapshots: usize,
+    pub samples: Vec<Sample>,
+    pub relaxations: Vec<(f64, Relaxation)>,
+}
+
+/// How a point's inputs are read.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Method {
+    /// Strain of one snapshot interval, as integrated (steps * gdot * dt).
+    pub snapshot_strain: f64,
+    /// The relaxations' time step (steps -> time).
+    pub dt: f64,
+    /// The tau_1 fit window (None when the study has no relaxations).
+    pub window: Option<FitWindow>,
+}
+
+/// Analyses a point from its seeds (at least one).
+pub fn analyze(id: PointId, method: &Method, seeds: Vec<SeedInput>) -> PointAnalysis {
+    let mut shear = Vec::new();
+    let mut relaxations = Vec::new();
+    for s in seeds {
+        let strain = s.snapshots as f64 * method.snapshot_strain;
+        shear.push(SeedShear {
+            seed: s.seed,
+            snapshots: s.snapshots,
+            means: ShearMeans::of(&s.samples, strain),
+        });
+        if let Some(window) = &method.window {
+            for (k, (strain, r)) in s.relaxations.iter().enumerate() {
+                relaxations.push(RelaxRecord {
+                    seed: s.seed,
+                    snapshot: k + 1,
+                    strain: *strain,
+                    summary: summarize(r, method.dt, window),
+                });
+            }
+        }
+    }
+    let n = id.n as f64;
+    let ms: Vec<&ShearMeans> = shear.iter().map(|s| &s.means).collect();
+    let energy_per_particle = scale(combine(ms.iter().map(|m| m.energy)), 1.0 / n);
+    let pressure = combine(ms.iter().map(|m| m.pressure));
+    let shear_stress = combine(ms.iter().map(|m| m.shear_stress));
+    let derived = derive(&id, energy_per_particle, pressure, shear_stress);
+    let summaries: Vec<&Summary> = relaxations.iter().map(|r| &r.summary).collect();
+    let stats = relax_stats(&summaries);
+    let eta_p = derived.eta_p;
+    PointAnalysis {
+        id,
+        seeds: shear.len(),
+        strain: ms.iter().map(|m| m.strain).sum(),
+        energy_per_particle,
+        pressure,
+        shear_stress,
+        z: combine(ms.iter().map(|m| m.z)),
+        derived,
+        stats,
+        tau_over_eta_p: stats
+            .tau_a
+            .map(|t| product(t.value / eta_p.value, &[(t, 1.0), (eta_p, -1.0)])),
+        shear,
+        relaxations,
+    }
+}
+
+impl PointAnalysis {
+    /// The summaries of the relaxations that did not jam.
+    pub fn unjammed(&self) -> impl Iterator<Item = &Summary> {
+        self.relaxations.iter().map(|r| &r.summary).filter(|s| !s.jammed)
+    }
+}
+
+fn derive(id: &PointId, energy_per_particle: Estimate, p: Estimate, sigma: Estimate) -> Derived {
+    let v = box_side(id.n, id.phi).powi(2);
+    let energy = scale(energy_per_particle, id.n as f64);
+    Derived {
+        mu: product(sigma.value / p.value, &[(sigma, 1.0), (p, -1.0)]),
+        eta_p: scale(p, 1.0 / id.gdot),
+        eta: scale(sigma, 1.0 / id.gdot),
+        // tau_diss = 2 E / (V sigma gdot), E the total energy.
+        tau_diss: product(
+            2.0 * energy.value / (v * sigma.value * id.gdot),
+            &[(energy, 1.0), (sigma, -1.0)],
+        ),
+    }
+}
+
+/// The mean over independent runs, with their errors combined.
+fn combine(runs: impl Iterator<Item = MeanError>) -> Estimate {
+    let runs: Vec<MeanError> = runs.collect();
+    let k = runs.len() as f64;
+    let value = runs.iter().map(|r| r.mean).sum::<f64>() / k;
+    let error = runs
+        .iter()
+        .map(|r| r.error.map(|e| e * e))
+        .sum::<Option<f64>>()
+        .map(|v| v.sqrt() / k);
+    Estimate { value, error }
+}
+
+fn scale(e: Estimate, f: f64) -> Estimate {
+    Estimate {
+        value: e.value * f,
+        error: e.error.map(|x| x * f.abs()),
+    }
+}
+
+/// a * b^s * c^t ... with relative errors added in quadrature.
+fn product(value: f64, parts: &[(Estimate, f64)]) -> Estimate {
+    let rel2 = parts
+        .iter()
+        .map(|(e, power)| e.error.map(|x| (power * x / e.value).powi(2)))
+        .sum::<Option<f64>>();
+    Estimate {
+        value,
+        error: rel2.map(|r| r.sqrt() * value.abs()),
+    }
+}
+
+/// Means and spreads over a point's relaxations, with jackknife errors.
+pub fn relax_stats(relax: &[&Summary]) -> RelaxStats {
+    let unjammed = || relax.iter().filter(|s| !s.jammed);
+    let taus: Vec<f64> = unjammed().filter_map(|s| s.tau1).collect();
+    let dz: Vec<f64> = unjammed().filter_map(|s| s.dz1).filter(|d| *d > 0.0).collect();
+    let z1: Vec<f64> = unjammed().filter_map(|s| s.z1).collect();
+    let some = |x: &[f64], f: fn(&[f64]) -> f64, min: usize| (x.len() >= min).then(|| jackknife(x, f));
+    RelaxStats {
+        count: relax.len(),
+        jammed: relax.iter().filter(|s| s.jammed).count(),
+        fitted: taus.len(),
+        tau_a: some(&taus, mean, 1),
+        tau_g: some(&taus, geometric_mean, 1),
+        with_z1: dz.len(),
+        dz_a: some(&dz, mean, 1),
+        dz_g: some(&dz, geometric_mean, 1),
+        s_z1: some(&z1, spread, 3),
+        s_tau1_rel: some(&taus, relative_spread, 3),
+    }
+}

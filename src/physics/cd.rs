@@ -13,9 +13,9 @@
 use super::K_D;
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces};
 use super::geometry::LeesEdwards;
+use super::integrator::{Core, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN, max_displacement_sq};
 use super::limits;
-use super::neighbor::{NeighborList, rebuild_for};
-use super::rd::{MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN};
+use super::neighbor::NeighborList;
 use super::stability::{cd_max_stable_dt, max_damping, max_stiffness};
 use super::state::State;
 use crate::{Error, Result, input_err};
@@ -216,9 +216,8 @@ fn chunk_total<const OBS: bool>(
 
 /// A CD run: the state (with velocities), the neighbour list and Heun's scratch arrays.
 pub struct Cd {
-    state: State,
+    core: Core,
     params: CdParams,
-    nl: NeighborList,
     /// Rates at the step's start: dr/dt and du/dt.
     vx: Vec<f64>,
     vy: Vec<f64>,
@@ -232,11 +231,14 @@ pub struct Cd {
     /// Forces of the last `observe`.
     fx: Vec<f64>,
     fy: Vec<f64>,
-    steps: u64,
-    rebuild_due: bool,
-    last_step_displacement: f64,
-    max_stable_dt: f64,
-    build_time: std::time::Duration,
+}
+
+/// The state and counters every run has ([`Core`]'s accessors) read through the run.
+impl std::ops::Deref for Cd {
+    type Target = Core;
+    fn deref(&self) -> &Core {
+        &self.core
+    }
 }
 
 impl Cd {
@@ -246,9 +248,8 @@ impl Cd {
         let n = state.n();
         let z = || vec![0.0; n];
         Ok(Cd {
-            state,
+            core: Core::new(state, params.skin),
             params,
-            nl: NeighborList::new(params.skin),
             vx: z(),
             vy: z(),
             ax: z(),
@@ -259,48 +260,12 @@ impl Cd {
             uyp: z(),
             fx: z(),
             fy: z(),
-            steps: 0,
-            rebuild_due: true,
-            last_step_displacement: 0.0,
-            max_stable_dt: f64::INFINITY,
-            build_time: Default::default(),
         })
     }
 
-    pub fn state(&self) -> &State {
-        &self.state
-    }
-
+    /// The state, ending the run.
     pub fn into_state(self) -> State {
-        self.state
-    }
-
-    pub fn steps(&self) -> u64 {
-        self.steps
-    }
-
-    pub fn list_builds(&self) -> u64 {
-        self.nl.builds
-    }
-
-    /// Wall time spent in neighbour-list builds.
-    pub fn build_seconds(&self) -> f64 {
-        self.build_time.as_secs_f64()
-    }
-
-    /// Average neighbour-list length per particle.
-    pub fn neighbors_per_particle(&self) -> f64 {
-        self.nl.len() as f64 / self.state.n() as f64
-    }
-
-    /// The largest distance a particle moved in the last step, dt |u|_max.
-    pub fn last_step_displacement(&self) -> f64 {
-        self.last_step_displacement
-    }
-
-    /// Largest stable dt found by the last stability check (infinite before it).
-    pub fn max_stable_dt(&self) -> f64 {
-        self.max_stable_dt
+        self.core.state
     }
 
     /// Total forces (elastic plus dissipative) per slot, valid right after [`Cd::observe`].
@@ -309,47 +274,36 @@ impl Cd {
     }
 
     fn rebuild(&mut self, reorder: bool, skin: f64) -> Result<()> {
-        let started = std::time::Instant::now();
-        let s = &self.state;
-        let bad = (0..s.n())
-            .find(|&i| !(s.x[i].is_finite() && s.y[i].is_finite() && s.ux[i].is_finite() && s.uy[i].is_finite()));
-        if let Some(i) = bad {
-            return Err(self.unstable(&format!(
-                "particle {} reached a non-finite position or velocity",
-                s.id[i]
-            )));
-        }
-        rebuild_for(&mut self.state, &mut self.nl, reorder, skin);
-        self.rebuild_due = false;
-        self.build_time += started.elapsed();
-        Ok(())
+        self.core
+            .rebuild(reorder, skin, true)
+            .map_err(|id| self.unstable(&format!("particle {id} reached a non-finite position or velocity")))
     }
 
     fn unstable(&self, what: &str) -> Error {
         Error::Unstable(format!(
             "{what} at step {} (dt = {}, m = {}, gdot = {}): the CD dynamics is unstable; the last stability check allowed dt <= {:.4}; reduce dt or raise the mass",
-            self.steps, self.params.dt, self.params.mass, self.params.gdot, self.max_stable_dt
+            self.core.steps, self.params.dt, self.params.mass, self.params.gdot, self.core.max_stable_dt
         ))
     }
 
     /// Estimates the largest stable dt at the current state; errors when dt exceeds it.
     fn check_stability(&mut self) -> Result<()> {
-        let s = &self.state;
+        let s = &self.core.state;
         let (g, p) = (s.geometry(), s.particles());
-        let (stiffness, damping) = (max_stiffness(&g, &p, &self.nl), max_damping(&g, &p, &self.nl));
+        let (stiffness, damping) = (max_stiffness(&g, &p, &self.core.nl), max_damping(&g, &p, &self.core.nl));
         // rho = max 1/d^2 over contacts: the smallest pair (two small disks) bounds it.
         let d_min = 2.0 * s.radius.iter().cloned().fold(f64::INFINITY, f64::min);
         let rho = 1.0 / (d_min * d_min);
-        self.max_stable_dt = cd_max_stable_dt(stiffness, damping, rho, self.params.mass, K_D) / STABILITY_MARGIN;
-        if self.params.dt > self.max_stable_dt {
+        self.core.max_stable_dt = cd_max_stable_dt(stiffness, damping, rho, self.params.mass, K_D) / STABILITY_MARGIN;
+        if self.params.dt > self.core.max_stable_dt {
             return Err(Error::Unstable(format!(
                 "dt = {} with m = {} is beyond Heun's stability limit for CD at step {}: the contact damping reaches rate {:.4}/tau_0 (k_d lambda_max(L) / m) and the stiffness {:.4}/tau_0^2, so dt must be at most {:.4} (with a 2% margin); reduce --dt, or raise --mass, or start from an RD-relaxed state",
                 self.params.dt,
                 self.params.mass,
-                self.steps,
+                self.core.steps,
                 K_D * damping / self.params.mass,
                 stiffness / self.params.mass,
-                self.max_stable_dt
+                self.core.max_stable_dt
             )));
         }
         Ok(())
@@ -357,11 +311,11 @@ impl Cd {
 
     /// Observables of the current state; its total forces are left in [`Cd::forces`].
     pub fn observe(&mut self) -> Result<CdObservables> {
-        if self.rebuild_due {
+        if self.core.rebuild_due {
             self.rebuild(true, self.params.skin)?;
         }
-        let s = &self.state;
-        let (g, p, nl, gdot) = (s.geometry(), s.particles(), &self.nl, self.params.gdot);
+        let s = &self.core.state;
+        let (g, p, nl, gdot) = (s.geometry(), s.particles(), &self.core.nl, self.params.gdot);
         let (ux, uy) = (&s.ux, &s.uy);
         let parts: Vec<(Sums, DisSums)> = self
             .fx
@@ -378,15 +332,15 @@ impl Cd {
     ///
     /// Errors: the state is beyond the stability limit, or the dynamics blew up.
     pub fn step(&mut self, record: bool) -> Result<Option<CdObservables>> {
-        if self.rebuild_due {
-            self.rebuild(true, self.params.skin.max(3.0 * self.last_step_displacement))?;
+        if self.core.rebuild_due {
+            self.rebuild(true, self.params.skin.max(3.0 * self.core.last_step_displacement))?;
         }
-        if self.params.stability_check && self.steps.is_multiple_of(STABILITY_CHECK_EVERY) {
+        if self.params.stability_check && self.core.steps.is_multiple_of(STABILITY_CHECK_EVERY) {
             self.check_stability()?;
         }
         let (dt, gdot) = (self.params.dt, self.params.gdot);
-        let gamma_p = self.state.gamma + dt * gdot;
-        let gamma_total_p = self.state.gamma_total + dt * gdot;
+        let gamma_p = self.core.state.gamma + dt * gdot;
+        let gamma_total_p = self.core.state.gamma_total + dt * gdot;
         let (sums, step_displacement) = if record {
             self.predict::<true>()
         } else {
@@ -397,52 +351,41 @@ impl Cd {
                 "a particle moved {step_displacement:.3} small diameters in one step"
             )));
         }
-        self.last_step_displacement = step_displacement;
+        self.core.last_step_displacement = step_displacement;
         let moved = self.max_displacement_sq(&self.xp, &self.yp, gamma_total_p);
-        if !self.nl.is_valid(moved, gamma_total_p) {
+        if !self.core.nl.is_valid(moved, gamma_total_p) {
             let skin = self.params.skin.max(3.0 * step_displacement + dt * gdot.abs() * 10.0);
             self.rebuild(false, skin)?;
             let moved = self.max_displacement_sq(&self.xp, &self.yp, gamma_total_p);
-            if !self.nl.is_valid(moved, gamma_total_p) {
+            if !self.core.nl.is_valid(moved, gamma_total_p) {
                 return Err(
                     self.unstable("the predicted positions left the neighbour list's range right after a build")
                 );
             }
         }
         self.correct(gamma_p);
-        self.state.gamma = gamma_p;
-        self.state.gamma_total = gamma_total_p;
-        self.state.remap_strain();
-        self.steps += 1;
+        self.core.finish_step(gamma_p, gamma_total_p);
         let moved = self
-            .max_displacement_sq(&self.state.x, &self.state.y, gamma_total_p)
+            .max_displacement_sq(&self.core.state.x, &self.core.state.y, gamma_total_p)
             .sqrt();
         let ahead = moved + 2.0 * step_displacement;
-        self.rebuild_due = !self.nl.is_valid(ahead * ahead, gamma_total_p + 2.0 * dt * gdot.abs());
-        Ok(record.then(|| observables(sums.0, sums.1, self.state.l, self.params.mass)))
+        self.core.rebuild_due = !self
+            .core
+            .nl
+            .is_valid(ahead * ahead, gamma_total_p + 2.0 * dt * gdot.abs());
+        Ok(record.then(|| observables(sums.0, sums.1, self.core.state.l, self.params.mass)))
     }
 
     fn max_displacement_sq(&self, x: &[f64], y: &[f64], gamma_total: f64) -> f64 {
-        let nl = &self.nl;
-        let parts: Vec<f64> = x
-            .par_chunks(CHUNK)
-            .zip(y.par_chunks(CHUNK))
-            .enumerate()
-            .map(|(c, (x, y))| {
-                (0..x.len())
-                    .map(|k| nl.displacement_sq(c * CHUNK + k, x[k], y[k], gamma_total))
-                    .fold(0.0, f64::max)
-            })
-            .collect();
-        parts.into_iter().fold(0.0, f64::max)
+        max_displacement_sq(&self.core.nl, x, y, gamma_total)
     }
 
     /// Pass 1: rates at the start, the predicted state; returns the start's sums and the
     /// largest distance a particle moves in the step, dt |v|_max.
     fn predict<const OBS: bool>(&mut self) -> ((Sums, DisSums), f64) {
         let (dt, gdot, m) = (self.params.dt, self.params.gdot, self.params.mass);
-        let s = &self.state;
-        let (g, p, nl) = (s.geometry(), s.particles(), &self.nl);
+        let s = &self.core.state;
+        let (g, p, nl) = (s.geometry(), s.particles(), &self.core.nl);
         let (ux, uy) = (&s.ux, &s.uy);
         let parts: Vec<((Sums, DisSums), f64)> = self
             .xp
@@ -498,7 +441,7 @@ impl Cd {
             ux,
             uy,
             ..
-        } = &mut self.state;
+        } = &mut self.core.state;
         let g = LeesEdwards::new(*l, gamma_p);
         let p = Particles {
             x: &self.xp,
@@ -506,7 +449,7 @@ impl Cd {
             radius,
             id,
         };
-        let (uxp, uyp, nl) = (&self.uxp, &self.uyp, &self.nl);
+        let (uxp, uyp, nl) = (&self.uxp, &self.uyp, &self.core.nl);
         let (vx, vy, ax, ay) = (&self.vx, &self.vy, &self.ax, &self.ay);
         x.par_chunks_mut(CHUNK)
             .zip(y.par_chunks_mut(CHUNK))

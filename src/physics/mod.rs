@@ -7,6 +7,7 @@ pub mod contacts;
 pub mod dynamics;
 pub mod force;
 pub mod geometry;
+pub mod integrator;
 pub mod limits;
 pub mod neighbor;
 pub mod rd;

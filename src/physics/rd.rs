@@ -6,8 +6,10 @@
 
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces, forces_and_observables};
 use super::geometry::LeesEdwards;
+use super::integrator::{
+    Core, Largest, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN, max_displacement_sq,
+};
 use super::limits;
-use super::neighbor::{NeighborList, rebuild_for};
 use super::stability::max_stiffness;
 use super::{K_D, State};
 use crate::{Error, Result, input_err};
@@ -60,62 +62,23 @@ impl RdParams {
 /// buffer and updating that chunk's particles at once: (1) predictor, from r into v0 and
 /// r_p; (2) corrector, from r_p into r (in place: pass 2 reads neighbours from r_p only).
 pub struct Rd {
-    state: State,
+    core: Core,
     params: RdParams,
-    nl: NeighborList,
     /// Velocity at the start of the step (after [`Rd::observe`]: the forces).
     vx: Vec<f64>,
     vy: Vec<f64>,
     /// Predicted positions.
     xp: Vec<f64>,
     yp: Vec<f64>,
-    steps: u64,
-    rebuild_due: bool,
-    /// Largest non-affine displacement of one particle in the last step.
-    last_step_displacement: f64,
     /// Largest squared list displacement of the current positions.
     moved_sq: f64,
-    /// Wall time spent building neighbour lists (for the benchmark's breakdown).
-    build_time: std::time::Duration,
-    /// Largest stable dt at the last stability check (infinite before the first).
-    max_stable_dt: f64,
 }
 
-/// Steps between checks of Heun's linear stability (one is made on the first step).
-pub const STABILITY_CHECK_EVERY: u64 = 5000;
-/// The Lanczos estimate of the stiffest rate approaches it from below: a 2 % margin.
-pub const STABILITY_MARGIN: f64 = 1.02;
-
-/// A particle moving more than this (in small diameters) in one step means the integrator
-/// has left its stable range: soft contact forces alone move disks far less.
-pub const MAX_STEP_DISPLACEMENT: f64 = 1.0;
-
-/// Running maximum that remembers any NaN or infinity it saw (a plain max drops NaN, and
-/// a NaN must fail the validity checks, not vanish). Branch-free, so the update loops
-/// that carry it stay tight.
-#[derive(Clone, Copy, Default)]
-struct Largest {
-    max: f64,
-    /// Some value was NaN or infinite.
-    bad: bool,
-}
-
-impl Largest {
-    #[inline(always)]
-    fn see(&mut self, v: f64) {
-        self.max = if v > self.max { v } else { self.max };
-        self.bad |= !(v < f64::INFINITY);
-    }
-
-    fn merge(self, o: Largest) -> Largest {
-        Largest {
-            max: self.max.max(o.max),
-            bad: self.bad | o.bad,
-        }
-    }
-
-    fn value(self) -> f64 {
-        if self.bad { f64::NAN } else { self.max }
+/// The state and counters every run has ([`Core`]'s accessors) read through the run.
+impl std::ops::Deref for Rd {
+    type Target = Core;
+    fn deref(&self) -> &Core {
+        &self.core
     }
 }
 
@@ -141,92 +104,47 @@ impl Rd {
         params.validate()?;
         let n = state.n();
         Ok(Rd {
-            state,
+            core: Core::new(state, params.skin),
             params,
-            nl: NeighborList::new(params.skin),
             vx: vec![0.0; n],
             vy: vec![0.0; n],
             xp: vec![0.0; n],
             yp: vec![0.0; n],
-            steps: 0,
-            rebuild_due: true,
-            last_step_displacement: 0.0,
             moved_sq: 0.0,
-            build_time: Default::default(),
-            max_stable_dt: f64::INFINITY,
         })
     }
 
-    pub fn state(&self) -> &State {
-        &self.state
-    }
-
+    /// The state, ending the run.
     pub fn into_state(self) -> State {
-        self.state
+        self.core.state
     }
 
     pub fn params(&self) -> &RdParams {
         &self.params
     }
 
-    /// Steps taken by this run.
-    pub fn steps(&self) -> u64 {
-        self.steps
-    }
-
     /// Time since the start of this run, steps * dt.
     pub fn time(&self) -> f64 {
-        self.steps as f64 * self.params.dt
-    }
-
-    /// The largest distance a particle moved in the last step's predictor, dt |f|_max / k_d.
-    pub fn last_step_displacement(&self) -> f64 {
-        self.last_step_displacement
-    }
-
-    /// Neighbour-list builds so far.
-    pub fn list_builds(&self) -> u64 {
-        self.nl.builds
-    }
-
-    /// Largest stable time step found by the last stability check, 2 k_d / lambda_max
-    /// with a margin (infinite before the first step).
-    pub fn max_stable_dt(&self) -> f64 {
-        self.max_stable_dt
+        self.core.steps as f64 * self.params.dt
     }
 
     /// Estimates the largest stable dt at the current state; errors when dt exceeds it.
     fn check_stability(&mut self) -> Result<()> {
-        let s = &self.state;
+        let s = &self.core.state;
         let p = s.particles();
-        let rate = max_stiffness(&s.geometry(), &p, &self.nl) / K_D;
-        self.max_stable_dt = if rate > 0.0 {
+        let rate = max_stiffness(&s.geometry(), &p, &self.core.nl) / K_D;
+        self.core.max_stable_dt = if rate > 0.0 {
             2.0 / (rate * STABILITY_MARGIN)
         } else {
             f64::INFINITY
         };
-        if self.params.dt > self.max_stable_dt {
+        if self.params.dt > self.core.max_stable_dt {
             return Err(Error::Unstable(format!(
                 "dt = {} is beyond Heun's stability limit at step {}: the stiffest mode of this state relaxes at rate {:.4}/tau_0, so dt must be at most {:.4} (2 k_d / lambda_max, with a 2% margin); reduce --dt",
-                self.params.dt, self.steps, rate, self.max_stable_dt
+                self.params.dt, self.core.steps, rate, self.core.max_stable_dt
             )));
         }
         Ok(())
-    }
-
-    /// Wall time spent in neighbour-list builds (with wrapping and reordering).
-    pub fn build_seconds(&self) -> f64 {
-        self.build_time.as_secs_f64()
-    }
-
-    /// Average neighbour-list length per particle (each pair counted for both partners).
-    pub fn neighbors_per_particle(&self) -> f64 {
-        self.nl.len() as f64 / self.state.n() as f64
-    }
-
-    /// The neighbour list as last built.
-    pub fn neighbor_list(&self) -> &NeighborList {
-        &self.nl
     }
 
     /// Forces at the current state, per slot (valid right after [`Rd::observe`]).
@@ -238,55 +156,34 @@ impl Rd {
     /// the positions into the box and sorts the particle slots by cell for locality (only
     /// between steps: mid-step, the scratch arrays are aligned with the old order).
     fn rebuild(&mut self, reorder: bool, skin: f64) -> Result<()> {
-        let started = std::time::Instant::now();
-        let s = &self.state;
-        if let Some(i) = (0..s.n()).find(|&i| !(s.x[i].is_finite() && s.y[i].is_finite())) {
-            return Err(self.unstable(&format!("particle {} reached a non-finite position", s.id[i])));
+        if let Err(id) = self.core.rebuild(reorder, skin, false) {
+            return Err(self.unstable(&format!("particle {id} reached a non-finite position")));
         }
-        rebuild_for(&mut self.state, &mut self.nl, reorder, skin);
-        self.rebuild_due = false;
         self.moved_sq = 0.0;
-        self.build_time += started.elapsed();
         Ok(())
     }
 
     fn unstable(&self, what: &str) -> Error {
         Error::Unstable(format!(
             "{what} at step {} (dt = {}, gdot = {}): the dynamics is unstable; the last stability check allowed dt <= {:.4}; reduce dt",
-            self.steps, self.params.dt, self.params.gdot, self.max_stable_dt
+            self.core.steps, self.params.dt, self.params.gdot, self.core.max_stable_dt
         ))
     }
 
     /// Observables of the current state; its forces are left in [`Rd::forces`].
     pub fn observe(&mut self) -> Result<Observables> {
-        if self.rebuild_due {
+        if self.core.rebuild_due {
             self.rebuild(true, self.params.skin)?;
         }
-        let s = &self.state;
+        let s = &self.core.state;
         let p = s.particles();
         Ok(forces_and_observables(
             &s.geometry(),
             &p,
-            &self.nl,
+            &self.core.nl,
             &mut self.vx,
             &mut self.vy,
         ))
-    }
-
-    /// Largest squared non-affine displacement of (x, y) since the last list build.
-    fn max_displacement_sq(nl: &NeighborList, x: &[f64], y: &[f64], gamma_total: f64) -> f64 {
-        x.par_chunks(CHUNK)
-            .zip(y.par_chunks(CHUNK))
-            .enumerate()
-            .map(|(c, (x, y))| {
-                let mut m = Largest::default();
-                for k in 0..x.len() {
-                    m.see(nl.displacement_sq(c * CHUNK + k, x[k], y[k], gamma_total));
-                }
-                m
-            })
-            .reduce(Largest::default, Largest::merge)
-            .value()
     }
 
     /// One Heun step. With `record`, returns the observables of the state at the start of
@@ -295,17 +192,17 @@ impl Rd {
     /// Errors: the dynamics became unstable (non-finite positions, or a particle moving
     /// more than [`MAX_STEP_DISPLACEMENT`] within one step).
     pub fn step(&mut self, record: bool) -> Result<Option<Observables>> {
-        if self.rebuild_due {
+        if self.core.rebuild_due {
             // Far from equilibrium (a random start) one step can move a particle further
             // than half the default skin: widen the skin for such steps.
-            self.rebuild(true, self.params.skin.max(3.0 * self.last_step_displacement))?;
+            self.rebuild(true, self.params.skin.max(3.0 * self.core.last_step_displacement))?;
         }
-        if self.params.stability_check && self.steps.is_multiple_of(STABILITY_CHECK_EVERY) {
+        if self.params.stability_check && self.core.steps.is_multiple_of(STABILITY_CHECK_EVERY) {
             self.check_stability()?;
         }
         let (dt, gdot) = (self.params.dt, self.params.gdot);
-        let gamma_p = self.state.gamma + dt * gdot;
-        let gamma_total_p = self.state.gamma_total + dt * gdot;
+        let gamma_p = self.core.state.gamma + dt * gdot;
+        let gamma_total_p = self.core.state.gamma_total + dt * gdot;
         let pred = if record {
             self.predict::<true>()
         } else {
@@ -317,14 +214,14 @@ impl Rd {
                 "a particle moved {step_displacement:.3} small diameters in one step"
             )));
         }
-        self.last_step_displacement = step_displacement;
+        self.core.last_step_displacement = step_displacement;
         // |u(r_p)| <= |u(r)| (1 + dt gdot) + dt |f|/k_d bounds the predicted displacement
         // without reading the list's reference positions; only where the bound fails is
         // the displacement measured.
         let bound = self.moved_sq.sqrt() * (1.0 + dt * gdot) + step_displacement;
-        if !self.nl.is_valid(bound * bound, gamma_total_p)
-            && !self.nl.is_valid(
-                Self::max_displacement_sq(&self.nl, &self.xp, &self.yp, gamma_total_p),
+        if !self.core.nl.is_valid(bound * bound, gamma_total_p)
+            && !self.core.nl.is_valid(
+                max_displacement_sq(&self.core.nl, &self.xp, &self.yp, gamma_total_p),
                 gamma_total_p,
             )
         {
@@ -333,8 +230,8 @@ impl Rd {
             // this step's displacement.
             let skin = self.params.skin.max(3.0 * step_displacement + dt * gdot * 10.0);
             self.rebuild(false, skin)?;
-            let moved = Self::max_displacement_sq(&self.nl, &self.xp, &self.yp, gamma_total_p);
-            if !self.nl.is_valid(moved, gamma_total_p) {
+            let moved = max_displacement_sq(&self.core.nl, &self.xp, &self.yp, gamma_total_p);
+            if !self.core.nl.is_valid(moved, gamma_total_p) {
                 return Err(
                     self.unstable("the predicted positions left the neighbour list's range right after a build")
                 );
@@ -342,24 +239,21 @@ impl Rd {
         }
         let moved = self.correct(gamma_p, gamma_total_p);
         self.moved_sq = moved;
-        self.state.gamma = gamma_p;
-        self.state.gamma_total = gamma_total_p;
-        self.state.remap_strain();
-        self.steps += 1;
+        self.core.finish_step(gamma_p, gamma_total_p);
         // Rebuild one step early: the next predictor moves particles about one more step,
         // and a build found due there could not reorder the particles for locality.
         let ahead = moved.sqrt() + 2.0 * step_displacement;
-        self.rebuild_due = !self.nl.is_valid(ahead * ahead, gamma_total_p + 2.0 * dt * gdot);
-        Ok(record.then(|| pred.sums.observables(self.state.l)))
+        self.core.rebuild_due = !self.core.nl.is_valid(ahead * ahead, gamma_total_p + 2.0 * dt * gdot);
+        Ok(record.then(|| pred.sums.observables(self.core.state.l)))
     }
 
     /// Pass 1, predictor: forces f at r, v0 = f/k_d + gdot y xhat, r_p = r + dt v0.
     fn predict<const OBS: bool>(&mut self) -> Predicted {
         let (dt, gdot) = (self.params.dt, self.params.gdot);
-        let s = &self.state;
+        let s = &self.core.state;
         let g = s.geometry();
         let p = s.particles();
-        let nl = &self.nl;
+        let nl = &self.core.nl;
         self.xp
             .par_chunks_mut(CHUNK)
             .zip(self.yp.par_chunks_mut(CHUNK))
@@ -396,7 +290,7 @@ impl Rd {
         let (half, gdot) = (0.5 * self.params.dt, self.params.gdot);
         let State {
             l, x, y, radius, id, ..
-        } = &mut self.state;
+        } = &mut self.core.state;
         let g = LeesEdwards::new(*l, gamma_p);
         let p = Particles {
             x: &self.xp,
@@ -404,7 +298,7 @@ impl Rd {
             radius,
             id,
         };
-        let (vx, vy, nl) = (&self.vx, &self.vy, &self.nl);
+        let (vx, vy, nl) = (&self.vx, &self.vy, &self.core.nl);
         x.par_chunks_mut(CHUNK)
             .zip(y.par_chunks_mut(CHUNK))
             .enumerate()

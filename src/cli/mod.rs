@@ -49,6 +49,26 @@ impl StoreArgs {
     }
 }
 
+/// A pipeline file and the store its stages are kept in.
+#[derive(clap::Args, Debug)]
+pub struct StudyArgs {
+    /// The pipeline file (YAML), e.g. pipelines/quick.yaml.
+    pipeline: std::path::PathBuf,
+    #[command(flatten)]
+    store: StoreArgs,
+}
+
+impl StudyArgs {
+    /// Reads and checks the pipeline file, expands it, and opens the store.
+    ///
+    /// Errors: the file is unreadable or invalid, or the store cannot be created.
+    fn open(&self) -> crate::Result<(crate::study::Pipeline, crate::study::Graph, crate::engine::Store)> {
+        let pipeline = crate::study::Pipeline::read(&self.pipeline)?;
+        let graph = crate::study::Graph::expand(&pipeline);
+        Ok((pipeline, graph, self.store.open()?))
+    }
+}
+
 /// The dynamics a run integrates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Model {

@@ -1,11 +1,10 @@
 //! `jampipe plan`: the stages of a pipeline, their keys and status, and the work left.
 
-use super::StoreArgs;
+use super::StudyArgs;
 use crate::Result;
 use crate::engine::{StageStatus, Store};
+use crate::study::Stage;
 use crate::study::graph::RELAX_STEPS_GUESS;
-use crate::study::{Graph, Pipeline, Stage};
-use std::path::PathBuf;
 
 /// Throughput assumed for the time estimate: one core of this project's benchmark machine.
 const PARTICLE_STEPS_PER_CORE_SECOND: f64 = 1.5e7;
@@ -14,19 +13,15 @@ const PARTICLE_STEPS_PER_CORE_SECOND: f64 = 1.5e7;
 /// failed, pending) and work in particle-steps. Nothing is computed.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The pipeline file (YAML).
-    pipeline: PathBuf,
     #[command(flatten)]
-    store: StoreArgs,
+    study: StudyArgs,
     /// Print a JSON array (full keys, kind, status, digest of finished payloads).
     #[arg(long)]
     json: bool,
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let pipeline = Pipeline::read(&args.pipeline)?;
-    let graph = Graph::expand(&pipeline);
-    let store = args.store.open()?;
+    let (_, graph, store) = args.study.open()?;
     let rows: Vec<(StageStatus, &Stage)> = graph
         .stages
         .iter()

@@ -5,7 +5,7 @@ use crate::analysis::fit::FitWindow;
 use crate::io::xyz;
 use crate::protocol::defaults::{self, DT, FIT_MAX, FLOOR, MASS, MIN_POINTS, SKIN, STALL_TIME, TIME_LIMIT};
 use crate::protocol::relax::{self, RelaxSettings, Summary};
-use crate::report::{Table, num};
+use crate::results::curve_table;
 use crate::{Result, input_err};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -83,16 +83,7 @@ pub fn run(args: Args) -> Result<()> {
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     if let Some(path) = &args.curve {
-        let mut t = Table::new(&["step", "time", "energy", "pressure"]);
-        for c in &r.curve {
-            t.push(vec![
-                c.step.to_string(),
-                num(c.step as f64 * args.dt),
-                num(c.energy),
-                num(c.pressure),
-            ]);
-        }
-        t.write(path)?;
+        curve_table(&r, args.dt).write(path)?;
     }
     let s = relax::summarize(&r, args.dt, &window);
     if args.json {

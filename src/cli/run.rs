@@ -1,10 +1,9 @@
 //! `jampipe run`: compute what a pipeline needs and is missing, then write its results.
 
-use super::StoreArgs;
+use super::StudyArgs;
 use crate::engine::runner::{self, Options, Summary};
 use crate::engine::sysinfo;
 use crate::results;
-use crate::study::{Graph, Pipeline};
 use crate::{Error, Result, input_err};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -18,10 +17,8 @@ use std::time::{Duration, Instant};
 /// for, not computed twice.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The pipeline file (YAML), e.g. pipelines/quick.yaml.
-    pipeline: PathBuf,
     #[command(flatten)]
-    store: StoreArgs,
+    study: StudyArgs,
     /// Stages run at once (independent branches; default: the number of cores). They
     /// share one pool of --threads threads, so small systems keep every core busy.
     #[arg(long)]
@@ -40,12 +37,16 @@ pub struct Args {
     retry_failed: bool,
 }
 
+/// The longest interval between checkpoints: a year.
+const MAX_CHECKPOINT_SECONDS: f64 = 3.2e7;
+
 pub fn run(args: Args) -> Result<()> {
     let started = Instant::now();
-    let pipeline = Pipeline::read(&args.pipeline)?;
-    if !(args.checkpoint_seconds >= 0.0 && args.checkpoint_seconds.is_finite()) {
+    let (pipeline, graph, store) = args.study.open()?;
+    // Up to a year: beyond that a Duration would overflow, and no checkpoint is needed.
+    if !(0.0..=MAX_CHECKPOINT_SECONDS).contains(&args.checkpoint_seconds) {
         return Err(input_err!(
-            "--checkpoint-seconds {}: must be finite and >= 0",
+            "--checkpoint-seconds {}: must lie in [0, {MAX_CHECKPOINT_SECONDS:e}]",
             args.checkpoint_seconds
         ));
     }
@@ -55,8 +56,6 @@ pub fn run(args: Args) -> Result<()> {
     if jobs == 0 {
         return Err(input_err!("--jobs 0: run at least 1 stage at a time"));
     }
-    let graph = Graph::expand(&pipeline);
-    let store = args.store.open()?;
     let stop = sysinfo::stop_on_signals();
     if args.threads == Some(0) {
         return Err(input_err!("--threads 0: use at least 1 thread"));
@@ -92,7 +91,7 @@ pub fn run(args: Args) -> Result<()> {
             "{} stages failed ({} skipped below them); `jampipe plan {}` lists them, and --retry-failed runs them again",
             summary.failed.len(),
             summary.blocked,
-            args.pipeline.display()
+            args.study.pipeline.display()
         )))
     }
 }

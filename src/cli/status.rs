@@ -1,19 +1,16 @@
 //! `jampipe status`: counts of a pipeline's stages by kind and status, and the store's size.
 
-use super::StoreArgs;
+use super::StudyArgs;
 use crate::Result;
 use crate::engine::StageStatus;
-use crate::study::{Graph, Kind, Pipeline};
+use crate::study::Kind;
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 
 /// Count a pipeline's stages by kind and status, and report the store's size on disk.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The pipeline file (YAML).
-    pipeline: PathBuf,
     #[command(flatten)]
-    store: StoreArgs,
+    study: StudyArgs,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -22,9 +19,7 @@ pub struct Args {
 const STATUSES: [&str; 4] = ["done", "partial", "pending", "failed"];
 
 pub fn run(args: Args) -> Result<()> {
-    let pipeline = Pipeline::read(&args.pipeline)?;
-    let graph = Graph::expand(&pipeline);
-    let store = args.store.open()?;
+    let (pipeline, graph, store) = args.study.open()?;
     // Kinds in pipeline order, statuses in a fixed order.
     let mut counts: Vec<(&str, BTreeMap<&str, usize>)> = Kind::ALL
         .iter()

@@ -16,6 +16,8 @@ mod plots;
 mod points;
 mod summary;
 mod tables;
+
+pub use tables::curve_table;
 mod work;
 
 use crate::Result;

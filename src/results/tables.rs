@@ -153,7 +153,8 @@ const RELAX_COLUMNS: [&str; 26] = [
     "particle_steps",
 ];
 
-fn curve_table(r: &Relaxation, dt: f64) -> Table {
+/// A relaxation's p(t) and E(t): step, time, energy, pressure.
+pub fn curve_table(r: &Relaxation, dt: f64) -> Table {
     let mut t = Table::new(&["step", "time", "energy", "pressure"]);
     for c in &r.curve {
         t.push(vec![

@@ -3,12 +3,15 @@
 //! its points and the fits across them.
 
 pub mod analyze;
+mod build;
+mod compute;
 pub mod fits;
 pub mod graph;
 pub mod payload;
 pub mod point;
 pub mod spec;
-mod stages;
+pub mod stage;
+pub mod values;
 pub mod yaml;
 
 pub use graph::{Graph, Kind, Stage};

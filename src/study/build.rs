@@ -1,0 +1,152 @@
+//! How each simulation and analysis stage is made from the pipeline file: its key input
+//! (with the parameters that keys leave out frozen at their old values) and its work.
+
+use super::spec::{Model, Pipeline, Relax};
+use super::stage::{Kind, Stage, Work};
+use crate::analysis::fit::FitWindow;
+use crate::engine::key::{Key, KeyInput, Param};
+use crate::protocol::relax::RelaxSettings;
+
+/// The skin that stage keys leave out: the value every stage had before skin became a
+/// parameter. Frozen, unlike the default (`protocol::defaults::SKIN`), which may be retuned:
+/// a key must never stand for results computed with another value.
+const KEYLESS_SKIN: f64 = 0.3;
+/// The segment length that stage keys leave out, frozen for the same reason.
+const KEYLESS_SEGMENT_STEPS: u64 = 10_000;
+
+/// The tau_1 fit window of a study's relaxations (None without a relax section).
+pub(super) fn fit_window(p: &Pipeline) -> Option<FitWindow> {
+    p.relax.map(|r| FitWindow {
+        p_max: r.fit_max.0,
+        p_min: 10.0 * r.floor.0,
+        min_points: r.min_points.0 as usize,
+    })
+}
+
+/// The fit stage over the analyze stages `points`, in grid order.
+pub(super) fn fit_stage(p: &Pipeline, points: Vec<Key>) -> Stage {
+    let (phi_j, dz_max) = (p.analysis.phi_j.0, p.analysis.dz_max.0);
+    let input = KeyInput::with_parents(Kind::Fit.name(), Kind::Fit.version(), points)
+        .param("phi_j", Param::F64(phi_j))
+        .param("dz_max", Param::F64(dz_max));
+    Stage {
+        kind: Kind::Fit,
+        key: input.key(),
+        input,
+        work: Work::Fit { phi_j, dz_max },
+        n: 0,
+        label: "fit across the points".into(),
+    }
+}
+
+/// The relax stage from snapshot `parent`. The fit settings are analysis, not part of the
+/// key, except that an early stop is checked only below fit_max.
+pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n: usize, label: String) -> Stage {
+    let settings = RelaxSettings {
+        model,
+        mass: mass_of(p, model),
+        dt: p.dt.0,
+        skin: p.numerics.skin.0,
+        floor: r.floor.0,
+        time_limit: r.time_limit.0,
+        stall_time: r.stall_time.0,
+        fit_max: r.fit_max.0,
+        early_stop: r.early_stop,
+    };
+    let mut input = with_model(
+        KeyInput::new(Kind::Relax.name(), Kind::Relax.version(), Some(parent)),
+        p,
+        model,
+    )
+    .param("dt", Param::F64(settings.dt))
+    .param("floor", Param::F64(settings.floor))
+    .param("time_limit", Param::F64(settings.time_limit))
+    .param("stall_time", Param::F64(settings.stall_time))
+    .param_unless("skin", Param::F64(settings.skin), Param::F64(KEYLESS_SKIN))
+    .param_unless(
+        "segment_steps",
+        Param::U64(p.numerics.segment_steps.0),
+        Param::U64(KEYLESS_SEGMENT_STEPS),
+    );
+    if r.early_stop {
+        input = input
+            .param("early_stop", Param::Str("slowest_mode".into()))
+            .param("fit_max", Param::F64(settings.fit_max));
+    }
+    Stage {
+        kind: Kind::Relax,
+        key: input.key(),
+        input,
+        work: Work::Relax {
+            model,
+            settings,
+            segment_steps: p.numerics.segment_steps.0,
+        },
+        n,
+        label,
+    }
+}
+
+/// The disk mass of a model's stages: CD's (default 1), nothing for RD.
+fn mass_of(p: &Pipeline, model: Model) -> f64 {
+    match model {
+        Model::Rd => 0.0,
+        Model::Cd => p.mass.map_or(crate::protocol::defaults::MASS.default, |m| m.0),
+    }
+}
+
+/// The model's own parameters in a key: CD's mass; RD has none.
+fn with_model(input: KeyInput, p: &Pipeline, model: Model) -> KeyInput {
+    let input = input.param("model", Param::Str(model.name().into()));
+    match model {
+        Model::Rd => input,
+        Model::Cd => input.param("mass", Param::F64(mass_of(p, model))),
+    }
+}
+
+/// The key input shared by equilibrate and snapshot stages.
+pub(super) fn shear_input(p: &Pipeline, kind: Kind, parent: Key, model: Model, gdot: f64, strain: f64) -> KeyInput {
+    with_model(KeyInput::new(kind.name(), kind.version(), Some(parent)), p, model)
+        .param("gdot", Param::F64(gdot))
+        .param("dt", Param::F64(p.dt.0))
+        .param("strain", Param::F64(strain))
+        .param("sample_every", Param::F64(p.shear.sample_every.0))
+        .param_unless("skin", Param::F64(p.numerics.skin.0), Param::F64(KEYLESS_SKIN))
+        .param_unless(
+            "segment_steps",
+            Param::U64(p.numerics.segment_steps.0),
+            Param::U64(KEYLESS_SEGMENT_STEPS),
+        )
+}
+
+#[allow(clippy::too_many_arguments)]
+pub(super) fn shear_stage(
+    p: &Pipeline,
+    kind: Kind,
+    input: KeyInput,
+    model: Model,
+    n: usize,
+    gdot: f64,
+    strain: f64,
+    label: String,
+) -> Stage {
+    let dt = p.dt.0;
+    let strain_per_step = gdot * dt;
+    Stage {
+        kind,
+        key: input.key(),
+        input,
+        work: Work::Shear {
+            model,
+            gdot,
+            dt,
+            mass: mass_of(p, model),
+            steps: (strain / strain_per_step).round() as u64,
+            sample_steps: ((p.shear.sample_every.0 / strain_per_step).round() as u64).max(1),
+            segment_steps: p.numerics.segment_steps.0,
+            skin: p.numerics.skin.0,
+        },
+        n,
+        label,
+    }
+}

@@ -1,0 +1,128 @@
+//! A stage of the study: its kind (with the version in its key), what it computes, and
+//! its size.
+
+use super::point::{Method, PointId};
+use super::spec::Model;
+use crate::engine::key::{Key, KeyInput};
+use crate::protocol::relax::RelaxSettings;
+
+/// The kinds of stage, each with its own version: bump it when what the stage computes
+/// changes, and every key below it changes with it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kind {
+    Init,
+    Equilibrate,
+    Snapshot,
+    Relax,
+    /// The analysis of one point over its seeds.
+    Analyze,
+    /// The fits across the points of a study.
+    Fit,
+}
+
+impl Kind {
+    pub const ALL: [Kind; 6] = [
+        Kind::Init,
+        Kind::Equilibrate,
+        Kind::Snapshot,
+        Kind::Relax,
+        Kind::Analyze,
+        Kind::Fit,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Init => "init",
+            Kind::Equilibrate => "equilibrate",
+            Kind::Snapshot => "snapshot",
+            Kind::Relax => "relax",
+            Kind::Analyze => "analyze",
+            Kind::Fit => "fit",
+        }
+    }
+
+    pub fn version(self) -> u32 {
+        match self {
+            // 2: the relaxation record gained its list-build count and an optional z_1.
+            Kind::Relax => 2,
+            _ => 1,
+        }
+    }
+}
+
+/// What a stage computes.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Work {
+    /// Uniformly random positions, seeded from the stage key.
+    Init { n: usize, phi: f64 },
+    /// Shear the parent's state at `gdot` for `steps` steps, sampling every `sample_steps`.
+    Shear {
+        model: Model,
+        gdot: f64,
+        dt: f64,
+        /// Disk mass (CD; 0 for RD).
+        mass: f64,
+        steps: u64,
+        sample_steps: u64,
+        segment_steps: u64,
+        skin: f64,
+    },
+    /// Relax the parent's state at gdot = 0 (the length is not known in advance).
+    Relax {
+        model: Model,
+        settings: RelaxSettings,
+        segment_steps: u64,
+    },
+    /// Analyse one point from its parents: for each seed in turn, its snapshot stages and
+    /// then (with relaxations) its relax stages.
+    Analyze {
+        id: PointId,
+        method: Method,
+        seeds: Vec<u64>,
+        snapshots: usize,
+        relaxations: bool,
+    },
+    /// Fit across the points, the parents (analyze stages) in grid order.
+    Fit { phi_j: f64, dz_max: f64 },
+}
+
+/// A guess of a relaxation's length for plans, before any has finished.
+pub const RELAX_STEPS_GUESS: u64 = 200_000;
+
+#[derive(Clone, Debug)]
+pub struct Stage {
+    pub kind: Kind,
+    pub key: Key,
+    pub input: KeyInput,
+    pub work: Work,
+    /// Particles in the stage's system.
+    pub n: usize,
+    /// A human-readable name for logs, e.g. "snapshot 3/8 rd n=256 phi=0.83 gdot=1e-4 seed=0".
+    pub label: String,
+}
+
+impl Stage {
+    pub fn parent(&self) -> Option<Key> {
+        self.input.parents().first().copied()
+    }
+
+    /// Steps this stage integrates (0 for init; for a relaxation, which stops when p has
+    /// decayed, a guess: [`RELAX_STEPS_GUESS`] within the time limit).
+    pub fn steps(&self) -> u64 {
+        match self.work {
+            Work::Init { .. } | Work::Analyze { .. } | Work::Fit { .. } => 0,
+            Work::Shear { steps, .. } => steps,
+            Work::Relax { settings, .. } => RELAX_STEPS_GUESS.min((settings.time_limit / settings.dt) as u64),
+        }
+    }
+
+    /// Whether [`Stage::steps`] is known in advance (not a guess).
+    pub fn steps_known(&self) -> bool {
+        !matches!(self.work, Work::Relax { .. })
+    }
+
+    /// Work in particle-steps (a guess for a relaxation).
+    pub fn particle_steps(&self) -> u64 {
+        self.steps() * self.n as u64
+    }
+}

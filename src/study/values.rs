@@ -1,0 +1,235 @@
+//! The value types of a pipeline file: numbers checked against their ranges while they
+//! are parsed (so an error names the value's line), the study's name, the models and the
+//! seeds.
+
+use crate::protocol::defaults::{
+    self, DT, DZ_MAX, FLOOR, MASS, MIN_POINTS, SAMPLE_EVERY, SEGMENT_STEPS, SKIN, TIME_LIMIT,
+};
+use serde::Deserialize;
+use std::fmt;
+
+/// Declares a newtype over a number that is checked while it is parsed. The check runs
+/// inside the deserializer's visit, so its error carries the value's line and path.
+macro_rules! checked {
+    ($name:ident, $t:ty, $check:expr, $what:expr) => {
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct $name(pub $t);
+
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+                struct V;
+                impl<'de> serde::de::Visitor<'de> for V {
+                    type Value = $name;
+                    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                        write!(f, "a number ({})", $what)
+                    }
+                    fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<$name, E> {
+                        $name::check(<$t as Number>::from_f64(v).map_err(E::custom)?)
+                    }
+                    fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<$name, E> {
+                        $name::check(<$t as Number>::from_u64(v))
+                    }
+                    fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<$name, E> {
+                        match u64::try_from(v) {
+                            Ok(u) => self.visit_u64(u),
+                            Err(_) => match <$t as Number>::from_f64(v as f64) {
+                                Ok(x) => $name::check(x),
+                                Err(_) => Err(E::custom(format!(
+                                    "{} is out of range: {}",
+                                    show_f64(v as f64),
+                                    $what
+                                ))),
+                            },
+                        }
+                    }
+                }
+                d.deserialize_any(V)
+            }
+        }
+
+        impl $name {
+            fn check<E: serde::de::Error>(v: $t) -> std::result::Result<$name, E> {
+                let ok: fn($t) -> bool = $check;
+                if ok(v) {
+                    Ok($name(v))
+                } else {
+                    Err(E::custom(format!("{} is out of range: {}", v.show(), $what)))
+                }
+            }
+        }
+    };
+}
+
+/// The number types of checked fields, built from what the YAML parser reads.
+trait Number: Sized {
+    fn from_f64(v: f64) -> std::result::Result<Self, String>;
+    fn from_u64(v: u64) -> Self;
+    /// The value as a message shows it.
+    fn show(&self) -> String;
+}
+
+/// A float as a message shows it.
+pub use defaults::show as show_f64;
+
+impl Number for f64 {
+    fn from_f64(v: f64) -> std::result::Result<f64, String> {
+        Ok(v)
+    }
+    fn from_u64(v: u64) -> f64 {
+        v as f64
+    }
+    fn show(&self) -> String {
+        show_f64(*self)
+    }
+}
+
+impl Number for u64 {
+    fn from_f64(v: f64) -> std::result::Result<u64, String> {
+        Err(format!("{v} is not a whole number"))
+    }
+    fn from_u64(v: u64) -> u64 {
+        v
+    }
+    fn show(&self) -> String {
+        self.to_string()
+    }
+}
+
+checked!(TimeStep, f64, |v| DT.contains(v), DT.rule());
+checked!(Fraction, f64, |v| v > 0.0 && v < 1.0, "phi must lie in (0, 1)");
+checked!(
+    Rate,
+    f64,
+    |v| v > 0.0 && v <= 0.1,
+    "gdot must lie in (0, 0.1] per tau_0"
+);
+checked!(
+    Strain,
+    f64,
+    |v| (0.0..=1e4).contains(&v),
+    "a strain must lie in [0, 1e4]"
+);
+checked!(PositiveStrain, f64, |v| SAMPLE_EVERY.contains(v), SAMPLE_EVERY.rule());
+checked!(Skin, f64, |v| SKIN.contains(v), SKIN.rule());
+checked!(
+    ParticleCount,
+    u64,
+    |v| v >= 16 && v % 2 == 0 && v <= 1 << 26,
+    "n must be even, at least 16 and at most 2^26"
+);
+checked!(Pressure, f64, |v| FLOOR.contains(v), FLOOR.rule());
+checked!(Time, f64, |v| TIME_LIMIT.contains(v), TIME_LIMIT.rule());
+checked!(MinPoints, u64, |v| MIN_POINTS.contains(v), MIN_POINTS.rule());
+checked!(DeltaZ, f64, |v| DZ_MAX.contains(v), DZ_MAX.rule());
+checked!(Mass, f64, |v| MASS.contains(v), MASS.rule());
+checked!(SegmentSteps, u64, |v| SEGMENT_STEPS.contains(v), SEGMENT_STEPS.rule());
+
+/// The study's name, used as a directory name.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(try_from = "String")]
+pub struct StudyName(pub String);
+
+impl TryFrom<String> for StudyName {
+    type Error = String;
+    fn try_from(s: String) -> std::result::Result<Self, String> {
+        let ok =
+            !s.is_empty() && s.len() <= 64 && s.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+        if ok {
+            Ok(StudyName(s))
+        } else {
+            Err(format!(
+                "study name {s:?} must be 1 to 64 letters, digits, '-' or '_' (it names a directory)"
+            ))
+        }
+    }
+}
+
+pub use crate::physics::Model;
+
+/// `model: rd` or `model: [rd, ...]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Models(pub Vec<Model>);
+
+impl Default for Models {
+    fn default() -> Self {
+        Models(vec![Model::Rd])
+    }
+}
+
+impl<'de> Deserialize<'de> for Models {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Models;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a model name or a list of them")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Models, E> {
+                model_named(v).map(|m| Models(vec![m]))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Models, A::Error> {
+                let mut out = Vec::new();
+                while let Some(name) = seq.next_element::<String>()? {
+                    out.push(model_named(&name)?);
+                }
+                Ok(Models(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// The model of a name, with serde's "unknown variant" error (which the YAML layer turns
+/// into the allowed values and a suggestion).
+fn model_named<E: serde::de::Error>(name: &str) -> std::result::Result<Model, E> {
+    const ALLOWED: &[&str] = &["rd", "cd"];
+    match name {
+        "rd" => Ok(Model::Rd),
+        "cd" => Ok(Model::Cd),
+        other => Err(E::unknown_variant(other, ALLOWED)),
+    }
+}
+
+/// `seeds: 4` (seeds 0, 1, 2, 3) or `seeds: [1, 5]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Seeds(pub Vec<u64>);
+
+impl Default for Seeds {
+    fn default() -> Self {
+        Seeds(vec![0])
+    }
+}
+
+impl<'de> Deserialize<'de> for Seeds {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Seeds;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a count of seeds (1 to 100000) or a list of seed numbers")
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<Seeds, E> {
+                if (1..=100_000).contains(&v) {
+                    Ok(Seeds((0..v).collect()))
+                } else {
+                    Err(E::custom(format!(
+                        "{v} is out of range: a count must lie in [1, 100000]"
+                    )))
+                }
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Seeds, E> {
+                Err(E::custom(format!(
+                    "{v} is out of range: a count must lie in [1, 100000]"
+                )))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Seeds, A::Error> {
+                let mut out = Vec::new();
+                while let Some(s) = seq.next_element::<u64>()? {
+                    out.push(s);
+                }
+                Ok(Seeds(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}

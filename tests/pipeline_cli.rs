@@ -41,7 +41,7 @@ fn jampipe(dir: &Path, args: &[&str]) -> Command {
     c
 }
 
-/// Runs to the end with results in `<store>-results`.
+/// Runs to the end with results in `<store>-results/<study>`.
 fn run_to_end(dir: &Path, store: &str) -> Output {
     let results = format!("{store}-results");
     let args = [
@@ -149,13 +149,13 @@ fn killed_runs_resume_to_the_same_bits() {
         "relaxations.csv",
         "curves/rd_n1024_phi0.8_gdot1e-3_seed0_snap2.csv",
     ] {
-        let read = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/{file}"))).unwrap();
+        let read = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/killable/{file}"))).unwrap();
         assert_eq!(read("killed"), read("reference"), "{file}");
     }
     // The stages that resumed from a checkpoint say how much an earlier attempt did (its
     // CPU seconds are not in theirs); a kill lands mid-stage unless within the first
     // 100-step segment (a few ms) of one.
-    let timings = std::fs::read_to_string(dir.path().join("killed-results/timings.csv")).unwrap();
+    let timings = std::fs::read_to_string(dir.path().join("killed-results/killable/timings.csv")).unwrap();
     let mut lines = timings.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
@@ -219,10 +219,11 @@ fn a_rerun_writes_identical_results_and_computes_nothing() {
     let again = run_to_end(dir.path(), "s1");
     assert_eq!(ran_count(&again), 0);
     assert!(ran_count(&first) > 0 && ran_count(&second) > 0);
-    let read =
-        |store: &str, file: &str| std::fs::read_to_string(dir.path().join(format!("{store}-results/{file}"))).unwrap();
+    let read = |store: &str, file: &str| {
+        std::fs::read_to_string(dir.path().join(format!("{store}-results/shared/{file}"))).unwrap()
+    };
     assert_eq!(read("s1", "shear.csv").lines().count(), 5, "a header and four branches");
-    let mut files: Vec<String> = std::fs::read_dir(dir.path().join("s1-results"))
+    let mut files: Vec<String> = std::fs::read_dir(dir.path().join("s1-results/shared"))
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
@@ -243,14 +244,15 @@ fn a_rerun_writes_identical_results_and_computes_nothing() {
     for file in ["points.csv", "shear.csv", "summary.json"] {
         assert_eq!(read("s1", file), read("s2", file), "{file}");
     }
-    let figures = std::fs::read_dir(dir.path().join("s1-results/figures")).unwrap();
+    let figures = std::fs::read_dir(dir.path().join("s1-results/shared/figures")).unwrap();
     let mut count = 0;
     for f in figures {
         let name = f.unwrap().file_name().into_string().unwrap();
         if name.starts_with("error_against_cpu_time") {
             continue;
         }
-        let bytes = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/figures/{name}"))).unwrap();
+        let bytes =
+            |store: &str| std::fs::read(dir.path().join(format!("{store}-results/shared/figures/{name}"))).unwrap();
         assert_eq!(bytes("s1"), bytes("s2"), "{name}");
         count += 1;
     }

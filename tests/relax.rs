@@ -6,7 +6,8 @@ mod common;
 use common::sheared_state;
 use jampipe::analysis::fit::FitWindow;
 use jampipe::physics::State;
-use jampipe::protocol::relax::{self, Ending, RelaxSettings, Summary};
+use jampipe::protocol::relax::{self, Ending, RelaxSettings};
+use jampipe::protocol::summary::{self, Summary};
 use std::sync::atomic::AtomicBool;
 
 fn settings() -> RelaxSettings {
@@ -31,7 +32,7 @@ const WINDOW: FitWindow = FitWindow {
 
 fn relax(state: &State, s: &RelaxSettings) -> (relax::Relaxation, Summary) {
     let r = relax::run_to_end(state, s, &AtomicBool::new(false), |_| {}).unwrap();
-    let summary = relax::summarize(&r, s.dt, &WINDOW);
+    let summary = summary::summarize(&r, s.dt, &WINDOW);
     (r, summary)
 }
 
@@ -106,7 +107,7 @@ fn the_early_stop_gives_the_full_relaxations_tau_1_and_z_1_for_less() {
 #[test]
 fn a_state_above_jamming_is_reported_jammed_not_fitted() {
     let (r, s) = relax(&State::random(64, 0.90, 3).unwrap(), &settings());
-    assert!(r.ending.jammed(), "{:?}", r.ending);
+    assert_eq!(r.ending, Ending::Jammed);
     assert!(s.jammed && s.tau1.is_none() && s.tau_spec.is_none(), "{s:?}");
     assert_eq!(s.fit, "jammed");
     assert!(s.p_end > 1e-4, "a jammed state keeps its pressure: {}", s.p_end);
@@ -180,8 +181,47 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     assert_eq!(resumed, straight);
     // And the physics does not depend on the segmentation beyond round-off.
     let (a, b) = (
-        relax::summarize(&whole, 0.2, &WINDOW),
-        relax::summarize(&resumed, 0.2, &WINDOW),
+        summary::summarize(&whole, 0.2, &WINDOW),
+        summary::summarize(&resumed, 0.2, &WINDOW),
     );
     assert!((a.tau1.unwrap() / b.tau1.unwrap() - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn a_slow_decay_is_not_called_jammed_by_the_clock() {
+    // A stall time far below the time p takes to fall a decade (about 2400 tau_0 here):
+    // the old rule called this relaxation jammed after 100 tau_0. The jamming test finds
+    // no plateau and no rigid core, so it relaxes on to the floor, step for step as with
+    // the default stall time.
+    let state = sheared_082();
+    let (full, s_full) = relax(&state, &settings());
+    let impatient = RelaxSettings {
+        stall_time: 100.0,
+        ..settings()
+    };
+    let (r, s) = relax(&state, &impatient);
+    assert!(matches!(r.ending, Ending::Floor | Ending::Frozen), "{:?}", r.ending);
+    assert_eq!((r.steps, s.tau1), (full.steps, s_full.tau1));
+    assert!(s.measured());
+}
+
+#[test]
+fn a_relaxation_stopped_by_the_time_limit_is_unfinished_with_a_partial_tau_1() {
+    let state = sheared_082();
+    let (_, full) = relax(&state, &settings());
+    let short = RelaxSettings {
+        time_limit: 8000.0,
+        ..settings()
+    };
+    let (r, s) = relax(&state, &short);
+    assert_eq!(r.ending, Ending::Unfinished);
+    assert!(!s.jammed && !s.measured(), "{s:?}");
+    assert_eq!(s.fit, "unfinished");
+    // The decay of the last half of the run (t = 4000 to 8000 tau_0) is nearly the
+    // slowest mode's alone: close to the full relaxation's tau_1 (measured: 0.3 %
+    // apart). At 1500 to 3000 tau_0 it is 13 % below: a partial estimate, counted apart.
+    let (partial, tau1) = (s.tau1.unwrap(), full.tau1.unwrap());
+    assert!((partial / tau1 - 1.0).abs() < 0.02, "partial {partial} against {tau1}");
+    assert!(s.fit_t_start.unwrap() >= 4000.0, "{s:?}");
+    assert!(s.tau_spec.is_some(), "RD's spectral estimate of the current network");
 }

@@ -4,7 +4,8 @@ use super::{Model, with_threads};
 use crate::analysis::fit::FitWindow;
 use crate::io::xyz;
 use crate::protocol::defaults::{self, DT, FIT_MAX, FLOOR, MASS, MIN_POINTS, SKIN, STALL_TIME, TIME_LIMIT};
-use crate::protocol::relax::{self, RelaxSettings, Summary};
+use crate::protocol::relax::{self, Ending, RelaxSettings};
+use crate::protocol::summary::{Summary, summarize};
 use crate::results::curve_table;
 use crate::{Result, input_err};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -15,7 +16,9 @@ use std::sync::atomic::AtomicBool;
 /// Relax a configuration (shear rate 0, at the strain in the file) until p falls below the
 /// floor, and report tau_1 (fitted to ln p over floor * 10 < p < fit-max), tau_spec (1 /
 /// lambda_min of the final contact network), z_1 at both ends and the number of rattlers.
-/// A relaxation whose p stops decaying is reported as jammed and not fitted.
+/// A relaxation whose p and E approach positive plateaus while its rattler-free network is
+/// rigid is reported as jammed and not fitted; one still decaying at --time-limit is
+/// reported unfinished, with tau1 fitted to the last half of its run.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The configuration (extended XYZ, as `simulate --out` writes).
@@ -85,7 +88,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(path) = &args.curve {
         curve_table(&r, args.dt).write(path)?;
     }
-    let s = relax::summarize(&r, args.dt, &window);
+    let s = summarize(&r, args.dt, &window);
     if args.json {
         println!("{}", serde_json::to_string(&s).expect("json"));
     } else {
@@ -137,7 +140,11 @@ fn print_summary(s: &Summary, n: usize, wall: f64) {
     println!(
         "ending      {}{}",
         s.ending.name(),
-        if s.jammed { " (jammed: not fitted)" } else { "" }
+        match s.ending {
+            Ending::Jammed => " (jammed: not fitted)",
+            Ending::Unfinished => " (unfinished at the time limit: tau1 is the decay of its last half)",
+            _ => "",
+        }
     );
     println!("tau1        {} +- {} ({})", show(s.tau1), show(s.tau1_err), s.fit);
     println!("tau_spec    {}", show(s.tau_spec));

@@ -26,7 +26,8 @@ pub struct Args {
     /// Threads for the force computation (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
-    /// Directory for the study's results (default: results/<study>).
+    /// Directory under which the study's results go, in <DIR>/<study>/ (default: results),
+    /// so studies sharing one directory keep their files apart.
     #[arg(long)]
     results: Option<PathBuf>,
     /// Wall-clock seconds between mid-stage checkpoints.
@@ -76,7 +77,8 @@ pub fn run(args: Args) -> Result<()> {
     let summary = runner::run(&graph.stages, &store, &opts, stop)?;
     let dir = args
         .results
-        .unwrap_or_else(|| PathBuf::from("results").join(&pipeline.study.0));
+        .unwrap_or_else(|| PathBuf::from("results"))
+        .join(&pipeline.study.0);
     let (files, missing) = results::write(&graph, &store, &dir)?;
     report(&summary, started.elapsed().as_secs_f64());
     let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();

@@ -4,5 +4,7 @@
 
 pub mod canonical;
 pub mod defaults;
+pub mod jamming;
 pub mod relax;
 pub mod shear;
+pub mod summary;

@@ -1,13 +1,14 @@
 //! A relaxation: the shear stopped (gdot = 0), the same dynamics run until the pressure
-//! falls below a floor, stalls, or a time limit passes; p(t) and E(t) recorded on a
-//! log-spaced time grid; contacts counted at both ends; the slowest rate of the final
-//! contact network as a cross-check of the fitted tau_1.
+//! falls below a floor, the state is shown to be jammed (`protocol::jamming`), or a time
+//! limit passes (unfinished); p(t) and E(t) recorded on a log-spaced time grid; contacts
+//! counted at both ends; the slowest rate of the final contact network as a cross-check
+//! of the fitted tau_1.
 //!
-//! The loop advances in segments from a canonical state (see `study::exec`), so a
+//! The loop advances in segments from a canonical state (see `engine::exec`), so a
 //! [`Progress`] is also the checkpoint and resuming changes no bit.
 
 use super::canonical::StateData;
-use crate::analysis::fit::{FitWindow, NoFit, fit_decay};
+use super::jamming;
 use crate::analysis::spectrum::{Contact, lambda_min, slowest_by_component};
 use crate::physics::Model;
 use crate::physics::State;
@@ -55,20 +56,28 @@ pub enum Ending {
     Floor,
     /// The slowest mode dominates and no contact can open or close: tau_spec is final.
     EarlyStop,
-    /// No decade of decrease for stall_time, or p would not reach the floor in time.
+    /// Relax stage version 2 and before: no decade of decrease for stall_time, or p would
+    /// not reach the floor in time (a clock's verdict, not a physical one; kept so that
+    /// old records still read).
     Stalled,
-    /// The time limit passed above the floor.
+    /// Relax stage version 2 and before: the time limit passed above the floor.
     TimeLimit,
     /// Within a decade of the floor, the steps stopped moving any particle by more than a
     /// unit in the last place of the positions (dt |f|_max < ulp(L)): round-off,
     /// not the dynamics, sets p from here on and the floor cannot be reached. Not
     /// jammed: the decay down to here is recorded and fitted as usual.
     Frozen,
+    /// The state is jammed: p and E approach positive plateaus and the rattler-free
+    /// network is rigid (see `protocol::jamming`).
+    Jammed,
+    /// The time limit passed above the floor in a state not shown to be jammed: tau_1 is
+    /// the decay over the last half of the run, a partial estimate.
+    Unfinished,
 }
 
 impl Ending {
     pub fn jammed(self) -> bool {
-        matches!(self, Ending::Stalled | Ending::TimeLimit)
+        matches!(self, Ending::Stalled | Ending::TimeLimit | Ending::Jammed)
     }
 
     pub fn name(self) -> &'static str {
@@ -78,6 +87,8 @@ impl Ending {
             Ending::Stalled => "stalled",
             Ending::TimeLimit => "time_limit",
             Ending::Frozen => "frozen",
+            Ending::Jammed => "jammed",
+            Ending::Unfinished => "unfinished",
         }
     }
 }
@@ -130,6 +141,8 @@ pub struct Progress {
     step_ref: u64,
     /// The next pressure at which the early stop is checked.
     next_early_check: f64,
+    /// The jamming test is not made again before this step.
+    next_jam_test: u64,
     /// Neighbour-list builds so far (one per segment start, and any the motion needs).
     pub list_builds: u64,
 }
@@ -173,6 +186,7 @@ pub fn start(state: &State, s: &RelaxSettings) -> Progress {
         p_ref: f64::INFINITY,
         step_ref: 0,
         next_early_check: s.fit_max,
+        next_jam_test: 0,
         list_builds: 0,
     }
 }
@@ -216,7 +230,7 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
             }
         }
         let moved = sim.last_step_displacement();
-        if let Some(ending) = ending_at(&mut at, &point, moved, sim.state().l, s) {
+        if let Some(ending) = ending_at(&mut at, &point, moved, sim.state(), s) {
             at.list_builds += sim.list_builds();
             return Ok(Next::Done(Box::new(finish(
                 at,
@@ -246,12 +260,12 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
     Ok(Next::Continue(Box::new(at)))
 }
 
-/// The floor, stall and time-limit rules, at a point of p(t).
+/// The floor, frozen, jamming and time-limit rules, at a point of p(t).
 fn ending_at(
     at: &mut Progress,
     point: &CurvePoint,
     step_displacement: f64,
-    box_side: f64,
+    state: &State,
     s: &RelaxSettings,
 ) -> Option<Ending> {
     let p = point.pressure;
@@ -264,32 +278,54 @@ fn ending_at(
     }
     // Near the floor, a step that moves no particle by more than a few units in the last
     // place of the positions cannot make progress: the dynamics is frozen by round-off.
-    if p <= 10.0 * s.floor && step_displacement < FROZEN_ULPS * f64::EPSILON * box_side {
+    if p <= 10.0 * s.floor && step_displacement < FROZEN_ULPS * f64::EPSILON * state.l {
         return Some(Ending::Frozen);
     }
+    let over = point.step as f64 * s.dt >= s.time_limit;
+    let look = over || (point.step >= at.next_jam_test && slowed(at, point, s));
+    if !look {
+        return None;
+    }
+    // The clock says when to look; the state says whether it is jammed.
+    if jam_samples(&at.curve, point, s.dt).is_some_and(|x| jamming::is_jammed(&x, state)) {
+        return Some(Ending::Jammed);
+    }
+    if over {
+        return Some(Ending::Unfinished);
+    }
+    // Not jammed: relax on, and look again a quarter of the run later.
+    at.next_jam_test = point.step + point.step / 4;
+    None
+}
+
+/// Whether p has slowed down enough to look for jamming: no decade of decrease for the
+/// stall time, or the decay rate of the later half of the run would not reach the floor
+/// within the time limit.
+fn slowed(at: &Progress, point: &CurvePoint, s: &RelaxSettings) -> bool {
     let t = point.step as f64 * s.dt;
     if (point.step - at.step_ref) as f64 * s.dt > s.stall_time {
-        return Some(Ending::Stalled);
+        return true;
     }
-    // Past a hundredth of the time limit, project the decay rate of the later half of
-    // the run: if even that would not reach the floor in the time left, p has stalled.
-    if t > s.time_limit / 100.0 {
-        let half = at
-            .curve
-            .iter()
-            .rev()
-            .find(|c| (c.step as f64) <= 0.5 * point.step as f64);
-        if let Some(h) = half {
-            let rate = (h.pressure / p).ln() / ((point.step - h.step) as f64 * s.dt);
-            if !(rate > 0.0) || (p / s.floor).ln() / rate > s.time_limit - t {
-                return Some(Ending::Stalled);
-            }
-        }
+    if t <= s.time_limit / 100.0 {
+        return false;
     }
-    if t >= s.time_limit {
-        return Some(Ending::TimeLimit);
-    }
-    None
+    let half = at
+        .curve
+        .iter()
+        .rev()
+        .find(|c| (c.step as f64) <= 0.5 * point.step as f64);
+    half.is_some_and(|h| {
+        let rate = (h.pressure / point.pressure).ln() / ((point.step - h.step) as f64 * s.dt);
+        !(rate > 0.0) || (point.pressure / s.floor).ln() / rate > s.time_limit - t
+    })
+}
+
+/// (t, p, E) at the last points of the curve at or before t/2 and 3t/4, and now.
+fn jam_samples(curve: &[CurvePoint], now: &CurvePoint, dt: f64) -> Option<jamming::Samples> {
+    let at_or_before = |frac: f64| curve.iter().rev().find(|c| c.step as f64 <= frac * now.step as f64);
+    let (a, b) = (at_or_before(0.5)?, at_or_before(0.75)?);
+    let sample = |c: &CurvePoint| (c.step as f64 * dt, c.pressure, c.energy);
+    (a.step < b.step && b.step < now.step).then(|| [sample(a), sample(b), sample(now)])
 }
 
 fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Option<f64>, model: Model) -> Relaxation {
@@ -300,7 +336,7 @@ fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Op
     // The spectral prediction is RD's overdamped network dynamics; CD has none.
     let tau_spec = match (ending, tau, model) {
         (_, Some(t), _) => Some(t),
-        (Ending::Floor | Ending::Frozen, None, Model::Rd) => spectral_tau(state),
+        (Ending::Floor | Ending::Frozen | Ending::Unfinished, None, Model::Rd) => spectral_tau(state),
         _ => None,
     };
     Relaxation {
@@ -409,79 +445,5 @@ pub fn run_to_end(state: &State, s: &RelaxSettings, stop: &AtomicBool, progress:
                 at = *next;
             }
         }
-    }
-}
-
-/// What a relaxation measured, with tau_1 fitted: the row of relaxations.csv and the
-/// object `jampipe relax --json` prints.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    pub tau1: Option<f64>,
-    pub tau1_err: Option<f64>,
-    pub tau_spec: Option<f64>,
-    pub z1: Option<f64>,
-    pub z1_start: Option<f64>,
-    pub dz1: Option<f64>,
-    pub rattlers: usize,
-    pub rattlers_start: usize,
-    pub p_start: f64,
-    pub p_end: f64,
-    pub jammed: bool,
-    pub ending: Ending,
-    /// How tau1 was obtained: fitted, tau_spec (early stop), jammed, not_decaying, or
-    /// too_few_points_K.
-    pub fit: String,
-    pub fit_points: Option<usize>,
-    pub fit_t_start: Option<f64>,
-    pub fit_t_end: Option<f64>,
-    pub fit_max_deviation: Option<f64>,
-    pub steps: u64,
-    pub list_builds: u64,
-    /// CPU seconds the relaxation cost when it was computed (from its stage's manifest;
-    /// measured, so not reproducible: only cost.csv and its figure use it).
-    pub cpu_seconds: Option<f64>,
-}
-
-/// Fits tau_1 over `window`, unless the relaxation jammed (never fitted) or stopped early
-/// (tau_1 = tau_spec, which the early stop certified).
-pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
-    let t: Vec<f64> = r.curve.iter().map(|c| c.step as f64 * dt).collect();
-    let p: Vec<f64> = r.curve.iter().map(|c| c.pressure).collect();
-    let fit = match r.ending {
-        Ending::EarlyStop => Err("tau_spec".to_string()),
-        e if e.jammed() => Err("jammed".to_string()),
-        _ => fit_decay(&t, &p, window).map_err(|e| match e {
-            NoFit::TooFewPoints(k) => format!("too_few_points_{k}"),
-            NoFit::NotDecaying => "not_decaying".to_string(),
-        }),
-    };
-    let decay = fit.as_ref().ok();
-    Summary {
-        tau1: match r.ending {
-            Ending::EarlyStop => r.tau_spec,
-            _ => decay.map(|d| d.tau),
-        },
-        tau1_err: decay.map(|d| d.tau_err),
-        tau_spec: r.tau_spec,
-        z1: r.end.z1,
-        z1_start: r.start.z1,
-        dz1: r.end.z1.map(|z| 4.0 - z),
-        rattlers: r.end.rattlers,
-        rattlers_start: r.start.rattlers,
-        p_start: r.p_start,
-        p_end: r.p_end,
-        jammed: r.ending.jammed(),
-        ending: r.ending,
-        fit: match &fit {
-            Ok(_) => "fitted".to_string(),
-            Err(why) => why.clone(),
-        },
-        fit_points: decay.map(|d| d.points),
-        fit_t_start: decay.map(|d| d.t_start),
-        fit_t_end: decay.map(|d| d.t_end),
-        fit_max_deviation: decay.map(|d| d.max_deviation),
-        steps: r.steps,
-        list_builds: r.list_builds,
-        cpu_seconds: None,
     }
 }

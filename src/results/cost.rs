@@ -32,7 +32,7 @@ pub(super) fn steps(p: &PointResult) -> Vec<Step> {
     for (k, (s, relax_cpu)) in relaxations.zip(&p.work.relax_cpu).enumerate() {
         work += (s.steps * p.analysis.id.n as u64) as f64;
         cpu = cpu.zip(*relax_cpu).map(|(a, b)| a + b);
-        if let (Some(t), false) = (s.tau1, s.jammed) {
+        if let (Some(t), true) = (s.tau1, s.measured()) {
             taus.push(t);
         }
         if taus.len() < MIN_FITTED {

@@ -175,13 +175,15 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
     for (model, at) in groups(points, |p| p.id.model) {
         let pts = at
             .iter()
-            .flat_map(|p| p.unjammed())
+            .flat_map(|p| p.measured())
             .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, None)))
             .collect();
+        let colour = series.len();
         series.push(Series {
             label: format!("{} relaxations", model.name()),
             points: pts,
             line: false,
+            colour: Some(colour),
             ..Default::default()
         });
         if let Some(f) = fits.dz_fit(model) {
@@ -189,8 +191,23 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
                 f.individual.as_ref(),
                 true,
                 format!("{}: β/u_z", model.name()),
-                series.len() - 1,
+                colour,
             ));
+        }
+        // Unfinished relaxations, at their partial tau_1 (a lower bound): shown, not fitted.
+        let partial: Vec<_> = at
+            .iter()
+            .flat_map(|p| p.unfinished())
+            .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, None)))
+            .collect();
+        if !partial.is_empty() {
+            series.push(Series {
+                label: format!("{} unfinished (partial τ₁)", model.name()),
+                points: partial,
+                colour: Some(colour),
+                hollow: true,
+                ..Default::default()
+            });
         }
     }
     Some(Figure {

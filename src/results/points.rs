@@ -6,7 +6,7 @@ use super::PointResult;
 use crate::analysis::stats::Estimate;
 use crate::report::{Table, num, opt, text};
 
-const COLUMNS: [&str; 43] = [
+const COLUMNS: [&str; 45] = [
     "model",
     "n",
     "phi",
@@ -31,6 +31,8 @@ const COLUMNS: [&str; 43] = [
     "tau_diss_err",
     "relaxations",
     "jammed",
+    "unfinished",
+    "tau_unfinished",
     "fitted",
     "tau_a",
     "tau_a_err",
@@ -87,7 +89,13 @@ fn row(p: &PointResult) -> Vec<String> {
     ] {
         cells.extend(est(Some(e)));
     }
-    cells.extend([r.count.to_string(), r.jammed.to_string(), r.fitted.to_string()]);
+    cells.extend([
+        r.count.to_string(),
+        r.jammed.to_string(),
+        r.unfinished.to_string(),
+        opt(r.tau_unfinished),
+        r.fitted.to_string(),
+    ]);
     cells.extend(est(r.tau_a));
     cells.extend(est(r.tau_g));
     cells.push(r.with_z1.to_string());

@@ -2,9 +2,9 @@
 //! tau_diss against phi_J - phi, tau_1 against delta z_1, and the spreads against N.
 //! summary.json and the figures both read these structs.
 
-use super::point::{PointAnalysis, RelaxStats};
+use super::point::PointAnalysis;
 use crate::analysis::powerlaw::{PowerLaw, fit_power_law};
-use crate::analysis::stats::{Estimate, jackknife, spread};
+use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, spread};
 use crate::physics::Model;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -20,7 +20,8 @@ pub struct PhiFit {
 }
 
 /// tau_1 = A (delta z_1)^-(beta/u_z) for one model: over the individual relaxations, and
-/// over the points' arithmetic and geometric means.
+/// over the points' arithmetic and geometric means (both means over the same
+/// relaxations of the point: those with a tau_1 and a rigid core, delta z_1 > 0).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DzFit {
     pub model: Model,
@@ -119,18 +120,14 @@ fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> (Vec<DzFit>, HashMap<Model,
     models.dedup();
     for model in models {
         let at: Vec<&PointAnalysis> = points.iter().filter(|p| p.id.model == model).collect();
-        let (x, y): (Vec<f64>, Vec<f64>) = at
-            .iter()
-            .flat_map(|p| p.unjammed())
-            .filter_map(|s| Some((s.dz1?, s.tau1?)))
-            .filter(|(dz, _)| *dz > 0.0 && *dz < dz_max)
-            .unzip();
-        let means = |pick: fn(&RelaxStats) -> (Option<Estimate>, Option<Estimate>)| {
+        let (x, y): (Vec<f64>, Vec<f64>) = at.iter().flat_map(|p| pairs(p)).filter(|(dz, _)| *dz < dz_max).unzip();
+        // A point's means of delta z_1 and tau_1 over one subset: its relaxations with both.
+        let means = |average: fn(&[f64]) -> f64| {
             let (x, y): (Vec<f64>, Vec<f64>) = at
                 .iter()
                 .filter_map(|p| {
-                    let (dz, tau) = pick(&p.stats);
-                    Some((dz?.value, tau?.value))
+                    let (dz, tau): (Vec<f64>, Vec<f64>) = pairs(p).unzip();
+                    (!dz.is_empty()).then(|| (average(&dz), average(&tau)))
                 })
                 .filter(|(dz, _)| *dz < dz_max)
                 .unzip();
@@ -143,11 +140,17 @@ fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> (Vec<DzFit>, HashMap<Model,
         fits.push(DzFit {
             model,
             individual,
-            arithmetic_means: means(|r| (r.dz_a, r.tau_a)),
-            geometric_means: means(|r| (r.dz_g, r.tau_g)),
+            arithmetic_means: means(mean),
+            geometric_means: means(geometric_mean),
         });
     }
     (fits, f_tau)
+}
+
+/// (delta z_1, tau_1) of a point's measured relaxations with both, delta z_1 > 0.
+fn pairs(p: &PointAnalysis) -> impl Iterator<Item = (f64, f64)> + '_ {
+    p.measured()
+        .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?)))
 }
 
 /// The spreads s(z_1), s(tau_1)/tau_a and s[tau_1 / f_tau(z_1)] against N, each fitted as
@@ -178,7 +181,7 @@ fn spread_fits(points: &[PointAnalysis], f_tau: &HashMap<Model, PowerLaw>) -> Ve
         let scaled = |p: &PointAnalysis| -> Option<Estimate> {
             let f = f_tau.get(&model)?;
             let r: Vec<f64> = p
-                .unjammed()
+                .measured()
                 .filter_map(|s| Some(s.tau1? / (f.amplitude * s.dz1.filter(|d| *d > 0.0)?.powf(f.exponent))))
                 .collect();
             (r.len() >= 3).then(|| jackknife(&r, spread))
@@ -198,7 +201,8 @@ fn spread_fits(points: &[PointAnalysis], f_tau: &HashMap<Model, PowerLaw>) -> Ve
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::protocol::relax::{Ending, Summary};
+    use crate::protocol::relax::Ending;
+    use crate::protocol::summary::Summary;
     use crate::study::point::{Method, PointId, RelaxRecord, analyze};
 
     /// A point of `n` disks whose relaxations spread in z_1 and tau_1 as n^-1/2.

@@ -12,8 +12,9 @@ use crate::analysis::fit::FitWindow;
 use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, relative_spread, spread};
 use crate::physics::Model;
 use crate::physics::state::box_side;
-use crate::protocol::relax::{Relaxation, Summary, summarize};
+use crate::protocol::relax::{Ending, Relaxation};
 use crate::protocol::shear::{Sample, ShearMeans};
+use crate::protocol::summary::{Summary, summarize};
 use serde::{Deserialize, Serialize};
 
 /// Where a point is in the grid.
@@ -54,11 +55,16 @@ pub struct Derived {
     pub tau_diss: Estimate,
 }
 
-/// Relaxation statistics of a point (jammed relaxations are counted, never averaged).
+/// Relaxation statistics of a point: jammed and unfinished relaxations are counted, and
+/// only those that ran to their end unjammed are averaged.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RelaxStats {
     pub count: usize,
     pub jammed: usize,
+    /// Stopped by the time limit in a state not shown to be jammed.
+    pub unfinished: usize,
+    /// The mean of the unfinished ones' partial tau_1 (a lower bound of their tau_1).
+    pub tau_unfinished: Option<f64>,
     pub fitted: usize,
     pub tau_a: Option<Estimate>,
     pub tau_g: Option<Estimate>,
@@ -160,9 +166,17 @@ pub fn analyze(id: PointId, method: &Method, seeds: Vec<SeedInput>) -> PointAnal
 }
 
 impl PointAnalysis {
-    /// The summaries of the relaxations that did not jam.
-    pub fn unjammed(&self) -> impl Iterator<Item = &Summary> {
-        self.relaxations.iter().map(|r| &r.summary).filter(|s| !s.jammed)
+    /// The summaries of the relaxations that ran to their end unjammed.
+    pub fn measured(&self) -> impl Iterator<Item = &Summary> {
+        self.relaxations.iter().map(|r| &r.summary).filter(|s| s.measured())
+    }
+
+    /// The summaries of the unfinished relaxations (partial tau_1).
+    pub fn unfinished(&self) -> impl Iterator<Item = &Summary> {
+        self.relaxations
+            .iter()
+            .map(|r| &r.summary)
+            .filter(|s| s.ending == Ending::Unfinished)
     }
 }
 
@@ -215,14 +229,21 @@ fn product(value: f64, parts: &[(Estimate, f64)]) -> Estimate {
 
 /// Means and spreads over a point's relaxations, with jackknife errors.
 pub fn relax_stats(relax: &[&Summary]) -> RelaxStats {
-    let unjammed = || relax.iter().filter(|s| !s.jammed);
-    let taus: Vec<f64> = unjammed().filter_map(|s| s.tau1).collect();
-    let dz: Vec<f64> = unjammed().filter_map(|s| s.dz1).filter(|d| *d > 0.0).collect();
-    let z1: Vec<f64> = unjammed().filter_map(|s| s.z1).collect();
+    let measured = || relax.iter().filter(|s| s.measured());
+    let taus: Vec<f64> = measured().filter_map(|s| s.tau1).collect();
+    let dz: Vec<f64> = measured().filter_map(|s| s.dz1).filter(|d| *d > 0.0).collect();
+    let z1: Vec<f64> = measured().filter_map(|s| s.z1).collect();
+    let partial: Vec<f64> = relax
+        .iter()
+        .filter(|s| s.ending == Ending::Unfinished)
+        .filter_map(|s| s.tau1)
+        .collect();
     let some = |x: &[f64], f: fn(&[f64]) -> f64, min: usize| (x.len() >= min).then(|| jackknife(x, f));
     RelaxStats {
         count: relax.len(),
         jammed: relax.iter().filter(|s| s.jammed).count(),
+        unfinished: relax.iter().filter(|s| s.ending == Ending::Unfinished).count(),
+        tau_unfinished: (!partial.is_empty()).then(|| mean(&partial)),
         fitted: taus.len(),
         tau_a: some(&taus, mean, 1),
         tau_g: some(&taus, geometric_mean, 1),

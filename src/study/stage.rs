@@ -44,7 +44,13 @@ impl Kind {
     pub fn version(self) -> u32 {
         match self {
             // 2: the relaxation record gained its list-build count and an optional z_1.
-            Kind::Relax => 2,
+            // 3: jammed by a physical test (plateaus and a rigid core), not by the clock;
+            // unfinished at the time limit otherwise.
+            Kind::Relax => 3,
+            // 2: unfinished relaxations counted apart.
+            Kind::Analyze => 2,
+            // 2: the fits of the points' means take delta z_1 and tau_1 over one subset.
+            Kind::Fit => 2,
             _ => 1,
         }
     }

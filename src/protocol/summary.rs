@@ -5,6 +5,11 @@ use super::relax::{Ending, Relaxation};
 use crate::analysis::fit::{FitWindow, NoFit, fit_decay};
 use serde::{Deserialize, Serialize};
 
+/// A rise of p by more than this factor from one point of the curve to the next is a
+/// collision (in CD, a disk that kept its velocity after the shear stopped hits the
+/// network), not part of the network's decay.
+pub const JUMP_FACTOR: f64 = 2.0;
+
 /// What a relaxation measured.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -20,9 +25,12 @@ pub struct Summary {
     pub p_end: f64,
     pub jammed: bool,
     pub ending: Ending,
-    /// How tau1 was obtained: fitted, tau_spec (early stop), jammed, not_decaying, or
-    /// too_few_points_K.
+    /// How tau1 was obtained: fitted, fitted_after_jump (over the points after the last
+    /// collision in the window), unfinished, tau_spec (early stop), jammed, not_decaying,
+    /// or too_few_points_K.
     pub fit: String,
+    /// Collisions (rises of p by more than [`JUMP_FACTOR`]) inside the fit window.
+    pub fit_jumps: usize,
     pub fit_points: Option<usize>,
     pub fit_t_start: Option<f64>,
     pub fit_t_end: Option<f64>,
@@ -65,8 +73,12 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
             };
             fit_decay(&t[half..], &p[half..], &open).map_err(why)
         }
-        _ => fit_decay(&t, &p, window).map_err(why),
+        _ => {
+            let from = after_last_jump(&p, window);
+            fit_decay(&t[from..], &p[from..], window).map_err(why)
+        }
     };
+    let jumps = jumps_in(&p, window);
     let decay = fit.as_ref().ok();
     Summary {
         tau1: match r.ending {
@@ -86,9 +98,11 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         ending: r.ending,
         fit: match (&fit, r.ending) {
             (Ok(_), Ending::Unfinished) => "unfinished".to_string(),
+            (Ok(_), _) if jumps > 0 => "fitted_after_jump".to_string(),
             (Ok(_), _) => "fitted".to_string(),
             (Err(why), _) => why.clone(),
         },
+        fit_jumps: jumps,
         fit_points: decay.map(|d| d.points),
         fit_t_start: decay.map(|d| d.t_start),
         fit_t_end: decay.map(|d| d.t_end),
@@ -96,5 +110,88 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         steps: r.steps,
         list_builds: r.list_builds,
         cpu_seconds: None,
+    }
+}
+
+/// Positions k of the curve where p rose by more than [`JUMP_FACTOR`] from k - 1, with
+/// p_k inside the window.
+fn jumps<'a>(p: &'a [f64], w: &FitWindow) -> impl Iterator<Item = usize> + 'a {
+    let (lo, hi) = (w.p_min, w.p_max);
+    (1..p.len()).filter(move |&k| p[k] > JUMP_FACTOR * p[k - 1] && p[k] < hi && p[k] > lo)
+}
+
+fn jumps_in(p: &[f64], w: &FitWindow) -> usize {
+    jumps(p, w).count()
+}
+
+/// Where the fit starts: after the last collision in the window if enough points of the
+/// window follow it (the decay that reaches the floor, of the network whose z_1 is
+/// measured), else at the start (the fit then spans the collision, and says so in
+/// `fit_jumps` and its largest deviation).
+fn after_last_jump(p: &[f64], w: &FitWindow) -> usize {
+    let Some(last) = jumps(p, w).last() else {
+        return 0;
+    };
+    let after = p[last..].iter().filter(|&&x| x < w.p_max && x > w.p_min).count();
+    if after >= w.min_points.max(3) { last } else { 0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::relax::{Contacts, CurvePoint};
+
+    /// p(t) on a grid of 10 tau_0: tau 100 until t = 1500, then a collision lifts p by
+    /// 1e3 and it decays with tau 300.
+    fn collided() -> Relaxation {
+        let curve: Vec<CurvePoint> = (0..=60)
+            .map(|k| {
+                let t = 50.0 * k as f64;
+                let p = if t < 1500.0 {
+                    1e-6 * (-t / 100.0).exp()
+                } else {
+                    1e3 * 1e-6 * (-15.0f64).exp() * (-(t - 1500.0) / 300.0).exp()
+                };
+                CurvePoint {
+                    step: (t / 0.2) as u64,
+                    energy: p * p,
+                    pressure: p,
+                }
+            })
+            .collect();
+        let none = Contacts {
+            contacts: 0,
+            z1: None,
+            rattlers: 0,
+        };
+        Relaxation {
+            ending: Ending::Floor,
+            steps: curve.last().unwrap().step + 1,
+            list_builds: 1,
+            p_start: curve[0].pressure,
+            p_end: curve.last().unwrap().pressure,
+            curve,
+            start: none,
+            end: none,
+            tau_spec: None,
+            early_margin: None,
+        }
+    }
+
+    #[test]
+    fn a_collision_in_the_window_is_cut_off_the_fit() {
+        let w = FitWindow {
+            p_max: 1e-7,
+            p_min: 1e-20,
+            min_points: 5,
+        };
+        let s = summarize(&collided(), 0.2, &w);
+        assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_after_jump", 1));
+        assert!((s.tau1.unwrap() / 300.0 - 1.0).abs() < 1e-9, "{s:?}");
+        assert!(s.fit_t_start.unwrap() >= 1500.0);
+        // With too few points after it, the fit spans the collision and says so.
+        let late = FitWindow { min_points: 100, ..w };
+        let s = summarize(&collided(), 0.2, &late);
+        assert_eq!((s.fit.as_str(), s.fit_jumps), ("too_few_points_56", 1));
     }
 }

@@ -124,7 +124,7 @@ fn curve_series(b: &Branch, snapshot: usize, r: &Relaxation, dt: f64) -> Series 
     }
 }
 
-const RELAX_COLUMNS: [&str; 26] = [
+const RELAX_COLUMNS: [&str; 27] = [
     "model",
     "n",
     "phi",
@@ -145,6 +145,7 @@ const RELAX_COLUMNS: [&str; 26] = [
     "jammed",
     "ending",
     "fit",
+    "fit_jumps",
     "fit_points",
     "fit_t_start",
     "fit_t_end",
@@ -187,6 +188,7 @@ fn relax_row(b: &Branch, r: &RelaxRecord) -> Vec<String> {
         s.jammed.to_string(),
         s.ending.name().into(),
         s.fit.clone(),
+        s.fit_jumps.to_string(),
         s.fit_points.map_or(String::new(), |k| k.to_string()),
         opt(s.fit_t_start),
         opt(s.fit_t_end),

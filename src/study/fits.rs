@@ -245,6 +245,7 @@ mod tests {
                     fit_max_deviation: None,
                     steps: 1,
                     list_builds: 1,
+                    fit_jumps: 0,
                     cpu_seconds: None,
                 };
                 RelaxRecord {

@@ -47,8 +47,9 @@ impl Kind {
             // 3: jammed by a physical test (plateaus and a rigid core), not by the clock;
             // unfinished at the time limit otherwise.
             Kind::Relax => 3,
-            // 2: unfinished relaxations counted apart.
-            Kind::Analyze => 2,
+            // 2: unfinished relaxations counted apart. 3: tau_1 fitted after the last
+            // collision in the window.
+            Kind::Analyze => 3,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset.
             Kind::Fit => 2,
             _ => 1,

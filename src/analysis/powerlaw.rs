@@ -69,6 +69,69 @@ pub fn fit_power_law(x: &[f64], y: &[f64], y_err: Option<&[f64]>) -> Option<Powe
     })
 }
 
+/// Two power laws y = A_g x^b with one exponent b: the ratio of the amplitudes
+/// A_2 / A_1 (the factor between the two sets at equal x) with its error.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct CommonExponent {
+    pub exponent: f64,
+    pub exponent_err: f64,
+    pub ratio: f64,
+    pub ratio_err: f64,
+    pub points: [usize; 2],
+}
+
+/// Fits ln y = ln A_g + b ln x to two sets of points (x, y > 0) at once, unweighted: one
+/// slope, two intercepts; the errors come from the scatter about the common fit.
+///
+/// Returns None unless each set has 2 usable points and there are 4 in all.
+pub fn fit_common_exponent(sets: [&[(f64, f64)]; 2]) -> Option<CommonExponent> {
+    let logs = |set: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        set.iter()
+            .filter(|(x, y)| *x > 0.0 && *y > 0.0 && x.is_finite() && y.is_finite())
+            .map(|(x, y)| (x.ln(), y.ln()))
+            .collect()
+    };
+    let [a, b] = sets.map(logs);
+    let (na, nb) = (a.len(), b.len());
+    if na < 2 || nb < 2 {
+        return None;
+    }
+    let means = |v: &[(f64, f64)]| {
+        let n = v.len() as f64;
+        (
+            v.iter().map(|p| p.0).sum::<f64>() / n,
+            v.iter().map(|p| p.1).sum::<f64>() / n,
+        )
+    };
+    let (ma, mb) = (means(&a), means(&b));
+    fn centred(v: &[(f64, f64)], m: (f64, f64)) -> impl Iterator<Item = (f64, f64)> + '_ {
+        v.iter().map(move |p| (p.0 - m.0, p.1 - m.1))
+    }
+    let sxx: f64 = centred(&a, ma).chain(centred(&b, mb)).map(|(x, _)| x * x).sum();
+    let sxy: f64 = centred(&a, ma).chain(centred(&b, mb)).map(|(x, y)| x * y).sum();
+    if !(sxx > 0.0) {
+        return None;
+    }
+    let slope = sxy / sxx;
+    let rss: f64 = centred(&a, ma)
+        .chain(centred(&b, mb))
+        .map(|(x, y)| (y - slope * x).powi(2))
+        .sum();
+    let s2 = rss / (na + nb - 3).max(1) as f64;
+    // ln(A_b / A_a) = (mb.1 - b mb.0) - (ma.1 - b ma.0), whose variance is
+    // s^2 (1/na + 1/nb + (mb.0 - ma.0)^2 / sxx).
+    let log_ratio = (mb.1 - slope * mb.0) - (ma.1 - slope * ma.0);
+    let var = s2 * (1.0 / na as f64 + 1.0 / nb as f64 + (mb.0 - ma.0).powi(2) / sxx);
+    let ratio = log_ratio.exp();
+    Some(CommonExponent {
+        exponent: slope,
+        exponent_err: (s2 / sxx).sqrt(),
+        ratio,
+        ratio_err: ratio * var.sqrt(),
+        points: [na, nb],
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -98,5 +161,22 @@ mod tests {
         assert!(fit_power_law(&[1.0, 2.0], &[1.0, 2.0], None).is_none());
         assert!(fit_power_law(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0], None).is_none());
         assert!(fit_power_law(&[1.0, -2.0, 3.0, 0.0], &[1.0, 2.0, 3.0, 4.0], None).is_none());
+    }
+
+    #[test]
+    fn a_common_exponent_gives_the_ratio_at_equal_x() {
+        // y_a = 2 x^-2.5 and y_b = 3 x^-2.5 (ratio 1.5) with a deterministic 3 % wiggle.
+        let wiggle = |k: usize| 1.0 + 0.03 * ((k as f64) * 1.7).sin();
+        let a: Vec<(f64, f64)> = (1..20)
+            .map(|k| (0.01 * k as f64, 2.0 * (0.01 * k as f64).powf(-2.5) * wiggle(k)))
+            .collect();
+        let b: Vec<(f64, f64)> = (5..15)
+            .map(|k| (0.02 * k as f64, 3.0 * (0.02 * k as f64).powf(-2.5) * wiggle(k + 7)))
+            .collect();
+        let f = fit_common_exponent([&a, &b]).unwrap();
+        assert!((f.exponent + 2.5).abs() < 3.0 * f.exponent_err, "{f:?}");
+        assert!((f.ratio - 1.5).abs() < 3.0 * f.ratio_err && f.ratio_err < 0.05, "{f:?}");
+        assert_eq!(f.points, [19, 10]);
+        assert!(fit_common_exponent([&a[..1], &b]).is_none());
     }
 }

@@ -1,6 +1,6 @@
 //! `summary.json`: the study's fits (as stored by its fit stage) and the figures drawn.
 
-use crate::analysis::powerlaw::PowerLaw;
+use crate::analysis::powerlaw::{CommonExponent, PowerLaw};
 use crate::study::fits::Fits;
 use serde_json::{Value, json};
 
@@ -14,6 +14,9 @@ pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
                 "model": f.model.name(), "n": f.n, "gdot": f.gdot,
                 "tau": law(f.tau, "beta", true, "fewer than 3 points with data"),
                 "tau_diss": law(f.tau_diss, "beta", true, "fewer than 3 points with data"),
+                "entered": f.entered,
+                "rate_dependent": f.rate_dependent,
+                "outside_window": f.outside_window,
             })
         })
         .collect();
@@ -44,11 +47,13 @@ pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
         })
         .collect();
     json!({
+        "beta_window": fits.beta_window,
         "phi_j": fits.phi_j,
         "dz_max": fits.dz_max,
         "tau_against_phi_j_minus_phi": tau_phi,
         "tau1_against_dz1": tau_dz,
         "spreads_against_n": spreads,
+        "cd_over_rd_at_equal_dz1": ratio(fits.cd_over_rd_at_equal_dz1.as_ref(), fits.dz_max),
         "figures": figures,
     })
 }
@@ -66,4 +71,19 @@ fn law(f: Option<PowerLaw>, name: &str, negate: bool, note: &str) -> Value {
     v[name] = json!(if negate { -f.exponent } else { f.exponent });
     v[format!("{name}_err")] = json!(f.exponent_err);
     v
+}
+
+/// CD's tau_1 over RD's at equal delta z_1, with the common beta/u_z, or a note.
+fn ratio(f: Option<&CommonExponent>, dz_max: f64) -> Value {
+    match f {
+        Some(f) => json!({
+            "ratio": f.ratio, "ratio_err": f.ratio_err,
+            "slope": -f.exponent, "slope_err": f.exponent_err,
+            "points_rd": f.points[0], "points_cd": f.points[1], "dz_max": dz_max,
+        }),
+        None => json!({
+            "note": "needs 2 or more RD and CD relaxations each with 0 < dz1 < dz_max",
+            "dz_max": dz_max,
+        }),
+    }
 }

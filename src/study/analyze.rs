@@ -4,7 +4,7 @@
 //! branches are complete in the store (and not stored, since its inputs are not those its
 //! key names).
 
-use super::fits::{Fits, fit};
+use super::fits::{FitSettings, Fits, fit};
 use super::graph::{Branch, Graph, Point, Work};
 use super::payload::{self, Payload};
 use super::point::{Method, PointAnalysis, PointId, SeedInput, analyze};
@@ -72,7 +72,7 @@ fn seed_input(seed: u64, snapshots: usize, payloads: Vec<Payload>) -> Result<See
 /// The fits from the fit stage's parents' payloads (the points, in grid order).
 ///
 /// Errors: a parent that is not a point's analysis.
-pub fn fits_from(phi_j: f64, dz_max: f64, parents: Vec<Payload>) -> Result<Fits> {
+pub fn fits_from(settings: &FitSettings, parents: Vec<Payload>) -> Result<Fits> {
     let points = parents
         .into_iter()
         .map(|p| match p {
@@ -80,7 +80,7 @@ pub fn fits_from(phi_j: f64, dz_max: f64, parents: Vec<Payload>) -> Result<Fits>
             _ => Err(Error::Corrupt("a fit stage's parent is not an analysis".into())),
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok(fit(&points, phi_j, dz_max))
+    Ok(fit(&points, settings))
 }
 
 /// A point's analysis, as stored, or else made from the branches whose snapshots and
@@ -122,7 +122,7 @@ pub fn fits_in_store(graph: &Graph, points: &[PointAnalysis], store: &Store) -> 
         return Ok(*f);
     }
     match graph.get(&graph.fits).map(|s| &s.work) {
-        Some(Work::Fit { phi_j, dz_max }) => Ok(fit(points, *phi_j, *dz_max)),
+        Some(Work::Fit(settings)) => Ok(fit(points, settings)),
         _ => unreachable!("the fits are a fit stage"),
     }
 }

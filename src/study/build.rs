@@ -1,6 +1,7 @@
 //! How each simulation and analysis stage is made from the pipeline file: its key input
 //! (with the parameters that keys leave out frozen at their old values) and its work.
 
+use super::fits::FitSettings;
 use super::spec::{Model, Pipeline, Relax};
 use super::stage::{Kind, Stage, Work};
 use crate::analysis::fit::FitWindow;
@@ -25,15 +26,22 @@ pub(super) fn fit_window(p: &Pipeline) -> Option<FitWindow> {
 
 /// The fit stage over the analyze stages `points`, in grid order.
 pub(super) fn fit_stage(p: &Pipeline, points: Vec<Key>) -> Stage {
-    let (phi_j, dz_max) = (p.analysis.phi_j.0, p.analysis.dz_max.0);
-    let input = KeyInput::with_parents(Kind::Fit.name(), Kind::Fit.version(), points)
-        .param("phi_j", Param::F64(phi_j))
-        .param("dz_max", Param::F64(dz_max));
+    let settings = FitSettings {
+        phi_j: p.analysis.phi_j.0,
+        dz_max: p.analysis.dz_max.0,
+        beta_window: p.analysis.beta_window.map(|w| w.0),
+    };
+    let mut input = KeyInput::with_parents(Kind::Fit.name(), Kind::Fit.version(), points)
+        .param("phi_j", Param::F64(settings.phi_j))
+        .param("dz_max", Param::F64(settings.dz_max));
+    if let Some(w) = settings.beta_window {
+        input = input.param("beta_window", Param::F64(w));
+    }
     Stage {
         kind: Kind::Fit,
         key: input.key(),
         input,
-        work: Work::Fit { phi_j, dz_max },
+        work: Work::Fit(settings),
         n: 0,
         label: "fit across the points".into(),
     }

@@ -64,8 +64,8 @@ impl Task for Stage {
                 let point = analyze::point_from(&plan, decode_all(parents)?)?;
                 Box::new(Computed(Some(payload::encode(&Payload::Point(Box::new(point))))))
             }
-            Work::Fit { phi_j, dz_max } => {
-                let fits = analyze::fits_from(*phi_j, *dz_max, decode_all(parents)?)?;
+            Work::Fit(settings) => {
+                let fits = analyze::fits_from(settings, decode_all(parents)?)?;
                 Box::new(Computed(Some(payload::encode(&Payload::Fits(Box::new(fits))))))
             }
             Work::Shear {

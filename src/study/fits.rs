@@ -3,7 +3,7 @@
 //! summary.json and the figures both read these structs.
 
 use super::point::PointAnalysis;
-use crate::analysis::powerlaw::{PowerLaw, fit_power_law};
+use crate::analysis::powerlaw::{CommonExponent, PowerLaw, fit_common_exponent, fit_power_law};
 use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, spread};
 use crate::physics::Model;
 use serde::{Deserialize, Serialize};
@@ -17,6 +17,14 @@ pub struct PhiFit {
     pub gdot: f64,
     pub tau: Option<PowerLaw>,
     pub tau_diss: Option<PowerLaw>,
+    /// The densities that entered both fits.
+    pub entered: Vec<f64>,
+    /// Densities left out because tau_a differs beyond 2 standard errors from tau_a at
+    /// the adjacent rate (the lower one, or for the lowest rate the next higher): the
+    /// gdot -> 0 limit is not reached there.
+    pub rate_dependent: Vec<f64>,
+    /// Densities below phi_J left out by the window phi_J - phi < beta_window.
+    pub outside_window: Vec<f64>,
 }
 
 /// tau_1 = A (delta z_1)^-(beta/u_z) for one model: over the individual relaxations, and
@@ -46,9 +54,13 @@ pub struct SpreadFit {
 pub struct Fits {
     pub phi_j: f64,
     pub dz_max: f64,
+    pub beta_window: Option<f64>,
     pub tau_against_phi: Vec<PhiFit>,
     pub tau1_against_dz1: Vec<DzFit>,
     pub spreads_against_n: Vec<SpreadFit>,
+    /// tau_1 of CD over RD at equal delta z_1: both models' relaxations (0 < delta z_1 <
+    /// dz_max) fitted with one exponent (the paper: about 1.5).
+    pub cd_over_rd_at_equal_dz1: Option<CommonExponent>,
 }
 
 impl Fits {
@@ -63,15 +75,35 @@ impl Fits {
     }
 }
 
+/// How the fits are made.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FitSettings {
+    pub phi_j: f64,
+    pub dz_max: f64,
+    /// Fit tau against phi_J - phi only below this (None: every density below phi_J).
+    pub beta_window: Option<f64>,
+}
+
 /// Fits the points of a study (in grid order).
-pub fn fit(points: &[PointAnalysis], phi_j: f64, dz_max: f64) -> Fits {
+pub fn fit(points: &[PointAnalysis], settings: &FitSettings) -> Fits {
+    let FitSettings { phi_j, dz_max, .. } = *settings;
     let (tau1_against_dz1, f_tau) = dz_fits(points, dz_max);
+    let of_model = |model: Model| -> Vec<(f64, f64)> {
+        points
+            .iter()
+            .filter(|p| p.id.model == model)
+            .flat_map(pairs)
+            .filter(|(dz, _)| *dz < dz_max)
+            .collect()
+    };
     Fits {
         phi_j,
         dz_max,
-        tau_against_phi: phi_fits(points, phi_j),
+        beta_window: settings.beta_window,
+        tau_against_phi: phi_fits(points, settings),
         spreads_against_n: spread_fits(points, &f_tau),
         tau1_against_dz1,
+        cd_over_rd_at_equal_dz1: fit_common_exponent([&of_model(Model::Rd), &of_model(Model::Cd)]),
     }
 }
 
@@ -82,8 +114,10 @@ fn values(e: &[Option<Estimate>]) -> (Vec<f64>, Vec<f64>) {
     (y, err)
 }
 
-/// tau and tau_diss against phi_J - phi, per (model, n, gdot), below phi_J.
-fn phi_fits(points: &[PointAnalysis], phi_j: f64) -> Vec<PhiFit> {
+/// tau and tau_diss against phi_J - phi, per (model, n, gdot), over the densities below
+/// phi_J (and within the window) whose tau_a does not depend on the rate.
+fn phi_fits(points: &[PointAnalysis], settings: &FitSettings) -> Vec<PhiFit> {
+    let phi_j = settings.phi_j;
     let mut keys: Vec<(Model, usize, u64)> = points
         .iter()
         .map(|p| (p.id.model, p.id.n, p.id.gdot.to_bits()))
@@ -92,22 +126,67 @@ fn phi_fits(points: &[PointAnalysis], phi_j: f64) -> Vec<PhiFit> {
     keys.dedup();
     keys.into_iter()
         .map(|(model, n, gdot)| {
-            let at: Vec<&PointAnalysis> = points
-                .iter()
-                .filter(|p| p.id.model == model && p.id.n == n && p.id.gdot.to_bits() == gdot && p.id.phi < phi_j)
-                .collect();
-            let x: Vec<f64> = at.iter().map(|p| phi_j - p.id.phi).collect();
-            let (tau, tau_err) = values(&at.iter().map(|p| p.stats.tau_a).collect::<Vec<_>>());
-            let (d, d_err) = values(&at.iter().map(|p| Some(p.derived.tau_diss)).collect::<Vec<_>>());
-            PhiFit {
+            let mut fit = PhiFit {
                 model,
                 n,
                 gdot: f64::from_bits(gdot),
-                tau: fit_power_law(&x, &tau, Some(&tau_err)),
-                tau_diss: fit_power_law(&x, &d, Some(&d_err)),
+                tau: None,
+                tau_diss: None,
+                entered: Vec::new(),
+                rate_dependent: Vec::new(),
+                outside_window: Vec::new(),
+            };
+            let mut at: Vec<&PointAnalysis> = Vec::new();
+            for p in points
+                .iter()
+                .filter(|p| p.id.model == model && p.id.n == n && p.id.gdot.to_bits() == gdot)
+            {
+                if !(p.id.phi < phi_j) {
+                    continue;
+                }
+                if settings.beta_window.is_some_and(|w| phi_j - p.id.phi >= w) {
+                    fit.outside_window.push(p.id.phi);
+                } else if depends_on_rate(p, points) {
+                    fit.rate_dependent.push(p.id.phi);
+                } else {
+                    fit.entered.push(p.id.phi);
+                    at.push(p);
+                }
             }
+            let x: Vec<f64> = at.iter().map(|p| phi_j - p.id.phi).collect();
+            let (tau, tau_err) = values(&at.iter().map(|p| p.stats.tau_a).collect::<Vec<_>>());
+            let (d, d_err) = values(&at.iter().map(|p| Some(p.derived.tau_diss)).collect::<Vec<_>>());
+            fit.tau = fit_power_law(&x, &tau, Some(&tau_err));
+            fit.tau_diss = fit_power_law(&x, &d, Some(&d_err));
+            fit
         })
         .collect()
+}
+
+/// Whether a point's tau_a differs by more than 2 combined standard errors from tau_a
+/// at the adjacent rate of the same (model, n, phi): the lower rate, or for the lowest
+/// the next higher. A point without another rate, or without errors, is not judged.
+fn depends_on_rate(p: &PointAnalysis, points: &[PointAnalysis]) -> bool {
+    let mut rates: Vec<&PointAnalysis> = points
+        .iter()
+        .filter(|q| q.id.model == p.id.model && q.id.n == p.id.n && q.id.phi == p.id.phi)
+        .collect();
+    rates.sort_by(|a, b| a.id.gdot.total_cmp(&b.id.gdot));
+    let k = rates
+        .iter()
+        .position(|q| q.id.gdot == p.id.gdot)
+        .expect("p is among them");
+    let other = match k {
+        0 => rates.get(1),
+        _ => rates.get(k - 1),
+    };
+    let (Some(a), Some(b)) = (p.stats.tau_a, other.and_then(|q| q.stats.tau_a)) else {
+        return false;
+    };
+    match (a.error, b.error) {
+        (Some(ea), Some(eb)) => (a.value - b.value).abs() > 2.0 * ea.hypot(eb),
+        _ => false,
+    }
 }
 
 /// tau_1 against delta z_1 per model, and each model's fit over individual relaxations

@@ -38,7 +38,7 @@ pub struct Pipeline {
     /// Relaxations from every snapshot (absent: none).
     #[serde(default)]
     pub relax: Option<Relax>,
-    /// How points and fits are computed from the results (part of no key).
+    /// How the fits across points are made (in the fit stage's key, no other).
     #[serde(default)]
     pub analysis: Analysis,
     /// Settings that change how a run goes, never what it computes.
@@ -108,6 +108,10 @@ pub struct Analysis {
     /// tau_1 against delta z_1 is fitted over delta z_1 < dz_max (the paper: 0.08).
     #[serde(default = "default_dz_max")]
     pub dz_max: DeltaZ,
+    /// tau is fitted against phi_J - phi only where phi_J - phi < beta_window (the paper:
+    /// 0.006); absent: every density below phi_J.
+    #[serde(default)]
+    pub beta_window: Option<Fraction>,
 }
 
 impl Default for Analysis {
@@ -115,6 +119,7 @@ impl Default for Analysis {
         Analysis {
             phi_j: default_phi_j(),
             dz_max: default_dz_max(),
+            beta_window: None,
         }
     }
 }

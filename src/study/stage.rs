@@ -1,6 +1,7 @@
 //! A stage of the study: its kind (with the version in its key), what it computes, and
 //! its size.
 
+use super::fits::FitSettings;
 use super::point::{Method, PointId};
 use super::spec::Model;
 use crate::engine::key::{Key, KeyInput};
@@ -50,7 +51,9 @@ impl Kind {
             // 2: unfinished relaxations counted apart. 3: tau_1 fitted after the last
             // collision in the window.
             Kind::Analyze => 3,
-            // 2: the fits of the points' means take delta z_1 and tau_1 over one subset.
+            // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
+            // tau against phi_J - phi over rate-independent points (and a window); CD over
+            // RD at equal delta z_1.
             Kind::Fit => 2,
             _ => 1,
         }
@@ -90,7 +93,7 @@ pub enum Work {
         relaxations: bool,
     },
     /// Fit across the points, the parents (analyze stages) in grid order.
-    Fit { phi_j: f64, dz_max: f64 },
+    Fit(FitSettings),
 }
 
 /// A guess of a relaxation's length for plans, before any has finished.

@@ -26,8 +26,9 @@ pub struct Summary {
     pub jammed: bool,
     pub ending: Ending,
     /// How tau1 was obtained: fitted, fitted_after_jump (over the points after the last
-    /// collision in the window), unfinished, tau_spec (early stop), jammed, not_decaying,
-    /// or too_few_points_K.
+    /// collision in the window), fitted_across_jump (too few points after it: the fit
+    /// spans a collision and is not clean), unfinished, tau_spec (early stop), jammed,
+    /// not_decaying, or too_few_points_K.
     pub fit: String,
     /// Collisions (rises of p by more than [`JUMP_FACTOR`]) inside the fit window.
     pub fit_jumps: usize,
@@ -74,11 +75,12 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
             fit_decay(&t[half..], &p[half..], &open).map_err(why)
         }
         _ => {
-            let from = after_last_jump(&p, window);
+            let from = after_last_jump(&p, window).unwrap_or(0);
             fit_decay(&t[from..], &p[from..], window).map_err(why)
         }
     };
     let jumps = jumps_in(&p, window);
+    let cut = after_last_jump(&p, window).is_some();
     let decay = fit.as_ref().ok();
     Summary {
         tau1: match r.ending {
@@ -98,7 +100,8 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         ending: r.ending,
         fit: match (&fit, r.ending) {
             (Ok(_), Ending::Unfinished) => "unfinished".to_string(),
-            (Ok(_), _) if jumps > 0 => "fitted_after_jump".to_string(),
+            (Ok(_), _) if cut => "fitted_after_jump".to_string(),
+            (Ok(_), _) if jumps > 0 => "fitted_across_jump".to_string(),
             (Ok(_), _) => "fitted".to_string(),
             (Err(why), _) => why.clone(),
         },
@@ -124,16 +127,14 @@ fn jumps_in(p: &[f64], w: &FitWindow) -> usize {
     jumps(p, w).count()
 }
 
-/// Where the fit starts: after the last collision in the window if enough points of the
-/// window follow it (the decay that reaches the floor, of the network whose z_1 is
-/// measured), else at the start (the fit then spans the collision, and says so in
-/// `fit_jumps` and its largest deviation).
-fn after_last_jump(p: &[f64], w: &FitWindow) -> usize {
-    let Some(last) = jumps(p, w).last() else {
-        return 0;
-    };
+/// Where the fit starts when it is cut: after the last collision in the window, if enough
+/// points of the window follow it (the decay that reaches the floor, of the network whose
+/// z_1 is measured). None without a collision, or with too few points after it (the fit
+/// then spans the collision, and says so).
+fn after_last_jump(p: &[f64], w: &FitWindow) -> Option<usize> {
+    let last = jumps(p, w).last()?;
     let after = p[last..].iter().filter(|&&x| x < w.p_max && x > w.p_min).count();
-    if after >= w.min_points.max(3) { last } else { 0 }
+    (after >= w.min_points.max(3)).then_some(last)
 }
 
 #[cfg(test)]
@@ -190,6 +191,10 @@ mod tests {
         assert!((s.tau1.unwrap() / 300.0 - 1.0).abs() < 1e-9, "{s:?}");
         assert!(s.fit_t_start.unwrap() >= 1500.0);
         // With too few points after it, the fit spans the collision and says so.
+        let across = FitWindow { min_points: 40, ..w };
+        let s = summarize(&collided(), 0.2, &across);
+        assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_across_jump", 1));
+        assert!(s.fit_max_deviation.unwrap() > 1.0, "{s:?}");
         let late = FitWindow { min_points: 100, ..w };
         let s = summarize(&collided(), 0.2, &late);
         assert_eq!((s.fit.as_str(), s.fit_jumps), ("too_few_points_56", 1));

@@ -491,3 +491,68 @@ fn the_analysis_is_stored_and_keyed_by_its_inputs_and_settings() {
     assert_eq!(third.ran.len(), 3 + 1);
     assert_eq!(kinds(&third), ["analyze", "fit"]);
 }
+
+#[test]
+fn a_checkpoint_is_resumed_only_by_its_own_stage() {
+    let reference = tempfile::tempdir().unwrap();
+    run_in(TINY, reference.path(), 1);
+    let g = graph(TINY);
+    let (a, b) = (g.branches[0].preparation[1], g.branches[1].preparation[1]);
+    let stage = g.get(&a).unwrap();
+    let parent = Payload::Init {
+        state: jampipe::protocol::canonical::StateData::of(
+            &jampipe::physics::State::random(64, 0.82, g.branches[0].preparation[0].seed()).unwrap(),
+        ),
+    };
+    // An interrupted run of stage a leaves its checkpoint at 40 steps.
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(dir.path()).unwrap();
+    let stop = AtomicBool::new(false);
+    let progress = |done: u64, _: u64| {
+        if done >= 40 {
+            stop.store(true, Ordering::Relaxed)
+        }
+    };
+    let ctl = Control {
+        checkpoint_every: Duration::from_secs(3600),
+        stop: &stop,
+        progress: &progress,
+    };
+    assert!(exec::run(stage, &[payload::encode(&parent)], &store, &ctl).is_err());
+    let partial = |k: &jampipe::engine::Key| dir.path().join("partial").join(k.hex());
+    let own = partial(&a).join(format!("ckpt-{:020}.bin", 40));
+    assert!(own.is_file());
+    // Planted: a's checkpoint in b's folder, and a copy of it renamed to claim more steps.
+    std::fs::create_dir_all(partial(&b)).unwrap();
+    std::fs::copy(&own, partial(&b).join(format!("ckpt-{:020}.bin", 40))).unwrap();
+    std::fs::copy(&own, partial(&a).join(format!("ckpt-{:020}.bin", 99_999_999))).unwrap();
+    assert_eq!(store.load_checkpoint(&b), None, "another stage's checkpoint is refused");
+    assert_eq!(
+        store.load_checkpoint(&a).map(|(done, _)| done),
+        Some(40),
+        "a renamed one too"
+    );
+    run_in(TINY, dir.path(), 1);
+    assert_eq!(digests(TINY, dir.path()), digests(TINY, reference.path()));
+}
+
+#[test]
+fn a_manifest_with_a_short_digest_is_recomputed_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    run_in(TINY, dir.path(), 1);
+    let before = digests(TINY, dir.path());
+    let victim = graph(TINY).branches[0].snapshots[1];
+    let hex = victim.hex();
+    let manifest = dir
+        .path()
+        .join("objects")
+        .join(&hex[..2])
+        .join(&hex)
+        .join("manifest.json");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let digest = before.iter().find(|(k, _)| *k == hex).unwrap().1.clone();
+    std::fs::write(&manifest, text.replace(&digest, "abc")).unwrap();
+    let again = run_in(TINY, dir.path(), 1);
+    assert_eq!(again.ran.len(), 1, "{:?}", again.ran);
+    assert_eq!(digests(TINY, dir.path()), before);
+}

@@ -34,6 +34,18 @@ pub fn run(task: &dyn Task, parents: &[Vec<u8>], store: &Store, ctl: &Control) -
     let key = task.key();
     let resume = store.load_checkpoint(&key);
     let mut at = task.begin(parents, resume.as_ref().map(|(_, bytes)| bytes.as_slice()))?;
+    if let Some((done, _)) = resume
+        && at.done_steps() != done
+    {
+        // A checkpoint whose content disagrees with its header is not this stage's.
+        eprintln!(
+            "warning: checkpoint of {} holds {} steps, not {done}; removed, the stage starts over",
+            key.short(),
+            at.done_steps()
+        );
+        store.clear_checkpoints(&key);
+        at = task.begin(parents, None)?;
+    }
     let mut last_checkpoint = Instant::now();
     (ctl.progress)(at.done_steps(), at.expected_steps());
     loop {

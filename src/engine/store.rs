@@ -174,8 +174,8 @@ impl Store {
         if digest != m.digest {
             return Err(format!(
                 "payload digest {} but manifest says {}",
-                &digest[..12],
-                &m.digest[..12]
+                prefix(&digest),
+                prefix(&m.digest)
             ));
         }
         Ok((m, bytes))
@@ -219,24 +219,35 @@ impl Store {
         let dest = self.object_dir(&key);
         let parent = dest.parent().expect("objects/<xx>");
         fs::create_dir_all(parent).map_err(io_err(parent))?;
-        if fs::rename(&tmp, &dest).is_ok() {
+        let renamed = fs::rename(&tmp, &dest);
+        if renamed.is_ok() {
             sync_dir(parent);
             return Ok(Published::New);
         }
-        // The key exists already: another process finished the same stage.
         let _ = fs::remove_dir_all(&tmp);
+        if !dest.exists() {
+            // Not a race with another publisher: the rename itself failed.
+            return renamed.map(|_| Published::New).map_err(io_err(&dest));
+        }
+        // The key exists already: another process finished the same stage.
         match self.read_verified(&key) {
             Ok((theirs, _)) if theirs.digest == manifest.digest => Ok(Published::AlreadyThere),
             Ok((theirs, _)) => Err(Error::Determinism(format!(
                 "determinism bug: stage {} ({}) was computed twice with different results: payload digest {} here, {} in the store",
                 key.short(),
                 manifest.label,
-                &manifest.digest[..12],
-                &theirs.digest[..12]
+                prefix(&manifest.digest),
+                prefix(&theirs.digest)
             ))),
             Err(why) => {
                 eprintln!("warning: replacing corrupt object {} ({why})", key.short());
                 self.discard(&key);
+                if dest.exists() {
+                    return Err(Error::Io {
+                        path: dest,
+                        source: std::io::Error::other("a corrupt object cannot be moved aside"),
+                    });
+                }
                 self.publish(manifest, payload)
             }
         }
@@ -246,7 +257,10 @@ impl Store {
     pub fn save_checkpoint(&self, key: &Key, done_steps: u64, bytes: &[u8]) -> Result<()> {
         let dir = self.partial_dir(key);
         fs::create_dir_all(&dir).map_err(io_err(&dir))?;
-        let mut framed = Key::digest(bytes).0.to_vec();
+        let mut framed = CHECKPOINT_MAGIC.to_vec();
+        framed.extend(key.0);
+        framed.extend(done_steps.to_le_bytes());
+        framed.extend(Key::digest(bytes).0);
         framed.extend(zstd::encode_all(bytes, ZSTD_LEVEL).map_err(io_err(&dir))?);
         let tmp = self.temp_path("ckpt");
         write_synced(&tmp, &framed)?;
@@ -281,11 +295,13 @@ impl Store {
         self.checkpoint_files(key).last().map(|(done, _)| *done)
     }
 
-    /// The newest checkpoint that passes its digest, as (steps done, bytes). Bad ones are
+    /// The newest checkpoint of this stage that passes its checks (its header names this
+    /// key and the step count of its file name, and its digest holds), as (steps done,
+    /// bytes). Others (another stage's, renamed, corrupt, or of an older format) are
     /// removed with a warning.
     pub fn load_checkpoint(&self, key: &Key) -> Option<(u64, Vec<u8>)> {
         for (done, path) in self.checkpoint_files(key).into_iter().rev() {
-            match read_checkpoint(&path) {
+            match read_checkpoint(&path, key, done) {
                 Ok(bytes) => return Some((done, bytes)),
                 Err(why) => {
                     eprintln!("warning: checkpoint {} is unusable ({why}); removed", path.display());
@@ -382,16 +398,36 @@ impl Store {
     }
 }
 
-fn read_checkpoint(path: &Path) -> std::result::Result<Vec<u8>, String> {
+/// The first bytes of a checkpoint file: the format, then the stage key (32 bytes), the
+/// steps done (8, little-endian) and the SHA-256 of the uncompressed bytes (32).
+const CHECKPOINT_MAGIC: &[u8; 8] = b"jpckpt01";
+const CHECKPOINT_HEADER: usize = 8 + 32 + 8 + 32;
+
+fn read_checkpoint(path: &Path, key: &Key, done: u64) -> std::result::Result<Vec<u8>, String> {
     let framed = fs::read(path).map_err(|e| e.to_string())?;
-    if framed.len() < 32 {
-        return Err("truncated".into());
+    if framed.len() < CHECKPOINT_HEADER || &framed[..8] != CHECKPOINT_MAGIC {
+        return Err("not a checkpoint of this format".into());
     }
-    let bytes = zstd::decode_all(&framed[32..]).map_err(|e| format!("does not decompress: {e}"))?;
-    if Key::digest(&bytes).0[..] != framed[..32] {
+    if framed[8..40] != key.0 {
+        return Err(format!(
+            "it belongs to stage {}",
+            Key(framed[8..40].try_into().expect("32 bytes")).short()
+        ));
+    }
+    let steps = u64::from_le_bytes(framed[40..48].try_into().expect("8 bytes"));
+    if steps != done {
+        return Err(format!("it holds {steps} steps, its name says {done}"));
+    }
+    let bytes = zstd::decode_all(&framed[CHECKPOINT_HEADER..]).map_err(|e| format!("does not decompress: {e}"))?;
+    if Key::digest(&bytes).0[..] != framed[48..CHECKPOINT_HEADER] {
         return Err("digest mismatch".into());
     }
     Ok(bytes)
+}
+
+/// The first 12 characters of a digest (all of it if shorter: a tampered manifest).
+fn prefix(digest: &str) -> &str {
+    digest.get(..12).unwrap_or(digest)
 }
 
 /// Keys named by the entries of `dir` (one level of 2-hex fan-out when `fanned`).

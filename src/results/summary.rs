@@ -28,6 +28,7 @@ pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
             json!({
                 "model": f.model.name(),
                 "individual": law(f.individual, "beta_over_uz", true, dz_note),
+                "f_tau": law(f.f_tau, "beta_over_uz", true, "fewer than 3 relaxations with dz1 > 0"),
                 "arithmetic_means": law(f.arithmetic_means, "beta_over_uz", true, dz_note),
                 "geometric_means": law(f.geometric_means, "beta_over_uz", true, dz_note),
             })

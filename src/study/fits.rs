@@ -33,6 +33,8 @@ pub struct PhiFit {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DzFit {
     pub model: Model,
+    /// The fit over every relaxation with a rigid core (no delta z_1 cut): f_tau.
+    pub f_tau: Option<PowerLaw>,
     pub individual: Option<PowerLaw>,
     pub arithmetic_means: Option<PowerLaw>,
     pub geometric_means: Option<PowerLaw>,
@@ -189,8 +191,9 @@ fn depends_on_rate(p: &PointAnalysis, points: &[PointAnalysis]) -> bool {
     }
 }
 
-/// tau_1 against delta z_1 per model, and each model's fit over individual relaxations
-/// (f_tau, which the spreads scale by).
+/// tau_1 against delta z_1 per model, and each model's f_tau: the fit over all its
+/// relaxations with a rigid core, whatever their delta z_1 (as the paper fits f_tau to
+/// the finite-size data themselves), which the spreads scale by.
 fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> (Vec<DzFit>, HashMap<Model, PowerLaw>) {
     let mut fits = Vec::new();
     let mut f_tau = HashMap::new();
@@ -213,11 +216,14 @@ fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> (Vec<DzFit>, HashMap<Model,
             fit_power_law(&x, &y, None)
         };
         let individual = fit_power_law(&x, &y, None);
-        if let Some(f) = individual {
+        let (all_dz, all_tau): (Vec<f64>, Vec<f64>) = at.iter().flat_map(|p| pairs(p)).unzip();
+        let wide = fit_power_law(&all_dz, &all_tau, None);
+        if let Some(f) = wide {
             f_tau.insert(model, f);
         }
         fits.push(DzFit {
             model,
+            f_tau: wide,
             individual,
             arithmetic_means: means(mean),
             geometric_means: means(geometric_mean),
@@ -234,7 +240,7 @@ fn pairs(p: &PointAnalysis) -> impl Iterator<Item = (f64, f64)> + '_ {
 
 /// The spreads s(z_1), s(tau_1)/tau_a and s[tau_1 / f_tau(z_1)] against N, each fitted as
 /// a power of N, per (model, phi, gdot) with at least three system sizes. f_tau is the
-/// model's power-law fit of tau_1 against delta z_1 over the individual relaxations.
+/// model's power-law fit of tau_1 against delta z_1 over all its relaxations.
 fn spread_fits(points: &[PointAnalysis], f_tau: &HashMap<Model, PowerLaw>) -> Vec<SpreadFit> {
     let mut keys: Vec<(Model, u64, u64)> = points
         .iter()

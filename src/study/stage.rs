@@ -53,8 +53,8 @@ impl Kind {
             Kind::Analyze => 3,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over
-            // RD at equal delta z_1.
-            Kind::Fit => 2,
+            // RD at equal delta z_1. 3: f_tau fitted over all relaxations with a rigid core.
+            Kind::Fit => 3,
             _ => 1,
         }
     }

@@ -308,3 +308,66 @@ fn gc_keeps_what_a_pipeline_reaches_and_removes_the_rest() {
     let refused = jampipe(dir.path(), &["gc", "--store", "store"]).output().unwrap();
     assert_eq!(refused.status.code(), Some(2), "gc without --keep or --all is refused");
 }
+
+#[test]
+fn a_lease_dated_in_the_future_does_not_block_its_stage_for_ever() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    let stages = plan(dir.path(), "store");
+    let (first, ..) = &stages[0];
+    // Held by a process of another host whose clock runs a day ahead.
+    let lease = dir.path().join("store/leases").join(format!("{first}.lease"));
+    std::fs::write(
+        &lease,
+        "{\"pid\":1,\"host\":\"elsewhere\",\"since\":\"2099-01-01T00:00:00Z\"}\n",
+    )
+    .unwrap();
+    let ahead = std::time::SystemTime::now() + Duration::from_secs(86_400);
+    std::fs::File::options()
+        .write(true)
+        .open(&lease)
+        .unwrap()
+        .set_modified(ahead)
+        .unwrap();
+    // An unusable stale time (inf) falls back to the default instead of panicking.
+    let mut child = jampipe(
+        dir.path(),
+        &["run", "pipeline.yaml", "--store", "store", "--results", "r"],
+    )
+    .env("JAMPIPE_LEASE_STALE_SECONDS", "inf")
+    .stdout(Stdio::null())
+    .spawn()
+    .unwrap();
+    // The run takes the lease over at once; one still blocked after a minute is killed.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > deadline {
+            child.kill().unwrap();
+            panic!("the run is blocked by the lease");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(status.success());
+    assert!(plan(dir.path(), "store").iter().all(|(_, status, _)| status == "done"));
+}
+
+#[test]
+fn absurd_job_and_thread_counts_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    for args in [
+        ["--jobs", "18446744073709551615"],
+        ["--threads", "100000"],
+        ["--jobs", "0"],
+    ] {
+        let mut all = vec!["run", "pipeline.yaml", "--store", "store"];
+        all.extend(args);
+        let out = jampipe(dir.path(), &all).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(args[0]) && err.lines().count() == 1, "{args:?}: {err}");
+    }
+}

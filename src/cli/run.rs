@@ -38,6 +38,9 @@ pub struct Args {
     retry_failed: bool,
 }
 
+/// The most stages, or threads, per core that a run accepts.
+const MAX_PER_CORE: usize = 64;
+
 /// The longest interval between checkpoints: a year.
 const MAX_CHECKPOINT_SECONDS: f64 = 3.2e7;
 
@@ -51,16 +54,22 @@ pub fn run(args: Args) -> Result<()> {
             args.checkpoint_seconds
         ));
     }
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if jobs == 0 {
-        return Err(input_err!("--jobs 0: run at least 1 stage at a time"));
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = args.jobs.unwrap_or(cores);
+    // More stages or threads than a few per core only cost memory and switching.
+    let most = MAX_PER_CORE * cores;
+    for (flag, value) in [("--jobs", Some(jobs)), ("--threads", args.threads)] {
+        match value {
+            Some(0) => return Err(input_err!("{flag} 0: use at least 1")),
+            Some(v) if v > most => {
+                return Err(input_err!(
+                    "{flag} {v}: at most {most} ({MAX_PER_CORE} per core of the {cores} here)"
+                ));
+            }
+            _ => {}
+        }
     }
     let stop = sysinfo::stop_on_signals();
-    if args.threads == Some(0) {
-        return Err(input_err!("--threads 0: use at least 1 thread"));
-    }
     let opts = Options {
         jobs,
         threads: args.threads,

@@ -39,7 +39,8 @@ fn stale_after() -> Duration {
     std::env::var("JAMPIPE_LEASE_STALE_SECONDS")
         .ok()
         .and_then(|s| s.parse::<f64>().ok())
-        .filter(|s| *s > 0.0)
+        // A value that is no finite duration (inf, 1e300) keeps the default.
+        .filter(|s| *s > 0.0 && *s <= 1e9)
         .map(Duration::from_secs_f64)
         .unwrap_or(STALE_DEFAULT)
 }
@@ -86,7 +87,7 @@ pub fn claim(store: &Store, key: &Key) -> Result<Claim> {
 }
 
 /// A lease is stale when its holder is a process of this host that no longer runs, or when
-/// nobody has refreshed it for [`stale_after`].
+/// nobody has refreshed it for [`stale_after`] (or its time lies further than that ahead).
 fn is_stale(path: &std::path::Path, holder: &str) -> bool {
     if let Ok(v) = serde_json::from_str::<serde_json::Value>(holder) {
         let same_host = v["host"].as_str() == Some(sysinfo::host().as_str());
@@ -96,11 +97,15 @@ fn is_stale(path: &std::path::Path, holder: &str) -> bool {
             return true;
         }
     }
-    let age = fs::metadata(path)
-        .and_then(|m| m.modified())
-        .ok()
-        .and_then(|t| SystemTime::now().duration_since(t).ok());
-    age.is_some_and(|a| a > stale_after())
+    let Ok(modified) = fs::metadata(path).and_then(|m| m.modified()) else {
+        return false;
+    };
+    match SystemTime::now().duration_since(modified) {
+        Ok(age) => age > stale_after(),
+        // Refreshed "in the future": a clock that far ahead of ours (or a touched file)
+        // must not keep a lease alive for ever; beyond the stale time it counts as stale.
+        Err(ahead) => ahead.duration() > stale_after(),
+    }
 }
 
 impl Lease {

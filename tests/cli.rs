@@ -124,7 +124,18 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
         "3\nLattice=\"10 0 0 0 10 0 0 0 1\" Properties=species:S:1:pos:R:3:radius:R:1\nS 1 1 0 0.5\nQ 2 2 0 0.5\n",
     )
     .unwrap();
+    // A count line far beyond what the file holds (it once tried to allocate for it).
+    let huge = scratch("huge.xyz");
+    std::fs::write(
+        &huge,
+        "4611686018427387904\nLattice=\"10 0 0 0 10 0 0 0 1\" Properties=species:S:1:pos:R:3:radius:R:1\nS 1 1 0 0.5\n",
+    )
+    .unwrap();
     let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["measure", huge.to_str().unwrap()],
+            "file ends after 1 of 4611686018427387904",
+        ),
         (vec!["simulate", "--n", "17", "--phi", "0.8", "--steps", "1"], "n = 17"),
         (vec!["simulate", "--n", "8", "--phi", "0.8", "--steps", "1"], "n = 8"),
         (
@@ -300,4 +311,12 @@ fn cd_runs_from_an_rd_state_and_its_files_carry_velocities() {
     assert!(v["tau_spec"].is_null() && v["steps"].as_u64().unwrap() > 0, "{v}");
     let r = jampipe(&["relax", &s(&cd_out), "--model", "cd", "--early-stop"]);
     assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+}
+
+#[test]
+fn a_dilute_box_gets_a_bounded_cell_grid() {
+    // phi = 1e-300 makes L about 1e150 small diameters: a grid of cells of the cutoff's
+    // width could not be allocated (it once panicked), so the cells are wider.
+    let o = jampipe(&["simulate", "--n", "64", "--phi", "1e-300", "--steps", "10"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }

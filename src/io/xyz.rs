@@ -253,8 +253,15 @@ pub fn parse_with_rate(text: &str, name: &str) -> Result<(State, f64)> {
         Some(v) => number(v, "gdot").map_err(|e| err(2, e))?,
         None => 0.0,
     };
-    let (mut x, mut y, mut radius) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
-    let (mut ux, mut uy) = (vec![0.0; n], vec![0.0; n]);
+    // Allocate for the particles the text can hold, not for what the count line claims
+    // (a short file ends in an error below, before any index reaches past it).
+    let held = n.min(text.lines().count().saturating_sub(2));
+    let (mut x, mut y, mut radius) = (
+        Vec::with_capacity(held),
+        Vec::with_capacity(held),
+        Vec::with_capacity(held),
+    );
+    let (mut ux, mut uy) = (vec![0.0; held], vec![0.0; held]);
     for k in 0..n {
         let line_no = k + 3;
         let line = lines

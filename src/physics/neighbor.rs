@@ -44,9 +44,11 @@ struct Cells {
 
 impl Cells {
     /// None when the box is too small for a 5 x 3 stencil of distinct cells; then the list
-    /// is built by checking all pairs.
-    fn new(l: f64, cutoff: f64) -> Option<Cells> {
-        let nc = (l / cutoff).floor() as usize;
+    /// is built by checking all pairs. At most about 4 cells per particle: a dilute box
+    /// (or tiny radii) gets wider cells, not a grid that cannot be allocated.
+    fn new(l: f64, cutoff: f64, n: usize) -> Option<Cells> {
+        let most = 2 * (n as f64).sqrt().ceil() as usize;
+        let nc = (l / cutoff).floor().min(most.max(5) as f64) as usize;
         (nc >= 5).then(|| Cells {
             nc,
             inv_w: nc as f64 / l,
@@ -91,7 +93,7 @@ impl Cells {
 /// Slot order that puts particles of one cell (row-major) next to each other in memory,
 /// so that a particle's neighbours are near it in the arrays.
 pub fn spatial_order(g: &LeesEdwards, x: &[f64], y: &[f64], cutoff: f64) -> Option<Vec<u32>> {
-    Cells::new(g.l, cutoff).map(|cells| cells.sort(g, x, y).1)
+    Cells::new(g.l, cutoff, x.len()).map(|cells| cells.sort(g, x, y).1)
 }
 
 impl NeighborList {
@@ -143,7 +145,7 @@ impl NeighborList {
         let n = x.len();
         self.d_max = 2.0 * radius.iter().cloned().fold(0.0, f64::max);
         let skin = self.skin;
-        let cells = Cells::new(g.l, self.cutoff());
+        let cells = Cells::new(g.l, self.cutoff(), n);
         let sorted_cells = cells.as_ref().map(|c| c.sort(g, x, y));
         let in_range = |i: usize, j: usize| {
             let (dx, dy) = g.separation(x[i], y[i], x[j], y[j]);
@@ -329,7 +331,7 @@ mod tests {
             let mut nl = NeighborList::new(0.3);
             nl.build(&s.geometry(), &s.x, &s.y, &s.radius, 0.0);
             assert!(
-                Cells::new(s.l, nl.cutoff()).is_some(),
+                Cells::new(s.l, nl.cutoff(), s.n()).is_some(),
                 "test must exercise the cell path"
             );
             let want = brute_force(&s, 0.3);

@@ -53,3 +53,16 @@ pub fn io_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + 
         source,
     }
 }
+
+/// The text of a file the user named. A missing file or one that is not UTF-8 text is
+/// the user's to fix (exit 2); other failures are I/O errors.
+pub fn read_text(path: &std::path::Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => Error::Input(format!("{}: no such file", path.display())),
+        std::io::ErrorKind::InvalidData => Error::Input(format!("{}: not UTF-8 text", path.display())),
+        _ => Error::Io {
+            path: path.to_owned(),
+            source: e,
+        },
+    })
+}

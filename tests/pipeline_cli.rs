@@ -371,3 +371,48 @@ fn absurd_job_and_thread_counts_are_refused() {
         assert!(err.contains(args[0]) && err.lines().count() == 1, "{args:?}: {err}");
     }
 }
+
+#[test]
+fn a_closed_stdout_neither_panics_nor_stops_a_run() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    // `jampipe run ... | head -1`: the reader goes away after the first line.
+    let mut child = jampipe(
+        dir.path(),
+        &["run", "pipeline.yaml", "--store", "store", "--results", "r"],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    let mut first = [0u8; 1];
+    use std::io::Read;
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("panicked"), "{err}");
+    assert!(plan(dir.path(), "store").iter().all(|(_, status, _)| status == "done"));
+    // `jampipe plan ... | head -1` ends quietly.
+    let mut child = jampipe(dir.path(), &["plan", "pipeline.yaml", "--store", "store"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdout.take().unwrap().read_exact(&mut first).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
+}
+
+#[test]
+fn a_missing_or_binary_pipeline_file_is_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("binary.yaml"), [0xff, 0xfe, 0x00, 0x41]).unwrap();
+    for (file, want) in [("absent.yaml", "no such file"), ("binary.yaml", "not UTF-8 text")] {
+        let out = jampipe(dir.path(), &["plan", file, "--store", "store"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains(want), "{file}: {err}");
+    }
+}

@@ -95,6 +95,14 @@ impl Model {
 /// Runs the command line; returns the process exit code (2 for bad input).
 pub fn main() -> i32 {
     let cli = Cli::parse();
+    if !matches!(cli.command, Command::Run(_)) {
+        // A listing piped into `head` ends quietly when the pipe closes, as cat does;
+        // `run` instead drops its log lines and goes on (it must keep its work).
+        // SAFETY: called before any thread starts; SIG_DFL is a valid disposition.
+        unsafe {
+            libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+        }
+    }
     let result = match cli.command {
         Command::Run(a) => run::run(a),
         Command::Plan(a) => plan::run(a),

@@ -38,6 +38,15 @@ pub struct Args {
     retry_failed: bool,
 }
 
+/// Prints a line to stdout; a closed stdout (`run ... | head`) drops it rather than
+/// panicking, so the run goes on and keeps its work.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 /// The most stages, or threads, per core that a run accepts.
 const MAX_PER_CORE: usize = 64;
 
@@ -77,7 +86,7 @@ pub fn run(args: Args) -> Result<()> {
         retry_failed: args.retry_failed,
         bars: std::io::stdout().is_terminal(),
     };
-    println!(
+    say!(
         "study {}: {} stages, store {}",
         pipeline.study.0,
         graph.stages.len(),
@@ -91,9 +100,9 @@ pub fn run(args: Args) -> Result<()> {
     let (files, missing) = results::write(&graph, &store, &dir)?;
     report(&summary, started.elapsed().as_secs_f64());
     let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
-    println!("results: {}", names.join(", "));
+    say!("results: {}", names.join(", "));
     if missing > 0 {
-        println!("{missing} branches are incomplete and left out of the results");
+        say!("{missing} branches are incomplete and left out of the results");
     }
     if summary.failed.is_empty() {
         Ok(())
@@ -109,7 +118,7 @@ pub fn run(args: Args) -> Result<()> {
 
 fn report(s: &Summary, wall: f64) {
     let work: u64 = s.ran.iter().map(|(_, _, w)| w).sum();
-    println!(
+    say!(
         "ran {} stages ({work:.3e} particle-steps), reused {}, finished by other runs {}, failed {}, skipped {}; wall time {wall:.1} s",
         s.ran.len(),
         s.reused,
@@ -118,6 +127,6 @@ fn report(s: &Summary, wall: f64) {
         s.blocked
     );
     for (label, why) in &s.failed {
-        println!("failed: {label}: {why}");
+        say!("failed: {label}: {why}");
     }
 }

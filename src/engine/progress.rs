@@ -3,6 +3,7 @@
 
 use super::task::Task;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::Write;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -37,7 +38,10 @@ impl Bars {
             Some(m) => {
                 let _ = m.println(line);
             }
-            None => println!("{line}"),
+            // A closed stdout (`| head`) must not stop a run: the line is dropped.
+            None => {
+                let _ = writeln!(std::io::stdout(), "{line}");
+            }
         }
     }
 

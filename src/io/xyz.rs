@@ -195,13 +195,7 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
 
 /// Reads a file and the shear rate its velocities were written at (`gdot=`, 0 if absent).
 pub fn read_with_rate(path: &Path) -> Result<(State, f64)> {
-    let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => input_err!("{}: no such file", path.display()),
-        _ => Error::Io {
-            path: path.to_owned(),
-            source: e,
-        },
-    })?;
+    let text = crate::error::read_text(path)?;
     parse_with_rate(&text, &path.display().to_string())
 }
 

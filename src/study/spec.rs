@@ -6,11 +6,11 @@ pub use super::values::{
     SegmentSteps, Skin, Strain, StudyName, Time, TimeStep, show_f64,
 };
 use super::yaml;
+use crate::Result;
 use crate::physics::state::validate_n_phi;
 use crate::protocol::defaults::{
     self, DT, DZ_MAX, FIT_MAX, FLOOR, MIN_POINTS, PHI_J, SAMPLE_EVERY, SEGMENT_STEPS, SKIN, STALL_TIME, TIME_LIMIT,
 };
-use crate::{Error, Result};
 use serde::Deserialize;
 use std::fmt;
 use std::path::Path;
@@ -183,10 +183,7 @@ fn default_sample_every() -> PositiveStrain {
 impl Pipeline {
     /// Reads and checks a pipeline file.
     pub fn read(path: &Path) -> Result<Pipeline> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_owned(),
-            source,
-        })?;
+        let text = crate::error::read_text(path)?;
         Pipeline::parse(&text, &path.display().to_string())
     }
 

@@ -556,3 +556,21 @@ fn a_manifest_with_a_short_digest_is_recomputed_not_a_panic() {
     assert_eq!(again.ran.len(), 1, "{:?}", again.ran);
     assert_eq!(digests(TINY, dir.path()), before);
 }
+
+#[test]
+fn results_left_half_written_by_a_dead_writer_are_cleared() {
+    let dir = tempfile::tempdir().unwrap();
+    run_in(TINY, dir.path(), 1);
+    let out = dir.path().join("results");
+    std::fs::create_dir_all(out.join("figures")).unwrap();
+    // A pid above the kernel's limit (4194304) is no process.
+    let dead = out.join("shear.tmp-4294967295");
+    let dead_figure = out.join("figures/means.tmp-4294967295");
+    let live = out.join(format!("notes.tmp-{}", std::process::id()));
+    for f in [&dead, &dead_figure, &live] {
+        std::fs::write(f, "half").unwrap();
+    }
+    results::write(&graph(TINY), &Store::open(dir.path()).unwrap(), &out).unwrap();
+    assert!(!dead.exists() && !dead_figure.exists());
+    assert!(live.exists(), "a live writer's file is left alone");
+}

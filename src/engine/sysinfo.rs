@@ -14,6 +14,10 @@ pub fn host() -> String {
 
 /// Whether a process with this id runs on this host.
 pub fn process_alive(pid: u32) -> bool {
+    // 0 and ids beyond pid_t would make kill() address a process group or every process.
+    if pid == 0 || pid > i32::MAX as u32 {
+        return false;
+    }
     // SAFETY: signal 0 only checks for existence and permission.
     let rc = unsafe { libc::kill(pid as libc::pid_t, 0) };
     rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)

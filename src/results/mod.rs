@@ -42,6 +42,9 @@ pub(crate) struct PointResult<'g> {
 /// Returns the files written and the number of branches left out.
 pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, usize)> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    for d in [dir.to_path_buf(), dir.join("figures"), dir.join("curves")] {
+        remove_dead_temporaries(&d);
+    }
     let (points, missing) = analysed_points(graph, store)?;
     let analyses: Vec<PointAnalysis> = points.iter().map(|p| p.analysis.clone()).collect();
     let fits = fits_in_store(graph, &analyses, store)?;
@@ -91,4 +94,17 @@ fn analysed_points<'g>(graph: &'g Graph, store: &Store) -> Result<(Vec<PointResu
         }
     }
     Ok((points, missing))
+}
+
+/// Removes the `<file>.tmp-<pid>` files that a writer killed mid-write left in `dir`
+/// (those of a live process of this host are its writes in progress).
+fn remove_dead_temporaries(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for e in entries.filter_map(|e| e.ok()) {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let pid = name.rsplit_once(".tmp-").and_then(|(_, pid)| pid.parse::<u32>().ok());
+        if pid.is_some_and(|pid| !crate::engine::sysinfo::process_alive(pid)) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
 }

@@ -120,26 +120,33 @@ impl Core {
 #[derive(Clone, Copy, Default)]
 pub(super) struct Largest {
     max: f64,
-    /// Some value was NaN or infinite.
-    bad: bool,
+    /// The bits of v * 0 over the values seen, or-ed: those of +-0 while all are finite,
+    /// a NaN's once one was NaN or infinite. An integer or has no latency to speak of, so
+    /// the loops stay as fast as with a plain maximum (a compare and a flag cost CD 7 %
+    /// at N = 65536, a floating-point sum 3.5 %).
+    poison: u64,
 }
 
 impl Largest {
     #[inline(always)]
     pub(super) fn see(&mut self, v: f64) {
-        self.max = if v > self.max { v } else { self.max };
-        self.bad |= !(v < f64::INFINITY);
+        self.max = self.max.max(v);
+        self.poison |= (v * 0.0).to_bits();
     }
 
     pub(super) fn merge(self, o: Largest) -> Largest {
         Largest {
             max: self.max.max(o.max),
-            bad: self.bad | o.bad,
+            poison: self.poison | o.poison,
         }
     }
 
     pub(super) fn value(self) -> f64 {
-        if self.bad { f64::NAN } else { self.max }
+        if f64::from_bits(self.poison).is_nan() {
+            f64::NAN
+        } else {
+            self.max
+        }
     }
 }
 

@@ -75,9 +75,13 @@ pub fn fit_power_law(x: &[f64], y: &[f64], y_err: Option<&[f64]>) -> Option<Powe
 pub struct CommonExponent {
     pub exponent: f64,
     pub exponent_err: f64,
+    /// A_1, the first set's amplitude.
+    pub amplitude: f64,
     pub ratio: f64,
     pub ratio_err: f64,
     pub points: [usize; 2],
+    /// The x range of each set.
+    pub x_ranges: [[f64; 2]; 2],
 }
 
 /// Fits ln y = ln A_g + b ln x to two sets of points (x, y > 0) at once, unweighted: one
@@ -123,12 +127,18 @@ pub fn fit_common_exponent(sets: [&[(f64, f64)]; 2]) -> Option<CommonExponent> {
     let log_ratio = (mb.1 - slope * mb.0) - (ma.1 - slope * ma.0);
     let var = s2 * (1.0 / na as f64 + 1.0 / nb as f64 + (mb.0 - ma.0).powi(2) / sxx);
     let ratio = log_ratio.exp();
+    let range = |v: &[(f64, f64)]| {
+        let xs = v.iter().map(|p| p.0.exp());
+        [xs.clone().fold(f64::INFINITY, f64::min), xs.fold(0.0, f64::max)]
+    };
     Some(CommonExponent {
         exponent: slope,
         exponent_err: (s2 / sxx).sqrt(),
+        amplitude: (ma.1 - slope * ma.0).exp(),
         ratio,
         ratio_err: ratio * var.sqrt(),
         points: [na, nb],
+        x_ranges: [range(&a), range(&b)],
     })
 }
 

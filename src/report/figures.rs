@@ -35,6 +35,8 @@ pub struct FitLine {
     pub x_max: f64,
     /// The series this line fits (index into `Figure::series`): drawn in its colour.
     pub of_series: Option<usize>,
+    /// Dashed (a line carried over from another series, e.g. RD's fit scaled onto CD).
+    pub dashed: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -274,8 +276,12 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
             .of_series
             .map(|i| fig.series.get(i).and_then(|s| s.colour).unwrap_or(i));
         let color = Palette99::pick(of.unwrap_or(k + 20)).to_rgba();
-        chart
-            .draw_series(LineSeries::new(line, color.stroke_width(2)))
+        let drawn = if f.dashed {
+            chart.draw_series(DashedLineSeries::new(line, 8, 5, color.stroke_width(2)))
+        } else {
+            chart.draw_series(LineSeries::new(line, color.stroke_width(2)))
+        };
+        drawn
             .map_err(e)?
             .label(&f.label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
@@ -360,6 +366,7 @@ mod tests {
                 x_min: 0.01,
                 x_max: 0.05,
                 of_series: Some(0),
+                dashed: false,
             }],
             diagonal: false,
         };

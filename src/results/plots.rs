@@ -6,6 +6,7 @@
 use super::{PointResult, cost};
 use crate::analysis::powerlaw::PowerLaw;
 use crate::analysis::stats::Estimate;
+use crate::physics::Model;
 use crate::report::figures::{Figure, FitLine, Series};
 use crate::study::fits::Fits;
 use crate::study::point::PointAnalysis;
@@ -22,6 +23,7 @@ pub(super) fn figures(results: &[PointResult], fits: &Fits) -> Vec<Figure> {
         tau_against_phi(points, fits, Which::TauDiss),
         tau_and_eta_p(points),
         tau1_against_dz1(points, fits),
+        cd_against_rd_at_equal_dz1(points, fits),
         means(points),
         z1_against_start(points),
         spreads(points, fits),
@@ -72,6 +74,7 @@ fn fit_line(f: Option<&PowerLaw>, negate: bool, label: String, of_series: usize)
         x_min: f.x_min,
         x_max: f.x_max,
         of_series: Some(of_series),
+        dashed: false,
     })
 }
 
@@ -219,6 +222,56 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
         log_y: true,
         series,
         fits: lines,
+        diagonal: false,
+    })
+}
+
+/// The relaxations of both models below dz_max with their common-exponent fit: RD's line,
+/// and the same line times CD/RD (dashed) over CD's points. Drawn only when both fit.
+fn cd_against_rd_at_equal_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
+    let f = fits.cd_over_rd_at_equal_dz1.as_ref()?;
+    let relaxations = |model: Model| -> Vec<(f64, f64, Option<f64>)> {
+        points
+            .iter()
+            .filter(|p| p.id.model == model)
+            .flat_map(|p| p.measured())
+            .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0 && *d < fits.dz_max)?, s.tau1?, None)))
+            .collect()
+    };
+    let series = [Model::Rd, Model::Cd].map(|m| Series {
+        label: format!("{} relaxations", m.name()),
+        points: relaxations(m),
+        ..Default::default()
+    });
+    let line = |k: usize, amplitude: f64, label: String| FitLine {
+        label,
+        amplitude,
+        exponent: f.exponent,
+        x_min: f.x_ranges[k][0],
+        x_max: f.x_ranges[k][1],
+        of_series: Some(k),
+        dashed: k == 1,
+    };
+    Some(Figure {
+        name: "cd_against_rd_at_equal_dz1".into(),
+        title: "τ₁ against δz₁: RD's fit, and times CD/RD at equal δz₁".into(),
+        x_label: "δz₁".into(),
+        y_label: "τ₁ / τ₀".into(),
+        log_x: true,
+        log_y: true,
+        series: series.to_vec(),
+        fits: vec![
+            line(
+                0,
+                f.amplitude,
+                format!("RD: β/u_z = {:.2} ± {:.2}", -f.exponent, f.exponent_err),
+            ),
+            line(
+                1,
+                f.amplitude * f.ratio,
+                format!("RD fit × {:.2} ± {:.2} (CD/RD)", f.ratio, f.ratio_err),
+            ),
+        ],
         diagonal: false,
     })
 }

@@ -416,3 +416,28 @@ fn a_missing_or_binary_pipeline_file_is_bad_input() {
         assert!(err.contains(want), "{file}: {err}");
     }
 }
+
+#[test]
+fn gc_leaves_another_hosts_live_writes_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    plan(dir.path(), "store");
+    let tmp = dir.path().join("store/tmp");
+    // A write in progress on another node (its pid means nothing here), one of another
+    // node untouched for two days, and one of a dead process of this host.
+    let live = tmp.join("ckpt-4294967295-1@another-node");
+    let old = tmp.join("ckpt-2-0@another-node");
+    let dead = tmp.join(format!("ckpt-4294967295-0@{}", jampipe::engine::sysinfo::host()));
+    for d in [&live, &old, &dead] {
+        std::fs::create_dir_all(d).unwrap();
+        std::fs::write(d.join("payload.zst"), b"x").unwrap();
+    }
+    let two_days_ago = std::time::SystemTime::now() - Duration::from_secs(2 * 86_400);
+    std::fs::File::open(&old).unwrap().set_modified(two_days_ago).unwrap();
+    let out = jampipe(dir.path(), &["gc", "--all", "--store", "store"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(live.exists(), "another host's write in progress is kept");
+    assert!(!old.exists() && !dead.exists(), "leftovers are removed");
+}

@@ -41,31 +41,43 @@ pub fn run(args: Args) -> Result<()> {
     all.extend(store.failed_keys());
     all.sort();
     all.dedup();
-    let (mut count, mut bytes) = (0, 0);
+    let (mut count, mut bytes, mut stuck) = (0, 0, 0);
     for k in all.into_iter().filter(|k| !keep.contains(k)) {
         let size = store.bytes_of(&k);
         let label = store
             .manifest(&k)
             .map(|m| m.label)
             .unwrap_or_else(|| "(unfinished)".into());
-        println!(
-            "{} {} {} {size} bytes",
-            if args.dry_run { "would remove" } else { "removed" },
-            k.short(),
-            label
-        );
-        if !args.dry_run {
+        if args.dry_run {
+            println!("would remove {} {label} {size} bytes", k.short());
+        } else {
             store.remove(&k);
+            // Report what is gone, not what was asked (a read-only store keeps all).
+            if store.bytes_of(&k) > 0 {
+                println!("could not remove {} {label}", k.short());
+                stuck += 1;
+                continue;
+            }
+            println!("removed {} {label} {size} bytes", k.short());
         }
         count += 1;
         bytes += size;
     }
-    let (tmp_count, tmp_bytes) = store.clean_tmp(args.dry_run);
+    let (tmp_count, tmp_bytes, tmp_stuck) = store.clean_tmp(args.dry_run);
     let verb = if args.dry_run { "would free" } else { "freed" };
     println!(
         "{count} stages and {tmp_count} leftovers of killed writes, {verb} {:.1} MB ({} bytes)",
         (bytes + tmp_bytes) as f64 / 1e6,
         bytes + tmp_bytes
     );
+    if stuck + tmp_stuck > 0 {
+        return Err(crate::error::Error::Io {
+            path: store.root().to_owned(),
+            source: std::io::Error::other(format!(
+                "{} stages and {tmp_stuck} leftovers could not be removed",
+                stuck
+            )),
+        });
+    }
     Ok(())
 }

@@ -104,6 +104,12 @@ pub fn run(args: Args) -> Result<()> {
     if missing > 0 {
         say!("{missing} branches are incomplete and left out of the results");
     }
+    if summary.failed.is_empty() && missing > 0 {
+        // Every stage ran, yet some are not in the store: removed meanwhile (a gc).
+        return Err(Error::Corrupt(format!(
+            "{missing} branches are incomplete although no stage failed: their stages left the store during the run (a gc?); run again to compute them"
+        )));
+    }
     if summary.failed.is_empty() {
         Ok(())
     } else {

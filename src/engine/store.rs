@@ -24,6 +24,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 /// zstd level: fast, and positions compress little beyond it.
 const ZSTD_LEVEL: i32 = 3;
+/// How long another host's write in tmp/ may sit untouched before gc takes it for the
+/// leftover of a killed writer (no checkpoint or object takes near this long to write).
+const FOREIGN_TMP_AGE: std::time::Duration = std::time::Duration::from_secs(24 * 3600);
 /// Checkpoints kept per stage: the newest, and one before it in case the newest is bad.
 const CHECKPOINTS_KEPT: usize = 2;
 
@@ -126,9 +129,13 @@ impl Store {
     }
 
     /// A fresh path under tmp/ that no other writer uses.
+    /// Named `<what>-<pid>-<counter>@<host>`, so that gc can tell another host's writes.
     pub(crate) fn temp_path(&self, what: &str) -> PathBuf {
         let n = UNIQUE.fetch_add(1, Ordering::Relaxed);
-        self.root.join("tmp").join(format!("{what}-{}-{n}", std::process::id()))
+        let host = super::sysinfo::host().replace(['/', '@'], "_");
+        self.root
+            .join("tmp")
+            .join(format!("{what}-{}-{n}@{host}", std::process::id()))
     }
 
     /// Whether a finished object exists (not verified: see [`Store::load`]).
@@ -265,7 +272,15 @@ impl Store {
         let tmp = self.temp_path("ckpt");
         write_synced(&tmp, &framed)?;
         let dest = dir.join(format!("ckpt-{done_steps:020}.bin"));
-        fs::rename(&tmp, &dest).map_err(io_err(&dest))?;
+        if let Err(e) = fs::rename(&tmp, &dest) {
+            let _ = fs::remove_file(&tmp);
+            // Another process published the stage meanwhile and cleared its checkpoints:
+            // this one is moot, and losing it costs nothing.
+            if self.has(key) {
+                return Ok(());
+            }
+            return Err(io_err(&dest)(e));
+        }
         sync_dir(&dir);
         for (_, old) in self.checkpoint_files(key).into_iter().rev().skip(CHECKPOINTS_KEPT) {
             let _ = fs::remove_file(old);
@@ -370,26 +385,48 @@ impl Store {
         self.clear_failure(key);
     }
 
-    /// Removes leftovers in tmp/ of processes that no longer run (a kill mid-write leaves
-    /// them; nothing reads them). Returns (entries, bytes) removed.
-    pub fn clean_tmp(&self, dry_run: bool) -> (usize, u64) {
-        let (mut count, mut bytes) = (0, 0);
+    /// Removes leftovers in tmp/ of writers that no longer run (a kill mid-write leaves
+    /// them; nothing reads them): of this host, those whose process is gone; of another
+    /// host, whose processes cannot be asked, those untouched for [`FOREIGN_TMP_AGE`].
+    /// Returns (entries, bytes) removed (or, with `dry_run`, that would be) and the
+    /// entries that could not be removed.
+    pub fn clean_tmp(&self, dry_run: bool) -> (usize, u64, usize) {
+        let (mut count, mut bytes, mut stuck) = (0, 0, 0);
         let Ok(dir) = fs::read_dir(self.root.join("tmp")) else {
-            return (0, 0);
+            return (0, 0, 0);
         };
+        let here = super::sysinfo::host().replace(['/', '@'], "_");
         for e in dir.filter_map(|e| e.ok()) {
             let name = e.file_name().to_string_lossy().into_owned();
-            // Names are <what>-<pid>-<counter>.
-            let pid = name.rsplit('-').nth(1).and_then(|p| p.parse::<u32>().ok());
-            if pid.is_some_and(|p| !super::sysinfo::process_alive(p)) {
-                bytes += dir_bytes(&e.path());
-                count += 1;
-                if !dry_run {
-                    let _ = fs::remove_dir_all(e.path()).or_else(|_| fs::remove_file(e.path()));
-                }
+            // Names are <what>-<pid>-<counter>@<host> (without @<host> before 0.1 of it).
+            let (stem, host) = name.rsplit_once('@').unwrap_or((&name, &here));
+            let pid = stem.rsplit('-').nth(1).and_then(|p| p.parse::<u32>().ok());
+            let dead = if host == here {
+                pid.is_some_and(|p| !super::sysinfo::process_alive(p))
+            } else {
+                let age = e
+                    .metadata()
+                    .and_then(|m| m.modified())
+                    .ok()
+                    .and_then(|t| t.elapsed().ok());
+                age.is_some_and(|a| a > FOREIGN_TMP_AGE)
+            };
+            if !dead {
+                continue;
             }
+            let size = dir_bytes(&e.path());
+            if !dry_run
+                && fs::remove_dir_all(e.path())
+                    .or_else(|_| fs::remove_file(e.path()))
+                    .is_err()
+            {
+                stuck += 1;
+                continue;
+            }
+            bytes += size;
+            count += 1;
         }
-        (count, bytes)
+        (count, bytes, stuck)
     }
 
     /// Bytes on disk of the whole store.

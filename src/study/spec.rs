@@ -203,11 +203,15 @@ impl Pipeline {
         non_empty("grid.phi", g.phi.len())?;
         non_empty("grid.gdot", g.gdot.len())?;
         non_empty("seeds", self.seeds.0.len())?;
-        distinct("model", &self.model.0)?;
-        distinct("grid.n", &g.n.iter().map(|v| v.0).collect::<Vec<_>>())?;
-        distinct("grid.phi", &g.phi.iter().map(|v| v.0).collect::<Vec<_>>())?;
-        distinct("grid.gdot", &g.gdot.iter().map(|v| v.0).collect::<Vec<_>>())?;
-        distinct("seeds", &self.seeds.0)?;
+        distinct("model", &self.model.0, |m| *m as u64)?;
+        distinct("grid.n", &g.n.iter().map(|v| v.0).collect::<Vec<_>>(), |v| *v)?;
+        distinct("grid.phi", &g.phi.iter().map(|v| v.0).collect::<Vec<_>>(), |v| {
+            v.to_bits()
+        })?;
+        distinct("grid.gdot", &g.gdot.iter().map(|v| v.0).collect::<Vec<_>>(), |v| {
+            v.to_bits()
+        })?;
+        distinct("seeds", &self.seeds.0, |v| *v)?;
         for n in &g.n {
             for phi in &g.phi {
                 validate_n_phi(n.0 as usize, phi.0).map_err(|e| ("grid.n", e.to_string()))?;
@@ -292,11 +296,18 @@ fn non_empty(path: &'static str, len: usize) -> std::result::Result<(), (&'stati
     }
 }
 
-fn distinct<T: PartialEq + fmt::Debug>(path: &'static str, v: &[T]) -> std::result::Result<(), (&'static str, String)> {
-    for (i, a) in v.iter().enumerate() {
-        if v[..i].contains(a) {
-            return Err((path, format!("{a:?} is listed twice")));
-        }
+/// Errors naming the first value (in list order) that repeats an earlier one, found in
+/// O(n log n): a list may hold 100 000 seeds.
+fn distinct<T: fmt::Debug>(
+    path: &'static str,
+    v: &[T],
+    key: impl Fn(&T) -> u64,
+) -> std::result::Result<(), (&'static str, String)> {
+    let mut order: Vec<(u64, usize)> = v.iter().enumerate().map(|(i, x)| (key(x), i)).collect();
+    order.sort_unstable();
+    let repeat = order.windows(2).filter(|w| w[0].0 == w[1].0).map(|w| w[1].1).min();
+    match repeat {
+        Some(i) => Err((path, format!("{:?} is listed twice", v[i]))),
+        None => Ok(()),
     }
-    Ok(())
 }

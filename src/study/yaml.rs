@@ -10,6 +10,7 @@ use serde::de::DeserializeOwned;
 ///
 /// Errors: an [`Error::Input`] of the form `FILE:LINE:COLUMN: PATH: what is wrong`.
 pub fn parse<T: DeserializeOwned>(text: &str, file: &str) -> Result<T, Error> {
+    bounded(text, file)?;
     serde_yaml::from_str::<T>(text).map_err(|e| {
         let place = match e.location() {
             Some(l) => format!("{file}:{}:{}", l.line(), l.column()),
@@ -17,6 +18,39 @@ pub fn parse<T: DeserializeOwned>(text: &str, file: &str) -> Result<T, Error> {
         };
         Error::Input(format!("{place}: {}", explain(&strip_location(&e.to_string()))))
     })
+}
+
+/// The largest pipeline file read, and the deepest nesting of brackets in it: far beyond
+/// any real study (a grid of a million values fits), and small enough that the YAML
+/// parser, whose time grows with the square of the nesting, answers at once.
+const MAX_BYTES: usize = 16 << 20;
+const MAX_NESTING: usize = 64;
+
+/// Errors: a file larger or more deeply nested than any pipeline needs.
+fn bounded(text: &str, file: &str) -> Result<(), Error> {
+    if text.len() > MAX_BYTES {
+        return Err(input_err!(
+            "{file}: {} bytes; a pipeline file has at most {MAX_BYTES}",
+            text.len()
+        ));
+    }
+    let (mut depth, mut line) = (0usize, 1usize);
+    for b in text.bytes() {
+        match b {
+            b'[' | b'{' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Err(input_err!(
+                        "{file}:{line}: brackets nested more than {MAX_NESTING} deep"
+                    ));
+                }
+            }
+            b']' | b'}' => depth = depth.saturating_sub(1),
+            b'\n' => line += 1,
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 /// An error for a value that only a check across fields rejects: located at the first

@@ -13,6 +13,7 @@
 //! mid-write) never leaves or sees half an object. A missing object means "not computed".
 //! An object whose payload fails its digest is moved aside with a warning and recomputed.
 
+use super::checkpoint;
 use super::key::Key;
 use crate::error::io_err;
 use crate::{Error, Result};
@@ -264,11 +265,7 @@ impl Store {
     pub fn save_checkpoint(&self, key: &Key, done_steps: u64, bytes: &[u8]) -> Result<()> {
         let dir = self.partial_dir(key);
         fs::create_dir_all(&dir).map_err(io_err(&dir))?;
-        let mut framed = CHECKPOINT_MAGIC.to_vec();
-        framed.extend(key.0);
-        framed.extend(done_steps.to_le_bytes());
-        framed.extend(Key::digest(bytes).0);
-        framed.extend(zstd::encode_all(bytes, ZSTD_LEVEL).map_err(io_err(&dir))?);
+        let framed = checkpoint::frame(key, done_steps, bytes, ZSTD_LEVEL).map_err(io_err(&dir))?;
         let tmp = self.temp_path("ckpt");
         write_synced(&tmp, &framed)?;
         let dest = dir.join(format!("ckpt-{done_steps:020}.bin"));
@@ -316,7 +313,10 @@ impl Store {
     /// removed with a warning.
     pub fn load_checkpoint(&self, key: &Key) -> Option<(u64, Vec<u8>)> {
         for (done, path) in self.checkpoint_files(key).into_iter().rev() {
-            match read_checkpoint(&path, key, done) {
+            match fs::read(&path)
+                .map_err(|e| e.to_string())
+                .and_then(|framed| checkpoint::unframe(&framed, key, done))
+            {
                 Ok(bytes) => return Some((done, bytes)),
                 Err(why) => {
                     eprintln!("warning: checkpoint {} is unusable ({why}); removed", path.display());
@@ -433,33 +433,6 @@ impl Store {
     pub fn total_bytes(&self) -> u64 {
         dir_bytes(&self.root)
     }
-}
-
-/// The first bytes of a checkpoint file: the format, then the stage key (32 bytes), the
-/// steps done (8, little-endian) and the SHA-256 of the uncompressed bytes (32).
-const CHECKPOINT_MAGIC: &[u8; 8] = b"jpckpt01";
-const CHECKPOINT_HEADER: usize = 8 + 32 + 8 + 32;
-
-fn read_checkpoint(path: &Path, key: &Key, done: u64) -> std::result::Result<Vec<u8>, String> {
-    let framed = fs::read(path).map_err(|e| e.to_string())?;
-    if framed.len() < CHECKPOINT_HEADER || &framed[..8] != CHECKPOINT_MAGIC {
-        return Err("not a checkpoint of this format".into());
-    }
-    if framed[8..40] != key.0 {
-        return Err(format!(
-            "it belongs to stage {}",
-            Key(framed[8..40].try_into().expect("32 bytes")).short()
-        ));
-    }
-    let steps = u64::from_le_bytes(framed[40..48].try_into().expect("8 bytes"));
-    if steps != done {
-        return Err(format!("it holds {steps} steps, its name says {done}"));
-    }
-    let bytes = zstd::decode_all(&framed[CHECKPOINT_HEADER..]).map_err(|e| format!("does not decompress: {e}"))?;
-    if Key::digest(&bytes).0[..] != framed[48..CHECKPOINT_HEADER] {
-        return Err("digest mismatch".into());
-    }
-    Ok(bytes)
 }
 
 /// The first 12 characters of a digest (all of it if shorter: a tampered manifest).

@@ -392,8 +392,10 @@ fn a_closed_stdout_neither_panics_nor_stops_a_run() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success() && !err.contains("panicked"), "{err}");
     assert!(plan(dir.path(), "store").iter().all(|(_, status, _)| status == "done"));
-    // `jampipe plan ... | head -1` ends quietly.
-    let mut child = jampipe(dir.path(), &["plan", "pipeline.yaml", "--store", "store"])
+    // `jampipe plan ... | head -1` ends quietly: a plan of 26 000 stages (about 3 MB,
+    // far more than a pipe holds) is still being written when the reader goes.
+    std::fs::write(dir.path().join("big.yaml"), SHARED.replace("seeds: 2", "seeds: 2000")).unwrap();
+    let mut child = jampipe(dir.path(), &["plan", "big.yaml", "--store", "store"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -365,7 +365,21 @@ fn absurd_job_and_thread_counts_are_refused() {
     ] {
         let mut all = vec!["run", "pipeline.yaml", "--store", "store"];
         all.extend(args);
-        let out = jampipe(dir.path(), &all).output().unwrap();
+        let mut child = jampipe(dir.path(), &all)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Refused at once; a run that took such a value would spin (it once did).
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while child.try_wait().unwrap().is_none() {
+            if Instant::now() > deadline {
+                child.kill().unwrap();
+                panic!("{args:?} was not refused");
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(args[0]) && err.lines().count() == 1, "{args:?}: {err}");

@@ -62,6 +62,7 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         NoFit::TooFewPoints(k) => format!("too_few_points_{k}"),
         NoFit::NotDecaying => "not_decaying".to_string(),
     };
+    let cut = after_last_jump(&p, window);
     let fit = match r.ending {
         Ending::EarlyStop => Err("tau_spec".to_string()),
         e if e.jammed() => Err("jammed".to_string()),
@@ -75,12 +76,11 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
             fit_decay(&t[half..], &p[half..], &open).map_err(why)
         }
         _ => {
-            let from = after_last_jump(&p, window).unwrap_or(0);
+            let from = cut.unwrap_or(0);
             fit_decay(&t[from..], &p[from..], window).map_err(why)
         }
     };
-    let jumps = jumps_in(&p, window);
-    let cut = after_last_jump(&p, window).is_some();
+    let jumps = jumps(&p, window).count();
     let decay = fit.as_ref().ok();
     Summary {
         tau1: match r.ending {
@@ -100,7 +100,7 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         ending: r.ending,
         fit: match (&fit, r.ending) {
             (Ok(_), Ending::Unfinished) => "unfinished".to_string(),
-            (Ok(_), _) if cut => "fitted_after_jump".to_string(),
+            (Ok(_), _) if cut.is_some() => "fitted_after_jump".to_string(),
             (Ok(_), _) if jumps > 0 => "fitted_across_jump".to_string(),
             (Ok(_), _) => "fitted".to_string(),
             (Err(why), _) => why.clone(),
@@ -121,10 +121,6 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
 fn jumps<'a>(p: &'a [f64], w: &FitWindow) -> impl Iterator<Item = usize> + 'a {
     let (lo, hi) = (w.p_min, w.p_max);
     (1..p.len()).filter(move |&k| p[k] > JUMP_FACTOR * p[k - 1] && p[k] < hi && p[k] > lo)
-}
-
-fn jumps_in(p: &[f64], w: &FitWindow) -> usize {
-    jumps(p, w).count()
 }
 
 /// Where the fit starts when it is cut: after the last collision in the window, if enough

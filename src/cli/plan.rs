@@ -28,8 +28,7 @@ pub fn run(args: Args) -> Result<()> {
         .map(|s| (StageStatus::of(&s.key, &store), s))
         .collect();
     if args.json {
-        let out: Vec<serde_json::Value> = rows.iter().map(|(st, s)| stage_json(st, s)).collect();
-        println!("{}", serde_json::to_string_pretty(&out).expect("json"));
+        print_json(&rows);
         return Ok(());
     }
     let guess = relax_steps_guess(&rows, &store);
@@ -148,4 +147,23 @@ fn stage_json(st: &StageStatus, s: &Stage) -> serde_json::Value {
         "digest": digest,
         "error": match st { StageStatus::Failed(e) => Some(e.clone()), _ => None },
     })
+}
+
+/// The stages as one pretty-printed JSON array, written entry by entry (the same bytes as
+/// printing the whole array at once, without holding it: a million stages took 3 GB).
+fn print_json(rows: &[(StageStatus, &Stage)]) {
+    use std::io::Write;
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    if rows.is_empty() {
+        let _ = writeln!(out, "[]");
+        return;
+    }
+    let _ = writeln!(out, "[");
+    for (k, (st, s)) in rows.iter().enumerate() {
+        let entry = serde_json::to_string_pretty(&stage_json(st, s)).expect("json");
+        let indented: Vec<String> = entry.lines().map(|l| format!("  {l}")).collect();
+        let comma = if k + 1 < rows.len() { "," } else { "" };
+        let _ = writeln!(out, "{}{comma}", indented.join("\n"));
+    }
+    let _ = writeln!(out, "]");
 }

@@ -46,8 +46,7 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, 
         remove_dead_temporaries(&d);
     }
     let (points, missing) = analysed_points(graph, store)?;
-    let analyses: Vec<PointAnalysis> = points.iter().map(|p| p.analysis.clone()).collect();
-    let fits = fits_in_store(graph, &analyses, store)?;
+    let fits = fits_in_store(graph, || points.iter().map(|p| p.analysis.clone()).collect(), store)?;
     let mut files = Vec::new();
     let mut table = |name: &str, t: crate::report::Table| -> Result<()> {
         files.push(dir.join(name));

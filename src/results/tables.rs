@@ -95,11 +95,9 @@ fn stored_relaxation(graph: &Graph, store: &Store, key: &Key) -> Result<(Relaxat
         Some(Work::Relax { settings, .. }) => settings.dt,
         _ => unreachable!("a relax stage"),
     };
-    let bytes = store
-        .load(key)
+    match payload::load(store, key)?
         .ok_or_else(|| crate::Error::Corrupt(format!("relaxation {} went missing", key.short())))?
-        .1;
-    match payload::decode::<Payload>(&bytes)? {
+    {
         Payload::Relax(r) => Ok((*r, dt)),
         _ => Err(crate::Error::Corrupt(format!(
             "stage {} holds no relaxation",

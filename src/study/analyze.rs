@@ -6,7 +6,7 @@
 
 use super::fits::{FitSettings, Fits, fit};
 use super::graph::{Branch, Graph, Point, Work};
-use super::payload::{self, Payload};
+use super::payload::{Payload, load};
 use super::point::{Method, PointAnalysis, PointId, SeedInput, analyze};
 use crate::engine::Store;
 use crate::{Error, Result};
@@ -114,15 +114,15 @@ pub fn point_in_store(graph: &Graph, point: &Point, store: &Store) -> Result<(Op
     Ok((analysis, missing))
 }
 
-/// The fits, as stored, or else made from `points`.
+/// The fits, as stored, or else made from the points `points` gives (asked only then).
 ///
 /// Errors: a stored payload that does not decode.
-pub fn fits_in_store(graph: &Graph, points: &[PointAnalysis], store: &Store) -> Result<Fits> {
+pub fn fits_in_store(graph: &Graph, points: impl FnOnce() -> Vec<PointAnalysis>, store: &Store) -> Result<Fits> {
     if let Some(Payload::Fits(f)) = load(store, &graph.fits)? {
         return Ok(*f);
     }
     match graph.get(&graph.fits).map(|s| &s.work) {
-        Some(Work::Fit(settings)) => Ok(fit(points, settings)),
+        Some(Work::Fit(settings)) => Ok(fit(&points(), settings)),
         _ => unreachable!("the fits are a fit stage"),
     }
 }
@@ -138,11 +138,4 @@ fn branch_payloads(b: &Branch, relaxations: bool, store: &Store) -> Result<Optio
         }
     }
     Ok(Some(out))
-}
-
-fn load(store: &Store, key: &crate::engine::Key) -> Result<Option<Payload>> {
-    match store.load(key) {
-        Some((_, bytes)) => Ok(Some(payload::decode::<Payload>(&bytes)?)),
-        None => Ok(None),
-    }
 }

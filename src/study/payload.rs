@@ -3,6 +3,7 @@
 
 use super::fits::Fits;
 use super::point::PointAnalysis;
+use crate::engine::{Key, Store};
 use crate::protocol::canonical::StateData;
 use crate::protocol::relax::Relaxation;
 use crate::protocol::shear::Sample;
@@ -33,30 +34,23 @@ pub enum Payload {
 }
 
 impl Payload {
-    /// The state a child stage starts from (None for a relaxation, which has no children).
-    pub fn state(&self) -> Option<&StateData> {
-        match self {
-            Payload::Init { state } | Payload::Shear { state, .. } => Some(state),
-            _ => None,
-        }
-    }
-
-    /// The state a child stage starts from, taken out of the payload.
+    /// The state a child stage starts from, taken out of the payload (None for a
+    /// relaxation or an analysis, which have no state).
     pub fn into_state(self) -> Option<StateData> {
         match self {
             Payload::Init { state } | Payload::Shear { state, .. } => Some(state),
             _ => None,
         }
     }
+}
 
-    /// Steps the stage integrated.
-    pub fn steps(&self) -> u64 {
-        match self {
-            Payload::Init { .. } => 0,
-            Payload::Shear { steps, .. } => *steps,
-            Payload::Relax(r) => r.steps,
-            Payload::Point(_) | Payload::Fits(_) => 0,
-        }
+/// The decoded payload of a stored stage; None when it is not stored.
+///
+/// Errors: the stored bytes pass their digest but do not decode.
+pub fn load(store: &Store, key: &Key) -> Result<Option<Payload>> {
+    match store.load(key) {
+        Some((_, bytes)) => Ok(Some(decode::<Payload>(&bytes)?)),
+        None => Ok(None),
     }
 }
 
@@ -109,8 +103,8 @@ mod tests {
         let bytes = encode(&p);
         assert_eq!(decode::<Payload>(&bytes).unwrap(), p);
         assert_eq!(
-            StateData::of(&p.state().unwrap().to_state().unwrap()),
-            *p.state().unwrap()
+            StateData::of(&p.clone().into_state().unwrap().to_state().unwrap()),
+            p.into_state().unwrap()
         );
         assert!(decode::<Payload>(&bytes[..bytes.len() - 3]).is_err());
     }

@@ -1,18 +1,30 @@
 //! Leases: a stage being computed is claimed by a file created exclusively, refreshed
-//! while the work goes on, and taken over when its holder is gone (a dead process on this
-//! host, or no refresh for a while on any host). Leases only avoid duplicate work:
-//! correctness never depends on them (two publishers of one key must agree byte for byte).
+//! while the work goes on (its mtime is the heartbeat), and taken over when its holder is
+//! gone. Leases only avoid duplicate work: correctness never depends on them (two
+//! publishers of one key must agree byte for byte).
+//!
+//! Across hosts (a shared store on NFS or Lustre) a holder is judged by its heartbeat
+//! alone; a process id is asked only on the machine that wrote it (same host name, boot
+//! and PID namespace), where a dead holder is taken over at once.
+//!
+//! Takeover is serialised per stale lease: a claimant that finds lease T stale must first
+//! create `<lease>.takeover-<hash of T>` exclusively; only the one that did checks that
+//! the lease still is T and replaces it atomically (rename). A claimant that read T late,
+//! after it was replaced, either fails to create the marker or finds the lease changed,
+//! and leaves the new holder alone.
 
 use super::key::Key;
 use super::store::Store;
 use super::sysinfo;
 use crate::Result;
 use crate::error::io_err;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 use std::fs;
 use std::io::{ErrorKind, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, SystemTime};
 
@@ -20,6 +32,75 @@ use std::time::{Duration, SystemTime};
 const REFRESH: Duration = Duration::from_secs(2);
 /// A lease not refreshed for this long is stale (JAMPIPE_LEASE_STALE_SECONDS overrides).
 const STALE_DEFAULT: Duration = Duration::from_secs(60);
+
+/// Who holds a lease: written into the lease file as one line of JSON.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Holder {
+    pub host: String,
+    pub pid: u32,
+    /// Boot id and PID namespace of the holder's machine: a pid means something only
+    /// where this matches (empty in leases of older versions).
+    #[serde(default)]
+    pub machine: String,
+    /// When the lease was taken (RFC 3339).
+    pub since: String,
+    /// Slurm's job id of the holder (SLURM_JOB_ID), if it runs under Slurm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm_job: Option<String>,
+    /// Slurm's array job and task ("123_4"), if it is a task of a job array.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm_array: Option<String>,
+    /// Makes every lease's content unique, so that a takeover names the one it replaces.
+    #[serde(default)]
+    pub nonce: String,
+}
+
+impl Holder {
+    fn me() -> Holder {
+        static COUNT: AtomicU64 = AtomicU64::new(0);
+        let env = |name: &str| std::env::var(name).ok().filter(|v| !v.is_empty());
+        let slurm_array = match (env("SLURM_ARRAY_JOB_ID"), env("SLURM_ARRAY_TASK_ID")) {
+            (Some(job), Some(task)) => Some(format!("{job}_{task}")),
+            _ => None,
+        };
+        let nanos = SystemTime::now()
+            .duration_since(SystemTime::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        Holder {
+            host: sysinfo::host(),
+            pid: std::process::id(),
+            machine: sysinfo::machine_id(),
+            since: sysinfo::now_rfc3339(),
+            slurm_job: env("SLURM_JOB_ID"),
+            slurm_array,
+            nonce: format!("{nanos:x}-{}", COUNT.fetch_add(1, Ordering::Relaxed)),
+        }
+    }
+
+    /// Reads a lease's content; a lease of an older version (no machine, no nonce) too.
+    pub fn parse(text: &str) -> Option<Holder> {
+        serde_json::from_str(text.trim()).ok()
+    }
+
+    /// "host pid 123 (slurm 77_3)" for messages and status.
+    pub fn describe(&self) -> String {
+        let mut s = format!("{} pid {}", self.host, self.pid);
+        match (&self.slurm_array, &self.slurm_job) {
+            (Some(a), _) => s.push_str(&format!(" (slurm {a})")),
+            (None, Some(j)) => s.push_str(&format!(" (slurm {j})")),
+            _ => {}
+        }
+        s
+    }
+
+    /// Whether this holder is a process of this machine that no longer runs.
+    fn is_dead_here(&self) -> bool {
+        !self.machine.is_empty()
+            && self.machine == sysinfo::machine_id()
+            && self.host == sysinfo::host()
+            && !sysinfo::process_alive(self.pid)
+    }
+}
 
 /// A held lease; dropping it releases the stage.
 pub struct Lease {
@@ -35,7 +116,8 @@ pub enum Claim {
     Held(String),
 }
 
-fn stale_after() -> Duration {
+/// The time after which an unrefreshed lease is stale.
+pub fn stale_after() -> Duration {
     std::env::var("JAMPIPE_LEASE_STALE_SECONDS")
         .ok()
         .and_then(|s| s.parse::<f64>().ok())
@@ -50,87 +132,210 @@ fn stale_after() -> Duration {
 /// Errors: I/O other than the lease existing.
 pub fn claim(store: &Store, key: &Key) -> Result<Claim> {
     let path = store.lease_path(key);
-    let token = format!(
-        "{{\"pid\":{},\"host\":{:?},\"since\":{:?}}}\n",
-        std::process::id(),
-        sysinfo::host(),
-        sysinfo::now_rfc3339()
-    );
-    for _ in 0..3 {
-        match fs::OpenOptions::new().write(true).create_new(true).open(&path) {
-            Ok(mut f) => {
-                f.write_all(token.as_bytes()).map_err(io_err(&path))?;
+    let token = format!("{}\n", serde_json::to_string(&Holder::me()).expect("json"));
+    for _ in 0..4 {
+        if create_exclusive(store, &path, &token)? {
+            return Ok(Claim::Got(Lease::start(path, token)));
+        }
+        // Released between our attempt and this read: try again.
+        let Ok(seen) = fs::read_to_string(&path) else { continue };
+        if !is_stale(&path, &seen) {
+            return Ok(Claim::Held(describe(&seen)));
+        }
+        match take_over(store, &path, &seen, &token)? {
+            Takeover::Won => {
+                eprintln!(
+                    "note: took over the stale lease of stage {} ({})",
+                    key.short(),
+                    describe(&seen)
+                );
                 return Ok(Claim::Got(Lease::start(path, token)));
             }
-            Err(e) if e.kind() == ErrorKind::AlreadyExists => {
-                let holder = fs::read_to_string(&path).unwrap_or_default();
-                if !is_stale(&path, &holder) {
-                    return Ok(Claim::Held(holder.trim().to_string()));
-                }
-                // Take over: move the stale lease aside (one claimant wins the rename),
-                // then create a fresh one.
-                let tomb = store.temp_path("stale-lease");
-                if fs::rename(&path, &tomb).is_ok() {
-                    eprintln!(
-                        "note: taking over the stale lease of stage {} ({})",
-                        key.short(),
-                        holder.trim()
-                    );
-                    let _ = fs::remove_file(tomb);
-                }
-            }
-            Err(e) => return Err(io_err(&path)(e)),
+            Takeover::Lost => return Ok(Claim::Held(describe(&seen))),
+            Takeover::Changed => {}
         }
     }
-    let holder = fs::read_to_string(&path).unwrap_or_default();
-    Ok(Claim::Held(holder.trim().to_string()))
+    let seen = fs::read_to_string(&path).unwrap_or_default();
+    Ok(Claim::Held(describe(&seen)))
 }
 
-/// A lease is stale when its holder is a process of this host that no longer runs, or when
-/// nobody has refreshed it for [`stale_after`] (or its time lies further than that ahead).
-fn is_stale(path: &std::path::Path, holder: &str) -> bool {
-    if let Ok(v) = serde_json::from_str::<serde_json::Value>(holder) {
-        let same_host = v["host"].as_str() == Some(sysinfo::host().as_str());
-        if let (true, Some(pid)) = (same_host, v["pid"].as_u64())
-            && !sysinfo::process_alive(pid as u32)
-        {
-            return true;
-        }
+fn describe(text: &str) -> String {
+    Holder::parse(text).map_or_else(|| text.trim().to_string(), |h| h.describe())
+}
+
+/// Creates `path` holding `token` unless it exists; whole or not at all, so that nobody
+/// reads a half-written lease: the token is written aside and hard-linked into place.
+/// Returns whether we created it.
+fn create_exclusive(store: &Store, path: &Path, token: &str) -> Result<bool> {
+    let aside = store.temp_path("lease");
+    fs::write(&aside, token).map_err(io_err(&aside))?;
+    let linked = fs::hard_link(&aside, path);
+    let _ = fs::remove_file(&aside);
+    match linked {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == ErrorKind::AlreadyExists => Ok(false),
+        // A filesystem without hard links: an exclusive create, then the write.
+        Err(_) => match fs::OpenOptions::new().write(true).create_new(true).open(path) {
+            Ok(mut f) => {
+                f.write_all(token.as_bytes()).map_err(io_err(path))?;
+                Ok(true)
+            }
+            Err(e) if e.kind() == ErrorKind::AlreadyExists => Ok(false),
+            Err(e) => Err(io_err(path)(e)),
+        },
     }
-    let Ok(modified) = fs::metadata(path).and_then(|m| m.modified()) else {
-        return false;
+}
+
+enum Takeover {
+    /// The stale lease is ours now.
+    Won,
+    /// Another claimant is taking it over.
+    Lost,
+    /// The lease changed or went away meanwhile: look again.
+    Changed,
+}
+
+/// The marker that serialises takeovers of the lease whose content is `seen`.
+fn marker_path(path: &Path, seen: &str) -> PathBuf {
+    let hash = Sha256::digest(seen.as_bytes());
+    let hex: String = hash[..8].iter().map(|b| format!("{b:02x}")).collect();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!("{name}.takeover-{hex}"))
+}
+
+/// Replaces the stale lease `seen` by `token` if no other claimant is doing so.
+fn take_over(store: &Store, path: &Path, seen: &str, token: &str) -> Result<Takeover> {
+    let marker = marker_path(path, seen);
+    match fs::OpenOptions::new().write(true).create_new(true).open(&marker) {
+        Ok(_) => {}
+        Err(e) if e.kind() == ErrorKind::AlreadyExists => {
+            // A claimant that died between marker and rename leaves the marker: once it is
+            // as old as a stale lease, it is cleared and the takeover tried again.
+            if age(&marker).is_some_and(|a| a > stale_after()) {
+                let _ = fs::remove_file(&marker);
+                return Ok(Takeover::Changed);
+            }
+            return Ok(Takeover::Lost);
+        }
+        Err(e) => return Err(io_err(&marker)(e)),
+    }
+    let outcome = if fs::read_to_string(path).is_ok_and(|now| now == seen) {
+        // Only the marker's creator gets here for `seen`, so the lease is still `seen`.
+        let aside = store.temp_path("lease");
+        fs::write(&aside, token).map_err(io_err(&aside))?;
+        fs::rename(&aside, path).map_err(io_err(path))?;
+        Takeover::Won
+    } else {
+        Takeover::Changed
     };
-    match SystemTime::now().duration_since(modified) {
-        Ok(age) => age > stale_after(),
+    // Later claimants that read `seen` find the lease changed: the marker is not needed.
+    let _ = fs::remove_file(&marker);
+    Ok(outcome)
+}
+
+/// How long ago a file was last modified; a time ahead of ours counts as that much ago.
+fn age(path: &Path) -> Option<Duration> {
+    let modified = fs::metadata(path).and_then(|m| m.modified()).ok()?;
+    Some(match SystemTime::now().duration_since(modified) {
+        Ok(age) => age,
         // Refreshed "in the future": a clock that far ahead of ours (or a touched file)
         // must not keep a lease alive for ever; beyond the stale time it counts as stale.
-        Err(ahead) => ahead.duration() > stale_after(),
+        Err(ahead) => ahead.duration(),
+    })
+}
+
+/// A lease is stale when its holder is a process of this machine that no longer runs, or
+/// when nobody has refreshed it for [`stale_after`] (or its time lies that far ahead).
+fn is_stale(path: &Path, content: &str) -> bool {
+    if Holder::parse(content).is_some_and(|h| h.is_dead_here()) {
+        return true;
     }
+    age(path).is_some_and(|a| a > stale_after())
+}
+
+/// A lease found in the store, for `status` and `gc`.
+#[derive(Clone, Debug)]
+pub struct Found {
+    /// The holder, if the content could be read.
+    pub holder: Option<Holder>,
+    /// Time since the last heartbeat.
+    pub since_heartbeat: Duration,
+    pub stale: bool,
+}
+
+/// The lease of `key`, if there is one.
+pub fn find(store: &Store, key: &Key) -> Option<Found> {
+    let path = store.lease_path(key);
+    let content = fs::read_to_string(&path).ok()?;
+    Some(Found {
+        holder: Holder::parse(&content),
+        since_heartbeat: age(&path).unwrap_or_default(),
+        stale: is_stale(&path, &content),
+    })
+}
+
+/// Removes stale leases and leftover takeover markers (or, with `dry_run`, counts them).
+/// A lease removed here while its stage is being taken over only lets the taker create it
+/// afresh.
+pub fn sweep(store: &Store, dry_run: bool) -> usize {
+    let Ok(dir) = fs::read_dir(store.root().join("leases")) else {
+        return 0;
+    };
+    let mut removed = 0;
+    for e in dir.filter_map(|e| e.ok()) {
+        let path = e.path();
+        let name = e.file_name().to_string_lossy().into_owned();
+        let stale = if name.contains(".takeover-") {
+            age(&path).is_some_and(|a| a > stale_after())
+        } else {
+            fs::read_to_string(&path).is_ok_and(|c| is_stale(&path, &c))
+        };
+        if stale && (dry_run || fs::remove_file(&path).is_ok()) {
+            removed += 1;
+        }
+    }
+    removed
 }
 
 impl Lease {
     fn start(path: PathBuf, token: String) -> Lease {
         let stop = Arc::new(AtomicBool::new(false));
-        let (p, s) = (path.clone(), stop.clone());
-        let heartbeat = std::thread::spawn(move || {
-            let tick = Duration::from_millis(100);
-            let mut since = Duration::ZERO;
-            while !s.load(Ordering::Relaxed) {
-                std::thread::sleep(tick);
-                since += tick;
-                if since >= REFRESH {
-                    since = Duration::ZERO;
-                    if let Ok(f) = fs::File::options().write(true).open(&p) {
-                        let _ = f.set_modified(SystemTime::now());
-                    }
-                }
-            }
-        });
+        let (p, s, t) = (path.clone(), stop.clone(), token.clone());
+        let heartbeat = std::thread::spawn(move || heartbeat(&p, &t, &s));
         Lease {
             path,
             token,
             stop,
             heartbeat: Some(heartbeat),
+        }
+    }
+}
+
+/// Refreshes the lease's mtime every [`REFRESH`] while it is still ours.
+fn heartbeat(path: &Path, token: &str, stop: &AtomicBool) {
+    let tick = Duration::from_millis(100);
+    let mut since = Duration::ZERO;
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(tick);
+        since += tick;
+        if since < REFRESH {
+            continue;
+        }
+        since = Duration::ZERO;
+        if !fs::read_to_string(path).is_ok_and(|c| c == token) {
+            // Taken over (we were thought gone: a pause longer than the stale time). The
+            // work goes on; its result is the same bytes the new holder will publish.
+            eprintln!(
+                "warning: lease {} was taken over by another process; this one goes on without it",
+                path.display()
+            );
+            return;
+        }
+        if let Ok(f) = fs::File::options().write(true).open(path) {
+            let _ = f.set_modified(SystemTime::now());
         }
     }
 }
@@ -141,7 +346,7 @@ impl Drop for Lease {
         if let Some(h) = self.heartbeat.take() {
             let _ = h.join();
         }
-        // Remove only our own lease: after a takeover the file may be someone else's.
+        // Remove only our own lease: after a takeover the file is someone else's.
         if fs::read_to_string(&self.path).is_ok_and(|t| t == self.token) {
             let _ = fs::remove_file(&self.path);
         }

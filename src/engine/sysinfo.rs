@@ -12,6 +12,18 @@ pub fn host() -> String {
     String::from_utf8_lossy(&buf[..end]).into_owned()
 }
 
+/// What makes a process id meaningful: this boot of this kernel and this PID namespace
+/// ("<boot id>/pid:[<inode>]"; empty where /proc does not tell). Two processes whose
+/// machine ids agree can ask each other's pids; on a shared store, others cannot.
+pub fn machine_id() -> String {
+    let boot = std::fs::read_to_string("/proc/sys/kernel/random/boot_id").unwrap_or_default();
+    let ns = std::fs::read_link("/proc/self/ns/pid").unwrap_or_default();
+    if boot.trim().is_empty() || ns.as_os_str().is_empty() {
+        return String::new();
+    }
+    format!("{}/{}", boot.trim(), ns.display())
+}
+
 /// Whether a process with this id runs on this host.
 pub fn process_alive(pid: u32) -> bool {
     // 0 and ids beyond pid_t would make kill() address a process group or every process.
@@ -79,14 +91,16 @@ extern "C" fn on_signal(_: libc::c_int) {
     }
 }
 
-/// A flag set by SIGINT or SIGTERM (Slurm's warning before a kill): long work checks it,
-/// saves a checkpoint and stops. A second signal exits at once.
+/// A flag set by SIGINT, SIGTERM or SIGUSR1 (the warning Slurm sends before a time limit
+/// when asked with --signal): long work checks it, saves a checkpoint and stops. A second
+/// signal exits at once.
 pub fn stop_on_signals() -> &'static std::sync::atomic::AtomicBool {
     let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
     // SAFETY: the handler only touches an atomic and calls _exit.
     unsafe {
         libc::signal(libc::SIGINT, handler);
         libc::signal(libc::SIGTERM, handler);
+        libc::signal(libc::SIGUSR1, handler);
     }
     &STOP
 }

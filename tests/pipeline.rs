@@ -31,13 +31,8 @@ fn graph(text: &str) -> Graph {
 fn run_in(text: &str, dir: &Path, threads: usize) -> Summary {
     let g = graph(text);
     let store = Store::open(dir).unwrap();
-    let opts = Options {
-        jobs: 2,
-        threads: Some(threads),
-        checkpoint_every: Duration::ZERO,
-        retry_failed: false,
-        bars: false,
-    };
+    let mut opts = Options::new(2, Some(threads));
+    opts.checkpoint_every = Duration::ZERO;
     let stop = AtomicBool::new(false);
     runner::run(&g.stages, &store, &opts, &stop).unwrap()
 }

@@ -9,6 +9,7 @@ mod run;
 mod show;
 mod simulate;
 mod status;
+mod worker;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
@@ -25,6 +26,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     Run(run::Args),
+    Worker(worker::Args),
     Plan(plan::Args),
     Status(status::Args),
     Show(show::Args),
@@ -95,7 +97,7 @@ impl Model {
 /// Runs the command line; returns the process exit code (2 for bad input).
 pub fn main() -> i32 {
     let cli = Cli::parse();
-    if !matches!(cli.command, Command::Run(_)) {
+    if !matches!(cli.command, Command::Run(_) | Command::Worker(_)) {
         // A listing piped into `head` ends quietly when the pipe closes, as cat does;
         // `run` instead drops its log lines and goes on (it must keep its work).
         // SAFETY: called before any thread starts; SIG_DFL is a valid disposition.
@@ -104,18 +106,19 @@ pub fn main() -> i32 {
         }
     }
     let result = match cli.command {
-        Command::Run(a) => run::run(a),
-        Command::Plan(a) => plan::run(a),
-        Command::Status(a) => status::run(a),
-        Command::Show(a) => show::run(a),
-        Command::Gc(a) => gc::run(a),
-        Command::Measure(a) => measure::run(a),
-        Command::Relax(a) => relax::run(a),
-        Command::Simulate(a) => simulate::run(a),
-        Command::Bench(a) => bench::run(a),
+        Command::Run(a) => run::run(a).map(|()| 0),
+        Command::Worker(a) => worker::run(a),
+        Command::Plan(a) => plan::run(a).map(|()| 0),
+        Command::Status(a) => status::run(a).map(|()| 0),
+        Command::Show(a) => show::run(a).map(|()| 0),
+        Command::Gc(a) => gc::run(a).map(|()| 0),
+        Command::Measure(a) => measure::run(a).map(|()| 0),
+        Command::Relax(a) => relax::run(a).map(|()| 0),
+        Command::Simulate(a) => simulate::run(a).map(|()| 0),
+        Command::Bench(a) => bench::run(a).map(|()| 0),
     };
     match result {
-        Ok(()) => 0,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
             e.exit_code()

@@ -2,8 +2,9 @@
 
 use super::StudyArgs;
 use crate::engine::runner::{self, Options, Summary};
-use crate::engine::sysinfo;
+use crate::engine::{Store, sysinfo};
 use crate::results;
+use crate::study::{Graph, Pipeline};
 use crate::{Error, Result, input_err};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -26,6 +27,13 @@ pub struct Args {
     /// Threads for the force computation (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    #[command(flatten)]
+    common: Common,
+}
+
+/// What `run` and `worker` share.
+#[derive(clap::Args, Debug)]
+pub struct Common {
     /// Directory under which the study's results go, in <DIR>/<study>/ (default: results),
     /// so studies sharing one directory keep their files apart.
     #[arg(long)]
@@ -40,12 +48,13 @@ pub struct Args {
 
 /// Prints a line to stdout; a closed stdout (`run ... | head`) drops it rather than
 /// panicking, so the run goes on and keeps its work.
-macro_rules! say {
+macro_rules! say_line {
     ($($arg:tt)*) => {{
         use std::io::Write;
         let _ = writeln!(std::io::stdout(), $($arg)*);
     }};
 }
+pub(super) use say_line as say;
 
 /// The most stages, or threads, per core that a run accepts.
 const MAX_PER_CORE: usize = 64;
@@ -56,18 +65,56 @@ const MAX_CHECKPOINT_SECONDS: f64 = 3.2e7;
 pub fn run(args: Args) -> Result<()> {
     let started = Instant::now();
     let (pipeline, graph, store) = args.study.open()?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let opts = options(&args.common, args.jobs.unwrap_or(cores), args.threads)?;
+    let stop = sysinfo::stop_on_signals();
+    say!(
+        "study {}: {} stages, store {}",
+        pipeline.study.0,
+        graph.stages.len(),
+        store.root().display()
+    );
+    let summary = runner::run(&graph.stages, &store, &opts, stop)?;
+    let missing = write_results(&args.common, &pipeline, &graph, &store)?;
+    report(&summary, started.elapsed().as_secs_f64());
+    if missing > 0 {
+        say!("{missing} branches are incomplete and left out of the results");
+    }
+    if summary.failed.is_empty() && missing > 0 {
+        // Every stage ran, yet some are not in the store: removed meanwhile (a gc).
+        return Err(Error::Corrupt(format!(
+            "{missing} branches are incomplete although no stage failed: their stages left the store during the run (a gc?); run again to compute them"
+        )));
+    }
+    failures(&summary, &args.study)
+}
+
+/// The error for stages that failed, if any did.
+pub(super) fn failures(summary: &Summary, study: &StudyArgs) -> Result<()> {
+    if summary.failed.is_empty() {
+        return Ok(());
+    }
+    Err(Error::Unstable(format!(
+        "{} stages failed ({} skipped below them); `jampipe plan {}` lists them, and --retry-failed runs them again",
+        summary.failed.len(),
+        summary.blocked,
+        study.pipeline.display()
+    )))
+}
+
+/// Checks the values that say how to run and makes the runner's options.
+pub(super) fn options(common: &Common, jobs: usize, threads: Option<usize>) -> Result<Options> {
     // Up to a year: beyond that a Duration would overflow, and no checkpoint is needed.
-    if !(0.0..=MAX_CHECKPOINT_SECONDS).contains(&args.checkpoint_seconds) {
+    if !(0.0..=MAX_CHECKPOINT_SECONDS).contains(&common.checkpoint_seconds) {
         return Err(input_err!(
             "--checkpoint-seconds {}: must lie in [0, {MAX_CHECKPOINT_SECONDS:e}]",
-            args.checkpoint_seconds
+            common.checkpoint_seconds
         ));
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let jobs = args.jobs.unwrap_or(cores);
     // More stages or threads than a few per core only cost memory and switching.
     let most = MAX_PER_CORE * cores;
-    for (flag, value) in [("--jobs", Some(jobs)), ("--threads", args.threads)] {
+    for (flag, value) in [("--jobs", Some(jobs)), ("--threads", threads)] {
         match value {
             Some(0) => return Err(input_err!("{flag} 0: use at least 1")),
             Some(v) if v > most => {
@@ -78,51 +125,28 @@ pub fn run(args: Args) -> Result<()> {
             _ => {}
         }
     }
-    let stop = sysinfo::stop_on_signals();
-    let opts = Options {
-        jobs,
-        threads: args.threads,
-        checkpoint_every: Duration::from_secs_f64(args.checkpoint_seconds),
-        retry_failed: args.retry_failed,
-        bars: std::io::stdout().is_terminal(),
-    };
-    say!(
-        "study {}: {} stages, store {}",
-        pipeline.study.0,
-        graph.stages.len(),
-        store.root().display()
-    );
-    let summary = runner::run(&graph.stages, &store, &opts, stop)?;
-    let dir = args
-        .results
-        .unwrap_or_else(|| PathBuf::from("results"))
-        .join(&pipeline.study.0);
-    let (files, missing) = results::write(&graph, &store, &dir)?;
-    report(&summary, started.elapsed().as_secs_f64());
-    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
-    say!("results: {}", names.join(", "));
-    if missing > 0 {
-        say!("{missing} branches are incomplete and left out of the results");
-    }
-    if summary.failed.is_empty() && missing > 0 {
-        // Every stage ran, yet some are not in the store: removed meanwhile (a gc).
-        return Err(Error::Corrupt(format!(
-            "{missing} branches are incomplete although no stage failed: their stages left the store during the run (a gc?); run again to compute them"
-        )));
-    }
-    if summary.failed.is_empty() {
-        Ok(())
-    } else {
-        Err(Error::Unstable(format!(
-            "{} stages failed ({} skipped below them); `jampipe plan {}` lists them, and --retry-failed runs them again",
-            summary.failed.len(),
-            summary.blocked,
-            args.study.pipeline.display()
-        )))
-    }
+    let mut opts = Options::new(jobs, threads);
+    opts.checkpoint_every = Duration::from_secs_f64(common.checkpoint_seconds);
+    opts.retry_failed = common.retry_failed;
+    opts.bars = std::io::stdout().is_terminal();
+    Ok(opts)
 }
 
-fn report(s: &Summary, wall: f64) {
+/// Writes results/<study>/ from the store and says which files; returns the number of
+/// branches left out because they are incomplete.
+pub(super) fn write_results(common: &Common, pipeline: &Pipeline, graph: &Graph, store: &Store) -> Result<usize> {
+    let dir = common
+        .results
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("results"))
+        .join(&pipeline.study.0);
+    let (files, missing) = results::write(graph, store, &dir)?;
+    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    say!("results: {}", names.join(", "));
+    Ok(missing)
+}
+
+pub(super) fn report(s: &Summary, wall: f64) {
     let work: u64 = s.ran.iter().map(|(_, _, w)| w).sum();
     say!(
         "ran {} stages ({work:.3e} particle-steps), reused {}, finished by other runs {}, failed {}, skipped {}; wall time {wall:.1} s",

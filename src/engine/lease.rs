@@ -56,7 +56,8 @@ pub struct Holder {
 }
 
 impl Holder {
-    fn me() -> Holder {
+    /// This process, now.
+    pub fn me() -> Holder {
         static COUNT: AtomicU64 = AtomicU64::new(0);
         let env = |name: &str| std::env::var(name).ok().filter(|v| !v.is_empty());
         let slurm_array = match (env("SLURM_ARRAY_JOB_ID"), env("SLURM_ARRAY_TASK_ID")) {

@@ -34,6 +34,26 @@ pub struct Options {
     pub retry_failed: bool,
     /// Progress bars (a terminal) instead of log lines.
     pub bars: bool,
+    /// Give up after this long with nothing to compute here (only stages that other
+    /// processes hold, or their descendants, left): a worker that would only wait.
+    pub idle_exit: Option<Duration>,
+    /// How soon a stage another process holds is looked at again.
+    pub held_retry: Duration,
+}
+
+impl Options {
+    /// Options for a plain run: `jobs` stages at once on `threads` threads.
+    pub fn new(jobs: usize, threads: Option<usize>) -> Options {
+        Options {
+            jobs,
+            threads,
+            checkpoint_every: Duration::from_secs(300),
+            retry_failed: false,
+            bars: false,
+            idle_exit: None,
+            held_retry: Duration::from_millis(500),
+        }
+    }
 }
 
 /// What a run did.
@@ -49,6 +69,10 @@ pub struct Summary {
     pub failed: Vec<(String, String)>,
     /// Stages not run because a stage before them failed.
     pub blocked: usize,
+    /// Stages neither stored nor failed when the run ended (held by others at an idle exit).
+    pub left: usize,
+    /// The run ended because it had nothing to compute for [`Options::idle_exit`].
+    pub idle: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -71,6 +95,10 @@ struct Sched<'t, T> {
     summary: Summary,
     /// Set by a fatal error (interrupt, store failure): workers stop picking stages.
     fatal: Option<Error>,
+    /// When this process last finished computing a stage (or started).
+    last_busy: Instant,
+    idle_exit: Option<Duration>,
+    held_retry: Duration,
 }
 
 enum Pick {
@@ -80,7 +108,7 @@ enum Pick {
 }
 
 impl<'t, T: Task> Sched<'t, T> {
-    fn new(tasks: &'t [T]) -> Sched<'t, T> {
+    fn new(tasks: &'t [T], opts: &Options) -> Sched<'t, T> {
         let index: HashMap<Key, usize> = tasks.iter().enumerate().map(|(i, t)| (t.key(), i)).collect();
         let parents = tasks
             .iter()
@@ -99,6 +127,9 @@ impl<'t, T: Task> Sched<'t, T> {
             retry_at: vec![Instant::now(); tasks.len()],
             summary: Summary::default(),
             fatal: None,
+            last_busy: Instant::now(),
+            idle_exit: opts.idle_exit,
+            held_retry: opts.held_retry,
         }
     }
 
@@ -123,7 +154,18 @@ impl<'t, T: Task> Sched<'t, T> {
                 return Pick::Run(i);
             }
         }
-        if waiting { Pick::Wait } else { Pick::Finished }
+        if !waiting {
+            return Pick::Finished;
+        }
+        // Nothing ready, nothing computing here, for long enough: stop waiting for others.
+        if let Some(limit) = self.idle_exit
+            && self.running() == 0
+            && self.last_busy.elapsed() >= limit
+        {
+            self.summary.idle = true;
+            return Pick::Finished;
+        }
+        Pick::Wait
     }
 
     /// Marks every stage below a failed one as blocked.
@@ -178,6 +220,7 @@ impl<'t, T: Task> Sched<'t, T> {
         let task = &self.tasks[i];
         match outcome {
             Outcome::Ran(particle_steps) => {
+                self.last_busy = Instant::now();
                 self.status[i] = Status::Done;
                 self.summary
                     .ran
@@ -189,7 +232,7 @@ impl<'t, T: Task> Sched<'t, T> {
             }
             Outcome::Held => {
                 self.status[i] = Status::Pending;
-                self.retry_at[i] = Instant::now() + Duration::from_millis(500);
+                self.retry_at[i] = Instant::now() + self.held_retry;
             }
             Outcome::ParentLost(p) => {
                 // The parent's object was corrupt and removed: compute it again first.
@@ -197,6 +240,7 @@ impl<'t, T: Task> Sched<'t, T> {
                 self.status[i] = Status::Pending;
             }
             Outcome::Failed(why) => {
+                self.last_busy = Instant::now();
                 bars.log(&format!("failed {} [{}]: {why}", task.label(), task.key().short()));
                 self.status[i] = Status::Failed;
                 self.summary.failed.push((task.label().to_string(), why));
@@ -217,7 +261,7 @@ impl<'t, T: Task> Sched<'t, T> {
 /// (e.g. an unstable time step) do not stop the run: they are recorded in the store and
 /// the summary, and the stages below them are skipped.
 pub fn run<T: Task>(tasks: &[T], store: &Store, opts: &Options, stop: &AtomicBool) -> Result<Summary> {
-    let mut sched = Sched::new(tasks);
+    let mut sched = Sched::new(tasks, opts);
     sched.survey(store, opts.retry_failed);
     let shared = (Mutex::new(sched), Condvar::new());
     let bars = Bars::new(opts.bars);
@@ -241,7 +285,12 @@ pub fn run<T: Task>(tasks: &[T], store: &Store, opts: &Options, stop: &AtomicBoo
             scope.spawn(|| worker(&run, &shared, &pool));
         }
     });
-    let sched = shared.0.into_inner().expect("no worker panicked");
+    let mut sched = shared.0.into_inner().expect("no worker panicked");
+    sched.summary.left = sched
+        .status
+        .iter()
+        .filter(|s| matches!(s, Status::Pending | Status::Running))
+        .count();
     match sched.fatal {
         Some(e) => Err(e),
         None => Ok(sched.summary),
@@ -333,6 +382,12 @@ fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: impl Fn() -> u
     if store.has(&key) {
         return Outcome::DoneElsewhere;
     }
+    // ... or failed at it: the same inputs fail the same way.
+    if let Some(why) = store.failure(&key)
+        && !opts.retry_failed
+    {
+        return Outcome::Failed(why);
+    }
     let parents = match load_parents(parents, store) {
         Ok(p) => p,
         Err(at) => return Outcome::ParentLost(at),
@@ -355,7 +410,17 @@ fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: impl Fn() -> u
     let cpu = cpu.leave(slot);
     let output = match result {
         Ok(out) => out,
-        Err(e @ (Error::Interrupted(_) | Error::Io { .. } | Error::Corrupt(_))) => {
+        Err(e @ Error::Interrupted(_)) => {
+            drop(_lease);
+            let saved = store.checkpoint_progress(&key).unwrap_or(0);
+            bar.finish(&format!(
+                "stopped {} [{}]: checkpoint at step {saved}, lease released",
+                task.label(),
+                key.short()
+            ));
+            return Outcome::Fatal(e);
+        }
+        Err(e @ (Error::Io { .. } | Error::Corrupt(_))) => {
             bar.finish(&format!("stopped {}: {e}", task.label()));
             return Outcome::Fatal(e);
         }

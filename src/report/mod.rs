@@ -61,9 +61,14 @@ pub fn text(s: &str) -> String {
     }
 }
 
-/// Writes a file through a temporary name beside it and a rename.
+/// Writes a file through a temporary name beside it and a rename. The name carries pid
+/// and host (`<stem>.tmp-<pid>@<host>`): workers of several hosts may write one results
+/// folder on a shared filesystem at once, with the same pids.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
+    // The kernel's host name, as gethostname gives it (report sits below the engine).
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_else(|_| "unknown".into());
+    let host = host.trim().replace(['/', '@'], "_");
+    let tmp = path.with_extension(format!("tmp-{}@{host}", std::process::id()));
     std::fs::write(&tmp, bytes).map_err(io_err(&tmp))?;
     std::fs::rename(&tmp, path).map_err(io_err(path))
 }

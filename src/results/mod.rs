@@ -95,14 +95,21 @@ fn analysed_points<'g>(graph: &'g Graph, store: &Store) -> Result<(Vec<PointResu
     Ok((points, missing))
 }
 
-/// Removes the `<file>.tmp-<pid>` files that a writer killed mid-write left in `dir`
-/// (those of a live process of this host are its writes in progress).
+/// Removes the `<file>.tmp-<pid>@<host>` files that a writer of this host killed mid-write
+/// left in `dir` (those of a live process are its writes in progress; another host's are
+/// left alone, as its pids cannot be asked from here).
 fn remove_dead_temporaries(dir: &Path) {
     let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let here = crate::engine::sysinfo::host().replace(['/', '@'], "_");
     for e in entries.filter_map(|e| e.ok()) {
         let name = e.file_name().to_string_lossy().into_owned();
-        let pid = name.rsplit_once(".tmp-").and_then(|(_, pid)| pid.parse::<u32>().ok());
-        if pid.is_some_and(|pid| !crate::engine::sysinfo::process_alive(pid)) {
+        let Some((_, writer)) = name.rsplit_once(".tmp-") else {
+            continue;
+        };
+        // Without @<host> (before 0.1 of it): a write of this host.
+        let (pid, host) = writer.split_once('@').unwrap_or((writer, &here));
+        let pid = pid.parse::<u32>().ok();
+        if host == here && pid.is_some_and(|pid| !crate::engine::sysinfo::process_alive(pid)) {
             let _ = std::fs::remove_file(e.path());
         }
     }

@@ -8,6 +8,7 @@ mod relax;
 mod run;
 mod show;
 mod simulate;
+mod slurm;
 mod status;
 mod worker;
 
@@ -27,6 +28,7 @@ pub struct Cli {
 enum Command {
     Run(run::Args),
     Worker(worker::Args),
+    Slurm(slurm::Args),
     Plan(plan::Args),
     Status(status::Args),
     Show(show::Args),
@@ -108,6 +110,7 @@ pub fn main() -> i32 {
     let result = match cli.command {
         Command::Run(a) => run::run(a).map(|()| 0),
         Command::Worker(a) => worker::run(a),
+        Command::Slurm(a) => slurm::run(a).map(|()| 0),
         Command::Plan(a) => plan::run(a).map(|()| 0),
         Command::Status(a) => status::run(a).map(|()| 0),
         Command::Show(a) => show::run(a).map(|()| 0),

@@ -1,12 +1,16 @@
-//! `jampipe status`: counts of a pipeline's stages by kind and status, and the store's size.
+//! `jampipe status`: counts of a pipeline's stages by kind and status, the stages being
+//! computed (by whom, how far, how recently heard from), and the store's size.
 
 use super::StudyArgs;
 use crate::Result;
-use crate::engine::StageStatus;
-use crate::study::Kind;
+use crate::engine::lease::{self, Found};
+use crate::engine::{StageStatus, Store, Task};
+use crate::study::{Graph, Kind, Stage};
 use std::collections::BTreeMap;
 
-/// Count a pipeline's stages by kind and status, and report the store's size on disk.
+/// Count a pipeline's stages by kind and status; list the stages being computed, with the
+/// host, pid and Slurm job of their holders, their progress (steps in the newest
+/// checkpoint) and the time since the holder's last heartbeat; report the store's size.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
@@ -35,12 +39,21 @@ pub fn run(args: Args) -> Result<()> {
             .expect("every status") += 1;
     }
     let bytes = store.total_bytes();
+    let leases = held(&graph, &store);
+    let stale = leases.iter().filter(|(_, f)| f.stale).count();
     if args.json {
         let stages: serde_json::Map<String, serde_json::Value> = counts
             .iter()
             .map(|(k, c)| (k.to_string(), serde_json::json!(c)))
             .collect();
-        let v = serde_json::json!({ "study": pipeline.study.0, "stages": stages, "store_bytes": bytes });
+        let running: Vec<serde_json::Value> = leases.iter().map(|(s, f)| lease_json(s, f, &store)).collect();
+        let v = serde_json::json!({
+            "study": pipeline.study.0,
+            "stages": stages,
+            "running": running,
+            "stale_leases": stale,
+            "store_bytes": bytes,
+        });
         println!("{}", serde_json::to_string_pretty(&v).expect("json"));
         return Ok(());
     }
@@ -55,6 +68,68 @@ pub fn run(args: Args) -> Result<()> {
             c["done"], c["partial"], c["pending"], c["failed"]
         );
     }
+    print_running(&leases, stale, &store);
     println!("store size: {:.1} MB ({bytes} bytes)", bytes as f64 / 1e6);
     Ok(())
+}
+
+/// The stages of the graph that have a lease, with it.
+fn held<'g>(graph: &'g Graph, store: &Store) -> Vec<(&'g Stage, Found)> {
+    graph
+        .stages
+        .iter()
+        .filter_map(|s| lease::find(store, &s.key).map(|f| (s, f)))
+        .collect()
+}
+
+/// Steps in the newest checkpoint and the steps planned (None: a stage that ends on a
+/// condition, a relaxation, has no fixed total).
+fn progress(stage: &Stage, store: &Store) -> (u64, Option<u64>) {
+    let done = store.checkpoint_progress(&stage.key).unwrap_or(0);
+    let (planned, fixed) = stage.planned_steps();
+    (done, fixed.then_some(planned))
+}
+
+fn lease_json(stage: &Stage, found: &Found, store: &Store) -> serde_json::Value {
+    let (done, planned) = progress(stage, store);
+    let h = found.holder.clone().unwrap_or_default();
+    serde_json::json!({
+        "key": stage.key.hex(),
+        "label": stage.label,
+        "host": h.host,
+        "pid": h.pid,
+        "slurm_job": h.slurm_job,
+        "slurm_array_task": h.slurm_array,
+        "since": h.since,
+        "checkpoint_steps": done,
+        "planned_steps": planned,
+        "seconds_since_heartbeat": found.since_heartbeat.as_secs_f64(),
+        "stale": found.stale,
+    })
+}
+
+fn print_running(leases: &[(&Stage, Found)], stale: usize, store: &Store) {
+    if leases.is_empty() {
+        println!("running: none");
+        return;
+    }
+    println!("running: {} stages ({stale} stale leases, taken over by the next worker)", leases.len());
+    for (stage, found) in leases {
+        let (done, planned) = progress(stage, store);
+        let steps = match planned {
+            Some(p) if p > 0 => format!("{done}/{p} steps ({:.0}%)", 100.0 * done as f64 / p as f64),
+            _ => format!("{done} steps"),
+        };
+        let who = found
+            .holder
+            .as_ref()
+            .map_or_else(|| "unreadable lease".to_string(), |h| h.describe());
+        let mark = if found.stale { ", STALE" } else { "" };
+        println!(
+            "  {} [{}] {who}: checkpoint at {steps}, heartbeat {:.0} s ago{mark}",
+            stage.label,
+            stage.key.short(),
+            found.since_heartbeat.as_secs_f64()
+        );
+    }
 }

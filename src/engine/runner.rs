@@ -412,9 +412,12 @@ fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: impl Fn() -> u
         Ok(out) => out,
         Err(e @ Error::Interrupted(_)) => {
             drop(_lease);
-            let saved = store.checkpoint_progress(&key).unwrap_or(0);
+            let kept = match store.checkpoint_progress(&key) {
+                Some(steps) => format!("checkpoint at step {steps}"),
+                None => "no step done, nothing to keep".into(),
+            };
             bar.finish(&format!(
-                "stopped {} [{}]: checkpoint at step {saved}, lease released",
+                "stopped {} [{}]: {kept}, lease released",
                 task.label(),
                 key.short()
             ));

@@ -1,0 +1,327 @@
+//! `jampipe slurm`: an sbatch script for a job array of workers on one shared store,
+//! written under the store for the user to read, edit and resubmit, and submitted.
+
+use crate::study::{Graph, Pipeline};
+use crate::{Error, Result, input_err};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Submit a study to Slurm as a job array of `jampipe worker`s sharing one store.
+///
+/// The script (under <store>/slurm/, named by study and date) asks for USR1 before the
+/// time limit: each worker then checkpoints, releases its lease and exits 143, and the
+/// task requeues itself to go on. Submitting the same script again resumes the study.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The pipeline file (YAML), e.g. pipelines/fss.yaml.
+    pipeline: PathBuf,
+    /// The store, as an absolute path on a filesystem every node sees (NFS, Lustre, GPFS).
+    #[arg(long, env = "JAMPIPE_STORE")]
+    store: Option<PathBuf>,
+    /// Workers: tasks of the job array.
+    #[arg(long)]
+    workers: u64,
+    /// Time limit of each task, as Slurm writes it (HH:MM:SS, D-HH:MM:SS, MM).
+    #[arg(long)]
+    time: Option<String>,
+    /// Cores per worker; each worker runs its stages on that many threads.
+    #[arg(long, default_value_t = 1)]
+    cpus_per_task: u32,
+    #[arg(long)]
+    partition: Option<String>,
+    #[arg(long)]
+    account: Option<String>,
+    /// Memory per task, as Slurm writes it (e.g. 4G).
+    #[arg(long)]
+    mem: Option<String>,
+    /// A further #SBATCH line, e.g. --sbatch "--qos=long" (repeatable).
+    #[arg(long = "sbatch")]
+    extra: Vec<String>,
+    /// Print the script and submit nothing.
+    #[arg(long)]
+    dry_run: bool,
+    /// Directory under which the results go, in <DIR>/<study>/ (default: ./results).
+    #[arg(long)]
+    results: Option<PathBuf>,
+    /// Seconds before the time limit at which Slurm warns the workers (USR1): enough to
+    /// finish a segment and write a checkpoint.
+    #[arg(long, default_value_t = 300)]
+    signal_seconds: u64,
+    /// Seconds with nothing to compute after which a worker ends (passed to the worker).
+    #[arg(long, default_value_t = 300)]
+    idle_exit: u64,
+    /// Wall-clock seconds between a worker's checkpoints: what a killed worker loses.
+    #[arg(long, default_value_t = 300)]
+    checkpoint_seconds: u64,
+}
+
+/// The most tasks an array may have here (Slurm's own MaxArraySize is often 1001).
+const MAX_WORKERS: u64 = 1_000_000;
+
+pub fn run(args: Args) -> Result<()> {
+    let plan = Plan::check(&args)?;
+    let script = plan.script(&args);
+    if args.dry_run {
+        print!("{script}");
+        return Ok(());
+    }
+    let sbatch = on_path("sbatch").ok_or_else(|| {
+        input_err!("sbatch not found on PATH: run this where Slurm's commands are (a login node), or see the script with --dry-run")
+    })?;
+    let path = plan.write(&script)?;
+    let out = Command::new(&sbatch)
+        .arg(&path)
+        .output()
+        .map_err(|e| input_err!("cannot run {}: {e}", sbatch.display()))?;
+    let said = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    if !out.status.success() {
+        let why = String::from_utf8_lossy(&out.stderr);
+        let line = why.lines().find(|l| !l.trim().is_empty()).unwrap_or("no message");
+        return Err(input_err!(
+            "sbatch refused the job ({}): {line}; the script is {}",
+            out.status,
+            path.display()
+        ));
+    }
+    println!("{said}");
+    let job = said.rsplit(' ').next().unwrap_or("JOB");
+    println!("script: {} (submit it again with: sbatch {})", path.display(), path.display());
+    println!("follow: squeue -j {job}   |   jampipe status {} --store {}", plan.pipeline.display(), plan.store.display());
+    println!("logs:   {}/{job}_<task>.out", plan.logs.display());
+    Ok(())
+}
+
+/// Checked inputs of a submission.
+struct Plan {
+    study: String,
+    stages: usize,
+    pipeline: PathBuf,
+    store: PathBuf,
+    results: PathBuf,
+    logs: PathBuf,
+    name: String,
+    jampipe: PathBuf,
+}
+
+impl Plan {
+    fn check(args: &Args) -> Result<Plan> {
+        if args.workers < 1 || args.workers > MAX_WORKERS {
+            return Err(input_err!("--workers {}: use 1 to {MAX_WORKERS}", args.workers));
+        }
+        if args.cpus_per_task < 1 {
+            return Err(input_err!("--cpus-per-task 0: use at least 1"));
+        }
+        let store = args.store.clone().ok_or_else(|| {
+            input_err!("give the store with --store /absolute/path (or JAMPIPE_STORE) on a filesystem every node sees")
+        })?;
+        if !store.is_absolute() {
+            return Err(input_err!(
+                "--store {}: give an absolute path; the jobs run elsewhere and must find the same store",
+                store.display()
+            ));
+        }
+        let parent = store.parent().unwrap_or(Path::new("/"));
+        if !store.is_dir() && !parent.is_dir() {
+            return Err(input_err!("--store {}: {} does not exist", store.display(), parent.display()));
+        }
+        check_time(args)?;
+        for line in args.extra.iter().chain(&args.partition).chain(&args.account).chain(&args.mem) {
+            if line.contains(['\n', '\r']) || line.trim().is_empty() {
+                return Err(input_err!("{line:?}: an #SBATCH option must be one non-empty line"));
+            }
+        }
+        let pipeline = absolute(&args.pipeline)?;
+        let spec = Pipeline::read(&pipeline)?;
+        let stages = Graph::expand(&spec).stages.len();
+        let study = spec.study.0.clone();
+        let results = absolute(args.results.as_deref().unwrap_or(Path::new("results")))?;
+        let name = format!("{study}-{}", stamp(&crate::engine::sysinfo::now_rfc3339()));
+        let logs = store.join("slurm").join(&name);
+        for p in [&store, &logs, &results] {
+            if p.to_string_lossy().contains(|c: char| c.is_whitespace() || c == '\'' || c == '"') {
+                return Err(input_err!("{}: #SBATCH lines cannot hold paths with spaces or quotes", p.display()));
+            }
+        }
+        let jampipe = std::env::current_exe().map_err(|e| Error::Input(format!("cannot find this program: {e}")))?;
+        Ok(Plan {
+            study,
+            stages,
+            pipeline,
+            store,
+            results,
+            logs,
+            name,
+            jampipe,
+        })
+    }
+
+    /// Writes the script under <store>/slurm/ and creates its log folder.
+    fn write(&self, script: &str) -> Result<PathBuf> {
+        crate::engine::Store::open(&self.store)?;
+        std::fs::create_dir_all(&self.logs).map_err(crate::error::io_err(&self.logs))?;
+        let path = self.store.join("slurm").join(format!("{}.sbatch", self.name));
+        std::fs::write(&path, script).map_err(crate::error::io_err(&path))?;
+        Ok(path)
+    }
+
+    fn script(&self, args: &Args) -> String {
+        let mut s = String::new();
+        let mut line = |l: &str| {
+            s.push_str(l);
+            s.push('\n');
+        };
+        line("#!/bin/bash");
+        line(&format!(
+            "# {} jampipe workers for study {} ({} stages), sharing the store {}.",
+            args.workers,
+            self.study,
+            self.stages,
+            self.store.display()
+        ));
+        line("# Written by `jampipe slurm`. Submitting it again resumes the study from what is stored.");
+        line(&format!("#SBATCH --job-name=jampipe-{}", self.study));
+        line(&format!("#SBATCH --array=1-{}", args.workers));
+        line(&format!("#SBATCH --cpus-per-task={}", args.cpus_per_task));
+        if let Some(t) = &args.time {
+            line(&format!("#SBATCH --time={t}"));
+        }
+        for (flag, value) in [("partition", &args.partition), ("account", &args.account), ("mem", &args.mem)] {
+            if let Some(v) = value {
+                line(&format!("#SBATCH --{flag}={v}"));
+            }
+        }
+        line(&format!("#SBATCH --signal=B:USR1@{}", args.signal_seconds));
+        line("#SBATCH --requeue");
+        line("#SBATCH --open-mode=append");
+        line(&format!("#SBATCH --output={}/%A_%a.out", self.logs.display()));
+        for extra in &args.extra {
+            line(&format!("#SBATCH {extra}"));
+        }
+        line("");
+        line(&format!("jampipe={}", quote(&self.jampipe)));
+        line(&format!(
+            "\"$jampipe\" worker {} --store {} --results {} --idle-exit {} --checkpoint-seconds {} &",
+            quote(&self.pipeline),
+            quote(&self.store),
+            quote(&self.results),
+            args.idle_exit,
+            args.checkpoint_seconds
+        ));
+        s.push_str(SIGNALS_AND_EXIT);
+        s
+    }
+}
+
+/// The script's end: signals passed on to the worker, its exit code read and explained.
+const SIGNALS_AND_EXIT: &str = r#"worker=$!
+
+# Slurm sends USR1 to this script alone (B:) before the time limit: pass it on; the worker
+# checkpoints, releases its lease and exits 143, and this task is requeued to go on.
+# TERM (scancel, preemption, the time limit itself) reaches every process of the job, the
+# worker too, which checkpoints and exits 143 without a requeue: this script only waits
+# (a second TERM would make the worker quit at once, without its checkpoint).
+requeue=no
+trap 'requeue=yes; kill -USR1 "$worker" 2>/dev/null' USR1
+trap 'echo "jampipe: TERM received; the worker writes its checkpoint"' TERM
+
+# A trapped signal ends `wait` early: wait until the worker is gone, then take its status.
+code=
+while kill -0 "$worker" 2>/dev/null; do wait "$worker"; code=$?; done
+wait "$worker"; status=$?; [ "$status" -ne 127 ] && code=$status
+
+case "$code" in
+    0) echo "jampipe: study complete, results written" ;;
+    3) echo "jampipe: nothing left for this worker to compute (idle exit)"; code=0 ;;
+    143) echo "jampipe: stopped by a signal after a checkpoint"
+         if [ "$requeue" = yes ]; then scontrol requeue "$SLURM_JOB_ID"; fi ;;
+    *) echo "jampipe: the worker failed with exit code $code" ;;
+esac
+exit "$code"
+"#;
+
+/// Checks --time and that the warning signal comes well inside it.
+fn check_time(args: &Args) -> Result<()> {
+    if args.signal_seconds < 10 || args.signal_seconds > 65535 {
+        return Err(input_err!("--signal-seconds {}: use 10 to 65535 (Slurm's range)", args.signal_seconds));
+    }
+    let Some(t) = &args.time else { return Ok(()) };
+    let seconds = slurm_seconds(t)
+        .ok_or_else(|| input_err!("--time {t:?}: write it as Slurm does, e.g. 12:00:00 or 2-00:00:00"))?;
+    if 2 * args.signal_seconds > seconds {
+        return Err(input_err!(
+            "--time {t} leaves no work time before the warning --signal-seconds {} (use at least twice that)",
+            args.signal_seconds
+        ));
+    }
+    Ok(())
+}
+
+/// Seconds of a Slurm time limit: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS.
+fn slurm_seconds(t: &str) -> Option<u64> {
+    let num = |s: &str| -> Option<u64> {
+        (!s.is_empty() && s.len() <= 6 && s.bytes().all(|b| b.is_ascii_digit())).then(|| s.parse().ok())?
+    };
+    let (days, rest) = match t.split_once('-') {
+        Some((d, rest)) => (num(d)?, Some(rest)),
+        None => (0, None),
+    };
+    let parts: Vec<u64> = rest.unwrap_or(t).split(':').map(num).collect::<Option<_>>()?;
+    let hms = match (rest.is_some(), parts.as_slice()) {
+        (false, [m]) => m * 60,
+        (false, [m, s]) => m * 60 + s,
+        (_, [h, m, s]) => h * 3600 + m * 60 + s,
+        (true, [h]) => h * 3600,
+        (true, [h, m]) => h * 3600 + m * 60,
+        _ => return None,
+    };
+    Some(days * 86_400 + hms)
+}
+
+/// "2026-12-15T15:40:00Z" as "20261215-154000".
+fn stamp(rfc3339: &str) -> String {
+    let digits: String = rfc3339.chars().filter(|c| c.is_ascii_digit() || *c == 'T').collect();
+    digits.replace('T', "-")
+}
+
+/// A path for bash, in single quotes.
+fn quote(p: &Path) -> String {
+    format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
+}
+
+fn absolute(p: &Path) -> Result<PathBuf> {
+    if p.is_absolute() {
+        return Ok(p.to_owned());
+    }
+    let here = std::env::current_dir().map_err(|e| input_err!("cannot tell the current directory: {e}"))?;
+    Ok(here.join(p))
+}
+
+/// The program `name` on PATH, if there is one.
+fn on_path(name: &str) -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path).map(|d| d.join(name)).find(|p| p.is_file())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slurm_time_limits() {
+        assert_eq!(slurm_seconds("30"), Some(1800));
+        assert_eq!(slurm_seconds("30:15"), Some(1815));
+        assert_eq!(slurm_seconds("12:00:00"), Some(43_200));
+        assert_eq!(slurm_seconds("2-00:00:00"), Some(172_800));
+        assert_eq!(slurm_seconds("1-12"), Some(129_600));
+        assert_eq!(slurm_seconds("1-00:30"), Some(88_200));
+        for bad in ["", "1:2:3:4", "ab", "-5", "1-", "12::00", "1e9"] {
+            assert_eq!(slurm_seconds(bad), None, "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn stamps_and_quotes() {
+        assert_eq!(stamp("2026-12-15T15:40:09Z"), "20261215-154009");
+        assert_eq!(quote(Path::new("/a/it's")), r"'/a/it'\''s'");
+    }
+}

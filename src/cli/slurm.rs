@@ -85,8 +85,16 @@ pub fn run(args: Args) -> Result<()> {
     }
     println!("{said}");
     let job = said.rsplit(' ').next().unwrap_or("JOB");
-    println!("script: {} (submit it again with: sbatch {})", path.display(), path.display());
-    println!("follow: squeue -j {job}   |   jampipe status {} --store {}", plan.pipeline.display(), plan.store.display());
+    println!(
+        "script: {} (submit it again with: sbatch {})",
+        path.display(),
+        path.display()
+    );
+    println!(
+        "follow: squeue -j {job}   |   jampipe status {} --store {}",
+        plan.pipeline.display(),
+        plan.store.display()
+    );
     println!("logs:   {}/{job}_<task>.out", plan.logs.display());
     Ok(())
 }
@@ -122,10 +130,20 @@ impl Plan {
         }
         let parent = store.parent().unwrap_or(Path::new("/"));
         if !store.is_dir() && !parent.is_dir() {
-            return Err(input_err!("--store {}: {} does not exist", store.display(), parent.display()));
+            return Err(input_err!(
+                "--store {}: {} does not exist",
+                store.display(),
+                parent.display()
+            ));
         }
         check_time(args)?;
-        for line in args.extra.iter().chain(&args.partition).chain(&args.account).chain(&args.mem) {
+        for line in args
+            .extra
+            .iter()
+            .chain(&args.partition)
+            .chain(&args.account)
+            .chain(&args.mem)
+        {
             if line.contains(['\n', '\r']) || line.trim().is_empty() {
                 return Err(input_err!("{line:?}: an #SBATCH option must be one non-empty line"));
             }
@@ -138,8 +156,13 @@ impl Plan {
         let name = format!("{study}-{}", stamp(&crate::engine::sysinfo::now_rfc3339()));
         let logs = store.join("slurm").join(&name);
         for p in [&store, &logs, &results] {
-            if p.to_string_lossy().contains(|c: char| c.is_whitespace() || c == '\'' || c == '"') {
-                return Err(input_err!("{}: #SBATCH lines cannot hold paths with spaces or quotes", p.display()));
+            if p.to_string_lossy()
+                .contains(|c: char| c.is_whitespace() || c == '\'' || c == '"')
+            {
+                return Err(input_err!(
+                    "{}: #SBATCH lines cannot hold paths with spaces or quotes",
+                    p.display()
+                ));
             }
         }
         let jampipe = std::env::current_exe().map_err(|e| Error::Input(format!("cannot find this program: {e}")))?;
@@ -185,7 +208,11 @@ impl Plan {
         if let Some(t) = &args.time {
             line(&format!("#SBATCH --time={t}"));
         }
-        for (flag, value) in [("partition", &args.partition), ("account", &args.account), ("mem", &args.mem)] {
+        for (flag, value) in [
+            ("partition", &args.partition),
+            ("account", &args.account),
+            ("mem", &args.mem),
+        ] {
             if let Some(v) = value {
                 line(&format!("#SBATCH --{flag}={v}"));
             }
@@ -242,7 +269,10 @@ exit "$code"
 /// Checks --time and that the warning signal comes well inside it.
 fn check_time(args: &Args) -> Result<()> {
     if args.signal_seconds < 10 || args.signal_seconds > 65535 {
-        return Err(input_err!("--signal-seconds {}: use 10 to 65535 (Slurm's range)", args.signal_seconds));
+        return Err(input_err!(
+            "--signal-seconds {}: use 10 to 65535 (Slurm's range)",
+            args.signal_seconds
+        ));
     }
     let Some(t) = &args.time else { return Ok(()) };
     let seconds = slurm_seconds(t)

@@ -113,7 +113,10 @@ fn print_running(leases: &[(&Stage, Found)], stale: usize, store: &Store) {
         println!("running: none");
         return;
     }
-    println!("running: {} stages ({stale} stale leases, taken over by the next worker)", leases.len());
+    println!(
+        "running: {} stages ({stale} stale leases, taken over by the next worker)",
+        leases.len()
+    );
     for (stage, found) in leases {
         let (done, planned) = progress(stage, store);
         let steps = match planned {

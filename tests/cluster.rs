@@ -1,0 +1,368 @@
+//! Many workers on one store: plain processes, and a real one-node Slurm cluster (Debian's
+//! slurmctld/slurmd/munge, started by tests/slurm/cluster.sh) with a signalled worker, a
+//! killed worker and a resubmission. Both must give the digests of one plain `run`.
+//!
+//! The Slurm test skips, saying why, where no cluster can be started (a laptop without
+//! Slurm's packages); with JAMPIPE_REQUIRE_SLURM=1 (as `.ci/run` sets) it fails instead.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+const STUDY: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/slurm/study.yaml");
+const CLUSTER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/slurm/cluster.sh");
+
+fn jampipe() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_jampipe"))
+}
+
+fn text(out: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// A plain run of the test study into `store`, results under `results`.
+fn plain_run(store: &Path, results: &Path) {
+    let out = jampipe()
+        .args(["run", STUDY, "--jobs", "2", "--threads", "1", "--store"])
+        .arg(store)
+        .arg("--results")
+        .arg(results)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+}
+
+/// (key -> payload digest) of every object in a store, from the manifests.
+fn digests(store: &Path) -> BTreeMap<String, String> {
+    let mut all = BTreeMap::new();
+    for fan in std::fs::read_dir(store.join("objects")).unwrap() {
+        for obj in std::fs::read_dir(fan.unwrap().path()).unwrap() {
+            let m = std::fs::read_to_string(obj.unwrap().path().join("manifest.json")).unwrap();
+            let v: serde_json::Value = serde_json::from_str(&m).unwrap();
+            all.insert(v["key"].as_str().unwrap().into(), v["digest"].as_str().unwrap().into());
+        }
+    }
+    all
+}
+
+/// Every result file but those that record how long things took (timings, cost and the
+/// CPU-time figure), by path relative to `dir`.
+fn result_files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut files = BTreeMap::new();
+    let mut stack = vec![dir.to_owned()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            if name == "timings.csv" || name == "cost.csv" || name.starts_with("error_against_cpu_time") {
+                continue;
+            }
+            files.insert(p.strip_prefix(dir).unwrap().to_owned(), std::fs::read(&p).unwrap());
+        }
+    }
+    files
+}
+
+fn assert_same_study(plain: (&Path, &Path), other: (&Path, &Path)) {
+    let (a, b) = (digests(plain.0), digests(other.0));
+    assert_eq!(a.len(), 26, "the test study has 26 stages");
+    assert_eq!(a, b, "stage digests differ from the plain run");
+    let (ra, rb) = (
+        result_files(&plain.1.join("cluster-test")),
+        result_files(&other.1.join("cluster-test")),
+    );
+    assert!(ra.len() >= 10, "results: {:?}", ra.keys());
+    assert_eq!(ra.keys().collect::<Vec<_>>(), rb.keys().collect::<Vec<_>>());
+    for (path, bytes) in &ra {
+        assert!(rb[path] == *bytes, "{} differs from the plain run's", path.display());
+    }
+}
+
+/// The "done <label> [<key>]" lines of a worker's log: the stages it published.
+fn published(log: &str) -> Vec<String> {
+    log.lines()
+        .filter(|l| l.starts_with("done "))
+        .filter_map(|l| Some(l.split_once(" [")?.1.split_once(']')?.0.to_string()))
+        .collect()
+}
+
+#[test]
+fn four_workers_on_one_store_compute_each_stage_once_and_agree_with_a_plain_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let (store, results) = (dir.path().join("store"), dir.path().join("results"));
+    let workers: Vec<_> = (0..4)
+        .map(|_| {
+            jampipe()
+                .args(["worker", STUDY, "--threads", "1", "--idle-exit", "60", "--store"])
+                .arg(&store)
+                .arg("--results")
+                .arg(&results)
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    let logs: Vec<String> = workers
+        .into_iter()
+        .map(|w| {
+            let out = w.wait_with_output().unwrap();
+            assert_eq!(
+                out.status.code(),
+                Some(0),
+                "a worker did not end complete:\n{}",
+                text(&out)
+            );
+            text(&out)
+        })
+        .collect();
+    // Every stage published exactly once, over all workers; every worker computed some.
+    let mut seen = BTreeSet::new();
+    for (i, log) in logs.iter().enumerate() {
+        let mine = published(log);
+        assert!(
+            !mine.is_empty(),
+            "worker {i} computed nothing while 4 branches were ready:\n{log}"
+        );
+        for key in mine {
+            assert!(seen.insert(key.clone()), "stage {key} was computed twice");
+        }
+    }
+    assert_eq!(seen.len(), 26, "stages published");
+    let plain = tempfile::tempdir().unwrap();
+    let (pstore, presults) = (plain.path().join("store"), plain.path().join("results"));
+    plain_run(&pstore, &presults);
+    assert_same_study((&pstore, &presults), (&store, &results));
+}
+
+/// A one-node Slurm cluster in a temporary directory, stopped when dropped.
+struct Cluster {
+    dir: tempfile::TempDir,
+}
+
+impl Cluster {
+    fn start() -> Result<Cluster, String> {
+        for daemon in [
+            "/usr/sbin/slurmctld",
+            "/usr/sbin/slurmd",
+            "/usr/sbin/munged",
+            "/usr/bin/sbatch",
+        ] {
+            if !Path::new(daemon).exists() {
+                return Err(format!(
+                    "{daemon} is not installed (`tests/slurm/cluster.sh install` as root)"
+                ));
+            }
+        }
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 {
+            return Err("starting slurmd and munged needs root".into());
+        }
+        let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+        let out = Command::new(CLUSTER)
+            .arg("start")
+            .arg(dir.path())
+            .output()
+            .map_err(|e| e.to_string())?;
+        let cluster = Cluster { dir };
+        if !out.status.success() {
+            return Err(format!("the cluster did not start: {}", text(&out)));
+        }
+        Ok(cluster)
+    }
+
+    fn conf(&self) -> PathBuf {
+        self.dir.path().join("slurm.conf")
+    }
+
+    /// A Slurm command (sbatch, squeue, scancel...) talking to this cluster.
+    fn cmd(&self, program: &str) -> Command {
+        let mut c = Command::new(program);
+        c.env("SLURM_CONF", self.conf());
+        c
+    }
+}
+
+impl Drop for Cluster {
+    fn drop(&mut self) {
+        let _ = Command::new(CLUSTER).arg("stop").arg(self.dir.path()).status();
+    }
+}
+
+/// Waits until `ready` holds, or fails after `secs` seconds saying what was awaited.
+fn wait_for(what: &str, secs: u64, mut ready: impl FnMut() -> bool) {
+    let deadline = Instant::now() + Duration::from_secs(secs);
+    while !ready() {
+        assert!(Instant::now() < deadline, "gave up after {secs} s waiting for {what}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_default()
+}
+
+/// The pid in the newest "worker <host> pid <P> ..." line of a log.
+fn worker_pid(log: &str) -> Option<u32> {
+    let line = log.lines().rev().find(|l| l.starts_with("worker "))?;
+    line.split(" pid ").nth(1)?.split(' ').next()?.parse().ok()
+}
+
+/// The newest "stopped <label> [<key>]: checkpoint at step <S>" of a log: (key, S).
+fn stopped_at(log: &str) -> Option<(String, u64)> {
+    let line = log.lines().rev().find(|l| l.starts_with("stopped "))?;
+    let key = line.split_once(" [")?.1.split_once(']')?.0.to_string();
+    let steps = line
+        .split("checkpoint at step ")
+        .nth(1)?
+        .split(',')
+        .next()?
+        .parse()
+        .ok()?;
+    Some((key, steps))
+}
+
+/// The manifest of the stage whose key starts with `short`.
+fn manifest_of(store: &Path, short: &str) -> serde_json::Value {
+    let dir = store.join("objects").join(&short[..2]);
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.file_name().unwrap().to_string_lossy().starts_with(short) {
+            return serde_json::from_str(&read(&p.join("manifest.json"))).unwrap();
+        }
+    }
+    panic!("no object {short} in {}", dir.display());
+}
+
+#[test]
+fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
+    let cluster = match Cluster::start() {
+        Ok(c) => c,
+        Err(why) if std::env::var_os("JAMPIPE_REQUIRE_SLURM").is_none() => {
+            eprintln!("skipped: no Slurm cluster here: {why}");
+            return;
+        }
+        Err(why) => panic!("JAMPIPE_REQUIRE_SLURM is set but no Slurm cluster started: {why}"),
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (pstore, presults) = (dir.path().join("plain"), dir.path().join("plain-results"));
+    plain_run(&pstore, &presults);
+
+    let (store, results) = (dir.path().join("store"), dir.path().join("results"));
+    let out = jampipe()
+        .env("SLURM_CONF", cluster.conf())
+        .env("JAMPIPE_LEASE_STALE_SECONDS", "5")
+        .args(["slurm", STUDY, "--workers", "2", "--time", "00:30:00", "--store"])
+        .arg(&store)
+        .arg("--results")
+        .arg(&results)
+        .output()
+        .unwrap();
+    let said = text(&out);
+    assert!(out.status.success(), "{said}");
+    let job: String = said
+        .lines()
+        .find_map(|l| l.strip_prefix("Submitted batch job "))
+        .unwrap_or_else(|| panic!("no sbatch line in: {said}"))
+        .trim()
+        .into();
+    let script = said
+        .lines()
+        .find_map(|l| l.strip_prefix("script: "))
+        .and_then(|l| l.split(' ').next())
+        .map(PathBuf::from)
+        .unwrap();
+    let logs = script.with_extension("");
+    let log = |task: u32| logs.join(format!("{job}_{task}.out"));
+
+    // Task 1: the time-limit warning, mid-stage. A signal that lands before a stage's first
+    // segment ends leaves nothing to checkpoint; then the requeued task is warned again.
+    let mut stopped = None;
+    for attempt in 1..=3 {
+        wait_for("task 1 to work on a stage", 120, || {
+            let l = read(&log(1));
+            l.matches("worker ").count() == attempt && l.lines().last().is_some_and(|x| x.starts_with("start "))
+        });
+        std::thread::sleep(Duration::from_millis(700));
+        let pid = worker_pid(&read(&log(1))).unwrap();
+        let sent = cluster
+            .cmd("scancel")
+            .args(["--signal=USR1", "--batch", &format!("{job}_1")])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        wait_for("task 1's worker to stop", 60, || {
+            read(&log(1)).matches("jampipe: stopped by a signal").count() == attempt
+        });
+        let l = read(&log(1));
+        assert!(l.contains("exit 143"), "{l}");
+        // Its lease is released: no lease in the store names its pid.
+        for e in std::fs::read_dir(store.join("leases")).unwrap() {
+            let held = read(&e.unwrap().path());
+            assert!(
+                !held.contains(&format!("\"pid\":{pid},")),
+                "lease kept after exit: {held}"
+            );
+        }
+        if let Some((key, steps)) = stopped_at(&l).filter(|(_, s)| *s > 0) {
+            stopped = Some((key, steps));
+            break;
+        }
+    }
+    let (stopped_key, steps) = stopped.expect("a warning landed mid-stage with a checkpoint");
+
+    // Task 2: killed without warning, mid-stage.
+    wait_for("task 2 to work on a stage", 120, || {
+        read(&log(2)).lines().last().is_some_and(|x| x.starts_with("start "))
+    });
+    std::thread::sleep(Duration::from_millis(500));
+    let victim = worker_pid(&read(&log(2))).unwrap();
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &victim.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    wait_for("task 2's script to see the kill", 60, || {
+        read(&log(2)).contains("failed with exit code 137")
+    });
+
+    // Resubmit the same script, and wait for every task of both arrays to end.
+    let again = cluster.cmd("sbatch").arg(&script).output().unwrap();
+    assert!(again.status.success(), "{}", text(&again));
+    let second = String::from_utf8_lossy(&again.stdout)
+        .trim()
+        .rsplit(' ')
+        .next()
+        .unwrap()
+        .to_string();
+    wait_for("both arrays to finish", 300, || {
+        let q = cluster
+            .cmd("squeue")
+            .args(["-h", "-o", "%i", "-j", &format!("{job},{second}")])
+            .output()
+            .unwrap();
+        q.status.success() && String::from_utf8_lossy(&q.stdout).trim().is_empty()
+    });
+
+    // The warned stage went on from its checkpoint rather than from the start.
+    let m = manifest_of(&store, &stopped_key);
+    assert!(
+        m["resumed_particle_steps"].as_u64().unwrap() >= steps * 1024,
+        "stage {stopped_key} did not resume from its checkpoint at step {steps}: {m}"
+    );
+    assert_same_study((&pstore, &presults), (&store, &results));
+    eprintln!(
+        "slurm: job {job} task 1 warned mid-stage (checkpoint of {stopped_key} at step {steps}, resumed from it), task 2's worker (pid {victim}) killed, job {second} resubmitted; 26 digests and the result files equal to the plain run's"
+    );
+}

@@ -366,3 +366,236 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
         "slurm: job {job} task 1 warned mid-stage (checkpoint of {stopped_key} at step {steps}, resumed from it), task 2's worker (pid {victim}) killed, job {second} resubmitted; 26 digests and the result files equal to the plain run's"
     );
 }
+
+/// `jampipe slurm` with the given arguments and PATH.
+fn slurm_cmd(args: &[&str], path: &str) -> Output {
+    jampipe()
+        .env("PATH", path)
+        .env_remove("JAMPIPE_STORE")
+        .arg("slurm")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_dry_run_prints_a_requeueable_array_script_with_a_warning_signal() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("store");
+    let out = slurm_cmd(
+        &[
+            STUDY,
+            "--workers",
+            "8",
+            "--time",
+            "2-00:00:00",
+            "--cpus-per-task",
+            "16",
+            "--partition",
+            "long",
+            "--sbatch",
+            "--qos=big",
+            "--dry-run",
+            "--store",
+            store.to_str().unwrap(),
+        ],
+        "/nowhere",
+    );
+    let script = text(&out);
+    assert!(out.status.success(), "{script}");
+    for line in [
+        "#!/bin/bash",
+        "#SBATCH --array=1-8",
+        "#SBATCH --cpus-per-task=16",
+        "#SBATCH --time=2-00:00:00",
+        "#SBATCH --partition=long",
+        "#SBATCH --signal=B:USR1@300",
+        "#SBATCH --requeue",
+        "#SBATCH --qos=big",
+        "scontrol requeue \"$SLURM_JOB_ID\"",
+    ] {
+        assert!(script.contains(line), "no {line:?} in:\n{script}");
+    }
+    assert!(
+        script.contains(" worker '") && script.contains(&format!("--store '{}'", store.display())),
+        "{script}"
+    );
+    assert!(!store.exists(), "a dry run creates nothing");
+    // The script is valid bash.
+    let f = dir.path().join("s.sbatch");
+    std::fs::write(&f, &script).unwrap();
+    assert!(Command::new("bash").arg("-n").arg(&f).status().unwrap().success());
+}
+
+#[test]
+fn bad_submissions_are_refused_with_exit_2_and_nothing_submitted() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("store");
+    let store = store.to_str().unwrap();
+    // A stand-in sbatch that records being called and refuses, as sbatch does a bad account.
+    let bin = dir.path().join("bin");
+    std::fs::create_dir(&bin).unwrap();
+    let called = dir.path().join("called");
+    let fake = bin.join("sbatch");
+    std::fs::write(
+        &fake,
+        format!("#!/bin/sh\ntouch {}\necho 'sbatch: error: Invalid account or account/partition combination specified' >&2\nexit 1\n", called.display()),
+    )
+    .unwrap();
+    std::fs::set_permissions(&fake, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let with_fake = format!("{}:/usr/bin:/bin", bin.display());
+    let cases: [(&[&str], &str, &str); 7] = [
+        (
+            &[STUDY, "--workers", "2", "--store", store],
+            "/nowhere",
+            "sbatch not found",
+        ),
+        (&[STUDY, "--workers", "0", "--store", store], &with_fake, "--workers 0"),
+        (
+            &[STUDY, "--workers", "2", "--store", "relative/store"],
+            &with_fake,
+            "absolute",
+        ),
+        (
+            &[STUDY, "--workers", "2", "--store", "/no/such/dir/store"],
+            &with_fake,
+            "does not exist",
+        ),
+        (
+            &["/no/such.yaml", "--workers", "2", "--store", store],
+            &with_fake,
+            "/no/such.yaml",
+        ),
+        (
+            &[STUDY, "--workers", "2", "--time", "soon", "--store", store],
+            &with_fake,
+            "--time",
+        ),
+        (
+            &[STUDY, "--workers", "2", "--time", "00:05:00", "--store", store],
+            &with_fake,
+            "--signal-seconds",
+        ),
+    ];
+    for (args, path, says) in cases {
+        let out = slurm_cmd(args, path);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says) && err.lines().count() == 1, "{args:?}: {err}");
+        assert!(!called.exists(), "{args:?} reached sbatch");
+    }
+    // sbatch's own refusal: one line with its message, exit 2.
+    let out = slurm_cmd(&[STUDY, "--workers", "2", "--store", store], &with_fake);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("sbatch refused the job") && err.contains("Invalid account"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_worker_with_nothing_ready_exits_idle_and_status_shows_who_holds_what() {
+    let dir = tempfile::tempdir().unwrap();
+    // One branch with a long first shear: while it runs, a second worker has nothing to take.
+    let one = dir.path().join("one.yaml");
+    let text1 = read(Path::new(STUDY))
+        .replace("seeds: 4", "seeds: 1")
+        .replace("start_strain: 0.5", "start_strain: 3.0");
+    std::fs::write(&one, text1).unwrap();
+    let store = dir.path().join("store");
+    let first = jampipe()
+        .args(["worker", one.to_str().unwrap(), "--threads", "1", "--store"])
+        .arg(&store)
+        .arg("--results")
+        .arg(dir.path().join("results"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let status = || {
+        let out = jampipe()
+            .args(["status", one.to_str().unwrap(), "--json", "--store"])
+            .arg(&store)
+            .output()
+            .unwrap();
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let mut seen = serde_json::Value::Null;
+    wait_for("the first worker to hold the first shear", 60, || {
+        seen = status();
+        seen["running"][0]["label"]
+            .as_str()
+            .is_some_and(|l| l.contains("from the random start"))
+    });
+    let running = &seen["running"][0];
+    assert_eq!(running["pid"].as_u64(), Some(u64::from(first.id())), "{seen}");
+    assert_eq!(seen["stale_leases"].as_u64(), Some(0));
+    assert!(running["seconds_since_heartbeat"].as_f64().unwrap() < 5.0, "{seen}");
+    assert!(running["planned_steps"].as_u64().unwrap() > 0, "{seen}");
+    let t0 = Instant::now();
+    let idle = jampipe()
+        .args([
+            "worker",
+            one.to_str().unwrap(),
+            "--threads",
+            "1",
+            "--idle-exit",
+            "1",
+            "--store",
+        ])
+        .arg(&store)
+        .output()
+        .unwrap();
+    assert_eq!(idle.status.code(), Some(3), "{}", text(&idle));
+    assert!(text(&idle).contains("idle for 1 s"), "{}", text(&idle));
+    assert!(t0.elapsed() < Duration::from_secs(20));
+    let out = first.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stdout));
+}
+
+#[test]
+fn gc_removes_stale_leases_and_checkpoints_of_finished_stages_but_not_live_leases() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("store");
+    plain_run(&store, &dir.path().join("results"));
+    let leases = store.join("leases");
+    let stale = leases.join(format!("{}.lease", "cd".repeat(32)));
+    std::fs::write(
+        &stale,
+        "{\"host\":\"gone\",\"pid\":7,\"since\":\"2026-01-01T00:00:00Z\"}\n",
+    )
+    .unwrap();
+    let old = std::time::SystemTime::now() - Duration::from_secs(7200);
+    std::fs::File::options()
+        .write(true)
+        .open(&stale)
+        .unwrap()
+        .set_modified(old)
+        .unwrap();
+    let live = leases.join(format!("{}.lease", "ce".repeat(32)));
+    std::fs::write(
+        &live,
+        "{\"host\":\"busy\",\"pid\":8,\"since\":\"2026-01-01T00:00:00Z\"}\n",
+    )
+    .unwrap();
+    // A finished stage whose checkpoints were left (a kill after publishing).
+    let key = digests(&store).into_keys().next().unwrap();
+    let partial = store.join("partial").join(&key);
+    std::fs::create_dir_all(&partial).unwrap();
+    std::fs::write(partial.join("ckpt-00000000000000002000.bin"), vec![0u8; 4096]).unwrap();
+    let out = jampipe()
+        .args(["gc", "--keep", STUDY, "--store"])
+        .arg(&store)
+        .output()
+        .unwrap();
+    let said = text(&out);
+    assert!(out.status.success(), "{said}");
+    assert!(said.contains("removed 1 stale leases"), "{said}");
+    assert!(
+        said.contains(&format!("checkpoints of finished stage {}", &key[..12])),
+        "{said}"
+    );
+    assert!(!stale.exists() && live.exists() && !partial.exists());
+    assert_eq!(digests(&store).len(), 26, "gc --keep keeps every stage");
+}

@@ -8,7 +8,8 @@ use std::collections::HashSet;
 use std::path::PathBuf;
 
 /// Remove stored objects, checkpoints and failure records that none of the kept
-/// pipelines needs, and print what and how many bytes.
+/// pipelines needs, checkpoints of finished stages, leftovers of killed writes and stale
+/// leases, and print what and how many bytes.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Keep everything these pipelines reach (repeatable).
@@ -63,10 +64,18 @@ pub fn run(args: Args) -> Result<()> {
         count += 1;
         bytes += size;
     }
+    let (done_ckpt, done_bytes) = finished_checkpoints(&store, args.dry_run);
+    count += done_ckpt;
+    bytes += done_bytes;
     let (tmp_count, tmp_bytes, tmp_stuck) = store.clean_tmp(args.dry_run);
+    let leases = crate::engine::lease::sweep(&store, args.dry_run);
+    if leases > 0 {
+        let verb = if args.dry_run { "would remove" } else { "removed" };
+        println!("{verb} {leases} stale leases (of workers gone without releasing them)");
+    }
     let verb = if args.dry_run { "would free" } else { "freed" };
     println!(
-        "{count} stages and {tmp_count} leftovers of killed writes, {verb} {:.1} MB ({} bytes)",
+        "{count} stages or checkpoints and {tmp_count} leftovers of killed writes, {verb} {:.1} MB ({} bytes)",
         (bytes + tmp_bytes) as f64 / 1e6,
         bytes + tmp_bytes
     );
@@ -80,4 +89,21 @@ pub fn run(args: Args) -> Result<()> {
         });
     }
     Ok(())
+}
+
+/// Checkpoints of stages that are stored (a worker killed between publishing a stage and
+/// clearing its checkpoints leaves them): nothing will resume from them.
+fn finished_checkpoints(store: &crate::engine::Store, dry_run: bool) -> (usize, u64) {
+    let (mut count, mut bytes) = (0, 0);
+    for k in store.partial_keys().into_iter().filter(|k| store.has(k)) {
+        let size = store.checkpoint_bytes(&k);
+        if !dry_run {
+            store.clear_checkpoints(&k);
+        }
+        let verb = if dry_run { "would remove" } else { "removed" };
+        println!("{verb} the checkpoints of finished stage {} ({size} bytes)", k.short());
+        count += 1;
+        bytes += size;
+    }
+    (count, bytes)
 }

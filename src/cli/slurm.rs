@@ -35,7 +35,7 @@ pub struct Args {
     #[arg(long)]
     mem: Option<String>,
     /// A further #SBATCH line, e.g. --sbatch "--qos=long" (repeatable).
-    #[arg(long = "sbatch")]
+    #[arg(long = "sbatch", allow_hyphen_values = true)]
     extra: Vec<String>,
     /// Print the script and submit nothing.
     #[arg(long)]

@@ -378,6 +378,11 @@ impl Store {
         dir_bytes(&self.object_dir(key)) + dir_bytes(&self.partial_dir(key)) + dir_bytes(&self.failed_path(key))
     }
 
+    /// Bytes of a stage's checkpoints.
+    pub fn checkpoint_bytes(&self, key: &Key) -> u64 {
+        dir_bytes(&self.partial_dir(key))
+    }
+
     /// Removes everything stored for a key.
     pub fn remove(&self, key: &Key) {
         self.discard(key);

@@ -562,10 +562,41 @@ fn results_left_half_written_by_a_dead_writer_are_cleared() {
     let dead = out.join("shear.tmp-4294967295");
     let dead_figure = out.join("figures/means.tmp-4294967295");
     let live = out.join(format!("notes.tmp-{}", std::process::id()));
-    for f in [&dead, &dead_figure, &live] {
+    // Another host's write in progress (a worker on another node of a shared filesystem):
+    // its pid means nothing here.
+    let foreign = out.join("points.tmp-4294967295@another-node");
+    for f in [&dead, &dead_figure, &live, &foreign] {
         std::fs::write(f, "half").unwrap();
     }
     results::write(&graph(TINY), &Store::open(dir.path()).unwrap(), &out).unwrap();
     assert!(!dead.exists() && !dead_figure.exists());
     assert!(live.exists(), "a live writer's file is left alone");
+    assert!(foreign.exists(), "another host's write is left alone");
+}
+
+#[test]
+fn a_checkpoint_saved_while_another_publisher_clears_them_is_no_error() {
+    // Two processes compute one stage; the first publishes and clears partial/<key>/
+    // while the second saves checkpoints: the second must go on, not die.
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(dir.path()).unwrap();
+    let g = graph(TINY);
+    let stage = &g.stages[0];
+    run_in(TINY, dir.path(), 1);
+    assert!(store.has(&stage.key));
+    let done = std::sync::atomic::AtomicBool::new(false);
+    let failed = std::thread::scope(|s| {
+        s.spawn(|| {
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                store.clear_checkpoints(&stage.key);
+            }
+        });
+        let failed = (0..2000u64).find_map(|step| store.save_checkpoint(&stage.key, step + 1, b"state").err());
+        done.store(true, std::sync::atomic::Ordering::Relaxed);
+        failed
+    });
+    assert!(
+        failed.is_none(),
+        "a checkpoint beside a clearing publisher failed: {failed:?}"
+    );
 }

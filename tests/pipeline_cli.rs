@@ -457,3 +457,57 @@ fn gc_leaves_another_hosts_live_writes_alone() {
     assert!(live.exists(), "another host's write in progress is kept");
     assert!(!old.exists() && !dead.exists(), "leftovers are removed");
 }
+
+#[test]
+fn gc_on_a_read_only_store_reports_nothing_removed_and_fails() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o755)).unwrap();
+    write_pipeline(dir.path(), SHARED);
+    run_to_end(dir.path(), "store");
+    let store = dir.path().join("store");
+    let objects_before = std::fs::read_dir(store.join("objects")).unwrap().count();
+    // Root ignores file modes: there the store is read-only to an unprivileged user.
+    // SAFETY: geteuid has no preconditions.
+    let root = unsafe { libc::geteuid() } == 0;
+    let out = if root {
+        if Command::new("runuser").arg("--help").output().is_err() {
+            eprintln!("skipped: running as root without runuser, the store cannot be made read-only");
+            return;
+        }
+        Command::new("runuser")
+            .args(["-u", "nobody", "--", BIN, "gc", "--all", "--store"])
+            .arg(&store)
+            .env_remove("JAMPIPE_STORE")
+            .output()
+            .unwrap()
+    } else {
+        let mut stack = vec![store.clone()];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    stack.push(p);
+                }
+            }
+            std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o555)).unwrap();
+        }
+        jampipe(dir.path(), &["gc", "--all", "--store", "store"])
+            .output()
+            .unwrap()
+    };
+    let said = String::from_utf8_lossy(&out.stdout);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "gc on a read-only store must fail: {said}");
+    assert!(!said.lines().any(|l| l.starts_with("removed ")), "{said}");
+    assert!(said.contains("could not remove"), "{said}");
+    assert!(err.contains("could not be removed"), "{err}");
+    assert!(
+        said.contains("0 stages or checkpoints") && said.contains("freed 0.0 MB (0 bytes)"),
+        "{said}"
+    );
+    assert_eq!(
+        std::fs::read_dir(store.join("objects")).unwrap().count(),
+        objects_before
+    );
+}

@@ -3,6 +3,7 @@
 //! payloads and checkpoints, leases between processes, CPU accounting, and the local
 //! runner. It knows bytes, keys and parents, and nothing of what a stage computes.
 
+mod attempt;
 mod checkpoint;
 pub mod cpu;
 pub mod exec;

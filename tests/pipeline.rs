@@ -600,3 +600,23 @@ fn a_checkpoint_saved_while_another_publisher_clears_them_is_no_error() {
         "a checkpoint beside a clearing publisher failed: {failed:?}"
     );
 }
+
+#[test]
+fn a_stray_file_where_an_object_goes_is_replaced_without_recursing() {
+    // A rename onto a file fails with ENOTDIR, not "exists": publication must move the
+    // file aside once and publish, not retry for ever.
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(dir.path()).unwrap();
+    let g = graph(TINY);
+    let key = g.stages[0].key.hex();
+    let fan = dir.path().join("objects").join(&key[..2]);
+    std::fs::create_dir_all(&fan).unwrap();
+    std::fs::write(fan.join(&key), b"not an object").unwrap();
+    run_in(TINY, dir.path(), 1);
+    assert!(
+        store.load(&g.stages[0].key).is_some(),
+        "the stage is published over the stray file"
+    );
+    let left: Vec<_> = std::fs::read_dir(dir.path().join("tmp")).unwrap().collect();
+    assert!(left.is_empty(), "nothing left in tmp/: {left:?}");
+}

@@ -511,3 +511,112 @@ fn gc_on_a_read_only_store_reports_nothing_removed_and_fails() {
         objects_before
     );
 }
+
+/// Waits for a child with a deadline; kills it and fails the test if it hangs.
+fn wait_or_kill(mut child: std::process::Child, secs: u64, what: &str) -> std::process::ExitStatus {
+    let deadline = Instant::now() + Duration::from_secs(secs);
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("{what} did not end within {secs} s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn show_ends_on_a_manifest_that_is_its_own_parent() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    run_to_end(dir.path(), "store");
+    let (key, _, _) = plan(dir.path(), "store").into_iter().nth(1).unwrap();
+    let manifest = dir
+        .path()
+        .join("store/objects")
+        .join(&key[..2])
+        .join(&key)
+        .join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    m["parent"] = serde_json::Value::String(key.clone());
+    std::fs::write(&manifest, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let child = jampipe(dir.path(), &["show", &key[..12], "--store", "store"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_or_kill(child, 30, "show of a self-parented manifest");
+}
+
+#[test]
+fn a_run_beside_a_looping_gc_ends_and_never_exits_0_with_branches_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    let other = dir.path().join("other.yaml");
+    let other_text = SHARED.replace("study: shared", "study: other").replace("0.82", "0.84");
+    std::fs::write(&other, other_text).unwrap();
+    let run = jampipe(
+        dir.path(),
+        &[
+            "run",
+            "pipeline.yaml",
+            "--store",
+            "store",
+            "--jobs",
+            "2",
+            "--threads",
+            "1",
+        ],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    let pid = run.id();
+    // gc keeps only the other study: everything the run publishes may vanish under it.
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let (out, gcs) = std::thread::scope(|s| {
+        let looping = s.spawn(|| {
+            let mut n = 0;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let _ = jampipe(dir.path(), &["gc", "--keep", "other.yaml", "--store", "store"]).output();
+                n += 1;
+            }
+            n
+        });
+        let watchdog = s.spawn(|| {
+            let deadline = Instant::now() + Duration::from_secs(120);
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                if Instant::now() > deadline {
+                    let _ = Command::new("kill").args(["-KILL", &pid.to_string()]).status();
+                    return true;
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            false
+        });
+        let out = run.wait_with_output().unwrap();
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        assert!(
+            !watchdog.join().unwrap(),
+            "the run did not end within 2 minutes beside a gc"
+        );
+        (out, looping.join().unwrap())
+    });
+    assert!(gcs > 0, "gc ran beside the run");
+    let said = String::from_utf8_lossy(&out.stdout);
+    let err = String::from_utf8_lossy(&out.stderr);
+    if out.status.success() {
+        assert!(
+            !said.contains("branches are incomplete"),
+            "exit 0 with branches missing:\n{said}"
+        );
+    } else {
+        assert!(
+            err.contains("left the store") && err.lines().filter(|l| l.starts_with("error:")).count() == 1,
+            "{err}"
+        );
+    }
+}

@@ -82,6 +82,10 @@ enum Status {
     Blocked,
 }
 
+/// Times a stage's parents may vanish before the run gives up (one corrupt object is
+/// recomputed; a gc removing the run's work over and over is not outrun).
+const MAX_PARENTS_LOST: u32 = 3;
+
 /// The stages of a run and where each stands.
 struct Sched<'t, T> {
     tasks: &'t [T],
@@ -90,6 +94,8 @@ struct Sched<'t, T> {
     status: Vec<Status>,
     /// When a stage held by another process may be tried again.
     retry_at: Vec<Instant>,
+    /// How often each stage's parents were found gone (corrupt, or removed by a gc).
+    parents_lost: Vec<u32>,
     summary: Summary,
     /// Set by a fatal error (interrupt, store failure): workers stop picking stages.
     fatal: Option<Error>,
@@ -123,6 +129,7 @@ impl<'t, T: Task> Sched<'t, T> {
             parents,
             status: vec![Status::Pending; tasks.len()],
             retry_at: vec![Instant::now(); tasks.len()],
+            parents_lost: vec![0; tasks.len()],
             summary: Summary::default(),
             fatal: None,
             last_busy: Instant::now(),
@@ -236,6 +243,17 @@ impl<'t, T: Task> Sched<'t, T> {
                 // The parent's object was corrupt and removed: compute it again first.
                 self.status[self.parents[i][p]] = Status::Pending;
                 self.status[i] = Status::Pending;
+                self.parents_lost[i] += 1;
+                if self.parents_lost[i] > MAX_PARENTS_LOST {
+                    // Something keeps removing what this run computes: stop rather than
+                    // compute it again for ever.
+                    self.fatal.get_or_insert(Error::Corrupt(format!(
+                        "the parents of {} left the store {} times during the run: is a `jampipe gc` that does not keep this pipeline running beside it?",
+                        task.label(),
+                        self.parents_lost[i]
+                    )));
+                    stop.store(true, Ordering::Relaxed);
+                }
             }
             Outcome::Failed(why) => {
                 self.last_busy = Instant::now();

@@ -204,7 +204,8 @@ impl Store {
     fn discard(&self, key: &Key) {
         let aside = self.temp_path("corrupt");
         if fs::rename(self.object_dir(key), &aside).is_ok() {
-            let _ = fs::remove_dir_all(aside);
+            // A directory as written, or a stray file in its place.
+            let _ = fs::remove_dir_all(&aside).or_else(|_| fs::remove_file(&aside));
         }
     }
 

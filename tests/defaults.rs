@@ -40,6 +40,7 @@ fn settings_of(g: &Graph) -> Vec<Settings> {
                 dt,
                 mass,
                 skin,
+                compensated: false,
             }),
             Work::Relax { settings: r, .. } => Some(Settings {
                 model: r.model,
@@ -47,6 +48,7 @@ fn settings_of(g: &Graph) -> Vec<Settings> {
                 dt: r.dt,
                 mass: r.mass,
                 skin: r.skin,
+                compensated: r.compensated,
             }),
             _ => None,
         })
@@ -94,6 +96,7 @@ fn the_physics_refuses_what_lies_outside_the_ranges() {
         dt: DT.default,
         mass: MASS.default,
         skin: SKIN.default,
+        compensated: false,
     };
     assert!(Dynamics::new(state(), &ok).is_ok());
     for bad in [

@@ -21,6 +21,7 @@ fn settings() -> RelaxSettings {
         stall_time: 1e5,
         fit_max: 1e-7,
         early_stop: false,
+        compensated: true,
     }
 }
 
@@ -69,6 +70,68 @@ fn a_small_relaxation_is_pinned_and_tau_spec_agrees_with_tau_1() {
     insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false, omit_expression => true}, {
         insta::assert_snapshot!("relaxation_n128_phi082", text);
     });
+    // Plain position updates give what they gave before compensation existed (their
+    // relax stages keep their keys, so they must keep their numbers).
+    let plain = RelaxSettings {
+        compensated: false,
+        ..settings()
+    };
+    let (_, p) = relax(&sheared_082(), &plain);
+    assert_eq!(sig(p.tau1, 5), "1.0614e3", "tau_1 with plain updates");
+}
+
+#[test]
+fn compensated_updates_keep_the_network_down_to_the_floor() {
+    // 1024 disks (L = 37.9, so doubles near L are 7.1e-15 apart): relaxed to p < 1e-11
+    // and to p < 1e-13, the network (z_1, rattlers) and tau_1 must not depend on how far
+    // below 1e-11 the relaxation runs (JAMPIPE_TEST_PLAIN=1 runs it with plain updates,
+    // which freeze near 1e-13 and lose contacts: the test then fails).
+    let mut sim = jampipe::physics::rd::Rd::new(
+        sheared_state(1024, 0.83, 1e-3, 5000, 5),
+        jampipe::physics::rd::RdParams {
+            gdot: 1e-4,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    for _ in 0..15_000 {
+        sim.step(false).unwrap();
+    }
+    let state = sim.into_state();
+    let compensated = std::env::var_os("JAMPIPE_TEST_PLAIN").is_none();
+    let at = |floor: f64| {
+        let (r, s) = relax(
+            &state,
+            &RelaxSettings {
+                floor,
+                compensated,
+                ..settings()
+            },
+        );
+        assert_eq!(
+            r.ending,
+            Ending::Floor,
+            "floor {floor}: no frozen ending with compensation"
+        );
+        s
+    };
+    let (a, c) = (at(1e-11), at(1e-13));
+    // Measured: 110 rattlers at both, z_1 3.80744 and 3.80525 (one contact of about 1700
+    // the forces' rounding still loses); plain updates: 115 rattlers, z_1 3.7844, frozen.
+    assert!(
+        a.rattlers.abs_diff(c.rattlers) <= 2,
+        "rattlers {} at 1e-11, {} at 1e-13",
+        a.rattlers,
+        c.rattlers
+    );
+    let dz = (a.z1.unwrap() - c.z1.unwrap()).abs();
+    assert!(dz < 0.005, "z_1 {:?} at 1e-11, {:?} at 1e-13", a.z1, c.z1);
+    assert!(
+        (c.tau1.unwrap() / a.tau1.unwrap() - 1.0).abs() < 1e-4,
+        "{:?} {:?}",
+        c.tau1,
+        a.tau1
+    );
 }
 
 #[test]

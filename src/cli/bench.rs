@@ -89,6 +89,7 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
         dt: DT.default,
         mass: crate::protocol::defaults::MASS.default,
         skin: args.skin,
+        compensated: false,
     };
     let rd = Settings {
         model: crate::physics::Model::Rd,

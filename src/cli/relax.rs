@@ -50,6 +50,10 @@ pub struct Args {
     /// Stop once the slowest mode provably dominates; tau_1 is then tau_spec.
     #[arg(long)]
     early_stop: bool,
+    /// Plain position updates (RD): x += dx rounded at every step, as before jampipe
+    /// compensated them; steps below the spacing of doubles near the floor are then lost.
+    #[arg(long)]
+    plain_positions: bool,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -127,6 +131,7 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
         stall_time: a.stall_time,
         fit_max: a.fit_max,
         early_stop: a.early_stop,
+        compensated: model == crate::physics::Model::Rd && !a.plain_positions,
     })
 }
 

@@ -146,6 +146,7 @@ pub fn run(args: Args) -> Result<()> {
         dt: args.dt,
         mass: args.mass,
         skin: args.skin,
+        compensated: false,
     };
     if args.model == Model::Rd {
         RdParams {

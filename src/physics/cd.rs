@@ -248,7 +248,7 @@ impl Cd {
         let n = state.n();
         let z = || vec![0.0; n];
         Ok(Cd {
-            core: Core::new(state, params.skin),
+            core: Core::new(state, params.skin, false),
             params,
             vx: z(),
             vy: z(),

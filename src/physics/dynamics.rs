@@ -16,6 +16,8 @@ pub struct Settings {
     /// Disk mass (CD only).
     pub mass: f64,
     pub skin: f64,
+    /// Compensated position updates (RD only; see [`RdParams::compensated`]).
+    pub compensated: bool,
 }
 
 /// A run of either model.
@@ -45,6 +47,7 @@ impl Dynamics {
                     gdot: s.gdot,
                     dt: s.dt,
                     skin: s.skin,
+                    compensated: s.compensated,
                     ..Default::default()
                 },
             )?),

@@ -284,21 +284,25 @@ impl NeighborList {
 
 /// Builds `nl` for `state` with `skin`. With `reorder`, first wraps the positions into the
 /// box and sorts the particle slots by cell for memory locality (only between steps: a
-/// caller's mid-step scratch arrays are aligned with the old order).
-pub fn rebuild_for(state: &mut super::State, nl: &mut NeighborList, reorder: bool, skin: f64) {
+/// caller's mid-step scratch arrays are aligned with the old order). Returns the new
+/// order of the slots when it changed (slot k holds what slot order[k] held).
+pub fn rebuild_for(state: &mut super::State, nl: &mut NeighborList, reorder: bool, skin: f64) -> Option<Vec<u32>> {
+    let mut order = None;
     if reorder {
         state.wrap_positions();
-        if let Some(order) = spatial_order(
+        order = spatial_order(
             &state.geometry(),
             &state.x,
             &state.y,
             state.max_contact_distance() + skin,
-        ) {
-            state.permute(&order);
+        );
+        if let Some(order) = &order {
+            state.permute(order);
         }
     }
     nl.set_skin(skin);
     nl.build(&state.geometry(), &state.x, &state.y, &state.radius, state.gamma_total);
+    order
 }
 
 #[cfg(test)]

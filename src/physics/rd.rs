@@ -7,7 +7,7 @@
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces, forces_and_observables};
 use super::geometry::LeesEdwards;
 use super::integrator::{
-    Core, Largest, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN, max_displacement_sq,
+    Core, Largest, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN, max_displacement_sq, two_sum,
 };
 use super::limits;
 use super::stability::max_stiffness;
@@ -27,6 +27,9 @@ pub struct RdParams {
     /// Refuse a dt beyond Heun's linear stability limit (on by default; off only for
     /// experiments that probe the limit itself).
     pub stability_check: bool,
+    /// Compensated position updates (see `integrator::two_sum`): for relaxations, whose
+    /// steps near the floor are below the spacing of doubles. The same step otherwise.
+    pub compensated: bool,
 }
 
 impl Default for RdParams {
@@ -36,6 +39,7 @@ impl Default for RdParams {
             dt: limits::DT.default,
             skin: limits::SKIN.default,
             stability_check: true,
+            compensated: false,
         }
     }
 }
@@ -104,7 +108,7 @@ impl Rd {
         params.validate()?;
         let n = state.n();
         Ok(Rd {
-            core: Core::new(state, params.skin),
+            core: Core::new(state, params.skin, params.compensated),
             params,
             vx: vec![0.0; n],
             vy: vec![0.0; n],
@@ -299,6 +303,31 @@ impl Rd {
             id,
         };
         let (vx, vy, nl) = (&self.vx, &self.vy, &self.core.nl);
+        if let Some((lo_x, lo_y)) = &mut self.core.lo {
+            return x
+                .par_chunks_mut(CHUNK)
+                .zip(y.par_chunks_mut(CHUNK))
+                .zip(lo_x.par_chunks_mut(CHUNK).zip(lo_y.par_chunks_mut(CHUNK)))
+                .enumerate()
+                .map(|(c, ((x, y), (lo_x, lo_y)))| {
+                    let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+                    let len = x.len();
+                    chunk_forces::<false>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
+                    let mut moved = Largest::default();
+                    for k in 0..len {
+                        let i = c * CHUNK + k;
+                        // The step plus what earlier steps lost to rounding.
+                        let dx = half * (vx[i] + (fx[k] / K_D + gdot * p.y[i])) + lo_x[k];
+                        let dy = half * (vy[i] + fy[k] / K_D) + lo_y[k];
+                        (x[k], lo_x[k]) = two_sum(x[k], dx);
+                        (y[k], lo_y[k]) = two_sum(y[k], dy);
+                        moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total_p));
+                    }
+                    moved
+                })
+                .reduce(Largest::default, Largest::merge)
+                .value();
+        }
         x.par_chunks_mut(CHUNK)
             .zip(y.par_chunks_mut(CHUNK))
             .enumerate()

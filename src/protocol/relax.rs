@@ -46,6 +46,9 @@ pub struct RelaxSettings {
     pub fit_max: f64,
     /// Stop as soon as the slowest mode provably dominates (see [`early_stop_margin`]).
     pub early_stop: bool,
+    /// Compensated position updates (RD; see `physics::rd::RdParams::compensated`): no
+    /// `frozen` ending then, since steps below the spacing of doubles still count.
+    pub compensated: bool,
 }
 
 /// How a relaxation ended.
@@ -207,6 +210,7 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         dt: s.dt,
         mass: s.mass,
         skin: s.skin,
+        compensated: s.compensated,
     };
     let mut sim = Dynamics::new(at.state.to_state()?, &settings)?;
     let end = at.done_steps + len;
@@ -278,7 +282,7 @@ fn ending_at(
     }
     // Near the floor, a step that moves no particle by more than a few units in the last
     // place of the positions cannot make progress: the dynamics is frozen by round-off.
-    if p <= 10.0 * s.floor && step_displacement < FROZEN_ULPS * f64::EPSILON * state.l {
+    if !s.compensated && p <= 10.0 * s.floor && step_displacement < FROZEN_ULPS * f64::EPSILON * state.l {
         return Some(Ending::Frozen);
     }
     let over = point.step as f64 * s.dt >= s.time_limit;

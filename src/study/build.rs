@@ -2,7 +2,7 @@
 //! (with the parameters that keys leave out frozen at their old values) and its work.
 
 use super::fits::FitSettings;
-use super::spec::{Model, Pipeline, Relax};
+use super::spec::{Model, Pipeline, Positions, Relax};
 use super::stage::{Kind, Stage, Work};
 use crate::analysis::fit::FitWindow;
 use crate::engine::key::{Key, KeyInput, Param};
@@ -60,6 +60,7 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
         stall_time: r.stall_time.0,
         fit_max: r.fit_max.0,
         early_stop: r.early_stop,
+        compensated: model == Model::Rd && p.numerics.positions == Positions::Compensated,
     };
     let mut input = with_model(
         KeyInput::new(Kind::Relax.name(), Kind::Relax.version(), Some(parent)),
@@ -76,6 +77,10 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
         Param::U64(p.numerics.segment_steps.0),
         Param::U64(KEYLESS_SEGMENT_STEPS),
     );
+    // Plain updates keep the keys of the relaxations stored before compensation existed.
+    if settings.compensated {
+        input = input.param("positions", Param::Str("compensated".into()));
+    }
     if r.early_stop {
         input = input
             .param("early_stop", Param::Str("slowest_mode".into()))

@@ -85,6 +85,7 @@ impl Task for Stage {
                         dt: *dt,
                         mass: *mass,
                         skin: *skin,
+                        compensated: false,
                     },
                     steps: *steps,
                     sample_steps: *sample_steps,

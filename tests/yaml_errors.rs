@@ -129,3 +129,21 @@ fn bad_files_get_clear_messages() {
         insta::assert_snapshot!("yaml_errors", out);
     });
 }
+
+/// A floor below 10 ulp of the box side is warned about, per N, and only there.
+#[test]
+fn a_floor_below_the_positions_resolution_is_warned_about() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines");
+    let fss = Pipeline::read(&dir.join("fss.yaml")).unwrap();
+    let warned: Vec<String> = fss.warnings();
+    assert_eq!(warned.len(), 2, "{warned:?}");
+    assert!(
+        warned[0].contains("N = 4096") && warned[1].contains("N = 65536"),
+        "{warned:?}"
+    );
+    assert!(warned[1].contains("5.7e-13"), "{warned:?}");
+    assert!(Pipeline::read(&dir.join("quick.yaml")).unwrap().warnings().is_empty());
+    // 10 ulp(L): L = 37.9 at N = 1024, phi = 0.83, where doubles are 2^-47 apart.
+    let p = jampipe::protocol::relax::roundoff_pressure(1024, 0.83);
+    assert_eq!(p, 10.0 * 2f64.powi(-47));
+}

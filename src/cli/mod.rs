@@ -68,6 +68,9 @@ impl StudyArgs {
     /// Errors: the file is unreadable or invalid, or the store cannot be created.
     fn open(&self) -> crate::Result<(crate::study::Pipeline, crate::study::Graph, crate::engine::Store)> {
         let pipeline = crate::study::Pipeline::read(&self.pipeline)?;
+        for w in pipeline.warnings() {
+            eprintln!("warning: {w}");
+        }
         let graph = crate::study::Graph::expand(&pipeline);
         Ok((pipeline, graph, self.store.open()?))
     }

@@ -25,6 +25,22 @@ const CHECK_EVERY: u64 = 10;
 /// A step moving no particle by more than this many units in the last place of the box
 /// side makes no progress (see [`Ending::Frozen`]).
 const FROZEN_ULPS: f64 = 1.0;
+/// Pressures below this many units in the last place of the box side (10 ulp(L)) are
+/// below the resolution of the positions: their overlaps are within a few ulps of the
+/// rounding the forces and the contact count see, and the network (z_1, rattlers) found
+/// there is round-off. Measured with compensated updates, p = 1e-13 against 1e-11: 28
+/// ulp(L) at N = 256 kept the network in 30 of 32 relaxations, 14 at N = 1024 lost one
+/// contact of about 1700, 3.5 at N = 16384 gave 3601 rattlers instead of 1882.
+pub const ROUNDOFF_ULPS: f64 = 10.0;
+
+/// The pressure below which a relaxation's network is round-off, for n disks at phi.
+pub fn roundoff_pressure(n: usize, phi: f64) -> f64 {
+    let l = crate::physics::state::box_side(n, phi);
+    // The spacing of doubles in [2^k, 2^(k+1)) that holds L.
+    let ulp = 2f64.powi(l.log2().floor() as i32 - 52);
+    ROUNDOFF_ULPS * ulp
+}
+
 /// Range beyond contact within which the early stop looks for gaps that could close.
 const GAP_RANGE: f64 = 0.5;
 

@@ -9,6 +9,7 @@ use crate::engine::Key;
 use crate::engine::store::Store;
 use crate::error::io_err;
 use crate::protocol::relax::Relaxation;
+use crate::protocol::relax::roundoff_pressure;
 use crate::protocol::shear::ShearMeans;
 use crate::report::figures::{Figure, Series};
 use crate::report::{Table, num, opt, text};
@@ -122,7 +123,7 @@ fn curve_series(b: &Branch, snapshot: usize, r: &Relaxation, dt: f64) -> Series 
     }
 }
 
-const RELAX_COLUMNS: [&str; 27] = [
+const RELAX_COLUMNS: [&str; 28] = [
     "model",
     "n",
     "phi",
@@ -150,6 +151,7 @@ const RELAX_COLUMNS: [&str; 27] = [
     "fit_max_deviation",
     "steps",
     "particle_steps",
+    "z1_roundoff",
 ];
 
 /// A relaxation's p(t) and E(t): step, time, energy, pressure.
@@ -193,6 +195,9 @@ fn relax_row(b: &Branch, r: &RelaxRecord) -> Vec<String> {
         opt(s.fit_max_deviation),
         s.steps.to_string(),
         (s.steps * b.n as u64).to_string(),
+        // Ended below the positions' resolution: the network counted there is round-off
+        // (an early stop ends above it).
+        (s.z1.is_some() && s.p_end < roundoff_pressure(b.n, b.phi)).to_string(),
     ]);
     row
 }

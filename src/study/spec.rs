@@ -198,6 +198,26 @@ fn default_sample_every() -> PositiveStrain {
 
 impl Pipeline {
     /// Reads and checks a pipeline file.
+    /// What the user should know before running this pipeline (printed by the commands
+    /// that read it): today, a relaxation floor below the positions' resolution.
+    pub fn warnings(&self) -> Vec<String> {
+        let Some(r) = &self.relax else { return Vec::new() };
+        let mut out = Vec::new();
+        for n in &self.grid.n {
+            let n = n.0 as usize;
+            // The resolution falls with the box: the densest phi has the smallest box.
+            let phi = self.grid.phi.iter().map(|p| p.0).fold(0.0, f64::max);
+            let limit = crate::protocol::relax::roundoff_pressure(n, phi);
+            if r.floor.0 < limit {
+                out.push(format!(
+                    "relax.floor {:e} is below the positions' resolution at N = {n} (p < {limit:.1e}, 10 ulp of the box side): z_1 and rattlers at the floor are round-off there (flagged z1_roundoff in relaxations.csv); a floor of at least {limit:.1e} avoids it, as does early_stop: true for the relaxations it stops",
+                    r.floor.0
+                ));
+            }
+        }
+        out
+    }
+
     pub fn read(path: &Path) -> Result<Pipeline> {
         let text = crate::error::read_text(path)?;
         Pipeline::parse(&text, &path.display().to_string())

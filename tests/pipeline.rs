@@ -620,3 +620,61 @@ fn a_stray_file_where_an_object_goes_is_replaced_without_recursing() {
     let left: Vec<_> = std::fs::read_dir(dir.path().join("tmp")).unwrap().collect();
     assert!(left.is_empty(), "nothing left in tmp/: {left:?}");
 }
+
+/// A task that panics when it starts (a bug), for the runner's handling of panics.
+struct Panicking {
+    input: jampipe::engine::key::KeyInput,
+}
+
+impl jampipe::engine::Task for Panicking {
+    fn input(&self) -> &jampipe::engine::key::KeyInput {
+        &self.input
+    }
+    fn key(&self) -> jampipe::engine::Key {
+        self.input.key()
+    }
+    fn label(&self) -> &str {
+        "a panicking stage"
+    }
+    fn size(&self) -> u64 {
+        1
+    }
+    fn planned_steps(&self) -> (u64, bool) {
+        (1, true)
+    }
+    fn check(&self, _: &[u8]) -> jampipe::Result<()> {
+        Ok(())
+    }
+    fn begin(&self, _: &[Vec<u8>], _: Option<&[u8]>) -> jampipe::Result<Box<dyn jampipe::engine::task::Progress + '_>> {
+        panic!("index out of bounds (on purpose)")
+    }
+}
+
+#[test]
+fn a_panicking_stage_stops_the_run_with_an_error_instead_of_hanging_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(dir.path()).unwrap();
+    let tasks = [Panicking {
+        input: jampipe::engine::key::KeyInput::new("panics", 1, None),
+    }];
+    let (tx, rx) = std::sync::mpsc::channel();
+    let store2 = store.clone();
+    std::thread::spawn(move || {
+        let opts = Options::new(2, Some(1));
+        let stop = AtomicBool::new(false);
+        let _ = tx.send(
+            runner::run(&tasks, &store2, &opts, &stop)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
+        );
+    });
+    let result = rx
+        .recv_timeout(Duration::from_secs(60))
+        .expect("the run ended within a minute");
+    let err = result.expect_err("a panicking stage fails the run");
+    assert!(err.contains("internal error") && err.contains("on purpose"), "{err}");
+    assert!(
+        std::fs::read_dir(dir.path().join("leases")).unwrap().next().is_none(),
+        "lease released"
+    );
+}

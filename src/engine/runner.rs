@@ -334,7 +334,23 @@ fn worker<T: Task>(run: &Run, shared: &(Mutex<Sched<T>>, Condvar), pool: &rayon:
                 s.parents[i].iter().map(|&p| &s.tasks[p]).collect::<Vec<&T>>(),
             )
         };
-        let outcome = pool.install(|| attempt(task, &parents, run, || lock.lock().unwrap().running()));
+        // A panic is a bug: it must stop the run with a message, not leave the stage
+        // "running" for the other workers to wait on for ever (its lease is released as
+        // the panic unwinds).
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pool.install(|| attempt(task, &parents, run, || lock.lock().unwrap().running()))
+        }))
+        .unwrap_or_else(|panic| {
+            let why = panic
+                .downcast_ref::<String>()
+                .map(String::as_str)
+                .or_else(|| panic.downcast_ref::<&str>().copied())
+                .unwrap_or("no message");
+            Outcome::Fatal(Error::Corrupt(format!(
+                "stage {} stopped on an internal error (a bug in jampipe; please report it): {why}",
+                task.label()
+            )))
+        });
         lock.lock().unwrap().record(i, outcome, run.bars, run.stop);
         wake.notify_all();
     }

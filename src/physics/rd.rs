@@ -303,48 +303,41 @@ impl Rd {
             id,
         };
         let (vx, vy, nl) = (&self.vx, &self.vy, &self.core.nl);
-        if let Some((lo_x, lo_y)) = &mut self.core.lo {
-            return x
-                .par_chunks_mut(CHUNK)
-                .zip(y.par_chunks_mut(CHUNK))
-                .zip(lo_x.par_chunks_mut(CHUNK).zip(lo_y.par_chunks_mut(CHUNK)))
-                .enumerate()
-                .map(|(c, ((x, y), (lo_x, lo_y)))| {
-                    let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
-                    let len = x.len();
-                    chunk_forces::<false>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
-                    let mut moved = Largest::default();
-                    for k in 0..len {
-                        let i = c * CHUNK + k;
-                        // The step plus what earlier steps lost to rounding.
-                        let dx = half * (vx[i] + (fx[k] / K_D + gdot * p.y[i])) + lo_x[k];
-                        let dy = half * (vy[i] + fy[k] / K_D) + lo_y[k];
-                        (x[k], lo_x[k]) = two_sum(x[k], dx);
-                        (y[k], lo_y[k]) = two_sum(y[k], dy);
-                        moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total_p));
+        // One chunk: its forces at r_p, then its positions moved; with `lo`, compensated.
+        let chunk = |c: usize, x: &mut [f64], y: &mut [f64], mut lo: Option<(&mut [f64], &mut [f64])>| {
+            let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+            let len = x.len();
+            chunk_forces::<false>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
+            let mut moved = Largest::default();
+            for k in 0..len {
+                let i = c * CHUNK + k;
+                let dx = half * (vx[i] + (fx[k] / K_D + gdot * p.y[i]));
+                let dy = half * (vy[i] + fy[k] / K_D);
+                match &mut lo {
+                    // The step plus what earlier steps lost to rounding.
+                    Some((lo_x, lo_y)) => {
+                        (x[k], lo_x[k]) = two_sum(x[k], dx + lo_x[k]);
+                        (y[k], lo_y[k]) = two_sum(y[k], dy + lo_y[k]);
                     }
-                    moved
-                })
-                .reduce(Largest::default, Largest::merge)
-                .value();
-        }
-        x.par_chunks_mut(CHUNK)
-            .zip(y.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(c, (x, y))| {
-                let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
-                let len = x.len();
-                chunk_forces::<false>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
-                let mut moved = Largest::default();
-                for k in 0..len {
-                    let i = c * CHUNK + k;
-                    x[k] += half * (vx[i] + (fx[k] / K_D + gdot * p.y[i]));
-                    y[k] += half * (vy[i] + fy[k] / K_D);
-                    moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total_p));
+                    None => {
+                        x[k] += dx;
+                        y[k] += dy;
+                    }
                 }
-                moved
-            })
-            .reduce(Largest::default, Largest::merge)
-            .value()
+                moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total_p));
+            }
+            moved
+        };
+        let rows = x.par_chunks_mut(CHUNK).zip(y.par_chunks_mut(CHUNK)).enumerate();
+        let moved = match &mut self.core.lo {
+            Some((lo_x, lo_y)) => rows
+                .zip(lo_x.par_chunks_mut(CHUNK).zip(lo_y.par_chunks_mut(CHUNK)))
+                .map(|((c, (x, y)), (lo_x, lo_y))| chunk(c, x, y, Some((lo_x, lo_y))))
+                .reduce(Largest::default, Largest::merge),
+            None => rows
+                .map(|(c, (x, y))| chunk(c, x, y, None))
+                .reduce(Largest::default, Largest::merge),
+        };
+        moved.value()
     }
 }

@@ -213,7 +213,10 @@ fn read(path: &Path) -> String {
 
 /// The pid in the newest "worker <host> pid <P> ..." line of a log.
 fn worker_pid(log: &str) -> Option<u32> {
-    let line = log.lines().rev().find(|l| l.starts_with("worker "))?;
+    let line = log
+        .lines()
+        .rev()
+        .find(|l| l.starts_with("worker ") && l.contains(" pid "))?;
     line.split(" pid ").nth(1)?.split(' ').next()?.parse().ok()
 }
 
@@ -290,7 +293,12 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
     for attempt in 1..=3 {
         wait_for("task 1 to work on a stage", 120, || {
             let l = read(&log(1));
-            l.matches("worker ").count() == attempt && l.lines().last().is_some_and(|x| x.starts_with("start "))
+            // The worker's first line, once per start of the task (requeues append).
+            let starts = l
+                .lines()
+                .filter(|x| x.starts_with("worker ") && x.contains(" pid "))
+                .count();
+            starts == attempt && l.lines().last().is_some_and(|x| x.starts_with("start "))
         });
         std::thread::sleep(Duration::from_millis(700));
         let pid = worker_pid(&read(&log(1))).unwrap();

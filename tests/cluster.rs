@@ -527,7 +527,8 @@ fn a_worker_with_nothing_ready_exits_idle_and_status_shows_who_holds_what() {
             .arg(&store)
             .output()
             .unwrap();
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+        // Before the worker has created the store, status says it is not there.
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap_or_default()
     };
     let mut seen = serde_json::Value::Null;
     wait_for("the first worker to hold the first shear", 60, || {

@@ -315,6 +315,7 @@ fn a_lease_dated_in_the_future_does_not_block_its_stage_for_ever() {
     write_pipeline(dir.path(), SHARED);
     let stages = plan(dir.path(), "store");
     let (first, ..) = &stages[0];
+    jampipe::engine::Store::open(&dir.path().join("store")).unwrap();
     // Held by a process of another host whose clock runs a day ahead.
     let lease = dir.path().join("store/leases").join(format!("{first}.lease"));
     std::fs::write(
@@ -437,7 +438,7 @@ fn a_missing_or_binary_pipeline_file_is_bad_input() {
 fn gc_leaves_another_hosts_live_writes_alone() {
     let dir = tempfile::tempdir().unwrap();
     write_pipeline(dir.path(), SHARED);
-    plan(dir.path(), "store");
+    jampipe::engine::Store::open(&dir.path().join("store")).unwrap();
     let tmp = dir.path().join("store/tmp");
     // A write in progress on another node (its pid means nothing here), one of another
     // node untouched for two days, and one of a dead process of this host.
@@ -619,4 +620,31 @@ fn a_run_beside_a_looping_gc_ends_and_never_exits_0_with_branches_missing() {
             "{err}"
         );
     }
+}
+
+#[test]
+fn commands_that_only_read_create_no_store() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    // plan shows every stage pending, with a note, and leaves no store behind.
+    let out = jampipe(dir.path(), &["plan", "pipeline.yaml", "--store", "nowhere"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no store at nowhere yet"));
+    // status, show and gc say the store is not there (exit 2).
+    for args in [
+        &["status", "pipeline.yaml", "--store", "nowhere"][..],
+        &["show", "abcdef", "--store", "nowhere"][..],
+        &["gc", "--all", "--store", "nowhere"][..],
+    ] {
+        let out = jampipe(dir.path(), args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("store not found: nowhere"), "{args:?}: {err}");
+    }
+    assert!(
+        !dir.path().join("nowhere").exists(),
+        "a read-only command created the store"
+    );
 }

@@ -36,7 +36,7 @@ pub fn run(args: Args) -> Result<()> {
         let graph = Graph::expand(&Pipeline::read(p)?);
         keep.extend(graph.stages.iter().map(|s| s.key));
     }
-    let store = args.store.open()?;
+    let store = args.store.existing(true)?;
     let mut all: Vec<Key> = store.object_keys();
     all.extend(store.partial_keys());
     all.extend(store.failed_keys());

@@ -48,8 +48,28 @@ pub struct StoreArgs {
 }
 
 impl StoreArgs {
+    /// Opens the store, creating it when needed (commands that compute).
     fn open(&self) -> crate::Result<crate::engine::Store> {
         crate::engine::Store::open(&self.path)
+    }
+
+    /// The store for a command that only reads or removes: creates nothing.
+    ///
+    /// Errors: with `required`, there is no store at the path.
+    fn existing(&self, required: bool) -> crate::Result<crate::engine::Store> {
+        if !crate::engine::Store::exists(&self.path) {
+            if required {
+                return Err(crate::input_err!(
+                    "store not found: {} (nothing is stored there; `jampipe run` creates it)",
+                    self.path.display()
+                ));
+            }
+            eprintln!(
+                "note: there is no store at {} yet: every stage is pending",
+                self.path.display()
+            );
+        }
+        Ok(crate::engine::Store::at(&self.path))
     }
 }
 
@@ -63,16 +83,32 @@ pub struct StudyArgs {
 }
 
 impl StudyArgs {
-    /// Reads and checks the pipeline file, expands it, and opens the store.
+    /// Reads and checks the pipeline file, expands it, and opens the store (creating it).
     ///
     /// Errors: the file is unreadable or invalid, or the store cannot be created.
     fn open(&self) -> crate::Result<(crate::study::Pipeline, crate::study::Graph, crate::engine::Store)> {
+        let (pipeline, graph) = self.read()?;
+        Ok((pipeline, graph, self.store.open()?))
+    }
+
+    /// As [`StudyArgs::open`] for a command that only reads: creates no store (see
+    /// [`StoreArgs::existing`]).
+    fn open_read(
+        &self,
+        required: bool,
+    ) -> crate::Result<(crate::study::Pipeline, crate::study::Graph, crate::engine::Store)> {
+        let (pipeline, graph) = self.read()?;
+        Ok((pipeline, graph, self.store.existing(required)?))
+    }
+
+    /// Reads and checks the pipeline file (printing its warnings) and expands it.
+    fn read(&self) -> crate::Result<(crate::study::Pipeline, crate::study::Graph)> {
         let pipeline = crate::study::Pipeline::read(&self.pipeline)?;
         for w in pipeline.warnings() {
             eprintln!("warning: {w}");
         }
         let graph = crate::study::Graph::expand(&pipeline);
-        Ok((pipeline, graph, self.store.open()?))
+        Ok((pipeline, graph))
     }
 }
 

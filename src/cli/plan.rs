@@ -21,7 +21,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let (_, graph, store) = args.study.open()?;
+    let (_, graph, store) = args.study.open_read(false)?;
     let rows: Vec<(StageStatus, &Stage)> = graph
         .stages
         .iter()

@@ -16,7 +16,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let store = args.store.open()?;
+    let store = args.store.existing(true)?;
     let prefix = args.key.to_ascii_lowercase();
     let mut all = store.object_keys();
     all.extend(store.partial_keys());

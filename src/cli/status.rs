@@ -23,7 +23,7 @@ pub struct Args {
 const STATUSES: [&str; 4] = ["done", "partial", "pending", "failed"];
 
 pub fn run(args: Args) -> Result<()> {
-    let (pipeline, graph, store) = args.study.open()?;
+    let (pipeline, graph, store) = args.study.open_read(true)?;
     // Kinds in pipeline order, statuses in a fixed order.
     let mut counts: Vec<(&str, BTreeMap<&str, usize>)> = Kind::ALL
         .iter()

@@ -27,7 +27,8 @@ pub(super) struct Run<'a> {
 pub(super) enum Outcome {
     Ran(u64),
     DoneElsewhere,
-    Held,
+    /// Another process holds the stage (its description).
+    Held(String),
     /// The parent at this position of the stage's parents was unreadable.
     ParentLost(usize),
     Failed(String),
@@ -68,7 +69,7 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
     }
     let _lease = match lease::claim(store, &key) {
         Ok(Claim::Got(l)) => l,
-        Ok(Claim::Held(_)) => return Outcome::Held,
+        Ok(Claim::Held(holder)) => return Outcome::Held(holder),
         Err(e) => return Outcome::Fatal(e),
     };
     // Another process may have published between our check and our claim.

@@ -96,6 +96,8 @@ struct Sched<'t, T> {
     retry_at: Vec<Instant>,
     /// How often each stage's parents were found gone (corrupt, or removed by a gc).
     parents_lost: Vec<u32>,
+    /// Whether the run said that another process holds the stage.
+    held_said: Vec<bool>,
     summary: Summary,
     /// Set by a fatal error (interrupt, store failure): workers stop picking stages.
     fatal: Option<Error>,
@@ -130,6 +132,7 @@ impl<'t, T: Task> Sched<'t, T> {
             status: vec![Status::Pending; tasks.len()],
             retry_at: vec![Instant::now(); tasks.len()],
             parents_lost: vec![0; tasks.len()],
+            held_said: vec![false; tasks.len()],
             summary: Summary::default(),
             fatal: None,
             last_busy: Instant::now(),
@@ -235,7 +238,16 @@ impl<'t, T: Task> Sched<'t, T> {
                 self.status[i] = Status::Done;
                 self.summary.by_others += 1;
             }
-            Outcome::Held => {
+            Outcome::Held(holder) => {
+                // Said once per stage, so that a waiting run or worker is not silent.
+                if !self.held_said[i] {
+                    self.held_said[i] = true;
+                    bars.log(&format!(
+                        "waiting: {} [{}] is being computed by {holder}",
+                        task.label(),
+                        task.key().short()
+                    ));
+                }
                 self.status[i] = Status::Pending;
                 self.retry_at[i] = Instant::now() + self.held_retry;
             }

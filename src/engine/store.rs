@@ -108,6 +108,17 @@ impl Store {
         Ok(Store { root: root.to_owned() })
     }
 
+    /// The store at `root` as it is, creating nothing (for commands that only read): a
+    /// missing store reads as empty.
+    pub fn at(root: &Path) -> Store {
+        Store { root: root.to_owned() }
+    }
+
+    /// Whether a store exists at `root`.
+    pub fn exists(root: &Path) -> bool {
+        root.join("objects").is_dir()
+    }
+
     pub fn root(&self) -> &Path {
         &self.root
     }

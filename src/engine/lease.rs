@@ -118,7 +118,7 @@ pub enum Claim {
 }
 
 /// The time after which an unrefreshed lease is stale.
-pub fn stale_after() -> Duration {
+fn stale_after() -> Duration {
     std::env::var("JAMPIPE_LEASE_STALE_SECONDS")
         .ok()
         .and_then(|s| s.parse::<f64>().ok())

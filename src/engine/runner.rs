@@ -67,10 +67,9 @@ pub struct Summary {
     pub failed: Vec<(String, String)>,
     /// Stages not run because a stage before them failed.
     pub blocked: usize,
-    /// Stages neither stored nor failed when the run ended (held by others at an idle exit).
+    /// Stages neither stored nor failed when the run ended: more than 0 only when it
+    /// gave up waiting for others ([`Options::idle_exit`]).
     pub left: usize,
-    /// The run ended because it had nothing to compute for [`Options::idle_exit`].
-    pub idle: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -170,7 +169,6 @@ impl<'t, T: Task> Sched<'t, T> {
             && self.running() == 0
             && self.last_busy.elapsed() >= limit
         {
-            self.summary.idle = true;
             return Pick::Finished;
         }
         Pick::Wait

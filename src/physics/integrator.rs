@@ -39,7 +39,7 @@ pub struct Core {
 /// a + b as (s, e) with s = fl(a + b) and s + e = a + b exactly (Knuth's TwoSum).
 ///
 /// A relaxation near the floor moves disks by about dt |f| ~ 1e-14 per step, less than
-/// the spacing of doubles near L (ulp(L) = 3.6e-15 at N = 1024, 5.7e-14 at N = 65536):
+/// the spacing of doubles near L (ulp(L) = 7.1e-15 at N = 1024, 5.7e-14 at N = 65536):
 /// plain updates x += dx then stall or round, and the overlaps that decide the contact
 /// network drift. Carrying the rounding error e into the next update keeps the
 /// trajectory's positions as if computed in about 106-bit precision.

@@ -308,23 +308,36 @@ impl Rd {
             let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
             let len = x.len();
             chunk_forces::<false>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
+            // The corrector's displacement of slot k of the chunk (particle i).
+            let step = |k: usize, i: usize| {
+                (
+                    half * (vx[i] + (fx[k] / K_D + gdot * p.y[i])),
+                    half * (vy[i] + fy[k] / K_D),
+                )
+            };
             let mut moved = Largest::default();
-            for k in 0..len {
-                let i = c * CHUNK + k;
-                let dx = half * (vx[i] + (fx[k] / K_D + gdot * p.y[i]));
-                let dy = half * (vy[i] + fy[k] / K_D);
-                match &mut lo {
-                    // The step plus what earlier steps lost to rounding.
-                    Some((lo_x, lo_y)) => {
+            // The choice is made once per chunk, not per particle: the plain loop is the
+            // shear's hot loop.
+            match &mut lo {
+                Some((lo_x, lo_y)) => {
+                    for k in 0..len {
+                        let i = c * CHUNK + k;
+                        let (dx, dy) = step(k, i);
+                        // The step plus what earlier steps lost to rounding.
                         (x[k], lo_x[k]) = two_sum(x[k], dx + lo_x[k]);
                         (y[k], lo_y[k]) = two_sum(y[k], dy + lo_y[k]);
-                    }
-                    None => {
-                        x[k] += dx;
-                        y[k] += dy;
+                        moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total_p));
                     }
                 }
-                moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total_p));
+                None => {
+                    for k in 0..len {
+                        let i = c * CHUNK + k;
+                        let (dx, dy) = step(k, i);
+                        x[k] += dx;
+                        y[k] += dy;
+                        moved.see(nl.displacement_sq(i, x[k], y[k], gamma_total_p));
+                    }
+                }
             }
             moved
         };

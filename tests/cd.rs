@@ -1,5 +1,6 @@
 //! CD's identities: total force zero, momentum conserved at rest, the energy balance to
-//! second order in dt; determinism; velocities through XYZ files; the stability guard.
+//! second order in dt, the dissipative stress and pressure against an all-pairs sum;
+//! determinism; velocities through XYZ files; the stability guard.
 
 mod common;
 
@@ -46,6 +47,47 @@ fn total_force_is_zero_and_momentum_is_conserved_at_rest() {
         (p1.0 - p0.0).abs() < 1e-14 && (p1.1 - p0.1).abs() < 1e-14,
         "{p0:?} -> {p1:?}"
     );
+}
+
+/// sigma_dis = -(1/L^2) sum_{i<j} f^dis_x y_ij and p_dis = (1/2L^2) sum_{i<j} r_ij . f^dis,
+/// with f^dis = -k_d (v_i - v_j) over touching pairs, summed over all pairs and images
+/// independently of the neighbour list: equal to the kernel's to round-off.
+#[test]
+fn dissipative_stress_and_pressure_match_an_all_pairs_sum() {
+    let gdot = 1e-3;
+    let s = moving_state(200, 0.84, 3);
+    let o = Cd::new(s.clone(), params(gdot, 0.2)).unwrap().observe().unwrap();
+    let g = s.geometry();
+    let (mut sxy, mut virial) = (0.0, 0.0);
+    for i in 0..s.n() {
+        for j in i + 1..s.n() {
+            let (dx, dy) = g.separation(s.x[i], s.y[i], s.x[j], s.y[j]);
+            if dx * dx + dy * dy < (s.radius[i] + s.radius[j]).powi(2) {
+                // v_i - v_j of the touching image: u_i - u_j + gdot dy xhat.
+                let (dvx, dvy) = (s.ux[i] - s.ux[j] + gdot * dy, s.uy[i] - s.uy[j]);
+                let (fx, fy) = (-dvx, -dvy);
+                sxy += fx * dy;
+                virial += dx * fx + dy * fy;
+            }
+        }
+    }
+    let area = s.l * s.l;
+    let (sigma_dis, p_dis) = (-sxy / area, virial / (2.0 * area));
+    assert!(
+        p_dis.abs() > 1e-6 && sigma_dis.abs() > 1e-6,
+        "the test needs moving contacts"
+    );
+    assert!(
+        (o.shear_stress_dis - sigma_dis).abs() < 1e-12 * sigma_dis.abs(),
+        "{} vs {sigma_dis}",
+        o.shear_stress_dis
+    );
+    assert!(
+        (o.pressure_dis - p_dis).abs() < 1e-12 * p_dis.abs(),
+        "{} vs {p_dis}",
+        o.pressure_dis
+    );
+    assert_eq!(o.pressure, o.pressure_el + o.pressure_dis);
 }
 
 /// |(E + K)(t) - (E + K)(0) - integral of (V sigma gdot - P_diss - m gdot sum u_x u_y)|

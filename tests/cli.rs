@@ -278,7 +278,7 @@ fn cd_runs_from_an_rd_state_and_its_files_carry_velocities() {
     let t = std::fs::read_to_string(&trace).unwrap();
     assert!(
         t.starts_with(
-            "step,time,strain,energy,pressure,shear_stress,kinetic_energy,shear_stress_el,shear_stress_dis\n"
+            "step,time,strain,energy,pressure,shear_stress,kinetic_energy,shear_stress_el,shear_stress_dis,pressure_el,pressure_dis\n"
         ),
         "{t}"
     );

@@ -81,10 +81,10 @@ fn a_small_relaxation_is_pinned_and_tau_spec_agrees_with_tau_1() {
 }
 
 #[test]
-fn compensated_updates_keep_the_network_down_to_the_floor() {
+fn compensated_positions_keep_the_network_down_to_the_floor() {
     // 1024 disks (L = 37.9, so doubles near L are 7.1e-15 apart): relaxed to p < 1e-11
     // and to p < 1e-13, the network (z_1, rattlers) and tau_1 must not depend on how far
-    // below 1e-11 the relaxation runs (JAMPIPE_TEST_PLAIN=1 runs it with plain updates,
+    // below 1e-11 the relaxation runs (JAMPIPE_TEST_PLAIN=1 runs it with plain positions,
     // which freeze near 1e-13 and lose contacts: the test then fails).
     let mut sim = jampipe::physics::rd::Rd::new(
         sheared_state(1024, 0.83, 1e-3, 5000, 5),
@@ -116,16 +116,15 @@ fn compensated_updates_keep_the_network_down_to_the_floor() {
         s
     };
     let (a, c) = (at(1e-11), at(1e-13));
-    // Measured: 110 rattlers at both, z_1 3.80744 and 3.80525 (one contact of about 1700
-    // the forces' rounding still loses); plain updates: 115 rattlers, z_1 3.7844, frozen.
-    assert!(
-        a.rattlers.abs_diff(c.rattlers) <= 2,
-        "rattlers {} at 1e-11, {} at 1e-13",
-        a.rattlers,
-        c.rattlers
+    // Separations from both parts of the positions: the same network at both floors.
+    // With updates compensated but forces from the high parts alone: 110 rattlers at
+    // both, z_1 3.80744 and 3.80525 (one contact of about 1700 lost); plain updates: 115
+    // rattlers, z_1 3.7844, frozen.
+    assert_eq!(
+        (a.rattlers, a.z1),
+        (c.rattlers, c.z1),
+        "rattlers and z_1 at 1e-11, then at 1e-13"
     );
-    let dz = (a.z1.unwrap() - c.z1.unwrap()).abs();
-    assert!(dz < 0.005, "z_1 {:?} at 1e-11, {:?} at 1e-13", a.z1, c.z1);
     assert!(
         (c.tau1.unwrap() / a.tau1.unwrap() - 1.0).abs() < 1e-4,
         "{:?} {:?}",

@@ -134,8 +134,13 @@ fn bad_files_get_clear_messages() {
 #[test]
 fn a_floor_below_the_positions_resolution_is_warned_about() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines");
+    // fss.yaml: RD with compensated positions resolves separations to ulp(d): no warning.
     let fss = Pipeline::read(&dir.join("fss.yaml")).unwrap();
-    let warned: Vec<String> = fss.warnings();
+    assert!(fss.warnings().is_empty(), "{:?}", fss.warnings());
+    // The same with plain positions warns at N = 4096 and 65536 (L = 75.8 and 303).
+    let text = std::fs::read_to_string(dir.join("fss.yaml")).unwrap();
+    let plain = Pipeline::parse(&format!("{text}\nnumerics: {{positions: plain}}\n"), "fss-plain").unwrap();
+    let warned = plain.warnings();
     assert_eq!(warned.len(), 2, "{warned:?}");
     assert!(
         warned[0].contains("N = 4096") && warned[1].contains("N = 65536"),
@@ -143,7 +148,9 @@ fn a_floor_below_the_positions_resolution_is_warned_about() {
     );
     assert!(warned[1].contains("5.7e-13"), "{warned:?}");
     assert!(Pipeline::read(&dir.join("quick.yaml")).unwrap().warnings().is_empty());
-    // 10 ulp(L): L = 37.9 at N = 1024, phi = 0.83, where doubles are 2^-47 apart.
-    let p = jampipe::protocol::relax::roundoff_pressure(1024, 0.83);
-    assert_eq!(p, 10.0 * 2f64.powi(-47));
+    // 10 ulp(L): L = 37.9 at N = 1024, phi = 0.83, where doubles are 2^-47 apart; with low
+    // parts 10 ulp of a contact distance in [1, 2).
+    use jampipe::protocol::relax::roundoff_pressure;
+    assert_eq!(roundoff_pressure(1024, 0.83, false), 10.0 * 2f64.powi(-47));
+    assert_eq!(roundoff_pressure(65536, 0.83, true), 10.0 * 2f64.powi(-52));
 }

@@ -15,8 +15,8 @@ pub struct Args {
     file: PathBuf,
     /// Print one JSON object with keys n, phi, box, strain, energy, energy_per_particle,
     /// pressure, shear_stress, contacts, z, z_no_rattlers, rattlers; for a file with
-    /// velocities (CD) also shear_stress_el, shear_stress_dis, kinetic_energy,
-    /// dissipated_power.
+    /// velocities (CD) also pressure_el, pressure_dis, shear_stress_el, shear_stress_dis,
+    /// kinetic_energy, dissipated_power (pressure and shear_stress are then the totals).
     #[arg(long)]
     json: bool,
     /// Disk mass for the kinetic energy of a file with velocities (CD).
@@ -50,6 +50,8 @@ pub fn run(args: Args) -> Result<()> {
         println!("z_no_rattlers        {}", m.z_no_rattlers);
         println!("rattlers             {}", m.rattlers);
         if let Some(cd) = m.cd {
+            println!("pressure_el          {:e}", cd.pressure_el);
+            println!("pressure_dis         {:e}", cd.pressure_dis);
             println!("shear_stress_el      {:e}", cd.shear_stress_el);
             println!("shear_stress_dis     {:e}", cd.shear_stress_dis);
             println!("kinetic_energy       {:e}", cd.kinetic_energy);

@@ -55,7 +55,8 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true)]
     strain: Option<f64>,
     /// Write a CSV trace: step,time,strain,energy,pressure,shear_stress (row 0 is the start);
-    /// CD adds kinetic_energy,shear_stress_el,shear_stress_dis.
+    /// CD adds kinetic_energy,shear_stress_el,shear_stress_dis,pressure_el,pressure_dis
+    /// (pressure and shear_stress are then the totals).
     #[arg(long)]
     trace: Option<PathBuf>,
     /// Steps between trace rows.
@@ -127,8 +128,8 @@ fn trace_row(
     if model == Model::Cd {
         write!(
             w,
-            ",{:e},{:e},{:e}",
-            o.kinetic_energy, o.shear_stress_el, o.shear_stress_dis
+            ",{:e},{:e},{:e},{:e},{:e}",
+            o.kinetic_energy, o.shear_stress_el, o.shear_stress_dis, o.pressure_el, o.pressure_dis
         )?;
     }
     writeln!(w)
@@ -171,7 +172,7 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
     };
     if let Some(w) = trace.as_mut() {
         let extra = if model == Model::Cd {
-            ",kinetic_energy,shear_stress_el,shear_stress_dis"
+            ",kinetic_energy,shear_stress_el,shear_stress_dis,pressure_el,pressure_dis"
         } else {
             ""
         };

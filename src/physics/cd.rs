@@ -7,8 +7,8 @@
 //!     dr/dt = u + gdot y xhat,    m du/dt = f^el + f^dis - m gdot u_y xhat,
 //!
 //! integrated by Heun like RD. The dissipative pair forces carry stress too:
-//! sigma_dis = -(1/L^2) sum_{i<j} f^dis_ij,x y_ij, and the dissipated power is
-//! sum over contacts k_d |v_i - v_j|^2.
+//! sigma_dis = -(1/L^2) sum_{i<j} f^dis_ij,x y_ij and p_dis = (1/2L^2) sum_{i<j} r_ij .
+//! f^dis_ij, and the dissipated power is sum over contacts k_d |v_i - v_j|^2.
 
 use super::K_D;
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces};
@@ -63,7 +63,11 @@ impl CdParams {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct CdObservables {
     pub energy: f64,
+    /// p_el + p_dis.
     pub pressure: f64,
+    /// The elastic pressure, the contact network's (what a relaxation follows).
+    pub pressure_el: f64,
+    pub pressure_dis: f64,
     /// sigma_el + sigma_dis.
     pub shear_stress: f64,
     pub shear_stress_el: f64,
@@ -78,6 +82,7 @@ pub struct CdObservables {
 #[derive(Clone, Copy, Default)]
 struct DisSums {
     stress_xy: f64,
+    virial: f64,
     power: f64,
     kinetic: f64,
 }
@@ -86,6 +91,7 @@ impl DisSums {
     fn plus(self, o: DisSums) -> DisSums {
         DisSums {
             stress_xy: self.stress_xy + o.stress_xy,
+            virial: self.virial + o.virial,
             power: self.power + o.power,
             kinetic: self.kinetic + o.kinetic,
         }
@@ -99,9 +105,13 @@ fn observables(el: Sums, dis: DisSums, l: f64, mass: f64) -> CdObservables {
         shear_stress,
     } = el.observables(l);
     let sigma_dis = -0.5 * dis.stress_xy / (l * l);
+    // As the elastic pressure: the full list counts each pair twice.
+    let p_dis = 0.5 * dis.virial / (2.0 * l * l);
     CdObservables {
         energy,
-        pressure,
+        pressure: pressure + p_dis,
+        pressure_el: pressure,
+        pressure_dis: p_dis,
         shear_stress: shear_stress + sigma_dis,
         shear_stress_el: shear_stress,
         shear_stress_dis: sigma_dis,
@@ -142,13 +152,15 @@ fn add_dissipation<const OBS: bool>(
         if OBS {
             sums.stress_xy += acc[2];
             sums.power += acc[3];
+            sums.virial += acc[4];
             sums.kinetic += ux[i] * ux[i] + uy[i] * uy[i];
         }
     }
     sums
 }
 
-/// One particle's dissipative force and (with OBS) stress and power terms, over its list.
+/// One particle's dissipative force and (with OBS) stress, power and virial terms, over
+/// its list.
 /// Branch-free: a listed pair out of contact is weighted by exactly 0 (a branch on the
 /// contact test mispredicts often and costs more than the arithmetic it saves).
 #[inline(always)]
@@ -160,9 +172,9 @@ fn particle_dissipation<const OBS: bool, const WRAP: bool>(
     gdot: f64,
     i: usize,
     nbrs: &[u32],
-) -> [f64; 4] {
+) -> [f64; 5] {
     let (xi, yi, ri, uxi, uyi) = (p.x[i], p.y[i], p.radius[i], ux[i], uy[i]);
-    let (mut ax, mut ay, mut stress, mut power) = (0.0, 0.0, 0.0, 0.0);
+    let (mut ax, mut ay, mut stress, mut power, mut virial) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for &j in nbrs {
         let j = j as usize;
         // SAFETY: add_dissipation checked that every array has the list's length, and a
@@ -191,9 +203,11 @@ fn particle_dissipation<const OBS: bool, const WRAP: bool>(
         if OBS {
             stress -= w * dvx * dy;
             power += w * (dvx * dvx + dvy * dvy);
+            // r_ij . f^dis_ij with f^dis_ij = -w (v_i - v_j).
+            virial -= w * (dvx * dx + dvy * dy);
         }
     }
-    [ax, ay, stress, power]
+    [ax, ay, stress, power, virial]
 }
 
 /// Elastic plus dissipative forces on chunk `c`, into chunk-local buffers.
@@ -443,11 +457,14 @@ impl Cd {
             ..
         } = &mut self.core.state;
         let g = LeesEdwards::new(*l, gamma_p);
+        // CD keeps no low parts (Core::new drops any).
         let p = Particles {
             x: &self.xp,
             y: &self.yp,
             radius,
             id,
+            lo_x: &[],
+            lo_y: &[],
         };
         let (uxp, uyp, nl) = (&self.uxp, &self.uyp, &self.core.nl);
         let (vx, vy, ax, ay) = (&self.vx, &self.vy, &self.ax, &self.ay);

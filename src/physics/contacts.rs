@@ -25,17 +25,31 @@ pub struct ContactStats {
 /// The contacting pairs (i, j), i < j, as slot indices of the state.
 pub fn contact_pairs(state: &State) -> Vec<(u32, u32)> {
     // A list with zero skin holds exactly the pairs with r^2 < d^2, the force's own test.
-    let mut nl = NeighborList::new(0.0);
+    // With low parts, the list (built from the high parts) gets a skin far above their
+    // rounding, and each pair is tested with its exact separation.
+    let skin = if state.has_low_parts() { FINE_SKIN } else { 0.0 };
+    let mut nl = NeighborList::new(skin);
     nl.build(&state.geometry(), &state.x, &state.y, &state.radius, state.gamma_total);
+    let (g, p) = (state.geometry(), state.particles());
+    let touching = move |i: usize, j: usize| {
+        let (dx, dy) = p.separation(&g, i, j);
+        let d = p.radius[i] + p.radius[j];
+        dx * dx + dy * dy < d * d
+    };
+    let nl = &nl;
     (0..state.n())
         .flat_map(|i| {
             nl.neighbors(i)
                 .iter()
-                .filter(move |&&j| (j as usize) > i)
+                .filter(move |&&j| (j as usize) > i && (skin == 0.0 || touching(i, j as usize)))
                 .map(move |&j| (i as u32, j))
         })
         .collect()
 }
+
+/// The skin of the candidate list when positions have low parts: far above any rounding
+/// of the high parts (ulp(L) < 1e-12 for any box that fits in memory), far below a gap.
+pub const FINE_SKIN: f64 = 1e-9;
 
 /// A contact's geometry: slots i and j, the unit vector from j to i, the contact distance
 /// d = R_i + R_j and the overlap delta = 1 - r/d (> 0).
@@ -54,13 +68,13 @@ pub struct ContactGeometry {
 pub fn contact_geometry(state: &State, range: f64) -> (Vec<ContactGeometry>, f64) {
     let mut nl = NeighborList::new(range);
     nl.build(&state.geometry(), &state.x, &state.y, &state.radius, state.gamma_total);
-    let g = state.geometry();
+    let (g, p) = (state.geometry(), state.particles());
     let mut contacts = Vec::new();
     let mut gap = f64::INFINITY;
     for i in 0..state.n() {
         for &j in nl.neighbors(i).iter().filter(|&&j| (j as usize) > i) {
             let j_ = j as usize;
-            let (dx, dy) = g.separation(state.x[i], state.y[i], state.x[j_], state.y[j_]);
+            let (dx, dy) = p.separation(&g, i, j_);
             let d = state.radius[i] + state.radius[j_];
             let r = (dx * dx + dy * dy).sqrt();
             if r < d && r > 0.0 {

@@ -26,11 +26,13 @@ pub enum Dynamics {
     Cd(Cd),
 }
 
-/// RD's observables in CD's record: no dissipative stress, no kinetic energy.
+/// RD's observables in CD's record: no dissipative stress or pressure (RD's drag acts
+/// against the background, not between disks), no kinetic energy.
 fn from_rd(o: super::Observables) -> CdObservables {
     CdObservables {
         energy: o.energy,
         pressure: o.pressure,
+        pressure_el: o.pressure,
         shear_stress: o.shear_stress,
         shear_stress_el: o.shear_stress,
         ..Default::default()

@@ -30,31 +30,18 @@ pub struct Core {
     pub(super) max_stable_dt: f64,
     /// Wall time spent building neighbour lists (for the benchmark's breakdown).
     build_time: Duration,
-    /// Compensated positions: per slot, the low-order parts (lo_x, lo_y) that the
-    /// position updates lost to rounding (x + lo_x is the position to about twice double
-    /// precision); None for plain updates. See [`two_sum`].
-    pub(super) lo: Option<(Vec<f64>, Vec<f64>)>,
-}
-
-/// a + b as (s, e) with s = fl(a + b) and s + e = a + b exactly (Knuth's TwoSum).
-///
-/// A relaxation near the floor moves disks by about dt |f| ~ 1e-14 per step, less than
-/// the spacing of doubles near L (ulp(L) = 7.1e-15 at N = 1024, 5.7e-14 at N = 65536):
-/// plain updates x += dx then stall or round, and the overlaps that decide the contact
-/// network drift. Carrying the rounding error e into the next update keeps the
-/// trajectory's positions as if computed in about 106-bit precision.
-#[inline(always)]
-pub(super) fn two_sum(a: f64, b: f64) -> (f64, f64) {
-    let s = a + b;
-    let bb = s - a;
-    (s, (a - (s - bb)) + (b - bb))
 }
 
 impl Core {
-    pub(super) fn new(state: State, skin: f64, compensated: bool) -> Core {
-        let n = state.n();
+    /// With `compensated`, the positions keep low parts (started at zero if the state has
+    /// none); without, a state's low parts are rounded into its positions.
+    pub(super) fn new(mut state: State, skin: f64, compensated: bool) -> Core {
+        if compensated {
+            state.keep_low_parts();
+        } else {
+            state.drop_low_parts();
+        }
         Core {
-            lo: compensated.then(|| (vec![0.0; n], vec![0.0; n])),
             state,
             nl: NeighborList::new(skin),
             steps: 0,
@@ -119,11 +106,8 @@ impl Core {
             return Err(s.id[i]);
         }
         let started = Instant::now();
-        let before = self.lo.as_ref().map(|_| (self.state.x.clone(), self.state.y.clone()));
-        let order = rebuild_for(&mut self.state, &mut self.nl, reorder, skin);
-        if let (Some((lo_x, lo_y)), Some((x0, y0))) = (&mut self.lo, before) {
-            carry_low_parts(&self.state, lo_x, lo_y, &x0, &y0, order.as_deref());
-        }
+        // Wrapping and reordering carry the low parts along (State::wrap_positions, permute).
+        rebuild_for(&mut self.state, &mut self.nl, reorder, skin);
         self.rebuild_due = false;
         self.build_time += started.elapsed();
         Ok(())
@@ -135,27 +119,6 @@ impl Core {
         self.state.gamma_total = gamma_total_p;
         self.state.remap_strain();
         self.steps += 1;
-    }
-}
-
-/// Moves the low-order parts with their particles when a build reorders the slots; a
-/// particle that was wrapped across the box (moved by L, or by the Lees-Edwards shift)
-/// starts afresh at its rounded position: a single rounding, once per crossing.
-fn carry_low_parts(
-    state: &State,
-    lo_x: &mut Vec<f64>,
-    lo_y: &mut Vec<f64>,
-    x0: &[f64],
-    y0: &[f64],
-    order: Option<&[u32]>,
-) {
-    let from = |k: usize| order.map_or(k, |o| o[k] as usize);
-    let (old_x, old_y) = (std::mem::take(lo_x), std::mem::take(lo_y));
-    for k in 0..state.n() {
-        let i = from(k);
-        let kept = state.x[k] == x0[i] && state.y[k] == y0[i];
-        lo_x.push(if kept { old_x[i] } else { 0.0 });
-        lo_y.push(if kept { old_y[i] } else { 0.0 });
     }
 }
 

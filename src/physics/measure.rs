@@ -31,6 +31,8 @@ pub struct Measurement {
 /// CD state.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct CdParts {
+    pub pressure_el: f64,
+    pub pressure_dis: f64,
     pub shear_stress_el: f64,
     pub shear_stress_dis: f64,
     pub kinetic_energy: f64,
@@ -50,7 +52,10 @@ pub fn measure_cd(state: &State, gdot: f64, mass: f64) -> crate::Result<Measurem
     let o = super::cd::Cd::new(state.clone(), params)?.observe()?;
     let mut m = measure(state);
     m.shear_stress = o.shear_stress;
+    m.pressure = o.pressure;
     m.cd = Some(CdParts {
+        pressure_el: o.pressure_el,
+        pressure_dis: o.pressure_dis,
         shear_stress_el: o.shear_stress_el,
         shear_stress_dis: o.shear_stress_dis,
         kinetic_energy: o.kinetic_energy,
@@ -63,7 +68,14 @@ pub fn measure_cd(state: &State, gdot: f64, mass: f64) -> crate::Result<Measurem
 /// the contacts).
 pub fn forces_and_observables_of(state: &State) -> (Vec<f64>, Vec<f64>, Observables) {
     let g = state.geometry();
-    let mut nl = NeighborList::new(0.0);
+    // The force adds nothing for a listed pair out of contact; with low parts the list of
+    // the high parts needs a margin over their rounding.
+    let skin = if state.has_low_parts() {
+        super::contacts::FINE_SKIN
+    } else {
+        0.0
+    };
+    let mut nl = NeighborList::new(skin);
     nl.build(&g, &state.x, &state.y, &state.radius, state.gamma_total);
     let (mut fx, mut fy) = (vec![0.0; state.n()], vec![0.0; state.n()]);
     let p = state.particles();

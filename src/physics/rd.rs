@@ -6,8 +6,9 @@
 
 use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces, forces_and_observables};
 use super::geometry::LeesEdwards;
+use super::geometry::two_sum;
 use super::integrator::{
-    Core, Largest, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN, max_displacement_sq, two_sum,
+    Core, Largest, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN, max_displacement_sq,
 };
 use super::limits;
 use super::stability::max_stiffness;
@@ -27,8 +28,10 @@ pub struct RdParams {
     /// Refuse a dt beyond Heun's linear stability limit (on by default; off only for
     /// experiments that probe the limit itself).
     pub stability_check: bool,
-    /// Compensated position updates (see `integrator::two_sum`): for relaxations, whose
-    /// steps near the floor are below the spacing of doubles. The same step otherwise.
+    /// Compensated positions (see `geometry::two_sum`): for relaxations, whose steps near
+    /// the floor are below the spacing of doubles. Positions keep low parts, updates carry
+    /// their rounding into them, and forces see separations taken from both parts, so an
+    /// overlap is resolved to about 1e-16 whatever ulp(L) is.
     pub compensated: bool,
 }
 
@@ -71,9 +74,11 @@ pub struct Rd {
     /// Velocity at the start of the step (after [`Rd::observe`]: the forces).
     vx: Vec<f64>,
     vy: Vec<f64>,
-    /// Predicted positions.
+    /// Predicted positions, with their low parts when compensated (else empty).
     xp: Vec<f64>,
     yp: Vec<f64>,
+    lo_xp: Vec<f64>,
+    lo_yp: Vec<f64>,
     /// Largest squared list displacement of the current positions.
     moved_sq: f64,
 }
@@ -114,6 +119,8 @@ impl Rd {
             vy: vec![0.0; n],
             xp: vec![0.0; n],
             yp: vec![0.0; n],
+            lo_xp: if params.compensated { vec![0.0; n] } else { Vec::new() },
+            lo_yp: if params.compensated { vec![0.0; n] } else { Vec::new() },
             moved_sq: 0.0,
         })
     }
@@ -251,41 +258,68 @@ impl Rd {
         Ok(record.then(|| pred.sums.observables(self.core.state.l)))
     }
 
-    /// Pass 1, predictor: forces f at r, v0 = f/k_d + gdot y xhat, r_p = r + dt v0.
+    /// Pass 1, predictor: forces f at r, v0 = f/k_d + gdot y xhat, r_p = r + dt v0 (with
+    /// low parts, r_p's too).
     fn predict<const OBS: bool>(&mut self) -> Predicted {
         let (dt, gdot) = (self.params.dt, self.params.gdot);
         let s = &self.core.state;
         let g = s.geometry();
         let p = s.particles();
         let nl = &self.core.nl;
-        self.xp
+        let chunk = |c: usize,
+                     xp: &mut [f64],
+                     yp: &mut [f64],
+                     vx: &mut [f64],
+                     vy: &mut [f64],
+                     lo: Option<(&mut [f64], &mut [f64])>| {
+            let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+            let len = xp.len();
+            let sums = chunk_forces::<OBS>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
+            let mut out = Predicted {
+                sums,
+                ..Default::default()
+            };
+            for k in 0..len {
+                let i = c * CHUNK + k;
+                vx[k] = fx[k] / K_D + gdot * p.y[i];
+                vy[k] = fy[k] / K_D;
+                out.force_sq.see(fx[k] * fx[k] + fy[k] * fy[k]);
+            }
+            match lo {
+                Some((lo_xp, lo_yp)) => {
+                    for k in 0..len {
+                        let i = c * CHUNK + k;
+                        (xp[k], lo_xp[k]) = two_sum(p.x[i], dt * vx[k] + p.lo_x[i]);
+                        (yp[k], lo_yp[k]) = two_sum(p.y[i], dt * vy[k] + p.lo_y[i]);
+                    }
+                }
+                None => {
+                    for k in 0..len {
+                        let i = c * CHUNK + k;
+                        xp[k] = p.x[i] + dt * vx[k];
+                        yp[k] = p.y[i] + dt * vy[k];
+                    }
+                }
+            }
+            out
+        };
+        let rows = self
+            .xp
             .par_chunks_mut(CHUNK)
             .zip(self.yp.par_chunks_mut(CHUNK))
             .zip(self.vx.par_chunks_mut(CHUNK).zip(self.vy.par_chunks_mut(CHUNK)))
-            .enumerate()
-            .map(|(c, ((xp, yp), (vx, vy)))| {
-                let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
-                let len = xp.len();
-                let sums = chunk_forces::<OBS>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
-                let mut out = Predicted {
-                    sums,
-                    ..Default::default()
-                };
-                for k in 0..len {
-                    let i = c * CHUNK + k;
-                    vx[k] = fx[k] / K_D + gdot * p.y[i];
-                    vy[k] = fy[k] / K_D;
-                    xp[k] = p.x[i] + dt * vx[k];
-                    yp[k] = p.y[i] + dt * vy[k];
-                    out.force_sq.see(fx[k] * fx[k] + fy[k] * fy[k]);
-                }
-                out
-            })
-            // Collected and folded in chunk order: a rayon reduce would add the observables
-            // in a tree whose shape depends on the thread count.
-            .collect::<Vec<_>>()
-            .into_iter()
-            .fold(Predicted::default(), Predicted::merge)
+            .enumerate();
+        // Collected and folded in chunk order: a rayon reduce would add the observables
+        // in a tree whose shape depends on the thread count.
+        let parts: Vec<Predicted> = if p.fine() {
+            rows.zip(self.lo_xp.par_chunks_mut(CHUNK).zip(self.lo_yp.par_chunks_mut(CHUNK)))
+                .map(|((c, ((xp, yp), (vx, vy))), lo)| chunk(c, xp, yp, vx, vy, Some(lo)))
+                .collect()
+        } else {
+            rows.map(|(c, ((xp, yp), (vx, vy)))| chunk(c, xp, yp, vx, vy, None))
+                .collect()
+        };
+        parts.into_iter().fold(Predicted::default(), Predicted::merge)
     }
 
     /// Pass 2, corrector: forces f_p at r_p (strain gamma_p), r += dt/2 (v0 + v_p).
@@ -293,7 +327,14 @@ impl Rd {
     fn correct(&mut self, gamma_p: f64, gamma_total_p: f64) -> f64 {
         let (half, gdot) = (0.5 * self.params.dt, self.params.gdot);
         let State {
-            l, x, y, radius, id, ..
+            l,
+            x,
+            y,
+            radius,
+            id,
+            lo_x,
+            lo_y,
+            ..
         } = &mut self.core.state;
         let g = LeesEdwards::new(*l, gamma_p);
         let p = Particles {
@@ -301,6 +342,8 @@ impl Rd {
             y: &self.yp,
             radius,
             id,
+            lo_x: &self.lo_xp,
+            lo_y: &self.lo_yp,
         };
         let (vx, vy, nl) = (&self.vx, &self.vy, &self.core.nl);
         // One chunk: its forces at r_p, then its positions moved; with `lo`, compensated.
@@ -342,14 +385,13 @@ impl Rd {
             moved
         };
         let rows = x.par_chunks_mut(CHUNK).zip(y.par_chunks_mut(CHUNK)).enumerate();
-        let moved = match &mut self.core.lo {
-            Some((lo_x, lo_y)) => rows
-                .zip(lo_x.par_chunks_mut(CHUNK).zip(lo_y.par_chunks_mut(CHUNK)))
+        let moved = if p.fine() {
+            rows.zip(lo_x.par_chunks_mut(CHUNK).zip(lo_y.par_chunks_mut(CHUNK)))
                 .map(|((c, (x, y)), (lo_x, lo_y))| chunk(c, x, y, Some((lo_x, lo_y))))
-                .reduce(Largest::default, Largest::merge),
-            None => rows
-                .map(|(c, (x, y))| chunk(c, x, y, None))
-                .reduce(Largest::default, Largest::merge),
+                .reduce(Largest::default, Largest::merge)
+        } else {
+            rows.map(|(c, (x, y))| chunk(c, x, y, None))
+                .reduce(Largest::default, Largest::merge)
         };
         moved.value()
     }

@@ -29,6 +29,11 @@ pub struct State {
     /// its original, so wrapping a position changes no velocity.
     pub ux: Vec<f64>,
     pub uy: Vec<f64>,
+    /// Low parts of the positions (x + lo_x is the position, to about 106 bits), kept by
+    /// compensated runs (see `geometry::two_sum`); empty for plain positions, which are
+    /// exactly x.
+    pub lo_x: Vec<f64>,
+    pub lo_y: Vec<f64>,
 }
 
 /// Packing fraction -> box side, for the bidisperse 50:50 mixture: phi = (N/2) pi
@@ -141,6 +146,8 @@ impl State {
             id: (0..n as u32).collect(),
             ux: vec![0.0; n],
             uy: vec![0.0; n],
+            lo_x: Vec::new(),
+            lo_y: Vec::new(),
         };
         state.remap_strain();
         state.wrap_positions();
@@ -168,7 +175,66 @@ impl State {
             y: &self.y,
             radius: &self.radius,
             id: &self.id,
+            lo_x: &self.lo_x,
+            lo_y: &self.lo_y,
         }
+    }
+
+    /// Whether the positions carry low parts.
+    pub fn has_low_parts(&self) -> bool {
+        !self.lo_x.is_empty()
+    }
+
+    /// Starts low parts (all zero) if there are none.
+    pub fn keep_low_parts(&mut self) {
+        if !self.has_low_parts() {
+            self.lo_x = vec![0.0; self.n()];
+            self.lo_y = vec![0.0; self.n()];
+        }
+    }
+
+    /// Rounds the positions to doubles, dropping the low parts (for plain runs).
+    pub fn drop_low_parts(&mut self) {
+        if self.has_low_parts() {
+            for i in 0..self.n() {
+                self.x[i] += self.lo_x[i];
+                self.y[i] += self.lo_y[i];
+            }
+            self.lo_x.clear();
+            self.lo_y.clear();
+            self.wrap_positions();
+        }
+    }
+
+    /// The same state with low parts of the positions (per slot; empty for none).
+    ///
+    /// Errors: wrong lengths, or low parts not finite or not below the spacing of doubles
+    /// at their positions (a low part is a rounding error, never a displacement).
+    pub fn with_low_parts(mut self, lo_x: Vec<f64>, lo_y: Vec<f64>) -> Result<State> {
+        if lo_x.is_empty() && lo_y.is_empty() {
+            self.lo_x.clear();
+            self.lo_y.clear();
+            return Ok(self);
+        }
+        if lo_x.len() != self.n() || lo_y.len() != self.n() {
+            return Err(input_err!(
+                "{} and {} low parts of positions for {} particles",
+                lo_x.len(),
+                lo_y.len(),
+                self.n()
+            ));
+        }
+        let bound = 4.0 * f64::EPSILON * self.l;
+        if let Some(i) = (0..self.n()).find(|&i| !(lo_x[i].abs() <= bound && lo_y[i].abs() <= bound)) {
+            return Err(input_err!(
+                "particle {i}: low parts ({:e}, {:e}) of its position exceed the rounding of the box side",
+                lo_x[i],
+                lo_y[i]
+            ));
+        }
+        self.lo_x = lo_x;
+        self.lo_y = lo_y;
+        Ok(self)
     }
 
     pub fn geometry(&self) -> LeesEdwards {
@@ -196,6 +262,13 @@ impl State {
     /// Wraps every position into the square [0, L)^2 by lattice translations.
     pub fn wrap_positions(&mut self) {
         let g = self.geometry();
+        if self.has_low_parts() {
+            for i in 0..self.n() {
+                (self.x[i], self.y[i], self.lo_x[i], self.lo_y[i]) =
+                    g.wrap_fine(self.x[i], self.y[i], self.lo_x[i], self.lo_y[i]);
+            }
+            return;
+        }
         for i in 0..self.n() {
             let (x, y) = g.wrap(self.x[i], self.y[i]);
             self.x[i] = x;
@@ -211,6 +284,10 @@ impl State {
         permute_vec(&mut self.id, order);
         permute_vec(&mut self.ux, order);
         permute_vec(&mut self.uy, order);
+        if self.has_low_parts() {
+            permute_vec(&mut self.lo_x, order);
+            permute_vec(&mut self.lo_y, order);
+        }
     }
 
     /// The same state with non-affine velocities (per slot).

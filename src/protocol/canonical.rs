@@ -18,6 +18,9 @@ pub struct StateData {
     /// Non-affine velocities (CD; zeros for RD).
     pub ux: Vec<f64>,
     pub uy: Vec<f64>,
+    /// Low parts of the positions (compensated relaxations; empty otherwise).
+    pub lo_x: Vec<f64>,
+    pub lo_y: Vec<f64>,
 }
 
 impl StateData {
@@ -33,6 +36,8 @@ impl StateData {
             radius: s.radius,
             ux: s.ux,
             uy: s.uy,
+            lo_x: s.lo_x,
+            lo_y: s.lo_y,
         }
     }
 
@@ -46,6 +51,7 @@ impl StateData {
             self.y.clone(),
             self.radius.clone(),
         )?
-        .with_velocities(self.ux.clone(), self.uy.clone())
+        .with_velocities(self.ux.clone(), self.uy.clone())?
+        .with_low_parts(self.lo_x.clone(), self.lo_y.clone())
     }
 }

@@ -25,20 +25,27 @@ const CHECK_EVERY: u64 = 10;
 /// A step moving no particle by more than this many units in the last place of the box
 /// side makes no progress (see [`Ending::Frozen`]).
 const FROZEN_ULPS: f64 = 1.0;
-/// Pressures below this many units in the last place of the box side (10 ulp(L)) are
-/// below the resolution of the positions: their overlaps are within a few ulps of the
-/// rounding the forces and the contact count see, and the network (z_1, rattlers) found
-/// there is round-off. Measured with compensated updates, p = 1e-13 against 1e-11: 28
-/// ulp(L) at N = 256 kept the network in 30 of 32 relaxations, 14 at N = 1024 lost one
-/// contact of about 1700, 3.5 at N = 16384 gave 3601 rattlers instead of 1882.
+/// Pressures below this many units in the last place of the resolution of a separation
+/// are round-off: overlaps there are within a few ulps of the rounding the forces and
+/// the contact count see, and the network (z_1, rattlers) found there is round-off. For
+/// plain positions the resolution is ulp(L): measured with updates compensated but
+/// forces from the high parts, p = 1e-13 against 1e-11, 28 ulp(L) at N = 256 kept the
+/// network in 30 of 32 relaxations, 14 at N = 1024 lost one contact of about 1700, 3.5 at
+/// N = 16384 gave 3601 rattlers instead of 1882. With separations taken from both parts
+/// (compensated RD) it is the ulp of a contact distance, 2.2e-16, whatever N.
 pub const ROUNDOFF_ULPS: f64 = 10.0;
 
-/// The pressure below which a relaxation's network is round-off, for n disks at phi.
-pub fn roundoff_pressure(n: usize, phi: f64) -> f64 {
-    let l = crate::physics::state::box_side(n, phi);
-    // The spacing of doubles in [2^k, 2^(k+1)) that holds L.
-    let ulp = 2f64.powi(l.log2().floor() as i32 - 52);
-    ROUNDOFF_ULPS * ulp
+/// The pressure below which a relaxation's network is round-off, for n disks at phi;
+/// `fine`: positions with low parts (compensated RD), separations resolved to ulp(d).
+pub fn roundoff_pressure(n: usize, phi: f64, fine: bool) -> f64 {
+    // The spacing of doubles in [2^k, 2^(k+1)) that holds v.
+    let ulp = |v: f64| 2f64.powi(v.log2().floor() as i32 - 52);
+    let resolution = if fine {
+        ulp(2.0 * crate::physics::RADIUS_LARGE)
+    } else {
+        ulp(crate::physics::state::box_side(n, phi))
+    };
+    ROUNDOFF_ULPS * resolution
 }
 
 /// Range beyond contact within which the early stop looks for gaps that could close.
@@ -238,10 +245,12 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         let Some(o) = sim.step(on_grid || k % CHECK_EVERY == 0)? else {
             continue;
         };
+        // The elastic pressure: in CD the dissipative part is the drag of the moving
+        // disks, not the network's stress, and the paper's p(t) is the network's.
         let point = CurvePoint {
             step: k,
             energy: o.energy,
-            pressure: o.pressure,
+            pressure: o.pressure_el,
         };
         if on_grid {
             at.curve.push(point);

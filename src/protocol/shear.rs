@@ -17,7 +17,10 @@ pub struct Sample {
     /// Accumulated strain gamma_total.
     pub strain: f64,
     pub energy: f64,
+    /// p_el + p_dis.
     pub pressure: f64,
+    /// The dissipative part of the pressure (CD; 0 for RD).
+    pub pressure_dis: f64,
     /// sigma_el + sigma_dis.
     pub shear_stress: f64,
     /// The dissipative part of the shear stress (CD; 0 for RD).
@@ -81,6 +84,7 @@ pub fn segment(at: &ShearProgress, plan: &ShearPlan, stop: &AtomicBool) -> Resul
                 strain,
                 energy: o.energy,
                 pressure: o.pressure,
+                pressure_dis: o.pressure_dis,
                 shear_stress: o.shear_stress,
                 shear_stress_dis: o.shear_stress_dis,
                 kinetic_energy: o.kinetic_energy,
@@ -100,7 +104,10 @@ pub fn segment(at: &ShearProgress, plan: &ShearPlan, stop: &AtomicBool) -> Resul
 pub struct ShearMeans {
     /// Total energy E (not per particle).
     pub energy: MeanError,
+    /// p_el + p_dis (eta_p = p / gdot, as eta = sigma / gdot, from the total).
     pub pressure: MeanError,
+    pub pressure_el: MeanError,
+    pub pressure_dis: MeanError,
     pub shear_stress: MeanError,
     pub shear_stress_el: MeanError,
     pub shear_stress_dis: MeanError,
@@ -118,6 +125,8 @@ impl ShearMeans {
         ShearMeans {
             energy: series(|s| s.energy),
             pressure: series(|s| s.pressure),
+            pressure_el: series(|s| s.pressure - s.pressure_dis),
+            pressure_dis: series(|s| s.pressure_dis),
             shear_stress: series(|s| s.shear_stress),
             shear_stress_el: series(|s| s.shear_stress - s.shear_stress_dis),
             shear_stress_dis: series(|s| s.shear_stress_dis),

@@ -71,7 +71,7 @@ pub(super) fn relaxations(
             if shown.len() < CURVES_SHOWN {
                 shown.push(curve_series(b, r.snapshot, &relaxation, dt));
             }
-            t.push(relax_row(b, r));
+            t.push(relax_row(b, r, relax_settings(graph, &key).compensated));
         }
     }
     let figure = (!shown.is_empty()).then(|| Figure {
@@ -92,10 +92,7 @@ pub(super) fn relaxations(
 ///
 /// Errors: the record is missing or unreadable (it was analysed a moment ago).
 fn stored_relaxation(graph: &Graph, store: &Store, key: &Key) -> Result<(Relaxation, f64)> {
-    let dt = match graph.get(key).map(|s| &s.work) {
-        Some(Work::Relax { settings, .. }) => settings.dt,
-        _ => unreachable!("a relax stage"),
-    };
+    let dt = relax_settings(graph, key).dt;
     match payload::load(store, key)?
         .ok_or_else(|| crate::Error::Corrupt(format!("relaxation {} went missing", key.short())))?
     {
@@ -168,8 +165,16 @@ pub fn curve_table(r: &Relaxation, dt: f64) -> Table {
     t
 }
 
-/// One relaxation's row.
-fn relax_row(b: &Branch, r: &RelaxRecord) -> Vec<String> {
+/// The settings of relax stage `key`.
+fn relax_settings<'a>(graph: &'a Graph, key: &Key) -> &'a crate::protocol::relax::RelaxSettings {
+    match graph.get(key).map(|s| &s.work) {
+        Some(Work::Relax { settings, .. }) => settings,
+        _ => unreachable!("a relax stage"),
+    }
+}
+
+/// One relaxation's row; `fine`: its positions had low parts (compensated RD).
+fn relax_row(b: &Branch, r: &RelaxRecord, fine: bool) -> Vec<String> {
     let s = &r.summary;
     let mut row = branch_cells(b);
     row.extend(vec![
@@ -197,7 +202,7 @@ fn relax_row(b: &Branch, r: &RelaxRecord) -> Vec<String> {
         (s.steps * b.n as u64).to_string(),
         // Ended below the positions' resolution: the network counted there is round-off
         // (an early stop ends above it).
-        (s.z1.is_some() && s.p_end < roundoff_pressure(b.n, b.phi)).to_string(),
+        (s.z1.is_some() && s.p_end < roundoff_pressure(b.n, b.phi, fine)).to_string(),
     ]);
     row
 }
@@ -213,7 +218,7 @@ fn branch_cells(b: &Branch) -> Vec<String> {
     ]
 }
 
-const SHEAR_COLUMNS: [&str; 25] = [
+const SHEAR_COLUMNS: [&str; 27] = [
     "model",
     "n",
     "phi",
@@ -226,6 +231,8 @@ const SHEAR_COLUMNS: [&str; 25] = [
     "energy_per_particle_err",
     "pressure",
     "pressure_err",
+    "pressure_dis",
+    "pressure_dis_err",
     "shear_stress",
     "shear_stress_err",
     "shear_stress_el",
@@ -261,6 +268,8 @@ fn shear_row(graph: &Graph, b: &Branch, m: &ShearMeans) -> Vec<String> {
         e_err,
         num(p.mean),
         opt(p.error),
+        num(m.pressure_dis.mean),
+        opt(m.pressure_dis.error),
         num(sigma.mean),
         opt(sigma.error),
         num(m.shear_stress_el.mean),

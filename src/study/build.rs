@@ -78,8 +78,10 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
         Param::U64(KEYLESS_SEGMENT_STEPS),
     );
     // Plain updates keep the keys of the relaxations stored before compensation existed.
+    // "compensated" (updates only, forces from the high parts) is no longer computed:
+    // its relaxations keep their keys and are never asked for again.
     if settings.compensated {
-        input = input.param("positions", Param::Str("compensated".into()));
+        input = input.param("positions", Param::Str("compensated_separations".into()));
     }
     if r.early_stop {
         input = input
@@ -117,9 +119,15 @@ fn with_model(input: KeyInput, p: &Pipeline, model: Model) -> KeyInput {
     }
 }
 
-/// The key input shared by equilibrate and snapshot stages.
+/// The key input shared by equilibrate and snapshot stages. A CD shear stage records the
+/// dissipative pressure since payload format 3; its key says so, so that no CD sample
+/// stored before (without p_dis) stands for one. RD's keys are unchanged: its p_dis is 0.
 pub(super) fn shear_input(p: &Pipeline, kind: Kind, parent: Key, model: Model, gdot: f64, strain: f64) -> KeyInput {
-    with_model(KeyInput::new(kind.name(), kind.version(), Some(parent)), p, model)
+    let mut input = with_model(KeyInput::new(kind.name(), kind.version(), Some(parent)), p, model);
+    if model == Model::Cd {
+        input = input.param("records", Param::Str("pressure_dis".into()));
+    }
+    input
         .param("gdot", Param::F64(gdot))
         .param("dt", Param::F64(p.dt.0))
         .param("strain", Param::F64(strain))

@@ -38,7 +38,7 @@ impl Task for Stage {
     }
 
     fn check(&self, bytes: &[u8]) -> Result<()> {
-        payload::decode::<Payload>(bytes).map(|_| ())
+        payload::decode_payload(bytes).map(|_| ())
     }
 
     fn begin(&self, parents: &[Vec<u8>], checkpoint: Option<&[u8]>) -> Result<Box<dyn Progress + '_>> {
@@ -124,13 +124,13 @@ fn parent_state(parents: &[Vec<u8>]) -> Result<StateData> {
             parents.len()
         )));
     };
-    payload::decode::<Payload>(bytes)?
+    payload::decode_payload(bytes)?
         .into_state()
         .ok_or_else(|| Error::Corrupt("the parent stage holds no state to continue from".into()))
 }
 
 fn decode_all(parents: &[Vec<u8>]) -> Result<Vec<Payload>> {
-    parents.iter().map(|b| payload::decode::<Payload>(b)).collect()
+    parents.iter().map(|b| payload::decode_payload(b)).collect()
 }
 
 /// A stage computed in one go when it begins (random positions, an analysis): its

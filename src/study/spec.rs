@@ -203,16 +203,23 @@ impl Pipeline {
     pub fn warnings(&self) -> Vec<String> {
         let Some(r) = &self.relax else { return Vec::new() };
         let mut out = Vec::new();
-        for n in &self.grid.n {
-            let n = n.0 as usize;
-            // The resolution falls with the box: the densest phi has the smallest box.
-            let phi = self.grid.phi.iter().map(|p| p.0).fold(0.0, f64::max);
-            let limit = crate::protocol::relax::roundoff_pressure(n, phi);
-            if r.floor.0 < limit {
-                out.push(format!(
-                    "relax.floor {:e} is below the positions' resolution at N = {n} (p < {limit:.1e}, 10 ulp of the box side): z_1 and rattlers at the floor are round-off there (flagged z1_roundoff in relaxations.csv); a floor of at least {limit:.1e} avoids it, as does early_stop: true for the relaxations it stops",
-                    r.floor.0
-                ));
+        for &model in &self.model.0 {
+            // Compensated RD resolves separations to ulp(d), far below any floor allowed.
+            let fine = model == Model::Rd && self.numerics.positions == Positions::Compensated;
+            for n in &self.grid.n {
+                let n = n.0 as usize;
+                // The resolution falls with the box: the densest phi has the smallest box.
+                let phi = self.grid.phi.iter().map(|p| p.0).fold(0.0, f64::max);
+                let limit = crate::protocol::relax::roundoff_pressure(n, phi, fine);
+                if r.floor.0 < limit {
+                    out.push(format!(
+                        "relax.floor {:e} is below the positions' resolution for {} at N = {n} (p < {limit:.1e}, 10 ulp of {}): z_1 and rattlers at the floor are round-off there (flagged z1_roundoff in relaxations.csv); a floor of at least {limit:.1e} avoids it{}",
+                        r.floor.0,
+                        model.name(),
+                        if fine { "a contact distance" } else { "the box side" },
+                        if model == Model::Rd { ", as do numerics: {positions: compensated}, the default, and early_stop: true for the relaxations it stops" } else { "" }
+                    ));
+                }
             }
         }
         out

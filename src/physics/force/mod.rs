@@ -21,6 +21,35 @@ pub struct Particles<'a> {
     pub y: &'a [f64],
     pub radius: &'a [f64],
     pub id: &'a [u32],
+    /// Low parts of the positions (x + lo_x is the position); empty for plain positions.
+    pub lo_x: &'a [f64],
+    pub lo_y: &'a [f64],
+}
+
+impl Particles<'_> {
+    /// Whether the positions carry low parts (then separations are taken exactly).
+    pub fn fine(&self) -> bool {
+        !self.lo_x.is_empty()
+    }
+
+    /// Minimum-image separation r_i - r_j, from the low parts too where there are some.
+    #[inline(always)]
+    pub fn separation(&self, g: &LeesEdwards, i: usize, j: usize) -> (f64, f64) {
+        if self.fine() {
+            g.separation_fine(
+                self.x[i],
+                self.y[i],
+                self.lo_x[i],
+                self.lo_y[i],
+                self.x[j],
+                self.y[j],
+                self.lo_x[j],
+                self.lo_y[j],
+            )
+        } else {
+            g.separation(self.x[i], self.y[i], self.x[j], self.y[j])
+        }
+    }
 }
 
 /// Observables of one configuration, as the spec defines them.
@@ -84,14 +113,18 @@ struct ParticleSums {
 /// Each pair term is branch-free: a listed pair that does not touch has overlap 0 and
 /// adds exactly 0 (a data-dependent branch here mispredicts and stalls the sqrt/div
 /// pipeline); r = 0 adds its energy but no force (see [`coincident_force`]).
+///
+/// With FINE the positions have low parts and the separation is taken from them too
+/// (see [`LeesEdwards::separation_fine`]).
 #[inline(always)]
-fn particle_scalar<const OBS: bool, const WRAP: bool>(
+fn particle_scalar<const OBS: bool, const WRAP: bool, const FINE: bool>(
     g: &LeesEdwards,
     p: &Particles,
     i: usize,
     nbrs: &[u32],
 ) -> ParticleSums {
     let (xi, yi, ri) = (p.x[i], p.y[i], p.radius[i]);
+    let (lxi, lyi) = if FINE { (p.lo_x[i], p.lo_y[i]) } else { (0.0, 0.0) };
     let mut acc = ParticleSums::default();
     for &j in nbrs {
         let j = j as usize;
@@ -99,7 +132,15 @@ fn particle_scalar<const OBS: bool, const WRAP: bool>(
         // SAFETY: `check_sizes` ensured the list was built for arrays of this length, and a
         // list holds only slot indices below that length.
         let (xj, yj, rj) = unsafe { (*p.x.get_unchecked(j), *p.y.get_unchecked(j), *p.radius.get_unchecked(j)) };
-        let (dx, dy) = if WRAP {
+        let (dx, dy) = if FINE {
+            // SAFETY: as above; `check_sizes` also covers the low parts when FINE.
+            let (lxj, lyj) = unsafe { (*p.lo_x.get_unchecked(j), *p.lo_y.get_unchecked(j)) };
+            if WRAP {
+                g.separation_fine(xi, yi, lxi, lyi, xj, yj, lxj, lyj)
+            } else {
+                ((xi - xj) + (lxi - lxj), (yi - yj) + (lyi - lyj))
+            }
+        } else if WRAP {
             g.separation(xi, yi, xj, yj)
         } else {
             (xi - xj, yi - yj)
@@ -131,7 +172,7 @@ fn particle_scalar<const OBS: bool, const WRAP: bool>(
 /// the same order, hence the same bits.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn particle_pair_sse2<const OBS: bool, const WRAP: bool>(
+fn particle_pair_sse2<const OBS: bool, const WRAP: bool, const FINE: bool>(
     g: &LeesEdwards,
     p: &Particles,
     a: usize,
@@ -150,6 +191,17 @@ fn particle_pair_sse2<const OBS: bool, const WRAP: bool>(
         let xi = load2(p.x, a, b);
         let yi = load2(p.y, a, b);
         let ri = load2(p.radius, a, b);
+        let (lxi, lyi) = if FINE {
+            (load2(p.lo_x, a, b), load2(p.lo_y, a, b))
+        } else {
+            (_mm_setzero_pd(), _mm_setzero_pd())
+        };
+        // a - b and its rounding error, as geometry::two_diff.
+        let two_diff = |a: __m128d, b: __m128d| {
+            let s = _mm_sub_pd(a, b);
+            let bb = _mm_sub_pd(s, a);
+            (s, _mm_sub_pd(_mm_sub_pd(a, _mm_sub_pd(s, bb)), _mm_add_pd(b, bb)))
+        };
         let (l, inv_l, shift) = (_mm_set1_pd(g.l), _mm_set1_pd(g.inv_l), _mm_set1_pd(g.row_shift));
         let magic = _mm_set1_pd(super::geometry::ROUND_MAGIC);
         let (zero, one, half) = (_mm_setzero_pd(), _mm_set1_pd(1.0), _mm_set1_pd(0.5));
@@ -159,7 +211,23 @@ fn particle_pair_sse2<const OBS: bool, const WRAP: bool>(
         let mut coincident = zero;
         let mut add = |ja: usize, jb: usize, mask: __m128d| {
             let (xj, yj, rj) = (load2(p.x, ja, jb), load2(p.y, ja, jb), load2(p.radius, ja, jb));
-            let (dx, dy) = if WRAP {
+            let (dx, dy) = if FINE {
+                let dlx = _mm_sub_pd(lxi, load2(p.lo_x, ja, jb));
+                let dly = _mm_sub_pd(lyi, load2(p.lo_y, ja, jb));
+                if WRAP {
+                    // As LeesEdwards::separation_fine.
+                    let (sy, ey) = two_diff(yi, yj);
+                    let rows = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(sy, inv_l), magic), magic);
+                    let dy = _mm_add_pd(_mm_sub_pd(sy, _mm_mul_pd(rows, l)), _mm_add_pd(ey, dly));
+                    let (sx, ex) = two_diff(xi, xj);
+                    let (tx, et) = two_diff(sx, _mm_mul_pd(rows, shift));
+                    let cols = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(tx, inv_l), magic), magic);
+                    let dx = _mm_add_pd(_mm_sub_pd(tx, _mm_mul_pd(cols, l)), _mm_add_pd(_mm_add_pd(ex, et), dlx));
+                    (dx, dy)
+                } else {
+                    (_mm_add_pd(_mm_sub_pd(xi, xj), dlx), _mm_add_pd(_mm_sub_pd(yi, yj), dly))
+                }
+            } else if WRAP {
                 // Lees-Edwards minimum image, as LeesEdwards::separation.
                 let dy0 = _mm_sub_pd(yi, yj);
                 let rows = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dy0, inv_l), magic), magic);
@@ -247,11 +315,16 @@ fn finish<const OBS: bool>(
 /// Particle i alone, through the reference loop. Without images the minimum-image
 /// arithmetic subtracts exact zeros: skipping it gives the same bits, faster.
 #[inline(always)]
-fn one_particle<const OBS: bool>(i: usize, g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> (f64, f64, Sums) {
+fn one_particle<const OBS: bool, const FINE: bool>(
+    i: usize,
+    g: &LeesEdwards,
+    p: &Particles,
+    nl: &NeighborList,
+) -> (f64, f64, Sums) {
     let acc = if nl.is_interior(i) {
-        particle_scalar::<OBS, false>(g, p, i, nl.neighbors(i))
+        particle_scalar::<OBS, false, FINE>(g, p, i, nl.neighbors(i))
     } else {
-        particle_scalar::<OBS, true>(g, p, i, nl.neighbors(i))
+        particle_scalar::<OBS, true, FINE>(g, p, i, nl.neighbors(i))
     };
     finish::<OBS>(i, g, p, nl, acc)
 }
@@ -263,7 +336,7 @@ fn coincident_force(i: usize, g: &LeesEdwards, p: &Particles, nbrs: &[u32]) -> f
     let mut fx = 0.0;
     for &j in nbrs {
         let j = j as usize;
-        let (dx, dy) = g.separation(p.x[i], p.y[i], p.x[j], p.y[j]);
+        let (dx, dy) = p.separation(g, i, j);
         if dx * dx + dy * dy == 0.0 {
             let f = 1.0 / (p.radius[i] + p.radius[j]);
             fx += if p.id[i] < p.id[j] { f } else { -f };
@@ -276,8 +349,9 @@ fn coincident_force(i: usize, g: &LeesEdwards, p: &Particles, nbrs: &[u32]) -> f
 /// the force loop sound).
 fn check_sizes(p: &Particles, nl: &NeighborList) {
     let n = p.x.len();
+    let low = !p.fine() || (p.lo_x.len() == n && p.lo_y.len() == n);
     assert!(
-        p.y.len() == n && p.radius.len() == n && p.id.len() == n && nl.particles() == n,
+        p.y.len() == n && p.radius.len() == n && p.id.len() == n && nl.particles() == n && low,
         "force arrays and neighbour list disagree in length"
     );
 }
@@ -287,6 +361,23 @@ fn check_sizes(p: &Particles, nl: &NeighborList) {
 /// Callers fuse their per-particle updates after it, chunk by chunk, while the forces are
 /// still in cache.
 pub fn chunk_forces<const OBS: bool>(
+    c: usize,
+    g: &LeesEdwards,
+    p: &Particles,
+    nl: &NeighborList,
+    fx: &mut [f64],
+    fy: &mut [f64],
+) -> Sums {
+    // Chosen once per chunk: the plain loop is the shear's hot loop.
+    if p.fine() {
+        chunk_forces_as::<OBS, true>(c, g, p, nl, fx, fy)
+    } else {
+        chunk_forces_as::<OBS, false>(c, g, p, nl, fx, fy)
+    }
+}
+
+#[inline(always)]
+fn chunk_forces_as<const OBS: bool, const FINE: bool>(
     c: usize,
     g: &LeesEdwards,
     p: &Particles,
@@ -314,16 +405,16 @@ pub fn chunk_forces<const OBS: bool>(
         let (a, b) = (base + k, base + k + 1);
         let (na, nb) = (nl.neighbors(a), nl.neighbors(b));
         let [sa, sb] = if nl.is_interior(a) && nl.is_interior(b) {
-            particle_pair_sse2::<OBS, false>(g, p, a, b, na, nb)
+            particle_pair_sse2::<OBS, false, FINE>(g, p, a, b, na, nb)
         } else {
-            particle_pair_sse2::<OBS, true>(g, p, a, b, na, nb)
+            particle_pair_sse2::<OBS, true, FINE>(g, p, a, b, na, nb)
         };
         put(k, finish::<OBS>(a, g, p, nl, sa));
         put(k + 1, finish::<OBS>(b, g, p, nl, sb));
         k += 2;
     }
     while k < len {
-        put(k, one_particle::<OBS>(base + k, g, p, nl));
+        put(k, one_particle::<OBS, FINE>(base + k, g, p, nl));
         k += 1;
     }
     sums
@@ -358,53 +449,4 @@ pub fn sum_sq(fx: &[f64], fy: &[f64]) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::physics::State;
-
-    /// The SSE2 two-particle loop and the portable loop must agree bit for bit (so results
-    /// do not depend on the machine), with and without the image arithmetic, on dense
-    /// states whose particles have lists of different lengths.
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn sse2_and_portable_loops_agree_bitwise() {
-        let bits = |a: ParticleSums| [a.fx, a.fy, a.energy, a.virial, a.stress_xy].map(f64::to_bits);
-        for (seed, gamma) in [(1, 0.0), (2, 0.37), (3, -0.49)] {
-            let mut s = State::random(300, 0.86, seed).unwrap();
-            s.gamma = gamma;
-            s.x[7] = s.x[8];
-            s.y[7] = s.y[8];
-            let g = s.geometry();
-            let mut nl = NeighborList::new(0.3);
-            nl.build(&g, &s.x, &s.y, &s.radius, 0.0);
-            let p = s.particles();
-            let (mut uneven, mut interior, mut coincident) = (0, 0, 0);
-            for a in 0..s.n() - 1 {
-                let b = a + 1;
-                let (na, nb) = (nl.neighbors(a), nl.neighbors(b));
-                let [sa, sb] = particle_pair_sse2::<true, true>(&g, &p, a, b, na, nb);
-                let (ra, rb) = (
-                    particle_scalar::<true, true>(&g, &p, a, na),
-                    particle_scalar::<true, true>(&g, &p, b, nb),
-                );
-                assert_eq!((bits(sa), sa.coincident), (bits(ra), ra.coincident), "particle {a}");
-                assert_eq!((bits(sb), sb.coincident), (bits(rb), rb.coincident), "particle {b}");
-                uneven += (na.len() != nb.len()) as usize;
-                coincident += sa.coincident as usize;
-                if nl.is_interior(a) && nl.is_interior(b) {
-                    interior += 1;
-                    let [ta, tb] = particle_pair_sse2::<true, false>(&g, &p, a, b, na, nb);
-                    let ua = particle_scalar::<true, false>(&g, &p, a, na);
-                    assert_eq!(bits(ta), bits(ra), "particle {a}: skipping images changed the bits");
-                    assert_eq!(bits(tb), bits(rb), "particle {b}: skipping images changed the bits");
-                    assert_eq!(bits(ua), bits(ra), "particle {a}: skipping images changed the bits");
-                }
-            }
-            assert!(uneven > 100 && coincident > 0, "exercise uneven lists and r = 0");
-            assert!(
-                interior > 50 && interior < s.n(),
-                "exercise both loops: {interior} interior pairs"
-            );
-        }
-    }
-}
+mod tests;

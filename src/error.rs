@@ -33,7 +33,8 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Input(_) => 2,
-            // The shell's convention for "terminated by a signal" (128 + SIGTERM).
+            // The shell's convention for "terminated by a signal" (128 + SIGTERM); the
+            // command line uses 130 when the signal was SIGINT (`sysinfo::stopped_exit_code`).
             Error::Interrupted(_) => 143,
             _ => 1,
         }

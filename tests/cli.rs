@@ -163,6 +163,23 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
         (vec!["measure", missing.to_str().unwrap()], "no such file"),
         (vec!["measure", malformed.to_str().unwrap()], "bad.xyz:4: species 'Q'"),
         (vec!["bench", "--threads", "0"], "threads = 0"),
+        // Refused before the work, not after it (a long run would be lost).
+        (
+            vec![
+                "simulate",
+                "--n",
+                "64",
+                "--phi",
+                "0.8",
+                "--steps",
+                "100000000",
+                "--out",
+                "/no/such/dir/o.xyz",
+            ],
+            "the directory /no/such/dir does not exist",
+        ),
+        // A configuration where a pipeline goes: one short line, not the file quoted.
+        (vec!["plan", huge.to_str().unwrap()], "not a pipeline file"),
     ];
     for (args, want) in cases {
         let o = jampipe(&args);

@@ -678,3 +678,33 @@ fn a_panicking_stage_stops_the_run_with_an_error_instead_of_hanging_it() {
         "lease released"
     );
 }
+
+/// After the grid shrinks, curves/ holds the curves of the relaxations still in the study
+/// and nothing else.
+#[test]
+fn a_shrunk_grid_leaves_no_stale_curves() {
+    let dir = tempfile::tempdir().unwrap();
+    run_in(ANALYZED, dir.path(), 2);
+    let out = dir.path().join("results");
+    let curves = || -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(out.join("curves"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    results::write(&graph(ANALYZED), &Store::open(dir.path()).unwrap(), &out).unwrap();
+    let before = curves();
+    let shrunk = ANALYZED.replace("phi: [0.76, 0.78, 0.80]", "phi: [0.76]");
+    results::write(&graph(&shrunk), &Store::open(dir.path()).unwrap(), &out).unwrap();
+    let after = curves();
+    assert_eq!(before.len(), 3 * after.len(), "{before:?} -> {after:?}");
+    assert!(after.iter().all(|f| f.contains("phi0.76_")), "{after:?}");
+    let rows = std::fs::read_to_string(out.join("relaxations.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(rows, after.len());
+}

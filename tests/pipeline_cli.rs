@@ -289,7 +289,18 @@ fn gc_keeps_what_a_pipeline_reaches_and_removes_the_rest() {
     let removed = 2 * 6 + 2 * 2 + 3;
     assert!(dry.contains(&format!("{removed} stages")), "{dry}");
     assert_eq!(plan(dir.path(), "store").len(), all, "a dry run removes nothing");
-    let real = gc(&[]);
+    // Without --force, finished stages of (maybe) another study are not removed.
+    let out = jampipe(dir.path(), &["gc", "--keep", "kept.yaml", "--store", "store"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("would remove {} finished stages", removed)) && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(plan(dir.path(), "store").len(), all, "a refused gc removes nothing");
+    let real = gc(&["--force"]);
     assert!(real.contains(&format!("{removed} stages")), "{real}");
     std::fs::write(dir.path().join("pipeline.yaml"), &kept).unwrap();
     // Every simulation stage is kept; only the analysis of the shorter shear is to do.
@@ -513,6 +524,57 @@ fn gc_on_a_read_only_store_reports_nothing_removed_and_fails() {
     );
 }
 
+/// Ctrl-C exits 130 and SIGTERM 143 (the shell's 128 + signal), each after saying which
+/// checkpoint it kept; the next run says it resumes from it.
+#[test]
+fn a_signal_sets_the_exit_code_and_the_rerun_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), KILLABLE);
+    for (signal, code) in [(libc::SIGINT, 130), (libc::SIGTERM, 143)] {
+        let mut child = jampipe(
+            dir.path(),
+            &[
+                "run",
+                "pipeline.yaml",
+                "--store",
+                "s",
+                "--threads",
+                "1",
+                "--jobs",
+                "1",
+                "--checkpoint-seconds",
+                "0",
+            ],
+        )
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+        std::thread::sleep(Duration::from_millis(700));
+        // SAFETY: kill on the pid of a child this test owns.
+        assert_eq!(unsafe { libc::kill(child.id() as i32, signal) }, 0);
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while child.try_wait().unwrap().is_none() {
+            assert!(Instant::now() < deadline, "the run did not stop after signal {signal}");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let out = child.wait_with_output().unwrap();
+        let text = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(out.status.code(), Some(code), "signal {signal}: {text}");
+        assert!(text.contains("checkpoint at step"), "{text}");
+    }
+    let out = run_to_end(dir.path(), "s");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("resuming ") && text.contains("from its checkpoint at step"),
+        "{text}"
+    );
+}
+
 /// Waits for a child with a deadline; kills it and fails the test if it hangs.
 fn wait_or_kill(mut child: std::process::Child, secs: u64, what: &str) -> std::process::ExitStatus {
     let deadline = Instant::now() + Duration::from_secs(secs);
@@ -582,7 +644,11 @@ fn a_run_beside_a_looping_gc_ends_and_never_exits_0_with_branches_missing() {
         let looping = s.spawn(|| {
             let mut n = 0;
             while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-                let _ = jampipe(dir.path(), &["gc", "--keep", "other.yaml", "--store", "store"]).output();
+                let _ = jampipe(
+                    dir.path(),
+                    &["gc", "--keep", "other.yaml", "--force", "--store", "store"],
+                )
+                .output();
                 n += 1;
             }
             n
@@ -610,10 +676,7 @@ fn a_run_beside_a_looping_gc_ends_and_never_exits_0_with_branches_missing() {
     let said = String::from_utf8_lossy(&out.stdout);
     let err = String::from_utf8_lossy(&out.stderr);
     if out.status.success() {
-        assert!(
-            !said.contains("branches are incomplete"),
-            "exit 0 with branches missing:\n{said}"
-        );
+        assert!(!said.contains("incomplete"), "exit 0 with branches missing:\n{said}");
     } else {
         assert!(
             err.contains("left the store") && err.lines().filter(|l| l.starts_with("error:")).count() == 1,

@@ -21,8 +21,35 @@ pub struct Args {
     /// Only list what would be removed.
     #[arg(long)]
     dry_run: bool,
+    /// Remove finished stages that no kept pipeline reaches. Without it, gc --keep refuses
+    /// when there are any: a store shared by several studies holds the others' stages,
+    /// which only their own pipelines (given with --keep) can claim.
+    #[arg(long)]
+    force: bool,
     #[command(flatten)]
     store: StoreArgs,
+}
+
+/// Errors: `--keep` without `--force` would remove finished stages (listed by kind): they
+/// may be another study's, whose pipeline was not given.
+fn refuse_unreached(args: &Args, store: &crate::engine::Store, objects: &[Key], keep: &HashSet<Key>) -> Result<()> {
+    if args.all || args.force || args.dry_run {
+        return Ok(());
+    }
+    let mut by_kind: std::collections::BTreeMap<String, usize> = Default::default();
+    for k in objects.iter().filter(|k| !keep.contains(k)) {
+        let kind = store.manifest(k).map_or_else(|| "unreadable".into(), |m| m.kind);
+        *by_kind.entry(kind).or_default() += 1;
+    }
+    if by_kind.is_empty() {
+        return Ok(());
+    }
+    let total: usize = by_kind.values().sum();
+    let list: Vec<String> = by_kind.iter().map(|(kind, k)| format!("{k} {kind}")).collect();
+    Err(input_err!(
+        "gc would remove {total} finished stages that the kept pipelines do not reach ({}): if other studies share this store, add their pipelines with --keep; `--dry-run` lists the stages, `--force` removes them",
+        list.join(", ")
+    ))
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -37,7 +64,9 @@ pub fn run(args: Args) -> Result<()> {
         keep.extend(graph.stages.iter().map(|s| s.key));
     }
     let store = args.store.existing(true)?;
-    let mut all: Vec<Key> = store.object_keys();
+    let objects = store.object_keys();
+    refuse_unreached(&args, &store, &objects, &keep)?;
+    let mut all: Vec<Key> = objects;
     all.extend(store.partial_keys());
     all.extend(store.failed_keys());
     all.sort();

@@ -163,7 +163,10 @@ pub fn main() -> i32 {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
-            e.exit_code()
+            match e {
+                crate::Error::Interrupted(_) => crate::engine::sysinfo::stopped_exit_code(),
+                _ => e.exit_code(),
+            }
         }
     }
 }

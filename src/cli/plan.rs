@@ -27,11 +27,11 @@ pub fn run(args: Args) -> Result<()> {
         .iter()
         .map(|s| (StageStatus::of(&s.key, &store), s))
         .collect();
+    let guess = relax_steps_guess(&rows, &store);
     if args.json {
-        print_json(&rows);
+        print_json(&rows, &store, guess);
         return Ok(());
     }
-    let guess = relax_steps_guess(&rows, &store);
     println!(
         "{:<12}  {:<11}  {:<13}  {:>15}  stage",
         "key", "kind", "status", "particle-steps"
@@ -55,6 +55,9 @@ pub fn run(args: Args) -> Result<()> {
             work,
             s.label
         );
+        if let StageStatus::Failed(why) = st {
+            println!("{:<12}  why: {why}", "");
+        }
     }
     if rows
         .iter()
@@ -124,13 +127,21 @@ fn status_text(st: &StageStatus, s: &Stage) -> String {
     }
 }
 
-fn stage_json(st: &StageStatus, s: &Stage) -> serde_json::Value {
+/// A stage as JSON. Its steps are the stored ones when it is done (a relaxation's length
+/// is known only then), else the planned ones, else the guess (`steps_guessed`).
+fn stage_json(st: &StageStatus, s: &Stage, store: &Store, relax_guess: f64) -> serde_json::Value {
     let digest = match st {
         StageStatus::Done { digest } => Some(digest.clone()),
         _ => None,
     };
+    let (particle_steps, known) = work_of(st, s, store, relax_guess);
+    let steps = if s.n > 0 {
+        (particle_steps / s.n as f64).round() as u64
+    } else {
+        s.steps()
+    };
     let done = match st {
-        StageStatus::Done { .. } => s.steps(),
+        StageStatus::Done { .. } => steps,
         StageStatus::Partial { done_steps } => *done_steps,
         _ => 0,
     };
@@ -141,9 +152,10 @@ fn stage_json(st: &StageStatus, s: &Stage) -> serde_json::Value {
         "parent": s.parent().map(|p| p.hex()),
         "parents": s.input.parents().iter().map(|p| p.hex()).collect::<Vec<_>>(),
         "status": st.name(),
-        "steps": s.steps(),
+        "steps": steps,
+        "steps_guessed": !known,
         "done_steps": done,
-        "particle_steps": s.particle_steps(),
+        "particle_steps": particle_steps as u64,
         "digest": digest,
         "error": match st { StageStatus::Failed(e) => Some(e.clone()), _ => None },
     })
@@ -151,7 +163,7 @@ fn stage_json(st: &StageStatus, s: &Stage) -> serde_json::Value {
 
 /// The stages as one pretty-printed JSON array, written entry by entry (the same bytes as
 /// printing the whole array at once, without holding it: a million stages took 3 GB).
-fn print_json(rows: &[(StageStatus, &Stage)]) {
+fn print_json(rows: &[(StageStatus, &Stage)], store: &Store, relax_guess: f64) {
     use std::io::Write;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     if rows.is_empty() {
@@ -160,7 +172,7 @@ fn print_json(rows: &[(StageStatus, &Stage)]) {
     }
     let _ = writeln!(out, "[");
     for (k, (st, s)) in rows.iter().enumerate() {
-        let entry = serde_json::to_string_pretty(&stage_json(st, s)).expect("json");
+        let entry = serde_json::to_string_pretty(&stage_json(st, s, store, relax_guess)).expect("json");
         let indented: Vec<String> = entry.lines().map(|l| format!("  {l}")).collect();
         let comma = if k + 1 < rows.len() { "," } else { "" };
         let _ = writeln!(out, "{}{comma}", indented.join("\n"));

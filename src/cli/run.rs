@@ -78,15 +78,25 @@ pub fn run(args: Args) -> Result<()> {
     let missing = write_results(&args.common, &pipeline, &graph, &store)?;
     report(&summary, started.elapsed().as_secs_f64());
     if missing > 0 {
-        say!("{missing} branches are incomplete and left out of the results");
+        say!("{} and left out of the results", branches_incomplete(missing));
     }
     if summary.failed.is_empty() && missing > 0 {
         // Every stage ran, yet some are not in the store: removed meanwhile (a gc).
         return Err(Error::Corrupt(format!(
-            "{missing} branches are incomplete although no stage failed: their stages left the store during the run (a gc?); run again to compute them"
+            "{} although no stage failed: their stages left the store during the run (a gc?); run again to compute them",
+            branches_incomplete(missing)
         )));
     }
     failures(&summary, &args.study)
+}
+
+/// "1 branch is incomplete", "3 branches are incomplete".
+pub(super) fn branches_incomplete(k: usize) -> String {
+    if k == 1 {
+        "1 branch is incomplete".into()
+    } else {
+        format!("{k} branches are incomplete")
+    }
 }
 
 /// The error for stages that failed, if any did.

@@ -103,6 +103,22 @@ fn initial_state(args: &Args) -> Result<State> {
     }
 }
 
+/// Errors: `path`'s directory does not exist or is not a directory.
+fn writable_dir(path: &Path) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(input_err!(
+            "--out {}: the directory {} does not exist",
+            path.display(),
+            dir.display()
+        ));
+    }
+    Ok(())
+}
+
 fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
     std::fs::File::create(path)
         .map(std::io::BufWriter::new)
@@ -140,6 +156,10 @@ pub fn run(args: Args) -> Result<()> {
         return Err(input_err!("every = 0: the trace interval must be at least 1 step"));
     }
     let steps = step_count(&args)?;
+    // The output's directory is checked before the work, not after it.
+    if let Some(out) = &args.out {
+        writable_dir(out)?;
+    }
     let state = initial_state(&args)?;
     let settings = Settings {
         model: args.model.model(),
@@ -157,6 +177,9 @@ pub fn run(args: Args) -> Result<()> {
             ..Default::default()
         }
         .validate()?;
+    }
+    if args.out.is_none() && args.trace.is_none() {
+        eprintln!("note: neither --out nor --trace is given: the run is timed, and nothing is saved");
     }
     with_threads(args.threads, || run_dynamics(&args, state, &settings, steps))?
 }
@@ -202,11 +225,14 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
     }
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
+    let stable = match sim.max_stable_dt() {
+        dt if dt.is_finite() => format!("largest stable dt at the last check {dt:.4}"),
+        _ => "no stability check made".into(),
+    };
     eprintln!(
-        "simulate: {steps} steps of {n} particles in {secs:.2} s ({:.3e} particle-steps/s), {} neighbour-list builds, largest stable dt at the last check {:.4}",
+        "simulate: {steps} steps of {n} particles in {secs:.2} s ({:.3e} particle-steps/s), {} neighbour-list builds, {stable}",
         (steps as f64 * n as f64) / secs.max(1e-9),
         sim.list_builds(),
-        sim.max_stable_dt()
     );
     if let Some(path) = &args.out {
         match model {

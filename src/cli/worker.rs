@@ -94,7 +94,8 @@ pub fn run(args: Args) -> Result<i32> {
     let missing = run::write_results(&args.common, &pipeline, &graph, &store)?;
     if missing > 0 {
         return Err(Error::Corrupt(format!(
-            "{missing} branches are incomplete although every stage ran: their stages left the store meanwhile (a gc?); run again"
+            "{} although every stage ran: their stages left the store meanwhile (a gc?); run again",
+            super::run::branches_incomplete(missing)
         )));
     }
     say!("study {} complete; exit {EXIT_COMPLETE}", pipeline.study.0);

@@ -80,6 +80,11 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
     if let Some(why) = store.failure(&key)
         && !retry_failed
     {
+        bars.log(&format!(
+            "failed before: {} [{}]: {why} (--retry-failed runs it again)",
+            task.label(),
+            key.short()
+        ));
         return Outcome::Failed(why);
     }
     let parents = match load_parents(parents, store) {
@@ -93,6 +98,13 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
     let slot = cpu.enter();
     let concurrent = running();
     let bar = bars.start(task);
+    if resumed > 0 {
+        bars.log(&format!(
+            "resuming {} [{}] from its checkpoint at step {resumed}",
+            task.label(),
+            key.short()
+        ));
+    }
     let progress = |done: u64, total: u64| bar.set(done, total);
     let ctl = Control {
         checkpoint_every,
@@ -122,8 +134,8 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
             return Outcome::Fatal(e);
         }
         Err(e) => {
-            bar.finish(&format!("failed {}", task.label()));
             let why = e.to_string();
+            bar.finish(&format!("failed {} [{}]: {why}", task.label(), key.short()));
             return match store.mark_failed(&key, task.label(), &why) {
                 Ok(()) => Outcome::Failed(why),
                 Err(io) => Outcome::Fatal(io),

@@ -266,8 +266,8 @@ impl<'t, T: Task> Sched<'t, T> {
                 }
             }
             Outcome::Failed(why) => {
+                // The attempt has said so, with the reason.
                 self.last_busy = Instant::now();
-                bars.log(&format!("failed {} [{}]: {why}", task.label(), task.key().short()));
                 self.status[i] = Status::Failed;
                 self.summary.failed.push((task.label().to_string(), why));
                 self.block_descendants();

@@ -83,11 +83,31 @@ pub fn git_commit() -> &'static str {
 
 static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-extern "C" fn on_signal(_: libc::c_int) {
+/// The first stopping signal received (0: none).
+static STOP_SIGNAL: std::sync::atomic::AtomicI32 = std::sync::atomic::AtomicI32::new(0);
+
+extern "C" fn on_signal(signal: libc::c_int) {
+    // Only the first signal is recorded: it decides the exit code.
+    let _ = STOP_SIGNAL.compare_exchange(
+        0,
+        signal,
+        std::sync::atomic::Ordering::SeqCst,
+        std::sync::atomic::Ordering::SeqCst,
+    );
     if STOP.swap(true, std::sync::atomic::Ordering::SeqCst) {
         // A second signal: the user does not want to wait for the checkpoint.
         // SAFETY: _exit is async-signal-safe.
         unsafe { libc::_exit(130) };
+    }
+}
+
+/// The exit code of a run stopped by a signal, by the shell's convention 128 + signal:
+/// 130 after SIGINT (Ctrl-C), 143 after SIGTERM, and 143 after SIGUSR1 too (Slurm's
+/// warning before the TERM of a time limit, so a batch script sees one code for both).
+pub fn stopped_exit_code() -> i32 {
+    match STOP_SIGNAL.load(std::sync::atomic::Ordering::SeqCst) {
+        libc::SIGINT => 130,
+        _ => 143,
     }
 }
 

@@ -311,7 +311,7 @@ impl Cd {
         self.core.max_stable_dt = cd_max_stable_dt(stiffness, damping, rho, self.params.mass, K_D) / STABILITY_MARGIN;
         if self.params.dt > self.core.max_stable_dt {
             return Err(Error::Unstable(format!(
-                "dt = {} with m = {} is beyond Heun's stability limit for CD at step {}: the contact damping reaches rate {:.4}/tau_0 (k_d lambda_max(L) / m) and the stiffness {:.4}/tau_0^2, so dt must be at most {:.4} (with a 2% margin); reduce --dt, or raise --mass, or start from an RD-relaxed state",
+                "dt = {} with m = {} is beyond Heun's stability limit for CD at step {}: the contact damping reaches rate {:.4}/tau_0 (k_d lambda_max(L) / m) and the stiffness {:.4}/tau_0^2, so dt must be at most {:.4} (with a 2% margin); reduce dt or raise the mass (dt: and mass: in a pipeline, --dt and --mass on the command line), or start from an RD-relaxed state",
                 self.params.dt,
                 self.params.mass,
                 self.core.steps,

@@ -151,7 +151,7 @@ impl Rd {
         };
         if self.params.dt > self.core.max_stable_dt {
             return Err(Error::Unstable(format!(
-                "dt = {} is beyond Heun's stability limit at step {}: the stiffest mode of this state relaxes at rate {:.4}/tau_0, so dt must be at most {:.4} (2 k_d / lambda_max, with a 2% margin); reduce --dt",
+                "dt = {} is beyond Heun's stability limit at step {}: the stiffest mode of this state relaxes at rate {:.4}/tau_0, so dt must be at most {:.4} (2 k_d / lambda_max, with a 2% margin); reduce dt (dt: in a pipeline, --dt on the command line)",
                 self.params.dt, self.core.steps, rate, self.core.max_stable_dt
             )));
         }

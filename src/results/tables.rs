@@ -53,6 +53,7 @@ pub(super) fn relaxations(
     std::fs::create_dir_all(curves).map_err(io_err(curves))?;
     let mut t = Table::new(&RELAX_COLUMNS);
     let mut shown = Vec::new();
+    let mut written = std::collections::HashSet::new();
     for p in points {
         for r in &p.analysis.relaxations {
             let b = branch_of(graph, p.point, r.seed);
@@ -67,13 +68,15 @@ pub(super) fn relaxations(
                 b.seed,
                 r.snapshot
             );
-            curve_table(&relaxation, dt).write(&curves.join(name))?;
+            curve_table(&relaxation, dt).write(&curves.join(&name))?;
+            written.insert(name);
             if shown.len() < CURVES_SHOWN {
                 shown.push(curve_series(b, r.snapshot, &relaxation, dt));
             }
             t.push(relax_row(b, r, relax_settings(graph, &key).compensated));
         }
     }
+    remove_stale_curves(curves, &written)?;
     let figure = (!shown.is_empty()).then(|| Figure {
         name: "relaxation_curves".into(),
         title: "Pressure during relaxations".into(),
@@ -86,6 +89,19 @@ pub(super) fn relaxations(
         diagonal: false,
     });
     Ok((t, figure))
+}
+
+/// Removes the curve files of relaxations no longer in the study (after its grid shrank),
+/// so that curves/ holds exactly the rows of relaxations.csv.
+fn remove_stale_curves(curves: &Path, written: &std::collections::HashSet<String>) -> Result<()> {
+    for entry in std::fs::read_dir(curves).map_err(io_err(curves))? {
+        let path = entry.map_err(io_err(curves))?.path();
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        if name.ends_with(".csv") && !written.contains(name) {
+            std::fs::remove_file(&path).map_err(io_err(&path))?;
+        }
+    }
+    Ok(())
 }
 
 /// A relaxation's stored record and its time step.

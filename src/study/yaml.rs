@@ -12,12 +12,45 @@ use serde::de::DeserializeOwned;
 pub fn parse<T: DeserializeOwned>(text: &str, file: &str) -> Result<T, Error> {
     bounded(text, file)?;
     serde_yaml::from_str::<T>(text).map_err(|e| {
+        let at_start = e.location().is_some_and(|l| l.line() == 1 && l.column() == 1);
+        let msg = strip_location(&e.to_string());
+        if at_start && msg.starts_with("invalid type") {
+            return not_a_pipeline(text, file);
+        }
         let place = match e.location() {
             Some(l) => format!("{file}:{}:{}", l.line(), l.column()),
             None => file.to_string(),
         };
-        Error::Input(format!("{place}: {}", explain(&strip_location(&e.to_string()))))
+        Error::Input(format!("{place}: {}", shorten(&explain(&msg))))
     })
+}
+
+/// A file whose whole text is not a YAML mapping: most often another kind of file (a
+/// configuration given where a pipeline goes). One short line, not the file quoted back.
+fn not_a_pipeline(text: &str, file: &str) -> Error {
+    let first: String = text.lines().next().unwrap_or("").chars().take(40).collect();
+    let what = if file.ends_with(".xyz") || text.contains("Lattice=") {
+        " (it looks like a configuration, an extended XYZ file: those go to measure, relax and simulate --config)"
+    } else {
+        ""
+    };
+    input_err!(
+        "{file}: not a pipeline file: a pipeline is a YAML mapping with study:, grid:, shear: ...; the file starts with `{first}`{what}"
+    )
+}
+
+/// Messages quote values back; a value the size of a file is cut short.
+const MAX_MESSAGE: usize = 400;
+
+fn shorten(msg: &str) -> String {
+    if msg.len() <= MAX_MESSAGE {
+        return msg.to_string();
+    }
+    let mut end = MAX_MESSAGE;
+    while !msg.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}... ({} characters in all)", &msg[..end], msg.len())
 }
 
 /// The largest pipeline file read, and the deepest nesting of brackets in it: far beyond
@@ -127,5 +160,25 @@ mod tests {
         );
         let m = explain("unknown field `zzzzzz`, expected `n` or `phi`");
         assert_eq!(m, "unknown field `zzzzzz`; allowed: `n`, `phi`");
+    }
+
+    #[test]
+    fn another_kind_of_file_gets_one_short_line() {
+        let xyz = format!(
+            "64\nLattice=\"9.5 0 0 0 9.5 0 0 0 1\" Properties=species:S:1:pos:R:3 {}\n",
+            "S 1 2 0 ".repeat(5000)
+        );
+        let e = parse::<crate::study::spec::Pipeline>(&xyz, "s.xyz")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.len() < 300 && e.contains("not a pipeline file") && e.contains("extended XYZ"),
+            "{e}"
+        );
+        let e = parse::<crate::study::spec::Pipeline>("just some words\n", "p.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not a pipeline file") && !e.contains("XYZ"), "{e}");
+        assert!(shorten(&"x".repeat(5000)).len() < 450);
     }
 }

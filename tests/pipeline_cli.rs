@@ -596,6 +596,16 @@ fn show_ends_on_a_manifest_that_is_its_own_parent() {
     write_pipeline(dir.path(), SHARED);
     run_to_end(dir.path(), "store");
     let (key, _, _) = plan(dir.path(), "store").into_iter().nth(1).unwrap();
+    // --json is one object, nothing else on stdout: the equilibrate stage's chain and
+    // children.
+    let out = jampipe(dir.path(), &["show", &key[..12], "--json", "--store", "store"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("show --json prints one JSON value");
+    assert_eq!(v["status"], "done");
+    assert_eq!(v["manifest"]["key"], key.as_str());
+    assert_eq!(v["parents"].as_array().unwrap().len(), 1, "{v}");
+    assert!(!v["children"].as_array().unwrap().is_empty(), "{v}");
     let manifest = dir
         .path()
         .join("store/objects")

@@ -11,6 +11,11 @@ use crate::{Result, input_err};
 pub struct Args {
     /// The key, or a unique prefix of it.
     key: String,
+    /// Print one JSON object: status ("done", "failed", "partial", "unfinished"), and for a
+    /// done stage its manifest, inputs, parents (first parents up to the root) and children
+    /// (each as {key, label}).
+    #[arg(long)]
+    json: bool,
     #[command(flatten)]
     store: StoreArgs,
 }
@@ -38,38 +43,77 @@ pub fn run(args: Args) -> Result<()> {
         }
     };
     let Some(m) = store.manifest(&key) else {
-        match (store.failure(&key), store.checkpoint_progress(&key)) {
-            (Some(why), _) => println!("{key}: failed: {why}"),
-            (None, Some(done)) => println!("{key}: partial, {done} steps checkpointed"),
-            _ => println!("{key}: not finished"),
+        let (status, text) = match (store.failure(&key), store.checkpoint_progress(&key)) {
+            (Some(why), _) => ("failed", format!("failed: {why}")),
+            (None, Some(done)) => ("partial", format!("partial, {done} steps checkpointed")),
+            _ => ("unfinished", "not finished".to_string()),
+        };
+        if args.json {
+            let v = serde_json::json!({"key": key.hex(), "status": status, "detail": text});
+            println!("{}", serde_json::to_string_pretty(&v).expect("json"));
+        } else {
+            println!("{key}: {text}");
         }
         return Ok(());
     };
-    println!("{}", serde_json::to_string_pretty(&m).expect("json"));
-    if m.parents.len() > 1 {
-        // An analysis: every stage it was computed from.
-        println!("inputs:");
-        for p in m.parents.iter().filter_map(|p| Key::from_hex(p)) {
-            println!("  {} {}", p.short(), label_of(&store, &p));
-        }
-    }
-    println!("parents:");
+    let entry = |k: &Key| (*k, label_of(&store, k));
+    let inputs: Vec<(Key, String)> = if m.parents.len() > 1 {
+        m.parents
+            .iter()
+            .filter_map(|p| Key::from_hex(p))
+            .map(|k| entry(&k))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut parents = Vec::new();
     let mut seen = std::collections::HashSet::new();
     let mut parent = m.parent.clone();
     // A chain that comes back to a key it passed (a tampered manifest) ends there.
     while let Some(p) = parent.and_then(|p| Key::from_hex(&p)).filter(|p| seen.insert(*p)) {
-        println!("  {} {}", p.short(), label_of(&store, &p));
+        parents.push(entry(&p));
         parent = store.manifest(&p).and_then(|m| m.parent);
     }
-    println!("children:");
-    for k in store.object_keys() {
-        if let Some(c) = store
-            .manifest(&k)
-            .filter(|c| c.parent.as_deref() == Some(m.key.as_str()) || c.parents.contains(&m.key))
-        {
-            println!("  {} {}", k.short(), c.label);
-        }
+    let children: Vec<(Key, String)> = store
+        .object_keys()
+        .into_iter()
+        .filter_map(|k| {
+            store
+                .manifest(&k)
+                .filter(|c| c.parent.as_deref() == Some(m.key.as_str()) || c.parents.contains(&m.key))
+                .map(|c| (k, c.label))
+        })
+        .collect();
+    if args.json {
+        let list = |v: &[(Key, String)]| -> Vec<serde_json::Value> {
+            v.iter()
+                .map(|(k, l)| serde_json::json!({"key": k.hex(), "label": l}))
+                .collect()
+        };
+        let v = serde_json::json!({
+            "key": key.hex(),
+            "status": "done",
+            "manifest": m,
+            "inputs": list(&inputs),
+            "parents": list(&parents),
+            "children": list(&children),
+        });
+        println!("{}", serde_json::to_string_pretty(&v).expect("json"));
+        return Ok(());
     }
+    println!("{}", serde_json::to_string_pretty(&m).expect("json"));
+    let print = |title: &str, v: &[(Key, String)]| {
+        println!("{title}:");
+        for (k, l) in v {
+            println!("  {} {l}", k.short());
+        }
+    };
+    if !inputs.is_empty() {
+        // An analysis: every stage it was computed from.
+        print("inputs", &inputs);
+    }
+    print("parents", &parents);
+    print("children", &children);
     Ok(())
 }
 

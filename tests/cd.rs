@@ -167,28 +167,38 @@ fn velocities_round_trip_through_xyz_bit_exactly() {
     assert_eq!(xyz::to_string_with_velocities(&back, 1e-2), text);
     // Without velocity columns a state starts at rest.
     assert!(!xyz::parse(&xyz::to_string(&s), "t").unwrap().has_velocities());
-    // Lab-frame velocities alone are converted with the file's gdot.
-    let lab_only = text.replace(":velo_nonaffine:R:2", "");
-    let lab_only: String = lab_only
-        .lines()
-        .enumerate()
-        .map(|(k, l)| {
-            if k < 2 {
-                l.to_string()
-            } else {
-                l.split(' ').take(8).collect::<Vec<_>>().join(" ")
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
-    let approx = xyz::parse(&lab_only, "t").unwrap();
-    let worst = approx
-        .ux
-        .iter()
-        .zip(&want.ux)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    assert!(worst < 1e-15, "{worst}");
+    // Lab-frame velocities alone (OVITO's `velo`), or momenta and masses alone (ase's), are
+    // converted with the file's gdot. Columns: species 1, pos 3, radius 1, size_class 1,
+    // pos_box 2, masses 1, velo 3, momenta 3, velo_nonaffine 2.
+    let only = |props: &str, keep: &[usize]| -> String {
+        text.lines()
+            .enumerate()
+            .map(|(k, l)| match k {
+                0 => l.to_string(),
+                1 => l.replace(":masses:R:1:velo:R:3:momenta:R:3:velo_nonaffine:R:2", props),
+                _ => {
+                    let f: Vec<&str> = l.split(' ').collect();
+                    let mut out: Vec<&str> = f[..8].to_vec();
+                    out.extend(keep.iter().map(|&c| f[c]));
+                    out.join(" ")
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    for (props, keep) in [
+        (":velo:R:3", vec![9, 10, 11]),
+        (":masses:R:1:momenta:R:3", vec![8, 12, 13, 14]),
+    ] {
+        let approx = xyz::parse(&only(props, &keep), "t").unwrap();
+        let worst = approx
+            .ux
+            .iter()
+            .zip(&want.ux)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-15, "{props}: {worst}");
+    }
 }
 
 #[test]

@@ -121,7 +121,7 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
     let malformed = scratch("bad.xyz");
     std::fs::write(
         &malformed,
-        "3\nLattice=\"10 0 0 0 10 0 0 0 1\" Properties=species:S:1:pos:R:3:radius:R:1\nS 1 1 0 0.5\nQ 2 2 0 0.5\n",
+        "3\nLattice=\"10 0 0 0 10 0 0 0 1\" Properties=species:S:1:pos:R:3:radius:R:1\nS 1 1 0 0.5\nL 2 2 0 -0.5\n",
     )
     .unwrap();
     // A count line far beyond what the file holds (it once tried to allocate for it).
@@ -161,7 +161,10 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
             "--gdot > 0",
         ),
         (vec!["measure", missing.to_str().unwrap()], "no such file"),
-        (vec!["measure", malformed.to_str().unwrap()], "bad.xyz:4: species 'Q'"),
+        (
+            vec!["measure", malformed.to_str().unwrap()],
+            "bad.xyz:4: radius -0.5 must be positive",
+        ),
         (vec!["bench", "--threads", "0"], "threads = 0"),
         // Refused before the work, not after it (a long run would be lost).
         (

@@ -1,67 +1,135 @@
-//! Extended XYZ configuration files, readable by OVITO and by any script.
+//! Extended XYZ configuration files, readable by ase (`ase.io.read(f, format="extxyz")`)
+//! and OVITO, and read back bit for bit.
 //!
 //! Line 1 is N; line 2 is
-//! `Lattice="L 0 0 gL L 0 0 0 1" Properties=species:S:1:pos:R:3:radius:R:1 strain=g gamma_total=G pbc="T T F"`;
-//! then one line per particle in id order: species (S or L), box-frame position x y 0,
-//! radius. Floats are written in Rust's shortest round-trip form, so reading a file back
-//! gives the same bits. Reading accepts any strain (it remaps) and any position (it wraps).
+//! `Lattice="L 0 0 gL L 0 0 0 1" Properties=species:S:1:pos:R:3:radius:R:1:size_class:I:1:pos_box:R:2 strain=g gamma_total=G pbc="T T F"`;
+//! then one line per particle in id order: species (H for the small disks, He for the
+//! large: chemical symbols, which ase requires), the position inside the sheared cell the
+//! Lattice declares (x - g y in [0, L), as OVITO draws it), z = 0, the radius, the size
+//! class (0 small, 1 large), and the exact box-frame position x y in [0, L)^2 that
+//! jampipe computes with (`pos` is a lattice translation of it, which rounding would not
+//! invert). Floats are written in Rust's shortest round-trip form.
 //!
-//! A CD state adds `velo:R:3`, the lab-frame velocity v = u + gdot y xhat (for viewers),
-//! `velo_nonaffine:R:2`, the non-affine u that the dynamics uses (exact: v - gdot y would
-//! lose bits), and `gdot=` on the comment line. Reading takes u from `velo_nonaffine`, else
-//! from `velo` and `gdot`, else starts at rest.
+//! A CD state adds `masses:R:1`, `velo:R:3` (the lab-frame velocity v = u + gdot y xhat,
+//! OVITO's), `momenta:R:3` (m v, from which ase takes its velocities), `velo_nonaffine:R:2`
+//! (the non-affine u that the dynamics uses: v - gdot y would lose bits) and `gdot=` on the
+//! comment line.
+//!
+//! Reading takes the box-frame position from `pos_box`, else from `pos` (any position:
+//! it wraps); the radius from `radius`, else from the species (H or S small, He or L
+//! large); u from `velo_nonaffine`, else from `velo` or `momenta / masses` and `gdot`,
+//! else the state starts at rest. Any strain is accepted (it remaps). Files written by
+//! ase (which keeps every column, with 8 decimals) read back to that precision.
 
 use crate::physics::{RADIUS_LARGE, RADIUS_SMALL, State};
 use crate::{Error, Result, input_err};
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// What a file holds besides positions and radii.
+#[derive(Clone, Debug, Default)]
+pub struct Extras {
+    /// Velocities (CD): the shear rate they are written at and the disk mass.
+    pub velocities: Option<(f64, f64)>,
+    /// More key=value pairs for the comment line (a stage's key and parameters); values
+    /// with spaces are quoted.
+    pub info: Vec<(String, String)>,
+}
+
 /// The file's text for a state (particles in id order, positions wrapped into the box).
 pub fn to_string(state: &State) -> String {
-    text(state, None)
+    text(state, &Extras::default())
 }
 
-/// The file's text with velocities, lab-frame at shear rate `gdot` and non-affine.
+/// The file's text with velocities, lab-frame at shear rate `gdot` and non-affine, for
+/// disks of mass 1.
 pub fn to_string_with_velocities(state: &State, gdot: f64) -> String {
-    text(state, Some(gdot))
+    text(
+        state,
+        &Extras {
+            velocities: Some((gdot, 1.0)),
+            ..Default::default()
+        },
+    )
 }
 
-fn text(state: &State, velocities: Option<f64>) -> String {
+/// The file's text with whatever `extras` asks for.
+pub fn to_string_with(state: &State, extras: &Extras) -> String {
+    text(state, extras)
+}
+
+const PROPERTIES: &str = "species:S:1:pos:R:3:radius:R:1:size_class:I:1:pos_box:R:2";
+const VELOCITY_PROPERTIES: &str = ":masses:R:1:velo:R:3:momenta:R:3:velo_nonaffine:R:2";
+
+fn text(state: &State, extras: &Extras) -> String {
     let mut s = state.in_id_order();
     s.wrap_positions();
-    let l = s.l;
-    let mut out = String::with_capacity(64 + 96 * s.n());
+    let (l, g) = (s.l, s.geometry());
+    let mut out = String::with_capacity(96 + 160 * s.n());
     let _ = writeln!(out, "{}", s.n());
-    let (props, rate) = match velocities {
-        Some(g) => (
-            "species:S:1:pos:R:3:radius:R:1:velo:R:3:velo_nonaffine:R:2",
-            format!(" gdot={g}"),
-        ),
-        None => ("species:S:1:pos:R:3:radius:R:1", String::new()),
+    let (props, rate) = match extras.velocities {
+        Some((gdot, _)) => (format!("{PROPERTIES}{VELOCITY_PROPERTIES}"), format!(" gdot={gdot}")),
+        None => (PROPERTIES.to_string(), String::new()),
     };
+    let mut info = String::new();
+    for (k, v) in &extras.info {
+        let quoted = if v.contains(char::is_whitespace) || v.is_empty() {
+            format!("\"{v}\"")
+        } else {
+            v.clone()
+        };
+        let _ = write!(info, " {k}={quoted}");
+    }
     let _ = writeln!(
         out,
-        "Lattice=\"{l} 0 0 {} {l} 0 0 0 1\" Properties={props} strain={} gamma_total={}{rate} pbc=\"T T F\"",
-        s.gamma * l,
-        s.gamma,
-        s.gamma_total
+        "Lattice=\"{l} 0 0 {} {l} 0 0 0 1\" Properties={props} strain={} gamma_total={}{rate}{info} pbc=\"T T F\"",
+        g.row_shift, s.gamma, s.gamma_total
     );
     for i in 0..s.n() {
-        let _ = write!(out, "{} {} {} 0 {}", species(s.radius[i]), s.x[i], s.y[i], s.radius[i]);
-        if let Some(g) = velocities {
-            let _ = write!(out, " {} {} 0 {} {}", s.ux[i] + g * s.y[i], s.uy[i], s.ux[i], s.uy[i]);
+        let (x, y) = (s.x[i], s.y[i]);
+        let small = is_small(s.radius[i]);
+        let _ = write!(
+            out,
+            "{} {} {y} 0 {} {} {x} {y}",
+            if small { "H" } else { "He" },
+            in_cell(&g, x, y),
+            s.radius[i],
+            u8::from(!small)
+        );
+        if let Some((gdot, m)) = extras.velocities {
+            let vx = s.ux[i] + gdot * y;
+            let _ = write!(
+                out,
+                " {m} {vx} {} 0 {} {} 0 {} {}",
+                s.uy[i],
+                m * vx,
+                m * s.uy[i],
+                s.ux[i],
+                s.uy[i]
+            );
         }
         out.push('\n');
     }
     out
 }
 
-/// Species letter of a radius: S for the small disks, L for the large ones.
-fn species(radius: f64) -> char {
-    if radius < 0.5 * (RADIUS_SMALL + RADIUS_LARGE) {
-        'S'
-    } else {
-        'L'
+/// The lattice translate of box-frame x (at height y) inside the cell spanned by (L, 0)
+/// and (gamma L, L): x - gamma y in [0, L).
+fn in_cell(g: &crate::physics::geometry::LeesEdwards, x: f64, y: f64) -> f64 {
+    let k = crate::physics::geometry::floor_i64(g.sheared_x(x, y) * g.inv_l) as f64;
+    x - k * g.l
+}
+
+fn is_small(radius: f64) -> bool {
+    radius < 0.5 * (RADIUS_SMALL + RADIUS_LARGE)
+}
+
+/// The radius a species stands for, where a file has no radius column.
+fn radius_of_species(species: &str) -> Option<f64> {
+    match species {
+        "H" | "S" => Some(RADIUS_SMALL),
+        "He" | "L" => Some(RADIUS_LARGE),
+        _ => None,
     }
 }
 
@@ -69,9 +137,14 @@ pub fn write(path: &Path, state: &State) -> Result<()> {
     write_text(path, to_string(state))
 }
 
-/// Writes a state with its velocities (CD), lab-frame at shear rate `gdot`.
+/// Writes a state with its velocities (CD), lab-frame at shear rate `gdot`, mass 1.
 pub fn write_with_velocities(path: &Path, state: &State, gdot: f64) -> Result<()> {
     write_text(path, to_string_with_velocities(state, gdot))
+}
+
+/// Writes a state with `extras`.
+pub fn write_with(path: &Path, state: &State, extras: &Extras) -> Result<()> {
+    write_text(path, to_string_with(state, extras))
 }
 
 fn write_text(path: &Path, text: String) -> Result<()> {
@@ -116,13 +189,16 @@ fn key_values(line: &str) -> std::result::Result<Vec<(String, String)>, String> 
     Ok(pairs)
 }
 
-/// Column layout from `Properties=name:type:count:...`: (start column, count) of species,
-/// pos and radius, and the total number of columns.
+/// Column layout from `Properties=name:type:count:...`: the first column of each
+/// property jampipe reads, and the total number of columns.
 struct Columns {
     species: usize,
     pos: usize,
-    radius: usize,
+    radius: Option<usize>,
+    pos_box: Option<usize>,
     velo: Option<usize>,
+    momenta: Option<usize>,
+    masses: Option<usize>,
     velo_nonaffine: Option<usize>,
     total: usize,
 }
@@ -133,7 +209,7 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
         return Err(format!("Properties '{spec}' is not a list of name:type:count"));
     }
     let (mut species, mut pos, mut radius, mut total) = (None, None, None, 0);
-    let (mut velo, mut velo_nonaffine) = (None, None);
+    let (mut velo, mut velo_nonaffine, mut pos_box, mut momenta, mut masses) = (None, None, None, None, None);
     for p in parts.chunks(3) {
         let count: usize = p[2]
             .parse()
@@ -144,7 +220,10 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
             ("radius", "R", 1) => radius = Some(total),
             ("velo", "R", 2 | 3) => velo = Some(total),
             ("velo_nonaffine", "R", 2) => velo_nonaffine = Some(total),
-            ("species" | "pos" | "radius" | "velo" | "velo_nonaffine", t, c) => {
+            ("pos_box", "R", 2) => pos_box = Some(total),
+            ("momenta", "R", 2 | 3) => momenta = Some(total),
+            ("masses", "R", 1) => masses = Some(total),
+            ("species" | "pos" | "radius" | "velo" | "velo_nonaffine" | "pos_box" | "momenta" | "masses", t, c) => {
                 return Err(format!("Properties: {} has type {t} and count {c}", p[0]));
             }
             _ => {}
@@ -155,8 +234,11 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
     Ok(Columns {
         species: need(species, "species")?,
         pos: need(pos, "pos")?,
-        radius: need(radius, "radius")?,
+        radius,
+        pos_box,
         velo,
+        momenta: momenta.filter(|_| masses.is_some()),
+        masses,
         velo_nonaffine,
         total,
     })
@@ -201,7 +283,9 @@ pub fn read_with_rate(path: &Path) -> Result<(State, f64)> {
 
 /// Whether a file's text has velocity columns.
 pub fn has_velocity_columns(text: &str) -> bool {
-    text.lines().nth(1).is_some_and(|l| l.contains(":velo"))
+    text.lines()
+        .nth(1)
+        .is_some_and(|l| l.contains(":velo") || l.contains("momenta:"))
 }
 
 /// [`parse`], also returning the file's `gdot=` (0 if absent).
@@ -268,25 +352,40 @@ pub fn parse_with_rate(text: &str, name: &str) -> Result<(State, f64)> {
                 format!("{} columns, Properties says {}", f.len(), cols.total),
             ));
         }
-        if !matches!(f[cols.species], "S" | "L") {
-            return Err(err(
-                line_no,
-                format!("species '{}' is neither S nor L", f[cols.species]),
-            ));
-        }
-        x.push(number(f[cols.pos], "x").map_err(|e| err(line_no, e))?);
-        y.push(number(f[cols.pos + 1], "y").map_err(|e| err(line_no, e))?);
-        let r = number(f[cols.radius], "radius").map_err(|e| err(line_no, e))?;
+        let read = |col: usize, what: &str| number(f[col], what).map_err(|e| err(line_no, e));
+        let (px, py) = match cols.pos_box {
+            Some(c) => (c, c + 1),
+            None => (cols.pos, cols.pos + 1),
+        };
+        x.push(read(px, "x")?);
+        y.push(read(py, "y")?);
+        let r = match cols.radius {
+            Some(c) => read(c, "radius")?,
+            None => radius_of_species(f[cols.species]).ok_or_else(|| {
+                err(
+                    line_no,
+                    format!(
+                        "species '{}' without a radius column: give radius:R:1, or species H (small) or He (large)",
+                        f[cols.species]
+                    ),
+                )
+            })?,
+        };
         if r <= 0.0 {
             return Err(err(line_no, format!("radius {r} must be positive")));
         }
         radius.push(r);
-        let read = |col: usize, what: &str| number(f[col], what).map_err(|e| err(line_no, e));
         if let Some(c) = cols.velo_nonaffine {
             (ux[k], uy[k]) = (read(c, "u_x")?, read(c + 1, "u_y")?);
         } else if let Some(c) = cols.velo {
             // The lab frame's affine part at this y (as written, before any wrapping).
             (ux[k], uy[k]) = (read(c, "v_x")? - gdot * y[k], read(c + 1, "v_y")?);
+        } else if let (Some(c), Some(mc)) = (cols.momenta, cols.masses) {
+            let m = read(mc, "mass")?;
+            if !(m > 0.0) {
+                return Err(err(line_no, format!("mass {m} must be positive")));
+            }
+            (ux[k], uy[k]) = (read(c, "p_x")? / m - gdot * y[k], read(c + 1, "p_y")? / m);
         }
     }
     if let Some((k, extra)) = lines.enumerate().find(|(_, l)| !l.trim().is_empty()) {
@@ -310,7 +409,7 @@ mod tests {
     fn malformed_files_name_the_line() {
         let good = to_string(&State::random(16, 0.8, 1).unwrap());
         let mut lines: Vec<&str> = good.lines().collect();
-        lines[5] = "S 1.0 zz 0 0.5";
+        lines[5] = "H 1.0 2.0 0 0.5 0 1.0 zz";
         let e = parse(&lines.join("\n"), "f.xyz").unwrap_err().to_string();
         assert!(e.starts_with("f.xyz:6:") && e.contains("'zz'"), "{e}");
         let e = parse(&good.replace("Lattice", "Latice"), "f.xyz")

@@ -159,11 +159,11 @@ fn ase_reads_jampipe_files_and_jampipe_reads_what_ase_writes() {
     let m = moving.in_id_order();
     let mut wrapped = m.clone();
     wrapped.wrap_positions();
-    for i in 0..m.n() {
-        let vx = vel[i][0].as_f64().unwrap();
+    for (i, v) in vel.iter().enumerate() {
+        let vx = v[0].as_f64().unwrap();
         let want = wrapped.ux[i] + gdot * wrapped.y[i];
         assert!((vx - want).abs() < 1e-12, "particle {i}: v_x {vx} against {want}");
-        assert!((vel[i][1].as_f64().unwrap() - wrapped.uy[i]).abs() < 1e-12);
+        assert!((v[1].as_f64().unwrap() - wrapped.uy[i]).abs() < 1e-12);
     }
     let again = xyz::parse(&back, "ase.xyz").unwrap();
     let du = (0..m.n())

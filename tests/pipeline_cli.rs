@@ -721,3 +721,62 @@ fn commands_that_only_read_create_no_store() {
         "a read-only command created the store"
     );
 }
+
+/// `jampipe export` writes a stored snapshot, named by a key prefix or by a pipeline and a
+/// selection, as the same file either way, with the stage on the comment line; an
+/// ambiguous selection and a missing directory are refused with exit 2.
+#[test]
+fn export_writes_a_stored_snapshot() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    run_to_end(dir.path(), "store");
+    let export = |args: &[&str]| {
+        let mut all = vec!["export"];
+        all.extend(args);
+        all.extend(["--store", "store"]);
+        jampipe(dir.path(), &all).output().unwrap()
+    };
+    let out = export(&[
+        "pipeline.yaml",
+        "--phi",
+        "0.82",
+        "--seed",
+        "1",
+        "--snapshot",
+        "3",
+        "-o",
+        "a.xyz",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let said = String::from_utf8_lossy(&out.stdout);
+    let key = said.split('(').nth(1).unwrap().split(':').next().unwrap().to_string();
+    assert!(
+        said.contains("snapshot 3/4") && said.contains("phi=0.82") && said.contains("seed=1"),
+        "{said}"
+    );
+    let out = export(&[&key, "-o", "b.xyz"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (a, b) = (
+        std::fs::read_to_string(dir.path().join("a.xyz")).unwrap(),
+        std::fs::read_to_string(dir.path().join("b.xyz")).unwrap(),
+    );
+    assert_eq!(a, b);
+    let header = a.lines().nth(1).unwrap();
+    assert!(
+        header.contains(&format!("jampipe_key={key}")) && header.contains("jampipe_stage=snapshot"),
+        "{header}"
+    );
+    assert!(
+        header.contains("jampipe_strain=0.25") && header.contains(" strain="),
+        "{header}"
+    );
+    let state = jampipe::io::xyz::parse(&a, "a.xyz").unwrap();
+    assert_eq!(state.n(), 256);
+    // Refusals: several branches match; a relaxation; a missing directory.
+    let many = export(&["pipeline.yaml", "--phi", "0.82", "-o", "c.xyz"]);
+    assert_eq!(many.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&many.stderr).contains("2 branches match"));
+    let no_dir = export(&[&key, "-o", "no/such/dir/c.xyz"]);
+    assert_eq!(no_dir.status.code(), Some(2));
+    assert!(!dir.path().join("c.xyz").exists());
+}

@@ -213,7 +213,7 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     for _ in 0..2 {
         match relax::advance(at, 700, &s, &stop).unwrap() {
             relax::Next::Continue(next) => at = *next,
-            relax::Next::Done(_) => panic!("the relaxation must outlast two segments"),
+            relax::Next::Done(..) => panic!("the relaxation must outlast two segments"),
         }
     }
     let bytes = jampipe::study::payload::encode(&at);
@@ -221,7 +221,7 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     let resumed = loop {
         match relax::advance(at, 10_000, &s, &stop).unwrap() {
             relax::Next::Continue(next) => at = *next,
-            relax::Next::Done(r) => break *r,
+            relax::Next::Done(r, _) => break *r,
         }
     };
     // Segments restart the dynamics from the canonical state, so only segment lengths that
@@ -237,7 +237,7 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     let straight = loop {
         match relax::advance(at, 10_000, &s, &stop).unwrap() {
             relax::Next::Continue(next) => at = *next,
-            relax::Next::Done(r) => break *r,
+            relax::Next::Done(r, _) => break *r,
         }
     };
     assert_eq!(resumed, straight);

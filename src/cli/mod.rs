@@ -1,6 +1,7 @@
 //! Argument parsing and nothing else: one file per subcommand.
 
 mod bench;
+mod export;
 mod gc;
 mod measure;
 mod plan;
@@ -32,6 +33,7 @@ enum Command {
     Plan(plan::Args),
     Status(status::Args),
     Show(show::Args),
+    Export(export::Args),
     Gc(gc::Args),
     Measure(measure::Args),
     Relax(relax::Args),
@@ -153,6 +155,7 @@ pub fn main() -> i32 {
         Command::Plan(a) => plan::run(a).map(|()| 0),
         Command::Status(a) => status::run(a).map(|()| 0),
         Command::Show(a) => show::run(a).map(|()| 0),
+        Command::Export(a) => export::run(a).map(|()| 0),
         Command::Gc(a) => gc::run(a).map(|()| 0),
         Command::Measure(a) => measure::run(a).map(|()| 0),
         Command::Relax(a) => relax::run(a).map(|()| 0),

@@ -60,6 +60,11 @@ pub struct Args {
     /// Write p(t) and E(t): step,time,energy,pressure.
     #[arg(long)]
     curve: Option<PathBuf>,
+    /// Write the relaxed configuration (extended XYZ; CD with its velocities). Its
+    /// positions are rounded to doubles: the low parts a compensated relaxation keeps are
+    /// not in the file.
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
@@ -73,6 +78,9 @@ pub fn run(args: Args) -> Result<()> {
         min_points: args.min_points as usize,
     };
     let state = xyz::read(&args.config)?;
+    if let Some(out) = &args.out {
+        super::simulate::writable_dir(out)?;
+    }
     let bar = if std::io::stderr().is_terminal() && !args.json {
         let b = ProgressBar::new_spinner();
         b.set_style(ProgressStyle::with_template("{spinner} {msg}").expect("a valid template"));
@@ -82,8 +90,8 @@ pub fn run(args: Args) -> Result<()> {
     };
     let stop = AtomicBool::new(false);
     let started = std::time::Instant::now();
-    let r = with_threads(args.threads, || {
-        relax::run_to_end(&state, &settings, &stop, |done| {
+    let (r, relaxed) = with_threads(args.threads, || {
+        relax::run_to_end_with_state(&state, &settings, &stop, |done| {
             bar.set_message(format!("{done} steps"))
         })
     })??;
@@ -91,6 +99,17 @@ pub fn run(args: Args) -> Result<()> {
     let wall = started.elapsed().as_secs_f64();
     if let Some(path) = &args.curve {
         curve_table(&r, args.dt).write(path)?;
+    }
+    if let Some(path) = &args.out {
+        let mut extras = xyz::Extras::default();
+        if settings.model == crate::physics::Model::Cd {
+            extras.velocities = Some((0.0, settings.mass));
+        }
+        extras
+            .info
+            .push(("relaxed_from".into(), args.config.display().to_string()));
+        extras.info.push(("ending".into(), r.ending.name().into()));
+        xyz::write_with(path, &relaxed, &extras)?;
     }
     let s = summarize(&r, args.dt, &window);
     if args.json {

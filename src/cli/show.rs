@@ -22,26 +22,36 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let store = args.store.existing(true)?;
-    let prefix = args.key.to_ascii_lowercase();
+    let key = find_key(&store, &args.key)?;
+    show(&args, &store, key)
+}
+
+/// The one key in the store (objects, partial stages, failure records) that starts with
+/// `prefix`.
+///
+/// Errors: none does, or several do.
+pub(super) fn find_key(store: &crate::engine::Store, prefix: &str) -> Result<Key> {
+    let prefix = prefix.to_ascii_lowercase();
     let mut all = store.object_keys();
     all.extend(store.partial_keys());
     all.extend(store.failed_keys());
     all.sort();
     all.dedup();
     let found: Vec<Key> = all.into_iter().filter(|k| k.hex().starts_with(&prefix)).collect();
-    let key = match found.as_slice() {
-        [k] => *k,
-        [] => {
-            return Err(input_err!(
-                "no stage in {} has a key starting with {prefix:?}",
-                store.root().display()
-            ));
-        }
+    match found.as_slice() {
+        [k] => Ok(*k),
+        [] => Err(input_err!(
+            "no stage in {} has a key starting with {prefix:?}",
+            store.root().display()
+        )),
         many => {
             let list: Vec<String> = many.iter().map(|k| k.short()).collect();
-            return Err(input_err!("key prefix {prefix:?} is ambiguous: {}", list.join(", ")));
+            Err(input_err!("key prefix {prefix:?} is ambiguous: {}", list.join(", ")))
         }
-    };
+    }
+}
+
+fn show(args: &Args, store: &crate::engine::Store, key: Key) -> Result<()> {
     let Some(m) = store.manifest(&key) else {
         let (status, text) = match (store.failure(&key), store.checkpoint_progress(&key)) {
             (Some(why), _) => ("failed", format!("failed: {why}")),
@@ -56,7 +66,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         return Ok(());
     };
-    let entry = |k: &Key| (*k, label_of(&store, k));
+    let entry = |k: &Key| (*k, label_of(store, k));
     let inputs: Vec<(Key, String)> = if m.parents.len() > 1 {
         m.parents
             .iter()

@@ -104,7 +104,7 @@ fn initial_state(args: &Args) -> Result<State> {
 }
 
 /// Errors: `path`'s directory does not exist or is not a directory.
-fn writable_dir(path: &Path) -> Result<()> {
+pub(super) fn writable_dir(path: &Path) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),

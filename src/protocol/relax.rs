@@ -220,7 +220,9 @@ pub fn start(state: &State, s: &RelaxSettings) -> Progress {
 /// Either the relaxation goes on, or it has ended.
 pub enum Next {
     Continue(Box<Progress>),
-    Done(Box<Relaxation>),
+    /// The record, and the final state (which the store does not keep; `jampipe relax
+    /// --out` writes it).
+    Done(Box<Relaxation>, Box<State>),
 }
 
 /// Advances a relaxation by at most `len` steps.
@@ -261,14 +263,8 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         let moved = sim.last_step_displacement();
         if let Some(ending) = ending_at(&mut at, &point, moved, sim.state(), s) {
             at.list_builds += sim.list_builds();
-            return Ok(Next::Done(Box::new(finish(
-                at,
-                point,
-                ending,
-                sim.state(),
-                None,
-                s.model,
-            ))));
+            let r = finish(at, point, ending, sim.state(), None, s.model);
+            return Ok(Next::Done(Box::new(r), Box::new(sim.into_state())));
         }
         if s.early_stop && point.pressure < at.next_early_check {
             // Checked once per half decade of p below the fit window's top.
@@ -276,10 +272,11 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
             if let Some((tau, margin)) = early_stop_margin(sim.state()).filter(|&(_, m)| m > 2.0) {
                 at.list_builds += sim.list_builds();
                 let r = finish(at, point, Ending::EarlyStop, sim.state(), Some(tau), s.model);
-                return Ok(Next::Done(Box::new(Relaxation {
+                let r = Relaxation {
                     early_margin: Some(margin),
                     ..r
-                })));
+                };
+                return Ok(Next::Done(Box::new(r), Box::new(sim.into_state())));
             }
         }
     }
@@ -465,10 +462,20 @@ fn max_force(n: usize, contacts: &[ContactGeometry]) -> f64 {
 ///
 /// Errors: unstable dynamics, or `stop` was set.
 pub fn run_to_end(state: &State, s: &RelaxSettings, stop: &AtomicBool, progress: impl Fn(u64)) -> Result<Relaxation> {
+    run_to_end_with_state(state, s, stop, progress).map(|(r, _)| r)
+}
+
+/// [`run_to_end`], also returning the final state.
+pub fn run_to_end_with_state(
+    state: &State,
+    s: &RelaxSettings,
+    stop: &AtomicBool,
+    progress: impl Fn(u64),
+) -> Result<(Relaxation, State)> {
     let mut at = start(state, s);
     loop {
         match advance(at, super::defaults::SEGMENT_STEPS.default, s, stop)? {
-            Next::Done(r) => return Ok(*r),
+            Next::Done(r, state) => return Ok((*r, *state)),
             Next::Continue(next) => {
                 progress(next.done_steps);
                 at = *next;

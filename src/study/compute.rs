@@ -220,7 +220,7 @@ impl Progress for RelaxRun {
                 self.at = Some(*next);
                 Ok(Advance::Continue)
             }
-            Ok(Next::Done(r)) => Ok(Advance::Finished {
+            Ok(Next::Done(r, _)) => Ok(Advance::Finished {
                 steps: r.steps,
                 payload: payload::encode(&Payload::Relax(r)),
             }),

@@ -340,3 +340,50 @@ fn a_dilute_box_gets_a_bounded_cell_grid() {
     let o = jampipe(&["simulate", "--n", "64", "--phi", "1e-300", "--steps", "10"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
+
+/// `jampipe draw` pictures a configuration as SVG or PNG: every disk (and images across
+/// the edges) as a circle, the contacts as lines, the caption with N and z_1; with
+/// --relax the relaxed state. Other extensions are refused before any work.
+#[test]
+fn draw_pictures_a_configuration() {
+    let state = scratch("draw.xyz");
+    let o = jampipe(&[
+        "simulate",
+        "--n",
+        "64",
+        "--phi",
+        "0.82",
+        "--seed",
+        "4",
+        "--gdot",
+        "1e-3",
+        "--steps",
+        "4000",
+        "--out",
+        state.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let svg = scratch("draw.svg");
+    let o = jampipe(&["draw", state.to_str().unwrap(), "-o", svg.to_str().unwrap(), "--relax"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("relaxed: floor"), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    // Two circles (fill, edge) per disk image, at least one image per disk.
+    assert!(
+        text.matches("<circle").count() >= 2 * 64,
+        "{} circles",
+        text.matches("<circle").count()
+    );
+    assert!(text.contains("N = 64") && text.contains("z_1 = 3."), "caption missing");
+    assert!(
+        text.matches("<polyline").count() + text.matches("<path").count() > 50,
+        "contact lines missing"
+    );
+    let png = scratch("draw.png");
+    let o = jampipe(&["draw", state.to_str().unwrap(), "-o", png.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    let o = jampipe(&["draw", state.to_str().unwrap(), "-o", "x.jpg"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains(".png or .svg"), "{}", stderr(&o));
+}

@@ -114,7 +114,7 @@ fn select(args: &Args, graph: &Graph) -> Result<Key> {
 /// A stored stage's state and what goes on its comment line.
 ///
 /// Errors: the stage is not stored, or holds no state (a relaxation, an analysis).
-fn stored_state(store: &Store, key: &Key) -> Result<(crate::physics::State, xyz::Extras)> {
+pub(super) fn stored_state(store: &Store, key: &Key) -> Result<(crate::physics::State, xyz::Extras)> {
     let m = store
         .manifest(key)
         .ok_or_else(|| input_err!("stage {} is not finished: nothing to export", key.short()))?;

@@ -1,6 +1,7 @@
 //! Argument parsing and nothing else: one file per subcommand.
 
 mod bench;
+mod draw;
 mod export;
 mod gc;
 mod measure;
@@ -34,6 +35,7 @@ enum Command {
     Status(status::Args),
     Show(show::Args),
     Export(export::Args),
+    Draw(draw::Args),
     Gc(gc::Args),
     Measure(measure::Args),
     Relax(relax::Args),
@@ -156,6 +158,7 @@ pub fn main() -> i32 {
         Command::Status(a) => status::run(a).map(|()| 0),
         Command::Show(a) => show::run(a).map(|()| 0),
         Command::Export(a) => export::run(a).map(|()| 0),
+        Command::Draw(a) => draw::run(a).map(|()| 0),
         Command::Gc(a) => gc::run(a).map(|()| 0),
         Command::Measure(a) => measure::run(a).map(|()| 0),
         Command::Relax(a) => relax::run(a).map(|()| 0),

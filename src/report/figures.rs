@@ -55,7 +55,12 @@ pub struct Figure {
 }
 
 const SIZE: (u32, u32) = (800, 600);
-const FONT: &str = "sans-serif";
+pub(super) const FONT: &str = "sans-serif";
+
+/// Registers the embedded font (once per process).
+pub(super) fn register_fonts() {
+    fonts()
+}
 
 fn fonts() {
     static ONCE: Once = Once::new();

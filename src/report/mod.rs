@@ -2,6 +2,7 @@
 //! form, so equal results give byte-identical files.
 
 pub mod figures;
+pub mod packing;
 
 use crate::Result;
 use crate::error::io_err;

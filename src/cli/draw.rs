@@ -1,0 +1,127 @@
+//! `jampipe draw`: a picture of a configuration.
+
+use super::{Model, StoreArgs, with_threads};
+use crate::io::xyz;
+use crate::physics::State;
+use crate::physics::contacts::{contact_geometry, remove_rattlers};
+use crate::protocol::defaults;
+use crate::protocol::relax::{self, RelaxSettings};
+use crate::report::packing::{self, Packing};
+use crate::{Result, input_err};
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+/// Draw a configuration: disks to scale in the sheared cell (periodic images where they
+/// cross its edges), the contact network with line width by contact force, rattlers
+/// shaded grey, and N, phi, p, z and z_1 below. The configuration is an extended XYZ file
+/// or a stored state's key prefix; with --relax it is relaxed first (as `jampipe relax`
+/// with its defaults) and the relaxed state is drawn.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// An extended XYZ file, or a key prefix of a stored init, equilibrate or snapshot stage.
+    what: String,
+    /// The picture: .png or .svg.
+    #[arg(long, short = 'o')]
+    out: PathBuf,
+    /// Relax the configuration first (shear stopped, to p < 1e-13) and draw the result.
+    #[arg(long)]
+    relax: bool,
+    /// Dynamics of the relaxation (with --relax).
+    #[arg(long, value_enum, default_value_t = Model::Rd)]
+    model: Model,
+    #[arg(long)]
+    threads: Option<usize>,
+    #[command(flatten)]
+    store: StoreArgs,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if !matches!(args.out.extension().and_then(|e| e.to_str()), Some("png" | "svg")) {
+        return Err(input_err!(
+            "{}: the picture is written as .png or .svg",
+            args.out.display()
+        ));
+    }
+    super::simulate::writable_dir(&args.out)?;
+    let path = std::path::Path::new(&args.what);
+    let state = if path.is_file() {
+        xyz::read(path)?
+    } else {
+        let store = args.store.existing(true)?;
+        let key = super::show::find_key(&store, &args.what)?;
+        super::export::stored_state(&store, &key)?.0
+    };
+    let state = if args.relax {
+        let settings = RelaxSettings {
+            model: args.model.model(),
+            mass: defaults::MASS.default,
+            dt: crate::physics::limits::DT.default,
+            skin: crate::physics::limits::SKIN.default,
+            floor: defaults::FLOOR.default,
+            time_limit: defaults::TIME_LIMIT.default,
+            stall_time: defaults::STALL_TIME.default,
+            fit_max: defaults::FIT_MAX.default,
+            early_stop: false,
+            compensated: args.model == Model::Rd,
+        };
+        let stop = AtomicBool::new(false);
+        let (r, relaxed) = with_threads(args.threads, || {
+            relax::run_to_end_with_state(&state, &settings, &stop, |_| {})
+        })??;
+        eprintln!("relaxed: {} after {} steps", r.ending, r.steps);
+        relaxed
+    } else {
+        state
+    };
+    packing::draw(&picture(&state), &args.out)?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// What the picture shows of a state.
+fn picture(state: &State) -> Packing {
+    let s = state.in_id_order();
+    let g = s.geometry();
+    let (contacts, _) = contact_geometry(&s, 0.0);
+    let pairs: Vec<(u32, u32)> = contacts.iter().map(|c| (c.i, c.j)).collect();
+    let (kept, remaining) = remove_rattlers(s.n(), &pairs);
+    let survivors = kept.iter().filter(|&&k| k).count();
+    let m = crate::physics::measure::measure(&s);
+    let z1 = if survivors > 0 {
+        format!("{:.4}", 2.0 * remaining as f64 / survivors as f64)
+    } else {
+        "- (no rigid core)".into()
+    };
+    let (x, y): (Vec<f64>, Vec<f64>) = (0..s.n())
+        .map(|i| {
+            // The lattice translate inside the cell: x - gamma y in [0, L).
+            let k = crate::physics::geometry::floor_i64(g.sheared_x(s.x[i], s.y[i]) * g.inv_l) as f64;
+            (s.x[i] - k * s.l, s.y[i])
+        })
+        .unzip();
+    Packing {
+        l: s.l,
+        gamma: s.gamma,
+        x,
+        y,
+        radius: s.radius.clone(),
+        rattler: kept.iter().map(|k| !k).collect(),
+        // From i towards its partner's touching image: -(n) r, with |f| = overlap / d.
+        contacts: contacts
+            .iter()
+            .map(|c| {
+                let r = c.d * (1.0 - c.overlap);
+                (c.i as usize, -c.nx * r, -c.ny * r, c.overlap / c.d)
+            })
+            .collect(),
+        caption: format!(
+            "N = {}, phi = {:.4}, strain {:.4}, p = {:.3e}, z = {:.4}, z_1 = {z1}, rattlers {}",
+            s.n(),
+            s.phi(),
+            s.gamma_total,
+            m.pressure,
+            m.z,
+            s.n() - survivors
+        ),
+    }
+}

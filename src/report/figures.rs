@@ -55,6 +55,44 @@ pub struct Figure {
 }
 
 const SIZE: (u32, u32) = (800, 600);
+/// The PNG's pixels per SVG unit.
+const PNG_SCALE: u32 = 2;
+
+/// Paul Tol's "bright" colour-blind-safe scheme (grey left out: it is the rattlers'
+/// colour elsewhere), cycled with five marker shapes, so that 30 series stay distinct.
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(0x44, 0x77, 0xAA),
+    RGBColor(0xEE, 0x66, 0x77),
+    RGBColor(0x22, 0x88, 0x33),
+    RGBColor(0xCC, 0xBB, 0x44),
+    RGBColor(0x66, 0xCC, 0xEE),
+    RGBColor(0xAA, 0x33, 0x77),
+];
+
+fn colour(k: usize) -> RGBColor {
+    PALETTE[k % PALETTE.len()]
+}
+
+/// Marker shapes, by series index.
+#[derive(Clone, Copy, Debug)]
+enum Marker {
+    Disc,
+    Triangle,
+    Square,
+    Diamond,
+    Cross,
+}
+
+fn marker(k: usize) -> Marker {
+    [
+        Marker::Disc,
+        Marker::Triangle,
+        Marker::Square,
+        Marker::Diamond,
+        Marker::Cross,
+    ][(k / PALETTE.len() + k) % 5]
+}
+
 pub(super) const FONT: &str = "sans-serif";
 
 /// Registers the embedded font (once per process).
@@ -83,8 +121,10 @@ pub fn draw(fig: &Figure, dir: &Path) -> Result<Vec<PathBuf>> {
         path: dir.join(&fig.name),
         source: std::io::Error::other(e),
     };
-    render(SVGBackend::new(&svg, SIZE).into_drawing_area(), fig).map_err(fail)?;
-    render(BitMapBackend::new(&png, SIZE).into_drawing_area(), fig).map_err(fail)?;
+    render(SVGBackend::new(&svg, SIZE).into_drawing_area(), fig, 1).map_err(fail)?;
+    // Twice the pixel density: readable at a single column's width.
+    let big = (SIZE.0 * PNG_SCALE, SIZE.1 * PNG_SCALE);
+    render(BitMapBackend::new(&png, big).into_drawing_area(), fig, PNG_SCALE).map_err(fail)?;
     Ok(vec![svg, png])
 }
 
@@ -201,43 +241,233 @@ fn legend_place(
     (SeriesLabelPosition::UpperLeft, y0 + (y1 - y0) / (1.0 - h))
 }
 
-fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std::result::Result<(), String> {
+/// The plotted ranges (log10 on log axes) that hold every point and every error bar,
+/// padded by 5 %.
+fn axis_ranges(fig: &Figure) -> Option<((f64, f64), (f64, f64))> {
+    let (lx, ly) = (fig.log_x, fig.log_y);
+    let points = || fig.series.iter().flat_map(|s| s.points.iter());
+    let xs = points().filter_map(|&(x, y, _)| axis(y, ly).and(axis(x, lx)));
+    let ys = points().flat_map(|&(x, y, err)| {
+        let drawn = axis(x, lx).and(axis(y, ly));
+        let bar = err.filter(|e| e.is_finite() && *e > 0.0);
+        // A bar reaching below 0 on a log axis is drawn to the axis's bottom instead.
+        let ends = bar.map(|e| [axis(y - e, ly), axis(y + e, ly)]).unwrap_or([None, None]);
+        [drawn.and(axis(y, ly)), drawn.and(ends[0]), drawn.and(ends[1])]
+    });
+    Some((range(xs)?, range(ys.flatten())?))
+}
+
+/// Tick positions (log10) on a log axis from lo to hi: 1, 2, 5 x 10^k, or only the
+/// decades when those are too many, or 1, 1.5, 2, 3 ... 9 x 10^k when they are too few.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let within = |mantissas: &[f64]| -> Vec<f64> {
+        let mut out = Vec::new();
+        for k in (lo.floor() as i32 - 1)..=(hi.ceil() as i32 + 1) {
+            for &m in mantissas {
+                let v = (m * 10f64.powi(k)).log10();
+                if v >= lo && v <= hi {
+                    out.push(v);
+                }
+            }
+        }
+        out
+    };
+    let ticks = within(&[1.0, 2.0, 5.0]);
+    if ticks.len() > 10 {
+        let decades = within(&[1.0]);
+        if decades.len() >= 2 {
+            return decades;
+        }
+    }
+    if ticks.len() < 3 {
+        return within(&[1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+    }
+    ticks
+}
+
+/// The label of a log tick at log10 value v, as its base and its exponent (drawn
+/// raised and smaller): 0.01 ... 1000 as plain numbers, else 10 or m×10 with the
+/// exponent k (the embedded font has superscript digits but no superscript minus).
+fn log_tick_label(v: f64) -> (String, Option<String>) {
+    let k = v.floor() as i32;
+    let m = (10f64.powf(v - k as f64) * 1e6).round() / 1e6;
+    let (k, m) = if m >= 10.0 { (k + 1, m / 10.0) } else { (k, m) };
+    if (-2..=3).contains(&k) {
+        let x = m * 10f64.powi(k);
+        let t = format!("{x:.2}");
+        let t = t.trim_end_matches('0').trim_end_matches('.');
+        return (t.to_string(), None);
+    }
+    let exponent = Some(k.to_string().replace('-', "−"));
+    if (m - 1.0).abs() < 1e-9 {
+        ("10".into(), exponent)
+    } else {
+        let mantissa = format!("{m:.1}");
+        (
+            format!("{}×10", mantissa.trim_end_matches('0').trim_end_matches('.')),
+            exponent,
+        )
+    }
+}
+
+/// Draws a tick label with a raised exponent, anchored at `at`: horizontally centred
+/// below it (x axis) or ending left of it (y axis).
+fn draw_tick_label<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    (base, exponent): (String, Option<String>),
+    at: (i32, i32),
+    x_axis: bool,
+    size: u32,
+) -> std::result::Result<(), String> {
     let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
+    let font = (FONT, size).into_font().color(&BLACK);
+    let small = (FONT, size * 3 / 4).into_font().color(&BLACK);
+    let (wb, hb) = root.estimate_text_size(&base, &font).map_err(e)?;
+    let we = match &exponent {
+        Some(x) => root.estimate_text_size(x, &small).map_err(e)?.0,
+        None => 0,
+    };
+    let width = (wb + we) as i32;
+    let (left, top) = if x_axis {
+        (at.0 - width / 2, at.1)
+    } else {
+        (at.0 - width, at.1 - hb as i32 / 2)
+    };
+    root.draw(&Text::new(base, (left, top), font)).map_err(e)?;
+    if let Some(x) = exponent {
+        root.draw(&Text::new(x, (left + wb as i32, top - hb as i32 / 3), small))
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
+/// One series' markers (and legend entry) in its shape.
+fn draw_markers<DB: DrawingBackend, CT: CoordTranslate<From = (f64, f64)>>(
+    chart: &mut ChartContext<'_, DB, CT>,
+    xy: Vec<(f64, f64)>,
+    shape: Marker,
+    style: ShapeStyle,
+    r: i32,
+    label: &str,
+) -> std::result::Result<(), String> {
+    let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
+    let q = r + 1;
+    let diamond = move || Polygon::new(vec![(0, -q), (q, 0), (0, q), (-q, 0)], style);
+    match shape {
+        Marker::Disc => {
+            chart
+                .draw_series(xy.into_iter().map(|p| Circle::new(p, r, style)))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| Circle::new((x + 10, y), r, style));
+        }
+        Marker::Triangle => {
+            chart
+                .draw_series(xy.into_iter().map(|p| TriangleMarker::new(p, q, style)))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), q, style));
+        }
+        Marker::Square => {
+            chart
+                .draw_series(
+                    xy.into_iter()
+                        .map(|p| EmptyElement::at(p) + Rectangle::new([(-r, -r), (r, r)], style)),
+                )
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| Rectangle::new([(x + 10 - r, y - r), (x + 10 + r, y + r)], style));
+        }
+        Marker::Diamond => {
+            chart
+                .draw_series(xy.into_iter().map(|p| EmptyElement::at(p) + diamond()))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| {
+                    Polygon::new(
+                        vec![(x + 10, y - q), (x + 10 + q, y), (x + 10, y + q), (x + 10 - q, y)],
+                        style,
+                    )
+                });
+        }
+        Marker::Cross => {
+            let thick = style.stroke_width(2);
+            chart
+                .draw_series(xy.into_iter().map(|p| Cross::new(p, r, thick)))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| Cross::new((x + 10, y), r, thick));
+        }
+    }
+    Ok(())
+}
+
+/// Draws `fig` at `k` device pixels per unit (1 for SVG, [`PNG_SCALE`] for PNG).
+fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32) -> std::result::Result<(), String> {
+    let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
+    let px = |v: u32| v * k;
     let pts: Vec<(f64, f64)> = fig
         .series
         .iter()
         .flat_map(|s| s.points.iter())
         .filter_map(|&(x, y, _)| Some((axis(x, fig.log_x)?, axis(y, fig.log_y)?)))
         .collect();
-    let (x0, x1) = range(pts.iter().map(|p| p.0)).ok_or("no finite point to draw")?;
-    let (y0, y1) = range(pts.iter().map(|p| p.1)).ok_or("no finite point to draw")?;
+    let ((x0, x1), (y0, y1)) = axis_ranges(fig).ok_or("no finite point to draw")?;
     let fit_lines: Vec<Vec<(f64, f64)>> = fig.fits.iter().map(|f| fit_points(f, fig)).collect();
     let drawn: Vec<(f64, f64)> = pts.iter().chain(fit_lines.iter().flatten()).copied().collect();
     let (corner, y1) = legend_place(fig, &drawn, (x0, x1), (y0, y1));
     root.fill(&WHITE).map_err(e)?;
+    let (lx, ly) = (fig.log_x, fig.log_y);
     let mut chart = ChartBuilder::on(&root)
-        .caption(&fig.title, (FONT, 22))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(72)
+        .caption(&fig.title, (FONT, px(22)))
+        .margin(px(16))
+        .x_label_area_size(px(52))
+        .y_label_area_size(px(84))
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e)?;
-    let (lx, ly) = (fig.log_x, fig.log_y);
-    chart
-        .configure_mesh()
-        .x_desc(&fig.x_label)
+    // A log axis gets its own ticks (1, 2, 5 x 10^k, drawn below); a linear one plotters'.
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(&fig.x_label)
         .y_desc(&fig.y_label)
-        .x_label_formatter(&|v| tick(*v, lx))
-        .y_label_formatter(&|v| tick(*v, ly))
-        .label_style((FONT, 14))
-        .axis_desc_style((FONT, 17))
+        .x_label_formatter(&|v| tick(*v, false))
+        .y_label_formatter(&|v| tick(*v, false))
+        .label_style((FONT, px(15)))
+        .axis_desc_style((FONT, px(18)))
         .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(e)?;
-    for (k, s) in fig.series.iter().enumerate() {
-        let color = Palette99::pick(s.colour.unwrap_or(k)).to_rgba();
+        .bold_line_style(BLACK.mix(0.08))
+        .x_labels(if lx { 0 } else { 8 })
+        .y_labels(if ly { 0 } else { 8 });
+    mesh.draw().map_err(e)?;
+    let grid = BLACK.mix(0.08);
+    let mark = px(5) as i32;
+    if lx {
+        for v in log_ticks(x0, x1) {
+            chart
+                .draw_series(LineSeries::new(vec![(v, y0), (v, y1)], grid))
+                .map_err(e)?;
+            let (x, y) = chart.backend_coord(&(v, y0));
+            root.draw(&PathElement::new(vec![(x, y), (x, y + mark)], BLACK))
+                .map_err(e)?;
+            draw_tick_label(&root, log_tick_label(v), (x, y + 2 * mark), true, px(15))?;
+        }
+    }
+    if ly {
+        for v in log_ticks(y0, y1) {
+            chart
+                .draw_series(LineSeries::new(vec![(x0, v), (x1, v)], grid))
+                .map_err(e)?;
+            let (x, y) = chart.backend_coord(&(x0, v));
+            root.draw(&PathElement::new(vec![(x - mark, y), (x, y)], BLACK))
+                .map_err(e)?;
+            draw_tick_label(&root, log_tick_label(v), (x - 2 * mark, y), false, px(15))?;
+        }
+    }
+    let r = px(4) as i32;
+    for (n, s) in fig.series.iter().enumerate() {
+        let k_colour = s.colour.unwrap_or(n);
+        let color = colour(k_colour).to_rgba();
         let style = if s.hollow {
-            color.stroke_width(2)
+            color.stroke_width(px(2))
         } else {
             color.filled()
         };
@@ -246,45 +476,40 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
             .iter()
             .filter_map(|&(x, y, _)| Some((axis(x, lx)?, axis(y, ly)?)))
             .collect();
-        let legend = move |(x, y): (i32, i32)| Circle::new((x + 10, y), 4, style);
         if s.line {
             chart
-                .draw_series(LineSeries::new(xy, color.stroke_width(2)))
+                .draw_series(LineSeries::new(xy, color.stroke_width(px(2))))
                 .map_err(e)?
                 .label(&s.label)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
             continue;
         }
-        chart
-            .draw_series(xy.iter().map(|&p| Circle::new(p, 4, style)))
-            .map_err(e)?
-            .label(&s.label)
-            .legend(legend);
-        let bars: Vec<(f64, f64, f64)> = s
+        let bars: Vec<(f64, f64, f64, f64)> = s
             .points
             .iter()
             .filter_map(|&(x, y, err)| {
-                let err = err?;
-                let (px, lo, hi) = (axis(x, lx)?, axis(y - err, ly).unwrap_or(y0), axis(y + err, ly)?);
-                Some((px, lo.max(y0), hi.min(y1)))
+                let err = err.filter(|e| e.is_finite() && *e > 0.0)?;
+                let (px_, py) = (axis(x, lx)?, axis(y, ly)?);
+                Some((px_, axis(y - err, ly).unwrap_or(y0), py, axis(y + err, ly)?))
             })
             .collect();
         chart
             .draw_series(
                 bars.into_iter()
-                    .map(|(x, lo, hi)| PathElement::new(vec![(x, lo), (x, hi)], color)),
+                    .map(|(x, lo, mid, hi)| ErrorBar::new_vertical(x, lo, mid, hi, color.stroke_width(k), px(8))),
             )
             .map_err(e)?;
+        draw_markers(&mut chart, xy, marker(n), style, r, &s.label)?;
     }
-    for (k, (f, line)) in fig.fits.iter().zip(fit_lines).enumerate() {
+    for (n, (f, line)) in fig.fits.iter().zip(fit_lines).enumerate() {
         let of = f
             .of_series
             .map(|i| fig.series.get(i).and_then(|s| s.colour).unwrap_or(i));
-        let color = Palette99::pick(of.unwrap_or(k + 20)).to_rgba();
+        let color = colour(of.unwrap_or(n + 3)).to_rgba();
         let drawn = if f.dashed {
-            chart.draw_series(DashedLineSeries::new(line, 8, 5, color.stroke_width(2)))
+            chart.draw_series(DashedLineSeries::new(line, px(8), px(5), color.stroke_width(px(2))))
         } else {
-            chart.draw_series(LineSeries::new(line, color.stroke_width(2)))
+            chart.draw_series(LineSeries::new(line, color.stroke_width(px(2))))
         };
         drawn
             .map_err(e)?
@@ -294,14 +519,14 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure) -> std
     if fig.diagonal {
         let (a, b) = (x0.max(y0), x1.min(y1));
         chart
-            .draw_series(LineSeries::new(vec![(a, a), (b, b)], BLACK.mix(0.5)))
+            .draw_series(LineSeries::new(vec![(a, a), (b, b)], BLACK.mix(0.5).stroke_width(k)))
             .map_err(e)?
             .label("y = x")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
     }
     chart
         .configure_series_labels()
-        .label_font((FONT, 14))
+        .label_font((FONT, px(15)))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .position(corner)
@@ -384,5 +609,61 @@ mod tests {
             ..fig
         };
         assert!(draw(&empty, dir.path()).is_err());
+    }
+
+    /// Every point and both ends of every error bar lie inside the plotted ranges, on log
+    /// and linear axes (a bar reaching below zero on a log axis is drawn to the bottom).
+    #[test]
+    fn axis_ranges_hold_every_point_and_error_bar() {
+        for (log_x, log_y) in [(false, false), (true, true), (false, true)] {
+            let points: Vec<(f64, f64, Option<f64>)> = (1..40)
+                .map(|k| {
+                    let x = 0.001 * k as f64 * k as f64;
+                    let y = 1e3 / x;
+                    // Bars of 1 % to 300 % of the value, some absent.
+                    let err = (k % 4 != 0).then_some(y * 0.01 * ((k * 37) % 300) as f64);
+                    (x, y, err)
+                })
+                .collect();
+            let fig = Figure {
+                log_x,
+                log_y,
+                series: vec![Series {
+                    points: points.clone(),
+                    ..Default::default()
+                }],
+                ..scatter(vec![])
+            };
+            let ((x0, x1), (y0, y1)) = axis_ranges(&fig).unwrap();
+            let inside = |v: Option<f64>, lo: f64, hi: f64| v.is_none_or(|v| v >= lo && v <= hi);
+            for (x, y, err) in points {
+                assert!(
+                    inside(axis(x, log_x), x0, x1) && inside(axis(y, log_y), y0, y1),
+                    "({x}, {y})"
+                );
+                if let Some(e) = err {
+                    assert!(
+                        inside(axis(y + e, log_y), y0, y1),
+                        "bar top of ({x}, {y}) +- {e} outside [{y0}, {y1}]"
+                    );
+                    assert!(inside(axis(y - e, log_y), y0, y1), "bar bottom of ({x}, {y}) +- {e}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn log_ticks_are_1_2_5_with_powers_of_ten() {
+        let text = |v: f64| match log_tick_label(v) {
+            (b, Some(x)) => format!("{b}^{x}"),
+            (b, None) => b,
+        };
+        let t: Vec<String> = log_ticks(-3.1, -0.9).into_iter().map(text).collect();
+        assert_eq!(t, ["10^−3", "2×10^−3", "5×10^−3", "0.01", "0.02", "0.05", "0.1"]);
+        let t: Vec<String> = log_ticks(1.69, 2.25).into_iter().map(text).collect();
+        assert_eq!(t, ["50", "60", "70", "80", "90", "100", "150"]);
+        // Many decades: only the decades.
+        assert_eq!(log_ticks(0.0, 8.0).len(), 9);
+        assert_eq!(text(13.0f64.log10() + 5.0), "1.3×10^6");
     }
 }

@@ -114,15 +114,15 @@ fn tau_against_phi(points: &[&PointAnalysis], fits: &Fits, which: Which) -> Opti
             lines.extend(fit_line(law.as_ref(), true, format!("{tag}: β"), series.len() - 1));
         }
     }
-    let (name, symbol) = match which {
-        Which::Tau => ("tau", "τ"),
-        Which::TauDiss => ("tau_diss", "τ_diss"),
+    let (name, symbol, unit) = match which {
+        Which::Tau => ("tau", "τ", "τ / τ₀"),
+        Which::TauDiss => ("tau_diss", "τ_diss", "τ_diss / τ₀"),
     };
     Some(Figure {
         name: format!("{name}_against_phi"),
         title: format!("{symbol} against φ_J − φ (φ_J = {phi_j})"),
         x_label: "φ_J − φ".into(),
-        y_label: symbol.into(),
+        y_label: unit.into(),
         log_x: true,
         log_y: true,
         series,
@@ -163,7 +163,7 @@ fn tau_and_eta_p(points: &[&PointAnalysis]) -> Option<Figure> {
         name: "tau_and_eta_p_against_phi".into(),
         title: format!("τ and A_p η_p (A_p = {A_P}, the paper's) against φ"),
         x_label: "φ".into(),
-        y_label: "τ, A_p η_p".into(),
+        y_label: "τ / τ₀, A_p η_p / (ε τ₀ / d_s²)".into(),
         log_x: false,
         log_y: true,
         series,
@@ -217,7 +217,7 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
         name: "tau1_against_dz1".into(),
         title: "τ₁ against δz₁ = 4 − z₁".into(),
         x_label: "δz₁".into(),
-        y_label: "τ₁".into(),
+        y_label: "τ₁ / τ₀".into(),
         log_x: true,
         log_y: true,
         series,
@@ -287,8 +287,8 @@ fn means(points: &[&PointAnalysis]) -> Option<Figure> {
     Some(Figure {
         name: "geometric_against_arithmetic_means".into(),
         title: "Geometric against arithmetic mean of τ₁ per point".into(),
-        x_label: "τ_a".into(),
-        y_label: "τ_g".into(),
+        x_label: "τ_a / τ₀ (arithmetic mean)".into(),
+        y_label: "τ_g / τ₀ (geometric mean)".into(),
         log_x: true,
         log_y: true,
         series: vec![Series {
@@ -362,7 +362,7 @@ fn spreads(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
         name: "spreads_against_n".into(),
         title: "Spreads of z₁ and τ₁ against N".into(),
         x_label: "N".into(),
-        y_label: "spread".into(),
+        y_label: "s(z₁), and s(τ₁) / τ_a (relative)".into(),
         log_x: true,
         log_y: true,
         series,

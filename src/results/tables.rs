@@ -81,7 +81,7 @@ pub(super) fn relaxations(
         name: "relaxation_curves".into(),
         title: "Pressure during relaxations".into(),
         x_label: "t / τ₀".into(),
-        y_label: "p".into(),
+        y_label: "p / (ε / d_s²)".into(),
         log_x: false,
         log_y: true,
         series: shown,

@@ -20,7 +20,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 ///
 /// Units: lengths in small-disk diameters, energies in eps, times in tau_0 = d_s k_d / eps.
 #[derive(Parser, Debug)]
-#[command(name = "jampipe", version, about, long_about = None, propagate_version = true)]
+#[command(name = "jampipe", version = version(), about, long_about = None, propagate_version = true)]
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -41,6 +41,18 @@ enum Command {
     Relax(relax::Args),
     Simulate(simulate::Args),
     Bench(bench::Args),
+}
+
+/// "0.1.0 (commit 1234abcd5678)": the version and the commit the binary was built from.
+fn version() -> &'static str {
+    static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TEXT.get_or_init(|| {
+        format!(
+            "{} (commit {})",
+            env!("CARGO_PKG_VERSION"),
+            crate::engine::sysinfo::git_commit()
+        )
+    })
 }
 
 /// Where the store is: --store, else $JAMPIPE_STORE, else .jampipe/store here.
@@ -113,6 +125,28 @@ impl StudyArgs {
         }
         let graph = crate::study::Graph::expand(&pipeline);
         Ok((pipeline, graph))
+    }
+}
+
+/// A number option whose default `--help` shows as 1e-13, not 0.0000000000001.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sci(pub f64);
+
+impl std::fmt::Display for Sci {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e5) {
+            write!(f, "{v:e}")
+        } else {
+            write!(f, "{v}")
+        }
+    }
+}
+
+impl std::str::FromStr for Sci {
+    type Err = std::num::ParseFloatError;
+    fn from_str(s: &str) -> Result<Sci, Self::Err> {
+        s.parse().map(Sci)
     }
 }
 

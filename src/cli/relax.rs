@@ -1,5 +1,6 @@
 //! `jampipe relax`: one relaxation of a configuration file, measured as the pipeline does.
 
+use super::Sci;
 use super::{Model, with_threads};
 use crate::analysis::fit::FitWindow;
 use crate::io::xyz;
@@ -33,20 +34,22 @@ pub struct Args {
     #[arg(long, default_value_t = DT.default, allow_hyphen_values = true)]
     dt: f64,
     /// Stop once p is below this.
-    #[arg(long, default_value_t = FLOOR.default, allow_hyphen_values = true)]
-    floor: f64,
+    #[arg(long, default_value_t = Sci(FLOOR.default), allow_hyphen_values = true)]
+    floor: Sci,
     /// Top of the fit window.
-    #[arg(long, default_value_t = FIT_MAX.default, allow_hyphen_values = true)]
-    fit_max: f64,
+    #[arg(long, default_value_t = Sci(FIT_MAX.default), allow_hyphen_values = true)]
+    fit_max: Sci,
     /// Fewest points in the fit window for a fit.
     #[arg(long, default_value_t = MIN_POINTS.default)]
     min_points: u64,
-    /// Jammed if still above the floor after this time (tau_0).
-    #[arg(long, default_value_t = TIME_LIMIT.default, allow_hyphen_values = true)]
-    time_limit: f64,
-    /// Jammed if p has not fallen by a decade for this long (tau_0).
-    #[arg(long, default_value_t = STALL_TIME.default, allow_hyphen_values = true)]
-    stall_time: f64,
+    /// A relaxation still above the floor at this time (tau_0) ends unfinished, with
+    /// tau1 fitted to the last half of its run.
+    #[arg(long, default_value_t = Sci(TIME_LIMIT.default), allow_hyphen_values = true)]
+    time_limit: Sci,
+    /// The jamming test (plateaus and a rigid core) is made once p has not fallen by a
+    /// decade for this long (tau_0).
+    #[arg(long, default_value_t = Sci(STALL_TIME.default), allow_hyphen_values = true)]
+    stall_time: Sci,
     /// Stop once the slowest mode provably dominates; tau_1 is then tau_spec.
     #[arg(long)]
     early_stop: bool,
@@ -73,8 +76,8 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     let settings = settings(&args)?;
     let window = FitWindow {
-        p_max: args.fit_max,
-        p_min: 10.0 * args.floor,
+        p_max: args.fit_max.0,
+        p_min: 10.0 * args.floor.0,
         min_points: args.min_points as usize,
     };
     let state = xyz::read(&args.config)?;
@@ -124,10 +127,10 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
     DT.check("--dt", a.dt)?;
     MASS.check("--mass", a.mass)?;
     for (name, limit, v) in [
-        ("--floor", FLOOR, a.floor),
-        ("--fit-max", FIT_MAX, a.fit_max),
-        ("--time-limit", TIME_LIMIT, a.time_limit),
-        ("--stall-time", STALL_TIME, a.stall_time),
+        ("--floor", FLOOR, a.floor.0),
+        ("--fit-max", FIT_MAX, a.fit_max.0),
+        ("--time-limit", TIME_LIMIT, a.time_limit.0),
+        ("--stall-time", STALL_TIME, a.stall_time.0),
     ] {
         limit.check(name, v)?;
     }
@@ -136,7 +139,7 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
     }
     let model = a.model.model();
     if let Some((field, message)) =
-        defaults::relax_conflict(model, a.dt, a.floor, a.fit_max, a.time_limit, a.early_stop)
+        defaults::relax_conflict(model, a.dt, a.floor.0, a.fit_max.0, a.time_limit.0, a.early_stop)
     {
         return Err(input_err!("{}: {message}", flag(field)));
     }
@@ -145,10 +148,10 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
         mass: a.mass,
         dt: a.dt,
         skin: SKIN.default,
-        floor: a.floor,
-        time_limit: a.time_limit,
-        stall_time: a.stall_time,
-        fit_max: a.fit_max,
+        floor: a.floor.0,
+        time_limit: a.time_limit.0,
+        stall_time: a.stall_time.0,
+        fit_max: a.fit_max.0,
         early_stop: a.early_stop,
         compensated: model == crate::physics::Model::Rd && !a.plain_positions,
     })

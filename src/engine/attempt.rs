@@ -149,14 +149,18 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
     match store.publish(manifest, &output.payload) {
         Ok(published) => {
             store.clear_checkpoints(&key);
-            let rate = work as f64 / wall.max(1e-9);
             let how = if published == Published::AlreadyThere {
                 " (same bytes as another process's)"
             } else {
                 ""
             };
+            // A stage without steps (a random start, an analysis) has no rate to show.
+            let rate = match work {
+                0 => String::new(),
+                w => format!(", {:.3e} particle-steps/s", w as f64 / wall.max(1e-9)),
+            };
             bar.finish(&format!(
-                "done {} [{}] in {wall:.1} s, {rate:.3e} particle-steps/s{how}",
+                "done {} [{}] in {wall:.1} s{rate}{how}",
                 task.label(),
                 key.short()
             ));

@@ -1,0 +1,132 @@
+//! Figures: legend placement, axis ranges, ticks, and a drawn figure.
+
+use super::style::{log_tick_label, log_ticks};
+use super::*;
+
+fn scatter(points: Vec<(f64, f64)>) -> Figure {
+    Figure {
+        name: "t".into(),
+        title: String::new(),
+        x_label: String::new(),
+        y_label: String::new(),
+        log_x: false,
+        log_y: false,
+        series: vec![Series {
+            label: "data".into(),
+            points: points.iter().map(|&(x, y)| (x, y, None)).collect(),
+            ..Default::default()
+        }],
+        fits: vec![],
+        diagonal: false,
+    }
+}
+
+#[test]
+fn the_legend_avoids_the_data() {
+    // A falling line leaves the upper right and the lower left empty.
+    let line: Vec<(f64, f64)> = (0..=20).map(|i| (i as f64, 20.0 - i as f64)).collect();
+    let fig = scatter(line.clone());
+    let (corner, top) = legend_place(&fig, &line, (0.0, 20.0), (0.0, 20.0));
+    assert!(matches!(corner, SeriesLabelPosition::UpperRight), "{corner:?}");
+    assert_eq!(top, 20.0);
+    // Data in every corner: the y range is raised above them.
+    let corners = vec![(0.0, 0.0), (0.0, 20.0), (20.0, 0.0), (20.0, 20.0)];
+    let (_, top) = legend_place(&scatter(corners.clone()), &corners, (0.0, 20.0), (0.0, 20.0));
+    assert!(top > 20.0, "{top}");
+}
+
+#[test]
+fn draws_a_log_log_figure_with_fit_and_error_bars() {
+    let dir = tempfile::tempdir().unwrap();
+    let fig = Figure {
+        name: "t".into(),
+        title: "tau against phi_J - phi".into(),
+        x_label: "φ_J − φ".into(),
+        y_label: "τ".into(),
+        log_x: true,
+        log_y: true,
+        series: vec![Series {
+            label: "gdot = 1e-4".into(),
+            points: (1..6)
+                .map(|k| (0.01 * k as f64, 10.0 / (0.01 * k as f64), Some(1.0)))
+                .collect(),
+            line: false,
+            ..Default::default()
+        }],
+        fits: vec![FitLine {
+            label: "beta = 1.00(2)".into(),
+            amplitude: 10.0,
+            exponent: -1.0,
+            x_min: 0.01,
+            x_max: 0.05,
+            of_series: Some(0),
+            dashed: false,
+        }],
+        diagonal: false,
+    };
+    let files = draw(&fig, dir.path()).unwrap();
+    assert!(std::fs::read_to_string(&files[0]).unwrap().contains("gdot = 1e-4"));
+    assert!(std::fs::metadata(&files[1]).unwrap().len() > 5000);
+    let empty = Figure {
+        series: vec![],
+        fits: vec![],
+        ..fig
+    };
+    assert!(draw(&empty, dir.path()).is_err());
+}
+
+/// Every point and both ends of every error bar lie inside the plotted ranges, on log
+/// and linear axes (a bar reaching below zero on a log axis is drawn to the bottom).
+#[test]
+fn axis_ranges_hold_every_point_and_error_bar() {
+    for (log_x, log_y) in [(false, false), (true, true), (false, true)] {
+        let points: Vec<(f64, f64, Option<f64>)> = (1..40)
+            .map(|k| {
+                let x = 0.001 * k as f64 * k as f64;
+                let y = 1e3 / x;
+                // Bars of 1 % to 300 % of the value, some absent.
+                let err = (k % 4 != 0).then_some(y * 0.01 * ((k * 37) % 300) as f64);
+                (x, y, err)
+            })
+            .collect();
+        let fig = Figure {
+            log_x,
+            log_y,
+            series: vec![Series {
+                points: points.clone(),
+                ..Default::default()
+            }],
+            ..scatter(vec![])
+        };
+        let ((x0, x1), (y0, y1)) = axis_ranges(&fig).unwrap();
+        let inside = |v: Option<f64>, lo: f64, hi: f64| v.is_none_or(|v| v >= lo && v <= hi);
+        for (x, y, err) in points {
+            assert!(
+                inside(axis(x, log_x), x0, x1) && inside(axis(y, log_y), y0, y1),
+                "({x}, {y})"
+            );
+            if let Some(e) = err {
+                assert!(
+                    inside(axis(y + e, log_y), y0, y1),
+                    "bar top of ({x}, {y}) +- {e} outside [{y0}, {y1}]"
+                );
+                assert!(inside(axis(y - e, log_y), y0, y1), "bar bottom of ({x}, {y}) +- {e}");
+            }
+        }
+    }
+}
+
+#[test]
+fn log_ticks_are_1_2_5_with_powers_of_ten() {
+    let text = |v: f64| match log_tick_label(v) {
+        (b, Some(x)) => format!("{b}^{x}"),
+        (b, None) => b,
+    };
+    let t: Vec<String> = log_ticks(-3.1, -0.9).into_iter().map(text).collect();
+    assert_eq!(t, ["10^−3", "2×10^−3", "5×10^−3", "0.01", "0.02", "0.05", "0.1"]);
+    let t: Vec<String> = log_ticks(1.69, 2.25).into_iter().map(text).collect();
+    assert_eq!(t, ["50", "60", "70", "80", "90", "100", "150"]);
+    // Many decades: only the decades.
+    assert_eq!(log_ticks(0.0, 8.0).len(), 9);
+    assert_eq!(text(13.0f64.log10() + 5.0), "1.3×10^6");
+}

@@ -387,3 +387,53 @@ fn draw_pictures_a_configuration() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains(".png or .svg"), "{}", stderr(&o));
 }
+
+/// The near-jamming classification's CD case, pinned: a CD relaxation (N = 256, phi =
+/// 0.82, sheared at 1e-4 after an RD start) whose p(t) jumps once in the fit window from a
+/// collision is fitted after the jump (`fitted_after_jump`), reaches the floor and is not
+/// called jammed. (RD's cases, jammed above phi_J and a slow decay, are in tests/relax.rs.)
+#[test]
+fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
+    let (rd, cd) = (scratch("collide-rd.xyz"), scratch("collide-cd.xyz"));
+    let run = |args: &[&str]| {
+        let o = jampipe(args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        stdout(&o)
+    };
+    run(&[
+        "simulate",
+        "--n",
+        "256",
+        "--phi",
+        "0.82",
+        "--seed",
+        "4",
+        "--gdot",
+        "1e-3",
+        "--steps",
+        "5000",
+        "--out",
+        rd.to_str().unwrap(),
+    ]);
+    run(&[
+        "simulate",
+        "--config",
+        rd.to_str().unwrap(),
+        "--model",
+        "cd",
+        "--gdot",
+        "1e-4",
+        "--steps",
+        "5000",
+        "--out",
+        cd.to_str().unwrap(),
+    ]);
+    let out = run(&["relax", cd.to_str().unwrap(), "--model", "cd", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    // Measured: one jump, fitted after it, tau_1 = 175.6, floor after 75 201 steps.
+    assert_eq!(v["ending"], "floor", "{v}");
+    assert_eq!(v["jammed"], false, "{v}");
+    assert!(v["fit_jumps"].as_u64().unwrap() >= 1, "{v}");
+    assert_eq!(v["fit"], "fitted_after_jump", "{v}");
+    assert!(v["fit_max_deviation"].as_f64().unwrap() < 0.7, "{v}");
+}

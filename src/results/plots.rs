@@ -175,42 +175,47 @@ fn tau_and_eta_p(points: &[&PointAnalysis]) -> Option<Figure> {
 fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
     let mut series = Vec::new();
     let mut lines = Vec::new();
-    for (model, at) in groups(points, |p| p.id.model) {
-        let pts = at
-            .iter()
-            .flat_map(|p| p.measured())
-            .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, None)))
-            .collect();
-        let colour = series.len();
-        series.push(Series {
-            label: format!("{} relaxations", model.name()),
-            points: pts,
-            line: false,
-            colour: Some(colour),
-            ..Default::default()
-        });
+    for (model, of_model) in groups(points, |p| p.id.model) {
+        // One series per N and phi (colour and marker), the model's fit in the first's colour.
+        let first = series.len();
+        for ((n, phi), at) in groups(&of_model, |p| (p.id.n, p.id.phi)) {
+            let pts = at
+                .iter()
+                .flat_map(|p| p.measured())
+                .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, None)))
+                .collect();
+            let colour = series.len();
+            let tag = format!("{} N={n} φ={phi}", model.name());
+            series.push(Series {
+                label: tag.clone(),
+                points: pts,
+                line: false,
+                colour: Some(colour),
+                ..Default::default()
+            });
+            // Unfinished relaxations, at their partial tau_1 (a lower bound): shown, not fitted.
+            let partial: Vec<_> = at
+                .iter()
+                .flat_map(|p| p.unfinished())
+                .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, None)))
+                .collect();
+            if !partial.is_empty() {
+                series.push(Series {
+                    label: format!("{tag} unfinished (partial τ₁)"),
+                    points: partial,
+                    colour: Some(colour),
+                    hollow: true,
+                    ..Default::default()
+                });
+            }
+        }
         if let Some(f) = fits.dz_fit(model) {
             lines.extend(fit_line(
                 f.individual.as_ref(),
                 true,
                 format!("{}: β/u_z", model.name()),
-                colour,
+                first,
             ));
-        }
-        // Unfinished relaxations, at their partial tau_1 (a lower bound): shown, not fitted.
-        let partial: Vec<_> = at
-            .iter()
-            .flat_map(|p| p.unfinished())
-            .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, None)))
-            .collect();
-        if !partial.is_empty() {
-            series.push(Series {
-                label: format!("{} unfinished (partial τ₁)", model.name()),
-                points: partial,
-                colour: Some(colour),
-                hollow: true,
-                ..Default::default()
-            });
         }
     }
     Some(Figure {
@@ -303,10 +308,10 @@ fn means(points: &[&PointAnalysis]) -> Option<Figure> {
 }
 
 fn z1_against_start(points: &[&PointAnalysis]) -> Option<Figure> {
-    let series = groups(points, |p| p.id.model)
+    let series = groups(points, |p| (p.id.model, p.id.n, p.id.phi))
         .into_iter()
-        .map(|(model, at)| Series {
-            label: format!("{} relaxations", model.name()),
+        .map(|((model, n, phi), at)| Series {
+            label: format!("{} N={n} φ={phi}", model.name()),
             points: at
                 .iter()
                 .flat_map(|p| p.relaxations.iter().map(|r| &r.summary))

@@ -283,6 +283,10 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
             .iter()
             .filter_map(|&(x, y, _)| Some((axis(x, lx)?, axis(y, ly)?)))
             .collect();
+        // Nothing to draw (a point whose relaxations have no rigid core): no legend entry.
+        if xy.is_empty() {
+            continue;
+        }
         if s.line {
             chart
                 .draw_series(LineSeries::new(xy, color.stroke_width(px(2))))

@@ -2,7 +2,7 @@
 //! with the same store objects and results as an uninterrupted run; two runs on one store
 //! share the work without computing any stage twice.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -529,8 +529,26 @@ fn gc_on_a_read_only_store_reports_nothing_removed_and_fails() {
 #[test]
 fn a_signal_sets_the_exit_code_and_the_rerun_resumes() {
     let dir = tempfile::tempdir().unwrap();
-    write_pipeline(dir.path(), KILLABLE);
+    // Snapshots of 20 000 steps (about 1.5 s each): a signal sent once a checkpoint exists
+    // lands inside a stage that has one.
+    let long = KILLABLE.replace("strain: 1.0, snapshot_every: 0.5", "strain: 8.0, snapshot_every: 4.0");
+    assert_ne!(long, KILLABLE);
+    write_pipeline(dir.path(), &long);
+    let checkpoints = |dir: &Path| -> std::collections::HashSet<PathBuf> {
+        let Ok(stages) = std::fs::read_dir(dir.join("s/partial")) else {
+            return Default::default();
+        };
+        stages
+            .flatten()
+            .filter_map(|s| std::fs::read_dir(s.path()).ok())
+            .flat_map(|files| files.flatten())
+            .map(|f| f.path())
+            .filter(|f| f.file_name().is_some_and(|n| n.to_string_lossy().starts_with("ckpt-")))
+            .collect()
+    };
+    let mut said = String::new();
     for (signal, code) in [(libc::SIGINT, 130), (libc::SIGTERM, 143)] {
+        let before = checkpoints(dir.path());
         let mut child = jampipe(
             dir.path(),
             &[
@@ -550,7 +568,12 @@ fn a_signal_sets_the_exit_code_and_the_rerun_resumes() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-        std::thread::sleep(Duration::from_millis(700));
+        // Wait for a new checkpoint of the stage in progress (the first run: any).
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while checkpoints(dir.path()).is_subset(&before) && child.try_wait().unwrap().is_none() {
+            assert!(Instant::now() < deadline, "no checkpoint appeared");
+            std::thread::sleep(Duration::from_millis(5));
+        }
         // SAFETY: kill on the pid of a child this test owns.
         assert_eq!(unsafe { libc::kill(child.id() as i32, signal) }, 0);
         let deadline = Instant::now() + Duration::from_secs(60);
@@ -565,13 +588,20 @@ fn a_signal_sets_the_exit_code_and_the_rerun_resumes() {
             String::from_utf8_lossy(&out.stderr)
         );
         assert_eq!(out.status.code(), Some(code), "signal {signal}: {text}");
-        assert!(text.contains("checkpoint at step"), "{text}");
+        // Which checkpoint was kept (or that the stage had none yet: a signal can land
+        // between two stages).
+        assert!(
+            text.contains("checkpoint at step") || text.contains("nothing to keep"),
+            "{text}"
+        );
+        said.push_str(&text);
     }
     let out = run_to_end(dir.path(), "s");
-    let text = String::from_utf8_lossy(&out.stdout);
+    said.push_str(&String::from_utf8_lossy(&out.stdout));
+    assert!(said.contains("checkpoint at step"), "no run kept a checkpoint: {said}");
     assert!(
-        text.contains("resuming ") && text.contains("from its checkpoint at step"),
-        "{text}"
+        said.contains("resuming ") && said.contains("from its checkpoint at step"),
+        "{said}"
     );
 }
 

@@ -166,6 +166,8 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
             "bad.xyz:4: radius -0.5 must be positive",
         ),
         (vec!["bench", "--threads", "0"], "threads = 0"),
+        // Checked before the table's header is printed.
+        (vec!["bench", "--n", "15"], "n = 15"),
         // Refused before the work, not after it (a long run would be lost).
         (
             vec![
@@ -190,6 +192,11 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(want), "{args:?}: expected '{want}' in: {err}");
         assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: one line, got: {err}");
+        assert!(
+            stdout(&o).is_empty(),
+            "{args:?}: nothing on stdout, got: {}",
+            stdout(&o)
+        );
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }

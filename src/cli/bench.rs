@@ -191,6 +191,10 @@ pub fn run(args: Args) -> Result<()> {
         return Err(input_err!("threads = {t}: use at least 1 thread"));
     }
     let baseline = args.baseline.as_ref().map(load_baseline).transpose()?;
+    // Every N is checked before the table starts: an error comes alone, not under a header.
+    for &n in &args.n {
+        crate::physics::state::validate_n_phi(n, args.phi)?;
+    }
     if !args.json {
         println!("{}", table_line(&TABLE_HEADER.map(String::from)));
     }

@@ -112,6 +112,13 @@ fn strip_location(msg: &str) -> String {
 /// Rewrites serde's "unknown field `x`, expected one of `a`, `b`" (and the same for enum
 /// variants) to name the allowed values and the closest one.
 fn explain(msg: &str) -> String {
+    // A list field given one value: say how to write it.
+    if let Some(rest) = msg.strip_suffix(", expected a sequence")
+        && let Some(k) = rest.find("invalid type: ")
+    {
+        let value = rest[k..].split('`').nth(1).unwrap_or("");
+        return format!("{rest}, expected a list: write [{value}]");
+    }
     for what in ["unknown field", "unknown variant"] {
         let Some(start) = msg.find(what) else { continue };
         let quoted = backquoted(&msg[start..]);
@@ -180,5 +187,16 @@ mod tests {
             .to_string();
         assert!(e.contains("not a pipeline file") && !e.contains("XYZ"), "{e}");
         assert!(shorten(&"x".repeat(5000)).len() < 450);
+    }
+
+    #[test]
+    fn a_single_value_for_a_list_says_how_to_write_it() {
+        let e = parse::<crate::study::spec::Pipeline>(
+            "study: x\ngrid: {n: 128, phi: [0.8], gdot: [1e-3]}\nshear: {}\n",
+            "p.yaml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("grid.n") && e.contains("write [128]"), "{e}");
     }
 }

@@ -84,26 +84,19 @@ fn picture(state: &State) -> Packing {
     let g = s.geometry();
     let (contacts, _) = contact_geometry(&s, 0.0);
     let pairs: Vec<(u32, u32)> = contacts.iter().map(|c| (c.i, c.j)).collect();
-    let (kept, remaining) = remove_rattlers(s.n(), &pairs);
-    let survivors = kept.iter().filter(|&&k| k).count();
+    // Which disks to shade; the caption's numbers are `jampipe measure`'s.
+    let (kept, _) = remove_rattlers(s.n(), &pairs);
     let m = crate::physics::measure::measure(&s);
-    let z1 = if survivors > 0 {
-        format!("{:.4}", 2.0 * remaining as f64 / survivors as f64)
+    let z1 = if m.rattlers < s.n() {
+        format!("{:.4}", m.z_no_rattlers)
     } else {
         "- (no rigid core)".into()
     };
-    let (x, y): (Vec<f64>, Vec<f64>) = (0..s.n())
-        .map(|i| {
-            // The lattice translate inside the cell: x - gamma y in [0, L).
-            let k = crate::physics::geometry::floor_i64(g.sheared_x(s.x[i], s.y[i]) * g.inv_l) as f64;
-            (s.x[i] - k * s.l, s.y[i])
-        })
-        .unzip();
     Packing {
         l: s.l,
         gamma: s.gamma,
-        x,
-        y,
+        x: (0..s.n()).map(|i| g.in_cell(s.x[i], s.y[i])).collect(),
+        y: s.y.clone(),
         radius: s.radius.clone(),
         rattler: kept.iter().map(|k| !k).collect(),
         // From i towards its partner's touching image: -(n) r, with |f| = overlap / d.
@@ -121,7 +114,7 @@ fn picture(state: &State) -> Packing {
             s.gamma_total,
             m.pressure,
             m.z,
-            s.n() - survivors
+            m.rattlers
         ),
     }
 }

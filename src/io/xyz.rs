@@ -21,6 +21,7 @@
 //! else the state starts at rest. Any strain is accepted (it remaps). Files written by
 //! ase (which keeps every column, with 8 decimals) read back to that precision.
 
+use crate::physics::state::is_small;
 use crate::physics::{RADIUS_LARGE, RADIUS_SMALL, State};
 use crate::{Error, Result, input_err};
 use std::fmt::Write as _;
@@ -92,7 +93,7 @@ fn text(state: &State, extras: &Extras) -> String {
             out,
             "{} {} {y} 0 {} {} {x} {y}",
             if small { "H" } else { "He" },
-            in_cell(&g, x, y),
+            g.in_cell(x, y),
             s.radius[i],
             u8::from(!small)
         );
@@ -111,17 +112,6 @@ fn text(state: &State, extras: &Extras) -> String {
         out.push('\n');
     }
     out
-}
-
-/// The lattice translate of box-frame x (at height y) inside the cell spanned by (L, 0)
-/// and (gamma L, L): x - gamma y in [0, L).
-fn in_cell(g: &crate::physics::geometry::LeesEdwards, x: f64, y: f64) -> f64 {
-    let k = crate::physics::geometry::floor_i64(g.sheared_x(x, y) * g.inv_l) as f64;
-    x - k * g.l
-}
-
-fn is_small(radius: f64) -> bool {
-    radius < 0.5 * (RADIUS_SMALL + RADIUS_LARGE)
 }
 
 /// The radius a species stands for, where a file has no radius column.

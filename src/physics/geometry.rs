@@ -122,6 +122,12 @@ impl LeesEdwards {
         (x, y)
     }
 
+    /// The lattice translate of box-frame x (at height y) inside the cell spanned by
+    /// (L, 0) and (gamma L, L), as files and pictures show it: x - gamma y in [0, L).
+    pub fn in_cell(&self, x: f64, y: f64) -> f64 {
+        x - floor_i64(self.sheared_x(x, y) * self.inv_l) as f64 * self.l
+    }
+
     /// Sheared coordinate x - gamma*y, in which the image lattice is a plain square one;
     /// the cell list works there.
     #[inline(always)]

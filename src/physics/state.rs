@@ -53,6 +53,11 @@ pub fn bidisperse_radius(id: usize) -> f64 {
     }
 }
 
+/// Whether a radius is the small disks' (below the midpoint of the two radii).
+pub fn is_small(radius: f64) -> bool {
+    radius < 0.5 * (RADIUS_SMALL + RADIUS_LARGE)
+}
+
 /// Uniform random number in [0, 1) from the top 53 bits; written out here so that the
 /// stream of positions never changes with a library's distribution code.
 pub fn uniform(rng: &mut Pcg64) -> f64 {

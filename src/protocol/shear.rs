@@ -106,7 +106,6 @@ pub struct ShearMeans {
     pub energy: MeanError,
     /// p_el + p_dis (eta_p = p / gdot, as eta = sigma / gdot, from the total).
     pub pressure: MeanError,
-    pub pressure_el: MeanError,
     pub pressure_dis: MeanError,
     pub shear_stress: MeanError,
     pub shear_stress_el: MeanError,
@@ -125,7 +124,6 @@ impl ShearMeans {
         ShearMeans {
             energy: series(|s| s.energy),
             pressure: series(|s| s.pressure),
-            pressure_el: series(|s| s.pressure - s.pressure_dis),
             pressure_dis: series(|s| s.pressure_dis),
             shear_stress: series(|s| s.shear_stress),
             shear_stress_el: series(|s| s.shear_stress - s.shear_stress_dis),

@@ -109,7 +109,7 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &Packing) -> std:
     for i in 0..p.x.len() {
         let fill = if p.rattler[i] {
             RATTLER
-        } else if p.radius[i] < 0.6 {
+        } else if crate::physics::state::is_small(p.radius[i]) {
             SMALL
         } else {
             LARGE

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 mod style;
 pub(super) use style::{FONT, register_fonts};
-use style::{colour, draw_markers, draw_tick_label, fonts, log_tick_label, log_ticks, marker};
+use style::{colour, draw_markers, draw_tick_label, log_tick_label, log_ticks, marker};
 
 /// One set of points: (x, y, error of y).
 #[derive(Clone, Debug, Default)]
@@ -64,7 +64,7 @@ const PNG_SCALE: u32 = 2;
 ///
 /// Errors: no finite point to draw, or the files cannot be written.
 pub fn draw(fig: &Figure, dir: &Path) -> Result<Vec<PathBuf>> {
-    fonts();
+    register_fonts();
     let (svg, png) = (
         dir.join(format!("{}.svg", fig.name)),
         dir.join(format!("{}.png", fig.name)),
@@ -89,27 +89,15 @@ fn axis(v: f64, log: bool) -> Option<f64> {
     }
 }
 
-/// Tick label of a plotted coordinate.
-fn tick(v: f64, log: bool) -> String {
-    if !log {
-        // Plain ticks at a precision the axis needs (the tick positions carry float noise).
-        if v != 0.0 && !(1e-3..1e4).contains(&v.abs()) {
-            return format!("{v:.2e}");
-        }
-        let t = format!("{v:.4}");
-        let t = t.trim_end_matches('0').trim_end_matches('.');
-        return if t == "-0" { "0".into() } else { t.to_string() };
+/// Tick label of a linear axis, at a precision the axis needs (the tick positions carry
+/// float noise); log axes get theirs from `style::log_tick_label`.
+fn tick(v: f64) -> String {
+    if v != 0.0 && !(1e-3..1e4).contains(&v.abs()) {
+        return format!("{v:.2e}");
     }
-    let x = 10f64.powf(v);
-    if (v - v.round()).abs() < 1e-9 {
-        match v.round() as i32 {
-            0 => "1".into(),
-            1 => "10".into(),
-            e => format!("1e{e}"),
-        }
-    } else {
-        format!("{x:.1e}")
-    }
+    let t = format!("{v:.4}");
+    let t = t.trim_end_matches('0').trim_end_matches('.');
+    if t == "-0" { "0".into() } else { t.to_string() }
 }
 
 /// The range covering `values`, padded by 5 %.
@@ -236,8 +224,8 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
     let mut mesh = chart.configure_mesh();
     mesh.x_desc(&fig.x_label)
         .y_desc(&fig.y_label)
-        .x_label_formatter(&|v| tick(*v, false))
-        .y_label_formatter(&|v| tick(*v, false))
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
         .label_style((FONT, px(15)))
         .axis_desc_style((FONT, px(18)))
         .light_line_style(WHITE.mix(0.0))

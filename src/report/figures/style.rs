@@ -44,10 +44,6 @@ pub(in crate::report) const FONT: &str = "sans-serif";
 
 /// Registers the embedded font (once per process).
 pub(in crate::report) fn register_fonts() {
-    fonts()
-}
-
-pub(super) fn fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The embedded font is valid; a failure here would be a broken dependency.

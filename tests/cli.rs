@@ -444,3 +444,39 @@ fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
     assert_eq!(v["fit"], "fitted_after_jump", "{v}");
     assert!(v["fit_max_deviation"].as_f64().unwrap() < 0.7, "{v}");
 }
+
+#[test]
+fn completion_scripts_complete_subcommands_and_options() {
+    let o = jampipe(&["completions", "bash"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let script = scratch("completions").join("jampipe.bash");
+    std::fs::create_dir_all(script.parent().unwrap()).unwrap();
+    std::fs::write(&script, &o.stdout).unwrap();
+    // Load the script in bash and ask it what `jampipe r<TAB>` and `jampipe run --qu<TAB>`
+    // complete to, as bash would on a key press.
+    // bash calls the function with the command, the word being completed and the one before.
+    let ask = |words: &str, cword: usize| {
+        let w: Vec<&str> = words.split(' ').collect();
+        let line = format!(
+            "source {}; COMP_WORDS=({words}); COMP_CWORD={cword}; COMP_LINE='{words}'; COMP_POINT=${{#COMP_LINE}}; _jampipe jampipe {} {}; echo \"${{COMPREPLY[@]}}\"",
+            script.display(),
+            w[cword],
+            w[cword - 1]
+        );
+        let out = Command::new("bash").args(["-c", &line]).output().unwrap();
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let sub = ask("jampipe r", 1);
+    assert!(
+        sub.contains("relax") && sub.contains("run") && !sub.contains("bench"),
+        "{sub}"
+    );
+    let opt = ask("jampipe run --qu", 2);
+    assert!(opt.contains("--quiet"), "{opt}");
+    for shell in ["zsh", "fish"] {
+        let o = jampipe(&["completions", shell]);
+        assert!(o.status.success() && stdout(&o).contains("relax"), "{shell}");
+    }
+    let o = jampipe(&["completions", "tcsh"]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -219,6 +219,28 @@ fn a_rerun_writes_identical_results_and_computes_nothing() {
     let again = run_to_end(dir.path(), "s1");
     assert_eq!(ran_count(&again), 0);
     assert!(ran_count(&first) > 0 && ran_count(&second) > 0);
+    // Log mode counts the study's stages after each one, up to all of them.
+    let log = String::from_utf8_lossy(&first.stdout);
+    let n = ran_count(&first);
+    assert!(log.contains(&format!("study: 1 of {n} stages (")), "{log}");
+    assert!(
+        log.contains(&format!("study: {n} of {n} stages (100 % of the work)")),
+        "{log}"
+    );
+    // --quiet: only the closing summary.
+    let quiet = jampipe(
+        dir.path(),
+        &["run", "pipeline.yaml", "--store", "s3", "--results", "s3-results", "-q"],
+    )
+    .output()
+    .unwrap();
+    assert!(quiet.status.success(), "{}", String::from_utf8_lossy(&quiet.stderr));
+    let lines: Vec<String> = String::from_utf8_lossy(&quiet.stdout)
+        .lines()
+        .map(String::from)
+        .collect();
+    assert_eq!(lines.len(), 1, "{lines:?}");
+    assert!(lines[0].starts_with(&format!("ran {n} stages")), "{lines:?}");
     let read = |store: &str, file: &str| {
         std::fs::read_to_string(dir.path().join(format!("{store}-results/shared/{file}"))).unwrap()
     };

@@ -1,6 +1,7 @@
 //! Argument parsing and nothing else: one file per subcommand.
 
 mod bench;
+mod completions;
 mod draw;
 mod export;
 mod gc;
@@ -41,6 +42,7 @@ enum Command {
     Relax(relax::Args),
     Simulate(simulate::Args),
     Bench(bench::Args),
+    Completions(completions::Args),
 }
 
 /// "0.1.0 (commit 1234abcd5678)": the version and the commit the binary was built from.
@@ -198,6 +200,7 @@ pub fn main() -> i32 {
         Command::Relax(a) => relax::run(a).map(|()| 0),
         Command::Simulate(a) => simulate::run(a).map(|()| 0),
         Command::Bench(a) => bench::run(a).map(|()| 0),
+        Command::Completions(a) => completions::run(a).map(|()| 0),
     };
     match result {
         Ok(code) => code,

@@ -44,6 +44,9 @@ pub struct Common {
     /// Run stages again that failed in an earlier run (e.g. after lowering dt).
     #[arg(long)]
     retry_failed: bool,
+    /// Say only failures and the closing summary: no progress, no line per stage.
+    #[arg(long, short = 'q')]
+    pub(super) quiet: bool,
 }
 
 /// Prints a line to stdout; a closed stdout (`run ... | head`) drops it rather than
@@ -68,12 +71,14 @@ pub fn run(args: Args) -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let opts = options(&args.common, args.jobs.unwrap_or(cores), args.threads)?;
     let stop = sysinfo::stop_on_signals();
-    say!(
-        "study {}: {} stages, store {}",
-        pipeline.study.0,
-        graph.stages.len(),
-        store.root().display()
-    );
+    if !opts.quiet {
+        say!(
+            "study {}: {} stages, store {}",
+            pipeline.study.0,
+            graph.stages.len(),
+            store.root().display()
+        );
+    }
     let summary = runner::run(&graph.stages, &store, &opts, stop)?;
     let missing = write_results(&args.common, &pipeline, &graph, &store)?;
     report(&summary, started.elapsed().as_secs_f64());
@@ -139,6 +144,7 @@ pub(super) fn options(common: &Common, jobs: usize, threads: Option<usize>) -> R
     opts.checkpoint_every = Duration::from_secs_f64(common.checkpoint_seconds);
     opts.retry_failed = common.retry_failed;
     opts.bars = std::io::stdout().is_terminal();
+    opts.quiet = common.quiet;
     Ok(opts)
 }
 
@@ -152,7 +158,9 @@ pub(super) fn write_results(common: &Common, pipeline: &Pipeline, graph: &Graph,
         .join(&pipeline.study.0);
     let (files, missing) = results::write(graph, store, &dir)?;
     let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
-    say!("results: {}", names.join(", "));
+    if !common.quiet {
+        say!("results: {}", names.join(", "));
+    }
     Ok(missing)
 }
 

@@ -65,14 +65,16 @@ pub fn run(args: Args) -> Result<i32> {
     opts.idle_exit = Some(Duration::from_secs_f64(args.idle_exit));
     opts.held_retry = HELD_RETRY;
     let stop = sysinfo::stop_on_signals();
-    say!(
-        "worker {} of study {}: {} stages, store {}, {} threads, {jobs} at once",
-        Holder::me().describe(),
-        pipeline.study.0,
-        graph.stages.len(),
-        store.root().display(),
-        threads.map_or_else(|| format!("{cores} (all)"), |t| t.to_string()),
-    );
+    if !opts.quiet {
+        say!(
+            "worker {} of study {}: {} stages, store {}, {} threads, {jobs} at once",
+            Holder::me().describe(),
+            pipeline.study.0,
+            graph.stages.len(),
+            store.root().display(),
+            threads.map_or_else(|| format!("{cores} (all)"), |t| t.to_string()),
+        );
+    }
     let summary = match runner::run(&graph.stages, &store, &opts, stop) {
         Err(e @ Error::Interrupted(_)) => {
             say!("worker stopped by a signal: checkpoints written, leases released; exit {EXIT_STOPPED}");

@@ -122,7 +122,7 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
                 Some(steps) => format!("checkpoint at step {steps}"),
                 None => "no step done, nothing to keep".into(),
             };
-            bar.finish(&format!(
+            bar.fail(&format!(
                 "stopped {} [{}]: {kept}, lease released",
                 task.label(),
                 key.short()
@@ -130,12 +130,12 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
             return Outcome::Fatal(e);
         }
         Err(e @ (Error::Io { .. } | Error::Corrupt(_))) => {
-            bar.finish(&format!("stopped {}: {e}", task.label()));
+            bar.fail(&format!("stopped {}: {e}", task.label()));
             return Outcome::Fatal(e);
         }
         Err(e) => {
             let why = e.to_string();
-            bar.finish(&format!("failed {} [{}]: {why}", task.label(), key.short()));
+            bar.fail(&format!("failed {} [{}]: {why}", task.label(), key.short()));
             return match store.mark_failed(&key, task.label(), &why) {
                 Ok(()) => Outcome::Failed(why),
                 Err(io) => Outcome::Fatal(io),

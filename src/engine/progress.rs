@@ -11,6 +11,10 @@ use std::time::{Duration, Instant};
 /// one every 30 s, and an end line) when output goes to a file.
 pub struct Bars {
     multi: Option<MultiProgress>,
+    /// The study's line above the stages' bars (bar mode).
+    study: Option<ProgressBar>,
+    /// Nothing but failures and warnings (--quiet).
+    quiet: bool,
 }
 
 /// Seconds between progress lines in log mode.
@@ -24,16 +28,30 @@ pub struct Bar<'a> {
     known: bool,
     last_log: Mutex<Instant>,
     started: Instant,
+    /// The step count at the first report (a resumed stage's checkpoint).
+    first_done: std::sync::OnceLock<u64>,
 }
 
 impl Bars {
-    pub fn new(bars: bool) -> Bars {
-        Bars {
-            multi: bars.then(|| MultiProgress::with_draw_target(ProgressDrawTarget::stderr())),
+    pub fn new(bars: bool, quiet: bool) -> Bars {
+        let multi = (bars && !quiet).then(|| MultiProgress::with_draw_target(ProgressDrawTarget::stderr()));
+        let study = multi.as_ref().map(|m| {
+            let b = m.add(ProgressBar::no_length());
+            b.set_style(ProgressStyle::with_template("{msg}").expect("a valid template"));
+            b
+        });
+        Bars { multi, study, quiet }
+    }
+
+    /// A line of the run's log (dropped with --quiet).
+    pub fn log(&self, line: &str) {
+        if !self.quiet {
+            self.say(line);
         }
     }
 
-    pub fn log(&self, line: &str) {
+    /// A line said even with --quiet (a failure).
+    pub fn say(&self, line: &str) {
         match &self.multi {
             Some(m) => {
                 let _ = m.println(line);
@@ -42,6 +60,14 @@ impl Bars {
             None => {
                 let _ = writeln!(std::io::stdout(), "{line}");
             }
+        }
+    }
+
+    /// Where the study stands: the line above the bars, or a log line.
+    pub fn study(&self, tally: &Tally) {
+        match &self.study {
+            Some(b) => b.set_message(tally.line()),
+            None => self.log(&tally.line()),
         }
     }
 
@@ -69,6 +95,7 @@ impl Bars {
             known,
             last_log: Mutex::new(Instant::now()),
             started: Instant::now(),
+            first_done: std::sync::OnceLock::new(),
         }
     }
 }
@@ -82,19 +109,20 @@ impl Bar<'_> {
             }
             None => {
                 let mut last = self.last_log.lock().unwrap();
+                // The first count seen is where the stage resumed: the rate is this run's.
+                let first = *self.first_done.get_or_init(|| done);
                 if last.elapsed() >= LOG_EVERY && done < total {
                     *last = Instant::now();
-                    let frac = done as f64 / total as f64;
-                    let elapsed = self.started.elapsed().as_secs_f64();
-                    let eta = if frac > 0.0 {
-                        elapsed * (1.0 - frac) / frac
+                    let rate = (done - first.min(done)) as f64 / self.started.elapsed().as_secs_f64();
+                    let left = if rate > 0.0 {
+                        format!(", about {} left", duration((total - done) as f64 / rate))
                     } else {
-                        f64::NAN
+                        String::new()
                     };
                     self.bars.log(&format!(
-                        "  {} {:.1}% ({done} of {}{total} steps), about {eta:.0} s left",
+                        "  {} {:.1}% ({done} of {}{total} steps, {rate:.0} steps/s){left}",
                         self.label,
-                        100.0 * frac,
+                        100.0 * done as f64 / total as f64,
                         if self.known { "" } else { "about " }
                     ));
                 }
@@ -107,5 +135,101 @@ impl Bar<'_> {
             b.finish_and_clear();
         }
         self.bars.log(line);
+    }
+
+    /// As [`Bar::finish`], for a line said even with --quiet.
+    pub fn fail(&self, line: &str) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+        self.bars.say(line);
+    }
+}
+
+/// The study's count: stages and planned work (particle-steps, guessed for
+/// relaxations) this run has to do and has done, for its overall ETA.
+#[derive(Debug)]
+pub struct Tally {
+    stages: usize,
+    done: usize,
+    work: f64,
+    work_done: f64,
+    started: Instant,
+}
+
+impl Tally {
+    pub fn new(stages: usize, work: f64) -> Tally {
+        Tally {
+            stages,
+            done: 0,
+            work,
+            work_done: 0.0,
+            started: Instant::now(),
+        }
+    }
+
+    /// A stage of `work` is over (done, failed or done by another process).
+    pub fn finished(&mut self, work: f64) {
+        self.done += 1;
+        self.work_done += work;
+    }
+
+    /// A stage of `work` will not run (below a failure).
+    pub fn dropped(&mut self, work: f64) {
+        self.stages = self.stages.saturating_sub(1);
+        self.work -= work;
+    }
+
+    /// "study: 3 of 12 stages (25 % of the work), about 4 min left".
+    pub fn line(&self) -> String {
+        let frac = if self.work > 0.0 {
+            (self.work_done / self.work).min(1.0)
+        } else {
+            1.0
+        };
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let left = match frac {
+            f if f >= 1.0 || self.done >= self.stages => String::new(),
+            f if f > 0.0 => format!(", about {} left", duration(elapsed * (1.0 - f) / f)),
+            _ => String::new(),
+        };
+        format!(
+            "study: {} of {} stages ({:.0} % of the work){left}",
+            self.done,
+            self.stages,
+            100.0 * frac
+        )
+    }
+}
+
+/// 42 s, 7 min, 3.2 h.
+fn duration(seconds: f64) -> String {
+    match seconds {
+        s if s < 90.0 => format!("{s:.0} s"),
+        s if s < 5400.0 => format!("{:.0} min", s / 60.0),
+        s => format!("{:.1} h", s / 3600.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_study_line_counts_stages_and_work() {
+        let mut t = Tally::new(4, 100.0);
+        assert_eq!(t.line(), "study: 0 of 4 stages (0 % of the work)");
+        t.finished(25.0);
+        assert!(
+            t.line().starts_with("study: 1 of 4 stages (25 % of the work), about "),
+            "{}",
+            t.line()
+        );
+        t.dropped(50.0);
+        t.finished(25.0);
+        assert_eq!(t.line(), "study: 2 of 3 stages (100 % of the work)");
+        assert_eq!(duration(42.0), "42 s");
+        assert_eq!(duration(600.0), "10 min");
+        assert_eq!(duration(3.0 * 3600.0), "3.0 h");
     }
 }

@@ -11,7 +11,7 @@
 use super::attempt::{Outcome, Run, attempt};
 use super::cpu::Accountant;
 use super::key::Key;
-use super::progress::Bars;
+use super::progress::{Bars, Tally};
 use super::store::Store;
 use super::task::Task;
 use crate::{Error, Result};
@@ -32,6 +32,8 @@ pub struct Options {
     pub retry_failed: bool,
     /// Progress bars (a terminal) instead of log lines.
     pub bars: bool,
+    /// Say only failures (no progress, no per-stage lines).
+    pub quiet: bool,
     /// Give up after this long with nothing to compute here (only stages that other
     /// processes hold, or their descendants, left): a worker that would only wait.
     pub idle_exit: Option<Duration>,
@@ -48,6 +50,7 @@ impl Options {
             checkpoint_every: Duration::from_secs(300),
             retry_failed: false,
             bars: false,
+            quiet: false,
             idle_exit: None,
             held_retry: Duration::from_millis(500),
         }
@@ -97,6 +100,10 @@ struct Sched<'t, T> {
     parents_lost: Vec<u32>,
     /// Whether the run said that another process holds the stage.
     held_said: Vec<bool>,
+    /// Each stage's planned work in particle-steps (guessed for relaxations).
+    planned: Vec<f64>,
+    /// The study's overall count and ETA (from the survey on).
+    tally: Tally,
     summary: Summary,
     /// Set by a fatal error (interrupt, store failure): workers stop picking stages.
     fatal: Option<Error>,
@@ -132,6 +139,11 @@ impl<'t, T: Task> Sched<'t, T> {
             retry_at: vec![Instant::now(); tasks.len()],
             parents_lost: vec![0; tasks.len()],
             held_said: vec![false; tasks.len()],
+            planned: tasks
+                .iter()
+                .map(|t| t.planned_steps().0 as f64 * t.size() as f64)
+                .collect(),
+            tally: Tally::new(0, 0.0),
             summary: Summary::default(),
             fatal: None,
             last_busy: Instant::now(),
@@ -183,6 +195,7 @@ impl<'t, T: Task> Sched<'t, T> {
             if self.status[i] == Status::Pending && below_failure {
                 self.status[i] = Status::Blocked;
                 self.summary.blocked += 1;
+                self.tally.dropped(self.planned[i]);
             }
         }
     }
@@ -219,10 +232,26 @@ impl<'t, T: Task> Sched<'t, T> {
             }
         }
         self.block_descendants();
+        let todo: Vec<usize> = (0..self.tasks.len())
+            .filter(|&i| self.status[i] == Status::Pending)
+            .collect();
+        self.tally = Tally::new(todo.len(), todo.iter().map(|&i| self.planned[i]).sum());
     }
 
     /// Records how an attempt at stage `i` went.
     fn record(&mut self, i: usize, outcome: Outcome, bars: &Bars, stop: &AtomicBool) {
+        let over = matches!(outcome, Outcome::Ran(_) | Outcome::DoneElsewhere | Outcome::Failed(_));
+        if over {
+            self.tally.finished(self.planned[i]);
+        }
+        self.record_status(i, outcome, stop, bars);
+        // Said when the count moves (a waiting stage is retried every held_retry).
+        if over && self.tasks.len() > 1 {
+            bars.study(&self.tally);
+        }
+    }
+
+    fn record_status(&mut self, i: usize, outcome: Outcome, stop: &AtomicBool, bars: &Bars) {
         let task = &self.tasks[i];
         match outcome {
             Outcome::Ran(particle_steps) => {
@@ -290,7 +319,7 @@ pub fn run<T: Task>(tasks: &[T], store: &Store, opts: &Options, stop: &AtomicBoo
     let mut sched = Sched::new(tasks, opts);
     sched.survey(store, opts.retry_failed);
     let shared = (Mutex::new(sched), Condvar::new());
-    let bars = Bars::new(opts.bars);
+    let bars = Bars::new(opts.bars, opts.quiet);
     let cpu = Accountant::new();
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(t) = opts.threads {

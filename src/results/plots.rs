@@ -116,7 +116,7 @@ fn tau_against_phi(points: &[&PointAnalysis], fits: &Fits, which: Which) -> Opti
     }
     let (name, symbol, unit) = match which {
         Which::Tau => ("tau", "τ", "τ / τ₀"),
-        Which::TauDiss => ("tau_diss", "τ_diss", "τ_diss / τ₀"),
+        Which::TauDiss => ("tau_diss", "τ_{diss}", "τ_{diss} / τ₀"),
     };
     Some(Figure {
         name: format!("{name}_against_phi"),

@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 
 mod style;
 pub(super) use style::{FONT, register_fonts};
-use style::{colour, draw_markers, draw_tick_label, log_tick_label, log_ticks, marker};
+mod text;
+use style::{Marker, colour, draw_glyph, draw_tick_label, log_tick_label, log_ticks, marker};
+use text::Anchor;
 
 /// One set of points: (x, y, error of y).
 #[derive(Clone, Debug, Default)]
@@ -73,9 +75,10 @@ pub fn draw(fig: &Figure, dir: &Path) -> Result<Vec<PathBuf>> {
         path: dir.join(&fig.name),
         source: std::io::Error::other(e),
     };
-    render(SVGBackend::new(&svg, SIZE).into_drawing_area(), fig, 1).map_err(fail)?;
+    let width = SIZE.0 + legend_width(fig);
+    render(SVGBackend::new(&svg, (width, SIZE.1)).into_drawing_area(), fig, 1).map_err(fail)?;
     // Twice the pixel density: readable at a single column's width.
-    let big = (SIZE.0 * PNG_SCALE, SIZE.1 * PNG_SCALE);
+    let big = (width * PNG_SCALE, SIZE.1 * PNG_SCALE);
     render(BitMapBackend::new(&png, big).into_drawing_area(), fig, PNG_SCALE).map_err(fail)?;
     Ok(vec![svg, png])
 }
@@ -130,57 +133,6 @@ fn fit_points(f: &FitLine, fig: &Figure) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// Plot area in pixels (the figure less margins, caption and label areas), for placing
-/// the legend.
-const PLOT_AREA: (f64, f64) = (690.0, 480.0);
-
-/// Where the legend goes: the corner where its box covers the fewest drawn points; when
-/// every corner covers some, the y range is raised so the legend sits above the data.
-/// Returns the corner and the (maybe raised) top of the y range.
-fn legend_place(
-    fig: &Figure,
-    drawn: &[(f64, f64)],
-    (x0, x1): (f64, f64),
-    (y0, y1): (f64, f64),
-) -> (SeriesLabelPosition, f64) {
-    let labels: Vec<&str> = fig
-        .series
-        .iter()
-        .map(|s| s.label.as_str())
-        .chain(fig.fits.iter().map(|f| f.label.as_str()))
-        .chain(fig.diagonal.then_some("y = x"))
-        .collect();
-    // The box's size as fractions of the plot area (14 px text, 7 px a character).
-    let widest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f64;
-    let w = ((widest * 7.0 + 50.0) / PLOT_AREA.0).min(1.0);
-    let h = ((labels.len() as f64 * 20.0 + 20.0) / PLOT_AREA.1).min(0.9);
-    let unit: Vec<(f64, f64)> = drawn
-        .iter()
-        .map(|&(x, y)| ((x - x0) / (x1 - x0), (y - y0) / (y1 - y0)))
-        .collect();
-    let covered = |left: bool, top: bool| {
-        unit.iter()
-            .filter(|&&(u, v)| (if left { u <= w } else { u >= 1.0 - w }) && (if top { v >= 1.0 - h } else { v <= h }))
-            .count()
-    };
-    let corners = [
-        (SeriesLabelPosition::UpperLeft, true, true),
-        (SeriesLabelPosition::UpperRight, false, true),
-        (SeriesLabelPosition::LowerLeft, true, false),
-        (SeriesLabelPosition::LowerRight, false, false),
-    ];
-    let (best, left, top) = corners
-        .iter()
-        .min_by_key(|(_, l, t)| covered(*l, *t))
-        .cloned()
-        .expect("four corners");
-    if covered(left, top) == 0 {
-        return (best, y1);
-    }
-    // Raise the top so that the data fill the lower 1 - h of the plot.
-    (SeriesLabelPosition::UpperLeft, y0 + (y1 - y0) / (1.0 - h))
-}
-
 /// The plotted ranges (log10 on log axes) that hold every point and every error bar,
 /// padded by 5 %.
 fn axis_ranges(fig: &Figure) -> Option<((f64, f64), (f64, f64))> {
@@ -197,42 +149,145 @@ fn axis_ranges(fig: &Figure) -> Option<((f64, f64), (f64, f64))> {
     Some((range(xs)?, range(ys.flatten())?))
 }
 
-/// Draws `fig` at `k` device pixels per unit (1 for SVG, [`PNG_SCALE`] for PNG).
+/// One entry of the legend: a marker or a line sample, and its label.
+struct Entry {
+    label: String,
+    glyph: Glyph,
+}
+
+enum Glyph {
+    Marker(Marker, ShapeStyle),
+    Line(RGBAColor, bool),
+}
+
+/// Legend text size and row height (SVG units).
+const LEGEND_TEXT: u32 = 15;
+const LEGEND_ROW: u32 = 22;
+
+/// The legend's entries: every series with something to draw, every fit, the diagonal.
+fn entries(fig: &Figure, k: u32) -> Vec<Entry> {
+    let mut out = Vec::new();
+    for (n, s) in fig.series.iter().enumerate() {
+        if !s
+            .points
+            .iter()
+            .any(|&(x, y, _)| axis(x, fig.log_x).and(axis(y, fig.log_y)).is_some())
+        {
+            continue;
+        }
+        let color = colour(s.colour.unwrap_or(n)).to_rgba();
+        let glyph = if s.line {
+            Glyph::Line(color, false)
+        } else {
+            Glyph::Marker(marker(n), series_style(s, color, k))
+        };
+        out.push(Entry {
+            label: s.label.clone(),
+            glyph,
+        });
+    }
+    for (n, f) in fig.fits.iter().enumerate() {
+        let glyph = Glyph::Line(fit_colour(fig, f, n), f.dashed);
+        out.push(Entry {
+            label: f.label.clone(),
+            glyph,
+        });
+    }
+    if fig.diagonal {
+        let glyph = Glyph::Line(BLACK.mix(0.5), false);
+        out.push(Entry {
+            label: "y = x".into(),
+            glyph,
+        });
+    }
+    out
+}
+
+fn series_style(s: &Series, color: RGBAColor, k: u32) -> ShapeStyle {
+    if s.hollow {
+        color.stroke_width(2 * k)
+    } else {
+        color.filled()
+    }
+}
+
+fn fit_colour(fig: &Figure, f: &FitLine, n: usize) -> RGBAColor {
+    let of = f
+        .of_series
+        .map(|i| fig.series.get(i).and_then(|s| s.colour).unwrap_or(i));
+    colour(of.unwrap_or(n + 3)).to_rgba()
+}
+
+/// Width (SVG units) of the column right of the plot that holds the legend, so that no
+/// entry covers a point; 0 without entries.
+fn legend_width(fig: &Figure) -> u32 {
+    register_fonts();
+    let widest = entries(fig, 1)
+        .iter()
+        .map(|e| text::size(&e.label, LEGEND_TEXT).0)
+        .max();
+    widest.map_or(0, |w| w + 48)
+}
+
+/// Draws the legend in the column left of x = `left`, its first row at `top`.
+fn draw_legend<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    entries: &[Entry],
+    (left, top): (i32, i32),
+    k: u32,
+) -> std::result::Result<(), String> {
+    let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
+    let px = |v: u32| (v * k) as i32;
+    for (i, entry) in entries.iter().enumerate() {
+        let y = top + px(LEGEND_ROW) * i as i32 + px(LEGEND_ROW) / 2;
+        let x = left + px(8);
+        match entry.glyph {
+            Glyph::Marker(shape, style) => draw_glyph(root, shape, style, (x + px(10), y), px(4))?,
+            Glyph::Line(color, dashed) => {
+                let segments: Vec<(i32, i32)> = if dashed {
+                    vec![(x, x + px(8)), (x + px(12), x + px(20))]
+                } else {
+                    vec![(x, x + px(20))]
+                };
+                for (a, b) in segments {
+                    root.draw(&PathElement::new(vec![(a, y), (b, y)], color.stroke_width(2 * k)))
+                        .map_err(e)?;
+                }
+            }
+        }
+        text::draw(root, &entry.label, (x + px(28), y), k * LEGEND_TEXT, Anchor::LeftMiddle)?;
+    }
+    Ok(())
+}
+
+/// Draws `fig` at `k` device pixels per unit (1 for SVG, [`PNG_SCALE`] for PNG): the
+/// plot on the left (SIZE), the legend in a column on its right.
 fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32) -> std::result::Result<(), String> {
     let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
     let px = |v: u32| v * k;
-    let pts: Vec<(f64, f64)> = fig
-        .series
-        .iter()
-        .flat_map(|s| s.points.iter())
-        .filter_map(|&(x, y, _)| Some((axis(x, fig.log_x)?, axis(y, fig.log_y)?)))
-        .collect();
     let ((x0, x1), (y0, y1)) = axis_ranges(fig).ok_or("no finite point to draw")?;
     let fit_lines: Vec<Vec<(f64, f64)>> = fig.fits.iter().map(|f| fit_points(f, fig)).collect();
-    let drawn: Vec<(f64, f64)> = pts.iter().chain(fit_lines.iter().flatten()).copied().collect();
-    let (corner, y1) = legend_place(fig, &drawn, (x0, x1), (y0, y1));
     root.fill(&WHITE).map_err(e)?;
+    let (plot, _legend) = root.split_horizontally(px(SIZE.0));
     let (lx, ly) = (fig.log_x, fig.log_y);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(&fig.title, (FONT, px(22)))
+    let mut chart = ChartBuilder::on(&plot)
         .margin(px(16))
-        .x_label_area_size(px(52))
-        .y_label_area_size(px(84))
+        .margin_top(px(52))
+        .x_label_area_size(px(60))
+        .y_label_area_size(px(92))
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e)?;
     // A log axis gets its own ticks (1, 2, 5 x 10^k, drawn below); a linear one plotters'.
     let mut mesh = chart.configure_mesh();
-    mesh.x_desc(&fig.x_label)
-        .y_desc(&fig.y_label)
-        .x_label_formatter(&|v| tick(*v))
+    mesh.x_label_formatter(&|v| tick(*v))
         .y_label_formatter(&|v| tick(*v))
         .label_style((FONT, px(15)))
-        .axis_desc_style((FONT, px(18)))
         .light_line_style(WHITE.mix(0.0))
         .bold_line_style(BLACK.mix(0.08))
         .x_labels(if lx { 0 } else { 8 })
         .y_labels(if ly { 0 } else { 8 });
     mesh.draw().map_err(e)?;
+    draw_labels(&root, &chart, fig, k)?;
     let grid = BLACK.mix(0.08);
     let mark = px(5) as i32;
     if lx {
@@ -259,28 +314,17 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
     }
     let r = px(4) as i32;
     for (n, s) in fig.series.iter().enumerate() {
-        let k_colour = s.colour.unwrap_or(n);
-        let color = colour(k_colour).to_rgba();
-        let style = if s.hollow {
-            color.stroke_width(px(2))
-        } else {
-            color.filled()
-        };
+        let color = colour(s.colour.unwrap_or(n)).to_rgba();
+        let style = series_style(s, color, k);
         let xy: Vec<(f64, f64)> = s
             .points
             .iter()
             .filter_map(|&(x, y, _)| Some((axis(x, lx)?, axis(y, ly)?)))
             .collect();
-        // Nothing to draw (a point whose relaxations have no rigid core): no legend entry.
-        if xy.is_empty() {
-            continue;
-        }
         if s.line {
             chart
                 .draw_series(LineSeries::new(xy, color.stroke_width(px(2))))
-                .map_err(e)?
-                .label(&s.label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                .map_err(e)?;
             continue;
         }
         let bars: Vec<(f64, f64, f64, f64)> = s
@@ -298,40 +342,49 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
                     .map(|(x, lo, mid, hi)| ErrorBar::new_vertical(x, lo, mid, hi, color.stroke_width(k), px(8))),
             )
             .map_err(e)?;
-        draw_markers(&mut chart, xy, marker(n), style, r, &s.label)?;
+        for p in xy {
+            draw_glyph(&root, marker(n), style, chart.backend_coord(&p), r)?;
+        }
     }
     for (n, (f, line)) in fig.fits.iter().zip(fit_lines).enumerate() {
-        let of = f
-            .of_series
-            .map(|i| fig.series.get(i).and_then(|s| s.colour).unwrap_or(i));
-        let color = colour(of.unwrap_or(n + 3)).to_rgba();
-        let drawn = if f.dashed {
+        let color = fit_colour(fig, f, n);
+        if f.dashed {
             chart.draw_series(DashedLineSeries::new(line, px(8), px(5), color.stroke_width(px(2))))
         } else {
             chart.draw_series(LineSeries::new(line, color.stroke_width(px(2))))
-        };
-        drawn
-            .map_err(e)?
-            .label(&f.label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        .map_err(e)?;
     }
     if fig.diagonal {
         let (a, b) = (x0.max(y0), x1.min(y1));
         chart
             .draw_series(LineSeries::new(vec![(a, a), (b, b)], BLACK.mix(0.5).stroke_width(k)))
-            .map_err(e)?
-            .label("y = x")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+            .map_err(e)?;
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, px(15)))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(corner)
-        .draw()
-        .map_err(e)?;
+    let top = chart.plotting_area().get_pixel_range().1.start;
+    draw_legend(&root, &entries(fig, k), (px(SIZE.0) as i32, top), k)?;
     root.present().map_err(e)
+}
+
+/// The title above the plot and the two axis labels, with their subscripts.
+fn draw_labels<DB: DrawingBackend, CT: CoordTranslate>(
+    root: &DrawingArea<DB, Shift>,
+    chart: &ChartContext<'_, DB, CT>,
+    fig: &Figure,
+    k: u32,
+) -> std::result::Result<(), String> {
+    let (xs, ys) = chart.plotting_area().get_pixel_range();
+    let px = |v: u32| (v * k) as i32;
+    let mid_x = (xs.start + xs.end) / 2;
+    text::draw(root, &fig.title, (mid_x, px(14)), k * 22, Anchor::TopCentre)?;
+    text::draw(root, &fig.x_label, (mid_x, ys.end + px(34)), k * 18, Anchor::TopCentre)?;
+    text::draw(
+        root,
+        &fig.y_label,
+        (px(14), (ys.start + ys.end) / 2),
+        k * 18,
+        Anchor::Upwards,
+    )
 }
 
 #[cfg(test)]

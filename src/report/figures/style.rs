@@ -135,63 +135,26 @@ pub(super) fn draw_tick_label<DB: DrawingBackend>(
     Ok(())
 }
 
-/// One series' markers (and legend entry) in its shape.
-pub(super) fn draw_markers<DB: DrawingBackend, CT: CoordTranslate<From = (f64, f64)>>(
-    chart: &mut ChartContext<'_, DB, CT>,
-    xy: Vec<(f64, f64)>,
+/// A marker centred at the pixel `at` (r: the disc's radius; the other shapes are sized
+/// to look as large). Series' markers and the legend's samples are drawn alike.
+pub(super) fn draw_glyph<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
     shape: Marker,
     style: ShapeStyle,
+    (x, y): (i32, i32),
     r: i32,
-    label: &str,
 ) -> std::result::Result<(), String> {
     let e = |err: DrawingAreaErrorKind<DB::ErrorType>| err.to_string();
     let q = r + 1;
-    let diamond = move || Polygon::new(vec![(0, -q), (q, 0), (0, q), (-q, 0)], style);
     match shape {
-        Marker::Disc => {
-            chart
-                .draw_series(xy.into_iter().map(|p| Circle::new(p, r, style)))
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| Circle::new((x + 10, y), r, style));
-        }
-        Marker::Triangle => {
-            chart
-                .draw_series(xy.into_iter().map(|p| TriangleMarker::new(p, q, style)))
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), q, style));
-        }
-        Marker::Square => {
-            chart
-                .draw_series(
-                    xy.into_iter()
-                        .map(|p| EmptyElement::at(p) + Rectangle::new([(-r, -r), (r, r)], style)),
-                )
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| Rectangle::new([(x + 10 - r, y - r), (x + 10 + r, y + r)], style));
-        }
-        Marker::Diamond => {
-            chart
-                .draw_series(xy.into_iter().map(|p| EmptyElement::at(p) + diamond()))
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| {
-                    Polygon::new(
-                        vec![(x + 10, y - q), (x + 10 + q, y), (x + 10, y + q), (x + 10 - q, y)],
-                        style,
-                    )
-                });
-        }
-        Marker::Cross => {
-            let thick = style.stroke_width(2);
-            chart
-                .draw_series(xy.into_iter().map(|p| Cross::new(p, r, thick)))
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| Cross::new((x + 10, y), r, thick));
-        }
+        Marker::Disc => root.draw(&Circle::new((x, y), r, style)),
+        Marker::Triangle => root.draw(&TriangleMarker::new((x, y), q, style)),
+        Marker::Square => root.draw(&Rectangle::new([(x - r, y - r), (x + r, y + r)], style)),
+        Marker::Diamond => root.draw(&Polygon::new(
+            vec![(x, y - q), (x + q, y), (x, y + q), (x - q, y)],
+            style,
+        )),
+        Marker::Cross => root.draw(&Cross::new((x, y), r, style.stroke_width(style.stroke_width.max(2)))),
     }
-    Ok(())
+    .map_err(e)
 }

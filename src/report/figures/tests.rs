@@ -22,17 +22,24 @@ fn scatter(points: Vec<(f64, f64)>) -> Figure {
 }
 
 #[test]
-fn the_legend_avoids_the_data() {
-    // A falling line leaves the upper right and the lower left empty.
-    let line: Vec<(f64, f64)> = (0..=20).map(|i| (i as f64, 20.0 - i as f64)).collect();
-    let fig = scatter(line.clone());
-    let (corner, top) = legend_place(&fig, &line, (0.0, 20.0), (0.0, 20.0));
-    assert!(matches!(corner, SeriesLabelPosition::UpperRight), "{corner:?}");
-    assert_eq!(top, 20.0);
-    // Data in every corner: the y range is raised above them.
-    let corners = vec![(0.0, 0.0), (0.0, 20.0), (20.0, 0.0), (20.0, 20.0)];
-    let (_, top) = legend_place(&scatter(corners.clone()), &corners, (0.0, 20.0), (0.0, 20.0));
-    assert!(top > 20.0, "{top}");
+fn the_legend_sits_in_a_column_right_of_the_plot() {
+    // The column is as wide as the widest entry needs, so no entry covers a point.
+    let short = scatter(vec![(0.0, 1.0), (1.0, 2.0)]);
+    let mut long = short.clone();
+    long.series[0].label = "RD N=1024 gdot=1e-4, a long label".into();
+    assert!(legend_width(&short) > 48, "{}", legend_width(&short));
+    assert!(legend_width(&long) > legend_width(&short) + 100);
+    // Nothing drawable (no point on a log axis): no entry, no column.
+    let mut none = short.clone();
+    none.log_y = true;
+    none.series[0].points = vec![(1.0, -1.0, None)];
+    assert_eq!(legend_width(&none), 0);
+    // The drawn files are that much wider than the plot.
+    let dir = tempfile::tempdir().unwrap();
+    let files = draw(&long, dir.path()).unwrap();
+    let svg = std::fs::read_to_string(&files[0]).unwrap();
+    let width = SIZE.0 + legend_width(&long);
+    assert!(svg.contains(&format!("width=\"{width}\"")), "{}", &svg[..200]);
 }
 
 #[test]

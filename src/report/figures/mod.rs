@@ -327,21 +327,28 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
                 .map_err(e)?;
             continue;
         }
-        let bars: Vec<(f64, f64, f64, f64)> = s
-            .points
-            .iter()
-            .filter_map(|&(x, y, err)| {
-                let err = err.filter(|e| e.is_finite() && *e > 0.0)?;
-                let (px_, py) = (axis(x, lx)?, axis(y, ly)?);
-                Some((px_, axis(y - err, ly).unwrap_or(y0), py, axis(y + err, ly)?))
-            })
-            .collect();
-        chart
-            .draw_series(
-                bars.into_iter()
-                    .map(|(x, lo, mid, hi)| ErrorBar::new_vertical(x, lo, mid, hi, color.stroke_width(k), px(8))),
-            )
-            .map_err(e)?;
+        // Bars with caps, drawn by hand: plotters' ErrorBar also rings the point with a
+        // circle, which hides every marker shape but the disc.
+        for &(x, y, err) in &s.points {
+            let Some(err) = err.filter(|e| e.is_finite() && *e > 0.0) else {
+                continue;
+            };
+            let (Some(px_), Some(_), Some(hi)) = (axis(x, lx), axis(y, ly), axis(y + err, ly)) else {
+                continue;
+            };
+            let lo = axis(y - err, ly).unwrap_or(y0);
+            let (bx, top) = chart.backend_coord(&(px_, hi));
+            let (_, bottom) = chart.backend_coord(&(px_, lo));
+            let cap = px(4) as i32;
+            let line = color.stroke_width(k);
+            for path in [
+                vec![(bx, top), (bx, bottom)],
+                vec![(bx - cap, top), (bx + cap, top)],
+                vec![(bx - cap, bottom), (bx + cap, bottom)],
+            ] {
+                root.draw(&PathElement::new(path, line)).map_err(e)?;
+            }
+        }
         for p in xy {
             draw_glyph(&root, marker(n), style, chart.backend_coord(&p), r)?;
         }

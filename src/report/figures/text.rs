@@ -106,7 +106,8 @@ pub(super) fn draw<DB: DrawingBackend>(
             // Rotated a quarter turn anticlockwise: the text runs up, its top to the left.
             Anchor::Upwards => (at.0 + shift, at.1 + w / 2 - offset),
         };
-        let rw = style.font.box_size(&r.text).map_err(|err| err.to_string())?.0 as i32;
+        // Measured unrotated: a rotated font's box is its height along x.
+        let rw = size(&r.text, if r.sub { size_px * 7 / 10 } else { size_px }).0 as i32;
         root.draw(&Text::new(r.text, pos, style)).map_err(e)?;
         offset += rw;
     }

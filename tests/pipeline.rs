@@ -708,3 +708,77 @@ fn a_shrunk_grid_leaves_no_stale_curves() {
         - 1;
     assert_eq!(rows, after.len());
 }
+
+/// A work-precision study: each snapshot relaxed, and the steady shear run, at every step
+/// of the convergence section; the study's own dt reuses its stages, an unstable step is a
+/// result and not a failure, and the errors shrink with dt.
+#[test]
+fn a_convergence_study_runs_every_step_and_reports_the_errors() {
+    let text = TINY.replace("numerics: {segment_steps: 20}\n", "")
+        + "relax: {floor: 1.0e-10}\nconvergence: {dt: [0.9, 0.2, 0.1, 0.05]}\n";
+    let text = text.replace("seeds: 2", "seeds: 1");
+    let g = graph(&text);
+    let b = &g.branches[0];
+    assert_eq!(
+        b.convergence.iter().map(|c| c.dt).collect::<Vec<_>>(),
+        [0.9, 0.2, 0.1, 0.05]
+    );
+    // At the study's dt: its own snapshot chain and relaxations, not new stages.
+    assert_eq!(b.convergence[1].relaxations, b.relaxations);
+    assert_eq!(b.convergence[1].shear, b.snapshots);
+    for c in &b.convergence {
+        for key in c.relaxations.iter().chain(&c.shear) {
+            assert_eq!(
+                g.get(key).unwrap().optional,
+                c.dt != 0.2,
+                "{}",
+                g.get(key).unwrap().label
+            );
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let s = run_in(&text, dir.path(), 1);
+    // dt = 0.9 is beyond RD's stability limit: every run there fails, and only there.
+    assert!(s.failed.is_empty(), "{:?}", s.failed);
+    assert_eq!(
+        s.failed_optional.len(),
+        1 + b.snapshots.len(),
+        "{:?}",
+        s.failed_optional
+    );
+    assert!(
+        s.failed_optional
+            .iter()
+            .all(|(l, why)| l.contains("dt=0.9") && why.contains("dt = 0.9"))
+    );
+    let out = dir.path().join("results");
+    results::write(&g, &Store::open(dir.path()).unwrap(), &out).unwrap();
+    let runs = std::fs::read_to_string(out.join("convergence.csv")).unwrap();
+    let failed = runs.lines().filter(|l| l.contains(",9e-1,failed,")).count();
+    assert_eq!(failed, 1 + b.snapshots.len(), "{runs}");
+    // tau_1 of RD: the error against the extrapolation shrinks from 0.2 to 0.05, and at
+    // 0.2 it lies far inside the point's statistical error (single relaxations from a
+    // sheared state converge in dt).
+    let table = std::fs::read_to_string(out.join("work_precision.csv")).unwrap();
+    let header: Vec<&str> = table.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let row = |quantity: &str, dt: &str| -> Vec<String> {
+        let line = table
+            .lines()
+            .find(|l| {
+                let c: Vec<&str> = l.split(',').collect();
+                c[col("quantity")] == quantity && c[col("dt")] == dt
+            })
+            .unwrap_or_else(|| panic!("{quantity} at {dt}: {table}"));
+        line.split(',').map(String::from).collect()
+    };
+    let rel = |dt: &str| row("tau1", dt)[col("relative_error")].parse::<f64>().unwrap();
+    assert!(rel("5e-2") < rel("2e-1") && rel("2e-1") < 1e-3, "{table}");
+    assert_eq!(row("tau1", "2e-1")[col("within_stat_error")], "true", "{table}");
+    assert_eq!(row("tau1", "9e-1")[col("count")], "0");
+    let order = row("tau1", "2e-1")[col("order")].parse::<f64>().unwrap();
+    assert!(order > 1.0, "Heun converges at least at first order: {order}");
+    // The steady shear's quantities at each stable step, with their errors.
+    assert!(!row("pressure", "1e-1")[col("stat_error")].is_empty(), "{table}");
+    assert!(out.join("figures/work_precision_relax.svg").exists());
+}

@@ -76,6 +76,25 @@ fn cases() -> Vec<(&'static str, String)> {
         ),
         ("floor out of range", format!("{GOOD}relax:\n  floor: -1.0e-13\n")),
         ("early_stop not a bool", format!("{GOOD}relax: {{early_stop: maybe}}\n")),
+        (
+            "too few convergence steps",
+            format!("{GOOD}relax: {{}}\nconvergence: {{dt: [0.2, 0.1]}}\n"),
+        ),
+        (
+            "repeated convergence step",
+            format!("{GOOD}relax: {{}}\nconvergence: {{dt: [0.2, 0.1, 0.2]}}\n"),
+        ),
+        (
+            "convergence step beyond the sample interval",
+            format!(
+                "{}relax: {{}}\nconvergence: {{dt: [0.4, 0.2, 0.1]}}\n",
+                GOOD.replace("snapshot_every: 0.5", "snapshot_every: 0.5\n  sample_every: 3.0e-4")
+            ),
+        ),
+        (
+            "convergence with nothing to run",
+            format!("{GOOD}convergence: {{dt: [0.2, 0.1, 0.05], shear: false}}\n"),
+        ),
     ]
 }
 

@@ -5,5 +5,6 @@
 pub mod blocking;
 pub mod fit;
 pub mod powerlaw;
+pub mod richardson;
 pub mod spectrum;
 pub mod stats;

@@ -4,7 +4,7 @@ use super::StudyArgs;
 use crate::Result;
 use crate::engine::{StageStatus, Store};
 use crate::study::Stage;
-use crate::study::graph::RELAX_STEPS_GUESS;
+use crate::study::graph::RELAX_TIME_GUESS;
 
 /// Throughput assumed for the time estimate: one core of this project's benchmark machine.
 const PARTICLE_STEPS_PER_CORE_SECOND: f64 = 1.5e7;
@@ -27,7 +27,7 @@ pub fn run(args: Args) -> Result<()> {
         .iter()
         .map(|s| (StageStatus::of(&s.key, &store), s))
         .collect();
-    let guess = relax_steps_guess(&rows, &store);
+    let guess = relax_time_guess(&rows, &store);
     if args.json {
         print_json(&rows, &store, guess);
         return Ok(());
@@ -87,15 +87,16 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// Steps of a relaxation not yet run: the mean of the finished ones, else the default guess.
-fn relax_steps_guess(rows: &[(StageStatus, &Stage)], store: &Store) -> f64 {
+/// The time (tau_0) of a relaxation not yet run: the mean of the finished ones, else the
+/// default guess.
+fn relax_time_guess(rows: &[(StageStatus, &Stage)], store: &Store) -> f64 {
     let done: Vec<f64> = rows
         .iter()
         .filter(|(st, s)| !s.steps_known() && matches!(st, StageStatus::Done { .. }))
-        .filter_map(|(_, s)| store.manifest(&s.key).map(|m| m.particle_steps as f64 / s.n as f64))
+        .filter_map(|(_, s)| Some(store.manifest(&s.key)?.particle_steps as f64 / s.n as f64 * s.dt()?))
         .collect();
     if done.is_empty() {
-        RELAX_STEPS_GUESS as f64
+        RELAX_TIME_GUESS
     } else {
         done.iter().sum::<f64>() / done.len() as f64
     }
@@ -103,14 +104,14 @@ fn relax_steps_guess(rows: &[(StageStatus, &Stage)], store: &Store) -> f64 {
 
 /// A stage's work in particle-steps and whether it is known (finished, or fixed in
 /// advance) rather than guessed.
-fn work_of(st: &StageStatus, s: &Stage, store: &Store, relax_guess: f64) -> (f64, bool) {
+fn work_of(st: &StageStatus, s: &Stage, store: &Store, relax_time: f64) -> (f64, bool) {
     if let (StageStatus::Done { .. }, Some(m)) = (st, store.manifest(&s.key)) {
         return (m.particle_steps as f64, true);
     }
     if s.steps_known() {
         (s.particle_steps() as f64, true)
     } else {
-        (relax_guess * s.n as f64, false)
+        (s.steps_if_relaxing_for(relax_time) as f64 * s.n as f64, false)
     }
 }
 
@@ -129,12 +130,12 @@ fn status_text(st: &StageStatus, s: &Stage) -> String {
 
 /// A stage as JSON. Its steps are the stored ones when it is done (a relaxation's length
 /// is known only then), else the planned ones, else the guess (`steps_guessed`).
-fn stage_json(st: &StageStatus, s: &Stage, store: &Store, relax_guess: f64) -> serde_json::Value {
+fn stage_json(st: &StageStatus, s: &Stage, store: &Store, relax_time: f64) -> serde_json::Value {
     let digest = match st {
         StageStatus::Done { digest } => Some(digest.clone()),
         _ => None,
     };
-    let (particle_steps, known) = work_of(st, s, store, relax_guess);
+    let (particle_steps, known) = work_of(st, s, store, relax_time);
     let steps = if s.n > 0 {
         (particle_steps / s.n as f64).round() as u64
     } else {
@@ -163,7 +164,7 @@ fn stage_json(st: &StageStatus, s: &Stage, store: &Store, relax_guess: f64) -> s
 
 /// The stages as one pretty-printed JSON array, written entry by entry (the same bytes as
 /// printing the whole array at once, without holding it: a million stages took 3 GB).
-fn print_json(rows: &[(StageStatus, &Stage)], store: &Store, relax_guess: f64) {
+fn print_json(rows: &[(StageStatus, &Stage)], store: &Store, relax_time: f64) {
     use std::io::Write;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     if rows.is_empty() {
@@ -172,7 +173,7 @@ fn print_json(rows: &[(StageStatus, &Stage)], store: &Store, relax_guess: f64) {
     }
     let _ = writeln!(out, "[");
     for (k, (st, s)) in rows.iter().enumerate() {
-        let entry = serde_json::to_string_pretty(&stage_json(st, s, store, relax_guess)).expect("json");
+        let entry = serde_json::to_string_pretty(&stage_json(st, s, store, relax_time)).expect("json");
         let indented: Vec<String> = entry.lines().map(|l| format!("  {l}")).collect();
         let comma = if k + 1 < rows.len() { "," } else { "" };
         let _ = writeln!(out, "{}{comma}", indented.join("\n"));

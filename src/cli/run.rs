@@ -177,4 +177,11 @@ pub(super) fn report(s: &Summary, wall: f64) {
     for (label, why) in &s.failed {
         say!("failed: {label}: {why}");
     }
+    if !s.failed_optional.is_empty() {
+        // Each was said with its reason as it failed; convergence.csv has them too.
+        say!(
+            "{} runs of the convergence study failed (a result, not an error: see the lines above and convergence.csv)",
+            s.failed_optional.len()
+        );
+    }
 }

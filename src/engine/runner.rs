@@ -68,6 +68,9 @@ pub struct Summary {
     pub by_others: usize,
     /// Stages that failed: (label, error).
     pub failed: Vec<(String, String)>,
+    /// Optional stages ([`Task::optional`]) that failed: (label, error). They do not
+    /// fail the run.
+    pub failed_optional: Vec<(String, String)>,
     /// Stages not run because a stage before them failed.
     pub blocked: usize,
     /// Stages neither stored nor failed when the run ended: more than 0 only when it
@@ -227,7 +230,11 @@ impl<'t, T: Task> Sched<'t, T> {
                     store.clear_failure(&key);
                 } else {
                     self.status[i] = Status::Failed;
-                    self.summary.failed.push((task.label().to_string(), why));
+                    let list = match task.optional() {
+                        true => &mut self.summary.failed_optional,
+                        false => &mut self.summary.failed,
+                    };
+                    list.push((task.label().to_string(), why));
                 }
             }
         }
@@ -298,7 +305,11 @@ impl<'t, T: Task> Sched<'t, T> {
                 // The attempt has said so, with the reason.
                 self.last_busy = Instant::now();
                 self.status[i] = Status::Failed;
-                self.summary.failed.push((task.label().to_string(), why));
+                let list = match task.optional() {
+                    true => &mut self.summary.failed_optional,
+                    false => &mut self.summary.failed,
+                };
+                list.push((task.label().to_string(), why));
                 self.block_descendants();
             }
             Outcome::Fatal(e) => {

@@ -24,6 +24,12 @@ pub trait Task: Sync {
     /// stops when its pressure has decayed: its count is a guess).
     fn planned_steps(&self) -> (u64, bool);
 
+    /// Whether the stage may fail without failing the run (its failure is a result, e.g.
+    /// a time step found unstable by a convergence study); its descendants are skipped.
+    fn optional(&self) -> bool {
+        false
+    }
+
     /// Errors unless `bytes` are a payload this task could have written (used to find
     /// stored objects that an older format left unreadable).
     fn check(&self, bytes: &[u8]) -> Result<()>;

@@ -3,6 +3,8 @@
 //!
 //! - `shear.csv`, `relaxations.csv` with `curves/`, `timings.csv` (see `tables`);
 //! - `points.csv` (see `points`), `summary.json` (see `summary`), `figures/` (see `plots`);
+//! - `convergence.csv`, `work_precision.csv` and their figures, for a study with a
+//!   `convergence:` section (see `convergence`);
 //! - `cost.csv` and `figures/error_against_cpu_time.*`: the error of tau_a against the
 //!   work and the CPU seconds spent (see `cost`, `work`).
 //!
@@ -11,6 +13,7 @@
 //! the same seeds write byte-identical files. A point whose analysis is not stored (some
 //! of its stages failed or have not run) is analysed here from its complete branches.
 
+mod convergence;
 mod cost;
 mod plots;
 mod points;
@@ -64,6 +67,12 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, 
     table("cost.csv", cost::table(&points))?;
     let mut all = plots::figures(&points, &fits);
     all.extend(figures);
+    if convergence::present(graph) {
+        let (runs, summary, work_precision) = convergence::tables(graph, store, &points)?;
+        table("convergence.csv", runs)?;
+        table("work_precision.csv", summary)?;
+        all.extend(work_precision);
+    }
     let figure_dir = dir.join("figures");
     std::fs::create_dir_all(&figure_dir).map_err(io_err(&figure_dir))?;
     let mut drawn = Vec::new();

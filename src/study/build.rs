@@ -44,6 +44,7 @@ pub(super) fn fit_stage(p: &Pipeline, points: Vec<Key>) -> Stage {
         work: Work::Fit(settings),
         n: 0,
         label: "fit across the points".into(),
+        optional: false,
     }
 }
 
@@ -99,6 +100,7 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
         },
         n,
         label,
+        optional: false,
     }
 }
 
@@ -169,5 +171,6 @@ pub(super) fn shear_stage(
         },
         n,
         label,
+        optional: false,
     }
 }

@@ -4,7 +4,7 @@
 //! changes no bit of the result).
 
 use super::analyze::{self, PointPlan};
-use super::graph::{RELAX_STEPS_GUESS, Stage, Work};
+use super::graph::{RELAX_TIME_GUESS, Stage, Work};
 use super::payload::{self, Payload};
 use crate::engine::key::{Key, KeyInput};
 use crate::engine::task::{Advance, Progress, Task};
@@ -35,6 +35,10 @@ impl Task for Stage {
 
     fn planned_steps(&self) -> (u64, bool) {
         (self.steps(), self.steps_known())
+    }
+
+    fn optional(&self) -> bool {
+        self.optional
     }
 
     fn check(&self, bytes: &[u8]) -> Result<()> {
@@ -208,7 +212,7 @@ impl Progress for RelaxRun {
     fn expected_steps(&self) -> u64 {
         match &self.at {
             Some(at) => expected_relax_steps(at, &self.settings),
-            None => RELAX_STEPS_GUESS,
+            None => (RELAX_TIME_GUESS / self.settings.dt) as u64,
         }
     }
 

@@ -13,7 +13,7 @@ use super::spec::{Model, Pipeline};
 use crate::engine::key::{Key, KeyInput, Param};
 use std::collections::HashMap;
 
-pub use super::stage::{Kind, RELAX_STEPS_GUESS, Stage, Work};
+pub use super::stage::{Kind, RELAX_TIME_GUESS, Stage, Work};
 
 /// One steady shear of the grid: a (model, n, phi, gdot, seed) and its stages.
 #[derive(Clone, Debug)]
@@ -28,6 +28,21 @@ pub struct Branch {
     /// Snapshot stages 1..K, in order: together the steady shear.
     pub snapshots: Vec<Key>,
     /// One relaxation per snapshot, in the same order (empty without a relax section).
+    pub relaxations: Vec<Key>,
+    /// The work-precision runs, one per step of the convergence section, in its order.
+    pub convergence: Vec<DtRuns>,
+}
+
+/// A branch's runs at one time step of a work-precision study: its snapshots relaxed
+/// again and its steady shear run again, both at `dt`. At the study's own dt these are
+/// the branch's relaxations and snapshot chain themselves.
+#[derive(Clone, Debug)]
+pub struct DtRuns {
+    pub dt: f64,
+    /// The steady shear over the study's strain (the snapshot chain at the study's dt, one
+    /// stage otherwise); empty when the section leaves out the shear.
+    pub shear: Vec<Key>,
+    /// One relaxation per snapshot of the branch (empty without a relax section).
     pub relaxations: Vec<Key>,
 }
 
@@ -138,6 +153,7 @@ impl Graph {
                 id.phi,
                 id.gdot
             ),
+            optional: false,
         };
         Point {
             id,
@@ -168,6 +184,7 @@ impl Graph {
             work: Work::Init { n, phi },
             n,
             label: format!("init n={n} phi={phi} seed={seed}"),
+            optional: false,
         });
         let mut preparation = vec![parent];
         let mut rates = p.rungs_above(gdot);
@@ -232,7 +249,7 @@ impl Graph {
                 .collect(),
             None => Vec::new(),
         };
-        Branch {
+        let mut b = Branch {
             model,
             n,
             phi,
@@ -241,6 +258,52 @@ impl Graph {
             preparation,
             snapshots,
             relaxations,
+            convergence: Vec::new(),
+        };
+        b.convergence = self.convergence(p, &b, &tag);
+        b
+    }
+
+    /// The work-precision runs of branch `b` at each step of the convergence section: the
+    /// same snapshots relaxed, and the same equilibrated state sheared, at that dt.
+    fn convergence(&mut self, p: &Pipeline, b: &Branch, tag: &str) -> Vec<DtRuns> {
+        let Some(c) = &p.convergence else { return Vec::new() };
+        let start = *b.preparation.last().expect("a branch is prepared");
+        let mut out = Vec::new();
+        for dt in c.dt.iter().map(|d| d.0) {
+            if dt == p.dt.0 {
+                out.push(DtRuns {
+                    dt,
+                    shear: if c.shear { b.snapshots.clone() } else { Vec::new() },
+                    relaxations: b.relaxations.clone(),
+                });
+                continue;
+            }
+            let mut at = p.clone();
+            at.dt = super::spec::TimeStep(dt);
+            let mut shear = Vec::new();
+            if c.shear {
+                let strain = p.shear.strain.0;
+                let input =
+                    shear_input(&at, Kind::Snapshot, start, b.model, b.gdot, strain).param("index", Param::U64(1));
+                let label = format!("converge shear dt={dt} {tag}");
+                let mut stage = shear_stage(&at, Kind::Snapshot, input, b.model, b.n, b.gdot, strain, label);
+                stage.optional = true;
+                shear.push(self.add(stage));
+            }
+            let relaxations = match &p.relax {
+                Some(r) => (b.snapshots.iter().enumerate())
+                    .map(|(k, &snap)| {
+                        let label = format!("converge relax dt={dt} snapshot {}/{} {tag}", k + 1, b.snapshots.len());
+                        let mut stage = relax_stage(&at, r, snap, b.model, b.n, label);
+                        stage.optional = true;
+                        self.add(stage)
+                    })
+                    .collect(),
+                None => Vec::new(),
+            };
+            out.push(DtRuns { dt, shear, relaxations });
         }
+        out
     }
 }

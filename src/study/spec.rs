@@ -44,6 +44,28 @@ pub struct Pipeline {
     /// Settings that change how a run goes, never what it computes.
     #[serde(default)]
     pub numerics: Numerics,
+    /// A work-precision study: every snapshot relaxed again, and the steady shear run
+    /// again, at each of these time steps (absent: none).
+    #[serde(default)]
+    pub convergence: Option<Convergence>,
+}
+
+/// The time steps of a work-precision study (see `results::convergence`).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Convergence {
+    /// At least three distinct steps, for an observed order; the two smallest give the
+    /// Richardson extrapolation to dt -> 0. A step at which a run is unstable is reported
+    /// as such and does not fail the study.
+    pub dt: Vec<TimeStep>,
+    /// Also the steady shear (E, p, sigma, z) at each step, from the state the snapshots
+    /// start from, over the same strain (default true).
+    #[serde(default = "default_true")]
+    pub shear: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -304,6 +326,7 @@ impl Pipeline {
                 }
             }
         }
+        self.check_convergence()?;
         for gdot in &g.gdot {
             let strain_per_step = gdot.0 * self.dt.0;
             if s.sample_every.0 < strain_per_step {
@@ -315,6 +338,55 @@ impl Pipeline {
                         show_f64(strain_per_step)
                     ),
                 ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The convergence section's checks: enough distinct steps, each allowed where the
+    /// study's own dt is (the relaxation's limits, a sample at least a step apart).
+    fn check_convergence(&self) -> std::result::Result<(), (&'static str, String)> {
+        let Some(c) = &self.convergence else { return Ok(()) };
+        distinct("convergence.dt", &c.dt.iter().map(|v| v.0).collect::<Vec<_>>(), |v| {
+            v.to_bits()
+        })?;
+        if c.dt.len() < 3 {
+            return Err((
+                "convergence.dt",
+                format!(
+                    "{} steps: give at least 3 (e.g. [0.2, 0.1, 0.05]) so that the order of convergence can be observed",
+                    c.dt.len()
+                ),
+            ));
+        }
+        if self.relax.is_none() && !c.shear {
+            return Err((
+                "convergence.shear",
+                "is false and there is no relax section: nothing would be run at the other steps".into(),
+            ));
+        }
+        for dt in &c.dt {
+            if let Some(r) = &self.relax {
+                for &model in &self.model.0 {
+                    let conflict =
+                        defaults::relax_conflict(model, dt.0, r.floor.0, r.fit_max.0, r.time_limit.0, r.early_stop);
+                    if let Some((_, msg)) = conflict {
+                        return Err(("convergence.dt", format!("at dt = {}: {msg}", show_f64(dt.0))));
+                    }
+                }
+            }
+            for gdot in &self.grid.gdot {
+                if c.shear && self.shear.sample_every.0 < gdot.0 * dt.0 {
+                    return Err((
+                        "convergence.dt",
+                        format!(
+                            "{}: one step's strain at gdot = {} exceeds shear.sample_every = {}",
+                            show_f64(dt.0),
+                            show_f64(gdot.0),
+                            show_f64(self.shear.sample_every.0)
+                        ),
+                    ));
+                }
             }
         }
         Ok(())

@@ -97,8 +97,9 @@ pub enum Work {
     Fit(FitSettings),
 }
 
-/// A guess of a relaxation's length for plans, before any has finished.
-pub const RELAX_STEPS_GUESS: u64 = 200_000;
+/// A guess of a relaxation's length in tau_0 for plans, before any has finished
+/// (200 000 steps at dt = 0.2).
+pub const RELAX_TIME_GUESS: f64 = 40_000.0;
 
 #[derive(Clone, Debug)]
 pub struct Stage {
@@ -110,6 +111,9 @@ pub struct Stage {
     pub n: usize,
     /// A human-readable name for logs, e.g. "snapshot 3/8 rd n=256 phi=0.83 gdot=1e-4 seed=0".
     pub label: String,
+    /// A stage that may fail without failing the study: a convergence run at a time step
+    /// that turns out unstable is a result ("unstable at dt = 0.4"), not an error.
+    pub optional: bool,
 }
 
 impl Stage {
@@ -118,12 +122,27 @@ impl Stage {
     }
 
     /// Steps this stage integrates (0 for init; for a relaxation, which stops when p has
-    /// decayed, a guess: [`RELAX_STEPS_GUESS`] within the time limit).
+    /// decayed, a guess: [`RELAX_TIME_GUESS`] within the time limit).
     pub fn steps(&self) -> u64 {
+        self.steps_if_relaxing_for(RELAX_TIME_GUESS)
+    }
+
+    /// As [`Stage::steps`], with a relaxation's length guessed as `time` (tau_0): the
+    /// same time is more steps at a smaller dt.
+    pub fn steps_if_relaxing_for(&self, time: f64) -> u64 {
         match self.work {
             Work::Init { .. } | Work::Analyze { .. } | Work::Fit { .. } => 0,
             Work::Shear { steps, .. } => steps,
-            Work::Relax { settings, .. } => RELAX_STEPS_GUESS.min((settings.time_limit / settings.dt) as u64),
+            Work::Relax { settings, .. } => (time.min(settings.time_limit) / settings.dt) as u64,
+        }
+    }
+
+    /// The time step of a simulation stage (None for init and analyses).
+    pub fn dt(&self) -> Option<f64> {
+        match self.work {
+            Work::Shear { dt, .. } => Some(dt),
+            Work::Relax { settings, .. } => Some(settings.dt),
+            _ => None,
         }
     }
 

@@ -1,0 +1,532 @@
+//! The work-precision study (a pipeline's `convergence:` section): every snapshot relaxed,
+//! and every steady shear run, at each time step of the section.
+//!
+//! - `convergence.csv`: one row per relaxation (or steady shear) and step: its values,
+//!   status (`done`, `failed` with the reason, e.g. an unstable step, or `missing`) and
+//!   cost (particle-steps, CPU seconds).
+//! - `work_precision.csv`: per point, quantity and step: the mean over the point's
+//!   relaxations (or seeds) with its statistical error, the Richardson extrapolation to
+//!   dt -> 0, the difference from it (per relaxation for relaxation quantities, since each
+//!   starts from one stored state), the observed order and the cost; `within_stat_error`
+//!   says whether the step's bias is below the statistical error of the point's mean.
+//! - `figures/work_precision_relax.*` and `work_precision_shear.*`: the relative error of
+//!   each quantity against the particle-steps spent, one line per method and model.
+//!
+//! A relaxation's single values converge in dt only from a state that sheared (a local
+//! minimum's basin is then wide); from a random start the network it ends in is chaotic in
+//! dt, and only distributions compare.
+
+use super::PointResult;
+use crate::Result;
+use crate::analysis::richardson::{HEUN_ORDER, Sequence};
+use crate::analysis::stats::mean;
+use crate::engine::Key;
+use crate::engine::store::Store;
+use crate::protocol::shear::ShearMeans;
+use crate::protocol::summary::summarize;
+use crate::report::figures::{Figure, Series};
+use crate::report::{Table, num, opt, text};
+use crate::study::graph::{Branch, Graph, Work};
+use crate::study::payload::{self, Payload};
+
+/// The quantities of a relaxation and of a steady shear, in column order.
+const RELAX_QUANTITIES: [&str; 4] = ["tau1", "tau_spec", "z1", "rattlers"];
+const SHEAR_QUANTITIES: [&str; 4] = ["energy_per_particle", "pressure", "shear_stress", "z"];
+
+/// The method every run of this study integrates with.
+const METHOD: &str = "heun";
+
+/// One run at one step: its values (with statistical errors for a steady shear) and cost.
+#[derive(Clone, Debug, Default)]
+struct Run {
+    dt: f64,
+    /// done, failed or missing.
+    status: &'static str,
+    /// Why it failed (the store's record).
+    reason: String,
+    values: [Option<f64>; 4],
+    errors: [Option<f64>; 4],
+    particle_steps: Option<f64>,
+    cpu_seconds: Option<f64>,
+}
+
+/// The runs of one relaxation start (a snapshot) or one steady shear (a branch), by step.
+struct Start<'g> {
+    branch: &'g Branch,
+    /// The snapshot (1, 2, ...), or 0 for the steady shear.
+    snapshot: usize,
+    runs: Vec<Run>,
+}
+
+/// Whether the study has a convergence section.
+pub(super) fn present(graph: &Graph) -> bool {
+    graph.branches.iter().any(|b| !b.convergence.is_empty())
+}
+
+/// convergence.csv, work_precision.csv and the two figures.
+pub(super) fn tables(graph: &Graph, store: &Store, points: &[PointResult]) -> Result<(Table, Table, Vec<Figure>)> {
+    let mut runs = Table::new(&RUN_COLUMNS);
+    let mut summary = Table::new(&SUMMARY_COLUMNS);
+    let mut lines = Lines::default();
+    for p in points {
+        let window = match graph.get(&p.point.analysis).map(|s| &s.work) {
+            Some(Work::Analyze { method, .. }) => method.window,
+            _ => None,
+        };
+        let branches: Vec<&Branch> = p.point.branches.iter().map(|&b| &graph.branches[b]).collect();
+        let mut relax_starts = Vec::new();
+        let mut shear_starts = Vec::new();
+        for b in &branches {
+            if let Some(w) = &window {
+                for k in 0..b.snapshots.len() {
+                    relax_starts.push(relax_start(store, b, k, w)?);
+                }
+            }
+            if b.convergence.iter().any(|c| !c.shear.is_empty()) {
+                shear_starts.push(shear_start(store, b)?);
+            }
+        }
+        for s in relax_starts.iter().chain(&shear_starts) {
+            for r in &s.runs {
+                runs.push(run_row(s, r));
+            }
+        }
+        let model = p.point.id.model.name();
+        for (q, name) in RELAX_QUANTITIES.iter().enumerate() {
+            for row in per_start(&relax_starts, q) {
+                lines.add(model, name, &row, true);
+                summary.push(summary_row(p, name, &row));
+            }
+        }
+        for (q, name) in SHEAR_QUANTITIES.iter().enumerate() {
+            for row in per_point(&shear_starts, q) {
+                lines.add(model, name, &row, false);
+                summary.push(summary_row(p, name, &row));
+            }
+        }
+    }
+    Ok((runs, summary, lines.figures()))
+}
+
+/// A relaxation start's runs: snapshot k of `b` relaxed at every step.
+fn relax_start<'g>(
+    store: &Store,
+    b: &'g Branch,
+    k: usize,
+    window: &crate::analysis::fit::FitWindow,
+) -> Result<Start<'g>> {
+    let mut runs = Vec::new();
+    for c in &b.convergence {
+        let Some(key) = c.relaxations.get(k) else { continue };
+        let mut run = cost(store, key, c.dt);
+        if let Some(Payload::Relax(r)) = payload::load(store, key)? {
+            let s = summarize(&r, c.dt, window);
+            run.status = "done";
+            if s.measured() {
+                let rattlers = s.z1.map(|_| s.rattlers as f64);
+                run.values = [s.tau1, s.tau_spec, s.z1, rattlers];
+            }
+        }
+        runs.push(run);
+    }
+    Ok(Start {
+        branch: b,
+        snapshot: k + 1,
+        runs,
+    })
+}
+
+/// A branch's steady shear at every step: the means of its samples with blocking errors.
+fn shear_start<'g>(store: &Store, b: &'g Branch) -> Result<Start<'g>> {
+    let mut runs = Vec::new();
+    for c in b.convergence.iter().filter(|c| !c.shear.is_empty()) {
+        let mut run = Run {
+            dt: c.dt,
+            status: "done",
+            particle_steps: Some(0.0),
+            cpu_seconds: Some(0.0),
+            ..Default::default()
+        };
+        let mut samples = Vec::new();
+        let mut strain = 0.0;
+        for key in &c.shear {
+            let part = cost(store, key, c.dt);
+            run.particle_steps = run.particle_steps.zip(part.particle_steps).map(|(a, b)| a + b);
+            run.cpu_seconds = run.cpu_seconds.zip(part.cpu_seconds).map(|(a, b)| a + b);
+            match payload::load(store, key)? {
+                Some(Payload::Shear { samples: s, steps, .. }) => {
+                    samples.extend(s);
+                    strain += steps as f64 * b.gdot * c.dt;
+                }
+                _ => (run.status, run.reason) = (part.status, part.reason),
+            }
+        }
+        if run.status == "done" {
+            let m = ShearMeans::of(&samples, strain);
+            let per = 1.0 / b.n as f64;
+            let fields = [
+                (m.energy.mean * per, m.energy.error.map(|e| e * per)),
+                (m.pressure.mean, m.pressure.error),
+                (m.shear_stress.mean, m.shear_stress.error),
+                (m.z.mean, m.z.error),
+            ];
+            for (i, (v, e)) in fields.into_iter().enumerate() {
+                run.values[i] = Some(v);
+                run.errors[i] = e;
+            }
+        }
+        runs.push(run);
+    }
+    Ok(Start {
+        branch: b,
+        snapshot: 0,
+        runs,
+    })
+}
+
+/// A stage's status and cost: done (with its manifest's particle-steps and CPU seconds),
+/// failed (with the reason the store recorded) or missing.
+fn cost(store: &Store, key: &Key, dt: f64) -> Run {
+    let mut run = Run {
+        dt,
+        ..Default::default()
+    };
+    if let Some(m) = store.manifest(key) {
+        run.status = "done";
+        run.particle_steps = Some(m.particle_steps as f64);
+        run.cpu_seconds = Some(m.stage_cpu_seconds());
+    } else if let Some(why) = store.failure(key) {
+        (run.status, run.reason) = ("failed", why);
+    } else {
+        run.status = "missing";
+    }
+    run
+}
+
+/// One row of work_precision.csv before its point's columns.
+#[derive(Clone, Debug, Default)]
+struct Row {
+    dt: f64,
+    /// Runs with a value (relaxations, or seeds for a steady shear).
+    count: usize,
+    value: Option<f64>,
+    stat_error: Option<f64>,
+    limit: Option<f64>,
+    /// Mean signed difference from the limit (per run), and the median absolute one (a
+    /// relaxation that ends in another network at some step is one outlier, not the rule).
+    bias: Option<f64>,
+    error: Option<f64>,
+    /// Relaxations whose z_1 here differs from their z_1 at the smallest step.
+    network_changed: Option<usize>,
+    order: Option<f64>,
+    particle_steps: Option<f64>,
+    cpu_seconds: Option<f64>,
+}
+
+/// Rows of one relaxation quantity: each start extrapolated on its own, then averaged.
+fn per_start(starts: &[Start], q: usize) -> Vec<Row> {
+    let steps = steps_of(starts);
+    let sequences: Vec<Sequence> = starts.iter().map(|s| sequence(s, q)).collect();
+    let limits: Vec<Option<f64>> = sequences.iter().map(|s| s.limit(HEUN_ORDER)).collect();
+    let orders: Vec<f64> = sequences.iter().filter_map(|s| s.order()).collect();
+    let limit_mean = mean_of(limits.iter().copied());
+    let finest: Vec<Option<f64>> = starts
+        .iter()
+        .map(|s| s.runs.iter().find(|r| Some(r.dt) == steps.first().copied())?.values[2])
+        .collect();
+    steps
+        .iter()
+        .map(|&dt| {
+            let at: Vec<(Option<f64>, &Run)> = starts
+                .iter()
+                .zip(&limits)
+                .filter_map(|(s, &l)| Some((l, s.runs.iter().find(|r| r.dt == dt)?)))
+                .collect();
+            let values: Vec<f64> = at.iter().filter_map(|(_, r)| r.values[q]).collect();
+            let diffs: Vec<f64> = at.iter().filter_map(|(l, r)| Some(r.values[q]? - (*l)?)).collect();
+            let changed = starts
+                .iter()
+                .zip(&finest)
+                .filter_map(|(s, f)| Some((s.runs.iter().find(|r| r.dt == dt)?.values[2]?, (*f)?)))
+                .filter(|(z, f)| z != f)
+                .count();
+            Row {
+                dt,
+                count: values.len(),
+                value: (!values.is_empty()).then(|| mean(&values)),
+                stat_error: sem(&values),
+                limit: limit_mean,
+                bias: (!diffs.is_empty()).then(|| mean(&diffs)),
+                error: median(diffs.iter().map(|d| d.abs()).collect()),
+                network_changed: Some(changed),
+                order: median(orders.clone()),
+                particle_steps: mean_of(at.iter().map(|(_, r)| r.particle_steps)),
+                cpu_seconds: mean_of(at.iter().map(|(_, r)| r.cpu_seconds)),
+            }
+        })
+        .collect()
+}
+
+/// Rows of one steady-shear quantity: the seeds' means combined, then extrapolated.
+fn per_point(starts: &[Start], q: usize) -> Vec<Row> {
+    let steps = steps_of(starts);
+    let mut rows: Vec<Row> = steps
+        .iter()
+        .map(|&dt| {
+            let at: Vec<&Run> = starts
+                .iter()
+                .filter_map(|s| s.runs.iter().find(|r| r.dt == dt))
+                .collect();
+            let values: Vec<f64> = at.iter().filter_map(|r| r.values[q]).collect();
+            let errors: Vec<f64> = at.iter().filter_map(|r| r.errors[q]).collect();
+            let k = values.len() as f64;
+            Row {
+                dt,
+                count: values.len(),
+                value: (!values.is_empty()).then(|| mean(&values)),
+                // Independent seeds: the error of their mean.
+                stat_error: (errors.len() == values.len() && !errors.is_empty())
+                    .then(|| errors.iter().map(|e| e * e).sum::<f64>().sqrt() / k),
+                particle_steps: mean_of(at.iter().map(|r| r.particle_steps)),
+                cpu_seconds: mean_of(at.iter().map(|r| r.cpu_seconds)),
+                ..Default::default()
+            }
+        })
+        .collect();
+    let seq = Sequence {
+        runs: rows.iter().filter_map(|r| Some((r.dt, r.value?))).collect(),
+    };
+    let (limit, order) = (seq.limit(HEUN_ORDER), seq.order());
+    for r in &mut rows {
+        r.limit = limit;
+        r.order = order;
+        r.bias = r.value.zip(limit).map(|(v, l)| v - l);
+        r.error = r.bias.map(f64::abs);
+    }
+    rows
+}
+
+/// The steps of any start, increasing.
+fn steps_of(starts: &[Start]) -> Vec<f64> {
+    let mut steps: Vec<f64> = starts.iter().flat_map(|s| s.runs.iter().map(|r| r.dt)).collect();
+    steps.sort_by(f64::total_cmp);
+    steps.dedup();
+    steps
+}
+
+fn sequence(s: &Start, q: usize) -> Sequence {
+    Sequence {
+        runs: s.runs.iter().filter_map(|r| Some((r.dt, r.values[q]?))).collect(),
+    }
+}
+
+fn mean_of(v: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let v: Vec<f64> = v.flatten().collect();
+    (!v.is_empty()).then(|| mean(&v))
+}
+
+/// The standard error of the mean of independent values (None for fewer than 2).
+fn sem(v: &[f64]) -> Option<f64> {
+    (v.len() >= 2).then(|| crate::analysis::stats::spread(v) / (v.len() as f64).sqrt())
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    Some(if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    })
+}
+
+const RUN_COLUMNS: [&str; 19] = [
+    "model",
+    "n",
+    "phi",
+    "gdot",
+    "seed",
+    "snapshot",
+    "method",
+    "dt",
+    "status",
+    "reason",
+    "tau1",
+    "tau_spec",
+    "z1",
+    "rattlers",
+    "energy_per_particle",
+    "pressure",
+    "shear_stress",
+    "particle_steps",
+    "cpu_seconds",
+];
+
+fn run_row(s: &Start, r: &Run) -> Vec<String> {
+    let b = s.branch;
+    let (relax, shear) = if s.snapshot > 0 {
+        (r.values, [None; 4])
+    } else {
+        ([None; 4], r.values)
+    };
+    let mut row = vec![
+        b.model.name().to_string(),
+        b.n.to_string(),
+        num(b.phi),
+        num(b.gdot),
+        b.seed.to_string(),
+        if s.snapshot > 0 {
+            s.snapshot.to_string()
+        } else {
+            "shear".into()
+        },
+        METHOD.into(),
+        num(r.dt),
+        r.status.into(),
+        text(&r.reason),
+    ];
+    row.extend(relax.iter().map(|v| opt(*v)));
+    row.extend(shear[..3].iter().map(|v| opt(*v)));
+    row.push(opt(r.particle_steps));
+    row.push(opt(r.cpu_seconds));
+    row
+}
+
+const SUMMARY_COLUMNS: [&str; 19] = [
+    "model",
+    "n",
+    "phi",
+    "gdot",
+    "quantity",
+    "method",
+    "dt",
+    "count",
+    "value",
+    "stat_error",
+    "limit",
+    "bias",
+    "error",
+    "relative_error",
+    "order",
+    "within_stat_error",
+    "network_changed",
+    "particle_steps",
+    "cpu_seconds",
+];
+
+fn summary_row(p: &PointResult, quantity: &str, r: &Row) -> Vec<String> {
+    let id = &p.point.id;
+    let relative = r.error.zip(r.limit).map(|(e, l)| e / l.abs());
+    let within = r.bias.zip(r.stat_error).map(|(b, s)| b.abs() <= s);
+    vec![
+        id.model.name().to_string(),
+        id.n.to_string(),
+        num(id.phi),
+        num(id.gdot),
+        quantity.into(),
+        METHOD.into(),
+        num(r.dt),
+        r.count.to_string(),
+        opt(r.value),
+        opt(r.stat_error),
+        opt(r.limit),
+        opt(r.bias),
+        opt(r.error),
+        opt(relative),
+        opt(r.order),
+        within.map_or(String::new(), |w| w.to_string()),
+        r.network_changed.map_or(String::new(), |c| c.to_string()),
+        opt(r.particle_steps),
+        opt(r.cpu_seconds),
+    ]
+}
+
+/// The work-precision lines: per (method, model, quantity), the points' median relative
+/// error against their mean particle-steps, at each step.
+#[derive(Default)]
+struct Lines {
+    lines: Vec<Line>,
+}
+
+/// One line: its label, whether it is a relaxation quantity, and per step the points'
+/// costs and relative errors.
+struct Line(String, bool, Vec<AtStep>);
+
+/// (dt, costs, relative errors).
+type AtStep = (f64, Vec<f64>, Vec<f64>);
+
+impl Lines {
+    fn add(&mut self, model: &str, quantity: &str, r: &Row, relax: bool) {
+        let (Some(cost), Some(e), Some(l)) = (r.particle_steps, r.error, r.limit) else {
+            return;
+        };
+        let label = format!("{METHOD} {model}: {}", symbol(quantity));
+        let i = match self.lines.iter().position(|Line(k, _, _)| *k == label) {
+            Some(i) => i,
+            None => {
+                self.lines.push(Line(label, relax, Vec::new()));
+                self.lines.len() - 1
+            }
+        };
+        let by_dt = &mut self.lines[i].2;
+        let j = match by_dt.iter().position(|(dt, _, _)| *dt == r.dt) {
+            Some(j) => j,
+            None => {
+                by_dt.push((r.dt, Vec::new(), Vec::new()));
+                by_dt.len() - 1
+            }
+        };
+        by_dt[j].1.push(cost);
+        by_dt[j].2.push(e / l.abs());
+    }
+
+    fn figures(self) -> Vec<Figure> {
+        [(true, "relax", "a relaxation"), (false, "shear", "the steady shear")]
+            .into_iter()
+            .map(|(relax, name, what)| Figure {
+                name: format!("work_precision_{name}"),
+                title: format!("Error against work, {what} (Heun, by dt)"),
+                x_label: format!("particle-steps of {what}"),
+                y_label: "|error| / value (against the limit dt = 0)".into(),
+                log_x: true,
+                log_y: true,
+                series: self.series(relax),
+                fits: Vec::new(),
+                diagonal: false,
+            })
+            .filter(|f| !f.series.is_empty())
+            .collect()
+    }
+
+    fn series(&self, relax: bool) -> Vec<Series> {
+        self.lines
+            .iter()
+            .filter(|Line(_, r, _)| *r == relax)
+            .map(|Line(label, _, by_dt)| Series {
+                label: label.clone(),
+                points: by_dt
+                    .iter()
+                    .filter_map(|(_, costs, errors)| Some((mean(costs), median(errors.clone())?, None)))
+                    .collect(),
+                line: true,
+                ..Default::default()
+            })
+            .collect()
+    }
+}
+
+fn symbol(quantity: &str) -> &'static str {
+    match quantity {
+        "tau1" => "τ₁",
+        "tau_spec" => "τ_{spec}",
+        "z1" => "z₁",
+        "rattlers" => "rattlers",
+        "energy_per_particle" => "E/N",
+        "pressure" => "p",
+        "shear_stress" => "σ",
+        _ => "z",
+    }
+}

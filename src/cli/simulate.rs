@@ -229,9 +229,13 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
         dt if dt.is_finite() => format!("largest stable dt at the last check {dt:.4}"),
         _ => "no stability check made".into(),
     };
+    // No steps, no rate to show.
+    let rate = match steps {
+        0 => String::new(),
+        _ => format!(" ({:.3e} particle-steps/s)", (steps as f64 * n as f64) / secs.max(1e-9)),
+    };
     eprintln!(
-        "simulate: {steps} steps of {n} particles in {secs:.2} s ({:.3e} particle-steps/s), {} neighbour-list builds, {stable}",
-        (steps as f64 * n as f64) / secs.max(1e-9),
+        "simulate: {steps} steps of {n} particles in {secs:.2} s{rate}, {} neighbour-list builds, {stable}",
         sim.list_builds(),
     );
     if let Some(path) = &args.out {

@@ -5,22 +5,29 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn jampipe(args: &[&str]) -> Output {
+/// Runs `jampipe` with the words of `line` (paths in temporary directories hold no spaces).
+fn jampipe(line: &str) -> Output {
     Command::new(env!("CARGO_BIN_EXE_jampipe"))
-        .args(args)
+        .args(line.split_whitespace())
         .env_remove("JAMPIPE_STORE")
         .output()
         .unwrap()
 }
 
-fn ok(args: &[&str]) -> Output {
-    let o = jampipe(args);
-    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+fn ok(line: &str) -> Output {
+    let o = jampipe(line);
+    assert!(o.status.success(), "{line}: {}", String::from_utf8_lossy(&o.stderr));
     o
 }
 
-fn scratch(dir: &Path, name: &str) -> PathBuf {
-    dir.join(name)
+/// A state of `n` disks at phi = 0.83 sheared to strain 0.5 at gdot = 1e-3.
+fn sheared(dir: &Path, n: usize) -> PathBuf {
+    let out = dir.join(format!("sheared{n}.xyz"));
+    ok(&format!(
+        "simulate --n {n} --phi 0.83 --gdot 1e-3 --strain 0.5 --out {}",
+        out.display()
+    ));
+    out
 }
 
 /// Panics when a file or text holds a non-finite number.
@@ -40,12 +47,13 @@ fn file_finite(path: &Path) {
 
 /// The relaxation's JSON: every number finite (null where undefined).
 fn relax_json(file: &Path) -> serde_json::Value {
-    let o = ok(&["relax", file.to_str().unwrap(), "--json", "--time-limit", "20000"]);
+    let o = ok(&format!("relax {} --json --time-limit 20000", file.display()));
     let text = String::from_utf8(o.stdout).unwrap();
     all_finite("relax --json", &text);
     serde_json::from_str(&text).unwrap()
 }
 
+/// Exit code 1 and one line on stderr that names each of `names`.
 fn one_line_error(o: &Output, names: &[&str]) {
     assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
     let err = String::from_utf8_lossy(&o.stderr);
@@ -59,20 +67,7 @@ fn one_line_error(o: &Output, names: &[&str]) {
 #[test]
 fn a_pair_at_full_overlap_has_finite_forces_and_relaxes() {
     let dir = tempfile::tempdir().unwrap();
-    let start = scratch(dir.path(), "start.xyz");
-    ok(&[
-        "simulate",
-        "--n",
-        "16",
-        "--phi",
-        "0.83",
-        "--gdot",
-        "1e-3",
-        "--strain",
-        "0.5",
-        "--out",
-        start.to_str().unwrap(),
-    ]);
+    let start = sheared(dir.path(), 16);
     // Put disk 1 exactly on disk 0 (both columns: the position in the cell and pos_box).
     let text = std::fs::read_to_string(&start).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
@@ -82,22 +77,16 @@ fn a_pair_at_full_overlap_has_finite_forces_and_relaxes() {
         b[k] = a[k].clone();
     }
     lines[3] = b.join(" ");
-    let overlap = scratch(dir.path(), "overlap.xyz");
+    let overlap = dir.path().join("overlap.xyz");
     std::fs::write(&overlap, lines.join("\n") + "\n").unwrap();
-    let m = ok(&["measure", overlap.to_str().unwrap(), "--json"]);
+    let m = ok(&format!("measure {} --json", overlap.display()));
     all_finite("measure", &String::from_utf8_lossy(&m.stdout));
-    let out = scratch(dir.path(), "after.xyz");
-    ok(&[
-        "simulate",
-        "--config",
-        overlap.to_str().unwrap(),
-        "--gdot",
-        "1e-3",
-        "--steps",
-        "200",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let out = dir.path().join("after.xyz");
+    ok(&format!(
+        "simulate --config {} --gdot 1e-3 --steps 200 --out {}",
+        overlap.display(),
+        out.display()
+    ));
     file_finite(&out);
     let r = relax_json(&overlap);
     assert!(r["steps"].as_u64().unwrap() > 0);
@@ -106,25 +95,12 @@ fn a_pair_at_full_overlap_has_finite_forces_and_relaxes() {
 #[test]
 fn phi_095_shears_and_its_relaxation_is_jammed() {
     let dir = tempfile::tempdir().unwrap();
-    let out = scratch(dir.path(), "dense.xyz");
-    let trace = scratch(dir.path(), "dense.csv");
-    ok(&[
-        "simulate",
-        "--n",
-        "256",
-        "--phi",
-        "0.95",
-        "--gdot",
-        "1e-3",
-        "--steps",
-        "2000",
-        "--trace",
-        trace.to_str().unwrap(),
-        "--every",
-        "100",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (out, trace) = (dir.path().join("dense.xyz"), dir.path().join("dense.csv"));
+    ok(&format!(
+        "simulate --n 256 --phi 0.95 --gdot 1e-3 --steps 2000 --trace {} --every 100 --out {}",
+        trace.display(),
+        out.display()
+    ));
     file_finite(&out);
     file_finite(&trace);
     let r = relax_json(&out);
@@ -135,25 +111,12 @@ fn phi_095_shears_and_its_relaxation_is_jammed() {
 #[test]
 fn sixteen_disks_run_and_relax() {
     let dir = tempfile::tempdir().unwrap();
-    let out = scratch(dir.path(), "n16.xyz");
-    ok(&[
-        "simulate",
-        "--n",
-        "16",
-        "--phi",
-        "0.83",
-        "--gdot",
-        "1e-3",
-        "--strain",
-        "0.5",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let out = sheared(dir.path(), 16);
     file_finite(&out);
     let r = relax_json(&out);
     assert!(r["ending"].is_string() && r["steps"].as_u64().unwrap() > 0, "{r}");
     // Below 16 is refused, naming the value.
-    let o = jampipe(&["simulate", "--n", "14", "--phi", "0.83", "--steps", "1"]);
+    let o = jampipe("simulate --n 14 --phi 0.83 --steps 1");
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("14"));
 }
@@ -163,22 +126,11 @@ fn a_million_disks_take_a_few_steps() {
     // 2^20 disks from a random start at phi = 0.83: memory and the cell grid at that size,
     // the stability check's Lanczos estimate included (most of the 10-20 s).
     let dir = tempfile::tempdir().unwrap();
-    let trace = scratch(dir.path(), "big.csv");
-    ok(&[
-        "simulate",
-        "--n",
-        "1048576",
-        "--phi",
-        "0.83",
-        "--gdot",
-        "1e-3",
-        "--steps",
-        "2",
-        "--trace",
-        trace.to_str().unwrap(),
-        "--every",
-        "1",
-    ]);
+    let trace = dir.path().join("big.csv");
+    ok(&format!(
+        "simulate --n 1048576 --phi 0.83 --gdot 1e-3 --steps 2 --trace {} --every 1",
+        trace.display()
+    ));
     file_finite(&trace);
     let text = std::fs::read_to_string(&trace).unwrap();
     let rows: Vec<Vec<f64>> = text
@@ -194,69 +146,38 @@ fn a_million_disks_take_a_few_steps() {
 #[test]
 fn the_highest_shear_rate_runs_and_a_far_higher_one_fails_clearly() {
     let dir = tempfile::tempdir().unwrap();
-    let out = scratch(dir.path(), "fast.xyz");
-    let trace = scratch(dir.path(), "fast.csv");
-    ok(&[
-        "simulate",
-        "--n",
-        "256",
-        "--phi",
-        "0.83",
-        "--gdot",
-        "0.1",
-        "--strain",
-        "2",
-        "--trace",
-        trace.to_str().unwrap(),
-        "--every",
-        "10",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (out, trace) = (dir.path().join("fast.xyz"), dir.path().join("fast.csv"));
+    ok(&format!(
+        "simulate --n 256 --phi 0.83 --gdot 0.1 --strain 2 --trace {} --every 10 --out {}",
+        trace.display(),
+        out.display()
+    ));
     file_finite(&out);
     file_finite(&trace);
     // Far beyond: the disks outrun the neighbour list in one step, and the run says so.
-    let o = jampipe(&[
-        "simulate",
-        "--n",
-        "256",
-        "--phi",
-        "0.83",
-        "--gdot",
-        "5",
-        "--steps",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = jampipe(&format!(
+        "simulate --n 256 --phi 0.83 --gdot 5 --steps 1 --out {}",
+        out.display()
+    ));
     one_line_error(&o, &["gdot = 5", "unstable"]);
 }
 
 #[test]
 fn a_relaxation_that_ends_without_contacts_reports_no_core() {
     let dir = tempfile::tempdir().unwrap();
-    let out = scratch(dir.path(), "dilute.xyz");
-    ok(&[
-        "simulate",
-        "--n",
-        "256",
-        "--phi",
-        "0.5",
-        "--gdot",
-        "1e-3",
-        "--steps",
-        "100",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let out = dir.path().join("dilute.xyz");
+    ok(&format!(
+        "simulate --n 256 --phi 0.5 --gdot 1e-3 --steps 100 --out {}",
+        out.display()
+    ));
     let r = relax_json(&out);
     assert_eq!(r["ending"], "floor", "{r}");
     assert!(r["z1"].is_null() && r["dz1"].is_null(), "no rigid core: {r}");
     assert_eq!(r["rattlers"], 256);
-    let relaxed = scratch(dir.path(), "relaxed.xyz");
-    ok(&["relax", out.to_str().unwrap(), "--out", relaxed.to_str().unwrap()]);
+    let relaxed = dir.path().join("relaxed.xyz");
+    ok(&format!("relax {} --out {}", out.display(), relaxed.display()));
     file_finite(&relaxed);
-    let m = ok(&["measure", relaxed.to_str().unwrap(), "--json"]);
+    let m = ok(&format!("measure {} --json", relaxed.display()));
     // What overlaps are left at the floor are a few e-14 deep and hold no rigid core.
     let v: serde_json::Value = serde_json::from_slice(&m.stdout).unwrap();
     assert_eq!(
@@ -270,69 +191,23 @@ fn a_relaxation_that_ends_without_contacts_reports_no_core() {
 #[test]
 fn cd_with_a_tiny_mass_is_refused_naming_it_and_a_large_mass_runs() {
     let dir = tempfile::tempdir().unwrap();
-    let out = scratch(dir.path(), "heavy.xyz");
-    let o = jampipe(&[
-        "simulate",
-        "--n",
-        "256",
-        "--phi",
-        "0.83",
-        "--model",
-        "cd",
-        "--mass",
-        "0.01",
-        "--gdot",
-        "1e-3",
-        "--steps",
-        "100",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (out, trace) = (dir.path().join("heavy.xyz"), dir.path().join("heavy.csv"));
+    let cd = "simulate --n 256 --phi 0.83 --model cd --gdot 1e-3";
+    let o = jampipe(&format!("{cd} --mass 0.01 --steps 100 --out {}", out.display()));
     one_line_error(&o, &["m = 0.01", "dt = 0.2", "dt must be at most"]);
     assert!(!out.exists(), "nothing written after the error");
-    let trace = scratch(dir.path(), "heavy.csv");
-    ok(&[
-        "simulate",
-        "--n",
-        "256",
-        "--phi",
-        "0.83",
-        "--model",
-        "cd",
-        "--mass",
-        "100",
-        "--gdot",
-        "1e-3",
-        "--steps",
-        "2000",
-        "--trace",
-        trace.to_str().unwrap(),
-        "--every",
-        "100",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    ok(&format!(
+        "{cd} --mass 100 --steps 2000 --trace {} --every 100 --out {}",
+        trace.display(),
+        out.display()
+    ));
     file_finite(&out);
     file_finite(&trace);
     // A tiny mass is stable at a step it allows.
-    ok(&[
-        "simulate",
-        "--config",
-        out.to_str().unwrap(),
-        "--model",
-        "cd",
-        "--mass",
-        "0.01",
-        "--dt",
-        "0.001",
-        "--gdot",
-        "1e-3",
-        "--steps",
-        "200",
-        "--trace",
-        trace.to_str().unwrap(),
-        "--every",
-        "50",
-    ]);
+    ok(&format!(
+        "simulate --config {} --model cd --mass 0.01 --dt 0.001 --gdot 1e-3 --steps 200 --trace {} --every 50",
+        out.display(),
+        trace.display()
+    ));
     file_finite(&trace);
 }

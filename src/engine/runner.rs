@@ -78,6 +78,17 @@ pub struct Summary {
     pub left: usize,
 }
 
+impl Summary {
+    /// Records a failed stage, apart when it is optional.
+    fn add_failure(&mut self, task: &dyn Task, why: String) {
+        let list = match task.optional() {
+            true => &mut self.failed_optional,
+            false => &mut self.failed,
+        };
+        list.push((task.label().to_string(), why));
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 enum Status {
     Pending,
@@ -230,11 +241,7 @@ impl<'t, T: Task> Sched<'t, T> {
                     store.clear_failure(&key);
                 } else {
                     self.status[i] = Status::Failed;
-                    let list = match task.optional() {
-                        true => &mut self.summary.failed_optional,
-                        false => &mut self.summary.failed,
-                    };
-                    list.push((task.label().to_string(), why));
+                    self.summary.add_failure(task, why);
                 }
             }
         }
@@ -305,11 +312,7 @@ impl<'t, T: Task> Sched<'t, T> {
                 // The attempt has said so, with the reason.
                 self.last_busy = Instant::now();
                 self.status[i] = Status::Failed;
-                let list = match task.optional() {
-                    true => &mut self.summary.failed_optional,
-                    false => &mut self.summary.failed,
-                };
-                list.push((task.label().to_string(), why));
+                self.summary.add_failure(task, why);
                 self.block_descendants();
             }
             Outcome::Fatal(e) => {

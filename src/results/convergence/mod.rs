@@ -24,10 +24,16 @@ use crate::engine::Key;
 use crate::engine::store::Store;
 use crate::protocol::shear::ShearMeans;
 use crate::protocol::summary::summarize;
-use crate::report::figures::{Figure, Series};
-use crate::report::{Table, num, opt, text};
+use crate::report::Table;
+use crate::report::figures::Figure;
 use crate::study::graph::{Branch, Graph, Work};
 use crate::study::payload::{self, Payload};
+
+mod figures;
+mod rows;
+
+use figures::Lines;
+use rows::{RUN_COLUMNS, SUMMARY_COLUMNS, run_row, summary_row};
 
 /// The quantities of a relaxation and of a steady shear, in column order.
 const RELAX_QUANTITIES: [&str; 4] = ["tau1", "tau_spec", "z1", "rattlers"];
@@ -341,192 +347,4 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     } else {
         0.5 * (v[m - 1] + v[m])
     })
-}
-
-const RUN_COLUMNS: [&str; 19] = [
-    "model",
-    "n",
-    "phi",
-    "gdot",
-    "seed",
-    "snapshot",
-    "method",
-    "dt",
-    "status",
-    "reason",
-    "tau1",
-    "tau_spec",
-    "z1",
-    "rattlers",
-    "energy_per_particle",
-    "pressure",
-    "shear_stress",
-    "particle_steps",
-    "cpu_seconds",
-];
-
-fn run_row(s: &Start, r: &Run) -> Vec<String> {
-    let b = s.branch;
-    let (relax, shear) = if s.snapshot > 0 {
-        (r.values, [None; 4])
-    } else {
-        ([None; 4], r.values)
-    };
-    let mut row = vec![
-        b.model.name().to_string(),
-        b.n.to_string(),
-        num(b.phi),
-        num(b.gdot),
-        b.seed.to_string(),
-        if s.snapshot > 0 {
-            s.snapshot.to_string()
-        } else {
-            "shear".into()
-        },
-        METHOD.into(),
-        num(r.dt),
-        r.status.into(),
-        text(&r.reason),
-    ];
-    row.extend(relax.iter().map(|v| opt(*v)));
-    row.extend(shear[..3].iter().map(|v| opt(*v)));
-    row.push(opt(r.particle_steps));
-    row.push(opt(r.cpu_seconds));
-    row
-}
-
-const SUMMARY_COLUMNS: [&str; 19] = [
-    "model",
-    "n",
-    "phi",
-    "gdot",
-    "quantity",
-    "method",
-    "dt",
-    "count",
-    "value",
-    "stat_error",
-    "limit",
-    "bias",
-    "error",
-    "relative_error",
-    "order",
-    "within_stat_error",
-    "network_changed",
-    "particle_steps",
-    "cpu_seconds",
-];
-
-fn summary_row(p: &PointResult, quantity: &str, r: &Row) -> Vec<String> {
-    let id = &p.point.id;
-    let relative = r.error.zip(r.limit).map(|(e, l)| e / l.abs());
-    let within = r.bias.zip(r.stat_error).map(|(b, s)| b.abs() <= s);
-    vec![
-        id.model.name().to_string(),
-        id.n.to_string(),
-        num(id.phi),
-        num(id.gdot),
-        quantity.into(),
-        METHOD.into(),
-        num(r.dt),
-        r.count.to_string(),
-        opt(r.value),
-        opt(r.stat_error),
-        opt(r.limit),
-        opt(r.bias),
-        opt(r.error),
-        opt(relative),
-        opt(r.order),
-        within.map_or(String::new(), |w| w.to_string()),
-        r.network_changed.map_or(String::new(), |c| c.to_string()),
-        opt(r.particle_steps),
-        opt(r.cpu_seconds),
-    ]
-}
-
-/// The work-precision lines: per (method, model, quantity), the points' median relative
-/// error against their mean particle-steps, at each step.
-#[derive(Default)]
-struct Lines {
-    lines: Vec<Line>,
-}
-
-/// One line: its label, whether it is a relaxation quantity, and per step the points'
-/// costs and relative errors.
-struct Line(String, bool, Vec<AtStep>);
-
-/// (dt, costs, relative errors).
-type AtStep = (f64, Vec<f64>, Vec<f64>);
-
-impl Lines {
-    fn add(&mut self, model: &str, quantity: &str, r: &Row, relax: bool) {
-        let (Some(cost), Some(e), Some(l)) = (r.particle_steps, r.error, r.limit) else {
-            return;
-        };
-        let label = format!("{METHOD} {model}: {}", symbol(quantity));
-        let i = match self.lines.iter().position(|Line(k, _, _)| *k == label) {
-            Some(i) => i,
-            None => {
-                self.lines.push(Line(label, relax, Vec::new()));
-                self.lines.len() - 1
-            }
-        };
-        let by_dt = &mut self.lines[i].2;
-        let j = match by_dt.iter().position(|(dt, _, _)| *dt == r.dt) {
-            Some(j) => j,
-            None => {
-                by_dt.push((r.dt, Vec::new(), Vec::new()));
-                by_dt.len() - 1
-            }
-        };
-        by_dt[j].1.push(cost);
-        by_dt[j].2.push(e / l.abs());
-    }
-
-    fn figures(self) -> Vec<Figure> {
-        [(true, "relax", "a relaxation"), (false, "shear", "the steady shear")]
-            .into_iter()
-            .map(|(relax, name, what)| Figure {
-                name: format!("work_precision_{name}"),
-                title: format!("Error against work, {what} (Heun, by dt)"),
-                x_label: format!("particle-steps of {what}"),
-                y_label: "|error| / value (against the limit dt = 0)".into(),
-                log_x: true,
-                log_y: true,
-                series: self.series(relax),
-                fits: Vec::new(),
-                diagonal: false,
-            })
-            .filter(|f| !f.series.is_empty())
-            .collect()
-    }
-
-    fn series(&self, relax: bool) -> Vec<Series> {
-        self.lines
-            .iter()
-            .filter(|Line(_, r, _)| *r == relax)
-            .map(|Line(label, _, by_dt)| Series {
-                label: label.clone(),
-                points: by_dt
-                    .iter()
-                    .filter_map(|(_, costs, errors)| Some((mean(costs), median(errors.clone())?, None)))
-                    .collect(),
-                line: true,
-                ..Default::default()
-            })
-            .collect()
-    }
-}
-
-fn symbol(quantity: &str) -> &'static str {
-    match quantity {
-        "tau1" => "τ₁",
-        "tau_spec" => "τ_{spec}",
-        "z1" => "z₁",
-        "rattlers" => "rattlers",
-        "energy_per_particle" => "E/N",
-        "pressure" => "p",
-        "shear_stress" => "σ",
-        _ => "z",
-    }
 }

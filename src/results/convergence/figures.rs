@@ -1,0 +1,93 @@
+//! The work-precision figures: relative error against particle-steps, per method, model
+//! and quantity.
+
+use super::{METHOD, Row};
+use crate::analysis::stats::mean;
+use crate::report::figures::{Figure, Series};
+
+/// The work-precision lines: per (method, model, quantity), the points' median relative
+/// error against their mean particle-steps, at each step.
+#[derive(Default)]
+pub(super) struct Lines {
+    lines: Vec<Line>,
+}
+
+/// One line: its label, whether it is a relaxation quantity, and per step the points'
+/// costs and relative errors.
+struct Line(String, bool, Vec<AtStep>);
+
+/// (dt, costs, relative errors).
+type AtStep = (f64, Vec<f64>, Vec<f64>);
+
+impl Lines {
+    pub(super) fn add(&mut self, model: &str, quantity: &str, r: &Row, relax: bool) {
+        let (Some(cost), Some(e), Some(l)) = (r.particle_steps, r.error, r.limit) else {
+            return;
+        };
+        let label = format!("{METHOD} {model}: {}", symbol(quantity));
+        let i = match self.lines.iter().position(|Line(k, _, _)| *k == label) {
+            Some(i) => i,
+            None => {
+                self.lines.push(Line(label, relax, Vec::new()));
+                self.lines.len() - 1
+            }
+        };
+        let by_dt = &mut self.lines[i].2;
+        let j = match by_dt.iter().position(|(dt, _, _)| *dt == r.dt) {
+            Some(j) => j,
+            None => {
+                by_dt.push((r.dt, Vec::new(), Vec::new()));
+                by_dt.len() - 1
+            }
+        };
+        by_dt[j].1.push(cost);
+        by_dt[j].2.push(e / l.abs());
+    }
+
+    pub(super) fn figures(self) -> Vec<Figure> {
+        [(true, "relax", "a relaxation"), (false, "shear", "the steady shear")]
+            .into_iter()
+            .map(|(relax, name, what)| Figure {
+                name: format!("work_precision_{name}"),
+                title: format!("Error against work, {what} (Heun, by dt)"),
+                x_label: format!("particle-steps of {what}"),
+                y_label: "|error| / value (against the limit dt = 0)".into(),
+                log_x: true,
+                log_y: true,
+                series: self.series(relax),
+                fits: Vec::new(),
+                diagonal: false,
+            })
+            .filter(|f| !f.series.is_empty())
+            .collect()
+    }
+
+    fn series(&self, relax: bool) -> Vec<Series> {
+        self.lines
+            .iter()
+            .filter(|Line(_, r, _)| *r == relax)
+            .map(|Line(label, _, by_dt)| Series {
+                label: label.clone(),
+                points: by_dt
+                    .iter()
+                    .filter_map(|(_, costs, errors)| Some((mean(costs), super::median(errors.clone())?, None)))
+                    .collect(),
+                line: true,
+                ..Default::default()
+            })
+            .collect()
+    }
+}
+
+fn symbol(quantity: &str) -> &'static str {
+    match quantity {
+        "tau1" => "τ₁",
+        "tau_spec" => "τ_{spec}",
+        "z1" => "z₁",
+        "rattlers" => "rattlers",
+        "energy_per_particle" => "E/N",
+        "pressure" => "p",
+        "shear_stress" => "σ",
+        _ => "z",
+    }
+}

@@ -1,0 +1,106 @@
+//! The columns and rows of convergence.csv and work_precision.csv.
+
+use super::{METHOD, Row, Run, Start};
+use crate::report::{num, opt, text};
+use crate::results::PointResult;
+
+pub(super) const RUN_COLUMNS: [&str; 19] = [
+    "model",
+    "n",
+    "phi",
+    "gdot",
+    "seed",
+    "snapshot",
+    "method",
+    "dt",
+    "status",
+    "reason",
+    "tau1",
+    "tau_spec",
+    "z1",
+    "rattlers",
+    "energy_per_particle",
+    "pressure",
+    "shear_stress",
+    "particle_steps",
+    "cpu_seconds",
+];
+
+pub(super) fn run_row(s: &Start, r: &Run) -> Vec<String> {
+    let b = s.branch;
+    let (relax, shear) = if s.snapshot > 0 {
+        (r.values, [None; 4])
+    } else {
+        ([None; 4], r.values)
+    };
+    let mut row = vec![
+        b.model.name().to_string(),
+        b.n.to_string(),
+        num(b.phi),
+        num(b.gdot),
+        b.seed.to_string(),
+        if s.snapshot > 0 {
+            s.snapshot.to_string()
+        } else {
+            "shear".into()
+        },
+        METHOD.into(),
+        num(r.dt),
+        r.status.into(),
+        text(&r.reason),
+    ];
+    row.extend(relax.iter().map(|v| opt(*v)));
+    row.extend(shear[..3].iter().map(|v| opt(*v)));
+    row.push(opt(r.particle_steps));
+    row.push(opt(r.cpu_seconds));
+    row
+}
+
+pub(super) const SUMMARY_COLUMNS: [&str; 19] = [
+    "model",
+    "n",
+    "phi",
+    "gdot",
+    "quantity",
+    "method",
+    "dt",
+    "count",
+    "value",
+    "stat_error",
+    "limit",
+    "bias",
+    "error",
+    "relative_error",
+    "order",
+    "within_stat_error",
+    "network_changed",
+    "particle_steps",
+    "cpu_seconds",
+];
+
+pub(super) fn summary_row(p: &PointResult, quantity: &str, r: &Row) -> Vec<String> {
+    let id = &p.point.id;
+    let relative = r.error.zip(r.limit).map(|(e, l)| e / l.abs());
+    let within = r.bias.zip(r.stat_error).map(|(b, s)| b.abs() <= s);
+    vec![
+        id.model.name().to_string(),
+        id.n.to_string(),
+        num(id.phi),
+        num(id.gdot),
+        quantity.into(),
+        METHOD.into(),
+        num(r.dt),
+        r.count.to_string(),
+        opt(r.value),
+        opt(r.stat_error),
+        opt(r.limit),
+        opt(r.bias),
+        opt(r.error),
+        opt(relative),
+        opt(r.order),
+        within.map_or(String::new(), |w| w.to_string()),
+        r.network_changed.map_or(String::new(), |c| c.to_string()),
+        opt(r.particle_steps),
+        opt(r.cpu_seconds),
+    ]
+}

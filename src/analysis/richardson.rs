@@ -13,8 +13,9 @@ pub fn extrapolate((h, q_h): (f64, f64), (h2, q_h2): (f64, f64), order: f64) -> 
 
 /// The order observed from three runs at steps h < r h < r^2 h (a constant ratio r):
 /// log_r((q3 - q2) / (q2 - q1)). None when the steps are not in one ratio, or the
-/// differences do not shrink monotonically in one direction (the values are then set by
-/// something else than the step: chaos, round-off, or a changed contact network).
+/// differences do not shrink, in one direction, as the step does (the values are then set
+/// by something else than the step: chaos, round-off, the fit's noise, or a changed
+/// contact network), so that no order is ever negative or zero.
 pub fn observed_order(runs: [(f64, f64); 3]) -> Option<f64> {
     let [(h1, q1), (h2, q2), (h3, q3)] = runs;
     let r = h2 / h1;
@@ -22,7 +23,7 @@ pub fn observed_order(runs: [(f64, f64); 3]) -> Option<f64> {
         return None;
     }
     let ratio = (q3 - q2) / (q2 - q1);
-    (ratio.is_finite() && ratio > 0.0).then(|| ratio.ln() / r.ln())
+    (ratio.is_finite() && ratio > 1.0).then(|| ratio.ln() / r.ln())
 }
 
 /// A quantity measured at several steps: (dt, value), any order.
@@ -78,6 +79,8 @@ mod tests {
     fn no_order_without_a_monotone_sequence_or_one_ratio() {
         assert_eq!(observed_order([(0.1, 1.0), (0.2, 1.1), (0.4, 1.05)]), None);
         assert_eq!(observed_order([(0.1, 1.0), (0.2, 1.0), (0.4, 1.0)]), None);
+        // Differences growing as the step shrinks: no order, not a negative one.
+        assert_eq!(observed_order([(0.1, 1.0), (0.2, 1.2), (0.4, 1.3)]), None);
         assert_eq!(observed_order([(0.1, 1.0), (0.2, 1.1), (0.5, 1.5)]), None);
         let first = observed_order([(0.1, 1.0), (0.2, 1.1), (0.4, 1.3)]).unwrap();
         assert!((first - 1.0).abs() < 1e-12, "{first}");

@@ -212,7 +212,7 @@ impl Progress for RelaxRun {
     fn expected_steps(&self) -> u64 {
         match &self.at {
             Some(at) => expected_relax_steps(at, &self.settings),
-            None => (RELAX_TIME_GUESS / self.settings.dt) as u64,
+            None => (RELAX_TIME_GUESS.min(self.settings.time_limit) / self.settings.dt) as u64,
         }
     }
 

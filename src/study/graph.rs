@@ -65,6 +65,9 @@ pub struct Graph {
     pub points: Vec<Point>,
     /// The stage of the fits across the points.
     pub fits: Key,
+    /// The pipeline at each convergence step other than its own dt, made once for every
+    /// branch to build its runs from (shared: the builders borrow it while stages are added).
+    at_steps: std::rc::Rc<Vec<Pipeline>>,
 }
 
 impl Graph {
@@ -85,6 +88,7 @@ impl Graph {
             branches: Vec::new(),
             points: Vec::new(),
             fits: Key([0; 32]),
+            at_steps: std::rc::Rc::new(at_steps(p)),
         };
         for &model in &p.model.0 {
             for n in &p.grid.n {
@@ -269,6 +273,7 @@ impl Graph {
     fn convergence(&mut self, p: &Pipeline, b: &Branch, tag: &str) -> Vec<DtRuns> {
         let Some(c) = &p.convergence else { return Vec::new() };
         let start = *b.preparation.last().expect("a branch is prepared");
+        let at_steps = std::rc::Rc::clone(&self.at_steps);
         let mut out = Vec::new();
         for dt in c.dt.iter().map(|d| d.0) {
             if dt == p.dt.0 {
@@ -279,15 +284,17 @@ impl Graph {
                 });
                 continue;
             }
-            let mut at = p.clone();
-            at.dt = super::spec::TimeStep(dt);
+            let at = at_steps
+                .iter()
+                .find(|q| q.dt.0 == dt)
+                .expect("a pipeline for every convergence step");
             let mut shear = Vec::new();
             if c.shear {
                 let strain = p.shear.strain.0;
                 let input =
-                    shear_input(&at, Kind::Snapshot, start, b.model, b.gdot, strain).param("index", Param::U64(1));
+                    shear_input(at, Kind::Snapshot, start, b.model, b.gdot, strain).param("index", Param::U64(1));
                 let label = format!("converge shear dt={dt} {tag}");
-                let mut stage = shear_stage(&at, Kind::Snapshot, input, b.model, b.n, b.gdot, strain, label);
+                let mut stage = shear_stage(at, Kind::Snapshot, input, b.model, b.n, b.gdot, strain, label);
                 stage.optional = true;
                 shear.push(self.add(stage));
             }
@@ -295,7 +302,7 @@ impl Graph {
                 Some(r) => (b.snapshots.iter().enumerate())
                     .map(|(k, &snap)| {
                         let label = format!("converge relax dt={dt} snapshot {}/{} {tag}", k + 1, b.snapshots.len());
-                        let mut stage = relax_stage(&at, r, snap, b.model, b.n, label);
+                        let mut stage = relax_stage(at, r, snap, b.model, b.n, label);
                         stage.optional = true;
                         self.add(stage)
                     })
@@ -306,4 +313,13 @@ impl Graph {
         }
         out
     }
+}
+
+/// The pipeline with its dt replaced by each convergence step other than its own.
+fn at_steps(p: &Pipeline) -> Vec<Pipeline> {
+    let steps = p.convergence.iter().flat_map(|c| c.dt.iter());
+    steps
+        .filter(|dt| dt.0 != p.dt.0)
+        .map(|&dt| Pipeline { dt, ..p.clone() })
+        .collect()
 }

@@ -127,7 +127,6 @@ fn relax_start<'g>(
         let mut run = cost(store, key, c.dt);
         if let Some(Payload::Relax(r)) = payload::load(store, key)? {
             let s = summarize(&r, c.dt, window);
-            run.status = "done";
             if s.measured() {
                 let rattlers = s.z1.map(|_| s.rattlers as f64);
                 run.values = [s.tau1, s.tau_spec, s.z1, rattlers];

@@ -304,7 +304,9 @@ impl Cd {
     fn check_stability(&mut self) -> Result<()> {
         let s = &self.core.state;
         let (g, p) = (s.geometry(), s.particles());
-        let (stiffness, damping) = (max_stiffness(&g, &p, &self.core.nl), max_damping(&g, &p, &self.core.nl));
+        let ((stiffness, n_h), (damping, n_l)) =
+            (max_stiffness(&g, &p, &self.core.nl), max_damping(&g, &p, &self.core.nl));
+        self.core.evaluations += n_h + n_l;
         // rho = max 1/d^2 over contacts: the smallest pair (two small disks) bounds it.
         let d_min = 2.0 * s.radius.iter().cloned().fold(f64::INFINITY, f64::min);
         let rho = 1.0 / (d_min * d_min);
@@ -328,6 +330,7 @@ impl Cd {
         if self.core.rebuild_due {
             self.rebuild(true, self.params.skin)?;
         }
+        self.core.evaluations += 1;
         let s = &self.core.state;
         let (g, p, nl, gdot) = (s.geometry(), s.particles(), &self.core.nl, self.params.gdot);
         let (ux, uy) = (&s.ux, &s.uy);
@@ -378,6 +381,7 @@ impl Cd {
             }
         }
         self.correct(gamma_p);
+        self.core.evaluations += 2;
         self.core.finish_step(gamma_p, gamma_total_p);
         let moved = self
             .max_displacement_sq(&self.core.state.x, &self.core.state.y, gamma_total_p)

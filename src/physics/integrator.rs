@@ -30,6 +30,8 @@ pub struct Core {
     pub(super) max_stable_dt: f64,
     /// Wall time spent building neighbour lists (for the benchmark's breakdown).
     build_time: Duration,
+    /// Force evaluations so far, stability estimates included (one per operator product).
+    pub(super) evaluations: u64,
 }
 
 impl Core {
@@ -49,6 +51,7 @@ impl Core {
             last_step_displacement: 0.0,
             max_stable_dt: f64::INFINITY,
             build_time: Duration::default(),
+            evaluations: 0,
         }
     }
 
@@ -59,6 +62,12 @@ impl Core {
     /// Steps taken by this run.
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+
+    /// Force evaluations so far: two per Heun step, one per observation, and one per
+    /// operator product of the stability estimates.
+    pub fn force_evaluations(&self) -> u64 {
+        self.evaluations
     }
 
     /// Neighbour-list builds so far.

@@ -11,6 +11,7 @@ pub mod integrator;
 pub mod limits;
 pub mod neighbor;
 pub mod rd;
+pub mod rkc;
 pub mod stability;
 pub mod state;
 

@@ -143,7 +143,9 @@ impl Rd {
     fn check_stability(&mut self) -> Result<()> {
         let s = &self.core.state;
         let p = s.particles();
-        let rate = max_stiffness(&s.geometry(), &p, &self.core.nl) / K_D;
+        let (stiffness, products) = max_stiffness(&s.geometry(), &p, &self.core.nl);
+        self.core.evaluations += products;
+        let rate = stiffness / K_D;
         self.core.max_stable_dt = if rate > 0.0 {
             2.0 / (rate * STABILITY_MARGIN)
         } else {
@@ -186,6 +188,7 @@ impl Rd {
         if self.core.rebuild_due {
             self.rebuild(true, self.params.skin)?;
         }
+        self.core.evaluations += 1;
         let s = &self.core.state;
         let p = s.particles();
         Ok(forces_and_observables(
@@ -249,6 +252,7 @@ impl Rd {
             }
         }
         let moved = self.correct(gamma_p, gamma_total_p);
+        self.core.evaluations += 2;
         self.moved_sq = moved;
         self.core.finish_step(gamma_p, gamma_total_p);
         // Rebuild one step early: the next predictor moves particles about one more step,

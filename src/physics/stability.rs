@@ -114,8 +114,9 @@ fn dot(ax: &[f64], ay: &[f64], bx: &[f64], by: &[f64]) -> f64 {
     parts.into_iter().sum()
 }
 
-/// Estimate of the largest eigenvalue of the Hessian at positions `p` (0 without contacts).
-pub fn max_stiffness(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> f64 {
+/// Estimate of the largest eigenvalue of the Hessian at positions `p` (0 without contacts),
+/// with the number of Hessian-vector products it took (each costs about a force evaluation).
+pub fn max_stiffness(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> (f64, u64) {
     let weight = local_stiffness(g, p, nl);
     lanczos_max(&weight, |vx, vy, hx, hy| hessian_times(g, p, nl, vx, vy, hx, hy))
 }
@@ -136,15 +137,15 @@ fn laplacian_times(
 
 /// Estimate of the largest eigenvalue of the contact Laplacian (0 without contacts): the
 /// fastest damping rate of CD is k_d / m times it, up to 2 k_d (contacts of the most
-/// crowded particle) / m.
-pub fn max_damping(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> f64 {
+/// crowded particle) / m; with the number of operator products it took.
+pub fn max_damping(g: &LeesEdwards, p: &Particles, nl: &NeighborList) -> (f64, u64) {
     let weight = local_stiffness(g, p, nl);
     lanczos_max(&weight, |vx, vy, hx, hy| laplacian_times(g, p, nl, vx, vy, hx, hy))
 }
 
 /// The largest eigenvalue of a symmetric operator on 2N-vectors by Lanczos, from a random
-/// start weighted by `weight` (where the stiff modes live).
-fn lanczos_max(weight: &[f64], op: impl Fn(&[f64], &[f64], &mut [f64], &mut [f64])) -> f64 {
+/// start weighted by `weight` (where the stiff modes live); with the number of products.
+fn lanczos_max(weight: &[f64], op: impl Fn(&[f64], &[f64], &mut [f64], &mut [f64])) -> (f64, u64) {
     let n = weight.len();
     // The stiffest modes are localized on the most strongly connected particles; a start
     // vector weighted towards them (local stiffness to the 4th power) overlaps those modes
@@ -160,7 +161,7 @@ fn lanczos_max(weight: &[f64], op: impl Fn(&[f64], &[f64], &mut [f64], &mut [f64
         .collect();
     let norm = dot(&qx, &qy, &qx, &qy).sqrt();
     if !(norm > 0.0) {
-        return 0.0;
+        return (0.0, 0);
     }
     qx.iter_mut().chain(qy.iter_mut()).for_each(|v| *v /= norm);
     let (mut px, mut py) = (vec![0.0; n], vec![0.0; n]);
@@ -168,8 +169,10 @@ fn lanczos_max(weight: &[f64], op: impl Fn(&[f64], &[f64], &mut [f64], &mut [f64
     let (mut alpha, mut beta) = (Vec::new(), Vec::new());
     let mut b_prev = 0.0;
     let mut history = Vec::new();
+    let mut products = 0;
     for step in 0..LANCZOS_MAX_STEPS.min(2 * n) {
         op(&qx, &qy, &mut wx, &mut wy);
+        products += 1;
         let a = dot(&wx, &wy, &qx, &qy);
         for i in 0..n {
             wx[i] -= a * qx[i] + b_prev * px[i];
@@ -200,7 +203,7 @@ fn lanczos_max(weight: &[f64], op: impl Fn(&[f64], &[f64], &mut [f64], &mut [f64
         }
     }
     beta.truncate(alpha.len().saturating_sub(1));
-    max_eigenvalue(&alpha, &beta).max(0.0)
+    (max_eigenvalue(&alpha, &beta).max(0.0), products)
 }
 
 /// Heun's amplification of a mode with exponent z = h s: 1 + z + z^2 / 2.

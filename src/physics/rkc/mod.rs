@@ -1,0 +1,399 @@
+//! RD relaxation (gdot = 0) by the damped second-order Runge-Kutta-Chebyshev method: the
+//! rate dr/dt = f / k_d has Jacobian -H / k_d (H the Hessian: symmetric, real spectrum
+//! in [0, lambda_max]), so a step of length h with s stages is stable once
+//! beta(s) >= h lambda_max / k_d (see [`coefficients`]). The step length is the caller's
+//! (the relaxation's schedule); the stages follow from the stiffest rate, estimated by
+//! Lanczos at the first step of each run and every [`RATE_CHECK_EVERY`] steps.
+//!
+//! Stage values are kept as displacements D_j = Y_j - y from the step's start, and
+//! forces see Y_j as the start's positions with low parts lo + D_j: separations are
+//! exact to the resolution of compensated positions (`geometry::two_sum`) at every stage,
+//! and the step ends by adding D_s into the positions with its rounding carried.
+
+pub mod coefficients;
+
+use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces};
+use super::geometry::two_sum;
+use super::integrator::{Core, Largest, MAX_STEP_DISPLACEMENT};
+use super::stability::max_stiffness;
+use super::{K_D, State};
+use crate::{Error, Result};
+use coefficients::Coefficients;
+use rayon::prelude::*;
+
+/// Steps between estimates of the stiffest rate (one is made on a run's first step).
+pub const RATE_CHECK_EVERY: u64 = 50;
+/// The Lanczos estimate approaches lambda_max from below (2 % covers that) and the
+/// network can stiffen between estimates (a closing contact): the stages cover 1.2 times
+/// the estimate.
+pub const RATE_MARGIN: f64 = 1.2;
+
+/// An RKC relaxation: the state, the neighbour list and the stage arrays.
+pub struct Rkc {
+    core: Core,
+    skin: f64,
+    /// lambda_max / k_d from the last estimate, with [`RATE_MARGIN`].
+    rate: f64,
+    /// The rate F(y) at the step's start.
+    f0: Pair,
+    /// The stage displacements D_{j-1} (`now`) and D_{j-2} (`before`), and the low parts
+    /// the forces see for them (lo + D).
+    now: Stage,
+    before: Stage,
+    /// Largest squared list displacement of the current positions.
+    moved_sq: f64,
+    /// Stages of the last step.
+    last_stages: usize,
+    coefficients: Option<Coefficients>,
+}
+
+/// An x and a y array.
+#[derive(Default)]
+struct Pair {
+    x: Vec<f64>,
+    y: Vec<f64>,
+}
+
+impl Pair {
+    fn zeros(n: usize) -> Pair {
+        Pair {
+            x: vec![0.0; n],
+            y: vec![0.0; n],
+        }
+    }
+}
+
+/// One stage value: its displacement from the step's start and the low parts that
+/// place it (lo + D).
+struct Stage {
+    d: Pair,
+    lo: Pair,
+}
+
+/// What a stage pass reports.
+#[derive(Clone, Copy, Default)]
+struct Pass {
+    sums: Sums,
+    /// Largest |D_j|^2.
+    step_sq: Largest,
+    /// Largest squared list displacement of Y_j.
+    moved_sq: Largest,
+}
+
+impl Pass {
+    fn merge(self, o: Pass) -> Pass {
+        Pass {
+            sums: self.sums.plus(o.sums),
+            step_sq: self.step_sq.merge(o.step_sq),
+            moved_sq: self.moved_sq.merge(o.moved_sq),
+        }
+    }
+}
+
+/// Why a step must be made again: a stage left the neighbour list's range.
+struct LeftList {
+    step: f64,
+}
+
+impl std::ops::Deref for Rkc {
+    type Target = Core;
+    fn deref(&self) -> &Core {
+        &self.core
+    }
+}
+
+impl Rkc {
+    /// A relaxation of `state` (compensated positions: low parts are kept).
+    pub fn new(state: State, skin: f64) -> Result<Rkc> {
+        super::limits::SKIN.check("skin", skin)?;
+        let n = state.n();
+        let stage = || Stage {
+            d: Pair::zeros(n),
+            lo: Pair::zeros(n),
+        };
+        Ok(Rkc {
+            core: Core::new(state, skin, true),
+            skin,
+            rate: 0.0,
+            f0: Pair::zeros(n),
+            now: stage(),
+            before: stage(),
+            moved_sq: 0.0,
+            last_stages: 0,
+            coefficients: None,
+        })
+    }
+
+    pub fn into_state(self) -> State {
+        self.core.state
+    }
+
+    /// Stages of the last step.
+    pub fn last_stages(&self) -> usize {
+        self.last_stages
+    }
+
+    /// The stiffest rate lambda_max / k_d from the last estimate (with its margin).
+    pub fn rate(&self) -> f64 {
+        self.rate
+    }
+
+    fn estimate_rate(&mut self) {
+        let s = &self.core.state;
+        let (stiffness, products) = max_stiffness(&s.geometry(), &s.particles(), &self.core.nl);
+        self.core.evaluations += products;
+        self.rate = stiffness / K_D * RATE_MARGIN;
+    }
+
+    fn rebuild(&mut self, reorder: bool, skin: f64) -> Result<()> {
+        if let Err(id) = self.core.rebuild(reorder, skin, false) {
+            return Err(self.unstable(&format!("particle {id} reached a non-finite position")));
+        }
+        self.moved_sq = 0.0;
+        Ok(())
+    }
+
+    fn unstable(&self, what: &str) -> Error {
+        Error::Unstable(format!(
+            "{what} at RKC step {} ({} stages for h lambda_max = {:.1}): the relaxation is unstable; reduce the RKC step (max_step) or use integrator: heun",
+            self.core.steps,
+            self.last_stages,
+            self.rate / RATE_MARGIN
+        ))
+    }
+
+    /// The coefficients for a step of length h (kept while the stage count is unchanged).
+    fn coefficients_for(&mut self, h: f64) -> Result<Coefficients> {
+        let z = h * self.rate;
+        if let Some(c) = self.coefficients.as_ref().filter(|c| {
+            c.beta >= z && (c.stages == coefficients::MIN_STAGES || Coefficients::new(c.stages - 1).beta < z)
+        }) {
+            return Ok(c.clone());
+        }
+        let c = Coefficients::covering(z).ok_or_else(|| {
+            Error::Input(format!(
+                "an RKC step of {h} tau_0 needs more than {} stages at this state's stiffest rate {:.3}/tau_0: use a smaller max_step",
+                coefficients::MAX_STAGES,
+                self.rate / RATE_MARGIN
+            ))
+        })?;
+        self.coefficients = Some(c.clone());
+        Ok(c)
+    }
+
+    /// One step of length h (tau_0). With `record`, the observables of the state at its
+    /// start (from the step's first force evaluation).
+    ///
+    /// Errors: unstable dynamics (non-finite positions, a particle moving more than
+    /// [`MAX_STEP_DISPLACEMENT`] in a step), or a step needing too many stages.
+    pub fn step(&mut self, h: f64, record: bool) -> Result<Option<Observables>> {
+        if self.core.rebuild_due {
+            self.rebuild(true, self.skin.max(3.0 * self.core.last_step_displacement))?;
+        }
+        if self.core.steps.is_multiple_of(RATE_CHECK_EVERY) {
+            self.estimate_rate();
+        }
+        let c = self.coefficients_for(h)?;
+        self.last_stages = c.stages;
+        let done = match self.try_step(h, &c, record) {
+            Ok(done) => done,
+            Err(LeftList { step }) => {
+                // A stage left the list's range: rebuild at the start positions (no
+                // reorder, so f0 stays aligned) with a skin covering the step, once.
+                self.rebuild(false, self.skin.max(3.0 * step))?;
+                self.try_step(h, &c, record)
+                    .map_err(|_| self.unstable("a stage left the neighbour list's range right after a build"))?
+            }
+        };
+        let step = done.step_sq.value().sqrt();
+        if !(step <= MAX_STEP_DISPLACEMENT) {
+            return Err(self.unstable(&format!("a particle moved {step:.3} small diameters in one step")));
+        }
+        self.finish(&done, step)?;
+        Ok(record.then(|| done.sums.observables(self.core.state.l)))
+    }
+
+    /// The stages of one step; the final displacement D_s is left in `now`.
+    fn try_step(&mut self, h: f64, c: &Coefficients, record: bool) -> std::result::Result<Pass, LeftList> {
+        self.core.evaluations += 1;
+        let first = if record {
+            self.first::<true>(h * c.mu_tilde[1])
+        } else {
+            self.first::<false>(h * c.mu_tilde[1])
+        };
+        self.check_range(&first)?;
+        let mut last = first;
+        for j in 2..=c.stages {
+            self.core.evaluations += 1;
+            let k = [c.mu[j], c.nu[j], h * c.mu_tilde[j], h * c.gamma_tilde[j]];
+            let pass = self.stage(k);
+            std::mem::swap(&mut self.now, &mut self.before);
+            self.check_range(&pass)?;
+            last = Pass {
+                sums: first.sums,
+                ..pass
+            };
+        }
+        Ok(last)
+    }
+
+    fn check_range(&self, pass: &Pass) -> std::result::Result<(), LeftList> {
+        if self
+            .core
+            .nl
+            .is_valid(pass.moved_sq.value(), self.core.state.gamma_total)
+        {
+            Ok(())
+        } else {
+            Err(LeftList {
+                step: pass.step_sq.value().sqrt(),
+            })
+        }
+    }
+
+    /// Stage 1: F0 = f(y) / k_d into `f0`, D_1 = (h mu~_1) F0 into `now`, D_0 = 0 into
+    /// `before`.
+    fn first<const OBS: bool>(&mut self, h_mu: f64) -> Pass {
+        let s = &self.core.state;
+        let (g, p, nl) = (s.geometry(), s.particles(), &self.core.nl);
+        let gt = s.gamma_total;
+        let rows = self
+            .f0
+            .x
+            .par_chunks_mut(CHUNK)
+            .zip(self.f0.y.par_chunks_mut(CHUNK))
+            .zip(
+                self.now
+                    .d
+                    .x
+                    .par_chunks_mut(CHUNK)
+                    .zip(self.now.d.y.par_chunks_mut(CHUNK)),
+            )
+            .zip(
+                self.now
+                    .lo
+                    .x
+                    .par_chunks_mut(CHUNK)
+                    .zip(self.now.lo.y.par_chunks_mut(CHUNK)),
+            )
+            .enumerate();
+        // Collected and folded in chunk order, so the observables' sum does not depend on
+        // the thread count.
+        let parts: Vec<Pass> = rows
+            .map(|(c, (((f0x, f0y), (dx, dy)), (lx, ly)))| {
+                let len = f0x.len();
+                let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+                let sums = chunk_forces::<OBS>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
+                let mut out = Pass {
+                    sums,
+                    ..Default::default()
+                };
+                for k in 0..len {
+                    let i = c * CHUNK + k;
+                    f0x[k] = fx[k] / K_D;
+                    f0y[k] = fy[k] / K_D;
+                    dx[k] = h_mu * f0x[k];
+                    dy[k] = h_mu * f0y[k];
+                    lx[k] = p.lo_x[i] + dx[k];
+                    ly[k] = p.lo_y[i] + dy[k];
+                    out.step_sq.see(dx[k] * dx[k] + dy[k] * dy[k]);
+                    out.moved_sq
+                        .see(nl.displacement_sq(i, p.x[i] + dx[k], p.y[i] + dy[k], gt));
+                }
+                out
+            })
+            .collect();
+        self.before.d.x.fill(0.0);
+        self.before.d.y.fill(0.0);
+        parts.into_iter().fold(Pass::default(), Pass::merge)
+    }
+
+    /// Stage j >= 2: forces at Y_{j-1} (`now`), and
+    /// D_j = mu D_{j-1} + nu D_{j-2} + (h mu~) F(Y_{j-1}) + (h gamma~) F0 into `before`.
+    fn stage(&mut self, [mu, nu, h_mu, h_gamma]: [f64; 4]) -> Pass {
+        let s = &self.core.state;
+        let (g, nl, gt) = (s.geometry(), &self.core.nl, s.gamma_total);
+        let p = Particles {
+            lo_x: &self.now.lo.x,
+            lo_y: &self.now.lo.y,
+            ..s.particles()
+        };
+        let (lo_x, lo_y) = (&s.lo_x, &s.lo_y);
+        let (f0, now) = (&self.f0, &self.now.d);
+        let rows = self
+            .before
+            .d
+            .x
+            .par_chunks_mut(CHUNK)
+            .zip(self.before.d.y.par_chunks_mut(CHUNK))
+            .zip(
+                self.before
+                    .lo
+                    .x
+                    .par_chunks_mut(CHUNK)
+                    .zip(self.before.lo.y.par_chunks_mut(CHUNK)),
+            )
+            .enumerate();
+        rows.map(|(c, ((dx, dy), (lx, ly)))| {
+            let len = dx.len();
+            let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+            chunk_forces::<false>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
+            let mut out = Pass::default();
+            for k in 0..len {
+                let i = c * CHUNK + k;
+                dx[k] = mu * now.x[i] + nu * dx[k] + h_mu * (fx[k] / K_D) + h_gamma * f0.x[i];
+                dy[k] = mu * now.y[i] + nu * dy[k] + h_mu * (fy[k] / K_D) + h_gamma * f0.y[i];
+                lx[k] = lo_x[i] + dx[k];
+                ly[k] = lo_y[i] + dy[k];
+                out.step_sq.see(dx[k] * dx[k] + dy[k] * dy[k]);
+                out.moved_sq
+                    .see(nl.displacement_sq(i, p.x[i] + dx[k], p.y[i] + dy[k], gt));
+            }
+            out
+        })
+        .reduce(Pass::default, Pass::merge)
+    }
+
+    /// Ends the step: the positions move by D_s (in `now`), their rounding carried in the
+    /// low parts; decides whether the list must be rebuilt before the next step.
+    fn finish(&mut self, done: &Pass, step: f64) -> Result<()> {
+        let State { x, y, lo_x, lo_y, .. } = &mut self.core.state;
+        let d = &self.now.d;
+        x.par_iter_mut()
+            .zip(lo_x.par_iter_mut())
+            .zip(d.x.par_iter())
+            .for_each(|((x, lo), &d)| (*x, *lo) = two_sum(*x, d + *lo));
+        y.par_iter_mut()
+            .zip(lo_y.par_iter_mut())
+            .zip(d.y.par_iter())
+            .for_each(|((y, lo), &d)| (*y, *lo) = two_sum(*y, d + *lo));
+        self.moved_sq = done.moved_sq.value();
+        self.core.last_step_displacement = step;
+        let (gamma, gamma_total) = (self.core.state.gamma, self.core.state.gamma_total);
+        self.core.finish_step(gamma, gamma_total);
+        // The next step moves particles about as far as this one; rebuild before it
+        // would leave the list's range.
+        let ahead = self.moved_sq.sqrt() + 2.0 * step;
+        self.core.rebuild_due = !self.core.nl.is_valid(ahead * ahead, gamma_total);
+        Ok(())
+    }
+
+    /// Observables of the current state (one force evaluation).
+    pub fn observe(&mut self) -> Result<Observables> {
+        if self.core.rebuild_due {
+            self.rebuild(true, self.skin)?;
+        }
+        self.core.evaluations += 1;
+        let s = &self.core.state;
+        Ok(super::force::forces_and_observables(
+            &s.geometry(),
+            &s.particles(),
+            &self.core.nl,
+            &mut self.f0.x,
+            &mut self.f0.y,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests;

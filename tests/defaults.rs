@@ -41,6 +41,7 @@ fn settings_of(g: &Graph) -> Vec<Settings> {
                 mass,
                 skin,
                 compensated: false,
+                integrator: jampipe::physics::dynamics::Integrator::Heun,
             }),
             Work::Relax { settings: r, .. } => Some(Settings {
                 model: r.model,
@@ -49,6 +50,7 @@ fn settings_of(g: &Graph) -> Vec<Settings> {
                 mass: r.mass,
                 skin: r.skin,
                 compensated: r.compensated,
+                integrator: r.integrator,
             }),
             _ => None,
         })
@@ -97,6 +99,7 @@ fn the_physics_refuses_what_lies_outside_the_ranges() {
         mass: MASS.default,
         skin: SKIN.default,
         compensated: false,
+        integrator: jampipe::physics::dynamics::Integrator::Heun,
     };
     assert!(Dynamics::new(state(), &ok).is_ok());
     for bad in [

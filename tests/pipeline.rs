@@ -7,6 +7,7 @@ mod common;
 use jampipe::engine::Store;
 use jampipe::engine::exec::{self, Control};
 use jampipe::engine::runner::{self, Options, Summary};
+use jampipe::physics::dynamics::Integrator;
 use jampipe::results;
 use jampipe::study::payload::{self, Payload};
 use jampipe::study::{Graph, Kind, Pipeline};
@@ -715,14 +716,17 @@ fn a_shrunk_grid_leaves_no_stale_curves() {
 #[test]
 fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     let text = TINY.replace("numerics: {segment_steps: 20}\n", "")
-        + "relax: {floor: 1.0e-10}\nconvergence: {dt: [0.9, 0.2, 0.1, 0.05]}\n";
+        + "relax: {floor: 1.0e-10}\nconvergence: {dt: [0.9, 0.2, 0.1, 0.05], rkc: [10]}\n";
     let text = text.replace("seeds: 2", "seeds: 1");
     let g = graph(&text);
     let b = &g.branches[0];
+    // The Heun steps, then RKC at the study's dt (its unit).
     assert_eq!(
         b.convergence.iter().map(|c| c.dt).collect::<Vec<_>>(),
-        [0.9, 0.2, 0.1, 0.05]
+        [0.9, 0.2, 0.1, 0.05, 0.2]
     );
+    assert_eq!(b.convergence[4].integrator, Integrator::Rkc { max_step: 10.0 });
+    assert!(b.convergence[4].shear.is_empty());
     // At the study's dt: its own snapshot chain and relaxations, not new stages.
     assert_eq!(b.convergence[1].relaxations, b.relaxations);
     assert_eq!(b.convergence[1].shear, b.snapshots);
@@ -730,7 +734,7 @@ fn a_convergence_study_runs_every_step_and_reports_the_errors() {
         for key in c.relaxations.iter().chain(&c.shear) {
             assert_eq!(
                 g.get(key).unwrap().optional,
-                c.dt != 0.2,
+                c.dt != 0.2 || c.integrator != Integrator::Heun,
                 "{}",
                 g.get(key).unwrap().label
             );
@@ -754,7 +758,7 @@ fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     let out = dir.path().join("results");
     results::write(&g, &Store::open(dir.path()).unwrap(), &out).unwrap();
     let runs = std::fs::read_to_string(out.join("convergence.csv")).unwrap();
-    let failed = runs.lines().filter(|l| l.contains(",9e-1,failed,")).count();
+    let failed = runs.lines().filter(|l| l.contains(",9e-1,,failed,")).count();
     assert_eq!(failed, 1 + b.snapshots.len(), "{runs}");
     // tau_1 of RD: the error against the extrapolation shrinks from 0.2 to 0.05, and at
     // 0.2 it lies far inside the point's statistical error (single relaxations from a
@@ -762,16 +766,17 @@ fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     let table = std::fs::read_to_string(out.join("work_precision.csv")).unwrap();
     let header: Vec<&str> = table.lines().next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let row = |quantity: &str, dt: &str| -> Vec<String> {
+    let row_of = |quantity: &str, method: &str, dt: &str| -> Vec<String> {
         let line = table
             .lines()
             .find(|l| {
                 let c: Vec<&str> = l.split(',').collect();
-                c[col("quantity")] == quantity && c[col("dt")] == dt
+                c[col("quantity")] == quantity && c[col("dt")] == dt && c[col("method")] == method
             })
             .unwrap_or_else(|| panic!("{quantity} at {dt}: {table}"));
         line.split(',').map(String::from).collect()
     };
+    let row = |quantity: &str, dt: &str| row_of(quantity, "heun", dt);
     let rel = |dt: &str| row("tau1", dt)[col("relative_error")].parse::<f64>().unwrap();
     assert!(rel("5e-2") < rel("2e-1") && rel("2e-1") < 1e-3, "{table}");
     assert_eq!(row("tau1", "2e-1")[col("within_stat_error")], "true", "{table}");
@@ -780,5 +785,19 @@ fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     assert!(order > 1.0, "Heun converges at least at first order: {order}");
     // The steady shear's quantities at each stable step, with their errors.
     assert!(!row("pressure", "1e-1")[col("stat_error")].is_empty(), "{table}");
+    // RKC against the same limit: within 1e-3 (median over the relaxations), for fewer
+    // evaluations; at N = 64 one start ends in another network already at Heun's 0.2
+    // than at 0.05, and RKC changes no more networks than Heun at 0.2 does.
+    let rkc = row_of("tau1", "rkc", "2e-1");
+    assert_eq!(rkc[col("max_step")], "1e1");
+    let rkc_error = rkc[col("relative_error")].parse::<f64>().unwrap();
+    assert!(rkc_error < 1e-3, "{table}");
+    let evaluations = |r: &[String]| r[col("force_evaluations")].parse::<f64>().unwrap();
+    assert!(evaluations(&rkc) < evaluations(&row("tau1", "2e-1")), "{table}");
+    let changed = |r: Vec<String>| r[col("network_changed")].parse::<usize>().unwrap();
+    assert!(
+        changed(row_of("z1", "rkc", "2e-1")) <= changed(row("z1", "2e-1")),
+        "{table}"
+    );
     assert!(out.join("figures/work_precision_relax.svg").exists());
 }

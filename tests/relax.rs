@@ -6,6 +6,7 @@ mod common;
 use common::sheared_state;
 use jampipe::analysis::fit::FitWindow;
 use jampipe::physics::State;
+use jampipe::physics::dynamics::Integrator;
 use jampipe::protocol::relax::{self, Ending, RelaxSettings};
 use jampipe::protocol::summary::{self, Summary};
 use std::sync::atomic::AtomicBool;
@@ -22,6 +23,7 @@ fn settings() -> RelaxSettings {
         fit_max: 1e-7,
         early_stop: false,
         compensated: true,
+        integrator: Integrator::Heun,
     }
 }
 

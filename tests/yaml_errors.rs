@@ -95,6 +95,37 @@ fn cases() -> Vec<(&'static str, String)> {
             "convergence with nothing to run",
             format!("{GOOD}convergence: {{dt: [0.2, 0.1, 0.05], shear: false}}\n"),
         ),
+        (
+            "rkc for cd",
+            format!(
+                "{}relax: {{}}\nnumerics: {{integrator: rkc}}\n",
+                GOOD.replace("model: rd", "model: [rd, cd]")
+            ),
+        ),
+        (
+            "rkc without relaxations",
+            format!("{GOOD}numerics: {{integrator: rkc}}\n"),
+        ),
+        (
+            "rkc on plain positions",
+            format!("{GOOD}relax: {{}}\nnumerics: {{integrator: rkc, positions: plain}}\n"),
+        ),
+        (
+            "rkc step bound without rkc",
+            format!("{GOOD}relax: {{}}\nnumerics: {{max_step: 10}}\n"),
+        ),
+        (
+            "rkc step bound out of range",
+            format!("{GOOD}relax: {{}}\nnumerics: {{integrator: rkc, max_step: 0}}\n"),
+        ),
+        (
+            "unknown integrator",
+            format!("{GOOD}relax: {{}}\nnumerics: {{integrator: rk4}}\n"),
+        ),
+        (
+            "convergence relaxed by rkc",
+            format!("{GOOD}relax: {{}}\nnumerics: {{integrator: rkc}}\nconvergence: {{dt: [0.2, 0.1, 0.05]}}\n"),
+        ),
     ]
 }
 

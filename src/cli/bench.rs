@@ -90,6 +90,7 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
         mass: crate::protocol::defaults::MASS.default,
         skin: args.skin,
         compensated: false,
+        integrator: crate::physics::dynamics::Integrator::Heun,
     };
     let rd = Settings {
         model: crate::physics::Model::Rd,

@@ -63,6 +63,7 @@ pub fn run(args: Args) -> Result<()> {
             fit_max: defaults::FIT_MAX.default,
             early_stop: false,
             compensated: args.model == Model::Rd,
+            integrator: crate::physics::dynamics::Integrator::Heun,
         };
         let stop = AtomicBool::new(false);
         let (r, relaxed) = with_threads(args.threads, || {

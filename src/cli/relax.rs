@@ -4,7 +4,8 @@ use super::Sci;
 use super::{Model, with_threads};
 use crate::analysis::fit::FitWindow;
 use crate::io::xyz;
-use crate::protocol::defaults::{self, DT, FIT_MAX, FLOOR, MASS, MIN_POINTS, SKIN, STALL_TIME, TIME_LIMIT};
+use crate::physics::dynamics::Integrator;
+use crate::protocol::defaults::{self, DT, FIT_MAX, FLOOR, MASS, MAX_STEP, MIN_POINTS, SKIN, STALL_TIME, TIME_LIMIT};
 use crate::protocol::relax::{self, Ending, RelaxSettings};
 use crate::protocol::summary::{Summary, summarize};
 use crate::results::curve_table;
@@ -57,6 +58,14 @@ pub struct Args {
     /// compensated them; steps below the spacing of doubles near the floor are then lost.
     #[arg(long)]
     plain_positions: bool,
+    /// How to step the relaxation: heun (at --dt, the paper's protocol) or rkc (RD only:
+    /// damped Runge-Kutta-Chebyshev steps growing with the time, up to --max-step, then
+    /// 2000 Heun steps before the final state is measured).
+    #[arg(long, value_enum, default_value_t = IntegratorName::Heun)]
+    integrator: IntegratorName,
+    /// Longest RKC step (tau_0; with --integrator rkc).
+    #[arg(long, default_value_t = MAX_STEP.default, allow_hyphen_values = true)]
+    max_step: f64,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -71,6 +80,13 @@ pub struct Args {
     /// Threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+}
+
+/// The integrators by name.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IntegratorName {
+    Heun,
+    Rkc,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -116,9 +132,11 @@ pub fn run(args: Args) -> Result<()> {
     }
     let s = summarize(&r, args.dt, &window);
     if args.json {
-        println!("{}", serde_json::to_string(&s).expect("json"));
+        let mut json = serde_json::to_value(&s).expect("json");
+        json["integrator"] = settings.integrator.name().into();
+        println!("{json}");
     } else {
-        print_summary(&s, state.n(), wall);
+        print_summary(&s, state.n(), wall, settings.integrator.name());
     }
     Ok(())
 }
@@ -143,6 +161,21 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
     {
         return Err(input_err!("{}: {message}", flag(field)));
     }
+    let integrator = match a.integrator {
+        IntegratorName::Heun => Integrator::Heun,
+        IntegratorName::Rkc => {
+            MAX_STEP.check("--max-step", a.max_step)?;
+            if a.plain_positions {
+                return Err(input_err!(
+                    "--plain-positions: integrator rkc keeps compensated positions (its stages are displacements on them)"
+                ));
+            }
+            Integrator::Rkc { max_step: a.max_step }
+        }
+    };
+    if let Some(why) = integrator.refusal(model, 0.0) {
+        return Err(input_err!("--integrator rkc: {why}"));
+    }
     Ok(RelaxSettings {
         model,
         mass: a.mass,
@@ -154,6 +187,7 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
         fit_max: a.fit_max.0,
         early_stop: a.early_stop,
         compensated: model == crate::physics::Model::Rd && !a.plain_positions,
+        integrator,
     })
 }
 
@@ -162,7 +196,7 @@ fn flag(field: &str) -> String {
     format!("--{}", field.trim_start_matches("relax.").replace('_', "-"))
 }
 
-fn print_summary(s: &Summary, n: usize, wall: f64) {
+fn print_summary(s: &Summary, n: usize, wall: f64, integrator: &str) {
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.6e}"));
     println!(
         "ending      {}{}",
@@ -184,10 +218,15 @@ fn print_summary(s: &Summary, n: usize, wall: f64) {
     println!("rattlers    {} (start {})", s.rattlers, s.rattlers_start);
     println!("p           {:.4e} -> {:.4e}", s.p_start, s.p_end);
     println!(
-        "steps       {} ({:.3e} particle-steps, {wall:.2} s, {:.3e} particle-steps/s), {} list builds",
+        "steps       {} (time / dt; {:.3e} particle-steps, {wall:.2} s, {:.3e} particle-steps/s), {} list builds",
         s.steps,
         (s.steps * n as u64) as f64,
         (s.steps * n as u64) as f64 / wall.max(1e-9),
         s.list_builds
+    );
+    // The cost that compares methods: RKC's steps are longer, its "steps" are time / dt.
+    println!(
+        "cost        {} force evaluations ({integrator}, stability estimates included), {wall:.2} s",
+        s.force_evaluations.map_or("-".into(), |f| f.to_string())
     );
 }

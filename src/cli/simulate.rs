@@ -168,6 +168,7 @@ pub fn run(args: Args) -> Result<()> {
         mass: args.mass,
         skin: args.skin,
         compensated: false,
+        integrator: crate::physics::dynamics::Integrator::Heun,
     };
     if args.model == Model::Rd {
         RdParams {

@@ -33,7 +33,18 @@ pub struct Output {
 pub fn run(task: &dyn Task, parents: &[Vec<u8>], store: &Store, ctl: &Control) -> Result<Output> {
     let key = task.key();
     let resume = store.load_checkpoint(&key);
-    let mut at = task.begin(parents, resume.as_ref().map(|(_, bytes)| bytes.as_slice()))?;
+    let mut at = match task.begin(parents, resume.as_ref().map(|(_, bytes)| bytes.as_slice())) {
+        // A checkpoint this version cannot read (an older layout) is not resumed from.
+        Err(Error::Corrupt(why)) if resume.is_some() => {
+            eprintln!(
+                "warning: checkpoint of {} is unreadable ({why}); removed, the stage starts over",
+                key.short()
+            );
+            store.clear_checkpoints(&key);
+            task.begin(parents, None)?
+        }
+        begun => begun?,
+    };
     if let Some((done, _)) = resume
         && at.done_steps() != done
     {

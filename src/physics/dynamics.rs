@@ -5,7 +5,48 @@ use super::Model;
 use super::State;
 use super::cd::{Cd, CdObservables, CdParams};
 use super::rd::{Rd, RdParams};
-use crate::Result;
+use super::rkc::Rkc;
+use crate::{Result, input_err};
+
+/// How the equations of motion are stepped.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Integrator {
+    /// Heun's method at the fixed step dt (the paper's protocol; every model and rate).
+    Heun,
+    /// Damped second-order Runge-Kutta-Chebyshev (`physics::rkc`) with steps of a whole
+    /// number of dt up to `max_step` tau_0: RD relaxations (gdot = 0) only.
+    Rkc { max_step: f64 },
+}
+
+impl Integrator {
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Heun => "heun",
+            Integrator::Rkc { .. } => "rkc",
+        }
+    }
+
+    /// Why this integrator cannot step `model` at `gdot` (None: it can).
+    pub fn refusal(self, model: Model, gdot: f64) -> Option<String> {
+        let Integrator::Rkc { max_step } = self else {
+            return None;
+        };
+        if model == Model::Cd {
+            return Some("integrator rkc is for RD: CD's inertia gives its linearised dynamics complex eigenvalues, outside RKC's real stability interval; use integrator heun for CD".into());
+        }
+        if gdot != 0.0 {
+            return Some(format!(
+                "integrator rkc relaxes (gdot = 0) and cannot shear at gdot = {gdot}: the shear stays on heun"
+            ));
+        }
+        if !(max_step.is_finite() && max_step > 0.0) {
+            return Some(format!(
+                "max_step = {max_step}: the RKC step bound must be a positive number of tau_0"
+            ));
+        }
+        None
+    }
+}
 
 /// What both models share in their parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -16,14 +57,21 @@ pub struct Settings {
     /// Disk mass (CD only).
     pub mass: f64,
     pub skin: f64,
-    /// Compensated position updates (RD only; see [`RdParams::compensated`]).
+    /// Compensated position updates (RD only; see [`RdParams::compensated`]; RKC always
+    /// compensates).
     pub compensated: bool,
+    pub integrator: Integrator,
 }
 
 /// A run of either model.
 pub enum Dynamics {
     Rd(Rd),
     Cd(Cd),
+    /// RD relaxed by RKC, whose steps are `units` of `dt`.
+    Rkc {
+        run: Rkc,
+        dt: f64,
+    },
 }
 
 /// RD's observables in CD's record: no dissipative stress or pressure (RD's drag acts
@@ -42,6 +90,16 @@ fn from_rd(o: super::Observables) -> CdObservables {
 impl Dynamics {
     /// Errors: invalid parameters.
     pub fn new(state: State, s: &Settings) -> Result<Dynamics> {
+        if let Some(why) = s.integrator.refusal(s.model, s.gdot) {
+            return Err(input_err!("{why}"));
+        }
+        if let Integrator::Rkc { .. } = s.integrator {
+            super::limits::DT.check("dt", s.dt)?;
+            return Ok(Dynamics::Rkc {
+                run: Rkc::new(state, s.skin)?,
+                dt: s.dt,
+            });
+        }
         Ok(match s.model {
             Model::Rd => Dynamics::Rd(Rd::new(
                 state,
@@ -69,73 +127,84 @@ impl Dynamics {
     /// One Heun step; with `record`, the observables of the state at its start (RD's
     /// dissipative stress and kinetic energy are zero).
     pub fn step(&mut self, record: bool) -> Result<Option<CdObservables>> {
+        self.step_units(1, record)
+    }
+
+    /// One step of `units` times dt: Heun takes one unit per step, RKC any number.
+    pub fn step_units(&mut self, units: u64, record: bool) -> Result<Option<CdObservables>> {
         match self {
-            Dynamics::Rd(r) => Ok(r.step(record)?.map(from_rd)),
-            Dynamics::Cd(c) => c.step(record),
+            Dynamics::Rd(r) => {
+                debug_assert_eq!(units, 1, "Heun steps one dt");
+                Ok(r.step(record)?.map(from_rd))
+            }
+            Dynamics::Cd(c) => {
+                debug_assert_eq!(units, 1, "Heun steps one dt");
+                c.step(record)
+            }
+            Dynamics::Rkc { run, dt } => Ok(run.step(units as f64 * *dt, record)?.map(from_rd)),
         }
+    }
+
+    /// Whether a step may span several dt (RKC).
+    pub fn steps_freely(&self) -> bool {
+        matches!(self, Dynamics::Rkc { .. })
     }
 
     pub fn observe(&mut self) -> Result<CdObservables> {
         match self {
             Dynamics::Rd(r) => r.observe().map(from_rd),
             Dynamics::Cd(c) => c.observe(),
+            Dynamics::Rkc { run, .. } => run.observe().map(from_rd),
+        }
+    }
+
+    /// Force evaluations so far (stability estimates included).
+    pub fn force_evaluations(&self) -> u64 {
+        self.core().force_evaluations()
+    }
+
+    fn core(&self) -> &super::integrator::Core {
+        match self {
+            Dynamics::Rd(r) => r,
+            Dynamics::Cd(c) => c,
+            Dynamics::Rkc { run, .. } => run,
         }
     }
 
     pub fn state(&self) -> &State {
-        match self {
-            Dynamics::Rd(r) => r.state(),
-            Dynamics::Cd(c) => c.state(),
-        }
+        self.core().state()
     }
 
     pub fn into_state(self) -> State {
         match self {
             Dynamics::Rd(r) => r.into_state(),
             Dynamics::Cd(c) => c.into_state(),
+            Dynamics::Rkc { run, .. } => run.into_state(),
         }
     }
 
     pub fn steps(&self) -> u64 {
-        match self {
-            Dynamics::Rd(r) => r.steps(),
-            Dynamics::Cd(c) => c.steps(),
-        }
+        self.core().steps()
     }
 
     pub fn list_builds(&self) -> u64 {
-        match self {
-            Dynamics::Rd(r) => r.list_builds(),
-            Dynamics::Cd(c) => c.list_builds(),
-        }
+        self.core().list_builds()
     }
 
     pub fn max_stable_dt(&self) -> f64 {
-        match self {
-            Dynamics::Rd(r) => r.max_stable_dt(),
-            Dynamics::Cd(c) => c.max_stable_dt(),
-        }
+        self.core().max_stable_dt()
     }
 
     /// The largest distance a particle moved in the last step.
     pub fn last_step_displacement(&self) -> f64 {
-        match self {
-            Dynamics::Rd(r) => r.last_step_displacement(),
-            Dynamics::Cd(c) => c.last_step_displacement(),
-        }
+        self.core().last_step_displacement()
     }
 
     pub fn build_seconds(&self) -> f64 {
-        match self {
-            Dynamics::Rd(r) => r.build_seconds(),
-            Dynamics::Cd(c) => c.build_seconds(),
-        }
+        self.core().build_seconds()
     }
 
     pub fn neighbors_per_particle(&self) -> f64 {
-        match self {
-            Dynamics::Rd(r) => r.neighbors_per_particle(),
-            Dynamics::Cd(c) => c.neighbors_per_particle(),
-        }
+        self.core().neighbors_per_particle()
     }
 }

@@ -41,6 +41,18 @@ pub const TIME_LIMIT: Limit = time(1e6);
 /// A relaxation whose p has not fallen by a decade for this long is jammed.
 pub const STALL_TIME: Limit = time(1e5);
 
+/// Longest RKC step of a relaxation (integrator rkc): the prototype of issue 16 kept
+/// tau_1 within 7e-5 of Heun's at 10 tau_0, 1.3e-3 at 50.
+pub const MAX_STEP: Limit = Limit {
+    what: "a time",
+    default: 10.0,
+    low: 0.0,
+    low_open: true,
+    high: 1e4,
+    high_open: false,
+    unit: " tau_0",
+};
+
 /// Strain between samples of E, p, sigma and z during steady shear.
 pub const SAMPLE_EVERY: Limit = Limit {
     what: "this strain",

@@ -36,8 +36,12 @@ pub struct Summary {
     pub fit_t_start: Option<f64>,
     pub fit_t_end: Option<f64>,
     pub fit_max_deviation: Option<f64>,
+    /// Time / dt at the end (Heun's steps; see `protocol::relax::Relaxation::steps`).
     pub steps: u64,
     pub list_builds: u64,
+    /// Force evaluations, stability estimates included (None: relaxed before they were
+    /// counted).
+    pub force_evaluations: Option<u64>,
     /// CPU seconds the relaxation cost when it was computed (from its stage's manifest;
     /// measured, so not reproducible: only cost.csv and its figure use it).
     pub cpu_seconds: Option<f64>,
@@ -112,6 +116,7 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         fit_max_deviation: decay.map(|d| d.max_deviation),
         steps: r.steps,
         list_builds: r.list_builds,
+        force_evaluations: r.force_evaluations,
         cpu_seconds: None,
     }
 }
@@ -165,6 +170,7 @@ mod tests {
             ending: Ending::Floor,
             steps: curve.last().unwrap().step + 1,
             list_builds: 1,
+            force_evaluations: None,
             p_start: curve[0].pressure,
             p_end: curve.last().unwrap().pressure,
             curve,

@@ -6,6 +6,7 @@ use super::spec::{Model, Pipeline, Positions, Relax};
 use super::stage::{Kind, Stage, Work};
 use crate::analysis::fit::FitWindow;
 use crate::engine::key::{Key, KeyInput, Param};
+use crate::physics::dynamics::Integrator;
 use crate::protocol::relax::RelaxSettings;
 
 /// The skin that stage keys leave out: the value every stage had before skin became a
@@ -62,6 +63,7 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
         fit_max: r.fit_max.0,
         early_stop: r.early_stop,
         compensated: model == Model::Rd && p.numerics.positions == Positions::Compensated,
+        integrator: p.numerics.relax_integrator(),
     };
     let mut input = with_model(
         KeyInput::new(Kind::Relax.name(), Kind::Relax.version(), Some(parent)),
@@ -83,6 +85,14 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
     // its relaxations keep their keys and are never asked for again.
     if settings.compensated {
         input = input.param("positions", Param::Str("compensated_separations".into()));
+    }
+    // Heun's relaxations keep their keys; RKC's name the method, its step bound and the
+    // schedule's tail (part of what the record holds).
+    if let Integrator::Rkc { max_step } = settings.integrator {
+        input = input
+            .param("integrator", Param::Str("rkc2_heun_tail".into()))
+            .param("max_step", Param::F64(max_step))
+            .param("rkc_tail_steps", Param::U64(crate::protocol::relax::rkc::TAIL_STEPS));
     }
     if r.early_stop {
         input = input

@@ -90,6 +90,7 @@ impl Task for Stage {
                         mass: *mass,
                         skin: *skin,
                         compensated: false,
+                        integrator: crate::physics::dynamics::Integrator::Heun,
                     },
                     steps: *steps,
                     sample_steps: *sample_steps,

@@ -330,6 +330,7 @@ mod tests {
                     fit_max_deviation: None,
                     steps: 1,
                     list_builds: 1,
+                    force_evaluations: None,
                     fit_jumps: 0,
                     cpu_seconds: None,
                 };

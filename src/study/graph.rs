@@ -9,8 +9,9 @@
 
 use super::build::{fit_stage, fit_window, relax_stage, shear_input, shear_stage};
 use super::point::{Method, PointId};
-use super::spec::{Model, Pipeline};
+use super::spec::{IntegratorName, MaxStep, Model, Numerics, Pipeline, Relax};
 use crate::engine::key::{Key, KeyInput, Param};
+use crate::physics::dynamics::Integrator;
 use std::collections::HashMap;
 
 pub use super::stage::{Kind, RELAX_TIME_GUESS, Stage, Work};
@@ -39,6 +40,8 @@ pub struct Branch {
 #[derive(Clone, Debug)]
 pub struct DtRuns {
     pub dt: f64,
+    /// Heun at `dt`, or RKC with the study's dt as its unit (relaxations only).
+    pub integrator: Integrator,
     /// The steady shear over the study's strain (the snapshot chain at the study's dt, one
     /// stage otherwise); empty when the section leaves out the shear.
     pub shear: Vec<Key>,
@@ -279,6 +282,7 @@ impl Graph {
             if dt == p.dt.0 {
                 out.push(DtRuns {
                     dt,
+                    integrator: Integrator::Heun,
                     shear: if c.shear { b.snapshots.clone() } else { Vec::new() },
                     relaxations: b.relaxations.clone(),
                 });
@@ -309,9 +313,49 @@ impl Graph {
                     .collect(),
                 None => Vec::new(),
             };
-            out.push(DtRuns { dt, shear, relaxations });
+            out.push(DtRuns {
+                dt,
+                integrator: Integrator::Heun,
+                shear,
+                relaxations,
+            });
+        }
+        if let (Some(r), Model::Rd) = (&p.relax, b.model) {
+            for max_step in c.rkc.iter().map(|m| m.0) {
+                out.push(self.rkc_runs(p, r, b, max_step, tag));
+            }
         }
         out
+    }
+
+    /// The branch's snapshots relaxed by RKC with steps up to `max_step`.
+    fn rkc_runs(&mut self, p: &Pipeline, r: &Relax, b: &Branch, max_step: f64, tag: &str) -> DtRuns {
+        let at = Pipeline {
+            numerics: Numerics {
+                integrator: IntegratorName::Rkc,
+                max_step: Some(MaxStep(max_step)),
+                ..p.numerics
+            },
+            ..p.clone()
+        };
+        let relaxations = (b.snapshots.iter().enumerate())
+            .map(|(k, &snap)| {
+                let label = format!(
+                    "converge relax rkc max_step={max_step} snapshot {}/{} {tag}",
+                    k + 1,
+                    b.snapshots.len()
+                );
+                let mut stage = relax_stage(&at, r, snap, b.model, b.n, label);
+                stage.optional = true;
+                self.add(stage)
+            })
+            .collect();
+        DtRuns {
+            dt: p.dt.0,
+            integrator: at.numerics.relax_integrator(),
+            shear: Vec::new(),
+            relaxations,
+        }
     }
 }
 

@@ -7,6 +7,7 @@ mod build;
 mod compute;
 pub mod fits;
 pub mod graph;
+pub mod numerics;
 pub mod payload;
 pub mod point;
 pub mod spec;

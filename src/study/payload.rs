@@ -12,9 +12,10 @@ use serde::{Deserialize, Serialize};
 
 /// Bump when the layout of [`Payload`] or of a checkpoint (`protocol::shear::ShearProgress`,
 /// `protocol::relax::Progress`) changes. 3: states carry low parts of their positions,
-/// shear samples the dissipative pressure (objects of format 2 still read, see [`v2`];
-/// checkpoints of format 2 are refused, and their stage starts over).
-const FORMAT: u32 = 3;
+/// shear samples the dissipative pressure (objects of format 2 still read, see [`v2`]).
+/// 4: relaxations count their force evaluations (objects of format 3 read, see [`v3`]).
+/// Checkpoints of an older format are refused, and their stage starts over.
+const FORMAT: u32 = 4;
 
 /// The result of a stage.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -64,6 +65,9 @@ pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
         Ok((2, body)) => postcard::from_bytes::<v2::Payload>(body)
             .map_err(|e| Error::Corrupt(format!("undecodable payload of format 2: {e}")))?
             .upgrade(),
+        Ok((3, body)) => postcard::from_bytes::<v3::Payload>(body)
+            .map_err(|e| Error::Corrupt(format!("undecodable payload of format 3: {e}")))?
+            .upgrade(),
         _ => decode::<Payload>(bytes),
     }
 }
@@ -74,7 +78,7 @@ pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
 /// of format 2 is ever asked for). The analyses of format 2 are not read: their stages
 /// have new versions, and are recomputed from their parents.
 mod v2 {
-    use crate::protocol::relax::Relaxation;
+    use super::v3::Relaxation;
     use crate::{Error, Result};
     use serde::Deserialize;
 
@@ -161,10 +165,83 @@ mod v2 {
                     steps,
                     samples: samples.into_iter().map(Into::into).collect(),
                 },
-                Payload::Relax(r) => super::Payload::Relax(r),
+                Payload::Relax(r) => super::Payload::Relax(Box::new((*r).into())),
                 Payload::Point(_) | Payload::Fits(_) => {
                     return Err(Error::Corrupt(
                         "an analysis stored in format 2: recomputed by this version".into(),
+                    ));
+                }
+            })
+        }
+    }
+}
+
+/// Format 3, the layout before relaxations counted their force evaluations (None when
+/// read). Its analyses are not read: the analyze stages have a new version.
+mod v3 {
+    use super::StateData;
+    use crate::protocol::relax::{Contacts, CurvePoint, Ending};
+    use crate::protocol::shear::Sample;
+    use crate::{Error, Result};
+    use serde::Deserialize;
+
+    #[derive(Deserialize)]
+    pub struct Relaxation {
+        ending: Ending,
+        steps: u64,
+        list_builds: u64,
+        curve: Vec<CurvePoint>,
+        start: Contacts,
+        end: Contacts,
+        p_start: f64,
+        p_end: f64,
+        tau_spec: Option<f64>,
+        early_margin: Option<f64>,
+    }
+
+    impl From<Relaxation> for crate::protocol::relax::Relaxation {
+        fn from(r: Relaxation) -> Self {
+            crate::protocol::relax::Relaxation {
+                ending: r.ending,
+                steps: r.steps,
+                list_builds: r.list_builds,
+                force_evaluations: None,
+                curve: r.curve,
+                start: r.start,
+                end: r.end,
+                p_start: r.p_start,
+                p_end: r.p_end,
+                tau_spec: r.tau_spec,
+                early_margin: r.early_margin,
+            }
+        }
+    }
+
+    /// The variants in format 3's order (an analysis's body is not decoded).
+    #[derive(Deserialize)]
+    pub enum Payload {
+        Init {
+            state: StateData,
+        },
+        Shear {
+            state: StateData,
+            steps: u64,
+            samples: Vec<Sample>,
+        },
+        Relax(Box<Relaxation>),
+        Point(()),
+        Fits(()),
+    }
+
+    impl Payload {
+        pub fn upgrade(self) -> Result<super::Payload> {
+            Ok(match self {
+                Payload::Init { state } => super::Payload::Init { state },
+                Payload::Shear { state, steps, samples } => super::Payload::Shear { state, steps, samples },
+                Payload::Relax(r) => super::Payload::Relax(Box::new((*r).into())),
+                Payload::Point(_) | Payload::Fits(_) => {
+                    return Err(Error::Corrupt(
+                        "an analysis stored in format 3: recomputed by this version".into(),
                     ));
                 }
             })
@@ -226,6 +303,59 @@ mod tests {
             p.into_state().unwrap()
         );
         assert!(decode::<Payload>(&bytes[..bytes.len() - 3]).is_err());
+    }
+
+    /// Relaxations of format 3 read, with their force evaluations unknown.
+    #[test]
+    fn format_3_relaxations_read() {
+        use crate::protocol::relax::{Contacts, CurvePoint, Ending, Relaxation};
+        let contacts = Contacts {
+            contacts: 90,
+            z1: Some(3.9),
+            rattlers: 7,
+        };
+        let curve = vec![CurvePoint {
+            step: 4,
+            energy: 1e-9,
+            pressure: 2e-8,
+        }];
+        // Format 3's Relax is variant 2, its fields in order.
+        let old = (
+            3u32,
+            2u32,
+            Ending::Floor,
+            812u64,
+            3u64,
+            curve.clone(),
+            contacts,
+            contacts,
+            1e-3,
+            1e-13,
+        );
+        let bytes = postcard::to_stdvec(&(old, Some(900.0f64), None::<f64>)).unwrap();
+        let Payload::Relax(r) = decode_payload(&bytes).unwrap() else {
+            panic!("not a relaxation")
+        };
+        let want = Relaxation {
+            ending: Ending::Floor,
+            steps: 812,
+            list_builds: 3,
+            force_evaluations: None,
+            curve,
+            start: contacts,
+            end: contacts,
+            p_start: 1e-3,
+            p_end: 1e-13,
+            tau_spec: Some(900.0),
+            early_margin: None,
+        };
+        assert_eq!(*r, want);
+        // Written now, the count is kept.
+        let now = Payload::Relax(Box::new(Relaxation {
+            force_evaluations: Some(1624),
+            ..want
+        }));
+        assert_eq!(decode_payload(&encode(&now)).unwrap(), now);
     }
 
     /// Format 2's state: l, gamma, gamma_total, x, y, radius, ux, uy.

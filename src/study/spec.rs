@@ -1,15 +1,16 @@
 //! The pipeline file's schema: typed fields with their ranges, checked while parsing (so an
 //! error names the line), and the checks across fields after it.
 
+pub use super::numerics::{IntegratorName, Numerics, Positions};
 pub use super::values::{
-    DeltaZ, Fraction, Mass, MinPoints, Model, Models, ParticleCount, PositiveStrain, Pressure, Rate, Seeds,
+    DeltaZ, Fraction, Mass, MaxStep, MinPoints, Model, Models, ParticleCount, PositiveStrain, Pressure, Rate, Seeds,
     SegmentSteps, Skin, Strain, StudyName, Time, TimeStep, show_f64,
 };
 use super::yaml;
 use crate::Result;
 use crate::physics::state::validate_n_phi;
 use crate::protocol::defaults::{
-    self, DT, DZ_MAX, FIT_MAX, FLOOR, MIN_POINTS, PHI_J, SAMPLE_EVERY, SEGMENT_STEPS, SKIN, STALL_TIME, TIME_LIMIT,
+    self, DT, DZ_MAX, FIT_MAX, FLOOR, MIN_POINTS, PHI_J, SAMPLE_EVERY, STALL_TIME, TIME_LIMIT,
 };
 use serde::Deserialize;
 use std::fmt;
@@ -62,6 +63,10 @@ pub struct Convergence {
     /// start from, over the same strain (default true).
     #[serde(default = "default_true")]
     pub shear: bool,
+    /// RKC step bounds (tau_0): every RD snapshot is also relaxed by RKC with each, for
+    /// the RKC line of the work-precision figure against the same Heun limit.
+    #[serde(default)]
+    pub rkc: Vec<MaxStep>,
 }
 
 fn default_true() -> bool {
@@ -168,51 +173,8 @@ fn default_stall_time() -> Time {
     Time(STALL_TIME.default)
 }
 
-#[derive(Clone, Copy, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Numerics {
-    /// Neighbour-list skin (part of the keys: it fixes the summation order of forces).
-    #[serde(default = "default_skin")]
-    pub skin: Skin,
-    /// Steps after which a simulation restarts from its canonical state: the points where
-    /// checkpoints can be taken, so a resumed run gives the same bits (part of the keys).
-    #[serde(default = "default_segment")]
-    pub segment_steps: SegmentSteps,
-    /// How RD relaxations update positions: `compensated` (the default) carries each
-    /// update's rounding error into the next, so that steps below the spacing of doubles
-    /// near the floor still move the disks; `plain` is the update of jampipe 0.1 before
-    /// it (and keeps its stored relaxations' keys). Part of the relax stages' keys.
-    #[serde(default)]
-    pub positions: Positions,
-}
-
-/// Position updates of RD relaxations (see [`Numerics::positions`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Positions {
-    #[default]
-    Compensated,
-    Plain,
-}
-
-impl Default for Numerics {
-    fn default() -> Self {
-        Numerics {
-            skin: default_skin(),
-            segment_steps: default_segment(),
-            positions: Positions::default(),
-        }
-    }
-}
-
 fn default_dt() -> TimeStep {
     TimeStep(DT.default)
-}
-fn default_skin() -> Skin {
-    Skin(SKIN.default)
-}
-fn default_segment() -> SegmentSteps {
-    SegmentSteps(SEGMENT_STEPS.default)
 }
 fn default_sample_every() -> PositiveStrain {
     PositiveStrain(SAMPLE_EVERY.default)
@@ -261,6 +223,33 @@ impl Pipeline {
     }
 
     /// Checks across fields; an error is (field path, message).
+    /// RKC relaxes RD only, on compensated positions, and only where there are relaxations.
+    fn check_integrator(&self) -> std::result::Result<(), (&'static str, String)> {
+        let n = &self.numerics;
+        if n.integrator == IntegratorName::Heun {
+            return match n.max_step {
+                Some(_) => Err(("numerics.max_step", "is used only by integrator: rkc".into())),
+                None => Ok(()),
+            };
+        }
+        if self.relax.is_none() {
+            return Err((
+                "numerics.integrator",
+                "rkc steps relaxations, and this study has no relax section".into(),
+            ));
+        }
+        if let Some(why) = self.model.0.iter().find_map(|&m| n.relax_integrator().refusal(m, 0.0)) {
+            return Err(("numerics.integrator", why));
+        }
+        if n.positions == Positions::Plain {
+            return Err((
+                "numerics.integrator",
+                "rkc keeps compensated positions (its stages are displacements on them): drop positions: plain".into(),
+            ));
+        }
+        Ok(())
+    }
+
     fn check(&self) -> std::result::Result<(), (&'static str, String)> {
         let g = &self.grid;
         non_empty("model", self.model.0.len())?;
@@ -326,6 +315,7 @@ impl Pipeline {
                 }
             }
         }
+        self.check_integrator()?;
         self.check_convergence()?;
         for gdot in &g.gdot {
             let strain_per_step = gdot.0 * self.dt.0;
@@ -357,6 +347,21 @@ impl Pipeline {
                     "{} steps: give at least 3 (e.g. [0.2, 0.1, 0.05]) so that the order of convergence can be observed",
                     c.dt.len()
                 ),
+            ));
+        }
+        if self.numerics.integrator != IntegratorName::Heun {
+            return Err((
+                "numerics.integrator",
+                "a convergence study relaxes by Heun at each dt, its reference: keep integrator: heun and name RKC's step bounds in convergence.rkc".into(),
+            ));
+        }
+        distinct("convergence.rkc", &c.rkc.iter().map(|v| v.0).collect::<Vec<_>>(), |v| {
+            v.to_bits()
+        })?;
+        if !c.rkc.is_empty() && (self.relax.is_none() || !self.model.0.contains(&Model::Rd)) {
+            return Err((
+                "convergence.rkc",
+                "RKC relaxes RD snapshots, and this study has no RD relaxations".into(),
             ));
         }
         if self.relax.is_none() && !c.shear {

@@ -50,8 +50,9 @@ impl Kind {
             Kind::Relax => 3,
             // 2: unfinished relaxations counted apart. 3: tau_1 fitted after the last
             // collision in the window. 4: shear means with p_el and p_dis (eta_p from the
-            // total pressure, as eta from the total stress).
-            Kind::Analyze => 4,
+            // total pressure, as eta from the total stress). 5: relaxation summaries carry
+            // their force evaluations.
+            Kind::Analyze => 5,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over
             // RD at equal delta z_1. 3: f_tau fitted over all relaxations with a rigid core.

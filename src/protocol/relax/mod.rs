@@ -8,13 +8,14 @@
 //! [`Progress`] is also the checkpoint and resuming changes no bit.
 
 mod network;
+pub mod rkc;
 
 use super::canonical::StateData;
 use super::jamming;
 use crate::physics::Model;
 use crate::physics::State;
 use crate::physics::contacts::contact_stats;
-use crate::physics::dynamics::{Dynamics, Settings};
+use crate::physics::dynamics::{Dynamics, Integrator, Settings};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -75,6 +76,8 @@ pub struct RelaxSettings {
     /// Compensated position updates (RD; see `physics::rd::RdParams::compensated`): no
     /// `frozen` ending then, since steps below the spacing of doubles still count.
     pub compensated: bool,
+    /// Heun at dt, or RKC in steps of whole dt (then `steps` count units of dt: time / dt).
+    pub integrator: Integrator,
 }
 
 /// How a relaxation ended.
@@ -174,15 +177,21 @@ pub struct Progress {
     next_jam_test: u64,
     /// Neighbour-list builds so far (one per segment start, and any the motion needs).
     pub list_builds: u64,
+    /// Force evaluations so far (stability estimates included).
+    pub force_evaluations: u64,
 }
 
 /// A finished relaxation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Relaxation {
     pub ending: Ending,
+    /// Time / dt at the end (Heun's steps; RKC takes fewer, longer ones).
     pub steps: u64,
     /// Neighbour-list builds of the whole relaxation.
     pub list_builds: u64,
+    /// Force evaluations of the whole relaxation, stability estimates included (None:
+    /// stored before they were counted).
+    pub force_evaluations: Option<u64>,
     pub curve: Vec<CurvePoint>,
     pub start: Contacts,
     pub end: Contacts,
@@ -217,6 +226,7 @@ pub fn start(state: &State, s: &RelaxSettings) -> Progress {
         next_early_check: s.fit_max,
         next_jam_test: 0,
         list_builds: 0,
+        force_evaluations: 0,
     }
 }
 
@@ -239,41 +249,60 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         mass: s.mass,
         skin: s.skin,
         compensated: s.compensated,
+        integrator: s.integrator,
     };
     let mut sim = Dynamics::new(at.state.to_state()?, &settings)?;
     let end = at.done_steps + len;
-    for k in at.done_steps..end {
+    let mut k = at.done_steps;
+    while k < end {
         if stop.load(Ordering::Relaxed) {
             return Err(Error::Interrupted(format!("stopped at step {k}")));
         }
-        let on_grid = k >= grid_step(at.grid_index);
-        let Some(o) = sim.step(on_grid || k % CHECK_EVERY == 0)? else {
-            continue;
+        let units = match s.integrator {
+            Integrator::Rkc { max_step } => rkc::units(k, s.dt, max_step, end - k),
+            Integrator::Heun => 1,
         };
+        let on_grid = k >= grid_step(at.grid_index);
+        // An RKC step spans many units: every one is checked.
+        let record = on_grid || k.is_multiple_of(CHECK_EVERY) || sim.steps_freely();
+        let observed = sim.step_units(units, record)?;
+        let step = k;
+        k += units;
+        let Some(o) = observed else { continue };
         // The elastic pressure: in CD the dissipative part is the drag of the moving
         // disks, not the network's stress, and the paper's p(t) is the network's.
         let point = CurvePoint {
-            step: k,
+            step,
             energy: o.energy,
             pressure: o.pressure_el,
         };
         if on_grid {
             at.curve.push(point);
-            while grid_step(at.grid_index) <= k {
+            while grid_step(at.grid_index) <= step {
                 at.grid_index += 1;
             }
         }
         let moved = sim.last_step_displacement();
         if let Some(ending) = ending_at(&mut at, &point, moved, sim.state(), s) {
-            at.list_builds += sim.list_builds();
-            let r = finish(at, point, ending, sim.state(), None, s.model);
+            let (sim, last) = if sim.steps_freely() {
+                at.count(&sim);
+                if at.curve.last().is_none_or(|c| c.step != point.step) {
+                    at.curve.push(point);
+                }
+                rkc::heun_tail(&sim, k, s)?
+            } else {
+                (sim, point)
+            };
+            at.count(&sim);
+            let r = finish(at, last, ending, sim.state(), None, s.model);
             return Ok(Next::Done(Box::new(r), Box::new(sim.into_state())));
         }
         if s.early_stop && point.pressure < at.next_early_check {
-            // Checked once per half decade of p below the fit window's top.
+            // Checked once per half decade of p below the fit window's top. The
+            // certificate covers the fast modes' residue (its r), so RKC needs no tail.
             at.next_early_check = point.pressure / 10f64.sqrt();
             if let Some((tau, margin)) = early_stop_margin(sim.state()).filter(|&(_, m)| m > 2.0) {
-                at.list_builds += sim.list_builds();
+                at.count(&sim);
                 let r = finish(at, point, Ending::EarlyStop, sim.state(), Some(tau), s.model);
                 let r = Relaxation {
                     early_margin: Some(margin),
@@ -284,9 +313,17 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         }
     }
     at.done_steps = end;
-    at.list_builds += sim.list_builds();
+    at.count(&sim);
     at.state = StateData::of(sim.state());
     Ok(Next::Continue(Box::new(at)))
+}
+
+impl Progress {
+    /// Adds a finished run's list builds and force evaluations.
+    fn count(&mut self, sim: &Dynamics) {
+        self.list_builds += sim.list_builds();
+        self.force_evaluations += sim.force_evaluations();
+    }
 }
 
 /// The floor, frozen, jamming and time-limit rules, at a point of p(t).
@@ -372,6 +409,7 @@ fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Op
         ending,
         steps: last.step + 1,
         list_builds: at.list_builds,
+        force_evaluations: Some(at.force_evaluations),
         p_start: curve.first().map_or(last.pressure, |c| c.pressure),
         p_end: last.pressure,
         curve,

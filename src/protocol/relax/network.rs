@@ -84,4 +84,3 @@ fn max_force(n: usize, contacts: &[ContactGeometry]) -> f64 {
         .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
         .fold(0.0, f64::max)
 }
-

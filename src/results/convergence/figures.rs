@@ -1,12 +1,13 @@
 //! The work-precision figures: relative error against particle-steps, per method, model
 //! and quantity.
 
-use super::{METHOD, Row};
+use super::Row;
 use crate::analysis::stats::mean;
 use crate::report::figures::{Figure, Series};
 
 /// The work-precision lines: per (method, model, quantity), the points' median relative
-/// error against their mean particle-steps, at each step.
+/// error against their mean work (force evaluations x N of a relaxation, particle-steps of
+/// a steady shear), at each step (Heun's dt, or RKC's step bound).
 #[derive(Default)]
 pub(super) struct Lines {
     lines: Vec<Line>,
@@ -16,15 +17,21 @@ pub(super) struct Lines {
 /// costs and relative errors.
 struct Line(String, bool, Vec<AtStep>);
 
-/// (dt, costs, relative errors).
+/// (dt or step bound, costs, relative errors).
 type AtStep = (f64, Vec<f64>, Vec<f64>);
 
 impl Lines {
-    pub(super) fn add(&mut self, model: &str, quantity: &str, r: &Row, relax: bool) {
-        let (Some(cost), Some(e), Some(l)) = (r.particle_steps, r.error, r.limit) else {
+    pub(super) fn add(&mut self, model: &str, n: usize, quantity: &str, r: &Row, relax: bool) {
+        let work = if relax {
+            r.force_evaluations.map(|f| f * n as f64)
+        } else {
+            r.particle_steps
+        };
+        let (Some(cost), Some(e), Some(l)) = (work, r.error, r.limit) else {
             return;
         };
-        let label = format!("{METHOD} {model}: {}", symbol(quantity));
+        let method = if r.max_step.is_some() { "rkc" } else { "heun" };
+        let label = format!("{method} {model}: {}", symbol(quantity));
         let i = match self.lines.iter().position(|Line(k, _, _)| *k == label) {
             Some(i) => i,
             None => {
@@ -33,10 +40,11 @@ impl Lines {
             }
         };
         let by_dt = &mut self.lines[i].2;
-        let j = match by_dt.iter().position(|(dt, _, _)| *dt == r.dt) {
+        let step = r.max_step.unwrap_or(r.dt);
+        let j = match by_dt.iter().position(|(dt, _, _)| *dt == step) {
             Some(j) => j,
             None => {
-                by_dt.push((r.dt, Vec::new(), Vec::new()));
+                by_dt.push((step, Vec::new(), Vec::new()));
                 by_dt.len() - 1
             }
         };
@@ -45,21 +53,36 @@ impl Lines {
     }
 
     pub(super) fn figures(self) -> Vec<Figure> {
-        [(true, "relax", "a relaxation"), (false, "shear", "the steady shear")]
-            .into_iter()
-            .map(|(relax, name, what)| Figure {
-                name: format!("work_precision_{name}"),
-                title: format!("Error against work, {what} (Heun, by dt)"),
-                x_label: format!("particle-steps of {what}"),
-                y_label: "|error| / value (against the limit dt = 0)".into(),
-                log_x: true,
-                log_y: true,
-                series: self.series(relax),
-                fits: Vec::new(),
-                diagonal: false,
-            })
-            .filter(|f| !f.series.is_empty())
-            .collect()
+        [
+            (
+                true,
+                "relax",
+                "a relaxation",
+                "force evaluations × N of a relaxation",
+                "Heun by dt, RKC by step bound",
+            ),
+            (
+                false,
+                "shear",
+                "the steady shear",
+                "particle-steps of the steady shear",
+                "Heun, by dt",
+            ),
+        ]
+        .into_iter()
+        .map(|(relax, name, what, x_label, methods)| Figure {
+            name: format!("work_precision_{name}"),
+            title: format!("Error against work, {what} ({methods})"),
+            x_label: x_label.into(),
+            y_label: "|error| / value (against the limit dt = 0)".into(),
+            log_x: true,
+            log_y: true,
+            series: self.series(relax),
+            fits: Vec::new(),
+            diagonal: false,
+        })
+        .filter(|f| !f.series.is_empty())
+        .collect()
     }
 
     fn series(&self, relax: bool) -> Vec<Series> {

@@ -10,7 +10,11 @@
 //!   starts from one stored state), the observed order and the cost; `within_stat_error`
 //!   says whether the step's bias is below the statistical error of the point's mean.
 //! - `figures/work_precision_relax.*` and `work_precision_shear.*`: the relative error of
-//!   each quantity against the particle-steps spent, one line per method and model.
+//!   each quantity against the work spent (force evaluations x N of a relaxation,
+//!   particle-steps of a steady shear), one line per method and model.
+//!
+//! Heun's runs at each dt give the limit; RKC's runs (`convergence.rkc`, one per step
+//! bound) are compared against that same limit, relaxation by relaxation.
 //!
 //! A relaxation's single values converge in dt only from a state that sheared (a local
 //! minimum's basin is then wide); from a random start the network it ends in is chaotic in
@@ -22,6 +26,7 @@ use crate::analysis::richardson::{HEUN_ORDER, Sequence};
 use crate::analysis::stats::mean;
 use crate::engine::Key;
 use crate::engine::store::Store;
+use crate::physics::dynamics::Integrator;
 use crate::protocol::shear::ShearMeans;
 use crate::protocol::summary::summarize;
 use crate::report::Table;
@@ -39,13 +44,14 @@ use rows::{RUN_COLUMNS, SUMMARY_COLUMNS, run_row, summary_row};
 const RELAX_QUANTITIES: [&str; 4] = ["tau1", "tau_spec", "z1", "rattlers"];
 const SHEAR_QUANTITIES: [&str; 4] = ["energy_per_particle", "pressure", "shear_stress", "z"];
 
-/// The method every run of this study integrates with.
-const METHOD: &str = "heun";
-
 /// One run at one step: its values (with statistical errors for a steady shear) and cost.
 #[derive(Clone, Debug, Default)]
 struct Run {
     dt: f64,
+    /// RKC's step bound; None for Heun.
+    max_step: Option<f64>,
+    /// Force evaluations of a relaxation (stability estimates included).
+    force_evaluations: Option<f64>,
     /// done, failed or missing.
     status: &'static str,
     /// Why it failed (the store's record).
@@ -100,13 +106,13 @@ pub(super) fn tables(graph: &Graph, store: &Store, points: &[PointResult]) -> Re
         let model = p.point.id.model.name();
         for (q, name) in RELAX_QUANTITIES.iter().enumerate() {
             for row in per_start(&relax_starts, q) {
-                lines.add(model, name, &row, true);
+                lines.add(model, p.point.id.n, name, &row, true);
                 summary.push(summary_row(p, name, &row));
             }
         }
         for (q, name) in SHEAR_QUANTITIES.iter().enumerate() {
             for row in per_point(&shear_starts, q) {
-                lines.add(model, name, &row, false);
+                lines.add(model, p.point.id.n, name, &row, false);
                 summary.push(summary_row(p, name, &row));
             }
         }
@@ -125,8 +131,12 @@ fn relax_start<'g>(
     for c in &b.convergence {
         let Some(key) = c.relaxations.get(k) else { continue };
         let mut run = cost(store, key, c.dt);
+        if let Integrator::Rkc { max_step } = c.integrator {
+            run.max_step = Some(max_step);
+        }
         if let Some(Payload::Relax(r)) = payload::load(store, key)? {
             let s = summarize(&r, c.dt, window);
+            run.force_evaluations = s.force_evaluations.map(|f| f as f64);
             if s.measured() {
                 let rattlers = s.z1.map(|_| s.rattlers as f64);
                 run.values = [s.tau1, s.tau_spec, s.z1, rattlers];
@@ -212,6 +222,8 @@ fn cost(store: &Store, key: &Key, dt: f64) -> Run {
 #[derive(Clone, Debug, Default)]
 struct Row {
     dt: f64,
+    /// RKC's step bound (its dt is the study's, its unit); None for Heun.
+    max_step: Option<f64>,
     /// Runs with a value (relaxations, or seeds for a steady shear).
     count: usize,
     value: Option<f64>,
@@ -224,8 +236,26 @@ struct Row {
     /// Relaxations whose z_1 here differs from their z_1 at the smallest step.
     network_changed: Option<usize>,
     order: Option<f64>,
+    /// Mean force evaluations of a relaxation.
+    force_evaluations: Option<f64>,
     particle_steps: Option<f64>,
     cpu_seconds: Option<f64>,
+}
+
+/// Which runs of a start a row is over: Heun at one dt, or RKC with one step bound.
+#[derive(Clone, Copy, PartialEq)]
+enum Pick {
+    Heun(f64),
+    Rkc(f64),
+}
+
+impl Pick {
+    fn run(self, runs: &[Run]) -> Option<&Run> {
+        runs.iter().find(|r| match self {
+            Pick::Heun(dt) => r.max_step.is_none() && r.dt == dt,
+            Pick::Rkc(m) => r.max_step == Some(m),
+        })
+    }
 }
 
 /// Rows of one relaxation quantity: each start extrapolated on its own, then averaged.
@@ -237,26 +267,34 @@ fn per_start(starts: &[Start], q: usize) -> Vec<Row> {
     let limit_mean = mean_of(limits.iter().copied());
     let finest: Vec<Option<f64>> = starts
         .iter()
-        .map(|s| s.runs.iter().find(|r| Some(r.dt) == steps.first().copied())?.values[2])
+        .map(|s| Pick::Heun(*steps.first()?).run(&s.runs)?.values[2])
         .collect();
-    steps
+    let picks = steps
         .iter()
-        .map(|&dt| {
+        .map(|&dt| Pick::Heun(dt))
+        .chain(rkc_bounds(starts).into_iter().map(Pick::Rkc));
+    picks
+        .map(|pick| {
             let at: Vec<(Option<f64>, &Run)> = starts
                 .iter()
                 .zip(&limits)
-                .filter_map(|(s, &l)| Some((l, s.runs.iter().find(|r| r.dt == dt)?)))
+                .filter_map(|(s, &l)| Some((l, pick.run(&s.runs)?)))
                 .collect();
             let values: Vec<f64> = at.iter().filter_map(|(_, r)| r.values[q]).collect();
             let diffs: Vec<f64> = at.iter().filter_map(|(l, r)| Some(r.values[q]? - (*l)?)).collect();
             let changed = starts
                 .iter()
                 .zip(&finest)
-                .filter_map(|(s, f)| Some((s.runs.iter().find(|r| r.dt == dt)?.values[2]?, (*f)?)))
+                .filter_map(|(s, f)| Some((pick.run(&s.runs)?.values[2]?, (*f)?)))
                 .filter(|(z, f)| z != f)
                 .count();
+            let (dt, max_step, order) = match pick {
+                Pick::Heun(dt) => (dt, None, median(orders.clone())),
+                Pick::Rkc(m) => (at.first().map_or(0.0, |(_, r)| r.dt), Some(m), None),
+            };
             Row {
                 dt,
+                max_step,
                 count: values.len(),
                 value: (!values.is_empty()).then(|| mean(&values)),
                 stat_error: sem(&values),
@@ -264,12 +302,24 @@ fn per_start(starts: &[Start], q: usize) -> Vec<Row> {
                 bias: (!diffs.is_empty()).then(|| mean(&diffs)),
                 error: median(diffs.iter().map(|d| d.abs()).collect()),
                 network_changed: Some(changed),
-                order: median(orders.clone()),
+                order,
+                force_evaluations: mean_of(at.iter().map(|(_, r)| r.force_evaluations)),
                 particle_steps: mean_of(at.iter().map(|(_, r)| r.particle_steps)),
                 cpu_seconds: mean_of(at.iter().map(|(_, r)| r.cpu_seconds)),
             }
         })
         .collect()
+}
+
+/// The RKC step bounds of any start, increasing.
+fn rkc_bounds(starts: &[Start]) -> Vec<f64> {
+    let mut m: Vec<f64> = starts
+        .iter()
+        .flat_map(|s| s.runs.iter().filter_map(|r| r.max_step))
+        .collect();
+    m.sort_by(f64::total_cmp);
+    m.dedup();
+    m
 }
 
 /// Rows of one steady-shear quantity: the seeds' means combined, then extrapolated.
@@ -311,17 +361,26 @@ fn per_point(starts: &[Start], q: usize) -> Vec<Row> {
     rows
 }
 
-/// The steps of any start, increasing.
+/// The Heun steps of any start, increasing.
 fn steps_of(starts: &[Start]) -> Vec<f64> {
-    let mut steps: Vec<f64> = starts.iter().flat_map(|s| s.runs.iter().map(|r| r.dt)).collect();
+    let mut steps: Vec<f64> = starts
+        .iter()
+        .flat_map(|s| s.runs.iter().filter(|r| r.max_step.is_none()).map(|r| r.dt))
+        .collect();
     steps.sort_by(f64::total_cmp);
     steps.dedup();
     steps
 }
 
+/// Heun's values of a start by dt.
 fn sequence(s: &Start, q: usize) -> Sequence {
     Sequence {
-        runs: s.runs.iter().filter_map(|r| Some((r.dt, r.values[q]?))).collect(),
+        runs: s
+            .runs
+            .iter()
+            .filter(|r| r.max_step.is_none())
+            .filter_map(|r| Some((r.dt, r.values[q]?)))
+            .collect(),
     }
 }
 

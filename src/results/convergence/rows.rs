@@ -1,10 +1,15 @@
 //! The columns and rows of convergence.csv and work_precision.csv.
 
-use super::{METHOD, Row, Run, Start};
+use super::{Row, Run, Start};
 use crate::report::{num, opt, text};
 use crate::results::PointResult;
 
-pub(super) const RUN_COLUMNS: [&str; 19] = [
+/// The method of a run or row: heun, or rkc (with its step bound in max_step).
+fn method(max_step: Option<f64>) -> &'static str {
+    if max_step.is_some() { "rkc" } else { "heun" }
+}
+
+pub(super) const RUN_COLUMNS: [&str; 21] = [
     "model",
     "n",
     "phi",
@@ -13,6 +18,7 @@ pub(super) const RUN_COLUMNS: [&str; 19] = [
     "snapshot",
     "method",
     "dt",
+    "max_step",
     "status",
     "reason",
     "tau1",
@@ -22,6 +28,7 @@ pub(super) const RUN_COLUMNS: [&str; 19] = [
     "energy_per_particle",
     "pressure",
     "shear_stress",
+    "force_evaluations",
     "particle_steps",
     "cpu_seconds",
 ];
@@ -44,19 +51,21 @@ pub(super) fn run_row(s: &Start, r: &Run) -> Vec<String> {
         } else {
             "shear".into()
         },
-        METHOD.into(),
+        method(r.max_step).into(),
         num(r.dt),
+        opt(r.max_step),
         r.status.into(),
         text(&r.reason),
     ];
     row.extend(relax.iter().map(|v| opt(*v)));
     row.extend(shear[..3].iter().map(|v| opt(*v)));
+    row.push(opt(r.force_evaluations));
     row.push(opt(r.particle_steps));
     row.push(opt(r.cpu_seconds));
     row
 }
 
-pub(super) const SUMMARY_COLUMNS: [&str; 19] = [
+pub(super) const SUMMARY_COLUMNS: [&str; 21] = [
     "model",
     "n",
     "phi",
@@ -64,6 +73,7 @@ pub(super) const SUMMARY_COLUMNS: [&str; 19] = [
     "quantity",
     "method",
     "dt",
+    "max_step",
     "count",
     "value",
     "stat_error",
@@ -74,6 +84,7 @@ pub(super) const SUMMARY_COLUMNS: [&str; 19] = [
     "order",
     "within_stat_error",
     "network_changed",
+    "force_evaluations",
     "particle_steps",
     "cpu_seconds",
 ];
@@ -88,8 +99,9 @@ pub(super) fn summary_row(p: &PointResult, quantity: &str, r: &Row) -> Vec<Strin
         num(id.phi),
         num(id.gdot),
         quantity.into(),
-        METHOD.into(),
+        method(r.max_step).into(),
         num(r.dt),
+        opt(r.max_step),
         r.count.to_string(),
         opt(r.value),
         opt(r.stat_error),
@@ -100,6 +112,7 @@ pub(super) fn summary_row(p: &PointResult, quantity: &str, r: &Row) -> Vec<Strin
         opt(r.order),
         within.map_or(String::new(), |w| w.to_string()),
         r.network_changed.map_or(String::new(), |c| c.to_string()),
+        opt(r.force_evaluations),
         opt(r.particle_steps),
         opt(r.cpu_seconds),
     ]

@@ -1,0 +1,80 @@
+//! The pipeline's `numerics:` section: how the dynamics is discretised and stored.
+
+use super::values::{MaxStep, SegmentSteps, Skin};
+use crate::physics::dynamics::Integrator;
+use crate::protocol::defaults::{MAX_STEP, SEGMENT_STEPS, SKIN};
+use serde::Deserialize;
+
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Numerics {
+    /// Neighbour-list skin (part of the keys: it fixes the summation order of forces).
+    #[serde(default = "default_skin")]
+    pub skin: Skin,
+    /// Steps after which a simulation restarts from its canonical state: the points where
+    /// checkpoints can be taken, so a resumed run gives the same bits (part of the keys).
+    #[serde(default = "default_segment")]
+    pub segment_steps: SegmentSteps,
+    /// How RD relaxations update positions: `compensated` (the default) carries each
+    /// update's rounding error into the next, so that steps below the spacing of doubles
+    /// near the floor still move the disks; `plain` is the update of jampipe 0.1 before
+    /// it (and keeps its stored relaxations' keys). Part of the relax stages' keys.
+    #[serde(default)]
+    pub positions: Positions,
+    /// How relaxations are stepped: `heun` (the default and the paper's protocol) or
+    /// `rkc` (RD only: damped Runge-Kutta-Chebyshev steps up to `max_step`, see
+    /// `physics::rkc`). Shear is always stepped by Heun. Part of the relax keys when rkc.
+    #[serde(default)]
+    pub integrator: IntegratorName,
+    /// Longest RKC step in tau_0 (integrator rkc only).
+    pub max_step: Option<MaxStep>,
+}
+
+/// The integrators a pipeline names (see [`Numerics::integrator`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegratorName {
+    #[default]
+    Heun,
+    Rkc,
+}
+
+impl Numerics {
+    /// The relaxations' integrator.
+    pub fn relax_integrator(&self) -> Integrator {
+        match self.integrator {
+            IntegratorName::Heun => Integrator::Heun,
+            IntegratorName::Rkc => Integrator::Rkc {
+                max_step: self.max_step.map_or(MAX_STEP.default, |m| m.0),
+            },
+        }
+    }
+}
+
+/// Position updates of RD relaxations (see [`Numerics::positions`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Positions {
+    #[default]
+    Compensated,
+    Plain,
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Numerics {
+            skin: default_skin(),
+            segment_steps: default_segment(),
+            positions: Positions::default(),
+            integrator: IntegratorName::default(),
+            max_step: None,
+        }
+    }
+}
+
+fn default_skin() -> Skin {
+    Skin(SKIN.default)
+}
+fn default_segment() -> SegmentSteps {
+    SegmentSteps(SEGMENT_STEPS.default)
+}

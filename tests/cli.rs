@@ -480,3 +480,53 @@ fn completion_scripts_complete_subcommands_and_options() {
     let o = jampipe(&["completions", "tcsh"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// `relax --integrator rkc`: the same kind of record, with the integrator and the force
+/// evaluations that compare its cost with Heun's; refused for CD with the reason.
+#[test]
+fn relax_by_rkc_reports_its_integrator_and_force_evaluations() {
+    let config = scratch("rkc.xyz");
+    let o = jampipe(&[
+        "simulate",
+        "--n",
+        "128",
+        "--phi",
+        "0.82",
+        "--seed",
+        "2",
+        "--gdot",
+        "1e-3",
+        "--steps",
+        "3000",
+        "--out",
+        config.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let relax = |extra: &[&str]| {
+        let mut args = vec!["relax", config.to_str().unwrap(), "--json", "--floor", "1e-12"];
+        args.extend(extra);
+        let o = jampipe(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let (heun, rkc) = (relax(&[]), relax(&["--integrator", "rkc", "--max-step", "20"]));
+    assert_eq!(
+        (heun["integrator"].as_str(), rkc["integrator"].as_str()),
+        (Some("heun"), Some("rkc"))
+    );
+    let evaluations = |v: &serde_json::Value| v["force_evaluations"].as_u64().unwrap();
+    assert!(evaluations(&rkc) * 3 < evaluations(&heun), "{heun}\n{rkc}");
+    let tau = |v: &serde_json::Value| v["tau1"].as_f64().unwrap();
+    assert!((tau(&rkc) / tau(&heun) - 1.0).abs() < 1e-3, "{heun}\n{rkc}");
+    assert_eq!(heun["rattlers"], rkc["rattlers"]);
+    let o = jampipe(&[
+        "relax",
+        config.to_str().unwrap(),
+        "--model",
+        "cd",
+        "--integrator",
+        "rkc",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("rkc is for RD"), "{}", stderr(&o));
+}

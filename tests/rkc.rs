@@ -157,3 +157,12 @@ fn rkc_is_refused_for_cd_and_for_shear_with_the_reason() {
     assert!(bound.contains("max_step = -1"), "{bound}");
     assert!(Dynamics::new(state(), &base).is_ok());
 }
+
+#[test]
+fn rkc_finds_a_state_above_jamming_jammed_and_relaxes_sixteen_disks() {
+    let (r, s) = relax(&State::random(64, 0.95, 3).unwrap(), &settings(RKC));
+    assert_eq!(r.ending, Ending::Jammed, "{s:?}");
+    assert!(s.z1.unwrap() > 4.0 && r.p_end.is_finite() && r.p_end > 1e-4, "{s:?}");
+    let (r, _) = relax(&State::random(16, 0.8, 1).unwrap(), &settings(RKC));
+    assert!(r.curve.iter().all(|c| c.pressure.is_finite() && c.energy.is_finite()));
+}

@@ -73,7 +73,7 @@ pub(super) fn relaxations(
             if shown.len() < CURVES_SHOWN {
                 shown.push(curve_series(b, r.snapshot, &relaxation, dt));
             }
-            t.push(relax_row(b, r, relax_settings(graph, &key).compensated));
+            t.push(relax_row(b, r, relax_settings(graph, &key)));
         }
     }
     remove_stale_curves(curves, &written)?;
@@ -136,7 +136,7 @@ fn curve_series(b: &Branch, snapshot: usize, r: &Relaxation, dt: f64) -> Series 
     }
 }
 
-const RELAX_COLUMNS: [&str; 28] = [
+const RELAX_COLUMNS: [&str; 30] = [
     "model",
     "n",
     "phi",
@@ -165,6 +165,8 @@ const RELAX_COLUMNS: [&str; 28] = [
     "steps",
     "particle_steps",
     "z1_roundoff",
+    "integrator",
+    "force_evaluations",
 ];
 
 /// A relaxation's p(t) and E(t): step, time, energy, pressure.
@@ -189,9 +191,11 @@ fn relax_settings<'a>(graph: &'a Graph, key: &Key) -> &'a crate::protocol::relax
     }
 }
 
-/// One relaxation's row; `fine`: its positions had low parts (compensated RD).
-fn relax_row(b: &Branch, r: &RelaxRecord, fine: bool) -> Vec<String> {
+/// One relaxation's row (its settings say whether its positions had low parts and how
+/// it was stepped).
+fn relax_row(b: &Branch, r: &RelaxRecord, settings: &crate::protocol::relax::RelaxSettings) -> Vec<String> {
     let s = &r.summary;
+    let fine = settings.compensated;
     let mut row = branch_cells(b);
     row.extend(vec![
         r.snapshot.to_string(),
@@ -219,6 +223,8 @@ fn relax_row(b: &Branch, r: &RelaxRecord, fine: bool) -> Vec<String> {
         // Ended below the positions' resolution: the network counted there is round-off
         // (an early stop ends above it).
         (s.z1.is_some() && s.p_end < roundoff_pressure(b.n, b.phi, fine)).to_string(),
+        settings.integrator.name().into(),
+        s.force_evaluations.map_or(String::new(), |f| f.to_string()),
     ]);
     row
 }

@@ -127,7 +127,7 @@ fn rkc_relaxes_a_dilute_state_and_a_pair_at_full_overlap() {
 }
 
 #[test]
-fn rkc_is_refused_for_cd_and_for_shear_with_the_reason() {
+fn rkc_is_refused_for_cd_and_bad_rates_with_the_reason() {
     let base = Settings {
         model: jampipe::physics::Model::Rd,
         gdot: 0.0,
@@ -148,8 +148,8 @@ fn rkc_is_refused_for_cd_and_for_shear_with_the_reason() {
         cd.contains("rkc is for RD") && cd.contains("use integrator heun"),
         "{cd}"
     );
-    let shear = err(Settings { gdot: 1e-4, ..base });
-    assert!(shear.contains("gdot = 0.0001"), "{shear}");
+    let shear = err(Settings { gdot: -1e-4, ..base });
+    assert!(shear.contains("gdot = -0.0001"), "{shear}");
     let bound = err(Settings {
         integrator: Integrator::Rkc { max_step: -1.0 },
         ..base

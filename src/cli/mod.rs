@@ -175,6 +175,29 @@ impl Model {
     }
 }
 
+/// How a run is stepped (`--integrator`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum IntegratorName {
+    /// Heun at --dt (the paper's protocol; every model).
+    Heun,
+    /// Damped Runge-Kutta-Chebyshev in steps of whole dt up to --max-step (RD only).
+    Rkc,
+}
+
+impl IntegratorName {
+    /// The integrator with RKC's step bound (checked against its range).
+    pub fn integrator(self, max_step: f64) -> crate::Result<crate::physics::dynamics::Integrator> {
+        use crate::physics::dynamics::Integrator;
+        Ok(match self {
+            IntegratorName::Heun => Integrator::Heun,
+            IntegratorName::Rkc => {
+                crate::protocol::defaults::MAX_STEP.check("--max-step", max_step)?;
+                Integrator::Rkc { max_step }
+            }
+        })
+    }
+}
+
 /// Runs the command line; returns the process exit code (2 for bad input).
 pub fn main() -> i32 {
     let cli = Cli::parse();

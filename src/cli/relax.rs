@@ -1,7 +1,7 @@
 //! `jampipe relax`: one relaxation of a configuration file, measured as the pipeline does.
 
 use super::Sci;
-use super::{Model, with_threads};
+use super::{IntegratorName, Model, with_threads};
 use crate::analysis::fit::FitWindow;
 use crate::io::xyz;
 use crate::physics::dynamics::Integrator;
@@ -82,13 +82,6 @@ pub struct Args {
     threads: Option<usize>,
 }
 
-/// The integrators by name.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum IntegratorName {
-    Heun,
-    Rkc,
-}
-
 pub fn run(args: Args) -> Result<()> {
     let settings = settings(&args)?;
     let window = FitWindow {
@@ -161,19 +154,13 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
     {
         return Err(input_err!("{}: {message}", flag(field)));
     }
-    let integrator = match a.integrator {
-        IntegratorName::Heun => Integrator::Heun,
-        IntegratorName::Rkc => {
-            MAX_STEP.check("--max-step", a.max_step)?;
-            if a.plain_positions {
-                return Err(input_err!(
-                    "--plain-positions: integrator rkc keeps compensated positions (its stages are displacements on them)"
-                ));
-            }
-            Integrator::Rkc { max_step: a.max_step }
-        }
-    };
-    if let Some(why) = integrator.refusal(model, 0.0) {
+    let integrator = a.integrator.integrator(a.max_step)?;
+    if integrator != Integrator::Heun && a.plain_positions {
+        return Err(input_err!(
+            "--plain-positions: integrator rkc keeps compensated positions (its stages are displacements on them)"
+        ));
+    }
+    if let Some(why) = integrator.refusal(model) {
         return Err(input_err!("--integrator rkc: {why}"));
     }
     Ok(RelaxSettings {

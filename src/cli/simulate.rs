@@ -1,10 +1,10 @@
 //! `jampipe simulate`: dynamics from a configuration file or a random state.
 
-use super::{Model, with_threads};
+use super::{IntegratorName, Model, with_threads};
 use crate::io::xyz;
 use crate::physics::State;
 use crate::physics::cd::CdObservables;
-use crate::physics::dynamics::{Dynamics, Settings};
+use crate::physics::dynamics::{Dynamics, Integrator, Settings};
 use crate::physics::rd::RdParams;
 use crate::protocol::defaults::{DT, SKIN};
 use crate::{Error, Result, input_err};
@@ -68,6 +68,14 @@ pub struct Args {
     /// Threads for the force computation (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// How to step: heun (at --dt) or rkc (RD only: damped Runge-Kutta-Chebyshev steps of
+    /// --max-step, a whole number of dt, shortened to land on every trace row; the steps
+    /// counted are units of dt).
+    #[arg(long, value_enum, default_value_t = IntegratorName::Heun)]
+    integrator: IntegratorName,
+    /// RKC's step in tau_0 (with --integrator rkc).
+    #[arg(long, default_value_t = crate::protocol::defaults::MAX_STEP.default, allow_hyphen_values = true)]
+    max_step: f64,
     /// Neighbour-list skin in small diameters (speed only; results are exact either way).
     #[arg(long, default_value_t = SKIN.default, allow_hyphen_values = true)]
     skin: f64,
@@ -168,7 +176,7 @@ pub fn run(args: Args) -> Result<()> {
         mass: args.mass,
         skin: args.skin,
         compensated: false,
-        integrator: crate::physics::dynamics::Integrator::Heun,
+        integrator: args.integrator.integrator(args.max_step)?,
     };
     if args.model == Model::Rd {
         RdParams {
@@ -206,28 +214,49 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
         ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}").expect("a valid template"),
     );
     let start = Instant::now();
-    let time = |sim: &Dynamics| sim.steps() as f64 * settings.dt;
-    for k in 0..steps {
+    // RKC steps several units of dt at once, landing on every trace row.
+    let most = match settings.integrator {
+        Integrator::Rkc { max_step } => ((max_step / settings.dt).floor() as u64).max(1),
+        Integrator::Heun => 1,
+    };
+    let mut k = 0;
+    while k < steps {
         let record = trace.is_some() && k.is_multiple_of(args.every);
-        let (t, strain) = (time(&sim), sim.state().gamma_total);
-        if let Some(obs) = sim.step(record)? {
+        let next_row = if trace.is_some() {
+            (k / args.every + 1) * args.every
+        } else {
+            steps
+        };
+        let units = most.min(next_row - k).min(steps - k);
+        let (t, strain) = (k as f64 * settings.dt, sim.state().gamma_total);
+        if let Some(obs) = sim.step_units(units, record)? {
             trace_row(trace.as_mut().unwrap(), model, k, t, strain, &obs).map_err(io_err)?;
         }
-        if k % 256 == 0 {
+        if k / 256 != (k + units) / 256 {
             bar.set_position(k);
         }
+        k += units;
     }
     if let Some(w) = trace.as_mut() {
         if steps.is_multiple_of(args.every) {
             let obs = sim.observe()?;
-            trace_row(w, model, steps, time(&sim), sim.state().gamma_total, &obs).map_err(io_err)?;
+            trace_row(
+                w,
+                model,
+                steps,
+                steps as f64 * settings.dt,
+                sim.state().gamma_total,
+                &obs,
+            )
+            .map_err(io_err)?;
         }
         w.flush().map_err(io_err)?;
     }
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
-    let stable = match sim.max_stable_dt() {
-        dt if dt.is_finite() => format!("largest stable dt at the last check {dt:.4}"),
+    let stable = match (sim.rkc_stages(), sim.max_stable_dt()) {
+        (Some(s), _) => format!("{s} stages in the last RKC step"),
+        (None, dt) if dt.is_finite() => format!("largest stable dt at the last check {dt:.4}"),
         _ => "no stability check made".into(),
     };
     // No steps, no rate to show.
@@ -236,7 +265,9 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
         _ => format!(" ({:.3e} particle-steps/s)", (steps as f64 * n as f64) / secs.max(1e-9)),
     };
     eprintln!(
-        "simulate: {steps} steps of {n} particles in {secs:.2} s{rate}, {} neighbour-list builds, {stable}",
+        "simulate: {steps} steps of {n} particles in {secs:.2} s{rate}, {} force evaluations ({}), {} neighbour-list builds, {stable}",
+        sim.force_evaluations(),
+        settings.integrator.name(),
         sim.list_builds(),
     );
     if let Some(path) = &args.out {

@@ -14,7 +14,8 @@ pub enum Integrator {
     /// Heun's method at the fixed step dt (the paper's protocol; every model and rate).
     Heun,
     /// Damped second-order Runge-Kutta-Chebyshev (`physics::rkc`) with steps of a whole
-    /// number of dt up to `max_step` tau_0: RD relaxations (gdot = 0) only.
+    /// number of dt up to `max_step` tau_0: RD only (relaxations in pipelines, and shear
+    /// or relaxation in `jampipe simulate`).
     Rkc { max_step: f64 },
 }
 
@@ -26,18 +27,13 @@ impl Integrator {
         }
     }
 
-    /// Why this integrator cannot step `model` at `gdot` (None: it can).
-    pub fn refusal(self, model: Model, gdot: f64) -> Option<String> {
+    /// Why this integrator cannot step `model` (None: it can).
+    pub fn refusal(self, model: Model) -> Option<String> {
         let Integrator::Rkc { max_step } = self else {
             return None;
         };
         if model == Model::Cd {
             return Some("integrator rkc is for RD: CD's inertia gives its linearised dynamics complex eigenvalues, outside RKC's real stability interval; use integrator heun for CD".into());
-        }
-        if gdot != 0.0 {
-            return Some(format!(
-                "integrator rkc relaxes (gdot = 0) and cannot shear at gdot = {gdot}: the shear stays on heun"
-            ));
         }
         if !(max_step.is_finite() && max_step > 0.0) {
             return Some(format!(
@@ -90,13 +86,13 @@ fn from_rd(o: super::Observables) -> CdObservables {
 impl Dynamics {
     /// Errors: invalid parameters.
     pub fn new(state: State, s: &Settings) -> Result<Dynamics> {
-        if let Some(why) = s.integrator.refusal(s.model, s.gdot) {
+        if let Some(why) = s.integrator.refusal(s.model) {
             return Err(input_err!("{why}"));
         }
         if let Integrator::Rkc { .. } = s.integrator {
             super::limits::DT.check("dt", s.dt)?;
             return Ok(Dynamics::Rkc {
-                run: Rkc::new(state, s.skin)?,
+                run: Rkc::new(state, s.skin, s.gdot)?,
                 dt: s.dt,
             });
         }
@@ -142,6 +138,14 @@ impl Dynamics {
                 c.step(record)
             }
             Dynamics::Rkc { run, dt } => Ok(run.step(units as f64 * *dt, record)?.map(from_rd)),
+        }
+    }
+
+    /// Stages of the last RKC step (None for Heun).
+    pub fn rkc_stages(&self) -> Option<usize> {
+        match self {
+            Dynamics::Rkc { run, .. } => Some(run.last_stages()),
+            _ => None,
         }
     }
 

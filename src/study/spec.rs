@@ -238,7 +238,7 @@ impl Pipeline {
                 "rkc steps relaxations, and this study has no relax section".into(),
             ));
         }
-        if let Some(why) = self.model.0.iter().find_map(|&m| n.relax_integrator().refusal(m, 0.0)) {
+        if let Some(why) = self.model.0.iter().find_map(|&m| n.relax_integrator().refusal(m)) {
             return Err(("numerics.integrator", why));
         }
         if n.positions == Positions::Plain {

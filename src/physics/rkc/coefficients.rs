@@ -30,6 +30,9 @@ pub struct Coefficients {
     pub nu: Vec<f64>,
     pub mu_tilde: Vec<f64>,
     pub gamma_tilde: Vec<f64>,
+    /// Stage times: Y_j approximates y(t + c_j h) (c_0 = 0, c_s = 1); a time-dependent
+    /// rate (the strain of a shear) is evaluated there.
+    pub c: Vec<f64>,
     /// The real stability interval is [-beta, 0].
     pub beta: f64,
 }
@@ -64,12 +67,15 @@ impl Coefficients {
             mu_tilde[j] = 2.0 * b[j] * w1 / b[j - 1];
             gamma_tilde[j] = -a(j - 1) * mu_tilde[j];
         }
+        let mut c: Vec<f64> = (0..=s).map(|j| if j >= 2 { w1 * d2[j] / d1[j] } else { 0.0 }).collect();
+        c[1] = c[2] / d1[2];
         Coefficients {
             stages: s,
             mu,
             nu,
             mu_tilde,
             gamma_tilde,
+            c,
             beta: (1.0 + w0) / w1,
         }
     }
@@ -146,6 +152,33 @@ mod tests {
             let err = |z: f64| (c.amplification(z) - z.exp()).abs();
             let ratio = err(-0.02) / err(-0.01);
             assert!((7.0..9.0).contains(&ratio), "s = {s}: error ratio {ratio}");
+        }
+    }
+
+    /// The recurrence on y' = g(t), with g taken at the stage times: D_j / h for g = 1 is
+    /// c_j itself, and y' = t (a second-order method integrates it exactly) ends at h^2/2.
+    #[test]
+    fn the_stage_times_are_those_the_recurrence_reaches() {
+        for s in [2, 3, 7, 40] {
+            let c = Coefficients::new(s);
+            let run = |g: &dyn Fn(f64) -> f64, h: f64| {
+                let mut d = vec![0.0, c.mu_tilde[1] * h * g(0.0)];
+                for j in 2..=s {
+                    let next = c.mu[j] * d[j - 1]
+                        + c.nu[j] * d[j - 2]
+                        + c.mu_tilde[j] * h * g(c.c[j - 1] * h)
+                        + c.gamma_tilde[j] * h * g(0.0);
+                    d.push(next);
+                }
+                d
+            };
+            let d = run(&|_| 1.0, 2.0);
+            for j in 1..=s {
+                assert!((d[j] / 2.0 - c.c[j]).abs() < 1e-12, "s = {s}, j = {j}");
+            }
+            assert!((c.c[s] - 1.0).abs() < 1e-12);
+            let d = run(&|t| t, 3.0);
+            assert!((d[s] - 4.5).abs() < 1e-12, "s = {s}: {}", d[s]);
         }
     }
 

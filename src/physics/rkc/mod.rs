@@ -1,9 +1,13 @@
-//! RD relaxation (gdot = 0) by the damped second-order Runge-Kutta-Chebyshev method: the
-//! rate dr/dt = f / k_d has Jacobian -H / k_d (H the Hessian: symmetric, real spectrum
-//! in [0, lambda_max]), so a step of length h with s stages is stable once
-//! beta(s) >= h lambda_max / k_d (see [`coefficients`]). The step length is the caller's
+//! RD by the damped second-order Runge-Kutta-Chebyshev method: the rate
+//! dr/dt = f / k_d + gdot y xhat has Jacobian -H / k_d plus the affine part (H the
+//! Hessian: symmetric, real spectrum in [0, lambda_max]; the affine part is nilpotent and
+//! of size gdot, negligible against lambda_max), so a step of length h with s stages is
+//! stable once beta(s) >= h lambda_max / k_d (see [`coefficients`]). A shear's strain
+//! advances with the stage times c_j h. The step length is the caller's
 //! (the relaxation's schedule); the stages follow from the stiffest rate, estimated by
-//! Lanczos at the first step of each run and every [`RATE_CHECK_EVERY`] steps.
+//! Lanczos at the first step of each run and then after at least [`RATE_CHECK_EVERY`]
+//! steps and [`RATE_CHECK_TIME`] tau_0 (Heun checks every 5000 steps, 1000 tau_0 at
+//! dt = 0.2, with a 2 % margin; RKC keeps a 20 % margin).
 //!
 //! Stage values are kept as displacements D_j = Y_j - y from the step's start, and
 //! forces see Y_j as the start's positions with low parts lo + D_j: separations are
@@ -21,8 +25,11 @@ use crate::{Error, Result};
 use coefficients::Coefficients;
 use rayon::prelude::*;
 
-/// Steps between estimates of the stiffest rate (one is made on a run's first step).
+/// Fewest steps and least time (tau_0) between estimates of the stiffest rate (one is
+/// made on a run's first step): both, so that short steps do not spend a tenth of the
+/// force evaluations on estimates.
 pub const RATE_CHECK_EVERY: u64 = 50;
+pub const RATE_CHECK_TIME: f64 = 200.0;
 /// The Lanczos estimate approaches lambda_max from below (2 % covers that) and the
 /// network can stiffen between estimates (a closing contact): the stages cover 1.2 times
 /// the estimate.
@@ -32,8 +39,11 @@ pub const RATE_MARGIN: f64 = 1.2;
 pub struct Rkc {
     core: Core,
     skin: f64,
+    gdot: f64,
     /// lambda_max / k_d from the last estimate, with [`RATE_MARGIN`].
     rate: f64,
+    /// Steps and time (tau_0) since the last estimate (None before the first).
+    since_estimate: Option<(u64, f64)>,
     /// The rate F(y) at the step's start.
     f0: Pair,
     /// The stage displacements D_{j-1} (`now`) and D_{j-2} (`before`), and the low parts
@@ -103,9 +113,15 @@ impl std::ops::Deref for Rkc {
 }
 
 impl Rkc {
-    /// A relaxation of `state` (compensated positions: low parts are kept).
-    pub fn new(state: State, skin: f64) -> Result<Rkc> {
+    /// A run of `state` at shear rate `gdot` (0 relaxes); compensated positions (low parts
+    /// are kept).
+    pub fn new(state: State, skin: f64, gdot: f64) -> Result<Rkc> {
         super::limits::SKIN.check("skin", skin)?;
+        if !(gdot.is_finite() && gdot >= 0.0) {
+            return Err(crate::input_err!(
+                "gdot = {gdot}: the shear rate must be finite and >= 0"
+            ));
+        }
         let n = state.n();
         let stage = || Stage {
             d: Pair::zeros(n),
@@ -114,7 +130,9 @@ impl Rkc {
         Ok(Rkc {
             core: Core::new(state, skin, true),
             skin,
+            gdot,
             rate: 0.0,
+            since_estimate: None,
             f0: Pair::zeros(n),
             now: stage(),
             before: stage(),
@@ -190,8 +208,12 @@ impl Rkc {
         if self.core.rebuild_due {
             self.rebuild(true, self.skin.max(3.0 * self.core.last_step_displacement))?;
         }
-        if self.core.steps.is_multiple_of(RATE_CHECK_EVERY) {
+        let due = self
+            .since_estimate
+            .is_none_or(|(steps, time)| steps >= RATE_CHECK_EVERY && time >= RATE_CHECK_TIME);
+        if due {
             self.estimate_rate();
+            self.since_estimate = Some((0, 0.0));
         }
         let c = self.coefficients_for(h)?;
         self.last_stages = c.stages;
@@ -200,7 +222,7 @@ impl Rkc {
             Err(LeftList { step }) => {
                 // A stage left the list's range: rebuild at the start positions (no
                 // reorder, so f0 stays aligned) with a skin covering the step, once.
-                self.rebuild(false, self.skin.max(3.0 * step))?;
+                self.rebuild(false, self.skin.max(3.0 * step + 10.0 * h * self.gdot))?;
                 self.try_step(h, &c, record)
                     .map_err(|_| self.unstable("a stage left the neighbour list's range right after a build"))?
             }
@@ -209,7 +231,11 @@ impl Rkc {
         if !(step <= MAX_STEP_DISPLACEMENT) {
             return Err(self.unstable(&format!("a particle moved {step:.3} small diameters in one step")));
         }
-        self.finish(&done, step)?;
+        self.finish(&done, step, h)?;
+        if let Some((steps, time)) = &mut self.since_estimate {
+            *steps += 1;
+            *time += h;
+        }
         Ok(record.then(|| done.sums.observables(self.core.state.l)))
     }
 
@@ -217,18 +243,19 @@ impl Rkc {
     fn try_step(&mut self, h: f64, c: &Coefficients, record: bool) -> std::result::Result<Pass, LeftList> {
         self.core.evaluations += 1;
         let first = if record {
-            self.first::<true>(h * c.mu_tilde[1])
+            self.first::<true>(h * c.mu_tilde[1], c.c[1] * h)
         } else {
-            self.first::<false>(h * c.mu_tilde[1])
+            self.first::<false>(h * c.mu_tilde[1], c.c[1] * h)
         };
-        self.check_range(&first)?;
+        self.check_range(&first, c.c[1] * h)?;
         let mut last = first;
         for j in 2..=c.stages {
             self.core.evaluations += 1;
             let k = [c.mu[j], c.nu[j], h * c.mu_tilde[j], h * c.gamma_tilde[j]];
-            let pass = self.stage(k);
+            // The rate at Y_{j-1} (c_{j-1} h into the step), the new stage at c_j h.
+            let pass = self.stage(k, c.c[j - 1] * h, c.c[j] * h);
             std::mem::swap(&mut self.now, &mut self.before);
-            self.check_range(&pass)?;
+            self.check_range(&pass, c.c[j] * h)?;
             last = Pass {
                 sums: first.sums,
                 ..pass
@@ -237,12 +264,10 @@ impl Rkc {
         Ok(last)
     }
 
-    fn check_range(&self, pass: &Pass) -> std::result::Result<(), LeftList> {
-        if self
-            .core
-            .nl
-            .is_valid(pass.moved_sq.value(), self.core.state.gamma_total)
-        {
+    /// Whether the stage `elapsed` into the step lies in the list's range.
+    fn check_range(&self, pass: &Pass, elapsed: f64) -> std::result::Result<(), LeftList> {
+        let gamma_total = self.core.state.gamma_total + self.gdot * elapsed;
+        if self.core.nl.is_valid(pass.moved_sq.value(), gamma_total) {
             Ok(())
         } else {
             Err(LeftList {
@@ -251,12 +276,12 @@ impl Rkc {
         }
     }
 
-    /// Stage 1: F0 = f(y) / k_d into `f0`, D_1 = (h mu~_1) F0 into `now`, D_0 = 0 into
-    /// `before`.
-    fn first<const OBS: bool>(&mut self, h_mu: f64) -> Pass {
+    /// Stage 1: F0 = f(y) / k_d + gdot y xhat into `f0`, D_1 = (h mu~_1) F0 into `now`
+    /// (Y_1 at `t1` into the step), D_0 = 0 into `before`.
+    fn first<const OBS: bool>(&mut self, h_mu: f64, t1: f64) -> Pass {
         let s = &self.core.state;
-        let (g, p, nl) = (s.geometry(), s.particles(), &self.core.nl);
-        let gt = s.gamma_total;
+        let (g, p, nl, gdot) = (s.geometry(), s.particles(), &self.core.nl, self.gdot);
+        let gt = s.gamma_total + gdot * t1;
         let rows = self
             .f0
             .x
@@ -290,7 +315,7 @@ impl Rkc {
                 };
                 for k in 0..len {
                     let i = c * CHUNK + k;
-                    f0x[k] = fx[k] / K_D;
+                    f0x[k] = fx[k] / K_D + gdot * p.y[i];
                     f0y[k] = fy[k] / K_D;
                     dx[k] = h_mu * f0x[k];
                     dy[k] = h_mu * f0y[k];
@@ -308,11 +333,14 @@ impl Rkc {
         parts.into_iter().fold(Pass::default(), Pass::merge)
     }
 
-    /// Stage j >= 2: forces at Y_{j-1} (`now`), and
-    /// D_j = mu D_{j-1} + nu D_{j-2} + (h mu~) F(Y_{j-1}) + (h gamma~) F0 into `before`.
-    fn stage(&mut self, [mu, nu, h_mu, h_gamma]: [f64; 4]) -> Pass {
+    /// Stage j >= 2: the rate at Y_{j-1} (`now`, `t_prev` into the step), and
+    /// D_j = mu D_{j-1} + nu D_{j-2} + (h mu~) F(Y_{j-1}) + (h gamma~) F0 into `before`
+    /// (Y_j at `t_new` into the step).
+    fn stage(&mut self, [mu, nu, h_mu, h_gamma]: [f64; 4], t_prev: f64, t_new: f64) -> Pass {
         let s = &self.core.state;
-        let (g, nl, gt) = (s.geometry(), &self.core.nl, s.gamma_total);
+        let (nl, gdot) = (&self.core.nl, self.gdot);
+        let g = super::geometry::LeesEdwards::new(s.l, s.gamma + gdot * t_prev);
+        let gt = s.gamma_total + gdot * t_new;
         let p = Particles {
             lo_x: &self.now.lo.x,
             lo_y: &self.now.lo.y,
@@ -341,7 +369,8 @@ impl Rkc {
             let mut out = Pass::default();
             for k in 0..len {
                 let i = c * CHUNK + k;
-                dx[k] = mu * now.x[i] + nu * dx[k] + h_mu * (fx[k] / K_D) + h_gamma * f0.x[i];
+                let rate_x = fx[k] / K_D + gdot * (p.y[i] + now.y[i]);
+                dx[k] = mu * now.x[i] + nu * dx[k] + h_mu * rate_x + h_gamma * f0.x[i];
                 dy[k] = mu * now.y[i] + nu * dy[k] + h_mu * (fy[k] / K_D) + h_gamma * f0.y[i];
                 lx[k] = lo_x[i] + dx[k];
                 ly[k] = lo_y[i] + dy[k];
@@ -356,7 +385,7 @@ impl Rkc {
 
     /// Ends the step: the positions move by D_s (in `now`), their rounding carried in the
     /// low parts; decides whether the list must be rebuilt before the next step.
-    fn finish(&mut self, done: &Pass, step: f64) -> Result<()> {
+    fn finish(&mut self, done: &Pass, step: f64, h: f64) -> Result<()> {
         let State { x, y, lo_x, lo_y, .. } = &mut self.core.state;
         let d = &self.now.d;
         x.par_iter_mut()
@@ -369,12 +398,13 @@ impl Rkc {
             .for_each(|((y, lo), &d)| (*y, *lo) = two_sum(*y, d + *lo));
         self.moved_sq = done.moved_sq.value();
         self.core.last_step_displacement = step;
-        let (gamma, gamma_total) = (self.core.state.gamma, self.core.state.gamma_total);
+        let strain = self.gdot * h;
+        let (gamma, gamma_total) = (self.core.state.gamma + strain, self.core.state.gamma_total + strain);
         self.core.finish_step(gamma, gamma_total);
         // The next step moves particles about as far as this one; rebuild before it
         // would leave the list's range.
         let ahead = self.moved_sq.sqrt() + 2.0 * step;
-        self.core.rebuild_due = !self.core.nl.is_valid(ahead * ahead, gamma_total);
+        self.core.rebuild_due = !self.core.nl.is_valid(ahead * ahead, gamma_total + 2.0 * strain);
         Ok(())
     }
 

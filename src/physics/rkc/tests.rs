@@ -20,10 +20,15 @@ fn decaying(n: usize, seed: u64) -> State {
 }
 
 fn heun(state: &State, dt: f64, time: f64) -> State {
+    heun_sheared(state, dt, time, 0.0)
+}
+
+fn heun_sheared(state: &State, dt: f64, time: f64, gdot: f64) -> State {
     let mut rd = Rd::new(
         state.clone(),
         RdParams {
             dt,
+            gdot,
             compensated: true,
             ..Default::default()
         },
@@ -36,7 +41,11 @@ fn heun(state: &State, dt: f64, time: f64) -> State {
 }
 
 fn rkc(state: &State, h: f64, time: f64) -> Rkc {
-    let mut r = Rkc::new(state.clone(), 0.3).unwrap();
+    rkc_sheared(state, h, time, 0.0)
+}
+
+fn rkc_sheared(state: &State, h: f64, time: f64, gdot: f64) -> Rkc {
+    let mut r = Rkc::new(state.clone(), 0.3, gdot).unwrap();
     for _ in 0..(time / h).round() as u64 {
         r.step(h, false).unwrap();
     }
@@ -84,9 +93,28 @@ fn rkc_converges_at_second_order_to_the_continuous_relaxation() {
 }
 
 #[test]
+fn rkc_shears_at_second_order_with_the_strain_at_the_stage_times() {
+    let start = decaying(64, 7);
+    let gdot = 2e-3;
+    let reference = heun_sheared(&start, 0.0025, 40.0, gdot);
+    let moved = distance(&start, &reference);
+    let mut errors = Vec::new();
+    for h in [2.0, 1.0, 0.5] {
+        let r = rkc_sheared(&start, h, 40.0, gdot);
+        assert!((r.state.gamma_total - reference.gamma_total).abs() < 1e-12);
+        let e = distance(&r.state, &reference);
+        assert!(e < 4e-4 * moved * h * h, "h = {h}: error {e:e} over {moved:e}");
+        errors.push(e);
+    }
+    // Measured 3.7e-4, 1.7e-4, 2.1e-5. With the strain of every stage taken at the
+    // step's start instead (c_j = 0) the error at h = 2 was 5.1e-2.
+    assert!(errors[2] < 1e-4 && errors[0] / errors[2] > 8.0, "{errors:?}");
+}
+
+#[test]
 fn a_long_step_takes_more_stages_and_every_evaluation_is_counted() {
     let start = decaying(64, 4);
-    let mut r = Rkc::new(start, 0.3).unwrap();
+    let mut r = Rkc::new(start, 0.3, 0.0).unwrap();
     let mut stages = 0;
     for _ in 0..60 {
         r.step(5.0, false).unwrap();
@@ -99,7 +127,8 @@ fn a_long_step_takes_more_stages_and_every_evaluation_is_counted() {
         r.rate(),
         r.last_stages()
     );
-    // Stages plus two rate estimates (steps 0 and 50), each of at least ten products.
+    // Stages plus two rate estimates (steps 0 and 50, 250 tau_0 later), each of at least
+    // ten products.
     let lanczos = r.force_evaluations() - stages;
     assert!(
         (20..=600).contains(&lanczos),
@@ -116,7 +145,7 @@ fn rkc_gives_the_same_bits_on_one_and_two_threads() {
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            let mut r = Rkc::new(start.clone(), 0.3).unwrap();
+            let mut r = Rkc::new(start.clone(), 0.3, 0.0).unwrap();
             let mut obs = Vec::new();
             for k in 0..80 {
                 obs.push(r.step(0.2 + 0.05 * k as f64, true).unwrap().unwrap().pressure.to_bits());
@@ -130,7 +159,7 @@ fn rkc_gives_the_same_bits_on_one_and_two_threads() {
 
 #[test]
 fn a_step_beyond_the_largest_stage_count_is_refused_with_the_step_named() {
-    let mut r = Rkc::new(decaying(64, 6), 0.3).unwrap();
+    let mut r = Rkc::new(decaying(64, 6), 0.3, 0.0).unwrap();
     let e = r.step(1e7, false).unwrap_err().to_string();
     assert!(
         e.contains("RKC step of 10000000 tau_0") && e.contains("max_step"),

@@ -173,8 +173,8 @@ mod tests {
                 d
             };
             let d = run(&|_| 1.0, 2.0);
-            for j in 1..=s {
-                assert!((d[j] / 2.0 - c.c[j]).abs() < 1e-12, "s = {s}, j = {j}");
+            for (j, (d, c)) in d.iter().zip(&c.c).enumerate().skip(1) {
+                assert!((d / 2.0 - c).abs() < 1e-12, "s = {s}, j = {j}");
             }
             assert!((c.c[s] - 1.0).abs() < 1e-12);
             let d = run(&|t| t, 3.0);

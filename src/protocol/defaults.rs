@@ -41,11 +41,14 @@ pub const TIME_LIMIT: Limit = time(1e6);
 /// A relaxation whose p has not fallen by a decade for this long is jammed.
 pub const STALL_TIME: Limit = time(1e5);
 
-/// Longest RKC step of a relaxation (integrator rkc): the prototype of issue 16 kept
-/// tau_1 within 7e-5 of Heun's at 10 tau_0, 1.3e-3 at 50.
+/// Longest RKC step of a relaxation (integrator rkc). pipelines/rkc-validation.yaml (48
+/// relaxations, RD, N = 256 and 1024, phi = 0.80 and 0.83): at 5 tau_0 every final network
+/// was Heun's and tau_1 within 1.2e-4 of the dt -> 0 limit; at 10 and above some networks
+/// differed by a contact or two, and at phi = 0.80 (tau_1 ~ 125) tau_1 drifted by 5e-4 to
+/// 4e-3.
 pub const MAX_STEP: Limit = Limit {
     what: "a time",
-    default: 10.0,
+    default: 5.0,
     low: 0.0,
     low_open: true,
     high: 1e4,

@@ -6,8 +6,8 @@
 //! advances with the stage times c_j h. The step length is the caller's
 //! (the relaxation's schedule); the stages follow from the stiffest rate, estimated by
 //! Lanczos at the first step of each run and then after at least [`RATE_CHECK_EVERY`]
-//! steps and [`RATE_CHECK_TIME`] tau_0 (Heun checks every 5000 steps, 1000 tau_0 at
-//! dt = 0.2, with a 2 % margin; RKC keeps a 20 % margin).
+//! steps and [`RATE_CHECK_TIME`] tau_0 (Heun checks as often, every 5000 steps = 1000
+//! tau_0 at dt = 0.2, with a 2 % margin; RKC keeps a 20 % margin).
 //!
 //! Stage values are kept as displacements D_j = Y_j - y from the step's start, and
 //! forces see Y_j as the start's positions with low parts lo + D_j: separations are
@@ -26,10 +26,11 @@ use coefficients::Coefficients;
 use rayon::prelude::*;
 
 /// Fewest steps and least time (tau_0) between estimates of the stiffest rate (one is
-/// made on a run's first step): both, so that short steps do not spend a tenth of the
-/// force evaluations on estimates.
+/// made on a run's first step): both, so that neither short steps nor long ones spend a
+/// tenth of the force evaluations on estimates (a product costs more than a force
+/// evaluation, and one estimate takes 30 to 100).
 pub const RATE_CHECK_EVERY: u64 = 50;
-pub const RATE_CHECK_TIME: f64 = 200.0;
+pub const RATE_CHECK_TIME: f64 = 1000.0;
 /// The Lanczos estimate approaches lambda_max from below (2 % covers that) and the
 /// network can stiffen between estimates (a closing contact): the stages cover 1.2 times
 /// the estimate.

@@ -127,8 +127,8 @@ fn a_long_step_takes_more_stages_and_every_evaluation_is_counted() {
         r.rate(),
         r.last_stages()
     );
-    // Stages plus two rate estimates (steps 0 and 50, 250 tau_0 later), each of at least
-    // ten products.
+    // Stages plus one rate estimate (at step 0; the next is due 1000 tau_0 later), of at
+    // least ten products.
     let lanczos = r.force_evaluations() - stages;
     assert!(
         (20..=600).contains(&lanczos),

@@ -4,8 +4,9 @@
 # per point, quantity and dt, the value, the Richardson extrapolation to dt -> 0, the
 # difference from it, the observed order and the cost, and whether dt's bias lies within
 # the statistical error of the point's mean; convergence.csv has every run. A step at
-# which a run is unstable (CD at 0.4) is reported as such. See pipelines/README.md for the
-# measured table and run time.
+# which a run is unstable (CD at 0.4) is reported as such. Each RD snapshot is also
+# relaxed by RKC with step bounds 5 and 10 tau_0, against the same limit. See
+# pipelines/README.md for the measured table and run time.
 study: work-precision
 model: [rd, cd]
 grid:
@@ -23,3 +24,4 @@ shear:
 relax: {floor: 1.0e-12, fit_max: 1.0e-7}
 convergence:
   dt: [0.4, 0.2, 0.1, 0.05, 0.025]
+  rkc: [5, 10]

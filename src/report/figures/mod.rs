@@ -27,6 +27,9 @@ pub struct Series {
     pub colour: Option<usize>,
     /// Open circles instead of discs (the second of two series sharing a colour).
     pub hollow: bool,
+    /// With `line`: also a marker at every point (a few points per line, as in a
+    /// work-precision diagram, where the marker tells which method a line is).
+    pub marked: bool,
 }
 
 /// A fitted power law y = amplitude x^exponent drawn over [x_min, x_max].
@@ -176,7 +179,7 @@ fn entries(fig: &Figure, k: u32) -> Vec<Entry> {
             continue;
         }
         let color = colour(s.colour.unwrap_or(n)).to_rgba();
-        let glyph = if s.line {
+        let glyph = if s.line && !s.marked {
             Glyph::Line(color, false)
         } else {
             Glyph::Marker(marker(n), series_style(s, color, k))
@@ -323,9 +326,11 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
             .collect();
         if s.line {
             chart
-                .draw_series(LineSeries::new(xy, color.stroke_width(px(2))))
+                .draw_series(LineSeries::new(xy.clone(), color.stroke_width(px(2))))
                 .map_err(e)?;
-            continue;
+            if !s.marked {
+                continue;
+            }
         }
         // Bars with caps, drawn by hand: plotters' ErrorBar also rings the point with a
         // circle, which hides every marker shape but the disc.

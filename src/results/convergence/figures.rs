@@ -22,8 +22,11 @@ type AtStep = (f64, Vec<f64>, Vec<f64>);
 
 impl Lines {
     pub(super) fn add(&mut self, model: &str, n: usize, quantity: &str, r: &Row, relax: bool) {
+        // Relaxations stored before evaluations were counted: Heun's two per step (its
+        // stability checks add about 1 %).
         let work = if relax {
-            r.force_evaluations.map(|f| f * n as f64)
+            let heun_estimate = || r.max_step.is_none().then_some(r.particle_steps? * 2.0);
+            r.force_evaluations.map(|f| f * n as f64).or_else(heun_estimate)
         } else {
             r.particle_steps
         };
@@ -85,18 +88,33 @@ impl Lines {
         .collect()
     }
 
+    /// One line per method, model and quantity: the colour names the model and quantity
+    /// (shared by the methods), the marker the method (Heun filled, RKC hollow).
     fn series(&self, relax: bool) -> Vec<Series> {
+        let mut subjects: Vec<&str> = Vec::new();
+        // Only lines with a point a log-log plot can show take a colour (an error of 0,
+        // the same network at every step, cannot be drawn).
+        let drawable = |by_dt: &Vec<AtStep>| by_dt.iter().any(|(_, _, e)| e.iter().any(|&e| e > 0.0));
         self.lines
             .iter()
-            .filter(|Line(_, r, _)| *r == relax)
-            .map(|Line(label, _, by_dt)| Series {
-                label: label.clone(),
-                points: by_dt
-                    .iter()
-                    .filter_map(|(_, costs, errors)| Some((mean(costs), super::median(errors.clone())?, None)))
-                    .collect(),
-                line: true,
-                ..Default::default()
+            .filter(|Line(_, r, by_dt)| *r == relax && drawable(by_dt))
+            .map(|Line(label, _, by_dt)| {
+                let (method, subject) = label.split_once(' ').unwrap_or(("", label));
+                let colour = subjects.iter().position(|s| *s == subject).unwrap_or_else(|| {
+                    subjects.push(subject);
+                    subjects.len() - 1
+                });
+                Series {
+                    label: label.clone(),
+                    points: by_dt
+                        .iter()
+                        .filter_map(|(_, costs, errors)| Some((mean(costs), super::median(errors.clone())?, None)))
+                        .collect(),
+                    line: true,
+                    marked: true,
+                    colour: Some(colour),
+                    hollow: method == "rkc",
+                }
             })
             .collect()
     }

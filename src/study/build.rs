@@ -86,13 +86,23 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
     if settings.compensated {
         input = input.param("positions", Param::Str("compensated_separations".into()));
     }
-    // Heun's relaxations keep their keys; RKC's name the method, its step bound and the
-    // schedule's tail (part of what the record holds).
+    // Heun's relaxations keep their keys; RKC's name the method and every constant of its
+    // schedule (the step bound and growth, the stages' margin, how often the stiffest rate
+    // is estimated, the Heun tail): a retuned constant is a new key, never a stale object.
     if let Integrator::Rkc { max_step } = settings.integrator {
+        use crate::physics::rkc::{RATE_CHECK_EVERY, RATE_CHECK_TIME, RATE_MARGIN, coefficients::DAMPING};
+        use crate::protocol::relax::rkc::{GROWTH, TAIL_STEPS};
         input = input
             .param("integrator", Param::Str("rkc2_heun_tail".into()))
             .param("max_step", Param::F64(max_step))
-            .param("rkc_tail_steps", Param::U64(crate::protocol::relax::rkc::TAIL_STEPS));
+            .param("rkc_growth", Param::F64(GROWTH))
+            .param("rkc_damping", Param::F64(DAMPING))
+            .param("rkc_rate_margin", Param::F64(RATE_MARGIN))
+            .param(
+                "rkc_rate_check",
+                Param::Str(format!("{RATE_CHECK_EVERY} steps, {RATE_CHECK_TIME} tau_0")),
+            )
+            .param("rkc_tail_steps", Param::U64(TAIL_STEPS));
     }
     if r.early_stop {
         input = input

@@ -242,16 +242,7 @@ pub enum Next {
 ///
 /// Errors: unstable dynamics, or `stop` was set.
 pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool) -> Result<Next> {
-    let settings = Settings {
-        model: s.model,
-        gdot: 0.0,
-        dt: s.dt,
-        mass: s.mass,
-        skin: s.skin,
-        compensated: s.compensated,
-        integrator: s.integrator,
-    };
-    let mut sim = Dynamics::new(at.state.to_state()?, &settings)?;
+    let mut sim = Dynamics::new(at.state.to_state()?, &s.dynamics(s.integrator, s.compensated))?;
     let end = at.done_steps + len;
     let mut k = at.done_steps;
     while k < end {
@@ -316,6 +307,21 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
     at.count(&sim);
     at.state = StateData::of(sim.state());
     Ok(Next::Continue(Box::new(at)))
+}
+
+impl RelaxSettings {
+    /// The dynamics of this relaxation (gdot = 0) by `integrator`.
+    pub fn dynamics(&self, integrator: Integrator, compensated: bool) -> Settings {
+        Settings {
+            model: self.model,
+            gdot: 0.0,
+            dt: self.dt,
+            mass: self.mass,
+            skin: self.skin,
+            compensated,
+            integrator,
+        }
+    }
 }
 
 impl Progress {

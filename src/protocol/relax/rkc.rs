@@ -12,7 +12,7 @@
 
 use super::{CurvePoint, RelaxSettings};
 use crate::Result;
-use crate::physics::dynamics::{Dynamics, Integrator, Settings};
+use crate::physics::dynamics::{Dynamics, Integrator};
 
 /// How fast the RKC step grows with the time relaxed: h = dt + GROWTH t. The decay
 /// slows as the fast modes die out, so the step can follow the time (2 % of it keeps
@@ -32,16 +32,7 @@ pub fn units(k: u64, dt: f64, max_step: f64, left: u64) -> u64 {
 /// Continues the relaxation of `sim`'s state by Heun at the relaxation's dt for
 /// [`TAIL_STEPS`] steps from unit `k`; returns the run and the point at its end.
 pub fn heun_tail(sim: &Dynamics, k: u64, s: &RelaxSettings) -> Result<(Dynamics, CurvePoint)> {
-    let settings = Settings {
-        model: s.model,
-        gdot: 0.0,
-        dt: s.dt,
-        mass: s.mass,
-        skin: s.skin,
-        compensated: true,
-        integrator: Integrator::Heun,
-    };
-    let mut tail = Dynamics::new(sim.state().clone(), &settings)?;
+    let mut tail = Dynamics::new(sim.state().clone(), &s.dynamics(Integrator::Heun, true))?;
     for _ in 0..TAIL_STEPS {
         tail.step(false)?;
     }

@@ -49,7 +49,7 @@ fn simulate_writes_trace_and_state_that_measure_reads() {
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(&trace).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
-    assert_eq!(rows[0], "step,time,strain,energy,pressure,shear_stress");
+    assert_eq!(rows[0], "step,time,strain,energy,pressure,shear_stress,z");
     assert_eq!(rows.len(), 1 + 6, "rows at steps 0, 50, ..., 250");
     assert!(rows[1].starts_with("0,0,0,"));
     let last: Vec<f64> = rows[6].split(',').map(|v| v.parse().unwrap()).collect();
@@ -59,6 +59,8 @@ fn simulate_writes_trace_and_state_that_measure_reads() {
     let m = jampipe(&["measure", out.to_str().unwrap(), "--json"]);
     assert!(m.status.success(), "{}", stderr(&m));
     let v: serde_json::Value = serde_json::from_str(&stdout(&m)).unwrap();
+    // The trace's last z is the contact number of the state written.
+    assert_eq!(v["z"].as_f64().unwrap(), last[6], "{csv}");
     let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
     keys.sort();
     let mut want = vec![
@@ -305,7 +307,7 @@ fn cd_runs_from_an_rd_state_and_its_files_carry_velocities() {
     let t = std::fs::read_to_string(&trace).unwrap();
     assert!(
         t.starts_with(
-            "step,time,strain,energy,pressure,shear_stress,kinetic_energy,shear_stress_el,shear_stress_dis,pressure_el,pressure_dis\n"
+            "step,time,strain,energy,pressure,shear_stress,kinetic_energy,shear_stress_el,shear_stress_dis,pressure_el,pressure_dis,z\n"
         ),
         "{t}"
     );

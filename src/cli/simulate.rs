@@ -4,6 +4,7 @@ use super::{IntegratorName, Model, with_threads};
 use crate::io::xyz;
 use crate::physics::State;
 use crate::physics::cd::CdObservables;
+use crate::physics::contacts::contact_stats;
 use crate::physics::dynamics::{Dynamics, Integrator, Settings};
 use crate::physics::rd::RdParams;
 use crate::protocol::defaults::{DT, SKIN};
@@ -56,7 +57,7 @@ pub struct Args {
     strain: Option<f64>,
     /// Write a CSV trace: step,time,strain,energy,pressure,shear_stress (row 0 is the start);
     /// CD adds kinetic_energy,shear_stress_el,shear_stress_dis,pressure_el,pressure_dis
-    /// (pressure and shear_stress are then the totals).
+    /// (pressure and shear_stress are then the totals); the last column is z = 2 N_c / N.
     #[arg(long)]
     trace: Option<PathBuf>,
     /// Steps between trace rows.
@@ -136,6 +137,8 @@ fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
         })
 }
 
+/// One trace row: the observables `o` and the contact number `z` of the state at `step`.
+#[allow(clippy::too_many_arguments)]
 fn trace_row(
     w: &mut impl Write,
     model: Model,
@@ -143,6 +146,7 @@ fn trace_row(
     time: f64,
     strain: f64,
     o: &CdObservables,
+    z: f64,
 ) -> std::io::Result<()> {
     write!(
         w,
@@ -156,6 +160,7 @@ fn trace_row(
             o.kinetic_energy, o.shear_stress_el, o.shear_stress_dis, o.pressure_el, o.pressure_dis
         )?;
     }
+    write!(w, ",{z}")?;
     writeln!(w)
 }
 
@@ -208,7 +213,7 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
         } else {
             ""
         };
-        writeln!(w, "step,time,strain,energy,pressure,shear_stress{extra}").map_err(io_err)?;
+        writeln!(w, "step,time,strain,energy,pressure,shear_stress{extra},z").map_err(io_err)?;
     }
     let bar = ProgressBar::new(steps).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}").expect("a valid template"),
@@ -229,8 +234,10 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
         };
         let units = most.min(next_row - k).min(steps - k);
         let (t, strain) = (k as f64 * settings.dt, sim.state().gamma_total);
+        // The contact number of the state the step starts from, whose observables it reports.
+        let z = if record { contact_stats(sim.state()).z } else { 0.0 };
         if let Some(obs) = sim.step_units(units, record)? {
-            trace_row(trace.as_mut().unwrap(), model, k, t, strain, &obs).map_err(io_err)?;
+            trace_row(trace.as_mut().unwrap(), model, k, t, strain, &obs, z).map_err(io_err)?;
         }
         if k / 256 != (k + units) / 256 {
             bar.set_position(k);
@@ -240,15 +247,8 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
     if let Some(w) = trace.as_mut() {
         if steps.is_multiple_of(args.every) {
             let obs = sim.observe()?;
-            trace_row(
-                w,
-                model,
-                steps,
-                steps as f64 * settings.dt,
-                sim.state().gamma_total,
-                &obs,
-            )
-            .map_err(io_err)?;
+            let (strain, z) = (sim.state().gamma_total, contact_stats(sim.state()).z);
+            trace_row(w, model, steps, steps as f64 * settings.dt, strain, &obs, z).map_err(io_err)?;
         }
         w.flush().map_err(io_err)?;
     }

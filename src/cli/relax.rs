@@ -60,7 +60,7 @@ pub struct Args {
     plain_positions: bool,
     /// How to step the relaxation: heun (at --dt, the paper's protocol) or rkc (RD only:
     /// damped Runge-Kutta-Chebyshev steps growing with the time, up to --max-step, then
-    /// 2000 Heun steps before the final state is measured).
+    /// 500 Heun steps before the final state is measured).
     #[arg(long, value_enum, default_value_t = IntegratorName::Heun)]
     integrator: IntegratorName,
     /// Longest RKC step (tau_0; with --integrator rkc).

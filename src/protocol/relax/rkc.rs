@@ -3,12 +3,15 @@
 //!
 //! RKC damps a stiff mode by only about 5 % per step (`physics::rkc::coefficients`), and
 //! the slow motion keeps feeding those modes, so right after the last RKC step the
-//! overlaps carry a residue of the fast modes; near the floor that residue decides which
-//! of the tiniest contacts survive (in the prototype of issue 16, 174 rattlers straight
-//! after RKC against 163 after a Heun tail). Heun at the study's dt damps every mode with
-//! h lambda in (0, 2) at least as strongly as the dynamics does, so a tail of
-//! [`TAIL_STEPS`] steps (400 tau_0 at dt = 0.2, past the decay of everything but the
-//! slowest modes) leaves the network the continuous relaxation would.
+//! overlaps carry a residue of the fast modes; near the floor that residue can decide
+//! which of the tiniest contacts survive (in the prototype of issue 16, with steps up to
+//! 10 and 50 tau_0: 174 rattlers straight after RKC against 163 after a Heun tail). At
+//! dt = 0.2, about half the stability limit, Heun multiplies the fast modes (h lambda
+//! near 1) by about 0.5 per step, so a tail of [`TAIL_STEPS`] steps (100 tau_0) leaves
+//! only the slow ones. Measured on pipelines/rkc-validation.yaml (48 relaxations): with
+//! the default bound of 5 tau_0 every network was Heun's with this tail, with a tail of
+//! 2000 steps and with none; with a bound of 10, 3 of 48 differed with a tail of 500 or
+//! 2000 steps and 4 of 48 without one. The tail costs 1000 force evaluations.
 
 use super::{CurvePoint, RelaxSettings};
 use crate::Result;
@@ -20,7 +23,7 @@ use crate::physics::dynamics::{Dynamics, Integrator};
 pub const GROWTH: f64 = 0.02;
 
 /// Heun steps after the RKC steps, before the final state is measured.
-pub const TAIL_STEPS: u64 = 2000;
+pub const TAIL_STEPS: u64 = 500;
 
 /// The units of dt of the RKC step starting at unit k: dt + GROWTH t, at most max_step,
 /// at least one dt, and never past the segment's end (`left` units away).

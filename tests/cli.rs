@@ -521,6 +521,9 @@ fn relax_by_rkc_reports_its_integrator_and_force_evaluations() {
     let tau = |v: &serde_json::Value| v["tau1"].as_f64().unwrap();
     assert!((tau(&rkc) / tau(&heun) - 1.0).abs() < 1e-3, "{heun}\n{rkc}");
     assert_eq!(heun["rattlers"], rkc["rattlers"]);
+    let o = jampipe(&["relax", config.to_str().unwrap(), "--max-step", "20"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("give --integrator rkc"), "{}", stderr(&o));
     let o = jampipe(&[
         "relax",
         config.to_str().unwrap(),

@@ -185,10 +185,16 @@ pub enum IntegratorName {
 }
 
 impl IntegratorName {
-    /// The integrator with RKC's step bound (checked against its range).
+    /// The integrator with RKC's step bound (checked against its range; a bound other
+    /// than the default given to Heun is refused, since Heun would ignore it).
     pub fn integrator(self, max_step: f64) -> crate::Result<crate::physics::dynamics::Integrator> {
         use crate::physics::dynamics::Integrator;
         Ok(match self {
+            IntegratorName::Heun if max_step != crate::protocol::defaults::MAX_STEP.default => {
+                return Err(crate::input_err!(
+                    "--max-step {max_step} is the RKC step bound: give --integrator rkc with it"
+                ));
+            }
             IntegratorName::Heun => Integrator::Heun,
             IntegratorName::Rkc => {
                 crate::protocol::defaults::MAX_STEP.check("--max-step", max_step)?;

@@ -28,7 +28,12 @@ fn race_once(dir: &Path, me: &str) {
         Claim::Got(_) => "got",
         Claim::Held(_) => "held",
     };
-    std::fs::write(dir.join(format!("result-{me}")), word).unwrap();
+    // Written aside and renamed into place: the parent counts the results as soon as the
+    // files exist, and a file created but not yet written read as no winner (a flake seen
+    // once in CI: "winners of one stale lease: 0").
+    let aside = dir.join(format!("partial-{me}"));
+    std::fs::write(&aside, word).unwrap();
+    std::fs::rename(&aside, dir.join(format!("result-{me}"))).unwrap();
     while !dir.join("end").exists() {
         std::thread::sleep(Duration::from_millis(5));
     }

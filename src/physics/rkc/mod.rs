@@ -51,11 +51,11 @@ pub struct Rkc {
     /// the forces see for them (lo + D).
     now: Stage,
     before: Stage,
-    /// Largest squared list displacement of the current positions.
-    moved_sq: f64,
     /// Stages of the last step.
     last_stages: usize,
-    coefficients: Option<Coefficients>,
+    /// The coefficients of the last step, with the interval of one stage fewer (0 at the
+    /// fewest): kept while a step's h lambda_max falls between the two.
+    coefficients: Option<(Coefficients, f64)>,
 }
 
 /// An x and a y array.
@@ -137,7 +137,6 @@ impl Rkc {
             f0: Pair::zeros(n),
             now: stage(),
             before: stage(),
-            moved_sq: 0.0,
             last_stages: 0,
             coefficients: None,
         })
@@ -168,26 +167,27 @@ impl Rkc {
         if let Err(id) = self.core.rebuild(reorder, skin, false) {
             return Err(self.unstable(&format!("particle {id} reached a non-finite position")));
         }
-        self.moved_sq = 0.0;
         Ok(())
     }
 
     fn unstable(&self, what: &str) -> Error {
         Error::Unstable(format!(
-            "{what} at RKC step {} ({} stages for h lambda_max = {:.1}): the relaxation is unstable; reduce the RKC step (max_step) or use integrator: heun",
+            "{what} at RKC step {} ({} stages, stiffest rate {:.3}/tau_0): the dynamics is unstable; reduce the RKC step (max_step) or use integrator: heun",
             self.core.steps,
             self.last_stages,
             self.rate / RATE_MARGIN
         ))
     }
 
-    /// The coefficients for a step of length h (kept while the stage count is unchanged).
-    fn coefficients_for(&mut self, h: f64) -> Result<Coefficients> {
+    /// The coefficients for a step of length h: the fewest stages covering h lambda_max,
+    /// and the interval of one stage fewer.
+    fn coefficients_for(&mut self, h: f64) -> Result<(Coefficients, f64)> {
         let z = h * self.rate;
-        if let Some(c) = self.coefficients.as_ref().filter(|c| {
-            c.beta >= z && (c.stages == coefficients::MIN_STAGES || Coefficients::new(c.stages - 1).beta < z)
-        }) {
-            return Ok(c.clone());
+        if let Some((c, below)) = self.coefficients.take()
+            && c.beta >= z
+            && (below < z || c.stages == coefficients::MIN_STAGES)
+        {
+            return Ok((c, below));
         }
         let c = Coefficients::covering(z).ok_or_else(|| {
             Error::Input(format!(
@@ -196,8 +196,11 @@ impl Rkc {
                 self.rate / RATE_MARGIN
             ))
         })?;
-        self.coefficients = Some(c.clone());
-        Ok(c)
+        let below = match c.stages {
+            coefficients::MIN_STAGES => 0.0,
+            s => Coefficients::new(s - 1).beta,
+        };
+        Ok((c, below))
     }
 
     /// One step of length h (tau_0). With `record`, the observables of the state at its
@@ -216,7 +219,7 @@ impl Rkc {
             self.estimate_rate();
             self.since_estimate = Some((0, 0.0));
         }
-        let c = self.coefficients_for(h)?;
+        let (c, below) = self.coefficients_for(h)?;
         self.last_stages = c.stages;
         let done = match self.try_step(h, &c, record) {
             Ok(done) => done,
@@ -237,6 +240,7 @@ impl Rkc {
             *steps += 1;
             *time += h;
         }
+        self.coefficients = Some((c, below));
         Ok(record.then(|| done.sums.observables(self.core.state.l)))
     }
 
@@ -397,14 +401,13 @@ impl Rkc {
             .zip(lo_y.par_iter_mut())
             .zip(d.y.par_iter())
             .for_each(|((y, lo), &d)| (*y, *lo) = two_sum(*y, d + *lo));
-        self.moved_sq = done.moved_sq.value();
         self.core.last_step_displacement = step;
         let strain = self.gdot * h;
         let (gamma, gamma_total) = (self.core.state.gamma + strain, self.core.state.gamma_total + strain);
         self.core.finish_step(gamma, gamma_total);
         // The next step moves particles about as far as this one; rebuild before it
         // would leave the list's range.
-        let ahead = self.moved_sq.sqrt() + 2.0 * step;
+        let ahead = done.moved_sq.value().sqrt() + 2.0 * step;
         self.core.rebuild_due = !self.core.nl.is_valid(ahead * ahead, gamma_total + 2.0 * strain);
         Ok(())
     }

@@ -185,21 +185,48 @@ pub enum IntegratorName {
 }
 
 impl IntegratorName {
-    /// The integrator with RKC's step bound (checked against its range; a bound other
-    /// than the default given to Heun is refused, since Heun would ignore it).
-    pub fn integrator(self, max_step: f64) -> crate::Result<crate::physics::dynamics::Integrator> {
+    /// The integrator with RKC's step bound (checked against its range; a bound given to
+    /// Heun is refused, since Heun would ignore it).
+    pub fn integrator(self, max_step: Option<f64>) -> crate::Result<crate::physics::dynamics::Integrator> {
+        self.with_tolerance(max_step, None)
+    }
+
+    /// As [`IntegratorName::integrator`]; with a `tolerance`, RKC's steps follow the local
+    /// error (at most `max_step` when one is given).
+    pub fn with_tolerance(
+        self,
+        max_step: Option<f64>,
+        tolerance: Option<f64>,
+    ) -> crate::Result<crate::physics::dynamics::Integrator> {
         use crate::physics::dynamics::Integrator;
-        Ok(match self {
-            IntegratorName::Heun if max_step != crate::protocol::defaults::MAX_STEP.default => {
+        use crate::protocol::defaults::{MAX_STEP, SHEAR_TOLERANCE};
+        if self == IntegratorName::Heun {
+            if let Some(h) = max_step {
                 return Err(crate::input_err!(
-                    "--max-step {max_step} is the RKC step bound: give --integrator rkc with it"
+                    "--max-step {h} is the RKC step bound: give --integrator rkc with it"
                 ));
             }
-            IntegratorName::Heun => Integrator::Heun,
-            IntegratorName::Rkc => {
-                crate::protocol::defaults::MAX_STEP.check("--max-step", max_step)?;
-                Integrator::Rkc { max_step }
+            if let Some(t) = tolerance {
+                return Err(crate::input_err!(
+                    "--tolerance {t} is the RKC error tolerance: give --integrator rkc with it"
+                ));
             }
+            return Ok(Integrator::Heun);
+        }
+        if let Some(h) = max_step {
+            MAX_STEP.check("--max-step", h)?;
+        }
+        Ok(match tolerance {
+            Some(t) => {
+                SHEAR_TOLERANCE.check("--tolerance", t)?;
+                Integrator::RkcControlled {
+                    tolerance: t,
+                    max_step: max_step.unwrap_or(f64::INFINITY),
+                }
+            }
+            None => Integrator::Rkc {
+                max_step: max_step.unwrap_or(MAX_STEP.default),
+            },
         })
     }
 }

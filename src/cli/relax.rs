@@ -5,7 +5,7 @@ use super::{IntegratorName, Model, with_threads};
 use crate::analysis::fit::FitWindow;
 use crate::io::xyz;
 use crate::physics::dynamics::Integrator;
-use crate::protocol::defaults::{self, DT, FIT_MAX, FLOOR, MASS, MAX_STEP, MIN_POINTS, SKIN, STALL_TIME, TIME_LIMIT};
+use crate::protocol::defaults::{self, DT, FIT_MAX, FLOOR, MASS, MIN_POINTS, SKIN, STALL_TIME, TIME_LIMIT};
 use crate::protocol::relax::{self, Ending, RelaxSettings};
 use crate::protocol::summary::{Summary, summarize};
 use crate::results::curve_table;
@@ -63,9 +63,9 @@ pub struct Args {
     /// 500 Heun steps before the final state is measured).
     #[arg(long, value_enum, default_value_t = IntegratorName::Heun)]
     integrator: IntegratorName,
-    /// Longest RKC step (tau_0; with --integrator rkc).
-    #[arg(long, default_value_t = MAX_STEP.default, allow_hyphen_values = true)]
-    max_step: f64,
+    /// Longest RKC step (tau_0; with --integrator rkc) [default: 5].
+    #[arg(long, allow_hyphen_values = true)]
+    max_step: Option<f64>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,

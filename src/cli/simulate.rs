@@ -70,13 +70,19 @@ pub struct Args {
     #[arg(long)]
     threads: Option<usize>,
     /// How to step: heun (at --dt) or rkc (RD only: damped Runge-Kutta-Chebyshev steps of
-    /// --max-step, a whole number of dt, shortened to land on every trace row; the steps
-    /// counted are units of dt).
+    /// a whole number of dt, of --max-step or set by --tolerance; every step ends on a
+    /// trace row, so --every caps the step at --every x --dt; the steps counted are units
+    /// of dt).
     #[arg(long, value_enum, default_value_t = IntegratorName::Heun)]
     integrator: IntegratorName,
-    /// RKC's step in tau_0 (with --integrator rkc).
-    #[arg(long, default_value_t = crate::protocol::defaults::MAX_STEP.default, allow_hyphen_values = true)]
-    max_step: f64,
+    /// RKC's step in tau_0 (with --integrator rkc) [default: 5]; with --tolerance, the
+    /// longest step.
+    #[arg(long, allow_hyphen_values = true)]
+    max_step: Option<f64>,
+    /// RKC steps whose length follows the local error: the RMS error of a step's
+    /// positions, in d_s (with --integrator rkc; as shear_tolerance in a pipeline).
+    #[arg(long, allow_hyphen_values = true)]
+    tolerance: Option<f64>,
     /// Neighbour-list skin in small diameters (speed only; results are exact either way).
     #[arg(long, default_value_t = SKIN.default, allow_hyphen_values = true)]
     skin: f64,
@@ -181,7 +187,7 @@ pub fn run(args: Args) -> Result<()> {
         mass: args.mass,
         skin: args.skin,
         compensated: false,
-        integrator: args.integrator.integrator(args.max_step)?,
+        integrator: args.integrator.with_tolerance(args.max_step, args.tolerance)?,
     };
     if args.model == Model::Rd {
         RdParams {
@@ -196,6 +202,75 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("note: neither --out nor --trace is given: the run is timed, and nothing is saved");
     }
     with_threads(args.threads, || run_dynamics(&args, state, &settings, steps))?
+}
+
+/// The fixed-step loop (Heun, or RKC of --max-step): `steps` units of dt, a trace row
+/// every `every` from the state each row's step starts from. Returns whether RKC steps
+/// were cut short by the rows.
+fn fixed(
+    sim: &mut Dynamics,
+    settings: &Settings,
+    steps: u64,
+    every: u64,
+    tracing: bool,
+    bar: &ProgressBar,
+    row: &mut impl FnMut(u64, f64, &CdObservables, f64) -> Result<()>,
+) -> Result<bool> {
+    let most = match settings.integrator {
+        Integrator::Rkc { max_step } => ((max_step / settings.dt).floor() as u64).max(1),
+        _ => 1,
+    };
+    let mut k = 0;
+    while k < steps {
+        let record = tracing && k.is_multiple_of(every);
+        let next_row = (k / every + 1) * every;
+        let units = most.min(next_row - k).min(steps - k);
+        let strain = sim.state().gamma_total;
+        // The contact number of the state the step starts from, whose observables it reports.
+        let z = if record { contact_stats(sim.state()).z } else { 0.0 };
+        if let Some(obs) = sim.step_units(units, record)? {
+            row(k, strain, &obs, z)?;
+        }
+        if k / 256 != (k + units) / 256 {
+            bar.set_position(k);
+        }
+        k += units;
+    }
+    Ok(tracing && most > every && every < steps)
+}
+
+/// The error-controlled RKC loop: steps that land on every trace row, each row from the
+/// force evaluation that ends the step reaching it. Returns whether the rows cut steps
+/// short (the controller proposed a longer one than a row's interval).
+fn controlled(
+    run: &mut crate::physics::rkc::Rkc,
+    control: &crate::physics::rkc::adaptive::Control,
+    steps: u64,
+    every: u64,
+    bar: &ProgressBar,
+    row: &mut impl FnMut(u64, f64, &CdObservables, f64) -> Result<()>,
+) -> Result<bool> {
+    use crate::physics::dynamics::from_rd;
+    let mut cut = false;
+    if let Some(o) = run.prime(steps > 0)? {
+        row(0, run.state().gamma_total, &from_rd(o), contact_stats(run.state()).z)?;
+    }
+    let mut k = 0;
+    while k < steps {
+        let next_row = (k / every + 1) * every;
+        let left = next_row.min(steps) - k;
+        // The last row is written after the loop, as for the fixed steps.
+        let taken = run.controlled_step(control, left, |u| k + u < steps && k + u == next_row)?;
+        cut |= run.memory().proposal > every as f64 * control.dt;
+        if k / 256 != (k + taken.units) / 256 {
+            bar.set_position(k);
+        }
+        k += taken.units;
+        if let Some(o) = taken.observables {
+            row(k, run.state().gamma_total, &from_rd(o), contact_stats(run.state()).z)?;
+        }
+    }
+    Ok(cut && every < steps)
 }
 
 fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> Result<()> {
@@ -219,30 +294,21 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
         ProgressStyle::with_template("{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}").expect("a valid template"),
     );
     let start = Instant::now();
-    // RKC steps several units of dt at once, landing on every trace row.
-    let most = match settings.integrator {
-        Integrator::Rkc { max_step } => ((max_step / settings.dt).floor() as u64).max(1),
-        Integrator::Heun => 1,
+    let tracing = trace.is_some();
+    let every = if tracing { args.every } else { steps.max(1) };
+    let mut row = |k: u64, strain: f64, o: &CdObservables, z: f64| match trace.as_mut() {
+        Some(w) => trace_row(w, model, k, k as f64 * settings.dt, strain, o, z).map_err(io_err),
+        None => Ok(()),
     };
-    let mut k = 0;
-    while k < steps {
-        let record = trace.is_some() && k.is_multiple_of(args.every);
-        let next_row = if trace.is_some() {
-            (k / args.every + 1) * args.every
-        } else {
-            steps
-        };
-        let units = most.min(next_row - k).min(steps - k);
-        let (t, strain) = (k as f64 * settings.dt, sim.state().gamma_total);
-        // The contact number of the state the step starts from, whose observables it reports.
-        let z = if record { contact_stats(sim.state()).z } else { 0.0 };
-        if let Some(obs) = sim.step_units(units, record)? {
-            trace_row(trace.as_mut().unwrap(), model, k, t, strain, &obs, z).map_err(io_err)?;
-        }
-        if k / 256 != (k + units) / 256 {
-            bar.set_position(k);
-        }
-        k += units;
+    let cut = match sim.controlled() {
+        Some((run, control)) => controlled(run, &control, steps, every, &bar, &mut row)?,
+        None => fixed(&mut sim, settings, steps, every, tracing, &bar, &mut row)?,
+    };
+    if cut {
+        eprintln!(
+            "note: RKC steps end on every trace row, so none was longer than --every x --dt = {} tau_0: a larger --every lets them grow",
+            args.every as f64 * settings.dt
+        );
     }
     if let Some(w) = trace.as_mut() {
         if steps.is_multiple_of(args.every) {
@@ -254,9 +320,16 @@ fn run_dynamics(args: &Args, state: State, settings: &Settings, steps: u64) -> R
     }
     bar.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
-    let stable = match (sim.rkc_stages(), sim.max_stable_dt()) {
-        (Some(s), _) => format!("{s} stages in the last RKC step"),
-        (None, dt) if dt.is_finite() => format!("largest stable dt at the last check {dt:.4}"),
+    let controlled = sim.controlled().map(|(run, _)| (run.memory(), run.last_stages()));
+    let stable = match (controlled, sim.rkc_stages(), sim.max_stable_dt()) {
+        (Some((m, stages)), _, _) => {
+            format!(
+                "{} RKC steps ({} rejected), {stages} stages in the last",
+                m.accepted, m.rejected
+            )
+        }
+        (None, Some(s), _) => format!("{s} stages in the last RKC step"),
+        (None, None, dt) if dt.is_finite() => format!("largest stable dt at the last check {dt:.4}"),
         _ => "no stability check made".into(),
     };
     // No steps, no rate to show.

@@ -6,6 +6,7 @@ use super::State;
 use super::cd::{Cd, CdObservables, CdParams};
 use super::rd::{Rd, RdParams};
 use super::rkc::Rkc;
+use super::rkc::adaptive::Control;
 use crate::{Result, input_err};
 
 /// How the equations of motion are stepped.
@@ -17,25 +18,38 @@ pub enum Integrator {
     /// number of dt up to `max_step` tau_0: RD only (relaxations in pipelines, and shear
     /// or relaxation in `jampipe simulate`).
     Rkc { max_step: f64 },
+    /// Damped RKC2 with steps set by the local error (`physics::rkc::adaptive`): the RMS
+    /// position error per step `tolerance` (d_s), steps of whole dt up to `max_step`
+    /// (infinite: no bound but the stage count's). RD only (shear stages and `simulate`).
+    RkcControlled { tolerance: f64, max_step: f64 },
 }
 
 impl Integrator {
     pub fn name(self) -> &'static str {
         match self {
             Integrator::Heun => "heun",
-            Integrator::Rkc { .. } => "rkc",
+            Integrator::Rkc { .. } | Integrator::RkcControlled { .. } => "rkc",
         }
     }
 
     /// Why this integrator cannot step `model` (None: it can).
     pub fn refusal(self, model: Model) -> Option<String> {
-        let Integrator::Rkc { max_step } = self else {
-            return None;
+        let (max_step, bounded) = match self {
+            Integrator::Heun => return None,
+            Integrator::Rkc { max_step } => (max_step, true),
+            Integrator::RkcControlled { tolerance, max_step } => {
+                if !(tolerance.is_finite() && tolerance > 0.0) {
+                    return Some(format!(
+                        "tolerance = {tolerance}: the RKC error tolerance must be a positive length in d_s"
+                    ));
+                }
+                (max_step, false)
+            }
         };
         if model == Model::Cd {
-            return Some("integrator rkc is for RD: CD's inertia gives its linearised dynamics complex eigenvalues, outside RKC's real stability interval; use integrator heun for CD".into());
+            return Some(CD_REFUSAL.into());
         }
-        if !(max_step.is_finite() && max_step > 0.0) {
+        if !(max_step > 0.0 && (max_step.is_finite() || !bounded)) {
             return Some(format!(
                 "max_step = {max_step}: the RKC step bound must be a positive number of tau_0"
             ));
@@ -43,6 +57,9 @@ impl Integrator {
         None
     }
 }
+
+/// Why CD is not stepped by RKC.
+pub const CD_REFUSAL: &str = "integrator rkc is for RD: CD's inertia gives its linearised dynamics complex eigenvalues, outside RKC's real stability interval; use integrator heun for CD";
 
 /// What both models share in their parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -63,16 +80,18 @@ pub struct Settings {
 pub enum Dynamics {
     Rd(Rd),
     Cd(Cd),
-    /// RD relaxed by RKC, whose steps are `units` of `dt`.
+    /// RD by RKC, whose steps are `units` of `dt`; with `control`, their length follows
+    /// the local error (driven by [`Dynamics::controlled`]).
     Rkc {
-        run: Rkc,
+        run: Box<Rkc>,
         dt: f64,
+        control: Option<Control>,
     },
 }
 
 /// RD's observables in CD's record: no dissipative stress or pressure (RD's drag acts
 /// against the background, not between disks), no kinetic energy.
-fn from_rd(o: super::Observables) -> CdObservables {
+pub fn from_rd(o: super::Observables) -> CdObservables {
     CdObservables {
         energy: o.energy,
         pressure: o.pressure,
@@ -89,12 +108,28 @@ impl Dynamics {
         if let Some(why) = s.integrator.refusal(s.model) {
             return Err(input_err!("{why}"));
         }
-        if let Integrator::Rkc { .. } = s.integrator {
-            super::limits::DT.check("dt", s.dt)?;
-            return Ok(Dynamics::Rkc {
-                run: Rkc::new(state, s.skin, s.gdot)?,
-                dt: s.dt,
-            });
+        match s.integrator {
+            Integrator::Rkc { .. } => {
+                super::limits::DT.check("dt", s.dt)?;
+                return Ok(Dynamics::Rkc {
+                    run: Box::new(Rkc::new(state, s.skin, s.gdot)?),
+                    dt: s.dt,
+                    control: None,
+                });
+            }
+            Integrator::RkcControlled { tolerance, max_step } => {
+                super::limits::DT.check("dt", s.dt)?;
+                return Ok(Dynamics::Rkc {
+                    run: Box::new(Rkc::with_positions(state, s.skin, s.gdot, s.compensated)?),
+                    dt: s.dt,
+                    control: Some(Control {
+                        tolerance,
+                        dt: s.dt,
+                        max_step,
+                    }),
+                });
+            }
+            Integrator::Heun => {}
         }
         Ok(match s.model {
             Model::Rd => Dynamics::Rd(Rd::new(
@@ -137,7 +172,17 @@ impl Dynamics {
                 debug_assert_eq!(units, 1, "Heun steps one dt");
                 c.step(record)
             }
-            Dynamics::Rkc { run, dt } => Ok(run.step(units as f64 * *dt, record)?.map(from_rd)),
+            Dynamics::Rkc { run, dt, .. } => Ok(run.step(units as f64 * *dt, record)?.map(from_rd)),
+        }
+    }
+
+    /// The run and its control when its steps follow the local error (None otherwise).
+    pub fn controlled(&mut self) -> Option<(&mut Rkc, Control)> {
+        match self {
+            Dynamics::Rkc {
+                run, control: Some(c), ..
+            } => Some((&mut **run, *c)),
+            _ => None,
         }
     }
 
@@ -183,7 +228,7 @@ impl Dynamics {
         match self {
             Dynamics::Rd(r) => r.into_state(),
             Dynamics::Cd(c) => c.into_state(),
-            Dynamics::Rkc { run, .. } => run.into_state(),
+            Dynamics::Rkc { run, .. } => (*run).into_state(),
         }
     }
 

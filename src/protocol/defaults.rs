@@ -56,6 +56,18 @@ pub const MAX_STEP: Limit = Limit {
     unit: " tau_0",
 };
 
+/// The error tolerance of RKC steps in shear (shear_integrator rkc): the RMS local error
+/// of a step's positions, in d_s (see `physics::rkc::adaptive`).
+pub const SHEAR_TOLERANCE: Limit = Limit {
+    what: "a length",
+    default: 1e-6,
+    low: 1e-12,
+    low_open: false,
+    high: 1e-2,
+    high_open: false,
+    unit: " d_s",
+};
+
 /// Strain between samples of E, p, sigma and z during steady shear.
 pub const SAMPLE_EVERY: Limit = Limit {
     what: "this strain",

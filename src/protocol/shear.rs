@@ -4,8 +4,12 @@
 
 use super::canonical::StateData;
 use crate::analysis::blocking::{MeanError, blocked_mean};
+use crate::physics::State;
+use crate::physics::cd::CdObservables;
 use crate::physics::contacts::contact_stats;
-use crate::physics::dynamics::{Dynamics, Settings};
+use crate::physics::dynamics::{Dynamics, Settings, from_rd};
+use crate::physics::rkc::Rkc;
+use crate::physics::rkc::adaptive::{Control, Memory};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -35,9 +39,15 @@ pub struct Sample {
 /// checkpoint).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ShearProgress {
+    /// Steps of dt done (an RKC step counts the units of dt it spans).
     pub done_steps: u64,
     pub state: StateData,
     pub samples: Vec<Sample>,
+    /// Force evaluations so far, stability estimates included (None: resumed from a
+    /// checkpoint written before they were counted).
+    pub force_evaluations: Option<u64>,
+    /// What error-controlled RKC carries between segments (None for Heun).
+    pub control: Option<Memory>,
 }
 
 /// A steady shear: the dynamics, its length and how often it is sampled.
@@ -56,6 +66,30 @@ impl ShearProgress {
             done_steps: 0,
             state,
             samples: Vec::new(),
+            force_evaluations: Some(0),
+            control: None,
+        }
+    }
+}
+
+impl Sample {
+    /// The sample of `state` (at step `step` of its stage) with its observables `o`.
+    fn of(step: u64, state: &State, o: &CdObservables) -> Sample {
+        Sample::at(step, state.gamma_total, contact_stats(state).z, o)
+    }
+
+    /// The sample at step `step`, accumulated strain `strain` and contact number `z`.
+    fn at(step: u64, strain: f64, z: f64, o: &CdObservables) -> Sample {
+        Sample {
+            step,
+            strain,
+            energy: o.energy,
+            pressure: o.pressure,
+            pressure_dis: o.pressure_dis,
+            shear_stress: o.shear_stress,
+            shear_stress_dis: o.shear_stress_dis,
+            kinetic_energy: o.kinetic_energy,
+            z,
         }
     }
 }
@@ -65,38 +99,83 @@ impl ShearProgress {
 ///
 /// Errors: unstable dynamics, or `stop` was set (then nothing of the segment is kept).
 pub fn segment(at: &ShearProgress, plan: &ShearPlan, stop: &AtomicBool) -> Result<ShearProgress> {
-    let done_steps = at.done_steps;
-    let len = plan.segment_steps.min(plan.steps.saturating_sub(done_steps));
-    let mut samples = at.samples.clone();
+    let len = plan.segment_steps.min(plan.steps.saturating_sub(at.done_steps));
     let mut sim = Dynamics::new(at.state.to_state()?, &plan.settings)?;
-    for k in done_steps..done_steps + len {
-        if stop.load(Ordering::Relaxed) {
-            return Err(Error::Interrupted(format!("stopped at step {k}")));
-        }
-        let record = k % plan.sample_steps == 0;
-        // The contact number of the state the step starts from, which is what
-        // `step(true)` reports the observables of.
-        let z = if record { contact_stats(sim.state()).z } else { 0.0 };
-        let strain = sim.state().gamma_total;
-        if let Some(o) = sim.step(record)? {
-            samples.push(Sample {
-                step: k,
-                strain,
-                energy: o.energy,
-                pressure: o.pressure,
-                pressure_dis: o.pressure_dis,
-                shear_stress: o.shear_stress,
-                shear_stress_dis: o.shear_stress_dis,
-                kinetic_energy: o.kinetic_energy,
-                z,
-            });
-        }
-    }
+    let (samples, control) = match sim.controlled() {
+        Some((run, control)) => (
+            controlled(at, len, plan.sample_steps, run, control, stop)?,
+            Some(run.memory()),
+        ),
+        None => (fixed(at, len, plan.sample_steps, &mut sim, stop)?, None),
+    };
     Ok(ShearProgress {
-        done_steps: done_steps + len,
+        done_steps: at.done_steps + len,
         state: StateData::of(sim.state()),
         samples,
+        force_evaluations: at.force_evaluations.map(|e| e + sim.force_evaluations()),
+        control,
     })
+}
+
+/// `len` steps of dt from `at` by `sim` (one dt per step); the samples so far with
+/// those taken on the way.
+fn fixed(at: &ShearProgress, len: u64, every: u64, sim: &mut Dynamics, stop: &AtomicBool) -> Result<Vec<Sample>> {
+    let mut samples = at.samples.clone();
+    for k in at.done_steps..at.done_steps + len {
+        stopped(stop, k)?;
+        let record = k % every == 0;
+        // The strain and contact number of the state the step starts from, which is what
+        // `step(true)` reports the observables of.
+        let (strain, z) = match record {
+            true => (sim.state().gamma_total, contact_stats(sim.state()).z),
+            false => (0.0, 0.0),
+        };
+        if let Some(o) = sim.step(record)? {
+            samples.push(Sample::at(k, strain, z, &o));
+        }
+    }
+    Ok(samples)
+}
+
+/// `len` units of dt from `at` by error-controlled RKC steps that land on every sample
+/// (a multiple of `every`) and on the segment's end; the samples so far with those taken
+/// on the way (the observables come from the force evaluation each step ends with).
+fn controlled(
+    at: &ShearProgress,
+    len: u64,
+    every: u64,
+    run: &mut Rkc,
+    control: Control,
+    stop: &AtomicBool,
+) -> Result<Vec<Sample>> {
+    let mut samples = at.samples.clone();
+    if let Some(m) = at.control {
+        run.resume(m);
+    }
+    let (mut k, end) = (at.done_steps, at.done_steps + len);
+    if let Some(o) = run.prime(k < end && k % every == 0)? {
+        samples.push(Sample::of(k, run.state(), &from_rd(o)));
+    }
+    while k < end {
+        stopped(stop, k)?;
+        let next_sample = (k / every + 1) * every;
+        let left = next_sample.min(end) - k;
+        // The segment's end is sampled by the next segment, from its start.
+        let taken = run.controlled_step(&control, left, |units| k + units < end && k + units == next_sample)?;
+        k += taken.units;
+        if let Some(o) = taken.observables {
+            samples.push(Sample::of(k, run.state(), &from_rd(o)));
+        }
+    }
+    Ok(samples)
+}
+
+/// Errors: `stop` was set (then nothing of the segment is kept).
+fn stopped(stop: &AtomicBool, k: u64) -> Result<()> {
+    if stop.load(Ordering::Relaxed) {
+        return Err(Error::Interrupted(format!("stopped at step {k}")));
+    }
+    Ok(())
 }
 
 /// Steady-shear averages of one run, each with its blocking error.

@@ -55,7 +55,7 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, 
         files.push(dir.join(name));
         t.write(&dir.join(name))
     };
-    table("shear.csv", tables::shear(graph, &points))?;
+    table("shear.csv", tables::shear(graph, store, &points)?)?;
     table("timings.csv", tables::timings(graph, store))?;
     let mut figures = Vec::new();
     if graph.branches.iter().any(|b| !b.relaxations.is_empty()) {

@@ -32,14 +32,45 @@ fn branch_of<'g>(graph: &'g Graph, point: &Point, seed: u64) -> &'g Branch {
 }
 
 /// shear.csv: one row per seed of every analysed point.
-pub(super) fn shear(graph: &Graph, points: &[PointResult]) -> Table {
+///
+/// Errors: a stored preparation stage whose payload does not decode.
+pub(super) fn shear(graph: &Graph, store: &Store, points: &[PointResult]) -> Result<Table> {
     let mut t = Table::new(&SHEAR_COLUMNS);
     for p in points {
         for s in &p.analysis.shear {
-            t.push(shear_row(graph, branch_of(graph, p.point, s.seed), &s.means));
+            let b = branch_of(graph, p.point, s.seed);
+            let mut row = shear_row(graph, b, &s.means);
+            row.push(integrator_of(graph, b).to_string());
+            row.push(opt_count(preparation_evaluations(b, store)?));
+            row.push(opt_count(s.force_evaluations));
+            t.push(row);
         }
     }
-    t
+    Ok(t)
+}
+
+/// The integrator of a branch's steady shear (its first snapshot stage's).
+fn integrator_of(graph: &Graph, b: &Branch) -> &'static str {
+    match b.snapshots.first().and_then(|k| graph.get(k)).map(|s| &s.work) {
+        Some(Work::Shear { integrator, .. }) => integrator.name(),
+        _ => "",
+    }
+}
+
+/// Force evaluations of a branch's preparation (its equilibrate stages; init takes none),
+/// from their payloads (None: one was stored before they were counted).
+fn preparation_evaluations(b: &Branch, store: &Store) -> Result<Option<u64>> {
+    let mut total = Some(0);
+    for key in &b.preparation {
+        if let Some(Payload::Shear { force_evaluations, .. }) = payload::load(store, key)? {
+            total = total.zip(force_evaluations).map(|(a, b)| a + b);
+        }
+    }
+    Ok(total)
+}
+
+fn opt_count(v: Option<u64>) -> String {
+    v.map_or(String::new(), |v| v.to_string())
 }
 
 /// relaxations.csv, writing each relaxation's curve into `curves` on the way, and the
@@ -240,7 +271,7 @@ fn branch_cells(b: &Branch) -> Vec<String> {
     ]
 }
 
-const SHEAR_COLUMNS: [&str; 27] = [
+const SHEAR_COLUMNS: [&str; 30] = [
     "model",
     "n",
     "phi",
@@ -268,6 +299,9 @@ const SHEAR_COLUMNS: [&str; 27] = [
     "z_err",
     "preparation_particle_steps",
     "shear_particle_steps",
+    "integrator",
+    "preparation_force_evaluations",
+    "shear_force_evaluations",
 ];
 
 fn shear_row(graph: &Graph, b: &Branch, m: &ShearMeans) -> Vec<String> {

@@ -50,13 +50,20 @@ fn seed_input(seed: u64, snapshots: usize, payloads: Vec<Payload>) -> Result<See
         snapshots,
         samples: Vec::new(),
         relaxations: Vec::new(),
+        force_evaluations: Some(0),
     };
     let mut strains = Vec::with_capacity(snapshots);
     for (k, p) in payloads.into_iter().enumerate() {
         match p {
-            Payload::Shear { state, samples, .. } if k < snapshots => {
+            Payload::Shear {
+                state,
+                samples,
+                force_evaluations,
+                ..
+            } if k < snapshots => {
                 strains.push(state.gamma_total);
                 input.samples.extend(samples);
+                input.force_evaluations = input.force_evaluations.zip(force_evaluations).map(|(a, b)| a + b);
             }
             Payload::Relax(r) if k >= snapshots => input.relaxations.push((strains[k - snapshots], *r)),
             _ => {

@@ -149,7 +149,7 @@ pub(super) fn shear_input(p: &Pipeline, kind: Kind, parent: Key, model: Model, g
     if model == Model::Cd {
         input = input.param("records", Param::Str("pressure_dis".into()));
     }
-    input
+    let input = input
         .param("gdot", Param::F64(gdot))
         .param("dt", Param::F64(p.dt.0))
         .param("strain", Param::F64(strain))
@@ -159,7 +159,49 @@ pub(super) fn shear_input(p: &Pipeline, kind: Kind, parent: Key, model: Model, g
             "segment_steps",
             Param::U64(p.numerics.segment_steps.0),
             Param::U64(KEYLESS_SEGMENT_STEPS),
+        );
+    with_shear_integrator(input, shear_integrator_of(p, model))
+}
+
+/// The integrator of a model's shear stages: the pipeline's for RD, Heun for CD.
+fn shear_integrator_of(p: &Pipeline, model: Model) -> Integrator {
+    match model {
+        Model::Rd => p.numerics.shear_integrator(),
+        Model::Cd => Integrator::Heun,
+    }
+}
+
+/// Heun's shear keys are unchanged; RKC's name the method, its tolerance and every
+/// constant of the controller and of the stage count, so that a retuned constant is a new
+/// key, never a stale object.
+pub(super) fn with_shear_integrator(input: KeyInput, integrator: Integrator) -> KeyInput {
+    let Integrator::RkcControlled { tolerance, max_step } = integrator else {
+        return input;
+    };
+    use crate::physics::rkc::adaptive::{MAX_GROWTH, MIN_SHRINK, SAFETY, SUSPECT_ERROR};
+    use crate::physics::rkc::{RATE_CHECK_EVERY, RATE_CHECK_TIME, RATE_MARGIN, coefficients::DAMPING};
+    let input = input
+        .param("integrator", Param::Str("rkc2_error_controlled".into()))
+        .param("tolerance", Param::F64(tolerance))
+        .param("rkc_damping", Param::F64(DAMPING))
+        .param("rkc_rate_margin", Param::F64(RATE_MARGIN))
+        .param(
+            "rkc_rate_check",
+            Param::Str(format!(
+                "{RATE_CHECK_EVERY} steps, {RATE_CHECK_TIME} tau_0, rejections above {SUSPECT_ERROR}"
+            )),
         )
+        .param(
+            "rkc_controller",
+            Param::Str(format!(
+                "elementary, safety {SAFETY}, factors {MIN_SHRINK} to {MAX_GROWTH}"
+            )),
+        )
+        .param("positions", Param::Str("plain".into()));
+    match max_step.is_finite() {
+        true => input.param("max_step", Param::F64(max_step)),
+        false => input,
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -188,6 +230,7 @@ pub(super) fn shear_stage(
             sample_steps: ((p.shear.sample_every.0 / strain_per_step).round() as u64).max(1),
             segment_steps: p.numerics.segment_steps.0,
             skin: p.numerics.skin.0,
+            integrator: shear_integrator_of(p, model),
         },
         n,
         label,

@@ -81,6 +81,7 @@ impl Task for Stage {
                 sample_steps,
                 segment_steps,
                 skin,
+                integrator,
             } => {
                 let plan = ShearPlan {
                     settings: Settings {
@@ -90,14 +91,14 @@ impl Task for Stage {
                         mass: *mass,
                         skin: *skin,
                         compensated: false,
-                        integrator: crate::physics::dynamics::Integrator::Heun,
+                        integrator: *integrator,
                     },
                     steps: *steps,
                     sample_steps: *sample_steps,
                     segment_steps: *segment_steps,
                 };
                 let at = match checkpoint {
-                    Some(bytes) => payload::decode::<ShearProgress>(bytes)?,
+                    Some(bytes) => payload::decode_shear_checkpoint(bytes)?,
                     None => ShearProgress::start(parent_state(parents)?),
                 };
                 Box::new(ShearRun { plan, at })
@@ -108,7 +109,7 @@ impl Task for Stage {
                 ..
             } => {
                 let at = match checkpoint {
-                    Some(bytes) => payload::decode::<relax::Progress>(bytes)?,
+                    Some(bytes) => payload::decode_checkpoint::<relax::Progress>(bytes)?,
                     None => relax::start(&parent_state(parents)?.to_state()?, settings),
                 };
                 Box::new(RelaxRun {
@@ -188,6 +189,7 @@ impl Progress for ShearRun {
                 state: self.at.state.clone(),
                 steps: self.plan.steps,
                 samples: self.at.samples.clone(),
+                force_evaluations: self.at.force_evaluations,
             }),
             steps: self.plan.steps,
         })

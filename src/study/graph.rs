@@ -9,7 +9,7 @@
 
 use super::build::{fit_stage, fit_window, relax_stage, shear_input, shear_stage};
 use super::point::{Method, PointId};
-use super::spec::{IntegratorName, MaxStep, Model, Numerics, Pipeline, Relax};
+use super::spec::{IntegratorName, MaxStep, Model, Numerics, Pipeline, Relax, ShearTolerance};
 use crate::engine::key::{Key, KeyInput, Param};
 use crate::physics::dynamics::Integrator;
 use std::collections::HashMap;
@@ -40,7 +40,9 @@ pub struct Branch {
 #[derive(Clone, Debug)]
 pub struct DtRuns {
     pub dt: f64,
-    /// Heun at `dt`, or RKC with the study's dt as its unit (relaxations only).
+    /// Heun at `dt`; RKC with the study's dt as its unit for the relaxations
+    /// (`Integrator::Rkc`), or error-controlled for the shear and its own snapshots'
+    /// relaxations (`Integrator::RkcControlled`).
     pub integrator: Integrator,
     /// The steady shear over the study's strain (the snapshot chain at the study's dt, one
     /// stage otherwise); empty when the section leaves out the shear.
@@ -278,7 +280,10 @@ impl Graph {
         let start = *b.preparation.last().expect("a branch is prepared");
         let at_steps = std::rc::Rc::clone(&self.at_steps);
         let mut out = Vec::new();
-        for dt in c.dt.iter().map(|d| d.0) {
+        // Without steps of its own, the section runs at the study's dt (the reference).
+        let own = [p.dt];
+        let steps = if c.dt.is_empty() { &own[..] } else { &c.dt[..] };
+        for dt in steps.iter().map(|d| d.0) {
             if dt == p.dt.0 {
                 out.push(DtRuns {
                     dt,
@@ -325,7 +330,52 @@ impl Graph {
                 out.push(self.rkc_runs(p, r, b, max_step, tag));
             }
         }
+        if b.model == Model::Rd {
+            for tolerance in c.shear_rkc.iter().map(|t| t.0) {
+                out.push(self.rkc_shear_runs(p, b, tolerance, tag));
+            }
+        }
         out
+    }
+
+    /// The branch's steady shear run again by error-controlled RKC at `tolerance`, from
+    /// the state its snapshots start from, in as many snapshots, each relaxed as the
+    /// study's own are.
+    fn rkc_shear_runs(&mut self, p: &Pipeline, b: &Branch, tolerance: f64, tag: &str) -> DtRuns {
+        let at = Pipeline {
+            numerics: Numerics {
+                shear_integrator: IntegratorName::Rkc,
+                shear_tolerance: Some(ShearTolerance(tolerance)),
+                shear_max_step: None,
+                ..p.numerics
+            },
+            ..p.clone()
+        };
+        let mut parent = *b.preparation.last().expect("a branch is prepared");
+        let (count, strain) = (b.snapshots.len(), p.shear.snapshot_every.0);
+        let mut shear = Vec::new();
+        let mut relaxations = Vec::new();
+        for k in 1..=count {
+            let input =
+                shear_input(&at, Kind::Snapshot, parent, b.model, b.gdot, strain).param("index", Param::U64(k as u64));
+            let label = format!("converge shear rkc tolerance={tolerance:e} snapshot {k}/{count} {tag}");
+            let mut stage = shear_stage(&at, Kind::Snapshot, input, b.model, b.n, b.gdot, strain, label);
+            stage.optional = true;
+            parent = self.add(stage);
+            shear.push(parent);
+            if let Some(r) = &p.relax {
+                let label = format!("converge relax rkc-sheared tolerance={tolerance:e} snapshot {k}/{count} {tag}");
+                let mut stage = relax_stage(p, r, parent, b.model, b.n, label);
+                stage.optional = true;
+                relaxations.push(self.add(stage));
+            }
+        }
+        DtRuns {
+            dt: p.dt.0,
+            integrator: at.numerics.shear_integrator(),
+            shear,
+            relaxations,
+        }
     }
 
     /// The branch's snapshots relaxed by RKC with steps up to `max_step`.

@@ -1,8 +1,8 @@
 //! The pipeline's `numerics:` section: how the dynamics is discretised and stored.
 
-use super::values::{MaxStep, SegmentSteps, Skin};
+use super::values::{MaxStep, SegmentSteps, ShearTolerance, Skin};
 use crate::physics::dynamics::Integrator;
-use crate::protocol::defaults::{MAX_STEP, SEGMENT_STEPS, SKIN};
+use crate::protocol::defaults::{MAX_STEP, SEGMENT_STEPS, SHEAR_TOLERANCE, SKIN};
 use serde::Deserialize;
 
 #[derive(Clone, Copy, Debug, Deserialize)]
@@ -23,11 +23,21 @@ pub struct Numerics {
     pub positions: Positions,
     /// How relaxations are stepped: `heun` (the default and the paper's protocol) or
     /// `rkc` (RD only: damped Runge-Kutta-Chebyshev steps up to `max_step`, see
-    /// `physics::rkc`). Shear is always stepped by Heun. Part of the relax keys when rkc.
+    /// `physics::rkc`). Part of the relax keys when rkc.
     #[serde(default)]
     pub integrator: IntegratorName,
-    /// Longest RKC step in tau_0 (integrator rkc only).
+    /// Longest RKC step of a relaxation in tau_0 (integrator rkc only).
     pub max_step: Option<MaxStep>,
+    /// How shear stages (equilibrate, snapshots) are stepped: `heun` (the default, the
+    /// paper's protocol) or `rkc` (RD only: RKC steps whose length follows the local
+    /// error, see `physics::rkc::adaptive`). Part of the shear keys when rkc.
+    #[serde(default)]
+    pub shear_integrator: IntegratorName,
+    /// The RMS local error of a shear step's positions in d_s (shear_integrator rkc).
+    pub shear_tolerance: Option<ShearTolerance>,
+    /// Longest RKC shear step in tau_0 (shear_integrator rkc; default: no bound but the
+    /// stage count's and the samples').
+    pub shear_max_step: Option<MaxStep>,
 }
 
 /// The integrators a pipeline names (see [`Numerics::integrator`]).
@@ -51,6 +61,19 @@ impl Numerics {
     }
 }
 
+impl Numerics {
+    /// The shear stages' integrator.
+    pub fn shear_integrator(&self) -> Integrator {
+        match self.shear_integrator {
+            IntegratorName::Heun => Integrator::Heun,
+            IntegratorName::Rkc => Integrator::RkcControlled {
+                tolerance: self.shear_tolerance.map_or(SHEAR_TOLERANCE.default, |t| t.0),
+                max_step: self.shear_max_step.map_or(f64::INFINITY, |m| m.0),
+            },
+        }
+    }
+}
+
 /// Position updates of RD relaxations (see [`Numerics::positions`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -68,6 +91,9 @@ impl Default for Numerics {
             positions: Positions::default(),
             integrator: IntegratorName::default(),
             max_step: None,
+            shear_integrator: IntegratorName::default(),
+            shear_tolerance: None,
+            shear_max_step: None,
         }
     }
 }

@@ -33,6 +33,9 @@ pub struct SeedShear {
     /// Snapshots the steady shear was cut into.
     pub snapshots: usize,
     pub means: ShearMeans,
+    /// Force evaluations of the steady shear (its snapshot stages; None when one of them
+    /// was stored before they were counted).
+    pub force_evaluations: Option<u64>,
 }
 
 /// One relaxation: which snapshot it started from, and what was measured.
@@ -103,6 +106,8 @@ pub struct SeedInput {
     pub snapshots: usize,
     pub samples: Vec<Sample>,
     pub relaxations: Vec<(f64, Relaxation)>,
+    /// Force evaluations of the snapshot stages (None: one was stored without its count).
+    pub force_evaluations: Option<u64>,
 }
 
 /// How a point's inputs are read.
@@ -126,6 +131,7 @@ pub fn analyze(id: PointId, method: &Method, seeds: Vec<SeedInput>) -> PointAnal
             seed: s.seed,
             snapshots: s.snapshots,
             means: ShearMeans::of(&s.samples, strain),
+            force_evaluations: s.force_evaluations,
         });
         if let Some(window) = &method.window {
             for (k, (strain, r)) in s.relaxations.iter().enumerate() {

@@ -4,7 +4,7 @@
 pub use super::numerics::{IntegratorName, Numerics, Positions};
 pub use super::values::{
     DeltaZ, Fraction, Mass, MaxStep, MinPoints, Model, Models, ParticleCount, PositiveStrain, Pressure, Rate, Seeds,
-    SegmentSteps, Skin, Strain, StudyName, Time, TimeStep, show_f64,
+    SegmentSteps, ShearTolerance, Skin, Strain, StudyName, Time, TimeStep, show_f64,
 };
 use super::yaml;
 use crate::Result;
@@ -57,7 +57,9 @@ pub struct Pipeline {
 pub struct Convergence {
     /// At least three distinct steps, for an observed order; the two smallest give the
     /// Richardson extrapolation to dt -> 0. A step at which a run is unstable is reported
-    /// as such and does not fail the study.
+    /// as such and does not fail the study. Empty (the default): the study's own dt only,
+    /// the reference of `shear_rkc`.
+    #[serde(default)]
     pub dt: Vec<TimeStep>,
     /// Also the steady shear (E, p, sigma, z) at each step, from the state the snapshots
     /// start from, over the same strain (default true).
@@ -67,6 +69,11 @@ pub struct Convergence {
     /// the RKC line of the work-precision figure against the same Heun limit.
     #[serde(default)]
     pub rkc: Vec<MaxStep>,
+    /// RKC shear tolerances (d_s): every RD branch's steady shear is also run by
+    /// error-controlled RKC with each, from the same equilibrated state, with its own
+    /// snapshots and their relaxations, against the Heun shear of the study's dt.
+    #[serde(default)]
+    pub shear_rkc: Vec<ShearTolerance>,
 }
 
 fn default_true() -> bool {
@@ -250,6 +257,34 @@ impl Pipeline {
         Ok(())
     }
 
+    /// Shear by RKC is RD's; its tolerance and step bound go with it.
+    fn check_shear_integrator(&self) -> std::result::Result<(), (&'static str, String)> {
+        let n = &self.numerics;
+        if n.shear_integrator == IntegratorName::Heun {
+            return match (n.shear_tolerance, n.shear_max_step) {
+                (Some(_), _) => Err((
+                    "numerics.shear_tolerance",
+                    "is used only by shear_integrator: rkc".into(),
+                )),
+                (_, Some(_)) => Err((
+                    "numerics.shear_max_step",
+                    "is used only by shear_integrator: rkc".into(),
+                )),
+                _ => Ok(()),
+            };
+        }
+        if self.model.0.contains(&Model::Cd) {
+            return Err((
+                "numerics.shear_integrator",
+                format!(
+                    "{}; CD studies (and studies with both models) shear by heun",
+                    crate::physics::dynamics::CD_REFUSAL.replacen("integrator rkc", "rkc", 1)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     fn check(&self) -> std::result::Result<(), (&'static str, String)> {
         let g = &self.grid;
         non_empty("model", self.model.0.len())?;
@@ -316,6 +351,7 @@ impl Pipeline {
             }
         }
         self.check_integrator()?;
+        self.check_shear_integrator()?;
         self.check_convergence()?;
         for gdot in &g.gdot {
             let strain_per_step = gdot.0 * self.dt.0;
@@ -340,7 +376,13 @@ impl Pipeline {
         distinct("convergence.dt", &c.dt.iter().map(|v| v.0).collect::<Vec<_>>(), |v| {
             v.to_bits()
         })?;
-        if c.dt.len() < 3 {
+        if c.dt.is_empty() && c.shear_rkc.is_empty() {
+            return Err((
+                "convergence.dt",
+                "is empty and so is convergence.shear_rkc: give time steps, RKC shear tolerances or both".into(),
+            ));
+        }
+        if !c.dt.is_empty() && c.dt.len() < 3 {
             return Err((
                 "convergence.dt",
                 format!(
@@ -355,9 +397,26 @@ impl Pipeline {
                 "a convergence study relaxes by Heun at each dt, its reference: keep integrator: heun and name RKC's step bounds in convergence.rkc".into(),
             ));
         }
+        if self.numerics.shear_integrator != IntegratorName::Heun {
+            return Err((
+                "numerics.shear_integrator",
+                "a convergence study shears by Heun, its reference: keep shear_integrator: heun and name RKC's tolerances in convergence.shear_rkc".into(),
+            ));
+        }
         distinct("convergence.rkc", &c.rkc.iter().map(|v| v.0).collect::<Vec<_>>(), |v| {
             v.to_bits()
         })?;
+        distinct(
+            "convergence.shear_rkc",
+            &c.shear_rkc.iter().map(|v| v.0).collect::<Vec<_>>(),
+            |v| v.to_bits(),
+        )?;
+        if !c.shear_rkc.is_empty() && !self.model.0.contains(&Model::Rd) {
+            return Err((
+                "convergence.shear_rkc",
+                "RKC shears RD, and this study has no RD branch".into(),
+            ));
+        }
         if !c.rkc.is_empty() && (self.relax.is_none() || !self.model.0.contains(&Model::Rd)) {
             return Err((
                 "convergence.rkc",

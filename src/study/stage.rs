@@ -5,6 +5,7 @@ use super::fits::FitSettings;
 use super::point::{Method, PointId};
 use super::spec::Model;
 use crate::engine::key::{Key, KeyInput};
+use crate::physics::dynamics::Integrator;
 use crate::protocol::relax::RelaxSettings;
 
 /// The kinds of stage, each with its own version: bump it when what the stage computes
@@ -51,8 +52,8 @@ impl Kind {
             // 2: unfinished relaxations counted apart. 3: tau_1 fitted after the last
             // collision in the window. 4: shear means with p_el and p_dis (eta_p from the
             // total pressure, as eta from the total stress). 5: relaxation summaries carry
-            // their force evaluations.
-            Kind::Analyze => 5,
+            // their force evaluations. 6: the seeds' steady shears carry theirs.
+            Kind::Analyze => 6,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over
             // RD at equal delta z_1. 3: f_tau fitted over all relaxations with a rigid core.
@@ -78,6 +79,8 @@ pub enum Work {
         sample_steps: u64,
         segment_steps: u64,
         skin: f64,
+        /// Heun at dt, or error-controlled RKC in steps of whole dt (RD).
+        integrator: Integrator,
     },
     /// Relax the parent's state at gdot = 0 (the length is not known in advance).
     Relax {

@@ -3,7 +3,7 @@
 //! seeds.
 
 use crate::protocol::defaults::{
-    self, DT, DZ_MAX, FLOOR, MASS, MAX_STEP, MIN_POINTS, SAMPLE_EVERY, SEGMENT_STEPS, SKIN, TIME_LIMIT,
+    self, DT, DZ_MAX, FLOOR, MASS, MAX_STEP, MIN_POINTS, SAMPLE_EVERY, SEGMENT_STEPS, SHEAR_TOLERANCE, SKIN, TIME_LIMIT,
 };
 use serde::Deserialize;
 use std::fmt;
@@ -120,6 +120,12 @@ checked!(
 checked!(Pressure, f64, |v| FLOOR.contains(v), FLOOR.rule());
 checked!(Time, f64, |v| TIME_LIMIT.contains(v), TIME_LIMIT.rule());
 checked!(MaxStep, f64, |v| MAX_STEP.contains(v), MAX_STEP.rule());
+checked!(
+    ShearTolerance,
+    f64,
+    |v| SHEAR_TOLERANCE.contains(v),
+    SHEAR_TOLERANCE.rule()
+);
 checked!(MinPoints, u64, |v| MIN_POINTS.contains(v), MIN_POINTS.rule());
 checked!(DeltaZ, f64, |v| DZ_MAX.contains(v), DZ_MAX.rule());
 checked!(Mass, f64, |v| MASS.contains(v), MASS.rule());

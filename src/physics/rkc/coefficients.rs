@@ -80,6 +80,12 @@ impl Coefficients {
         }
     }
 
+    /// The longest real interval a step may cover: beta at [`MAX_STAGES`].
+    pub fn largest_interval() -> f64 {
+        static BETA: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+        *BETA.get_or_init(|| Coefficients::new(MAX_STAGES).beta)
+    }
+
     /// The fewest stages whose interval covers h lambda = `z_max` (None: more than
     /// [`MAX_STAGES`] would be needed).
     pub fn covering(z_max: f64) -> Option<Coefficients> {

@@ -14,9 +14,12 @@
 //! exact to the resolution of compensated positions (`geometry::two_sum`) at every stage,
 //! and the step ends by adding D_s into the positions with its rounding carried.
 
+pub mod adaptive;
 pub mod coefficients;
+pub mod control;
+mod passes;
 
-use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces};
+use super::force::{Observables, Particles, Sums};
 use super::geometry::two_sum;
 use super::integrator::{Core, Largest, MAX_STEP_DISPLACEMENT};
 use super::stability::max_stiffness;
@@ -56,6 +59,18 @@ pub struct Rkc {
     /// The coefficients of the last step, with the interval of one stage fewer (0 at the
     /// fewest): kept while a step's h lambda_max falls between the two.
     coefficients: Option<(Coefficients, f64)>,
+    /// Positions with low parts (relaxations) or plain doubles (shear, as Heun's).
+    fine: bool,
+    /// What error-controlled steps carry (see [`adaptive`]).
+    control: control::Memory,
+    /// The rates F(y_{n+1}) at the end of the last controlled attempt, which become the
+    /// next step's `f0` when it is accepted.
+    f1: Pair,
+    /// Whether `f0` holds the rates at the current state (controlled steps reuse them).
+    f0_current: bool,
+    /// Largest squared distance of the disks from the list's reference positions (as the
+    /// list measures it), at the current state (controlled steps).
+    moved_sq: f64,
 }
 
 /// An x and a y array.
@@ -74,11 +89,42 @@ impl Pair {
     }
 }
 
-/// One stage value: its displacement from the step's start and the low parts that
-/// place it (lo + D).
+/// One stage value: its displacement D from the step's start, and where the force
+/// kernel sees it: the low parts lo + D over the start's positions (compensated), or the
+/// positions x + D themselves (plain).
 struct Stage {
     d: Pair,
-    lo: Pair,
+    at: Pair,
+}
+
+/// Where the kernel sees particle i of the start `p` displaced by (dx, dy): the low
+/// parts lo + D (compensated) or the positions x + D (plain).
+#[inline(always)]
+fn place(fine: bool, p: &Particles, i: usize, dx: f64, dy: f64) -> (f64, f64) {
+    if fine {
+        (p.lo_x[i] + dx, p.lo_y[i] + dy)
+    } else {
+        (p.x[i] + dx, p.y[i] + dy)
+    }
+}
+
+impl Pair {
+    /// The particles of `start` as a stage placed at `self` (see [`place`]) shows them.
+    fn seen_over<'a>(&'a self, start: &Particles<'a>, fine: bool) -> Particles<'a> {
+        if fine {
+            Particles {
+                lo_x: &self.x,
+                lo_y: &self.y,
+                ..*start
+            }
+        } else {
+            Particles {
+                x: &self.x,
+                y: &self.y,
+                ..*start
+            }
+        }
+    }
 }
 
 /// What a stage pass reports.
@@ -117,6 +163,12 @@ impl Rkc {
     /// A run of `state` at shear rate `gdot` (0 relaxes); compensated positions (low parts
     /// are kept).
     pub fn new(state: State, skin: f64, gdot: f64) -> Result<Rkc> {
+        Rkc::with_positions(state, skin, gdot, true)
+    }
+
+    /// A run with compensated positions (`fine`: low parts kept, separations exact at
+    /// every stage) or plain ones (low parts rounded in, the force kernel of Heun's shear).
+    pub fn with_positions(state: State, skin: f64, gdot: f64, fine: bool) -> Result<Rkc> {
         super::limits::SKIN.check("skin", skin)?;
         if !(gdot.is_finite() && gdot >= 0.0) {
             return Err(crate::input_err!(
@@ -126,10 +178,10 @@ impl Rkc {
         let n = state.n();
         let stage = || Stage {
             d: Pair::zeros(n),
-            lo: Pair::zeros(n),
+            at: Pair::zeros(n),
         };
         Ok(Rkc {
-            core: Core::new(state, skin, true),
+            core: Core::new(state, skin, fine),
             skin,
             gdot,
             rate: 0.0,
@@ -139,6 +191,11 @@ impl Rkc {
             before: stage(),
             last_stages: 0,
             coefficients: None,
+            fine,
+            control: control::Memory::default(),
+            f1: Pair::default(),
+            f0_current: false,
+            moved_sq: 0.0,
         })
     }
 
@@ -167,6 +224,7 @@ impl Rkc {
         if let Err(id) = self.core.rebuild(reorder, skin, false) {
             return Err(self.unstable(&format!("particle {id} reached a non-finite position")));
         }
+        self.moved_sq = 0.0;
         Ok(())
     }
 
@@ -209,6 +267,8 @@ impl Rkc {
     /// Errors: unstable dynamics (non-finite positions, a particle moving more than
     /// [`MAX_STEP_DISPLACEMENT`] in a step), or a step needing too many stages.
     pub fn step(&mut self, h: f64, record: bool) -> Result<Option<Observables>> {
+        // f0 is overwritten with this step's start rates: no longer the current state's.
+        self.f0_current = false;
         if self.core.rebuild_due {
             self.rebuild(true, self.skin.max(3.0 * self.core.last_step_displacement))?;
         }
@@ -258,7 +318,7 @@ impl Rkc {
             self.core.evaluations += 1;
             let k = [c.mu[j], c.nu[j], h * c.mu_tilde[j], h * c.gamma_tilde[j]];
             // The rate at Y_{j-1} (c_{j-1} h into the step), the new stage at c_j h.
-            let pass = self.stage(k, c.c[j - 1] * h, c.c[j] * h);
+            let pass = self.stage::<true>(k, c.c[j - 1] * h, c.c[j] * h);
             std::mem::swap(&mut self.now, &mut self.before);
             self.check_range(&pass, c.c[j] * h)?;
             last = Pass {
@@ -281,126 +341,10 @@ impl Rkc {
         }
     }
 
-    /// Stage 1: F0 = f(y) / k_d + gdot y xhat into `f0`, D_1 = (h mu~_1) F0 into `now`
-    /// (Y_1 at `t1` into the step), D_0 = 0 into `before`.
-    fn first<const OBS: bool>(&mut self, h_mu: f64, t1: f64) -> Pass {
-        let s = &self.core.state;
-        let (g, p, nl, gdot) = (s.geometry(), s.particles(), &self.core.nl, self.gdot);
-        let gt = s.gamma_total + gdot * t1;
-        let rows = self
-            .f0
-            .x
-            .par_chunks_mut(CHUNK)
-            .zip(self.f0.y.par_chunks_mut(CHUNK))
-            .zip(
-                self.now
-                    .d
-                    .x
-                    .par_chunks_mut(CHUNK)
-                    .zip(self.now.d.y.par_chunks_mut(CHUNK)),
-            )
-            .zip(
-                self.now
-                    .lo
-                    .x
-                    .par_chunks_mut(CHUNK)
-                    .zip(self.now.lo.y.par_chunks_mut(CHUNK)),
-            )
-            .enumerate();
-        // Collected and folded in chunk order, so the observables' sum does not depend on
-        // the thread count.
-        let parts: Vec<Pass> = rows
-            .map(|(c, (((f0x, f0y), (dx, dy)), (lx, ly)))| {
-                let len = f0x.len();
-                let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
-                let sums = chunk_forces::<OBS>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
-                let mut out = Pass {
-                    sums,
-                    ..Default::default()
-                };
-                for k in 0..len {
-                    let i = c * CHUNK + k;
-                    f0x[k] = fx[k] / K_D + gdot * p.y[i];
-                    f0y[k] = fy[k] / K_D;
-                    dx[k] = h_mu * f0x[k];
-                    dy[k] = h_mu * f0y[k];
-                    lx[k] = p.lo_x[i] + dx[k];
-                    ly[k] = p.lo_y[i] + dy[k];
-                    out.step_sq.see(dx[k] * dx[k] + dy[k] * dy[k]);
-                    out.moved_sq
-                        .see(nl.displacement_sq(i, p.x[i] + dx[k], p.y[i] + dy[k], gt));
-                }
-                out
-            })
-            .collect();
-        self.before.d.x.fill(0.0);
-        self.before.d.y.fill(0.0);
-        parts.into_iter().fold(Pass::default(), Pass::merge)
-    }
-
-    /// Stage j >= 2: the rate at Y_{j-1} (`now`, `t_prev` into the step), and
-    /// D_j = mu D_{j-1} + nu D_{j-2} + (h mu~) F(Y_{j-1}) + (h gamma~) F0 into `before`
-    /// (Y_j at `t_new` into the step).
-    fn stage(&mut self, [mu, nu, h_mu, h_gamma]: [f64; 4], t_prev: f64, t_new: f64) -> Pass {
-        let s = &self.core.state;
-        let (nl, gdot) = (&self.core.nl, self.gdot);
-        let g = super::geometry::LeesEdwards::new(s.l, s.gamma + gdot * t_prev);
-        let gt = s.gamma_total + gdot * t_new;
-        let p = Particles {
-            lo_x: &self.now.lo.x,
-            lo_y: &self.now.lo.y,
-            ..s.particles()
-        };
-        let (lo_x, lo_y) = (&s.lo_x, &s.lo_y);
-        let (f0, now) = (&self.f0, &self.now.d);
-        let rows = self
-            .before
-            .d
-            .x
-            .par_chunks_mut(CHUNK)
-            .zip(self.before.d.y.par_chunks_mut(CHUNK))
-            .zip(
-                self.before
-                    .lo
-                    .x
-                    .par_chunks_mut(CHUNK)
-                    .zip(self.before.lo.y.par_chunks_mut(CHUNK)),
-            )
-            .enumerate();
-        rows.map(|(c, ((dx, dy), (lx, ly)))| {
-            let len = dx.len();
-            let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
-            chunk_forces::<false>(c, &g, &p, nl, &mut fx[..len], &mut fy[..len]);
-            let mut out = Pass::default();
-            for k in 0..len {
-                let i = c * CHUNK + k;
-                let rate_x = fx[k] / K_D + gdot * (p.y[i] + now.y[i]);
-                dx[k] = mu * now.x[i] + nu * dx[k] + h_mu * rate_x + h_gamma * f0.x[i];
-                dy[k] = mu * now.y[i] + nu * dy[k] + h_mu * (fy[k] / K_D) + h_gamma * f0.y[i];
-                lx[k] = lo_x[i] + dx[k];
-                ly[k] = lo_y[i] + dy[k];
-                out.step_sq.see(dx[k] * dx[k] + dy[k] * dy[k]);
-                out.moved_sq
-                    .see(nl.displacement_sq(i, p.x[i] + dx[k], p.y[i] + dy[k], gt));
-            }
-            out
-        })
-        .reduce(Pass::default, Pass::merge)
-    }
-
     /// Ends the step: the positions move by D_s (in `now`), their rounding carried in the
     /// low parts; decides whether the list must be rebuilt before the next step.
     fn finish(&mut self, done: &Pass, step: f64, h: f64) -> Result<()> {
-        let State { x, y, lo_x, lo_y, .. } = &mut self.core.state;
-        let d = &self.now.d;
-        x.par_iter_mut()
-            .zip(lo_x.par_iter_mut())
-            .zip(d.x.par_iter())
-            .for_each(|((x, lo), &d)| (*x, *lo) = two_sum(*x, d + *lo));
-        y.par_iter_mut()
-            .zip(lo_y.par_iter_mut())
-            .zip(d.y.par_iter())
-            .for_each(|((y, lo), &d)| (*y, *lo) = two_sum(*y, d + *lo));
+        self.move_to_last_stage();
         self.core.last_step_displacement = step;
         let strain = self.gdot * h;
         let (gamma, gamma_total) = (self.core.state.gamma + strain, self.core.state.gamma_total + strain);
@@ -412,12 +356,34 @@ impl Rkc {
         Ok(())
     }
 
+    /// Moves the positions by D_s (in `now`): compensated, their rounding carried in the
+    /// low parts; plain, to the stage's positions x + D_s, which the forces of the last
+    /// stage saw.
+    fn move_to_last_stage(&mut self) {
+        let State { x, y, lo_x, lo_y, .. } = &mut self.core.state;
+        if !self.fine {
+            std::mem::swap(x, &mut self.now.at.x);
+            std::mem::swap(y, &mut self.now.at.y);
+            return;
+        }
+        let d = &self.now.d;
+        x.par_iter_mut()
+            .zip(lo_x.par_iter_mut())
+            .zip(d.x.par_iter())
+            .for_each(|((x, lo), &d)| (*x, *lo) = two_sum(*x, d + *lo));
+        y.par_iter_mut()
+            .zip(lo_y.par_iter_mut())
+            .zip(d.y.par_iter())
+            .for_each(|((y, lo), &d)| (*y, *lo) = two_sum(*y, d + *lo));
+    }
+
     /// Observables of the current state (one force evaluation).
     pub fn observe(&mut self) -> Result<Observables> {
         if self.core.rebuild_due {
             self.rebuild(true, self.skin)?;
         }
         self.core.evaluations += 1;
+        self.f0_current = false;
         let s = &self.core.state;
         Ok(super::force::forces_and_observables(
             &s.geometry(),

@@ -252,6 +252,12 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         let units = match s.integrator {
             Integrator::Rkc { max_step } => rkc::units(k, s.dt, max_step, end - k),
             Integrator::Heun => 1,
+            Integrator::RkcControlled { .. } => {
+                return Err(Error::Input(
+                    "relaxations are stepped by heun or by rkc on its time schedule (max_step), not by error control"
+                        .into(),
+                ));
+            }
         };
         let on_grid = k >= grid_step(at.grid_index);
         // An RKC step spans many units: every one is checked.

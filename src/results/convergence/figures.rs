@@ -6,8 +6,8 @@ use crate::analysis::stats::mean;
 use crate::report::figures::{Figure, Series};
 
 /// The work-precision lines: per (method, model, quantity), the points' median relative
-/// error against their mean work (force evaluations x N of a relaxation, particle-steps of
-/// a steady shear), at each step (Heun's dt, or RKC's step bound).
+/// error against their mean work (force evaluations x N), at each step (Heun's dt, RKC's
+/// step bound or tolerance).
 #[derive(Default)]
 pub(super) struct Lines {
     lines: Vec<Line>,
@@ -22,18 +22,15 @@ type AtStep = (f64, Vec<f64>, Vec<f64>);
 
 impl Lines {
     pub(super) fn add(&mut self, model: &str, n: usize, quantity: &str, r: &Row, relax: bool) {
-        // Relaxations stored before evaluations were counted: Heun's two per step (its
+        // Runs stored before evaluations were counted: Heun's two per step (its
         // stability checks add about 1 %).
-        let work = if relax {
-            let heun_estimate = || r.max_step.is_none().then_some(r.particle_steps? * 2.0);
-            r.force_evaluations.map(|f| f * n as f64).or_else(heun_estimate)
-        } else {
-            r.particle_steps
-        };
+        let heun = r.max_step.is_none() && r.tolerance.is_none();
+        let heun_estimate = || heun.then_some(r.particle_steps? * 2.0);
+        let work = r.force_evaluations.map(|f| f * n as f64).or_else(heun_estimate);
         let (Some(cost), Some(e), Some(l)) = (work, r.error, r.limit) else {
             return;
         };
-        let method = if r.max_step.is_some() { "rkc" } else { "heun" };
+        let method = if heun { "heun" } else { "rkc" };
         let label = format!("{method} {model}: {}", symbol(quantity));
         let i = match self.lines.iter().position(|Line(k, _, _)| *k == label) {
             Some(i) => i,
@@ -43,7 +40,7 @@ impl Lines {
             }
         };
         let by_dt = &mut self.lines[i].2;
-        let step = r.max_step.unwrap_or(r.dt);
+        let step = r.max_step.or(r.tolerance).unwrap_or(r.dt);
         let j = match by_dt.iter().position(|(dt, _, _)| *dt == step) {
             Some(j) => j,
             None => {
@@ -68,8 +65,8 @@ impl Lines {
                 false,
                 "shear",
                 "the steady shear",
-                "particle-steps of the steady shear",
-                "Heun, by dt",
+                "force evaluations × N of the steady shear",
+                "Heun by dt, RKC by tolerance",
             ),
         ]
         .into_iter()

@@ -31,11 +31,12 @@ use crate::protocol::shear::ShearMeans;
 use crate::protocol::summary::summarize;
 use crate::report::Table;
 use crate::report::figures::Figure;
-use crate::study::graph::{Branch, Graph, Work};
+use crate::study::graph::{Branch, DtRuns, Graph, Work};
 use crate::study::payload::{self, Payload};
 
 mod figures;
 mod rows;
+mod sheared;
 
 use figures::Lines;
 use rows::{RUN_COLUMNS, SUMMARY_COLUMNS, run_row, summary_row};
@@ -50,6 +51,8 @@ struct Run {
     dt: f64,
     /// RKC's step bound; None for Heun.
     max_step: Option<f64>,
+    /// The tolerance of an error-controlled RKC shear; None for Heun's.
+    tolerance: Option<f64>,
     /// Force evaluations of a relaxation (stability estimates included).
     force_evaluations: Option<f64>,
     /// done, failed or missing.
@@ -110,14 +113,28 @@ pub(super) fn tables(graph: &Graph, store: &Store, points: &[PointResult]) -> Re
                 summary.push(summary_row(p, name, &row));
             }
         }
+        let dt = graph_dt(graph, p);
         for (q, name) in SHEAR_QUANTITIES.iter().enumerate() {
-            for row in per_point(&shear_starts, q) {
+            for row in per_point(&shear_starts, q, dt) {
                 lines.add(model, p.point.id.n, name, &row, false);
+                summary.push(summary_row(p, name, &row));
+            }
+        }
+        if let Some(w) = &window {
+            for (name, row) in sheared::rows(store, &branches, w, dt)? {
                 summary.push(summary_row(p, name, &row));
             }
         }
     }
     Ok((runs, summary, lines.figures()))
+}
+
+/// The study's own dt: its relaxations' and, so, every point's.
+fn graph_dt(graph: &Graph, p: &PointResult) -> f64 {
+    match graph.get(&p.point.analysis).map(|s| &s.work) {
+        Some(Work::Analyze { method, .. }) => method.dt,
+        _ => 0.0,
+    }
 }
 
 /// A relaxation start's runs: snapshot k of `b` relaxed at every step.
@@ -128,7 +145,8 @@ fn relax_start<'g>(
     window: &crate::analysis::fit::FitWindow,
 ) -> Result<Start<'g>> {
     let mut runs = Vec::new();
-    for c in &b.convergence {
+    // The relaxations of an RKC shear start from its own snapshots: compared by point.
+    for c in b.convergence.iter().filter(|c| !rkc_shear(c)) {
         let Some(key) = c.relaxations.get(k) else { continue };
         let mut run = cost(store, key, c.dt);
         if let Integrator::Rkc { max_step } = c.integrator {
@@ -151,15 +169,26 @@ fn relax_start<'g>(
     })
 }
 
-/// A branch's steady shear at every step: the means of its samples with blocking errors.
+/// Whether a branch's runs are an error-controlled RKC shear (with its own snapshots).
+fn rkc_shear(c: &DtRuns) -> bool {
+    matches!(c.integrator, Integrator::RkcControlled { .. })
+}
+
+/// A branch's steady shear at every step and RKC tolerance: the means of its samples
+/// with blocking errors.
 fn shear_start<'g>(store: &Store, b: &'g Branch) -> Result<Start<'g>> {
     let mut runs = Vec::new();
     for c in b.convergence.iter().filter(|c| !c.shear.is_empty()) {
         let mut run = Run {
             dt: c.dt,
+            tolerance: match c.integrator {
+                Integrator::RkcControlled { tolerance, .. } => Some(tolerance),
+                _ => None,
+            },
             status: "done",
             particle_steps: Some(0.0),
             cpu_seconds: Some(0.0),
+            force_evaluations: Some(0.0),
             ..Default::default()
         };
         let mut samples = Vec::new();
@@ -169,9 +198,16 @@ fn shear_start<'g>(store: &Store, b: &'g Branch) -> Result<Start<'g>> {
             run.particle_steps = run.particle_steps.zip(part.particle_steps).map(|(a, b)| a + b);
             run.cpu_seconds = run.cpu_seconds.zip(part.cpu_seconds).map(|(a, b)| a + b);
             match payload::load(store, key)? {
-                Some(Payload::Shear { samples: s, steps, .. }) => {
+                Some(Payload::Shear {
+                    samples: s,
+                    steps,
+                    force_evaluations,
+                    ..
+                }) => {
                     samples.extend(s);
                     strain += steps as f64 * b.gdot * c.dt;
+                    let f = force_evaluations.map(|f| f as f64);
+                    run.force_evaluations = run.force_evaluations.zip(f).map(|(a, b)| a + b);
                 }
                 _ => (run.status, run.reason) = (part.status, part.reason),
             }
@@ -224,6 +260,10 @@ struct Row {
     dt: f64,
     /// RKC's step bound (its dt is the study's, its unit); None for Heun.
     max_step: Option<f64>,
+    /// An RKC shear's tolerance; None for Heun.
+    tolerance: Option<f64>,
+    /// An RKC shear's difference from Heun's in combined standard errors.
+    deviation: Option<f64>,
     /// Runs with a value (relaxations, or seeds for a steady shear).
     count: usize,
     value: Option<f64>,
@@ -306,6 +346,7 @@ fn per_start(starts: &[Start], q: usize) -> Vec<Row> {
                 force_evaluations: mean_of(at.iter().map(|(_, r)| r.force_evaluations)),
                 particle_steps: mean_of(at.iter().map(|(_, r)| r.particle_steps)),
                 cpu_seconds: mean_of(at.iter().map(|(_, r)| r.cpu_seconds)),
+                ..Default::default()
             }
         })
         .collect()
@@ -322,31 +363,14 @@ fn rkc_bounds(starts: &[Start]) -> Vec<f64> {
     m
 }
 
-/// Rows of one steady-shear quantity: the seeds' means combined, then extrapolated.
-fn per_point(starts: &[Start], q: usize) -> Vec<Row> {
+/// Rows of one steady-shear quantity: the seeds' means combined, then extrapolated; then
+/// one row per RKC tolerance, compared with Heun's at the study's dt (`study_dt`): an
+/// independent trajectory, so by the combined statistical error.
+fn per_point(starts: &[Start], q: usize, study_dt: f64) -> Vec<Row> {
     let steps = steps_of(starts);
     let mut rows: Vec<Row> = steps
         .iter()
-        .map(|&dt| {
-            let at: Vec<&Run> = starts
-                .iter()
-                .filter_map(|s| s.runs.iter().find(|r| r.dt == dt))
-                .collect();
-            let values: Vec<f64> = at.iter().filter_map(|r| r.values[q]).collect();
-            let errors: Vec<f64> = at.iter().filter_map(|r| r.errors[q]).collect();
-            let k = values.len() as f64;
-            Row {
-                dt,
-                count: values.len(),
-                value: (!values.is_empty()).then(|| mean(&values)),
-                // Independent seeds: the error of their mean.
-                stat_error: (errors.len() == values.len() && !errors.is_empty())
-                    .then(|| errors.iter().map(|e| e * e).sum::<f64>().sqrt() / k),
-                particle_steps: mean_of(at.iter().map(|r| r.particle_steps)),
-                cpu_seconds: mean_of(at.iter().map(|r| r.cpu_seconds)),
-                ..Default::default()
-            }
-        })
+        .map(|&dt| combined(starts, q, dt, |r| r.tolerance.is_none() && r.dt == dt))
         .collect();
     let seq = Sequence {
         runs: rows.iter().filter_map(|r| Some((r.dt, r.value?))).collect(),
@@ -358,14 +382,63 @@ fn per_point(starts: &[Start], q: usize) -> Vec<Row> {
         r.bias = r.value.zip(limit).map(|(v, l)| v - l);
         r.error = r.bias.map(f64::abs);
     }
+    let reference = rows.iter().find(|r| r.dt == study_dt).cloned().unwrap_or_default();
+    for tolerance in tolerances(starts) {
+        let mut row = combined(starts, q, study_dt, |r| r.tolerance == Some(tolerance));
+        row.tolerance = Some(tolerance);
+        compare(&mut row, reference.value, reference.stat_error);
+        rows.push(row);
+    }
     rows
+}
+
+/// A row over one run of each start (those `pick` takes): the mean of their values, the
+/// error of that mean from theirs (independent seeds), and their mean cost.
+fn combined(starts: &[Start], q: usize, dt: f64, pick: impl Fn(&Run) -> bool) -> Row {
+    let at: Vec<&Run> = starts.iter().filter_map(|s| s.runs.iter().find(|r| pick(r))).collect();
+    let values: Vec<f64> = at.iter().filter_map(|r| r.values[q]).collect();
+    let errors: Vec<f64> = at.iter().filter_map(|r| r.errors[q]).collect();
+    let k = values.len() as f64;
+    Row {
+        dt,
+        count: values.len(),
+        value: (!values.is_empty()).then(|| mean(&values)),
+        stat_error: (errors.len() == values.len() && !errors.is_empty())
+            .then(|| errors.iter().map(|e| e * e).sum::<f64>().sqrt() / k),
+        force_evaluations: mean_of(at.iter().map(|r| r.force_evaluations)),
+        particle_steps: mean_of(at.iter().map(|r| r.particle_steps)),
+        cpu_seconds: mean_of(at.iter().map(|r| r.cpu_seconds)),
+        ..Default::default()
+    }
+}
+
+/// Compares `row` with a reference value and its error: the difference, and the
+/// difference in combined standard errors.
+fn compare(row: &mut Row, reference: Option<f64>, reference_error: Option<f64>) {
+    row.limit = reference;
+    row.bias = row.value.zip(reference).map(|(v, l)| v - l);
+    row.error = row.bias.map(f64::abs);
+    let combined = row.stat_error.zip(reference_error).map(|(a, b)| a.hypot(b));
+    row.deviation = row.bias.zip(combined).filter(|(_, c)| *c > 0.0).map(|(b, c)| b / c);
+}
+
+/// The RKC shear tolerances of any start, increasing.
+fn tolerances(starts: &[Start]) -> Vec<f64> {
+    let mut t: Vec<f64> = starts
+        .iter()
+        .flat_map(|s| s.runs.iter().filter_map(|r| r.tolerance))
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t.dedup();
+    t
 }
 
 /// The Heun steps of any start, increasing.
 fn steps_of(starts: &[Start]) -> Vec<f64> {
+    let heun = |r: &&Run| r.max_step.is_none() && r.tolerance.is_none();
     let mut steps: Vec<f64> = starts
         .iter()
-        .flat_map(|s| s.runs.iter().filter(|r| r.max_step.is_none()).map(|r| r.dt))
+        .flat_map(|s| s.runs.iter().filter(heun).map(|r| r.dt))
         .collect();
     steps.sort_by(f64::total_cmp);
     steps.dedup();

@@ -4,12 +4,17 @@ use super::{Row, Run, Start};
 use crate::report::{num, opt, text};
 use crate::results::PointResult;
 
-/// The method of a run or row: heun, or rkc (with its step bound in max_step).
-fn method(max_step: Option<f64>) -> &'static str {
-    if max_step.is_some() { "rkc" } else { "heun" }
+/// The method of a run or row: heun, or rkc (with its step bound in max_step, or for a
+/// shear its tolerance).
+fn method(max_step: Option<f64>, tolerance: Option<f64>) -> &'static str {
+    if max_step.is_some() || tolerance.is_some() {
+        "rkc"
+    } else {
+        "heun"
+    }
 }
 
-pub(super) const RUN_COLUMNS: [&str; 21] = [
+pub(super) const RUN_COLUMNS: [&str; 22] = [
     "model",
     "n",
     "phi",
@@ -19,6 +24,7 @@ pub(super) const RUN_COLUMNS: [&str; 21] = [
     "method",
     "dt",
     "max_step",
+    "tolerance",
     "status",
     "reason",
     "tau1",
@@ -51,9 +57,10 @@ pub(super) fn run_row(s: &Start, r: &Run) -> Vec<String> {
         } else {
             "shear".into()
         },
-        method(r.max_step).into(),
+        method(r.max_step, r.tolerance).into(),
         num(r.dt),
         opt(r.max_step),
+        opt(r.tolerance),
         r.status.into(),
         text(&r.reason),
     ];
@@ -65,7 +72,7 @@ pub(super) fn run_row(s: &Start, r: &Run) -> Vec<String> {
     row
 }
 
-pub(super) const SUMMARY_COLUMNS: [&str; 21] = [
+pub(super) const SUMMARY_COLUMNS: [&str; 23] = [
     "model",
     "n",
     "phi",
@@ -74,6 +81,7 @@ pub(super) const SUMMARY_COLUMNS: [&str; 21] = [
     "method",
     "dt",
     "max_step",
+    "tolerance",
     "count",
     "value",
     "stat_error",
@@ -83,6 +91,7 @@ pub(super) const SUMMARY_COLUMNS: [&str; 21] = [
     "relative_error",
     "order",
     "within_stat_error",
+    "deviation",
     "network_changed",
     "force_evaluations",
     "particle_steps",
@@ -99,9 +108,10 @@ pub(super) fn summary_row(p: &PointResult, quantity: &str, r: &Row) -> Vec<Strin
         num(id.phi),
         num(id.gdot),
         quantity.into(),
-        method(r.max_step).into(),
+        method(r.max_step, r.tolerance).into(),
         num(r.dt),
         opt(r.max_step),
+        opt(r.tolerance),
         r.count.to_string(),
         opt(r.value),
         opt(r.stat_error),
@@ -111,6 +121,7 @@ pub(super) fn summary_row(p: &PointResult, quantity: &str, r: &Row) -> Vec<Strin
         opt(relative),
         opt(r.order),
         within.map_or(String::new(), |w| w.to_string()),
+        opt(r.deviation),
         r.network_changed.map_or(String::new(), |c| c.to_string()),
         opt(r.force_evaluations),
         opt(r.particle_steps),

@@ -1,0 +1,69 @@
+//! The step-size controller of error-controlled RKC steps (see [`super::adaptive`]): how
+//! long the next step is, from the error of the last, and what a run carries from one step
+//! to the next.
+
+use super::coefficients::Coefficients;
+use serde::{Deserialize, Serialize};
+
+/// The controller's safety factor (of the paper): steps aim at 0.8 of the tolerated error.
+pub const SAFETY: f64 = 0.8;
+/// The most a step grows, and the least it shrinks to, from one step to the next.
+pub const MAX_GROWTH: f64 = 10.0;
+pub const MIN_SHRINK: f64 = 0.1;
+
+/// A rejected step's error beyond which the stiffest rate is estimated again at once.
+pub const SUSPECT_ERROR: f64 = 10.0;
+
+/// What a controlled run is asked for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Control {
+    /// The RMS local error of a step's positions, in small diameters d_s.
+    pub tolerance: f64,
+    /// The unit of the steps (tau_0): every step is a whole number of it.
+    pub dt: f64,
+    /// The longest step (tau_0).
+    pub max_step: f64,
+}
+
+/// What a controlled run carries from one step to the next, also across the segments
+/// of a stage (it is part of the checkpoint, so a resumed run takes the same steps).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Memory {
+    /// The next step's length in tau_0 (0 before the first: one unit).
+    pub proposal: f64,
+    /// The stiffest rate with its margin, and (steps, time) since it was estimated
+    /// (None: to be estimated before the next step).
+    pub rate: f64,
+    pub since_estimate: Option<(u64, f64)>,
+    pub accepted: u64,
+    pub rejected: u64,
+}
+
+impl Control {
+    /// The units of the next step: the proposal in whole units, at least one, at most
+    /// `left` and the longest step (`max_step`, and the most stages at `rate`).
+    pub fn units(&self, proposal: f64, rate: f64, left: u64) -> u64 {
+        let stable = if rate > 0.0 {
+            Coefficients::largest_interval() / rate
+        } else {
+            f64::INFINITY
+        };
+        let h = proposal.min(self.max_step).min(stable);
+        ((h / self.dt).floor() as u64).clamp(1, left.max(1))
+    }
+
+    /// The next proposal after a step of h (tau_0), made from `proposal`, was accepted
+    /// with error `err`; `clipped`: it was shortened to land on a boundary, so it says
+    /// nothing against the longer proposal.
+    pub fn after_accept(&self, proposal: f64, h: f64, err: f64, clipped: bool) -> f64 {
+        let fac = if err > 0.0 { SAFETY / err.cbrt() } else { MAX_GROWTH };
+        let next = h * fac.clamp(MIN_SHRINK, MAX_GROWTH);
+        let next = if clipped { next.max(proposal) } else { next };
+        next.min(self.max_step)
+    }
+
+    /// The length to try after a step of h (tau_0) was rejected with error `err` (> 1).
+    pub fn after_reject(h: f64, err: f64) -> f64 {
+        h * (SAFETY / err.cbrt()).max(MIN_SHRINK)
+    }
+}

@@ -13,7 +13,9 @@ use std::time::Instant;
 ///
 /// Each N starts from a random state at --phi, sheared at --gdot for --warmup steps, then
 /// timed for about --work particle-steps per thread count. Peak memory is the growth of the
-/// process's peak resident set over the N's run, per particle.
+/// process's peak resident set over the N's run, per particle. With --integrator rkc the
+/// same time is sheared by error-controlled RKC (--tolerance): particle-steps then count
+/// units of dt, and the force evaluations per second compare the cost of one evaluation.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Particle numbers, comma separated.
@@ -40,6 +42,12 @@ pub struct Args {
     /// Neighbour-list skin.
     #[arg(long, default_value_t = SKIN.default)]
     skin: f64,
+    /// How the timed shear is stepped: heun, or rkc (RD: error-controlled, --tolerance).
+    #[arg(long, value_enum, default_value_t = super::IntegratorName::Heun)]
+    integrator: super::IntegratorName,
+    /// RKC's error tolerance in d_s (with --integrator rkc).
+    #[arg(long, default_value_t = crate::protocol::defaults::SHEAR_TOLERANCE.default)]
+    tolerance: f64,
     /// Print a JSON array, one object per row.
     #[arg(long)]
     json: bool,
@@ -51,6 +59,9 @@ pub struct Args {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Row {
     pub model: String,
+    /// heun or rkc (rows of older outputs are heun).
+    #[serde(default = "heun")]
+    pub integrator: String,
     pub n: usize,
     pub threads: usize,
     pub steps: u64,
@@ -63,8 +74,15 @@ pub struct Row {
     /// Fraction of the timed wall time spent building neighbour lists.
     #[serde(default)]
     pub build_fraction: f64,
+    /// Force evaluations x N per second (0 in older outputs).
+    #[serde(default)]
+    pub evaluations_per_s: f64,
     #[serde(default)]
     pub ratio_to_baseline: Option<f64>,
+}
+
+fn heun() -> String {
+    "heun".into()
 }
 
 /// Resident-set figures of this process from /proc (Linux), in bytes.
@@ -90,10 +108,14 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
         mass: crate::protocol::defaults::MASS.default,
         skin: args.skin,
         compensated: false,
-        integrator: crate::physics::dynamics::Integrator::Heun,
+        integrator: args.integrator.with_tolerance(
+            None,
+            (args.integrator == super::IntegratorName::Rkc).then_some(args.tolerance),
+        )?,
     };
     let rd = Settings {
         model: crate::physics::Model::Rd,
+        integrator: crate::physics::dynamics::Integrator::Heun,
         ..settings
     };
     // The warm-up is RD for both models: CD from a random start is unstable at dt = 0.2.
@@ -109,15 +131,15 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
     for &threads in &args.threads {
         let row = with_threads(Some(threads), || -> Result<Row> {
             let mut sim = Dynamics::new(warm.clone(), &settings)?;
-            sim.step(false)?; // first list build, outside the timing
-            let (builds0, build_s0) = (sim.list_builds(), sim.build_seconds());
+            advance(&mut sim, 1)?; // first list build, outside the timing
+            let (builds0, build_s0, evaluations0) = (sim.list_builds(), sim.build_seconds(), sim.force_evaluations());
             let start = Instant::now();
-            for _ in 0..steps {
-                sim.step(false)?;
-            }
+            advance(&mut sim, steps)?;
             let seconds = start.elapsed().as_secs_f64();
+            let evaluations = (sim.force_evaluations() - evaluations0) as f64;
             Ok(Row {
                 model: args.model.name().into(),
+                integrator: settings.integrator.name().into(),
                 n,
                 threads,
                 steps,
@@ -127,6 +149,7 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
                 bytes_per_particle: 0.0,
                 neighbors_per_particle: sim.neighbors_per_particle(),
                 build_fraction: (sim.build_seconds() - build_s0) / seconds,
+                evaluations_per_s: evaluations * n as f64 / seconds,
                 ratio_to_baseline: None,
             })
         })??;
@@ -139,8 +162,24 @@ fn bench_n(args: &Args, n: usize) -> Result<Vec<Row>> {
     Ok(rows)
 }
 
-const TABLE_HEADER: [&str; 10] = [
+/// `units` steps of dt: Heun's one by one, controlled RKC's as its steps fall.
+fn advance(sim: &mut Dynamics, units: u64) -> Result<()> {
+    let Some((run, control)) = sim.controlled() else {
+        for _ in 0..units {
+            sim.step(false)?;
+        }
+        return Ok(());
+    };
+    let mut k = 0;
+    while k < units {
+        k += run.controlled_step(&control, units - k, |_| false)?.units;
+    }
+    Ok(())
+}
+
+const TABLE_HEADER: [&str; 12] = [
     "model",
+    "method",
     "n",
     "threads",
     "steps",
@@ -149,11 +188,12 @@ const TABLE_HEADER: [&str; 10] = [
     "build %",
     "bytes/particle",
     "neighbours",
+    "evaluations/s",
     "ratio",
 ];
 
-fn table_line(cells: &[String; 10]) -> String {
-    let widths = [5, 8, 7, 7, 16, 13, 7, 14, 10, 6];
+fn table_line(cells: &[String; 12]) -> String {
+    let widths = [5, 6, 8, 7, 9, 16, 13, 7, 14, 10, 14, 6];
     cells
         .iter()
         .zip(widths)
@@ -163,9 +203,10 @@ fn table_line(cells: &[String; 10]) -> String {
 }
 
 impl Row {
-    fn cells(&self) -> [String; 10] {
+    fn cells(&self) -> [String; 12] {
         [
             self.model.clone(),
+            self.integrator.clone(),
             self.n.to_string(),
             self.threads.to_string(),
             self.steps.to_string(),
@@ -174,6 +215,7 @@ impl Row {
             format!("{:.1}", 100.0 * self.build_fraction),
             format!("{:.1}", self.bytes_per_particle),
             format!("{:.2}", self.neighbors_per_particle),
+            format!("{:.4e}", self.evaluations_per_s),
             self.ratio_to_baseline.map_or("-".into(), |r| format!("{r:.3}")),
         ]
     }
@@ -204,7 +246,9 @@ pub fn run(args: Args) -> Result<()> {
         for mut row in bench_n(&args, n)? {
             row.ratio_to_baseline = baseline.as_ref().and_then(|b| {
                 b.iter()
-                    .find(|o| o.model == row.model && o.n == row.n && o.threads == row.threads)
+                    .find(|o| {
+                        (&o.model, &o.integrator, o.n, o.threads) == (&row.model, &row.integrator, row.n, row.threads)
+                    })
                     .map(|o| row.particle_steps_per_s / o.particle_steps_per_s)
             });
             if !args.json {

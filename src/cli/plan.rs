@@ -4,13 +4,12 @@ use super::StudyArgs;
 use crate::Result;
 use crate::engine::{StageStatus, Store};
 use crate::study::Stage;
+use crate::study::cost::{Costs, Method};
 use crate::study::graph::RELAX_TIME_GUESS;
 
-/// Throughput assumed for the time estimate: one core of this project's benchmark machine.
-const PARTICLE_STEPS_PER_CORE_SECOND: f64 = 1.5e7;
-
 /// A dry run: list every stage with its key prefix, status (done, partial with percent,
-/// failed, pending) and work in particle-steps. Nothing is computed.
+/// failed, pending) and work in particle-steps (units of dt x N), and the core-hours left
+/// at rates measured from the store (or documented defaults). Nothing is computed.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
@@ -27,25 +26,34 @@ pub fn run(args: Args) -> Result<()> {
         .iter()
         .map(|s| (StageStatus::of(&s.key, &store), s))
         .collect();
-    let guess = relax_time_guess(&rows, &store);
+    let costs = Costs::learn(&rows, &store);
     if args.json {
-        print_json(&rows, &store, guess);
+        print_json(&rows, &store, &costs);
         return Ok(());
     }
     println!(
         "{:<12}  {:<11}  {:<13}  {:>15}  stage",
         "key", "kind", "status", "particle-steps"
     );
-    let (mut total, mut left) = (0.0, 0.0);
+    let (mut total, mut left, mut seconds_left, mut evaluations_left) = (0.0, 0.0, 0.0, 0.0);
     for (st, s) in &rows {
-        let (work, known) = work_of(st, s, &store, guess);
+        let (units, known) = costs.units(s, done_units(st, s, &store));
+        let work = units * s.n as f64;
         let done = match st {
             StageStatus::Done { .. } => work,
             StageStatus::Partial { done_steps } => (*done_steps * s.n as u64) as f64,
             _ => 0.0,
         };
+        let share_left = if work > 0.0 {
+            ((work - done) / work).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let cost = costs.of(s, done_units(st, s, &store));
         total += work;
         left += (work - done).max(0.0);
+        evaluations_left += share_left * cost.evaluations;
+        seconds_left += share_left * costs.seconds(&cost);
         println!(
             "{:<12}  {:<11}  {:<13}  {}{:>14.3e}  {}",
             s.key.short(),
@@ -59,59 +67,50 @@ pub fn run(args: Args) -> Result<()> {
             println!("{:<12}  why: {why}", "");
         }
     }
-    if rows
-        .iter()
-        .any(|(st, s)| !s.steps_known() && !matches!(st, StageStatus::Done { .. }))
-    {
+    let (from_store, from_default) = costs.relax_guesses.get();
+    if from_store + from_default > 0 {
         println!(
-            "~ a relaxation's length is a guess: {guess:.0} steps, {}",
-            if rows
-                .iter()
-                .any(|(st, s)| !s.steps_known() && matches!(st, StageStatus::Done { .. }))
-            {
-                "the mean of the finished ones"
-            } else {
-                "until some have finished"
-            }
+            "~ expected relaxation lengths: {from_store} from the finished relaxations at the nearest phi, {from_default} from the flat guess of {RELAX_TIME_GUESS:.0} tau_0"
         );
     }
-    let hours = left / PARTICLE_STEPS_PER_CORE_SECOND / 3600.0;
     println!(
-        "{} stages; work {:.3e} particle-steps in all, {:.3e} left: about {:.2} core-hours at {:.1e} particle-steps per core-second",
+        "{} stages; work {:.3e} particle-steps in all, {:.3e} left: about {:.3e} force evaluations x N, {}",
         rows.len(),
         total,
         left,
-        hours,
-        PARTICLE_STEPS_PER_CORE_SECOND
+        evaluations_left,
+        core_hours(seconds_left)
     );
+    let used: Vec<Method> = Method::ALL
+        .into_iter()
+        .filter(|m| rows.iter().any(|(_, s)| Method::of(s) == Some(*m)))
+        .collect();
+    let rates: Vec<String> = (costs.rates.iter())
+        .filter(|r| used.contains(&r.0))
+        .map(|(m, rate, source)| format!("{} {rate:.2e} ({})", m.name(), source.name()))
+        .collect();
+    if !rates.is_empty() {
+        println!("rates in force evaluations x N per core-second: {}", rates.join(", "));
+    }
     Ok(())
 }
 
-/// The time (tau_0) of a relaxation not yet run: the mean of the finished ones, else the
-/// default guess.
-fn relax_time_guess(rows: &[(StageStatus, &Stage)], store: &Store) -> f64 {
-    let done: Vec<f64> = rows
-        .iter()
-        .filter(|(st, s)| !s.steps_known() && matches!(st, StageStatus::Done { .. }))
-        .filter_map(|(_, s)| Some(store.manifest(&s.key)?.particle_steps as f64 / s.n as f64 * s.dt()?))
-        .collect();
-    if done.is_empty() {
-        RELAX_TIME_GUESS
-    } else {
-        done.iter().sum::<f64>() / done.len() as f64
+/// "about 12.3 core-hours", in the unit that keeps the number readable.
+fn core_hours(seconds: f64) -> String {
+    match seconds {
+        s if s < 60.0 => format!("about {s:.0} core-seconds"),
+        s if s < 3600.0 => format!("about {:.0} core-minutes", s / 60.0),
+        s => format!("about {:.1} core-hours", s / 3600.0),
     }
 }
 
-/// A stage's work in particle-steps and whether it is known (finished, or fixed in
-/// advance) rather than guessed.
-fn work_of(st: &StageStatus, s: &Stage, store: &Store, relax_time: f64) -> (f64, bool) {
-    if let (StageStatus::Done { .. }, Some(m)) = (st, store.manifest(&s.key)) {
-        return (m.particle_steps as f64, true);
-    }
-    if s.steps_known() {
-        (s.particle_steps() as f64, true)
-    } else {
-        (s.steps_if_relaxing_for(relax_time) as f64 * s.n as f64, false)
+/// A finished stage's length in units of dt (its manifest's particle-steps / N).
+fn done_units(st: &StageStatus, s: &Stage, store: &Store) -> Option<f64> {
+    match st {
+        StageStatus::Done { .. } => store
+            .manifest(&s.key)
+            .map(|m| m.particle_steps as f64 / s.n.max(1) as f64),
+        _ => None,
     }
 }
 
@@ -130,17 +129,15 @@ fn status_text(st: &StageStatus, s: &Stage) -> String {
 
 /// A stage as JSON. Its steps are the stored ones when it is done (a relaxation's length
 /// is known only then), else the planned ones, else the guess (`steps_guessed`).
-fn stage_json(st: &StageStatus, s: &Stage, store: &Store, relax_time: f64) -> serde_json::Value {
+fn stage_json(st: &StageStatus, s: &Stage, store: &Store, costs: &Costs) -> serde_json::Value {
     let digest = match st {
         StageStatus::Done { digest } => Some(digest.clone()),
         _ => None,
     };
-    let (particle_steps, known) = work_of(st, s, store, relax_time);
-    let steps = if s.n > 0 {
-        (particle_steps / s.n as f64).round() as u64
-    } else {
-        s.steps()
-    };
+    let (units, known) = costs.units(s, done_units(st, s, store));
+    let cost = costs.of(s, done_units(st, s, store));
+    let particle_steps = units * s.n as f64;
+    let steps = units.round() as u64;
     let done = match st {
         StageStatus::Done { .. } => steps,
         StageStatus::Partial { done_steps } => *done_steps,
@@ -157,6 +154,8 @@ fn stage_json(st: &StageStatus, s: &Stage, store: &Store, relax_time: f64) -> se
         "steps_guessed": !known,
         "done_steps": done,
         "particle_steps": particle_steps as u64,
+        "force_evaluations_x_n": cost.evaluations,
+        "core_seconds": costs.seconds(&cost),
         "digest": digest,
         "error": match st { StageStatus::Failed(e) => Some(e.clone()), _ => None },
     })
@@ -164,7 +163,7 @@ fn stage_json(st: &StageStatus, s: &Stage, store: &Store, relax_time: f64) -> se
 
 /// The stages as one pretty-printed JSON array, written entry by entry (the same bytes as
 /// printing the whole array at once, without holding it: a million stages took 3 GB).
-fn print_json(rows: &[(StageStatus, &Stage)], store: &Store, relax_time: f64) {
+fn print_json(rows: &[(StageStatus, &Stage)], store: &Store, costs: &Costs) {
     use std::io::Write;
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     if rows.is_empty() {
@@ -173,7 +172,7 @@ fn print_json(rows: &[(StageStatus, &Stage)], store: &Store, relax_time: f64) {
     }
     let _ = writeln!(out, "[");
     for (k, (st, s)) in rows.iter().enumerate() {
-        let entry = serde_json::to_string_pretty(&stage_json(st, s, store, relax_time)).expect("json");
+        let entry = serde_json::to_string_pretty(&stage_json(st, s, store, costs)).expect("json");
         let indented: Vec<String> = entry.lines().map(|l| format!("  {l}")).collect();
         let comma = if k + 1 < rows.len() { "," } else { "" };
         let _ = writeln!(out, "{}{comma}", indented.join("\n"));

@@ -5,6 +5,7 @@
 pub mod analyze;
 mod build;
 mod compute;
+pub mod cost;
 pub mod fits;
 pub mod graph;
 pub mod numerics;

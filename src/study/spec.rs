@@ -391,7 +391,7 @@ impl Pipeline {
                 ),
             ));
         }
-        if self.numerics.integrator != IntegratorName::Heun {
+        if self.numerics.integrator != IntegratorName::Heun && !c.dt.is_empty() {
             return Err((
                 "numerics.integrator",
                 "a convergence study relaxes by Heun at each dt, its reference: keep integrator: heun and name RKC's step bounds in convergence.rkc".into(),

@@ -26,7 +26,7 @@ use super::super::force::{CHUNK, Observables, Sums, chunk_forces};
 use super::super::integrator::{Largest, MAX_STEP_DISPLACEMENT};
 use super::coefficients::Coefficients;
 pub use super::control::{Control, MAX_GROWTH, MIN_SHRINK, Memory, SAFETY, SUSPECT_ERROR};
-use super::{K_D, Pair, Pass, RATE_CHECK_EVERY, RATE_CHECK_TIME, Rkc, place};
+use super::{K_D, Pair, Pass, RATE_CHECK_EVERY, RATE_CHECK_TIME, Rkc};
 use crate::Result;
 use rayon::prelude::*;
 
@@ -43,6 +43,9 @@ pub struct Taken {
 struct End {
     sums: Sums,
     error_sq: f64,
+    /// Largest squared displacement of the step apart from the affine flow (see
+    /// [`Rkc::nonaffine_step`]).
+    step_sq: Largest,
     moved_sq: Largest,
 }
 
@@ -137,7 +140,7 @@ impl Rkc {
                 proposal = Control::after_reject(h, if err.is_finite() { err } else { 1e30 });
                 continue;
             }
-            let step = self.nonaffine_step(h);
+            let step = end.step_sq.value().sqrt();
             if !(step <= MAX_STEP_DISPLACEMENT) {
                 return Err(self.unstable(&format!("a particle moved {step:.3} small diameters in one step")));
             }
@@ -239,12 +242,22 @@ impl Rkc {
             .enumerate();
         let pass = rows
             .map(|(c, ((dx, dy), (ax, ay)))| {
+                let r = c * CHUNK..c * CHUNK + dx.len();
+                let (f0x, f0y) = (&f0.x[r.clone()], &f0.y[r.clone()]);
+                let (base_x, base_y) = match fine {
+                    true => (&p.lo_x[r.clone()], &p.lo_y[r.clone()]),
+                    false => (&p.x[r.clone()], &p.y[r.clone()]),
+                };
                 let mut out = Pass::default();
                 for k in 0..dx.len() {
-                    let i = c * CHUNK + k;
-                    dx[k] = h_mu * f0.x[i];
-                    dy[k] = h_mu * f0.y[i];
-                    (ax[k], ay[k]) = place(fine, &p, i, dx[k], dy[k]);
+                    dx[k] = h_mu * f0x[k];
+                    dy[k] = h_mu * f0y[k];
+                }
+                for k in 0..dx.len() {
+                    ax[k] = base_x[k] + dx[k];
+                    ay[k] = base_y[k] + dy[k];
+                }
+                for k in 0..dx.len() {
                     out.step_sq.see(dx[k] * dx[k] + dy[k] * dy[k]);
                 }
                 out
@@ -273,15 +286,34 @@ impl Rkc {
                     sums: chunk_forces::<OBS>(c, &g, &seen, nl, f1x, f1y),
                     ..Default::default()
                 };
+                // The chunk's slices, and a loop per quantity, as in the stage passes.
+                let r = c * CHUNK..c * CHUNK + f1x.len();
+                let (x0, y0, f0x, f0y, dx, dy) = (
+                    &start.x[r.clone()],
+                    &start.y[r.clone()],
+                    &f0.x[r.clone()],
+                    &f0.y[r.clone()],
+                    &d.x[r.clone()],
+                    &d.y[r.clone()],
+                );
                 for k in 0..f1x.len() {
-                    let i = c * CHUNK + k;
-                    f1x[k] = f1x[k] / K_D + gdot * (start.y[i] + d.y[i]);
+                    f1x[k] = f1x[k] / K_D + gdot * (y0[k] + dy[k]);
                     f1y[k] /= K_D;
-                    let ex = 0.4 * h * (f0.x[i] + f1x[k]) - 0.8 * d.x[i];
-                    let ey = 0.4 * h * (f0.y[i] + f1y[k]) - 0.8 * d.y[i];
+                }
+                // Summed in order: the same bits whatever the loops compile to.
+                for k in 0..f1x.len() {
+                    let ex = 0.4 * h * (f0x[k] + f1x[k]) - 0.8 * dx[k];
+                    let ey = 0.4 * h * (f0y[k] + f1y[k]) - 0.8 * dy[k];
                     out.error_sq += ex * ex + ey * ey;
+                }
+                let shift = gdot * h;
+                for k in 0..f1x.len() {
+                    let ux = dx[k] - shift * (y0[k] + 0.5 * dy[k]);
+                    out.step_sq.see(ux * ux + dy[k] * dy[k]);
+                }
+                for k in 0..f1x.len() {
                     out.moved_sq
-                        .see(nl.displacement_sq(i, start.x[i] + d.x[i], start.y[i] + d.y[i], gt));
+                        .see(nl.displacement_sq(r.start + k, x0[k] + dx[k], y0[k] + dy[k], gt));
                 }
                 out
             })
@@ -289,6 +321,7 @@ impl Rkc {
         parts.into_iter().fold(End::default(), |a, b| End {
             sums: a.sums.plus(b.sums),
             error_sq: a.error_sq + b.error_sq,
+            step_sq: a.step_sq.merge(b.step_sq),
             moved_sq: a.moved_sq.merge(b.moved_sq),
         })
     }

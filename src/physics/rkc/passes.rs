@@ -98,7 +98,8 @@ impl Rkc {
             let len = dx.len();
             let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
             chunk_forces::<false>(c, &g, &seen, nl, &mut fx[..len], &mut fy[..len]);
-            // The chunk's slices of every array, so that the loop below is bounds-check free.
+            // The chunk's slices of every array, and one simple loop per array written, so
+            // that each compiles bounds-check free and vectorised.
             let r = c * CHUNK..c * CHUNK + len;
             let (nx, ny, f0x, f0y, y0) = (
                 &now.x[r.clone()],
@@ -107,14 +108,27 @@ impl Rkc {
                 &f0.y[r.clone()],
                 &start.y[r.clone()],
             );
-            let mut out = Pass::default();
             for k in 0..len {
                 let rate_x = fx[k] / K_D + gdot * (y0[k] + ny[k]);
                 dx[k] = mu * nx[k] + nu * dx[k] + h_mu * rate_x + h_gamma * f0x[k];
+            }
+            for k in 0..len {
                 dy[k] = mu * ny[k] + nu * dy[k] + h_mu * (fy[k] / K_D) + h_gamma * f0y[k];
-                (lx[k], ly[k]) = place(fine, &start, r.start + k, dx[k], dy[k]);
+            }
+            let (base_x, base_y) = match fine {
+                true => (&start.lo_x[r.clone()], &start.lo_y[r.clone()]),
+                false => (&start.x[r.clone()], &start.y[r.clone()]),
+            };
+            for k in 0..len {
+                lx[k] = base_x[k] + dx[k];
+                ly[k] = base_y[k] + dy[k];
+            }
+            let mut out = Pass::default();
+            for k in 0..len {
                 out.step_sq.see(dx[k] * dx[k] + dy[k] * dy[k]);
-                if EXACT {
+            }
+            if EXACT {
+                for k in 0..len {
                     let i = r.start + k;
                     out.moved_sq
                         .see(nl.displacement_sq(i, start.x[i] + dx[k], start.y[i] + dy[k], gt));

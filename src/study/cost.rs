@@ -1,0 +1,346 @@
+//! What a study's stages cost before they run, in the currency both integrators share:
+//! force evaluations x N (Heun takes two per step, RKC as many as its stages and its
+//! rejected steps need), turned into core-seconds at a rate per method (Heun RD, Heun CD,
+//! RKC RD), each measured from the store's finished stages when it has some, else the
+//! documented default below.
+//!
+//! What an unfinished stage will take is also learnt from the store: an RKC shear's
+//! evaluations per unit of dt from finished RKC shears at the same rate and tolerance, a
+//! relaxation's length from the finished relaxations of its model at the nearest density,
+//! and an RKC relaxation's evaluations per unit from finished ones. Each falls back on a
+//! default, and the plan says which was used.
+
+use super::graph::{RELAX_TIME_GUESS, Stage, Work};
+use super::payload::{self, Payload};
+use crate::engine::{StageStatus, Store};
+use crate::physics::Model;
+use crate::physics::dynamics::Integrator;
+
+/// Defaults, in force evaluations x N per core-second, from `jampipe bench` (N = 1024 to
+/// 65536, one thread, gdot = 1e-5, phi = 0.83) on the project's 2-core machine; see
+/// docs or README "Performance". Relaxations keep compensated positions, whose forces
+/// cost more.
+pub const HEUN_RD_RATE: f64 = 4.0e7;
+pub const HEUN_RD_RELAX_RATE: f64 = 3.0e7;
+pub const HEUN_CD_RATE: f64 = 2.4e7;
+pub const RKC_RD_RATE: f64 = 3.0e7;
+pub const RKC_RD_RELAX_RATE: f64 = 2.0e7;
+
+/// Evaluations per unit of dt of an RKC relaxation (max_step 5) when none has finished:
+/// pipelines/rkc-validation.yaml at phi = 0.83 took 99 676 where Heun took 688 785 over
+/// the same time (2 per step), so 0.29 per unit.
+pub const RKC_RELAX_PER_UNIT: f64 = 0.29;
+
+/// Evaluations per unit of dt of error-controlled RKC shear when no shear at the same
+/// rate and tolerance has finished: measured at tolerance 1e-6 on N = 1024, phi = 0.83
+/// and 0.838 (pipelines/rkc-shear-validation.yaml), as (gdot, evaluations per unit);
+/// between and beyond the rates, interpolated in log gdot (held at the ends), and scaled
+/// with the tolerance as tolerance^SHEAR_TOLERANCE_EXPONENT.
+pub const RKC_SHEAR_PER_UNIT: [(f64, f64); 3] = [(1e-7, 0.16), (1e-6, 0.25), (1e-5, 0.49)];
+pub const SHEAR_TOLERANCE_EXPONENT: f64 = -0.27;
+
+/// How a number was found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    Store,
+    Default,
+}
+
+impl Source {
+    pub fn name(self) -> &'static str {
+        match self {
+            Source::Store => "from the store",
+            Source::Default => "default",
+        }
+    }
+}
+
+/// The methods whose rates are told apart.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    HeunRd,
+    HeunRdRelax,
+    HeunCd,
+    RkcRd,
+    RkcRdRelax,
+}
+
+impl Method {
+    pub const ALL: [Method; 5] = [
+        Method::HeunRd,
+        Method::HeunRdRelax,
+        Method::HeunCd,
+        Method::RkcRd,
+        Method::RkcRdRelax,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::HeunRd => "heun rd shear",
+            Method::HeunRdRelax => "heun rd relax",
+            Method::HeunCd => "heun cd",
+            Method::RkcRd => "rkc rd shear",
+            Method::RkcRdRelax => "rkc rd relax",
+        }
+    }
+
+    fn default_rate(self) -> f64 {
+        match self {
+            Method::HeunRd => HEUN_RD_RATE,
+            Method::HeunRdRelax => HEUN_RD_RELAX_RATE,
+            Method::HeunCd => HEUN_CD_RATE,
+            Method::RkcRd => RKC_RD_RATE,
+            Method::RkcRdRelax => RKC_RD_RELAX_RATE,
+        }
+    }
+
+    /// Whether Heun's two evaluations per step count its work.
+    fn heun(self) -> bool {
+        matches!(self, Method::HeunRd | Method::HeunRdRelax | Method::HeunCd)
+    }
+
+    /// The method of a simulation stage (None for init and analyses).
+    pub fn of(s: &Stage) -> Option<Method> {
+        let (model, integrator, relax) = match &s.work {
+            Work::Shear { model, integrator, .. } => (*model, *integrator, false),
+            Work::Relax { model, settings, .. } => (*model, settings.integrator, true),
+            _ => return None,
+        };
+        Some(match (model, integrator, relax) {
+            (Model::Cd, _, _) => Method::HeunCd,
+            (Model::Rd, Integrator::Heun, false) => Method::HeunRd,
+            (Model::Rd, Integrator::Heun, true) => Method::HeunRdRelax,
+            (Model::Rd, _, false) => Method::RkcRd,
+            (Model::Rd, _, true) => Method::RkcRdRelax,
+        })
+    }
+}
+
+/// One stage's expected cost.
+#[derive(Clone, Copy, Debug)]
+pub struct StageCost {
+    /// Force evaluations x N, all of the stage.
+    pub evaluations: f64,
+    /// Whether they were counted (a finished stage) rather than expected.
+    pub known: bool,
+    pub method: Option<Method>,
+}
+
+/// What the store teaches about a study's stages.
+pub struct Costs {
+    /// Per method: evaluations x N per core-second and where the rate came from.
+    pub rates: Vec<(Method, f64, Source)>,
+    /// Finished relaxations: (model, phi, time in tau_0, evaluations per unit).
+    relaxations: Vec<(Model, f64, f64, Option<f64>)>,
+    /// Finished RKC shears: (gdot, tolerance, evaluations per unit).
+    shears: Vec<(f64, f64, f64)>,
+    /// How many relaxation lengths were guessed from the store, and from the default.
+    pub relax_guesses: std::cell::Cell<(usize, usize)>,
+}
+
+/// Stages read per method for their counted evaluations (a shear's payload holds its
+/// state: a few suffice for a rate).
+const SAMPLED: usize = 8;
+
+impl Costs {
+    /// Learns from the finished stages of `stages` in `store`.
+    pub fn learn(stages: &[(StageStatus, &Stage)], store: &Store) -> Costs {
+        let mut costs = Costs {
+            rates: Vec::new(),
+            relaxations: Vec::new(),
+            shears: Vec::new(),
+            relax_guesses: Default::default(),
+        };
+        let mut timed: Vec<(Method, f64, f64)> = Vec::new();
+        for (st, s) in stages {
+            let (StageStatus::Done { .. }, Some(method)) = (st, Method::of(s)) else {
+                continue;
+            };
+            let Some(m) = store.manifest(&s.key) else { continue };
+            let units = m.particle_steps as f64 / s.n.max(1) as f64;
+            let heun = method.heun();
+            let sampled = timed.iter().filter(|t| t.0 == method).count() < SAMPLED;
+            let counted = if heun || !(sampled || matches!(s.work, Work::Relax { .. })) {
+                None
+            } else {
+                evaluations_of(store, s)
+            };
+            if let Work::Relax { model, settings, .. } = &s.work {
+                let per_unit = counted.map(|e| e / units.max(1.0));
+                costs
+                    .relaxations
+                    .push((*model, phi_of(s), units * settings.dt, per_unit));
+            }
+            if let (Work::Shear { gdot, integrator, .. }, Some(e)) = (&s.work, counted)
+                && let Integrator::RkcControlled { tolerance, .. } = integrator
+            {
+                costs.shears.push((*gdot, *tolerance, e / units.max(1.0)));
+            }
+            let work = match (heun, counted) {
+                (true, _) => Some(2.0 * m.particle_steps as f64),
+                (false, Some(e)) => Some(e * s.n as f64),
+                (false, None) => None,
+            };
+            if let (Some(w), true) = (work, m.cpu_seconds > 0.0 && m.resumed_particle_steps == 0) {
+                timed.push((method, w, m.cpu_seconds));
+            }
+        }
+        for method in Method::ALL {
+            let (w, c) = timed
+                .iter()
+                .filter(|t| t.0 == method)
+                .fold((0.0, 0.0), |(w, c), t| (w + t.1, c + t.2));
+            costs.rates.push(match c > 0.0 {
+                true => (method, w / c, Source::Store),
+                false => (method, method.default_rate(), Source::Default),
+            });
+        }
+        costs
+    }
+
+    /// The rate of `method` (evaluations x N per core-second).
+    pub fn rate(&self, method: Method) -> f64 {
+        self.rates
+            .iter()
+            .find(|r| r.0 == method)
+            .map_or(method.default_rate(), |r| r.1)
+    }
+
+    /// A stage's cost: counted when it is finished (`done_units`, a manifest's
+    /// particle-steps / N), else expected.
+    pub fn of(&self, s: &Stage, done_units: Option<f64>) -> StageCost {
+        let method = Method::of(s);
+        let n = s.n as f64;
+        let (units, known) = self.units(s, done_units);
+        let per_unit = match (&s.work, method) {
+            (_, None) => 0.0,
+            (_, Some(m)) if m.heun() => 2.0,
+            (Work::Relax { .. }, _) => self.rkc_relax_per_unit(),
+            (
+                Work::Shear {
+                    gdot,
+                    integrator: Integrator::RkcControlled { tolerance, .. },
+                    ..
+                },
+                _,
+            ) => self.rkc_shear_per_unit(*gdot, *tolerance),
+            _ => 2.0,
+        };
+        // Heun's shear takes two evaluations per step, known in advance; RKC's and a
+        // relaxation's length are expected until they have run.
+        let fixed = matches!(s.work, Work::Shear { .. }) && method.is_some_and(Method::heun);
+        StageCost {
+            evaluations: units * per_unit * n,
+            known: done_units.is_some() || (known && fixed),
+            method,
+        }
+    }
+
+    /// A stage's length in units of dt (its steps, RKC's counted in units), and whether it
+    /// is known: counted when it is finished (`done_units`), fixed for a shear, expected
+    /// from the store for a relaxation.
+    pub fn units(&self, s: &Stage, done_units: Option<f64>) -> (f64, bool) {
+        match (done_units, &s.work) {
+            (Some(u), _) => (u, true),
+            (None, Work::Relax { settings, model, .. }) => {
+                let time = self.relax_time(*model, phi_of(s)).min(settings.time_limit);
+                ((time / settings.dt).floor(), false)
+            }
+            (None, _) => (s.steps() as f64, true),
+        }
+    }
+
+    /// Core-seconds of a stage's cost at its method's rate.
+    pub fn seconds(&self, c: &StageCost) -> f64 {
+        c.method.map_or(0.0, |m| c.evaluations / self.rate(m))
+    }
+
+    /// The expected length (tau_0) of a relaxation of `model` at `phi`: the mean of the
+    /// finished ones at the nearest density, else [`RELAX_TIME_GUESS`].
+    fn relax_time(&self, model: Model, phi: f64) -> f64 {
+        let same: Vec<&(Model, f64, f64, Option<f64>)> = self.relaxations.iter().filter(|r| r.0 == model).collect();
+        let nearest = same.iter().map(|r| (r.1 - phi).abs()).fold(f64::INFINITY, f64::min);
+        let times: Vec<f64> = same
+            .iter()
+            .filter(|r| (r.1 - phi).abs() == nearest)
+            .map(|r| r.2)
+            .collect();
+        let (store, default) = self.relax_guesses.get();
+        if times.is_empty() {
+            self.relax_guesses.set((store, default + 1));
+            RELAX_TIME_GUESS
+        } else {
+            self.relax_guesses.set((store + 1, default));
+            times.iter().sum::<f64>() / times.len() as f64
+        }
+    }
+
+    fn rkc_relax_per_unit(&self) -> f64 {
+        let counted: Vec<f64> = self.relaxations.iter().filter_map(|r| r.3).collect();
+        match counted.is_empty() {
+            true => RKC_RELAX_PER_UNIT,
+            false => counted.iter().sum::<f64>() / counted.len() as f64,
+        }
+    }
+
+    /// Evaluations per unit of an RKC shear at `gdot` and `tolerance`: as finished ones
+    /// at both, else the default table.
+    pub fn rkc_shear_per_unit(&self, gdot: f64, tolerance: f64) -> f64 {
+        let same: Vec<f64> = (self.shears.iter())
+            .filter(|s| s.0 == gdot && s.1 == tolerance)
+            .map(|s| s.2)
+            .collect();
+        if !same.is_empty() {
+            return same.iter().sum::<f64>() / same.len() as f64;
+        }
+        default_shear_per_unit(gdot) * (tolerance / 1e-6).powf(SHEAR_TOLERANCE_EXPONENT)
+    }
+}
+
+/// [`RKC_SHEAR_PER_UNIT`] at `gdot`, interpolated in log gdot and held at the ends.
+fn default_shear_per_unit(gdot: f64) -> f64 {
+    let t = &RKC_SHEAR_PER_UNIT;
+    let (first, last) = (t[0], t[t.len() - 1]);
+    if gdot <= first.0 {
+        return first.1;
+    }
+    if gdot >= last.0 {
+        return last.1;
+    }
+    let w = t.windows(2).find(|w| gdot <= w[1].0).expect("gdot within the table");
+    let f = (gdot / w[0].0).ln() / (w[1].0 / w[0].0).ln();
+    w[0].1 + f * (w[1].1 - w[0].1)
+}
+
+/// The packing fraction of a stage, from its label's "phi=" (every simulation stage names
+/// its point there).
+fn phi_of(s: &Stage) -> f64 {
+    s.label
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("phi=")?.parse().ok())
+        .unwrap_or(f64::NAN)
+}
+
+/// A finished stage's counted force evaluations (None: not counted, or not readable).
+fn evaluations_of(store: &Store, s: &Stage) -> Option<f64> {
+    match payload::load(store, &s.key).ok()?? {
+        Payload::Shear { force_evaluations, .. } => force_evaluations.map(|e| e as f64),
+        Payload::Relax(r) => r.force_evaluations.map(|e| e as f64),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_shear_table_interpolates_in_log_gdot_and_holds_at_its_ends() {
+        assert_eq!(default_shear_per_unit(1e-9), RKC_SHEAR_PER_UNIT[0].1);
+        assert_eq!(default_shear_per_unit(1e-3), RKC_SHEAR_PER_UNIT[2].1);
+        assert_eq!(default_shear_per_unit(1e-6), RKC_SHEAR_PER_UNIT[1].1);
+        let mid = default_shear_per_unit(10f64.powf(-6.5));
+        let (a, b) = (RKC_SHEAR_PER_UNIT[0].1, RKC_SHEAR_PER_UNIT[1].1);
+        assert!((mid - 0.5 * (a + b)).abs() < 1e-12, "{mid}");
+    }
+}

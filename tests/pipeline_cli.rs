@@ -20,6 +20,17 @@ relax: {}
 numerics: {segment_steps: 100}
 ";
 
+/// KILLABLE sheared by error-controlled RKC (and relaxed by RKC): about 2.7 s on one
+/// thread, the controller's memory crossing every 100-unit segment and checkpoint.
+const KILLABLE_RKC: &str = "
+study: killable
+grid: {n: [1024], phi: [0.80], gdot: [1.0e-4]}
+seeds: 1
+shear: {start_strain: 0.5, equilibrate_strain: 0.0, strain: 0.4, snapshot_every: 0.2, sample_every: 0.02}
+relax: {}
+numerics: {segment_steps: 100, shear_integrator: rkc, shear_tolerance: 1.0e-6, integrator: rkc}
+";
+
 /// Four independent branches for two processes to share.
 const SHARED: &str = "
 study: shared
@@ -89,8 +100,19 @@ fn ran_count(out: &Output) -> usize {
 
 #[test]
 fn killed_runs_resume_to_the_same_bits() {
+    killed_and_resumed(KILLABLE, "curves/rd_n1024_phi0.8_gdot1e-3_seed0_snap2.csv");
+}
+
+#[test]
+fn killed_rkc_runs_resume_to_the_same_bits() {
+    killed_and_resumed(KILLABLE_RKC, "curves/rd_n1024_phi0.8_gdot1e-4_seed0_snap2.csv");
+}
+
+/// Kills runs of `text` at several moments, resumes, and compares every stage and result
+/// file (`curve` among them) with an uninterrupted run's.
+fn killed_and_resumed(text: &str, curve: &str) {
     let dir = tempfile::tempdir().unwrap();
-    write_pipeline(dir.path(), KILLABLE);
+    write_pipeline(dir.path(), text);
     run_to_end(dir.path(), "reference");
     let reference = plan(dir.path(), "reference");
     assert!(reference.iter().all(|(_, status, _)| status == "done"));
@@ -144,11 +166,7 @@ fn killed_runs_resume_to_the_same_bits() {
     );
     run_to_end(dir.path(), "killed");
     assert_eq!(plan(dir.path(), "killed"), reference);
-    for file in [
-        "shear.csv",
-        "relaxations.csv",
-        "curves/rd_n1024_phi0.8_gdot1e-3_seed0_snap2.csv",
-    ] {
+    for file in ["shear.csv", "relaxations.csv", curve] {
         let read = |store: &str| std::fs::read(dir.path().join(format!("{store}-results/killable/{file}"))).unwrap();
         assert_eq!(read("killed"), read("reference"), "{file}");
     }

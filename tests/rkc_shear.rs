@@ -294,3 +294,41 @@ fn rkc_shear_is_refused_where_it_does_not_apply() {
     let tight = refused(&STUDY.replace("1.0e-6}", "1.0e-13}"));
     assert!(tight.contains("shear_tolerance"), "{tight}");
 }
+
+#[test]
+fn plans_learn_rkc_costs_and_rates_from_the_store() {
+    use jampipe::engine::StageStatus;
+    use jampipe::study::cost::{Costs, Method, Source};
+    let dir = tempfile::tempdir().unwrap();
+    digests(STUDY, dir.path(), 1);
+    let store = Store::open(dir.path()).unwrap();
+    // The same study sheared twice as long: two snapshots stored, two to come.
+    let longer = graph(&STUDY.replace("strain: 0.2,", "strain: 0.4,"));
+    let rows: Vec<(StageStatus, &jampipe::study::Stage)> = longer
+        .stages
+        .iter()
+        .map(|s| (StageStatus::of(&s.key, &store), s))
+        .collect();
+    let costs = Costs::learn(&rows, &store);
+    let rate = |m: Method| costs.rates.iter().find(|r| r.0 == m).unwrap().clone();
+    assert_eq!(rate(Method::RkcRd).2, Source::Store);
+    assert_eq!(rate(Method::HeunRd).2, Source::Default, "no Heun stage here");
+    // Finished snapshots at this rate and tolerance: their evaluations per unit.
+    let mut counted = (0.0, 0.0);
+    for key in &longer.branches[0].snapshots[..2] {
+        let Some(Payload::Shear { force_evaluations, steps, .. }) = payload::load(&store, key).unwrap() else {
+            panic!("stored")
+        };
+        counted = (counted.0 + force_evaluations.unwrap() as f64, counted.1 + steps as f64);
+    }
+    let pending = longer.get(&longer.branches[0].snapshots[3]).unwrap();
+    assert!(matches!(StageStatus::of(&pending.key, &store), StageStatus::Pending));
+    let expected = costs.of(pending, None);
+    assert!(!expected.known);
+    let per_unit = expected.evaluations / (pending.steps() as f64 * 128.0);
+    // Each finished shear counts alike (the two snapshots have equal lengths).
+    assert!((per_unit - counted.0 / counted.1).abs() < 1e-12 * per_unit, "{per_unit} {counted:?}");
+    // At gdot = 1e-3 a tolerance of 1e-6 takes more evaluations than Heun's two per dt
+    // (2.78 here): RKC pays at slow shear.
+    assert!(per_unit > 0.05 && per_unit < 10.0, "{per_unit}");
+}

@@ -132,8 +132,8 @@ pub struct Costs {
     pub rates: Vec<(Method, f64, Source)>,
     /// Finished relaxations: (model, phi, time in tau_0, evaluations per unit).
     relaxations: Vec<(Model, f64, f64, Option<f64>)>,
-    /// Finished RKC shears: (gdot, tolerance, evaluations per unit).
-    shears: Vec<(f64, f64, f64)>,
+    /// Finished RKC shears: (kind, gdot, tolerance, evaluations per unit).
+    shears: Vec<(super::Kind, f64, f64, f64)>,
     /// How many relaxation lengths were guessed from the store, and from the default.
     pub relax_guesses: std::cell::Cell<(usize, usize)>,
 }
@@ -174,7 +174,7 @@ impl Costs {
             if let (Work::Shear { gdot, integrator, .. }, Some(e)) = (&s.work, counted)
                 && let Integrator::RkcControlled { tolerance, .. } = integrator
             {
-                costs.shears.push((*gdot, *tolerance, e / units.max(1.0)));
+                costs.shears.push((s.kind, *gdot, *tolerance, e / units.max(1.0)));
             }
             let work = match (heun, counted) {
                 (true, _) => Some(2.0 * m.particle_steps as f64),
@@ -223,7 +223,7 @@ impl Costs {
                     ..
                 },
                 _,
-            ) => self.rkc_shear_per_unit(*gdot, *tolerance),
+            ) => self.rkc_shear_per_unit(s.kind, *gdot, *tolerance),
             _ => 2.0,
         };
         // Heun's shear takes two evaluations per step, known in advance; RKC's and a
@@ -283,15 +283,20 @@ impl Costs {
         }
     }
 
-    /// Evaluations per unit of an RKC shear at `gdot` and `tolerance`: as finished ones
-    /// at both, else the default table.
-    pub fn rkc_shear_per_unit(&self, gdot: f64, tolerance: f64) -> f64 {
-        let same: Vec<f64> = (self.shears.iter())
-            .filter(|s| s.0 == gdot && s.1 == tolerance)
-            .map(|s| s.2)
-            .collect();
-        if !same.is_empty() {
-            return same.iter().sum::<f64>() / same.len() as f64;
+    /// Evaluations per unit of an RKC shear stage of `kind` at `gdot` and `tolerance`: as
+    /// the finished ones of that kind at both (a steady shear's snapshots, an
+    /// equilibration's transient), else of any kind, else the default table.
+    pub fn rkc_shear_per_unit(&self, kind: super::Kind, gdot: f64, tolerance: f64) -> f64 {
+        let at = |same_kind: bool| -> Vec<f64> {
+            (self.shears.iter())
+                .filter(|s| s.1 == gdot && s.2 == tolerance && (!same_kind || s.0 == kind))
+                .map(|s| s.3)
+                .collect()
+        };
+        for found in [at(true), at(false)] {
+            if !found.is_empty() {
+                return found.iter().sum::<f64>() / found.len() as f64;
+            }
         }
         default_shear_per_unit(gdot) * (tolerance / 1e-6).powf(SHEAR_TOLERANCE_EXPONENT)
     }

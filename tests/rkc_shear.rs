@@ -310,13 +310,18 @@ fn plans_learn_rkc_costs_and_rates_from_the_store() {
         .map(|s| (StageStatus::of(&s.key, &store), s))
         .collect();
     let costs = Costs::learn(&rows, &store);
-    let rate = |m: Method| costs.rates.iter().find(|r| r.0 == m).unwrap().clone();
+    let rate = |m: Method| *costs.rates.iter().find(|r| r.0 == m).unwrap();
     assert_eq!(rate(Method::RkcRd).2, Source::Store);
     assert_eq!(rate(Method::HeunRd).2, Source::Default, "no Heun stage here");
     // Finished snapshots at this rate and tolerance: their evaluations per unit.
     let mut counted = (0.0, 0.0);
     for key in &longer.branches[0].snapshots[..2] {
-        let Some(Payload::Shear { force_evaluations, steps, .. }) = payload::load(&store, key).unwrap() else {
+        let Some(Payload::Shear {
+            force_evaluations,
+            steps,
+            ..
+        }) = payload::load(&store, key).unwrap()
+        else {
             panic!("stored")
         };
         counted = (counted.0 + force_evaluations.unwrap() as f64, counted.1 + steps as f64);
@@ -327,7 +332,10 @@ fn plans_learn_rkc_costs_and_rates_from_the_store() {
     assert!(!expected.known);
     let per_unit = expected.evaluations / (pending.steps() as f64 * 128.0);
     // Each finished shear counts alike (the two snapshots have equal lengths).
-    assert!((per_unit - counted.0 / counted.1).abs() < 1e-12 * per_unit, "{per_unit} {counted:?}");
+    assert!(
+        (per_unit - counted.0 / counted.1).abs() < 1e-12 * per_unit,
+        "{per_unit} {counted:?}"
+    );
     // At gdot = 1e-3 a tolerance of 1e-6 takes more evaluations than Heun's two per dt
     // (2.78 here): RKC pays at slow shear.
     assert!(per_unit > 0.05 && per_unit < 10.0, "{per_unit}");

@@ -33,7 +33,7 @@ pub struct Args {
 /// Errors: `--keep` without `--force` would remove finished stages (listed by kind): they
 /// may be another study's, whose pipeline was not given.
 fn refuse_unreached(args: &Args, store: &crate::engine::Store, objects: &[Key], keep: &HashSet<Key>) -> Result<()> {
-    if args.all || args.force || args.dry_run {
+    if args.all || args.force {
         return Ok(());
     }
     let mut by_kind: std::collections::BTreeMap<String, usize> = Default::default();
@@ -46,6 +46,13 @@ fn refuse_unreached(args: &Args, store: &crate::engine::Store, objects: &[Key], 
     }
     let total: usize = by_kind.values().sum();
     let list: Vec<String> = by_kind.iter().map(|(kind, k)| format!("{k} {kind}")).collect();
+    if args.dry_run {
+        println!(
+            "note: without --dry-run this gc would refuse: it would remove {total} finished stages that the kept pipelines do not reach ({}); add their pipelines with --keep, or --force",
+            list.join(", ")
+        );
+        return Ok(());
+    }
     Err(input_err!(
         "gc would remove {total} finished stages that the kept pipelines do not reach ({}): if other studies share this store, add their pipelines with --keep; `--dry-run` lists the stages, `--force` removes them",
         list.join(", ")
@@ -53,6 +60,7 @@ fn refuse_unreached(args: &Args, store: &crate::engine::Store, objects: &[Key], 
 }
 
 pub fn run(args: Args) -> Result<()> {
+    crate::engine::lease::stale_setting()?;
     if args.keep.is_empty() && !args.all {
         return Err(input_err!(
             "give --keep PIPELINE.yaml (repeatable) or, to remove everything, --all"
@@ -78,6 +86,12 @@ pub fn run(args: Args) -> Result<()> {
             .manifest(&k)
             .map(|m| m.label)
             .unwrap_or_else(|| "(unfinished)".into());
+        // A stage a live worker holds is its work in progress, whatever --keep says: its
+        // checkpoints are what a kill would resume from.
+        if let Some(lease) = crate::engine::lease::find(&store, &k).filter(|l| !l.stale) {
+            println!("kept {} {label}: held by {} (a live lease)", k.short(), lease.what);
+            continue;
+        }
         if args.dry_run {
             println!("would remove {} {label} {size} bytes", k.short());
         } else {

@@ -66,6 +66,7 @@ const MAX_PER_CORE: usize = 64;
 const MAX_CHECKPOINT_SECONDS: f64 = 3.2e7;
 
 pub fn run(args: Args) -> Result<()> {
+    crate::engine::lease::stale_setting()?;
     let started = Instant::now();
     let (pipeline, graph, store) = args.study.open()?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -23,6 +23,7 @@ pub struct Args {
 const STATUSES: [&str; 4] = ["done", "partial", "pending", "failed"];
 
 pub fn run(args: Args) -> Result<()> {
+    crate::engine::lease::stale_setting()?;
     let (pipeline, graph, store) = args.study.open_read(true)?;
     // Kinds in pipeline order, statuses in a fixed order.
     let mut counts: Vec<(&str, BTreeMap<&str, usize>)> = Kind::ALL
@@ -103,6 +104,7 @@ fn lease_json(stage: &Stage, found: &Found, store: &Store) -> serde_json::Value 
         "since": h.since,
         "checkpoint_steps": done,
         "planned_steps": planned,
+        "holder": found.what,
         "seconds_since_heartbeat": found.since_heartbeat.as_secs_f64(),
         "stale": found.stale,
     })
@@ -123,10 +125,7 @@ fn print_running(leases: &[(&Stage, Found)], stale: usize, store: &Store) {
             Some(p) if p > 0 => format!("{done}/{p} steps ({:.0}%)", 100.0 * done as f64 / p as f64),
             _ => format!("{done} steps"),
         };
-        let who = found
-            .holder
-            .as_ref()
-            .map_or_else(|| "unreadable lease".to_string(), |h| h.describe());
+        let who = &found.what;
         let mark = if found.stale { ", STALE" } else { "" };
         println!(
             "  {} [{}] {who}: checkpoint at {steps}, heartbeat {:.0} s ago{mark}",

@@ -47,6 +47,7 @@ pub struct Args {
 const HELD_RETRY: Duration = Duration::from_secs(2);
 
 pub fn run(args: Args) -> Result<i32> {
+    crate::engine::lease::stale_setting()?;
     let started = Instant::now();
     if !(0.0..=3.2e7).contains(&args.idle_exit) {
         return Err(input_err!(
@@ -76,9 +77,9 @@ pub fn run(args: Args) -> Result<i32> {
         );
     }
     let summary = match runner::run(&graph.stages, &store, &opts, stop) {
-        Err(e @ Error::Interrupted(_)) => {
-            say!("worker stopped by a signal: checkpoints written, leases released; exit {EXIT_STOPPED}");
-            return Err(e);
+        Err(Error::Interrupted(why)) => {
+            say!("worker {why}: checkpoints written and leases released for the stages it held; exit {EXIT_STOPPED}");
+            return Err(Error::Interrupted(why));
         }
         other => other?,
     };

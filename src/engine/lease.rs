@@ -117,15 +117,127 @@ pub enum Claim {
     Held(String),
 }
 
+/// What lies at a lease path: the bytes of a regular file (up to [`MAX_LEASE_BYTES`]), or
+/// the kind of anything else (a directory, a FIFO, ...), which is never opened: a reader
+/// must not block on a special file nor fail on bytes that are no text.
+#[derive(Clone, Debug, PartialEq)]
+enum Seen {
+    File(Vec<u8>),
+    Other(&'static str, Option<SystemTime>),
+}
+
+/// More than a lease ever holds: the rest of a larger file is not read.
+const MAX_LEASE_BYTES: u64 = 64 * 1024;
+
+/// What is at `path` now (None: nothing).
+fn look(path: &Path) -> Option<Seen> {
+    use std::io::Read;
+    use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+    let meta = fs::symlink_metadata(path).ok()?;
+    let t = meta.file_type();
+    let kind = match () {
+        _ if t.is_file() => None,
+        _ if t.is_dir() => Some("directory"),
+        _ if t.is_fifo() => Some("FIFO"),
+        _ if t.is_symlink() => Some("symbolic link"),
+        _ if t.is_socket() => Some("socket"),
+        _ => Some("special file"),
+    };
+    if let Some(kind) = kind {
+        return Some(Seen::Other(kind, meta.modified().ok()));
+    }
+    // Opened without blocking and without following a link: the path may have been
+    // replaced by something else since it was looked at.
+    let file = fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK | libc::O_NOFOLLOW)
+        .open(path)
+        .ok()?;
+    if !file.metadata().is_ok_and(|m| m.is_file()) {
+        return Some(Seen::Other("special file", meta.modified().ok()));
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_LEASE_BYTES).read_to_end(&mut bytes).ok()?;
+    Some(Seen::File(bytes))
+}
+
+impl Seen {
+    /// The holder a lease names (None: not a lease this or an older version wrote).
+    fn holder(&self) -> Option<Holder> {
+        match self {
+            Seen::File(bytes) => Holder::parse(std::str::from_utf8(bytes).ok()?),
+            Seen::Other(..) => None,
+        }
+    }
+
+    /// Whether this is exactly the lease `token`.
+    fn is(&self, token: &str) -> bool {
+        matches!(self, Seen::File(b) if b == token.as_bytes())
+    }
+
+    /// Who holds it, for messages: the holder, else what is there, printably.
+    fn describe(&self) -> String {
+        if let Some(h) = self.holder() {
+            return h.describe();
+        }
+        match self {
+            Seen::File(bytes) => match std::str::from_utf8(bytes) {
+                Ok(text) => {
+                    let shown: String = text.trim().chars().take(80).collect();
+                    format!("an unreadable lease {:?}", shown)
+                }
+                Err(_) => format!("an unreadable lease ({} bytes, not UTF-8)", bytes.len()),
+            },
+            Seen::Other(kind, _) => format!("a {kind} at the lease path"),
+        }
+    }
+
+    /// What names this content in a takeover marker.
+    fn fingerprint(&self) -> Vec<u8> {
+        match self {
+            Seen::File(bytes) => bytes.clone(),
+            Seen::Other(kind, mtime) => format!("{kind} {mtime:?}").into_bytes(),
+        }
+    }
+}
+
+/// Removes whatever is at `path` (a directory with its content).
+fn remove_any(path: &Path) -> std::io::Result<()> {
+    match fs::symlink_metadata(path)?.is_dir() {
+        true => fs::remove_dir_all(path),
+        false => fs::remove_file(path),
+    }
+}
+
+/// The shortest stale time accepted: two and a half heartbeats, so that a holder is
+/// thought gone only after it missed two (at 0.5 s, below one heartbeat, 18 of 35 stages
+/// of a study were computed two or three times).
+pub const STALE_MIN: Duration = Duration::from_secs(5);
+
 /// The time after which an unrefreshed lease is stale.
 fn stale_after() -> Duration {
-    std::env::var("JAMPIPE_LEASE_STALE_SECONDS")
-        .ok()
-        .and_then(|s| s.parse::<f64>().ok())
+    stale_setting().unwrap_or(STALE_DEFAULT)
+}
+
+/// JAMPIPE_LEASE_STALE_SECONDS, checked: the commands that take or judge leases call it
+/// first, so that a bad value is refused before any work.
+///
+/// Errors: a value that is no number, or below [`STALE_MIN`].
+pub fn stale_setting() -> Result<Duration> {
+    let Ok(text) = std::env::var("JAMPIPE_LEASE_STALE_SECONDS") else {
+        return Ok(STALE_DEFAULT);
+    };
+    match text.trim().parse::<f64>() {
         // A value that is no finite duration (inf, 1e300) keeps the default.
-        .filter(|s| *s > 0.0 && *s <= 1e9)
-        .map(Duration::from_secs_f64)
-        .unwrap_or(STALE_DEFAULT)
+        Ok(s) if s > 1e9 => Ok(STALE_DEFAULT),
+        Ok(s) if s >= STALE_MIN.as_secs_f64() => Ok(Duration::from_secs_f64(s)),
+        _ => Err(crate::input_err!(
+            "JAMPIPE_LEASE_STALE_SECONDS = {text:?}: give a number of seconds of at least {} (the heartbeat is every {} s; the default is {})",
+            STALE_MIN.as_secs(),
+            REFRESH.as_secs(),
+            STALE_DEFAULT.as_secs()
+        )),
+    }
 }
 
 /// Tries to claim `key`.
@@ -138,30 +250,27 @@ pub fn claim(store: &Store, key: &Key) -> Result<Claim> {
         if create_exclusive(store, &path, &token)? {
             return Ok(Claim::Got(Lease::start(path, token)));
         }
-        // Released between our attempt and this read: try again.
-        let Ok(seen) = fs::read_to_string(&path) else { continue };
+        // Released between our attempt and this look: try again.
+        let Some(seen) = look(&path) else { continue };
         if !is_stale(&path, &seen) {
-            return Ok(Claim::Held(describe(&seen)));
+            return Ok(Claim::Held(seen.describe()));
         }
         match take_over(store, &path, &seen, &token)? {
             Takeover::Won => {
                 eprintln!(
                     "note: took over the stale lease of stage {} ({})",
                     key.short(),
-                    describe(&seen)
+                    seen.describe()
                 );
                 return Ok(Claim::Got(Lease::start(path, token)));
             }
-            Takeover::Lost => return Ok(Claim::Held(describe(&seen))),
+            Takeover::Lost => return Ok(Claim::Held(seen.describe())),
             Takeover::Changed => {}
         }
     }
-    let seen = fs::read_to_string(&path).unwrap_or_default();
-    Ok(Claim::Held(describe(&seen)))
-}
-
-fn describe(text: &str) -> String {
-    Holder::parse(text).map_or_else(|| text.trim().to_string(), |h| h.describe())
+    Ok(Claim::Held(
+        look(&path).map_or_else(|| "another process".into(), |s| s.describe()),
+    ))
 }
 
 /// Creates `path` holding `token` unless it exists; whole or not at all, so that nobody
@@ -197,8 +306,8 @@ enum Takeover {
 }
 
 /// The marker that serialises takeovers of the lease whose content is `seen`.
-fn marker_path(path: &Path, seen: &str) -> PathBuf {
-    let hash = Sha256::digest(seen.as_bytes());
+fn marker_path(path: &Path, seen: &Seen) -> PathBuf {
+    let hash = Sha256::digest(seen.fingerprint());
     let hex: String = hash[..8].iter().map(|b| format!("{b:02x}")).collect();
     let name = path
         .file_name()
@@ -208,7 +317,7 @@ fn marker_path(path: &Path, seen: &str) -> PathBuf {
 }
 
 /// Replaces the stale lease `seen` by `token` if no other claimant is doing so.
-fn take_over(store: &Store, path: &Path, seen: &str, token: &str) -> Result<Takeover> {
+fn take_over(store: &Store, path: &Path, seen: &Seen, token: &str) -> Result<Takeover> {
     let marker = marker_path(path, seen);
     match fs::OpenOptions::new().write(true).create_new(true).open(&marker) {
         Ok(_) => {}
@@ -223,14 +332,23 @@ fn take_over(store: &Store, path: &Path, seen: &str, token: &str) -> Result<Take
         }
         Err(e) => return Err(io_err(&marker)(e)),
     }
-    let outcome = if fs::read_to_string(path).is_ok_and(|now| now == seen) {
-        // Only the marker's creator gets here for `seen`, so the lease is still `seen`.
+    let outcome = if look(path).as_ref() != Some(seen) {
+        Takeover::Changed
+    } else if let Seen::Other("directory", _) = seen {
+        // Nothing renames over a directory: it goes, and the lease is claimed afresh (a
+        // claimant that creates it first is the new holder).
+        let _ = remove_any(path);
+        match create_exclusive(store, path, token)? {
+            true => Takeover::Won,
+            false => Takeover::Lost,
+        }
+    } else {
+        // Only the marker's creator gets here for `seen`, so the lease is still `seen`;
+        // a rename replaces a file, a FIFO or a link alike, without opening it.
         let aside = store.temp_path("lease");
         fs::write(&aside, token).map_err(io_err(&aside))?;
         fs::rename(&aside, path).map_err(io_err(path))?;
         Takeover::Won
-    } else {
-        Takeover::Changed
     };
     // Later claimants that read `seen` find the lease changed: the marker is not needed.
     let _ = fs::remove_file(&marker);
@@ -239,7 +357,7 @@ fn take_over(store: &Store, path: &Path, seen: &str, token: &str) -> Result<Take
 
 /// How long ago a file was last modified; a time ahead of ours counts as that much ago.
 fn age(path: &Path) -> Option<Duration> {
-    let modified = fs::metadata(path).and_then(|m| m.modified()).ok()?;
+    let modified = fs::symlink_metadata(path).and_then(|m| m.modified()).ok()?;
     Some(match SystemTime::now().duration_since(modified) {
         Ok(age) => age,
         // Refreshed "in the future": a clock that far ahead of ours (or a touched file)
@@ -250,8 +368,10 @@ fn age(path: &Path) -> Option<Duration> {
 
 /// A lease is stale when its holder is a process of this machine that no longer runs, or
 /// when nobody has refreshed it for [`stale_after`] (or its time lies that far ahead).
-fn is_stale(path: &Path, content: &str) -> bool {
-    if Holder::parse(content).is_some_and(|h| h.is_dead_here()) {
+/// Whatever else lies at the path (an unreadable file, a directory, a FIFO) is judged by
+/// its mtime alone.
+fn is_stale(path: &Path, seen: &Seen) -> bool {
+    if seen.holder().is_some_and(|h| h.is_dead_here()) {
         return true;
     }
     age(path).is_some_and(|a| a > stale_after())
@@ -262,6 +382,8 @@ fn is_stale(path: &Path, content: &str) -> bool {
 pub struct Found {
     /// The holder, if the content could be read.
     pub holder: Option<Holder>,
+    /// The holder, or what lies at the lease path, printably.
+    pub what: String,
     /// Time since the last heartbeat.
     pub since_heartbeat: Duration,
     pub stale: bool,
@@ -270,11 +392,12 @@ pub struct Found {
 /// The lease of `key`, if there is one.
 pub fn find(store: &Store, key: &Key) -> Option<Found> {
     let path = store.lease_path(key);
-    let content = fs::read_to_string(&path).ok()?;
+    let seen = look(&path)?;
     Some(Found {
-        holder: Holder::parse(&content),
+        holder: seen.holder(),
+        what: seen.describe(),
         since_heartbeat: age(&path).unwrap_or_default(),
-        stale: is_stale(&path, &content),
+        stale: is_stale(&path, &seen),
     })
 }
 
@@ -292,9 +415,9 @@ pub fn sweep(store: &Store, dry_run: bool) -> usize {
         let stale = if name.contains(".takeover-") {
             age(&path).is_some_and(|a| a > stale_after())
         } else {
-            fs::read_to_string(&path).is_ok_and(|c| is_stale(&path, &c))
+            look(&path).is_some_and(|seen| is_stale(&path, &seen))
         };
-        if stale && (dry_run || fs::remove_file(&path).is_ok()) {
+        if stale && (dry_run || remove_any(&path).is_ok()) {
             removed += 1;
         }
     }
@@ -326,7 +449,7 @@ fn heartbeat(path: &Path, token: &str, stop: &AtomicBool) {
             continue;
         }
         since = Duration::ZERO;
-        if !fs::read_to_string(path).is_ok_and(|c| c == token) {
+        if !look(path).is_some_and(|seen| seen.is(token)) {
             // Taken over (we were thought gone: a pause longer than the stale time). The
             // work goes on; its result is the same bytes the new holder will publish.
             eprintln!(
@@ -344,12 +467,14 @@ fn heartbeat(path: &Path, token: &str, stop: &AtomicBool) {
 impl Drop for Lease {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        // Removed before the heartbeat is joined (it sleeps up to 0.1 s), so that a kill
+        // right after a publication leaves no lease of a finished stage; removed only
+        // when it is ours: after a takeover the file is someone else's.
+        if look(&self.path).is_some_and(|seen| seen.is(&self.token)) {
+            let _ = fs::remove_file(&self.path);
+        }
         if let Some(h) = self.heartbeat.take() {
             let _ = h.join();
-        }
-        // Remove only our own lease: after a takeover the file is someone else's.
-        if fs::read_to_string(&self.path).is_ok_and(|t| t == self.token) {
-            let _ = fs::remove_file(&self.path);
         }
     }
 }

@@ -166,8 +166,19 @@ impl<'t, T: Task> Sched<'t, T> {
         }
     }
 
-    fn pick(&mut self) -> Pick {
+    fn pick(&mut self, stop: &AtomicBool) -> Pick {
         if self.fatal.is_some() {
+            return Pick::Finished;
+        }
+        // A signal: pick nothing more. With nothing running here (every stage left is
+        // held elsewhere, or waits for one that is) the run stops at once, holding
+        // nothing; a running stage checkpoints and says so itself.
+        if stop.load(Ordering::Relaxed) {
+            if self.running() == 0 {
+                self.fatal.get_or_insert(Error::Interrupted(
+                    "stopped by a signal while waiting for stages that other processes hold".into(),
+                ));
+            }
             return Pick::Finished;
         }
         let now = Instant::now();
@@ -370,7 +381,7 @@ pub fn run<T: Task>(tasks: &[T], store: &Store, opts: &Options, stop: &AtomicBoo
 fn worker<T: Task>(run: &Run, shared: &(Mutex<Sched<T>>, Condvar), pool: &rayon::ThreadPool) {
     let (lock, wake) = shared;
     loop {
-        let pick = lock.lock().unwrap().pick();
+        let pick = lock.lock().unwrap().pick(run.stop);
         let i = match pick {
             Pick::Finished => return,
             Pick::Wait => {

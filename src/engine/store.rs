@@ -144,10 +144,9 @@ impl Store {
     /// Named `<what>-<pid>-<counter>@<host>`, so that gc can tell another host's writes.
     pub(crate) fn temp_path(&self, what: &str) -> PathBuf {
         let n = UNIQUE.fetch_add(1, Ordering::Relaxed);
-        let host = super::sysinfo::host().replace(['/', '@'], "_");
         self.root
             .join("tmp")
-            .join(format!("{what}-{}-{n}@{host}", std::process::id()))
+            .join(format!("{what}-{}-{n}@{}", std::process::id(), writer_identity()))
     }
 
     /// Whether a finished object exists (not verified: see [`Store::load`]).
@@ -403,8 +402,9 @@ impl Store {
     }
 
     /// Removes leftovers in tmp/ of writers that no longer run (a kill mid-write leaves
-    /// them; nothing reads them): of this host, those whose process is gone; of another
-    /// host, whose processes cannot be asked, those untouched for [`FOREIGN_TMP_AGE`].
+    /// them; nothing reads them): of this machine (host, boot and PID namespace), those
+    /// whose process is gone; of another, whose processes cannot be asked, those untouched
+    /// for [`FOREIGN_TMP_AGE`].
     /// Returns (entries, bytes) removed (or, with `dry_run`, that would be) and the
     /// entries that could not be removed.
     pub fn clean_tmp(&self, dry_run: bool) -> (usize, u64, usize) {
@@ -412,13 +412,15 @@ impl Store {
         let Ok(dir) = fs::read_dir(self.root.join("tmp")) else {
             return (0, 0, 0);
         };
-        let here = super::sysinfo::host().replace(['/', '@'], "_");
+        let here = writer_identity();
         for e in dir.filter_map(|e| e.ok()) {
             let name = e.file_name().to_string_lossy().into_owned();
-            // Names are <what>-<pid>-<counter>@<host> (without @<host> before 0.1 of it).
-            let (stem, host) = name.rsplit_once('@').unwrap_or((&name, &here));
+            // Names are <what>-<pid>-<counter>@<host>~<machine> (see [`writer_identity`]);
+            // older names (@<host> alone, or nothing) cannot say which PID namespace
+            // their pid belongs to, and are judged by age like another host's.
+            let (stem, identity) = name.rsplit_once('@').unwrap_or((&name, ""));
             let pid = stem.rsplit('-').nth(1).and_then(|p| p.parse::<u32>().ok());
-            let dead = if host == here {
+            let dead = if identity == here {
                 pid.is_some_and(|p| !super::sysinfo::process_alive(p))
             } else {
                 let age = e
@@ -450,6 +452,21 @@ impl Store {
     pub fn total_bytes(&self) -> u64 {
         dir_bytes(&self.root)
     }
+}
+
+/// Who writes a temporary file, in its name: the host and a hash of the machine id (boot
+/// and PID namespace, as leases name it), so that only the same machine asks whether its
+/// pid still runs (two containers with one host name each have a pid 1).
+fn writer_identity() -> String {
+    static ID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    ID.get_or_init(|| {
+        use sha2::{Digest, Sha256};
+        let host = super::sysinfo::host().replace(['/', '@', '~'], "_");
+        let machine = Sha256::digest(super::sysinfo::machine_id().as_bytes());
+        let short: String = machine[..4].iter().map(|b| format!("{b:02x}")).collect();
+        format!("{host}~{short}")
+    })
+    .clone()
 }
 
 /// The first 12 characters of a digest (all of it if shorter: a tampered manifest).

@@ -1,11 +1,13 @@
 //! What each point cost: its share of the work of the stages its branches ran (a stage
 //! shared by several branches, such as a ladder rung, is split between them), in
-//! particle-steps as recorded, and the CPU seconds as measured (not reproducible: only
-//! cost.csv and its CPU-time figure use them).
+//! particle-steps from the payloads (a shear's are fixed by its plan, a relaxation's are in
+//! its record; never the manifest's, which no digest covers), and the CPU seconds as
+//! measured (not reproducible: only cost.csv and its CPU-time figure use them).
 
 use crate::engine::Key;
-use crate::engine::store::{Manifest, Store};
+use crate::engine::store::Store;
 use crate::study::graph::{Graph, Kind, Point};
+use crate::study::payload::{self, Payload};
 use crate::study::point::PointAnalysis;
 use std::collections::HashMap;
 
@@ -53,7 +55,7 @@ pub fn of_point(
         for key in b.preparation.iter().chain(&b.snapshots).chain(&b.relaxations) {
             let share = shares[key] as f64;
             let manifest = store.manifest(key);
-            let work = stage_work(graph, manifest.as_ref(), key) / share;
+            let work = stage_work(graph, store, key) / share;
             match graph.get(key).map(|s| s.kind) {
                 Some(Kind::Relax) => {
                     w.relax += work;
@@ -81,10 +83,15 @@ pub fn of_point(
     w
 }
 
-/// A stage's work: as recorded when it was computed, else as planned.
-fn stage_work(graph: &Graph, manifest: Option<&Manifest>, key: &Key) -> f64 {
-    match manifest {
-        Some(m) => m.particle_steps as f64,
-        None => graph.get(key).map_or(0.0, |s| s.particle_steps() as f64),
+/// A stage's work in particle-steps: a relaxation's from its stored record (0 while it is
+/// not stored), a shear's as planned (its steps are fixed).
+fn stage_work(graph: &Graph, store: &Store, key: &Key) -> f64 {
+    let Some(stage) = graph.get(key) else { return 0.0 };
+    match stage.kind {
+        Kind::Relax => match payload::load(store, key) {
+            Ok(Some(Payload::Relax(r))) => (r.steps * stage.n as u64) as f64,
+            _ => 0.0,
+        },
+        _ => stage.particle_steps() as f64,
     }
 }

@@ -153,6 +153,8 @@ fn relax_start<'g>(
             run.max_step = Some(max_step);
         }
         if let Some(Payload::Relax(r)) = payload::load(store, key)? {
+            // The work from the record, not the manifest (which no digest covers).
+            run.particle_steps = Some((r.steps * b.n as u64) as f64);
             let s = summarize(&r, c.dt, window);
             run.force_evaluations = s.force_evaluations.map(|f| f as f64);
             if s.measured() {
@@ -195,7 +197,6 @@ fn shear_start<'g>(store: &Store, b: &'g Branch) -> Result<Start<'g>> {
         let mut strain = 0.0;
         for key in &c.shear {
             let part = cost(store, key, c.dt);
-            run.particle_steps = run.particle_steps.zip(part.particle_steps).map(|(a, b)| a + b);
             run.cpu_seconds = run.cpu_seconds.zip(part.cpu_seconds).map(|(a, b)| a + b);
             match payload::load(store, key)? {
                 Some(Payload::Shear {
@@ -206,6 +207,7 @@ fn shear_start<'g>(store: &Store, b: &'g Branch) -> Result<Start<'g>> {
                 }) => {
                     samples.extend(s);
                     strain += steps as f64 * b.gdot * c.dt;
+                    run.particle_steps = run.particle_steps.map(|w| w + (steps * b.n as u64) as f64);
                     let f = force_evaluations.map(|f| f as f64);
                     run.force_evaluations = run.force_evaluations.zip(f).map(|(a, b)| a + b);
                 }
@@ -235,8 +237,9 @@ fn shear_start<'g>(store: &Store, b: &'g Branch) -> Result<Start<'g>> {
     })
 }
 
-/// A stage's status and cost: done (with its manifest's particle-steps and CPU seconds),
-/// failed (with the reason the store recorded) or missing.
+/// A stage's status and CPU seconds: done (with its manifest's CPU seconds, a timing like
+/// timings.csv's; its work is read from the payload by the caller), failed (with the reason
+/// the store recorded) or missing.
 fn cost(store: &Store, key: &Key, dt: f64) -> Run {
     let mut run = Run {
         dt,
@@ -244,7 +247,6 @@ fn cost(store: &Store, key: &Key, dt: f64) -> Run {
     };
     if let Some(m) = store.manifest(key) {
         run.status = "done";
-        run.particle_steps = Some(m.particle_steps as f64);
         run.cpu_seconds = Some(m.stage_cpu_seconds());
     } else if let Some(why) = store.failure(key) {
         (run.status, run.reason) = ("failed", why);

@@ -55,15 +55,37 @@ pub fn io_err(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + 
     }
 }
 
-/// The text of a file the user named. A missing file or one that is not UTF-8 text is
-/// the user's to fix (exit 2); other failures are I/O errors.
-pub fn read_text(path: &std::path::Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => Error::Input(format!("{}: no such file", path.display())),
-        std::io::ErrorKind::InvalidData => Error::Input(format!("{}: not UTF-8 text", path.display())),
+/// The most a pipeline file may hold.
+pub const MAX_PIPELINE_BYTES: u64 = 16 * 1024 * 1024;
+
+/// The text of a file the user named, of at most `max_bytes`. A missing file, a
+/// directory or a special file (a FIFO, /dev/zero: never read), a larger one or one that
+/// is not UTF-8 text is the user's to fix (exit 2); other failures are I/O errors.
+pub fn read_text(path: &std::path::Path, max_bytes: u64) -> Result<String> {
+    use std::io::Read;
+    let input = |why: &str| Error::Input(format!("{}: {why}", path.display()));
+    let io = |e: std::io::Error| match e.kind() {
+        std::io::ErrorKind::NotFound => input("no such file"),
+        std::io::ErrorKind::InvalidData => input("not UTF-8 text"),
         _ => Error::Io {
             path: path.to_owned(),
             source: e,
         },
-    })
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if meta.is_dir() {
+        return Err(input("a directory, not a file"));
+    }
+    if !meta.is_file() {
+        return Err(input("not a regular file (a FIFO, a device?): give a file"));
+    }
+    let mut text = String::new();
+    let file = std::fs::File::open(path).map_err(io)?;
+    file.take(max_bytes.saturating_add(1))
+        .read_to_string(&mut text)
+        .map_err(io)?;
+    if text.len() as u64 > max_bytes {
+        return Err(input(&format!("larger than {} MB", max_bytes >> 20)));
+    }
+    Ok(text)
 }

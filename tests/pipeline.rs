@@ -173,6 +173,7 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
             checkpoint_every: Duration::from_secs(3600),
             stop: &never,
             progress: &|_, _| {},
+            resumed: &|_| {},
         },
     )
     .unwrap();
@@ -189,6 +190,7 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
             checkpoint_every: Duration::from_secs(3600),
             stop: &stop,
             progress: &progress,
+            resumed: &|_| {},
         };
         let err = exec::run(stage, &parents, &store, &ctl).unwrap_err();
         assert!(matches!(err, jampipe::Error::Interrupted(_)), "{err}");
@@ -202,10 +204,83 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
             checkpoint_every: Duration::from_secs(3600),
             stop: &never,
             progress: &|_, _| {},
+            resumed: &|_| {},
         },
     )
     .unwrap();
     assert_eq!(resumed.payload, uninterrupted.payload);
+}
+
+/// A holder that was thought gone (its stage taken over and published meanwhile) stops
+/// at its next segment with the stored result; a checkpoint that does not validate is
+/// never announced as resumed from.
+#[test]
+fn a_stage_stored_meanwhile_stops_its_old_holder_and_a_bad_checkpoint_is_not_resumed() {
+    let g = graph(TINY);
+    let stage = g.get(&g.branches[0].preparation[1]).unwrap();
+    let parent = Payload::Init {
+        state: jampipe::protocol::canonical::StateData::of(
+            &jampipe::physics::State::random(64, 0.82, g.branches[0].preparation[0].seed()).unwrap(),
+        ),
+    };
+    let parents = [payload::encode(&parent)];
+    let (first, second) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let never = AtomicBool::new(false);
+    let quiet = |_: u64, _: u64| {};
+    let ctl = |progress: &'static (dyn Fn(u64, u64) + Sync)| Control {
+        checkpoint_every: Duration::from_secs(3600),
+        stop: &never,
+        progress,
+        resumed: &|_| {},
+    };
+    // The taker's result, published in the first store through a plain run.
+    run_in(TINY, first.path(), 1);
+    let taker = Store::open(first.path()).unwrap().load(&stage.key).unwrap().1;
+    let store = Store::open(second.path()).unwrap();
+    let (from, to) = (first.path().to_path_buf(), second.path().to_path_buf());
+    let publish = move |done: u64, _: u64| {
+        if (40..60).contains(&done) {
+            copy_tree(&from.join("objects"), &to.join("objects"));
+        }
+    };
+    let publish: &'static (dyn Fn(u64, u64) + Sync) = Box::leak(Box::new(publish));
+    let out = exec::run(stage, &parents, &store, &ctl(publish)).unwrap();
+    assert_eq!(out.payload, taker, "the stored result");
+    assert!(
+        out.steps < stage.steps(),
+        "stopped at {} of {}",
+        out.steps,
+        stage.steps()
+    );
+    // A checkpoint file whose name says step 140 but whose bytes are no checkpoint.
+    let fresh = tempfile::tempdir().unwrap();
+    let store = Store::open(fresh.path()).unwrap();
+    let dir = fresh.path().join("partial").join(stage.key.hex());
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join(format!("ckpt-{:020}.bin", 140)), b"not a checkpoint").unwrap();
+    let announced = std::sync::Mutex::new(Vec::new());
+    let said = |steps: u64| announced.lock().unwrap().push(steps);
+    let c = Control {
+        checkpoint_every: Duration::from_secs(3600),
+        stop: &never,
+        progress: &quiet,
+        resumed: &said,
+    };
+    let out = exec::run(stage, &parents, &store, &c).unwrap();
+    assert_eq!((out.resumed, out.steps), (0, stage.steps()));
+    assert!(announced.lock().unwrap().is_empty(), "{:?}", announced.lock().unwrap());
+}
+
+fn copy_tree(from: &Path, to: &Path) {
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let (src, dst) = (e.path(), to.join(e.file_name()));
+        if src.is_dir() {
+            std::fs::create_dir_all(&dst).unwrap();
+            copy_tree(&src, &dst);
+        } else {
+            std::fs::copy(&src, &dst).unwrap();
+        }
+    }
 }
 
 #[test]
@@ -513,6 +588,7 @@ fn a_checkpoint_is_resumed_only_by_its_own_stage() {
         checkpoint_every: Duration::from_secs(3600),
         stop: &stop,
         progress: &progress,
+        resumed: &|_| {},
     };
     assert!(exec::run(stage, &[payload::encode(&parent)], &store, &ctl).is_err());
     let partial = |k: &jampipe::engine::Key| dir.path().join("partial").join(k.hex());

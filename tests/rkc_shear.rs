@@ -256,6 +256,7 @@ fn an_interrupted_rkc_stage_resumes_to_the_same_bits() {
         checkpoint_every: Duration::from_secs(3600),
         stop,
         progress: &quiet,
+        resumed: &|_| {},
     };
     let whole = tempfile::tempdir().unwrap();
     let uninterrupted = exec::run(stage, &parents, &Store::open(whole.path()).unwrap(), &ctl(&never)).unwrap();
@@ -272,6 +273,7 @@ fn an_interrupted_rkc_stage_resumes_to_the_same_bits() {
             checkpoint_every: Duration::from_secs(3600),
             stop: &stop,
             progress: &progress,
+            resumed: &|_| {},
         };
         let err = exec::run(stage, &parents, &store, &c).unwrap_err();
         assert!(matches!(err, jampipe::Error::Interrupted(_)), "{err}");

@@ -57,6 +57,10 @@ pub struct Args {
 
 /// The most tasks an array may have here (Slurm's own MaxArraySize is often 1001).
 const MAX_WORKERS: u64 = 1_000_000;
+/// The most cores a task asks for: more than any node has.
+const MAX_CPUS_PER_TASK: u32 = 4096;
+/// The longest --idle-exit and --checkpoint-seconds a worker accepts (a year).
+const MAX_WORKER_SECONDS: f64 = 3.2e7;
 
 pub fn run(args: Args) -> Result<()> {
     let plan = Plan::check(&args)?;
@@ -116,8 +120,22 @@ impl Plan {
         if args.workers < 1 || args.workers > MAX_WORKERS {
             return Err(input_err!("--workers {}: use 1 to {MAX_WORKERS}", args.workers));
         }
-        if args.cpus_per_task < 1 {
-            return Err(input_err!("--cpus-per-task 0: use at least 1"));
+        if !(1..=MAX_CPUS_PER_TASK).contains(&args.cpus_per_task) {
+            return Err(input_err!(
+                "--cpus-per-task {}: use 1 to {MAX_CPUS_PER_TASK}",
+                args.cpus_per_task
+            ));
+        }
+        // The worker's own ranges: a script it would refuse makes every task exit 2.
+        for (flag, v) in [
+            ("--idle-exit", args.idle_exit),
+            ("--checkpoint-seconds", args.checkpoint_seconds),
+        ] {
+            if v as f64 > MAX_WORKER_SECONDS {
+                return Err(input_err!(
+                    "{flag} {v}: use 0 to {MAX_WORKER_SECONDS:e} seconds (a year)"
+                ));
+            }
         }
         let store = args.store.clone().ok_or_else(|| {
             input_err!("give the store with --store /absolute/path (or JAMPIPE_STORE) on a filesystem every node sees")
@@ -156,9 +174,13 @@ impl Plan {
         let name = format!("{study}-{}", stamp(&crate::engine::sysinfo::now_rfc3339()));
         let logs = store.join("slurm").join(&name);
         for p in [&store, &logs, &results] {
-            if p.to_string_lossy()
-                .contains(|c: char| c.is_whitespace() || c == '\'' || c == '"')
-            {
+            let Some(text) = p.to_str() else {
+                return Err(input_err!(
+                    "{}: a path that is not UTF-8 cannot be written into the script exactly",
+                    p.display()
+                ));
+            };
+            if text.contains(|c: char| c.is_whitespace() || c == '\'' || c == '"') {
                 return Err(input_err!(
                     "{}: #SBATCH lines cannot hold paths with spaces or quotes",
                     p.display()
@@ -220,7 +242,9 @@ impl Plan {
         line(&format!("#SBATCH --signal=B:USR1@{}", args.signal_seconds));
         line("#SBATCH --requeue");
         line("#SBATCH --open-mode=append");
-        line(&format!("#SBATCH --output={}/%A_%a.out", self.logs.display()));
+        // A % in the path is one of Slurm's filename patterns unless doubled.
+        let logs = self.logs.display().to_string().replace('%', "%%");
+        line(&format!("#SBATCH --output={logs}/%A_%a.out"));
         for extra in &args.extra {
             line(&format!("#SBATCH {extra}"));
         }
@@ -286,8 +310,13 @@ fn check_time(args: &Args) -> Result<()> {
     Ok(())
 }
 
-/// Seconds of a Slurm time limit: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS.
+/// Seconds of a Slurm time limit: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS (minutes
+/// and seconds below 60 where a larger unit leads, hours below 24 after days), or
+/// UNLIMITED / INFINITE (u64::MAX).
 fn slurm_seconds(t: &str) -> Option<u64> {
+    if t.eq_ignore_ascii_case("unlimited") || t.eq_ignore_ascii_case("infinite") {
+        return Some(u64::MAX);
+    }
     let num = |s: &str| -> Option<u64> {
         (!s.is_empty() && s.len() <= 6 && s.bytes().all(|b| b.is_ascii_digit())).then(|| s.parse().ok())?
     };
@@ -298,10 +327,11 @@ fn slurm_seconds(t: &str) -> Option<u64> {
     let parts: Vec<u64> = rest.unwrap_or(t).split(':').map(num).collect::<Option<_>>()?;
     let hms = match (rest.is_some(), parts.as_slice()) {
         (false, [m]) => m * 60,
-        (false, [m, s]) => m * 60 + s,
-        (_, [h, m, s]) => h * 3600 + m * 60 + s,
-        (true, [h]) => h * 3600,
-        (true, [h, m]) => h * 3600 + m * 60,
+        (false, [m, s]) if *s < 60 => m * 60 + s,
+        (false, [h, m, s]) if *m < 60 && *s < 60 => h * 3600 + m * 60 + s,
+        (true, [h, m, s]) if *h < 24 && *m < 60 && *s < 60 => h * 3600 + m * 60 + s,
+        (true, [h]) if *h < 24 => h * 3600,
+        (true, [h, m]) if *h < 24 && *m < 60 => h * 3600 + m * 60,
         _ => return None,
     };
     Some(days * 86_400 + hms)
@@ -344,7 +374,22 @@ mod tests {
         assert_eq!(slurm_seconds("2-00:00:00"), Some(172_800));
         assert_eq!(slurm_seconds("1-12"), Some(129_600));
         assert_eq!(slurm_seconds("1-00:30"), Some(88_200));
-        for bad in ["", "1:2:3:4", "ab", "-5", "1-", "12::00", "1e9"] {
+        assert_eq!(slurm_seconds("100:00:00"), Some(360_000));
+        assert_eq!(slurm_seconds("UNLIMITED"), Some(u64::MAX));
+        assert_eq!(slurm_seconds("infinite"), Some(u64::MAX));
+        for bad in [
+            "",
+            "1:2:3:4",
+            "ab",
+            "-5",
+            "1-",
+            "12::00",
+            "1e9",
+            "25:61:61",
+            "10:60",
+            "1-24",
+            "1-12:60:00",
+        ] {
             assert_eq!(slurm_seconds(bad), None, "{bad:?}");
         }
     }

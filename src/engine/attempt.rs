@@ -91,25 +91,25 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
         Ok(p) => p,
         Err(at) => return Outcome::ParentLost(at),
     };
-    // Work already done by an earlier, interrupted attempt is not this run's work.
-    let resumed = store.checkpoint_progress(&key).unwrap_or(0);
     let started = sysinfo::now_rfc3339();
     let wall0 = Instant::now();
     let slot = cpu.enter();
     let concurrent = running();
     let bar = bars.start(task);
-    if resumed > 0 {
+    let progress = |done: u64, total: u64| bar.set(done, total);
+    // Said once the checkpoint is validated (a corrupt one is not resumed from).
+    let said = |steps: u64| {
         bars.log(&format!(
-            "resuming {} [{}] from its checkpoint at step {resumed}",
+            "resuming {} [{}] from its checkpoint at step {steps}",
             task.label(),
             key.short()
-        ));
-    }
-    let progress = |done: u64, total: u64| bar.set(done, total);
+        ))
+    };
     let ctl = Control {
         checkpoint_every,
         stop,
         progress: &progress,
+        resumed: &said,
     };
     let result = exec::run(task, &parents, store, &ctl);
     let wall = wall0.elapsed().as_secs_f64();
@@ -142,7 +142,8 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
             };
         }
     };
-    let steps = output.steps;
+    // Work already done by an earlier, interrupted attempt is not this run's work.
+    let (steps, resumed) = (output.steps, output.resumed);
     let work = steps.saturating_sub(resumed) * task.size();
     let mut manifest = manifest_of(task, steps * task.size(), started, wall, cpu, concurrent);
     manifest.resumed_particle_steps = resumed.min(steps) * task.size();

@@ -17,13 +17,17 @@ pub struct Control<'a> {
     /// Called after each segment with the steps done so far and the total expected (for a
     /// relaxation, an estimate from the decay of p so far).
     pub progress: &'a (dyn Fn(u64, u64) + Sync),
+    /// Called once a checkpoint is validated and resumed from, with its steps.
+    pub resumed: &'a (dyn Fn(u64) + Sync),
 }
 
-/// A finished stage: its payload bytes and the steps it integrated in all.
+/// A finished stage: its payload bytes, the steps it integrated in all, and those an
+/// earlier attempt did (the validated checkpoint it resumed from; 0 when it started over).
 #[derive(Debug)]
 pub struct Output {
     pub payload: Vec<u8>,
     pub steps: u64,
+    pub resumed: u64,
 }
 
 /// Computes a stage from its parents' payloads, resuming from its newest checkpoint.
@@ -57,13 +61,21 @@ pub fn run(task: &dyn Task, parents: &[Vec<u8>], store: &Store, ctl: &Control) -
         store.clear_checkpoints(&key);
         at = task.begin(parents, None)?;
     }
+    let resumed = at.done_steps();
+    if resumed > 0 {
+        (ctl.resumed)(resumed);
+    }
     let mut last_checkpoint = Instant::now();
     (ctl.progress)(at.done_steps(), at.expected_steps());
     loop {
         match at.advance(ctl.stop) {
             Ok(Advance::Finished { payload, steps }) => {
                 (ctl.progress)(steps, steps);
-                return Ok(Output { payload, steps });
+                return Ok(Output {
+                    payload,
+                    steps,
+                    resumed,
+                });
             }
             Ok(Advance::Continue) => {}
             Err(e @ Error::Interrupted(_)) => {
@@ -74,6 +86,22 @@ pub fn run(task: &dyn Task, parents: &[Vec<u8>], store: &Store, ctl: &Control) -
                 return Err(e);
             }
             Err(e) => return Err(e),
+        }
+        // Published meanwhile by the process that took this stage over (this one was
+        // thought gone): its object is the result, the same bytes this one would make.
+        if store.has(&key)
+            && let Some((_, payload)) = store.load(&key)
+        {
+            eprintln!(
+                "note: {} was stored by another process meanwhile: this one stops computing it",
+                key.short()
+            );
+            let steps = at.done_steps();
+            return Ok(Output {
+                payload,
+                steps,
+                resumed,
+            });
         }
         (ctl.progress)(at.done_steps(), at.expected_steps());
         if last_checkpoint.elapsed() >= ctl.checkpoint_every {

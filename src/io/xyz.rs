@@ -267,7 +267,8 @@ pub fn parse(text: &str, name: &str) -> Result<State> {
 
 /// Reads a file and the shear rate its velocities were written at (`gdot=`, 0 if absent).
 pub fn read_with_rate(path: &Path) -> Result<(State, f64)> {
-    let text = crate::error::read_text(path)?;
+    // No limit but memory's: a configuration of 10^6 disks is about 100 MB.
+    let text = crate::error::read_text(path, u64::MAX)?;
     parse_with_rate(&text, &path.display().to_string())
 }
 

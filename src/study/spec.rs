@@ -217,7 +217,7 @@ impl Pipeline {
     }
 
     pub fn read(path: &Path) -> Result<Pipeline> {
-        let text = crate::error::read_text(path)?;
+        let text = crate::error::read_text(path, crate::error::MAX_PIPELINE_BYTES)?;
         Pipeline::parse(&text, &path.display().to_string())
     }
 

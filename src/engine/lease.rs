@@ -84,11 +84,13 @@ impl Holder {
     }
 
     /// "host pid 123 (slurm 77_3)" for messages and status.
+    /// Every field is printed escaped: a lease is anybody's file, and its text must not
+    /// reach a terminal or a log as control characters.
     pub fn describe(&self) -> String {
-        let mut s = format!("{} pid {}", self.host, self.pid);
+        let mut s = format!("{} pid {}", self.host.escape_debug(), self.pid);
         match (&self.slurm_array, &self.slurm_job) {
-            (Some(a), _) => s.push_str(&format!(" (slurm {a})")),
-            (None, Some(j)) => s.push_str(&format!(" (slurm {j})")),
+            (Some(a), _) => s.push_str(&format!(" (slurm {})", a.escape_debug())),
+            (None, Some(j)) => s.push_str(&format!(" (slurm {})", j.escape_debug())),
             _ => {}
         }
         s
@@ -476,5 +478,24 @@ impl Drop for Lease {
         if let Some(h) = self.heartbeat.take() {
             let _ = h.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lease_is_described_without_its_control_characters() {
+        let h = Holder {
+            host: "evil\u{1b}[2J\nhost".into(),
+            pid: 7,
+            ..Default::default()
+        };
+        let d = h.describe();
+        assert!(!d.contains('\u{1b}') && !d.contains('\n'), "{d}");
+        let odd = Seen::File(b"\x1b[31mred\n".to_vec()).describe();
+        assert!(!odd.contains('\u{1b}') && !odd.contains('\n'), "{odd}");
+        assert_eq!(Seen::File(vec![0xff, 0xfe]).describe(), "an unreadable lease (2 bytes, not UTF-8)");
     }
 }

@@ -70,6 +70,37 @@ fn keys_are_pinned() {
     });
 }
 
+/// The keys of every other stage kind and method: Heun and RKC relaxations, RKC shear
+/// (equilibration and snapshot), CD's shear and relaxation, a point's analysis and the
+/// fits. A change here orphans users' stores: it must come with a version bump.
+#[test]
+fn keys_of_every_kind_and_method_are_pinned() {
+    let mut text = String::new();
+    let mut add = |g: &Graph, keys: &[jampipe::engine::Key]| {
+        for key in keys {
+            let s = g.get(key).unwrap();
+            text += &format!("{} {}\n{}\n", s.key.hex(), s.label, s.input.encoding());
+        }
+    };
+    let with_relax = format!("{TINY}relax: {{}}\n");
+    let g = graph(&with_relax);
+    add(&g, &[g.branches[0].relaxations[0], g.points[0].analysis, g.fits]);
+    let rkc = with_relax.replace(
+        "numerics: {segment_steps: 20}",
+        "numerics: {segment_steps: 20, integrator: rkc, shear_integrator: rkc, shear_tolerance: 1.0e-5}",
+    );
+    let g = graph(&rkc);
+    let b = &g.branches[0];
+    add(&g, &[b.preparation[1], b.snapshots[0], b.relaxations[0]]);
+    let cd = with_relax.replace("study: tiny", "study: tiny\nmodel: cd");
+    let g = graph(&cd);
+    let b = &g.branches[0];
+    add(&g, &[*b.preparation.last().unwrap(), b.snapshots[0], b.relaxations[0]]);
+    insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false}, {
+        insta::assert_snapshot!("pipeline_keys_of_every_kind", text);
+    });
+}
+
 #[test]
 fn formatting_and_explicit_defaults_change_no_key() {
     let reformatted = "

@@ -126,6 +126,26 @@ fn cases() -> Vec<(&'static str, String)> {
             "convergence relaxed by rkc",
             format!("{GOOD}relax: {{}}\nnumerics: {{integrator: rkc}}\nconvergence: {{dt: [0.2, 0.1, 0.05]}}\n"),
         ),
+        (
+            "rkc shear for cd",
+            format!(
+                "{}numerics: {{shear_integrator: rkc}}\n",
+                GOOD.replace("model: rd", "model: [rd, cd]")
+            ),
+        ),
+        (
+            "shear tolerance without rkc shear",
+            format!("{GOOD}numerics: {{shear_tolerance: 1.0e-6}}\n"),
+        ),
+        (
+            "shear tolerance out of range",
+            format!("{GOOD}numerics: {{shear_integrator: rkc, shear_tolerance: 0.5}}\n"),
+        ),
+        (
+            "convergence sheared by rkc",
+            format!("{GOOD}numerics: {{shear_integrator: rkc}}\nconvergence: {{shear_rkc: [1.0e-6]}}\n"),
+        ),
+        ("empty convergence", format!("{GOOD}convergence: {{}}\n")),
     ]
 }
 

@@ -276,10 +276,7 @@ impl Pipeline {
         if self.model.0.contains(&Model::Cd) {
             return Err((
                 "numerics.shear_integrator",
-                format!(
-                    "{}; CD studies (and studies with both models) shear by heun",
-                    crate::physics::dynamics::CD_REFUSAL.replacen("integrator rkc", "rkc", 1)
-                ),
+                "rkc shears RD only: CD's inertia gives its linearised dynamics complex eigenvalues, outside RKC's real stability interval; a study with model cd (alone or beside rd) shears by heun".into(),
             ));
         }
         Ok(())

@@ -496,6 +496,9 @@ mod tests {
         assert!(!d.contains('\u{1b}') && !d.contains('\n'), "{d}");
         let odd = Seen::File(b"\x1b[31mred\n".to_vec()).describe();
         assert!(!odd.contains('\u{1b}') && !odd.contains('\n'), "{odd}");
-        assert_eq!(Seen::File(vec![0xff, 0xfe]).describe(), "an unreadable lease (2 bytes, not UTF-8)");
+        assert_eq!(
+            Seen::File(vec![0xff, 0xfe]).describe(),
+            "an unreadable lease (2 bytes, not UTF-8)"
+        );
     }
 }

@@ -67,3 +67,49 @@ impl Control {
         h * (SAFETY / err.cbrt()).max(MIN_SHRINK)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const C: Control = Control {
+        tolerance: 1e-6,
+        dt: 0.2,
+        max_step: 50.0,
+    };
+
+    #[test]
+    fn a_step_is_whole_units_within_the_boundary_the_bound_and_the_stage_count() {
+        // The first step (no proposal) is one unit; a proposal is cut to whole units.
+        assert_eq!(C.units(0.0, 4.0, 1000), 1);
+        assert_eq!(C.units(1.1, 4.0, 1000), 5);
+        // At most `left` units, at most max_step, at least one unit.
+        assert_eq!(C.units(10.0, 4.0, 7), 7);
+        assert_eq!(C.units(1e6, 4.0, 10_000), 250);
+        assert_eq!(C.units(0.05, 4.0, 1000), 1);
+        // At most what the most stages cover at this stiffest rate.
+        let stable = Coefficients::largest_interval() / 1e4;
+        let free = Control {
+            max_step: f64::INFINITY,
+            ..C
+        };
+        assert_eq!(free.units(1e9, 1e4, u64::MAX), (stable / 0.2).floor() as u64);
+    }
+
+    #[test]
+    fn the_next_step_follows_the_error_within_a_factor_ten() {
+        // err = 0.8^3: the step stays; a tiny error grows it tenfold at most; a large one
+        // shrinks it tenfold at most.
+        let same = C.after_accept(1.0, 1.0, 0.512, false);
+        assert!((same - 1.0).abs() < 1e-12, "{same}");
+        assert_eq!(C.after_accept(1.0, 1.0, 1e-12, false), 10.0);
+        assert_eq!(C.after_accept(1.0, 1.0, 0.0, false), 10.0);
+        assert_eq!(C.after_accept(1.0, 2.0, 1e-12, false), 20.0);
+        assert_eq!(C.after_accept(1.0, 40.0, 1e-12, false), 50.0, "the bound");
+        // A step cut short to land on a boundary keeps the longer proposal.
+        assert_eq!(C.after_accept(30.0, 1.0, 0.512, true), 30.0);
+        let rejected = Control::after_reject(10.0, 8.0);
+        assert!((rejected - 4.0).abs() < 1e-12, "{rejected}");
+        assert_eq!(Control::after_reject(10.0, 1e9), 1.0);
+    }
+}

@@ -377,3 +377,40 @@ fn a_stale_time_below_the_heartbeat_is_refused_before_any_work() {
     }
     assert!(walk(&dir.path().join("store/objects")).is_empty(), "nothing computed");
 }
+
+#[test]
+fn bad_paths_and_options_are_refused_before_any_work_and_leave_no_store() {
+    let dir = setup(SMALL);
+    std::fs::write(dir.path().join("afile"), "").unwrap();
+    std::os::unix::fs::symlink("/nonexistent/jampipe", dir.path().join("dangling")).unwrap();
+    let refused = |args: &[&str], says: &str| {
+        let out = jampipe(dir.path(), args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    };
+    refused(
+        &["run", "pipeline.yaml", "--store", "afile"],
+        "--store afile: not a directory",
+    );
+    refused(
+        &["run", "pipeline.yaml", "--store", "dangling"],
+        "a symbolic link to nothing",
+    );
+    refused(
+        &["worker", "pipeline.yaml", "--store", "new1", "--threads", "0"],
+        "--threads 0",
+    );
+    refused(&["run", "pipeline.yaml", "--store", "new2", "--jobs", "0"], "--jobs 0");
+    refused(
+        &["run", "pipeline.yaml", "--store", "new3", "--results", "/proc/nope"],
+        "--results /proc/nope",
+    );
+    refused(&["run", "pipeline.yaml", "--bogus"], "unexpected argument '--bogus'");
+    refused(&["plan", "/dev/zero"], "not a regular file");
+    refused(&["plan", "."], "a directory");
+    for store in ["new1", "new2", "new3"] {
+        assert!(!dir.path().join(store).exists(), "bad input created the store {store}");
+    }
+}

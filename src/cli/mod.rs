@@ -67,14 +67,36 @@ pub struct StoreArgs {
 
 impl StoreArgs {
     /// Opens the store, creating it when needed (commands that compute).
+    ///
+    /// Errors: the path is a file or a dangling link (the user's to fix), or the store
+    /// cannot be created.
     fn open(&self) -> crate::Result<crate::engine::Store> {
+        self.check_path()?;
         crate::engine::Store::open(&self.path)
+    }
+
+    /// Errors: something that is no directory lies at the store's path.
+    fn check_path(&self) -> crate::Result<()> {
+        let p = &self.path;
+        match std::fs::symlink_metadata(p) {
+            Err(_) => Ok(()),
+            Ok(_) if p.is_dir() => Ok(()),
+            Ok(m) if m.file_type().is_symlink() && !p.exists() => Err(crate::input_err!(
+                "--store {}: a symbolic link to nothing; point it at a directory or give another path",
+                p.display()
+            )),
+            Ok(_) => Err(crate::input_err!(
+                "--store {}: not a directory (a store is a directory jampipe creates)",
+                p.display()
+            )),
+        }
     }
 
     /// The store for a command that only reads or removes: creates nothing.
     ///
     /// Errors: with `required`, there is no store at the path.
     fn existing(&self, required: bool) -> crate::Result<crate::engine::Store> {
+        self.check_path()?;
         if !crate::engine::Store::exists(&self.path) {
             if required {
                 return Err(crate::input_err!(
@@ -102,11 +124,18 @@ pub struct StudyArgs {
 
 impl StudyArgs {
     /// Reads and checks the pipeline file, expands it, and opens the store (creating it).
+    /// `check` runs before the store is created, so that bad options leave no empty store.
     ///
-    /// Errors: the file is unreadable or invalid, or the store cannot be created.
-    fn open(&self) -> crate::Result<(crate::study::Pipeline, crate::study::Graph, crate::engine::Store)> {
+    /// Errors: the file is unreadable or invalid, `check` fails, or the store cannot be
+    /// created.
+    fn open_checked<T>(
+        &self,
+        check: impl FnOnce() -> crate::Result<T>,
+    ) -> crate::Result<(crate::study::Pipeline, crate::study::Graph, crate::engine::Store, T)> {
         let (pipeline, graph) = self.read()?;
-        Ok((pipeline, graph, self.store.open()?))
+        self.store.check_path()?;
+        let checked = check()?;
+        Ok((pipeline, graph, self.store.open()?, checked))
     }
 
     /// As [`StudyArgs::open`] for a command that only reads: creates no store (see
@@ -233,7 +262,10 @@ impl IntegratorName {
 
 /// Runs the command line; returns the process exit code (2 for bad input).
 pub fn main() -> i32 {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage_error(e),
+    };
     if !matches!(cli.command, Command::Run(_) | Command::Worker(_)) {
         // A listing piped into `head` ends quietly when the pipe closes, as cat does;
         // `run` instead drops its log lines and goes on (it must keep its work).
@@ -268,6 +300,27 @@ pub fn main() -> i32 {
             }
         }
     }
+}
+
+/// A command line clap refused, said in one line as every other error is (help and
+/// version requests print as clap prints them). Returns the exit code.
+fn usage_error(e: clap::Error) -> i32 {
+    use clap::error::ErrorKind;
+    if matches!(
+        e.kind(),
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        let _ = e.print();
+        return e.exit_code();
+    }
+    let text = e.render().to_string();
+    let first = text
+        .lines()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("error: bad arguments");
+    let first = first.trim_start_matches("error: ");
+    eprintln!("error: {first} (see jampipe --help, or jampipe COMMAND --help)");
+    2
 }
 
 /// Runs `f` on a rayon pool of `threads` threads (all cores when None).

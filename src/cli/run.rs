@@ -68,9 +68,10 @@ const MAX_CHECKPOINT_SECONDS: f64 = 3.2e7;
 pub fn run(args: Args) -> Result<()> {
     crate::engine::lease::stale_setting()?;
     let started = Instant::now();
-    let (pipeline, graph, store) = args.study.open()?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let opts = options(&args.common, args.jobs.unwrap_or(cores), args.threads)?;
+    let (pipeline, graph, store, opts) = args
+        .study
+        .open_checked(|| options(&args.common, args.jobs.unwrap_or(cores), args.threads))?;
     let stop = sysinfo::stop_on_signals();
     if !opts.quiet {
         say!(
@@ -118,7 +119,19 @@ pub(super) fn failures(summary: &Summary, study: &StudyArgs) -> Result<()> {
     )))
 }
 
-/// Checks the values that say how to run and makes the runner's options.
+/// Errors: the results directory cannot be made (checked before any work, so that a bad
+/// path does not cost a study's results at its end).
+fn check_results(common: &Common) -> Result<()> {
+    let dir = common.results.clone().unwrap_or_else(|| PathBuf::from("results"));
+    std::fs::create_dir_all(&dir).map_err(|e| input_err!("--results {}: cannot create it ({e})", dir.display()))?;
+    let probe = dir.join(format!(".jampipe-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| input_err!("--results {}: cannot write there ({e})", dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Checks the values that say how to run (and where the results go) and makes the
+/// runner's options.
 pub(super) fn options(common: &Common, jobs: usize, threads: Option<usize>) -> Result<Options> {
     // Up to a year: beyond that a Duration would overflow, and no checkpoint is needed.
     if !(0.0..=MAX_CHECKPOINT_SECONDS).contains(&common.checkpoint_seconds) {
@@ -141,6 +154,7 @@ pub(super) fn options(common: &Common, jobs: usize, threads: Option<usize>) -> R
             _ => {}
         }
     }
+    check_results(common)?;
     let mut opts = Options::new(jobs, threads);
     opts.checkpoint_every = Duration::from_secs_f64(common.checkpoint_seconds);
     opts.retry_failed = common.retry_failed;

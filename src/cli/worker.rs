@@ -55,14 +55,19 @@ pub fn run(args: Args) -> Result<i32> {
             args.idle_exit
         ));
     }
-    let (pipeline, graph, store) = args.study.open()?;
-    let threads = match args.threads {
-        Some(t) => Some(t),
-        None => slurm_cpus()?,
-    };
+    let (pipeline, graph, store, (mut opts, threads, jobs)) = args.study.open_checked(|| {
+        if args.threads == Some(0) {
+            return Err(input_err!("--threads 0: use at least 1"));
+        }
+        let threads = match args.threads {
+            Some(t) => Some(t),
+            None => slurm_cpus()?,
+        };
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let jobs = args.jobs.or(threads).unwrap_or(cores);
+        Ok((run::options(&args.common, jobs, threads)?, threads, jobs))
+    })?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let jobs = args.jobs.or(threads).unwrap_or(cores);
-    let mut opts = run::options(&args.common, jobs, threads)?;
     opts.idle_exit = Some(Duration::from_secs_f64(args.idle_exit));
     opts.held_retry = HELD_RETRY;
     let stop = sysinfo::stop_on_signals();

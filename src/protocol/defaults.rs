@@ -57,10 +57,13 @@ pub const MAX_STEP: Limit = Limit {
 };
 
 /// The error tolerance of RKC steps in shear (shear_integrator rkc): the RMS local error
-/// of a step's positions, in d_s (see `physics::rkc::adaptive`).
+/// of a step's positions, in d_s (see `physics::rkc::adaptive`). 1e-5: in
+/// pipelines/rkc-shear-validation*.yaml every steady-shear mean and relaxation mean at
+/// this tolerance lies within about two combined standard errors of Heun's, for 42x
+/// fewer force evaluations at gdot = 1e-7, 13-17x at 1e-6 and 7-8x at 1e-5 (N = 1024).
 pub const SHEAR_TOLERANCE: Limit = Limit {
     what: "a length",
-    default: 1e-6,
+    default: 1e-5,
     low: 1e-12,
     low_open: false,
     high: 1e-2,

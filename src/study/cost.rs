@@ -31,13 +31,20 @@ pub const RKC_RD_RELAX_RATE: f64 = 2.0e7;
 /// the same time (2 per step), so 0.29 per unit.
 pub const RKC_RELAX_PER_UNIT: f64 = 0.29;
 
-/// Evaluations per unit of dt of error-controlled RKC shear when no shear at the same
-/// rate and tolerance has finished: measured at tolerance 1e-6 on N = 1024, phi = 0.83
-/// and 0.838 (pipelines/rkc-shear-validation.yaml), as (gdot, evaluations per unit);
-/// between and beyond the rates, interpolated in log gdot (held at the ends), and scaled
-/// with the tolerance as tolerance^SHEAR_TOLERANCE_EXPONENT.
-pub const RKC_SHEAR_PER_UNIT: [(f64, f64); 3] = [(1e-7, 0.16), (1e-6, 0.25), (1e-5, 0.49)];
-pub const SHEAR_TOLERANCE_EXPONENT: f64 = -0.27;
+/// Evaluations per unit of dt of error-controlled RKC shear when no shear of the kind at
+/// the same rate and tolerance has finished: per tolerance (d_s), (gdot, evaluations per
+/// unit; Heun takes 2), the largest measured here in steady shear at phi = 0.83 and 0.838:
+/// at gdot = 1e-7 on N = 16384 (after a strain of 0.05 at 1e-7; N = 1024 took 0.048 and
+/// 0.084, pipelines/rkc-shear-validation.yaml), at 1e-6 on N = 16384 (after 0.05 at 1e-6;
+/// N = 1024 and 4096 took 0.114 to 0.154 and 0.21 to 0.30), at 1e-5 on N = 1024 (N = 4096
+/// alike). The cost per unit grows with N at the lowest rate (more plastic events at once
+/// in a larger system: 0.048 at N = 1024, 0.071 at 16384), so fss.yaml's N = 65536 may
+/// take more; its own finished stages then set the plan. Interpolated in log gdot (held at
+/// the ends) and in log tolerance (beyond the two, extrapolated along the same slope).
+pub const RKC_SHEAR_PER_UNIT: [(f64, [(f64, f64); 3]); 2] = [
+    (1e-6, [(1e-7, 0.131), (1e-6, 0.30), (1e-5, 0.57)]),
+    (1e-5, [(1e-7, 0.071), (1e-6, 0.166), (1e-5, 0.30)]),
+];
 
 /// How a number was found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -132,8 +139,8 @@ pub struct Costs {
     pub rates: Vec<(Method, f64, Source)>,
     /// Finished relaxations: (model, phi, time in tau_0, evaluations per unit).
     relaxations: Vec<(Model, f64, f64, Option<f64>)>,
-    /// Finished RKC shears: (kind, gdot, tolerance, evaluations per unit).
-    shears: Vec<(super::Kind, f64, f64, f64)>,
+    /// Finished RKC shears: (kind, N, gdot, tolerance, evaluations per unit).
+    shears: Vec<(super::Kind, usize, f64, f64, f64)>,
     /// How many relaxation lengths were guessed from the store, and from the default.
     pub relax_guesses: std::cell::Cell<(usize, usize)>,
 }
@@ -174,7 +181,7 @@ impl Costs {
             if let (Work::Shear { gdot, integrator, .. }, Some(e)) = (&s.work, counted)
                 && let Integrator::RkcControlled { tolerance, .. } = integrator
             {
-                costs.shears.push((s.kind, *gdot, *tolerance, e / units.max(1.0)));
+                costs.shears.push((s.kind, s.n, *gdot, *tolerance, e / units.max(1.0)));
             }
             let work = match (heun, counted) {
                 (true, _) => Some(2.0 * m.particle_steps as f64),
@@ -185,6 +192,7 @@ impl Costs {
                 timed.push((method, w, m.cpu_seconds));
             }
         }
+        costs.learn_elsewhere(stages, store);
         for method in Method::ALL {
             let (w, c) = timed
                 .iter()
@@ -196,6 +204,62 @@ impl Costs {
             });
         }
         costs
+    }
+
+    /// What the store's other finished stages (other studies', as other pipelines made
+    /// them) tell: relaxation lengths and RKC shears' evaluations per unit, read from their
+    /// manifests (labels and parameters; a plan's estimate, no result) and, for a few RKC
+    /// shears, their payloads.
+    fn learn_elsewhere(&mut self, stages: &[(StageStatus, &Stage)], store: &Store) {
+        let own: std::collections::HashSet<crate::engine::Key> = stages.iter().map(|(_, s)| s.key).collect();
+        let mut sampled: std::collections::HashMap<(u64, u64, u64), usize> = Default::default();
+        for key in store.object_keys().into_iter().filter(|k| !own.contains(k)) {
+            let Some(m) = store.manifest(&key) else { continue };
+            let word = |name: &str| {
+                m.label
+                    .split_whitespace()
+                    .find_map(|w| w.strip_prefix(name)?.parse::<f64>().ok())
+            };
+            let param = |name: &str| m.params.get(name).and_then(|v| v.as_f64());
+            let (Some(n), Some(phi), Some(dt)) = (word("n="), word("phi="), param("dt")) else {
+                continue;
+            };
+            let model = match m.params.get("model").and_then(|v| v.as_str()) {
+                Some("cd") => Model::Cd,
+                _ => Model::Rd,
+            };
+            let units = m.particle_steps as f64 / n.max(1.0);
+            let rkc = m.params.get("integrator").and_then(|v| v.as_str());
+            match (m.kind.as_str(), rkc) {
+                ("relax", _) => self.relaxations.push((model, phi, units * dt, None)),
+                ("snapshot" | "equilibrate", Some("rkc2_error_controlled")) => {
+                    let (Some(gdot), Some(tolerance)) = (param("gdot"), param("tolerance")) else {
+                        continue;
+                    };
+                    let count = sampled
+                        .entry((n as u64, gdot.to_bits(), tolerance.to_bits()))
+                        .or_default();
+                    if *count >= SAMPLED {
+                        continue;
+                    }
+                    let evaluations = match payload::load(store, &key) {
+                        Ok(Some(Payload::Shear { force_evaluations, .. })) => force_evaluations,
+                        _ => None,
+                    };
+                    if let Some(e) = evaluations {
+                        let kind = if m.kind == "snapshot" {
+                            super::Kind::Snapshot
+                        } else {
+                            super::Kind::Equilibrate
+                        };
+                        self.shears
+                            .push((kind, n as usize, gdot, tolerance, e as f64 / units.max(1.0)));
+                        *count += 1;
+                    }
+                }
+                _ => {}
+            }
+        }
     }
 
     /// The rate of `method` (evaluations x N per core-second).
@@ -223,7 +287,7 @@ impl Costs {
                     ..
                 },
                 _,
-            ) => self.rkc_shear_per_unit(s.kind, *gdot, *tolerance),
+            ) => self.rkc_shear_per_unit(s.kind, s.n, *gdot, *tolerance),
             _ => 2.0,
         };
         // Heun's shear takes two evaluations per step, known in advance; RKC's and a
@@ -283,14 +347,15 @@ impl Costs {
         }
     }
 
-    /// Evaluations per unit of an RKC shear stage of `kind` at `gdot` and `tolerance`: as
-    /// the finished ones of that kind at both (a steady shear's snapshots, an
-    /// equilibration's transient), else of any kind, else the default table.
-    pub fn rkc_shear_per_unit(&self, kind: super::Kind, gdot: f64, tolerance: f64) -> f64 {
+    /// Evaluations per unit of an RKC shear stage of `kind` with `n` disks at `gdot` and
+    /// `tolerance`: as the finished ones of that N at both, of that kind (a steady shear's
+    /// snapshots are no equilibration's transient) or else of any, and otherwise the
+    /// default table (the cost grows with N: another N's would mislead).
+    pub fn rkc_shear_per_unit(&self, kind: super::Kind, n: usize, gdot: f64, tolerance: f64) -> f64 {
         let at = |same_kind: bool| -> Vec<f64> {
             (self.shears.iter())
-                .filter(|s| s.1 == gdot && s.2 == tolerance && (!same_kind || s.0 == kind))
-                .map(|s| s.3)
+                .filter(|s| s.1 == n && s.2 == gdot && s.3 == tolerance && (!same_kind || s.0 == kind))
+                .map(|s| s.4)
                 .collect()
         };
         for found in [at(true), at(false)] {
@@ -298,13 +363,20 @@ impl Costs {
                 return found.iter().sum::<f64>() / found.len() as f64;
             }
         }
-        default_shear_per_unit(gdot) * (tolerance / 1e-6).powf(SHEAR_TOLERANCE_EXPONENT)
+        default_shear_per_unit(gdot, tolerance)
     }
 }
 
-/// [`RKC_SHEAR_PER_UNIT`] at `gdot`, interpolated in log gdot and held at the ends.
-fn default_shear_per_unit(gdot: f64) -> f64 {
-    let t = &RKC_SHEAR_PER_UNIT;
+/// [`RKC_SHEAR_PER_UNIT`] at `gdot` and `tolerance` (see there).
+fn default_shear_per_unit(gdot: f64, tolerance: f64) -> f64 {
+    let [(t0, tight), (t1, loose)] = &RKC_SHEAR_PER_UNIT;
+    let (a, b) = (at_rate(tight, gdot), at_rate(loose, gdot));
+    let f = (tolerance / t0).ln() / (t1 / t0).ln();
+    (a.ln() + f * (b.ln() - a.ln())).exp()
+}
+
+/// A (gdot, value) table at `gdot`, interpolated in log gdot and held at the ends.
+fn at_rate(t: &[(f64, f64)], gdot: f64) -> f64 {
     let (first, last) = (t[0], t[t.len() - 1]);
     if gdot <= first.0 {
         return first.1;
@@ -340,12 +412,19 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_default_shear_table_interpolates_in_log_gdot_and_holds_at_its_ends() {
-        assert_eq!(default_shear_per_unit(1e-9), RKC_SHEAR_PER_UNIT[0].1);
-        assert_eq!(default_shear_per_unit(1e-3), RKC_SHEAR_PER_UNIT[2].1);
-        assert_eq!(default_shear_per_unit(1e-6), RKC_SHEAR_PER_UNIT[1].1);
-        let mid = default_shear_per_unit(10f64.powf(-6.5));
-        let (a, b) = (RKC_SHEAR_PER_UNIT[0].1, RKC_SHEAR_PER_UNIT[1].1);
-        assert!((mid - 0.5 * (a + b)).abs() < 1e-12, "{mid}");
+    fn the_default_shear_table_interpolates_in_log_gdot_and_tolerance() {
+        let [(t0, tight), (t1, loose)] = RKC_SHEAR_PER_UNIT;
+        assert_eq!(default_shear_per_unit(1e-7, t1), loose[0].1);
+        assert!((default_shear_per_unit(1e-6, t0) - tight[1].1).abs() < 1e-12);
+        // Held beyond the rates.
+        assert_eq!(default_shear_per_unit(1e-9, t1), loose[0].1);
+        assert_eq!(default_shear_per_unit(1e-3, t1), loose[2].1);
+        // Half-way in log gdot: half-way in value.
+        let mid = default_shear_per_unit(10f64.powf(-6.5), t1);
+        assert!((mid - 0.5 * (loose[0].1 + loose[1].1)).abs() < 1e-12, "{mid}");
+        // Between the tolerances, between their values; a looser one costs less.
+        let between = default_shear_per_unit(1e-7, (t0 * t1).sqrt());
+        assert!(between < tight[0].1 && between > loose[0].1, "{between}");
+        assert!(default_shear_per_unit(1e-7, 1e-4) < loose[0].1);
     }
 }

@@ -865,7 +865,7 @@ fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     let out = dir.path().join("results");
     results::write(&g, &Store::open(dir.path()).unwrap(), &out).unwrap();
     let runs = std::fs::read_to_string(out.join("convergence.csv")).unwrap();
-    let failed = runs.lines().filter(|l| l.contains(",9e-1,,failed,")).count();
+    let failed = runs.lines().filter(|l| l.contains(",9e-1,,,failed,")).count();
     assert_eq!(failed, 1 + b.snapshots.len(), "{runs}");
     // tau_1 of RD: the error against the extrapolation shrinks from 0.2 to 0.05, and at
     // 0.2 it lies far inside the point's statistical error (single relaxations from a

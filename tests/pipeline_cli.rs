@@ -492,11 +492,15 @@ fn gc_leaves_another_hosts_live_writes_alone() {
     jampipe::engine::Store::open(&dir.path().join("store")).unwrap();
     let tmp = dir.path().join("store/tmp");
     // A write in progress on another node (its pid means nothing here), one of another
-    // node untouched for two days, and one of a dead process of this host.
-    let live = tmp.join("ckpt-4294967295-1@another-node");
-    let old = tmp.join("ckpt-2-0@another-node");
-    let dead = tmp.join(format!("ckpt-4294967295-0@{}", jampipe::engine::sysinfo::host()));
-    for d in [&live, &old, &dead] {
+    // node untouched for two days, one of a dead process of this machine, and one named
+    // by this host alone (an older version's name, or another PID namespace's: judged by
+    // age like another node's, so kept while fresh).
+    let live = tmp.join("ckpt-4294967295-1@another-node~0badcafe");
+    let old = tmp.join("ckpt-2-0@another-node~0badcafe");
+    let here = jampipe::engine::store::writer_identity();
+    let dead = tmp.join(format!("ckpt-4294967295-0@{here}"));
+    let host_only = tmp.join(format!("ckpt-4294967295-2@{}", jampipe::engine::sysinfo::host()));
+    for d in [&live, &old, &dead, &host_only] {
         std::fs::create_dir_all(d).unwrap();
         std::fs::write(d.join("payload.zst"), b"x").unwrap();
     }
@@ -507,6 +511,7 @@ fn gc_leaves_another_hosts_live_writes_alone() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(live.exists(), "another host's write in progress is kept");
+    assert!(host_only.exists(), "a fresh write named by the host alone is kept");
     assert!(!old.exists() && !dead.exists(), "leftovers are removed");
 }
 

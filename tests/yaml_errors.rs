@@ -209,7 +209,10 @@ fn a_floor_below_the_positions_resolution_is_warned_about() {
     assert!(fss.warnings().is_empty(), "{:?}", fss.warnings());
     // The same with plain positions warns at N = 4096 and 65536 (L = 75.8 and 303).
     let text = std::fs::read_to_string(dir.join("fss.yaml")).unwrap();
-    let plain = Pipeline::parse(&format!("{text}\nnumerics: {{positions: plain}}\n"), "fss-plain").unwrap();
+    // (Its relaxations then by Heun: RKC's need compensated positions.)
+    let numerics = text.lines().find(|l| l.starts_with("numerics:")).unwrap();
+    let plain = text.replace(numerics, "numerics: {positions: plain, shear_integrator: rkc}");
+    let plain = Pipeline::parse(&plain, "fss-plain").unwrap();
     let warned = plain.warnings();
     assert_eq!(warned.len(), 2, "{warned:?}");
     assert!(

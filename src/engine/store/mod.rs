@@ -19,9 +19,13 @@ use crate::error::io_err;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+
+mod files;
+pub(crate) use files::write_synced;
+pub use files::writer_identity;
+use files::{dir_bytes, keys_in, prefix, sync_dir};
 
 /// zstd level: fast, and positions compress little beyond it.
 const ZSTD_LEVEL: i32 = 3;
@@ -451,66 +455,5 @@ impl Store {
     /// Bytes on disk of the whole store.
     pub fn total_bytes(&self) -> u64 {
         dir_bytes(&self.root)
-    }
-}
-
-/// Who writes a temporary file, in its name: the host and a hash of the machine id (boot
-/// and PID namespace, as leases name it), so that only the same machine asks whether its
-/// pid still runs (two containers with one host name each have a pid 1).
-fn writer_identity() -> String {
-    static ID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
-    ID.get_or_init(|| {
-        use sha2::{Digest, Sha256};
-        let host = super::sysinfo::host().replace(['/', '@', '~'], "_");
-        let machine = Sha256::digest(super::sysinfo::machine_id().as_bytes());
-        let short: String = machine[..4].iter().map(|b| format!("{b:02x}")).collect();
-        format!("{host}~{short}")
-    })
-    .clone()
-}
-
-/// The first 12 characters of a digest (all of it if shorter: a tampered manifest).
-fn prefix(digest: &str) -> &str {
-    digest.get(..12).unwrap_or(digest)
-}
-
-/// Keys named by the entries of `dir` (one level of 2-hex fan-out when `fanned`).
-fn keys_in(dir: &Path, fanned: bool) -> Vec<Key> {
-    let mut keys = Vec::new();
-    let Ok(entries) = fs::read_dir(dir) else {
-        return keys;
-    };
-    for e in entries.filter_map(|e| e.ok()) {
-        if fanned {
-            keys.extend(keys_in(&e.path(), false));
-        } else if let Some(k) = e.file_name().to_str().and_then(Key::from_hex) {
-            keys.push(k);
-        }
-    }
-    keys.sort();
-    keys
-}
-
-fn dir_bytes(path: &Path) -> u64 {
-    match fs::symlink_metadata(path) {
-        Ok(m) if m.is_dir() => fs::read_dir(path)
-            .map(|d| d.filter_map(|e| e.ok()).map(|e| dir_bytes(&e.path())).sum())
-            .unwrap_or(0),
-        Ok(m) => m.len(),
-        Err(_) => 0,
-    }
-}
-
-/// Writes a file and flushes it to disk, so that a rename after it publishes whole data.
-pub(crate) fn write_synced(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut f = fs::File::create(path).map_err(io_err(path))?;
-    f.write_all(bytes).map_err(io_err(path))?;
-    f.sync_all().map_err(io_err(path))
-}
-
-/// Flushes a directory's entries (the rename itself) to disk; best effort.
-fn sync_dir(dir: &Path) {
-    if let Ok(d) = fs::File::open(dir) {
-        let _ = d.sync_all();
     }
 }

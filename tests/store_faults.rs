@@ -414,3 +414,55 @@ fn bad_paths_and_options_are_refused_before_any_work_and_leave_no_store() {
         assert!(!dir.path().join(store).exists(), "bad input created the store {store}");
     }
 }
+
+/// gc in another PID namespace with the same host name (a container beside the workers):
+/// a write in progress by a live process of this one is not its to judge by pid, and is
+/// kept; gc here removes a dead writer's leftover and keeps the live one.
+#[test]
+fn gc_from_another_pid_namespace_leaves_live_writes_alone() {
+    let probe = Command::new("unshare")
+        .args(["--pid", "--fork", "--mount-proc", "true"])
+        .stderr(Stdio::null())
+        .status();
+    if !probe.is_ok_and(|s| s.success()) {
+        eprintln!("skipped: `unshare --pid --fork --mount-proc` cannot run here (needs root or user namespaces)");
+        return;
+    }
+    let dir = setup(SMALL);
+    let tmp = dir.path().join("store/tmp");
+    let here = jampipe::engine::store::writer_identity();
+    // This test process is alive; a pid beyond pid_t never is.
+    let live = tmp.join(format!("ckpt-{}-0@{here}", std::process::id()));
+    let dead = tmp.join(format!("ckpt-4294967295-0@{here}"));
+    for d in [&live, &dead] {
+        std::fs::create_dir_all(d).unwrap();
+        std::fs::write(d.join("payload.zst"), b"x").unwrap();
+    }
+    let out = Command::new("unshare")
+        .args([
+            "--pid",
+            "--fork",
+            "--mount-proc",
+            BIN,
+            "gc",
+            "--all",
+            "--store",
+            "store",
+        ])
+        .current_dir(dir.path())
+        .env_remove("JAMPIPE_STORE")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(live.exists(), "a live write of another namespace is kept");
+    assert!(
+        dead.exists(),
+        "another namespace cannot ask a pid: a fresh entry is kept"
+    );
+    let out = jampipe(dir.path(), &["gc", "--all", "--store", "store"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(live.exists(), "gc here keeps a live writer's entry");
+    assert!(!dead.exists(), "gc here removes a dead writer's entry");
+}

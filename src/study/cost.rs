@@ -16,15 +16,18 @@ use crate::engine::{StageStatus, Store};
 use crate::physics::Model;
 use crate::physics::dynamics::Integrator;
 
-/// Defaults, in force evaluations x N per core-second, from `jampipe bench` (N = 1024 to
-/// 65536, one thread, gdot = 1e-5, phi = 0.83) on the project's 2-core machine; see
-/// docs or README "Performance". Relaxations keep compensated positions, whose forces
-/// cost more.
-pub const HEUN_RD_RATE: f64 = 4.0e7;
-pub const HEUN_RD_RELAX_RATE: f64 = 3.0e7;
-pub const HEUN_CD_RATE: f64 = 2.4e7;
-pub const RKC_RD_RATE: f64 = 3.0e7;
-pub const RKC_RD_RELAX_RATE: f64 = 2.0e7;
+/// Defaults, in force evaluations x N per core-second, measured on the project's 2-core
+/// machine (one thread) on 2026-12-20: `jampipe bench` (phi = 0.83, gdot = 1e-5, work
+/// 2e8) gave Heun RD 4.3e7 to 5.2e7 at N = 4096 and 65536 (4.5e7 to 6.1e7 with work
+/// 4e7, N = 1024 to 65536), error-controlled RKC 3.8e7 to 5.1e7, CD 2.2e7; `jampipe relax`
+/// of a state of N = 4096 at phi = 0.83 sheared at 1e-4 (floor 1e-13): Heun 4.65e7, RKC
+/// 3.9e7 (CPU time). The same machine has run 1.6x slower on other days (README,
+/// "Performance"), so these are the lower ends; a study's own finished stages replace them.
+pub const HEUN_RD_RATE: f64 = 4.5e7;
+pub const HEUN_RD_RELAX_RATE: f64 = 4.5e7;
+pub const HEUN_CD_RATE: f64 = 2.2e7;
+pub const RKC_RD_RATE: f64 = 4.0e7;
+pub const RKC_RD_RELAX_RATE: f64 = 3.9e7;
 
 /// Evaluations per unit of dt of an RKC relaxation (max_step 5) when none has finished:
 /// pipelines/rkc-validation.yaml at phi = 0.83 took 99 676 where Heun took 688 785 over

@@ -23,9 +23,12 @@ pub fn writer_identity() -> String {
     .clone()
 }
 
-/// The first 12 characters of a digest (all of it if shorter: a tampered manifest).
-pub(super) fn prefix(digest: &str) -> &str {
-    digest.get(..12).unwrap_or(digest)
+/// Two digests shortened alike, as long as it takes to tell them apart (12 characters
+/// at least): a flip past the 12th would otherwise print two equal prefixes.
+pub(super) fn told_apart<'a>(a: &'a str, b: &'a str) -> (&'a str, &'a str) {
+    let first = a.bytes().zip(b.bytes()).position(|(x, y)| x != y);
+    let len = first.map_or(a.len().max(b.len()), |i| (i + 1).max(12));
+    (a.get(..len).unwrap_or(a), b.get(..len).unwrap_or(b))
 }
 
 /// Keys named by the entries of `dir` (one level of 2-hex fan-out when `fanned`).
@@ -56,15 +59,56 @@ pub(super) fn dir_bytes(path: &Path) -> u64 {
 }
 
 /// Writes a file and flushes it to disk, so that a rename after it publishes whole data.
+/// A write that fails (a full disk) removes what it left.
 pub(crate) fn write_synced(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut f = fs::File::create(path).map_err(io_err(path))?;
-    f.write_all(bytes).map_err(io_err(path))?;
-    f.sync_all().map_err(io_err(path))
+    let written = fs::File::create(path).and_then(|mut f| {
+        f.write_all(bytes)?;
+        f.sync_all()
+    });
+    if written.is_err() {
+        let _ = fs::remove_file(path);
+    }
+    written.map_err(io_err(path))
 }
 
 /// Flushes a directory's entries (the rename itself) to disk; best effort.
 pub(super) fn sync_dir(dir: &Path) {
     if let Ok(d) = fs::File::open(dir) {
         let _ = d.sync_all();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn digests_differing_late_are_shown_until_they_differ() {
+        let a = "0123456789abcdef0123";
+        let b = "0123456789abcdef0124";
+        assert_eq!(told_apart(a, b), (a, b));
+        assert_eq!(
+            told_apart("aaaaaaaaaaaaaaaa", "baaaaaaaaaaaaaaa"),
+            ("aaaaaaaaaaaa", "baaaaaaaaaaa")
+        );
+        assert_eq!(
+            told_apart("0123456789abcdeX", "0123456789abcdeY"),
+            ("0123456789abcdeX", "0123456789abcdeY")
+        );
+        // A tampered, shorter digest: both whole.
+        assert_eq!(told_apart("0123", "0123456789abcdef"), ("0123", "0123456789abcdef"));
+    }
+
+    #[test]
+    fn a_failed_write_leaves_no_file() {
+        let dir = tempfile::tempdir().unwrap();
+        // A directory where the file should be: the create fails and nothing is removed.
+        let blocked = dir.path().join("blocked");
+        fs::create_dir(&blocked).unwrap();
+        assert!(write_synced(&blocked, b"x").is_err());
+        assert!(blocked.is_dir(), "what was there before is left alone");
+        let ok = dir.path().join("ok");
+        write_synced(&ok, b"abc").unwrap();
+        assert_eq!(fs::read(&ok).unwrap(), b"abc");
     }
 }

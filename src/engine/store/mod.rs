@@ -25,7 +25,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 mod files;
 pub(crate) use files::write_synced;
 pub use files::writer_identity;
-use files::{dir_bytes, keys_in, prefix, sync_dir};
+use files::{dir_bytes, keys_in, sync_dir, told_apart};
 
 /// zstd level: fast, and positions compress little beyond it.
 const ZSTD_LEVEL: i32 = 3;
@@ -194,11 +194,8 @@ impl Store {
         let bytes = zstd::decode_all(&packed[..]).map_err(|e| format!("payload does not decompress: {e}"))?;
         let digest = Key::digest(&bytes).hex();
         if digest != m.digest {
-            return Err(format!(
-                "payload digest {} but manifest says {}",
-                prefix(&digest),
-                prefix(&m.digest)
-            ));
+            let (found, said) = told_apart(&digest, &m.digest);
+            return Err(format!("payload digest {found} but manifest says {said}"));
         }
         Ok((m, bytes))
     }
@@ -235,10 +232,16 @@ impl Store {
         manifest.payload_bytes = payload.len() as u64;
         manifest.stored_bytes = packed.len() as u64;
         let tmp = self.temp_path(&key.short());
-        fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
-        write_synced(&tmp.join("payload.zst"), &packed)?;
         let json = serde_json::to_string_pretty(&manifest).expect("manifests serialize") + "\n";
-        write_synced(&tmp.join("manifest.json"), json.as_bytes())?;
+        let written = fs::create_dir_all(&tmp).map_err(io_err(&tmp)).and_then(|_| {
+            write_synced(&tmp.join("payload.zst"), &packed)?;
+            write_synced(&tmp.join("manifest.json"), json.as_bytes())
+        });
+        if let Err(e) = written {
+            // A full disk: nothing of this write is left for gc.
+            let _ = fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
         let dest = self.object_dir(&key);
         let parent = dest.parent().expect("objects/<xx>");
         fs::create_dir_all(parent).map_err(io_err(parent))?;
@@ -255,13 +258,14 @@ impl Store {
         // The key exists already: another process finished the same stage.
         match self.read_verified(&key) {
             Ok((theirs, _)) if theirs.digest == manifest.digest => Ok(Published::AlreadyThere),
-            Ok((theirs, _)) => Err(Error::Determinism(format!(
-                "determinism bug: stage {} ({}) was computed twice with different results: payload digest {} here, {} in the store",
-                key.short(),
-                manifest.label,
-                prefix(&manifest.digest),
-                prefix(&theirs.digest)
-            ))),
+            Ok((theirs, _)) => {
+                let (here, there) = told_apart(&manifest.digest, &theirs.digest);
+                Err(Error::Determinism(format!(
+                    "determinism bug: stage {} ({}) was computed twice with different results: payload digest {here} here, {there} in the store",
+                    key.short(),
+                    manifest.label,
+                )))
+            }
             Err(why) => {
                 eprintln!("warning: replacing corrupt object {} ({why})", key.short());
                 self.discard(&key);
@@ -352,7 +356,11 @@ impl Store {
         let tmp = self.temp_path("failed");
         write_synced(&tmp, (json.to_string() + "\n").as_bytes())?;
         let dest = self.failed_path(key);
-        fs::rename(&tmp, &dest).map_err(io_err(&dest))
+        let renamed = fs::rename(&tmp, &dest);
+        if renamed.is_err() {
+            let _ = fs::remove_file(&tmp);
+        }
+        renamed.map_err(io_err(&dest))
     }
 
     /// Why a stage failed, when it did.

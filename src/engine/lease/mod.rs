@@ -363,6 +363,10 @@ fn heartbeat(path: &Path, token: &str, stop: &AtomicBool) {
         }
         since = Duration::ZERO;
         if !look(path).is_some_and(|seen| seen.is(token)) {
+            // Released meanwhile: the holder sets the flag before it removes the file.
+            if stop.load(Ordering::Acquire) {
+                return;
+            }
             // Taken over (we were thought gone: a pause longer than the stale time). The
             // work goes on; its result is the same bytes the new holder will publish.
             eprintln!(
@@ -379,7 +383,7 @@ fn heartbeat(path: &Path, token: &str, stop: &AtomicBool) {
 
 impl Drop for Lease {
     fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
+        self.stop.store(true, Ordering::Release);
         // Removed before the heartbeat is joined (it sleeps up to 0.1 s), so that a kill
         // right after a publication leaves no lease of a finished stage; removed only
         // when it is ours: after a takeover the file is someone else's.

@@ -1,7 +1,7 @@
 # The paper's finite-size study: phi = 0.838, gdot = 1e-7, N = 1024, 4096, 65536, RD;
 # 40 relaxations per seed (one per 0.25 of strain over a steady shear of 10), reached
 # through the steady states at 1e-5 and 1e-6. Every shear stage by error-controlled RKC
-# (tolerance 1e-5 d_s, validated in rkc-shear-validation*.yaml) and every relaxation by
+# (tolerance 1e-6 d_s, validated in rkc-shear-validation*.yaml) and every relaxation by
 # RKC (max_step 5, validated in rkc-validation.yaml). Cluster-sized: `jampipe plan`
 # shows its cost (README.md quotes it); nobody is expected to finish it on a laptop.
 study: fss
@@ -19,5 +19,5 @@ shear:
   snapshot_every: 0.25
   sample_every: 0.01
 relax: {floor: 1.0e-13, fit_max: 1.0e-7}
-numerics: {shear_integrator: rkc, shear_tolerance: 1.0e-5, integrator: rkc}
+numerics: {shear_integrator: rkc, shear_tolerance: 1.0e-6, integrator: rkc}
 analysis: {phi_j: 0.8433, dz_max: 0.08}

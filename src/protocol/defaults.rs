@@ -57,13 +57,14 @@ pub const MAX_STEP: Limit = Limit {
 };
 
 /// The error tolerance of RKC steps in shear (shear_integrator rkc): the RMS local error
-/// of a step's positions, in d_s (see `physics::rkc::adaptive`). 1e-5: in
-/// pipelines/rkc-shear-validation*.yaml every steady-shear mean and relaxation mean at
-/// this tolerance lies within about two combined standard errors of Heun's, for 42x
-/// fewer force evaluations at gdot = 1e-7, 13-17x at 1e-6 and 7-8x at 1e-5 (N = 1024).
+/// of a step's positions, in d_s (see `physics::rkc::adaptive`). 1e-6: in
+/// pipelines/rkc-shear-validation*.yaml (N = 1024, phi = 0.83 and 0.838) the steady-shear
+/// means at 1e-5 strayed by 2 to 3.3 combined standard errors at phi = 0.838 and gdot =
+/// 1e-7 (three seeds, both signs), those at 1e-6 within 1.8 there (two seeds within 0.55),
+/// for 15x fewer force evaluations at 1e-7, 6.7-9.3x at 1e-6 and 3.5-4.1x at 1e-5.
 pub const SHEAR_TOLERANCE: Limit = Limit {
     what: "a length",
-    default: 1e-5,
+    default: 1e-6,
     low: 1e-12,
     low_open: false,
     high: 1e-2,

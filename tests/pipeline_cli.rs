@@ -855,3 +855,29 @@ fn export_writes_a_stored_snapshot() {
     assert_eq!(no_dir.status.code(), Some(2));
     assert!(!dir.path().join("c.xyz").exists());
 }
+
+/// More stages at once than threads would claim stages that wait for a thread (and lease
+/// them away from other workers): --jobs is cut to --threads, with a note.
+#[test]
+fn more_jobs_than_threads_are_cut_to_the_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), SHARED);
+    let out = jampipe(
+        dir.path(),
+        &[
+            "run",
+            "pipeline.yaml",
+            "--store",
+            "store",
+            "--jobs",
+            "2",
+            "--threads",
+            "1",
+        ],
+    )
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("note: --jobs 2 with 1 thread(s)"), "{err}");
+}

@@ -155,12 +155,23 @@ pub(super) fn options(common: &Common, jobs: usize, threads: Option<usize>) -> R
         }
     }
     check_results(common)?;
-    let mut opts = Options::new(jobs, threads);
+    let mut opts = Options::new(at_once(jobs, threads.unwrap_or(cores)), threads);
     opts.checkpoint_every = Duration::from_secs_f64(common.checkpoint_seconds);
     opts.retry_failed = common.retry_failed;
     opts.bars = std::io::stdout().is_terminal();
     opts.quiet = common.quiet;
     Ok(opts)
+}
+
+/// Stages run at once: each runs on a thread of the pool, so more than its threads would
+/// only claim (and lease, keeping other workers off) stages that wait for a thread.
+fn at_once(jobs: usize, threads: usize) -> usize {
+    if jobs > threads {
+        eprintln!(
+            "note: --jobs {jobs} with {threads} thread(s): a stage runs on a thread of the pool, so {threads} at once"
+        );
+    }
+    jobs.min(threads)
 }
 
 /// Writes results/<study>/ from the store and says which files; returns the number of

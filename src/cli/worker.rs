@@ -55,7 +55,7 @@ pub fn run(args: Args) -> Result<i32> {
             args.idle_exit
         ));
     }
-    let (pipeline, graph, store, (mut opts, threads, jobs)) = args.study.open_checked(|| {
+    let (pipeline, graph, store, (mut opts, threads)) = args.study.open_checked(|| {
         if args.threads == Some(0) {
             return Err(input_err!("--threads 0: use at least 1"));
         }
@@ -65,7 +65,7 @@ pub fn run(args: Args) -> Result<i32> {
         };
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let jobs = args.jobs.or(threads).unwrap_or(cores);
-        Ok((run::options(&args.common, jobs, threads)?, threads, jobs))
+        Ok((run::options(&args.common, jobs, threads)?, threads))
     })?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     opts.idle_exit = Some(Duration::from_secs_f64(args.idle_exit));
@@ -73,12 +73,13 @@ pub fn run(args: Args) -> Result<i32> {
     let stop = sysinfo::stop_on_signals();
     if !opts.quiet {
         say!(
-            "worker {} of study {}: {} stages, store {}, {} threads, {jobs} at once",
+            "worker {} of study {}: {} stages, store {}, {} threads, {} at once",
             Holder::me().describe(),
             pipeline.study.0,
             graph.stages.len(),
             store.root().display(),
             threads.map_or_else(|| format!("{cores} (all)"), |t| t.to_string()),
+            opts.jobs,
         );
     }
     let summary = match runner::run(&graph.stages, &store, &opts, stop) {

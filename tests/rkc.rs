@@ -166,3 +166,38 @@ fn rkc_finds_a_state_above_jamming_jammed_and_relaxes_sixteen_disks() {
     let (r, _) = relax(&State::random(16, 0.8, 1).unwrap(), &settings(RKC));
     assert!(r.curve.iter().all(|c| c.pressure.is_finite() && c.energy.is_finite()));
 }
+
+/// The default step bound (max_step 5) where README quotes it (phi = 0.83, tau_1 of a few
+/// thousand): tau_1 and tau_spec as Heun's to the measured accuracy, the same networks,
+/// and the measured gain in force evaluations, with margins of 2-3x, not orders.
+#[test]
+fn rkc_at_the_default_bound_keeps_heuns_tau_and_network_for_the_measured_gain() {
+    let default = Integrator::Rkc {
+        max_step: jampipe::protocol::defaults::MAX_STEP.default,
+    };
+    let (mut heun_evals, mut rkc_evals, mut worst) = (0, 0, 0.0f64);
+    for seed in [1, 2, 3] {
+        let state = sheared_state(256, 0.83, 1e-3, 5000, seed);
+        let (rh, heun) = relax(&state, &settings(Integrator::Heun));
+        let (rr, rkc) = relax(&state, &settings(default));
+        assert_eq!((heun.ending, rkc.ending), (Ending::Floor, Ending::Floor), "seed {seed}");
+        assert_eq!((rkc.z1, rkc.rattlers), (heun.z1, heun.rattlers), "seed {seed}");
+        let off = relative(rkc.tau1, heun.tau1).max(relative(rkc.tau_spec, heun.tau_spec));
+        eprintln!(
+            "seed {seed}: tau1 {:?} / {:?}, off {off:.2e}, evaluations {} / {}",
+            rkc.tau1,
+            heun.tau1,
+            rr.force_evaluations.unwrap(),
+            rh.force_evaluations.unwrap()
+        );
+        worst = worst.max(off);
+        heun_evals += rh.force_evaluations.unwrap();
+        rkc_evals += rr.force_evaluations.unwrap();
+    }
+    // Measured: tau_1 off by 3.2e-4, 2.2e-3 and 2.7e-4 (single relaxations; README's 1.4e-5
+    // is the median of 12 against the dt -> 0 limit), 6.95x fewer evaluations in all.
+    let gain = heun_evals as f64 / rkc_evals as f64;
+    eprintln!("worst {worst:.2e}, gain {gain:.2}");
+    assert!(worst < 5e-3, "tau_1 or tau_spec off by {worst:.2e} (measured 2.2e-3)");
+    assert!(gain > 5.0, "{gain:.2}x fewer evaluations (measured 6.95x)");
+}

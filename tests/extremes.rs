@@ -45,12 +45,60 @@ fn file_finite(path: &Path) {
     all_finite(&path.display().to_string(), &std::fs::read_to_string(path).unwrap());
 }
 
-/// The relaxation's JSON: every number finite (null where undefined).
+/// The keys of a JSON object tree whose value is null. serde_json writes NaN and inf as
+/// null, so a non-finite number shows only as a null where a number belongs.
+fn nulls(v: &serde_json::Value, at: &str, found: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Null => found.push(at.to_string()),
+        serde_json::Value::Object(m) => m.iter().for_each(|(k, x)| nulls(x, k, found)),
+        serde_json::Value::Array(a) => a.iter().for_each(|x| nulls(x, at, found)),
+        _ => {}
+    }
+}
+
+/// Fields a relaxation leaves undefined without a rigid core (at the start or the end).
+const CORE: [&str; 3] = ["z1", "dz1", "z1_start"];
+/// Fields defined only for a fitted decay.
+const FIT: [&str; 7] = [
+    "tau1",
+    "tau1_err",
+    "tau_spec",
+    "fit_points",
+    "fit_t_start",
+    "fit_t_end",
+    "fit_max_deviation",
+];
+
+/// The relaxation's JSON: every number finite, null only where a value is undefined (a
+/// fitted decay has every fit field; cpu_seconds is null outside a pipeline).
 fn relax_json(file: &Path) -> serde_json::Value {
     let o = ok(&format!("relax {} --json --time-limit 20000", file.display()));
     let text = String::from_utf8(o.stdout).unwrap();
     all_finite("relax --json", &text);
-    serde_json::from_str(&text).unwrap()
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let fitted = v["fit"] == "fitted";
+    let mut found = Vec::new();
+    nulls(&v, "", &mut found);
+    found.retain(|k| {
+        let k = k.as_str();
+        !(CORE.contains(&k) || k == "cpu_seconds" || k == "stop_certificate" || (!fitted && FIT.contains(&k)))
+    });
+    assert!(
+        found.is_empty(),
+        "relax --json: null (NaN or inf?) at {found:?}: {text}"
+    );
+    v
+}
+
+/// measure's JSON: no null at all (every quantity of a state is defined).
+fn measure_json(text: &str) {
+    all_finite("measure", text);
+    let mut found = Vec::new();
+    nulls(&serde_json::from_str(text).unwrap(), "", &mut found);
+    assert!(
+        found.is_empty(),
+        "measure --json: null (NaN or inf?) at {found:?}: {text}"
+    );
 }
 
 /// Exit code 1 and one line on stderr that names each of `names`.
@@ -80,7 +128,7 @@ fn a_pair_at_full_overlap_has_finite_forces_and_relaxes() {
     let overlap = dir.path().join("overlap.xyz");
     std::fs::write(&overlap, lines.join("\n") + "\n").unwrap();
     let m = ok(&format!("measure {} --json", overlap.display()));
-    all_finite("measure", &String::from_utf8_lossy(&m.stdout));
+    measure_json(&String::from_utf8_lossy(&m.stdout));
     let out = dir.path().join("after.xyz");
     ok(&format!(
         "simulate --config {} --gdot 1e-3 --steps 200 --out {}",

@@ -529,6 +529,11 @@ fn gc_on_a_read_only_store_reports_nothing_removed_and_fails() {
     let root = unsafe { libc::geteuid() } == 0;
     let out = if root {
         if Command::new("runuser").arg("--help").output().is_err() {
+            // CI runs as root and has runuser (util-linux): there the skip is a failure.
+            assert!(
+                std::env::var_os("JAMPIPE_REQUIRE_RUNUSER").is_none(),
+                "JAMPIPE_REQUIRE_RUNUSER is set but runuser is missing"
+            );
             eprintln!("skipped: running as root without runuser, the store cannot be made read-only");
             return;
         }

@@ -407,13 +407,15 @@ fn a_lease_dated_in_the_future_does_not_block_its_stage_for_ever() {
 }
 
 #[test]
-fn absurd_job_and_thread_counts_are_refused() {
+fn absurd_job_thread_and_checkpoint_values_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     write_pipeline(dir.path(), SHARED);
     for args in [
         ["--jobs", "18446744073709551615"],
         ["--threads", "100000"],
         ["--jobs", "0"],
+        ["--checkpoint-seconds", "1e20"],
+        ["--checkpoint-seconds", "nan"],
     ] {
         let mut all = vec!["run", "pipeline.yaml", "--store", "store"];
         all.extend(args);

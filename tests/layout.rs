@@ -3,7 +3,8 @@
 //! the engine imports nothing of the science, no two files import each other round a
 //! cycle, and no file grows past what a reader takes in at once.
 //!
-//! Imports are read from the text: every `crate::a::b` and `super::b` path, resolved to
+//! Imports are read from the text: every `crate::a::b` and `super::b` path (groups
+//! `crate::{a::b, c::{d, e}}` over any lines, `super::super::` climbing), resolved to
 //! the longest prefix that names a file of src/. A module's own tests are not scanned.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -56,38 +57,85 @@ fn module_of(src: &Path, file: &Path) -> Vec<String> {
     m
 }
 
-/// The paths (as segments from the crate root) a file's code names.
+/// The paths (as segments from the crate root) a file's code names, with whether they
+/// are declarations (`mod`, `pub use`) rather than dependencies.
 fn referenced(module: &[String], text: &str) -> Vec<(Vec<String>, bool)> {
     let code = text.split("#[cfg(test)]").next().unwrap();
     let mut out = Vec::new();
-    for line in code.lines() {
-        let t = line.trim_start();
-        if t.starts_with("//") {
-            continue;
-        }
-        // A module's own `mod` and `pub use` lines declare its children, not dependencies.
-        let declares = t.starts_with("pub use") || t.starts_with("mod ") || t.starts_with("pub mod ");
-        for (start, base) in [("crate::", Vec::new()), ("super::", parent(module))] {
-            for (i, _) in line.match_indices(start) {
-                if line[..i].ends_with(|c: char| c.is_alphanumeric() || c == '_' || c == ':') {
-                    continue;
-                }
-                let mut path = base.clone();
-                path.extend(
-                    line[i + start.len()..]
-                        .split("::")
-                        .map(|s| {
-                            s.chars()
-                                .take_while(|c| c.is_alphanumeric() || *c == '_')
-                                .collect::<String>()
-                        })
-                        .take_while(|s| !s.is_empty()),
-                );
+    for start in ["crate::", "super::"] {
+        for (i, _) in code.match_indices(start) {
+            if code[..i].ends_with(|c: char| c.is_alphanumeric() || c == '_' || c == ':') {
+                continue;
+            }
+            let line = code[..i].rsplit('\n').next().unwrap().trim_start();
+            if line.starts_with("//") || line.starts_with("//!") {
+                continue;
+            }
+            // A module's own `mod` and `pub use` lines declare its children, not dependencies.
+            let declares = line.starts_with("pub use") || line.starts_with("mod ") || line.starts_with("pub mod ");
+            for tail in paths_at(&code[i + start.len()..]) {
+                let mut path = if start == "crate::" { Vec::new() } else { parent(module) };
+                // super::super:: climbs once more per `super`.
+                let climbs = tail.iter().take_while(|s| *s == "super").count();
+                path.truncate(path.len().saturating_sub(climbs));
+                path.extend(tail.into_iter().skip(climbs));
                 out.push((path, declares));
             }
         }
     }
     out
+}
+
+/// The paths named at the start of `rest` (what follows `crate::` or `super::`): `a::b`,
+/// or a group `{a::b, c::{d, e}}`, possibly over several lines.
+fn paths_at(rest: &str) -> Vec<Vec<String>> {
+    let ident = |s: &str| -> String { s.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect() };
+    let mut head = Vec::new();
+    let mut s = rest;
+    loop {
+        let t = s.trim_start();
+        if let Some(inner) = t.strip_prefix('{') {
+            let mut out = Vec::new();
+            for item in group_items(inner) {
+                for tail in paths_at(item) {
+                    out.push(head.iter().cloned().chain(tail).collect());
+                }
+            }
+            return out;
+        }
+        let id = ident(t);
+        if id.is_empty() {
+            break;
+        }
+        let after = &t[id.len()..];
+        head.push(id);
+        match after.strip_prefix("::") {
+            Some(r) => s = r,
+            None => break,
+        }
+    }
+    if head.is_empty() { Vec::new() } else { vec![head] }
+}
+
+/// The items of a `{...}` group (after its `{`), split at its own commas.
+fn group_items(inner: &str) -> Vec<&str> {
+    let (mut depth, mut from, mut items) = (0, 0, Vec::new());
+    for (k, c) in inner.char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' if depth == 0 => {
+                items.push(&inner[from..k]);
+                break;
+            }
+            '}' => depth -= 1,
+            ',' if depth == 0 => {
+                items.push(&inner[from..k]);
+                from = k + 1;
+            }
+            _ => {}
+        }
+    }
+    items
 }
 
 /// The module `super` names: the parent of a file's module (for a mod.rs, whose module
@@ -180,4 +228,25 @@ fn find_cycle(edges: &BTreeMap<Vec<String>, BTreeSet<Vec<String>>>) -> Option<Ve
     }
     let mut done = BTreeSet::new();
     edges.keys().find_map(|m| visit(m, edges, &mut done, &mut Vec::new()))
+}
+
+#[test]
+fn grouped_and_nested_imports_are_read() {
+    let v = |p: &[&str]| p.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    assert_eq!(
+        paths_at("{physics::State,\n    study::{spec, graph::Graph}, error::io_err};"),
+        vec![
+            v(&["physics", "State"]),
+            v(&["study", "spec"]),
+            v(&["study", "graph", "Graph"]),
+            v(&["error", "io_err"])
+        ]
+    );
+    assert_eq!(paths_at("engine::Key;"), vec![v(&["engine", "Key"])]);
+    let module = v(&["engine", "store", "files"]);
+    let found: Vec<Vec<String>> = referenced(&module, "use super::super::key::Key;\n")
+        .into_iter()
+        .map(|(p, _)| p)
+        .collect();
+    assert_eq!(found, vec![v(&["engine", "key", "Key"])]);
 }

@@ -52,6 +52,18 @@ fn jampipe(dir: &Path, args: &[&str]) -> Command {
     c
 }
 
+/// A run of pipeline.yaml into `store`: two stages at once asked for, on one thread.
+const TWO_JOBS_ONE_THREAD: [&str; 8] = [
+    "run",
+    "pipeline.yaml",
+    "--store",
+    "store",
+    "--jobs",
+    "2",
+    "--threads",
+    "1",
+];
+
 /// Runs to the end with results in `<store>-results/<study>`.
 fn run_to_end(dir: &Path, store: &str) -> Output {
     let results = format!("{store}-results");
@@ -712,23 +724,11 @@ fn a_run_beside_a_looping_gc_ends_and_never_exits_0_with_branches_missing() {
     let other = dir.path().join("other.yaml");
     let other_text = SHARED.replace("study: shared", "study: other").replace("0.82", "0.84");
     std::fs::write(&other, other_text).unwrap();
-    let run = jampipe(
-        dir.path(),
-        &[
-            "run",
-            "pipeline.yaml",
-            "--store",
-            "store",
-            "--jobs",
-            "2",
-            "--threads",
-            "1",
-        ],
-    )
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
+    let run = jampipe(dir.path(), &TWO_JOBS_ONE_THREAD)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     let pid = run.id();
     // gc keeps only the other study: everything the run publishes may vanish under it.
     let stop = std::sync::atomic::AtomicBool::new(false);
@@ -869,21 +869,7 @@ fn export_writes_a_stored_snapshot() {
 fn more_jobs_than_threads_are_cut_to_the_threads() {
     let dir = tempfile::tempdir().unwrap();
     write_pipeline(dir.path(), SHARED);
-    let out = jampipe(
-        dir.path(),
-        &[
-            "run",
-            "pipeline.yaml",
-            "--store",
-            "store",
-            "--jobs",
-            "2",
-            "--threads",
-            "1",
-        ],
-    )
-    .output()
-    .unwrap();
+    let out = jampipe(dir.path(), &TWO_JOBS_ONE_THREAD).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("note: --jobs 2 with 1 thread(s)"), "{err}");

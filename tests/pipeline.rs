@@ -183,6 +183,36 @@ fn reruns_and_thread_counts_give_identical_objects_and_results() {
     assert_eq!(again.reused, d.len());
 }
 
+/// The default relaxation path (compensated Heun) and RKC's, in a study with relaxations
+/// and analyses: the same objects and every result file on 1, 2 and 4 threads.
+#[test]
+fn a_study_with_relaxations_gives_the_same_objects_and_results_on_1_2_and_4_threads() {
+    let with_relax = TINY
+        .replace("n: [64]", "n: [128]")
+        .replace("seeds: 2", "seeds: 1")
+        .replace("strain: 0.4, snapshot_every: 0.1", "strain: 0.2, snapshot_every: 0.1")
+        .replace("numerics: {", "relax: {floor: 1.0e-9}\nnumerics: {");
+    for text in [
+        with_relax.clone(),
+        with_relax.replace("segment_steps: 20", "segment_steps: 20, integrator: rkc"),
+    ] {
+        let runs: Vec<tempfile::TempDir> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+        for (dir, threads) in runs.iter().zip([1, 2, 4]) {
+            run_in(&text, dir.path(), threads);
+            let out = dir.path().join("results");
+            results::write(&graph(&text), &Store::open(dir.path()).unwrap(), &out).unwrap();
+        }
+        let relaxations = graph(&text).stages.iter().filter(|s| s.kind == Kind::Relax).count();
+        assert_eq!(relaxations, 2, "{text}");
+        let d = digests(&text, runs[0].path());
+        for (dir, threads) in runs.iter().zip([1, 2, 4]).skip(1) {
+            assert_eq!(d, digests(&text, dir.path()), "{threads} threads");
+            let compared = common::assert_same_results(&runs[0].path().join("results"), &dir.path().join("results"));
+            assert!(compared >= 10, "{compared} result files");
+        }
+    }
+}
+
 #[test]
 fn an_interrupted_stage_resumes_to_the_same_bits() {
     let g = graph(TINY);
@@ -823,7 +853,7 @@ fn a_shrunk_grid_leaves_no_stale_curves() {
 #[test]
 fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     let text = TINY.replace("numerics: {segment_steps: 20}\n", "")
-        + "relax: {floor: 1.0e-10}\nconvergence: {dt: [0.9, 0.2, 0.1, 0.05], rkc: [10]}\n";
+        + "relax: {floor: 1.0e-9}\nconvergence: {dt: [0.9, 0.2, 0.1, 0.05], rkc: [10]}\n";
     let text = text.replace("seeds: 2", "seeds: 1");
     let g = graph(&text);
     let b = &g.branches[0];

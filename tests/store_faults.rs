@@ -10,6 +10,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime};
 
+mod common;
+
 const BIN: &str = env!("CARGO_BIN_EXE_jampipe");
 
 /// Two small branches (a few seconds of work on one thread).
@@ -238,7 +240,7 @@ fn no_result_reads_a_manifest_field_outside_the_digest() {
     run("before");
     // Change every manifest's particle-steps (the JSON stays valid; no digest covers it).
     let mut flipped = 0;
-    for entry in walk(&dir.path().join("store/objects")) {
+    for entry in common::files_under(&dir.path().join("store/objects")) {
         if entry.extension().is_some_and(|e| e == "json") {
             let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&entry).unwrap()).unwrap();
             if let Some(p) = m["particle_steps"].as_u64() {
@@ -252,60 +254,10 @@ fn no_result_reads_a_manifest_field_outside_the_digest() {
     run("after");
     // Every file but the timings (the manifests' record by design: timings.csv, the CPU
     // seconds columns and the CPU-time figure) is the payloads'.
-    let files: Vec<PathBuf> = walk(&dir.path().join("before/small"));
-    assert!(files.iter().any(|f| f.ends_with("points.csv")) && files.iter().any(|f| f.ends_with("work_precision.csv")));
-    let mut compared = 0;
-    for f in files {
-        let name = f.strip_prefix(dir.path().join("before/small")).unwrap().to_path_buf();
-        let shown = name.display().to_string();
-        if shown.ends_with("timings.csv") || shown.contains("cpu_time") {
-            continue;
-        }
-        let after = dir.path().join("after/small").join(&name);
-        let (a, b) = (std::fs::read(&f).unwrap(), std::fs::read(&after).unwrap());
-        if shown.ends_with(".csv") {
-            let (a, b) = (String::from_utf8(a).unwrap(), String::from_utf8(b).unwrap());
-            assert_eq!(without_cpu(&a), without_cpu(&b), "{shown}");
-        } else {
-            assert!(a == b, "{shown} differs");
-        }
-        compared += 1;
-    }
+    let (before, after) = (dir.path().join("before/small"), dir.path().join("after/small"));
+    assert!(before.join("points.csv").is_file() && before.join("work_precision.csv").is_file());
+    let compared = common::assert_same_results(&before, &after);
     assert!(compared >= 15, "{compared} files");
-}
-
-/// A CSV table without its CPU seconds columns (timings).
-fn without_cpu(table: &str) -> String {
-    let mut lines = table.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let keep: Vec<bool> = header.iter().map(|h| !h.contains("cpu_seconds")).collect();
-    let pick = |line: &str| -> String {
-        let cells: Vec<&str> = line.split(',').collect();
-        cells
-            .iter()
-            .zip(&keep)
-            .filter(|(_, k)| **k)
-            .map(|(c, _)| *c)
-            .collect::<Vec<_>>()
-            .join(",")
-    };
-    std::iter::once(pick(&header.join(",")))
-        .chain(lines.map(pick))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-fn walk(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            out.extend(walk(&p));
-        } else {
-            out.push(p);
-        }
-    }
-    out
 }
 
 #[test]
@@ -341,7 +293,7 @@ numerics: {segment_steps: 100}
     let stage = keys(dir.path())[1].clone();
     let partial = dir.path().join("store/partial").join(&stage);
     let deadline = Instant::now() + Duration::from_secs(60);
-    while walk(&partial).is_empty() {
+    while common::files_under(&partial).is_empty() {
         assert!(Instant::now() < deadline, "no checkpoint");
         std::thread::sleep(Duration::from_millis(50));
     }
@@ -355,7 +307,10 @@ numerics: {segment_steps: 100}
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(text.contains("held by") && text.contains("a live lease"), "{text}");
-    assert!(!walk(&partial).is_empty(), "the holder's checkpoints are kept");
+    assert!(
+        !common::files_under(&partial).is_empty(),
+        "the holder's checkpoints are kept"
+    );
     child.kill().unwrap();
     child.wait().unwrap();
 }
@@ -375,7 +330,10 @@ fn a_stale_time_below_the_heartbeat_is_refused_before_any_work() {
             "{err}"
         );
     }
-    assert!(walk(&dir.path().join("store/objects")).is_empty(), "nothing computed");
+    assert!(
+        common::files_under(&dir.path().join("store/objects")).is_empty(),
+        "nothing computed"
+    );
 }
 
 #[test]

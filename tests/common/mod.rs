@@ -28,3 +28,64 @@ pub fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
         .unwrap()
         .install(f)
 }
+
+/// Asserts that two results directories hold the same files with the same bytes, but for
+/// what records time (timings.csv, the CPU-time figure, the `cpu_seconds` columns of the
+/// tables); returns the number of files compared.
+pub fn assert_same_results(a: &std::path::Path, b: &std::path::Path) -> usize {
+    let (mut left, mut right) = (files_under(a), files_under(b));
+    left.sort();
+    right.sort();
+    let names: Vec<_> = left.iter().map(|f| f.strip_prefix(a).unwrap().to_path_buf()).collect();
+    let theirs: Vec<_> = right.iter().map(|f| f.strip_prefix(b).unwrap().to_path_buf()).collect();
+    assert_eq!(names, theirs, "the same result files");
+    let mut compared = 0;
+    for name in names {
+        let shown = name.display().to_string();
+        if shown.ends_with("timings.csv") || shown.contains("cpu_time") {
+            continue;
+        }
+        let (x, y) = (
+            std::fs::read(a.join(&name)).unwrap(),
+            std::fs::read(b.join(&name)).unwrap(),
+        );
+        if shown.ends_with(".csv") {
+            let (x, y) = (String::from_utf8(x).unwrap(), String::from_utf8(y).unwrap());
+            assert_eq!(without_cpu(&x), without_cpu(&y), "{shown}");
+        } else {
+            assert!(x == y, "{shown} differs");
+        }
+        compared += 1;
+    }
+    compared
+}
+
+/// A CSV table without its CPU seconds columns (timings).
+pub fn without_cpu(table: &str) -> String {
+    let mut lines = table.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let keep: Vec<bool> = header.iter().map(|h| !h.contains("cpu_seconds")).collect();
+    let pick = |line: &str| -> String {
+        let cells: Vec<&str> = line.split(',').collect();
+        let kept: Vec<&str> = cells.iter().zip(&keep).filter(|(_, k)| **k).map(|(c, _)| *c).collect();
+        kept.join(",")
+    };
+    std::iter::once(pick(&header.join(",")))
+        .chain(lines.map(pick))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Every file under `dir`, at any depth.
+pub fn files_under(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(files_under(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}

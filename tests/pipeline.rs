@@ -853,7 +853,7 @@ fn a_shrunk_grid_leaves_no_stale_curves() {
 #[test]
 fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     let text = TINY.replace("numerics: {segment_steps: 20}\n", "")
-        + "relax: {floor: 1.0e-9}\nconvergence: {dt: [0.9, 0.2, 0.1, 0.05], rkc: [10]}\n";
+        + "relax: {floor: 1.0e-10}\nconvergence: {dt: [0.9, 0.2, 0.1, 0.05], rkc: [10]}\n";
     let text = text.replace("seeds: 2", "seeds: 1");
     let g = graph(&text);
     let b = &g.branches[0];

@@ -99,8 +99,10 @@ mod tests {
         assert_eq!(told_apart("0123", "0123456789abcdef"), ("0123", "0123456789abcdef"));
     }
 
+    /// The clean-up after a failed write must not touch what it did not create. (A write
+    /// that fails after the create, a full disk, is not made to happen here.)
     #[test]
-    fn a_failed_write_leaves_no_file() {
+    fn a_failed_create_leaves_what_was_there() {
         let dir = tempfile::tempdir().unwrap();
         // A directory where the file should be: the create fails and nothing is removed.
         let blocked = dir.path().join("blocked");

@@ -145,7 +145,8 @@ impl Store {
     }
 
     /// A fresh path under tmp/ that no other writer uses.
-    /// Named `<what>-<pid>-<counter>@<host>`, so that gc can tell another host's writes.
+    /// Named `<what>-<pid>-<counter>@<host>~<machine>` ([`writer_identity`]), so that gc asks
+    /// only this machine's pids and judges other writes by age.
     pub(crate) fn temp_path(&self, what: &str) -> PathBuf {
         let n = UNIQUE.fetch_add(1, Ordering::Relaxed);
         self.root

@@ -69,19 +69,30 @@ const FIT: [&str; 7] = [
     "fit_max_deviation",
 ];
 
+/// Fields defined only for a jammed relaxation (its minimum).
+const MINIMUM: [&str; 2] = ["hessian_min", "force_residual"];
+
 /// The relaxation's JSON: every number finite, null only where a value is undefined (a
-/// fitted decay has every fit field; cpu_seconds is null outside a pipeline).
+/// fitted decay has every fit field, a jammed one its minimum's, one that met negative
+/// curvature its time near saddles; cpu_seconds is null outside a pipeline).
 fn relax_json(file: &Path) -> serde_json::Value {
     let o = ok(&format!("relax {} --json --time-limit 20000", file.display()));
     let text = String::from_utf8(o.stdout).unwrap();
     all_finite("relax --json", &text);
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let fitted = v["fit"] == "fitted";
+    let jammed = v["jammed"] == true;
+    let unstable = v["unstable_looks"].as_u64().unwrap() > 0;
     let mut found = Vec::new();
     nulls(&v, "", &mut found);
     found.retain(|k| {
         let k = k.as_str();
-        !(CORE.contains(&k) || k == "cpu_seconds" || k == "stop_certificate" || (!fitted && FIT.contains(&k)))
+        !(CORE.contains(&k)
+            || k == "cpu_seconds"
+            || k == "stop_certificate"
+            || (!fitted && FIT.contains(&k))
+            || (!jammed && MINIMUM.contains(&k))
+            || (!unstable && k == "unstable_time"))
     });
     assert!(
         found.is_empty(),

@@ -4,6 +4,7 @@
 
 pub mod blocking;
 pub mod fit;
+pub mod hessian;
 pub mod powerlaw;
 pub mod richardson;
 pub mod spectrum;

@@ -1,135 +1,267 @@
-//! Whether a relaxation that has stopped decaying quickly is jammed, decided from its state
-//! and its curve. A clock (the stall time, the projection to the time limit) only says
-//! when to look; it never labels a relaxation jammed by itself.
+//! Whether a relaxation's state is jammed: a mechanically stable minimum of the energy at
+//! positive pressure. A clock (the stall time, the projection to the time limit) only says
+//! when to look; the verdict comes from the state alone, so it does not depend on when
+//! the look is made.
 //!
-//! A jammed state is one where the gradient flow ends in a minimum of finite energy: a
-//! rigid network holding finite overlaps. Two things must both be seen:
+//! A look makes three tests on the rattler-free network (disks with fewer than three
+//! contacts removed, iteratively), in order of cost:
 //!
-//! 1. **Plateaus.** p and E each approach a positive limit. Over the last half of the run
-//!    (times t1 = t/2, t2 = 3t/4, t3 = t), y = y* + A exp(-k (t - t1)) is solved through the
-//!    three points; jammed needs y* > [`PLATEAU_SHARE`] y(t3) and an approach that has
-//!    been resolved, k (t3 - t1) > 1 (the residual fell by at least e over the window).
-//!    An unjammed relaxation decays to zero: its late decay is a single exponential
-//!    (the slowest mode), for which y* = 0; a faster mode still present bends the curve
-//!    the same way as a plateau would, but gives y* of a small fraction of y.
-//! 2. **A rigid core.** The network without rattlers (disks with fewer than three
-//!    contacts, removed iteratively) has N_c >= 2 N' - 1 contacts among its N' disks, the
-//!    count a frictionless disk packing in a periodic box needs to hold a positive
-//!    pressure (d (N' - 1) + 1 in d = 2; z_1 >= 4 - 2/N').
+//! 1. **Count.** N_c >= 2 N' - 1 contacts among the N' disks: what a frictionless disk
+//!    packing in a periodic box needs to hold a positive pressure (d (N' - 1) + 1 in
+//!    d = 2). Necessary, not sufficient: a compressed square lattice has N_c = 2 N' and is
+//!    a saddle.
+//! 2. **Force balance in the same network.** Newton steps H dx = F (conjugate gradients on
+//!    the network's Hessian, translations projected out) move the network to force
+//!    balance: the rms force per disk falls below [`RESIDUAL_TOL`] of the mean contact
+//!    force, or below the force resolution of the separations (ten units in their last
+//!    place, as `protocol::relax::roundoff_pressure` says) when that is larger. Then the
+//!    contact forces, z_1 and p are fixed to that share. Every step must keep exactly the
+//!    contacts it started with: a contact that opens or closes on the way means the
+//!    network the dynamics will end in is not this one (an unjamming network on its way
+//!    down holds N_c = 2 N' - 1 for a long time, but its force balance lies beyond the
+//!    opening of a contact). A search direction of negative curvature ends the test:
+//!    the state is near a saddle or a rearrangement is pending.
+//! 3. **Stability.** At the balanced state, the lowest eigenvalue of the full Hessian
+//!    (stiffness and stress terms) off the two translations, by Lanczos, is positive
+//!    beyond round-off ([`crate::analysis::hessian::ZERO_TOL`] of the largest).
 //!
-//! A state that fails either test goes on relaxing and is tested again later.
+//! A state that passes is jammed, and the balanced state (not the dynamics' last one) is
+//! what z_1 and p_end are measured on. The RD/CD dynamics is the protocol: the Newton
+//! steps are taken only once the state is inside the basin of a stable minimum of its
+//! own network, where the gradient flow ends in the same place, slowly (at the rate of
+//! the lowest eigenvalue). A state that fails goes on relaxing with the dynamics and is
+//! looked at again later.
 
+use crate::analysis::hessian::{Bond, LANCZOS_REL_TOL, Network, Solve, ZERO_TOL};
 use crate::physics::State;
-use crate::physics::contacts::contact_stats;
+use crate::physics::contacts::{FINE_SKIN, contact_geometry, remove_rattlers};
+use crate::physics::geometry::two_sum;
+use serde::{Deserialize, Serialize};
 
-/// The least share of the current value a plateau must hold to count as positive.
-pub const PLATEAU_SHARE: f64 = 0.5;
+/// Force balance: the rms force per disk of the rattler-free network below this share of
+/// its mean contact force.
+pub const RESIDUAL_TOL: f64 = 1e-6;
+/// Units in the last place of the separations' resolution below which a force is
+/// round-off (the same ten units as `protocol::relax::ROUNDOFF_ULPS`).
+const RESOLUTION_ULPS: f64 = 10.0;
+/// Newton steps of one look.
+const NEWTON_MAX: u32 = 12;
+/// Each Newton step solves its linear system to this relative residual.
+const CG_TOL: f64 = 1e-10;
+/// Most conjugate-gradient products per Newton step, per coordinate (a well-conditioned
+/// network needs about sqrt(lambda_max / lambda_min) of them).
+const CG_PER_COORDINATE: usize = 4;
 
-/// The limit y* and the rate k of an approach y = y* + A exp(-k t).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Plateau {
-    pub level: f64,
-    pub rate: f64,
+/// The spacing of doubles at the scale of the separations: ulp(L) for plain positions,
+/// ulp(d) with low parts (separations taken from both parts).
+pub fn resolution(l: f64, fine: bool) -> f64 {
+    let ulp = |v: f64| 2f64.powi(v.log2().floor() as i32 - 52);
+    if fine {
+        ulp(2.0 * crate::physics::RADIUS_LARGE)
+    } else {
+        ulp(l)
+    }
 }
 
-/// The exponential approach through three points (t, y), t1 < t2 < t3, y decreasing;
-/// None when the points do not decelerate (a decay at least as fast as linear, or y
-/// rising: no plateau can be inferred). Points equal to round-off give the plateau y3.
-pub fn plateau(points: [(f64, f64); 3]) -> Option<Plateau> {
-    let [(t1, y1), (t2, y2), (t3, y3)] = points;
-    let (d1, d2) = (y1 - y2, y2 - y3);
-    if (y1 - y3).abs() <= 1e-12 * y3.abs() {
-        return Some(Plateau {
-            level: y3,
-            rate: f64::INFINITY,
-        });
+/// What a look found that a relaxation's record keeps.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Minimum {
+    /// The lowest eigenvalue of the Hessian off the translations at the balanced state.
+    pub hessian_min: f64,
+    /// The rms force per disk over the mean contact force, at the look and at balance.
+    pub residual_before: f64,
+    pub residual: f64,
+    pub newton_steps: u32,
+}
+
+/// The verdict of one look.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Verdict {
+    /// A stable minimum at positive pressure: the balanced state and how it was found.
+    Jammed(Box<State>, Minimum),
+    /// Negative curvature (a conjugate-gradient direction, or a Lanczos value below minus
+    /// its residual): `curvature` bounds the lowest eigenvalue from above.
+    Unstable { curvature: f64 },
+    /// Not jammed for the reason given (no rigid core, the network changes on the way to
+    /// force balance, no balance reached, an eigenvalue not resolved from zero).
+    Not(&'static str),
+}
+
+/// A look's verdict and the Hessian-vector products it took (each costs about a force
+/// evaluation).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Look {
+    pub verdict: Verdict,
+    pub products: u64,
+}
+
+/// The rattler-free network of a state: its slots, and its bonds in dense indices.
+#[derive(PartialEq)]
+struct Core {
+    slots: Vec<usize>,
+    bonds: Vec<Bond>,
+}
+
+impl Core {
+    fn of(state: &State) -> Core {
+        let range = if state.has_low_parts() { FINE_SKIN } else { 0.0 };
+        let (geometry, _) = contact_geometry(state, range);
+        let pairs: Vec<(u32, u32)> = geometry.iter().map(|c| (c.i, c.j)).collect();
+        let (kept, _) = remove_rattlers(state.n(), &pairs);
+        let mut index = vec![u32::MAX; state.n()];
+        let slots: Vec<usize> = (0..state.n()).filter(|&i| kept[i]).collect();
+        for (k, &i) in slots.iter().enumerate() {
+            index[i] = k as u32;
+        }
+        let mut bonds: Vec<Bond> = geometry
+            .iter()
+            .filter(|c| kept[c.i as usize] && kept[c.j as usize])
+            .map(|c| Bond {
+                i: index[c.i as usize],
+                j: index[c.j as usize],
+                nx: c.nx,
+                ny: c.ny,
+                d: c.d,
+                overlap: c.overlap,
+            })
+            .collect();
+        // In pair order, whatever order the neighbour list found them in.
+        bonds.sort_by_key(|b| (b.i, b.j));
+        Core { slots, bonds }
     }
-    if !(d1 > 0.0 && d2 > 0.0 && t1 < t2 && t2 < t3) {
-        return None;
+
+    fn same_contacts(&self, other: &Core) -> bool {
+        self.slots == other.slots
+            && self.bonds.len() == other.bonds.len()
+            && self
+                .bonds
+                .iter()
+                .zip(&other.bonds)
+                .all(|(a, b)| (a.i, a.j) == (b.i, b.j))
     }
-    let (s2, s3) = (t2 - t1, t3 - t1);
-    // f(k) = (e^{-k s2} - e^{-k s3}) / (1 - e^{-k s2}) falls from (s3 - s2) / s2 at k = 0
-    // to 0: the ratio of successive drops d2 / d1 fixes k.
-    let f = |k: f64| ((-k * s2).exp() - (-k * s3).exp()) / -(-k * s2).exp_m1();
-    let ratio = d2 / d1;
-    if ratio >= (s3 - s2) / s2 {
-        return None;
+
+    fn network(&self) -> Network<'_> {
+        Network::new(self.slots.len(), &self.bonds)
     }
-    // Bisection in ln k between rates of 1e-9 and 700 e-folds over the window.
-    let (mut lo, mut hi) = ((1e-9 / s3).ln(), (700.0 / s3).ln());
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if f(mid.exp()) > ratio {
-            lo = mid;
+
+    /// The rms force per disk.
+    fn residual(&self) -> f64 {
+        let f = self.network().forces();
+        (f.iter().map(|v| v * v).sum::<f64>() / self.slots.len() as f64).sqrt()
+    }
+}
+
+/// Whether the rattler-free network of `state` has the contacts to hold a positive
+/// pressure (test 1 of the module's header).
+pub fn rigid_core(state: &State) -> bool {
+    let core = Core::of(state);
+    enough_contacts(&core)
+}
+
+fn enough_contacts(core: &Core) -> bool {
+    core.slots.len() >= 2 && core.bonds.len() + 1 >= 2 * core.slots.len()
+}
+
+/// The state moved by `alpha` times the displacement `dx` of the core's disks (with low
+/// parts, the update is compensated as the dynamics' is).
+fn displaced(state: &State, core: &Core, dx: &[f64], alpha: f64) -> State {
+    let mut s = state.clone();
+    let fine = s.has_low_parts();
+    for (k, &i) in core.slots.iter().enumerate() {
+        let (ux, uy) = (alpha * dx[2 * k], alpha * dx[2 * k + 1]);
+        if fine {
+            (s.x[i], s.lo_x[i]) = two_sum(s.x[i], ux + s.lo_x[i]);
+            (s.y[i], s.lo_y[i]) = two_sum(s.y[i], uy + s.lo_y[i]);
         } else {
-            hi = mid;
+            s.x[i] += ux;
+            s.y[i] += uy;
         }
     }
-    let k = (0.5 * (lo + hi)).exp();
-    let (e2, e3) = ((-k * s2).exp(), (-k * s3).exp());
-    Some(Plateau {
-        level: y3 - d2 * e3 / (e2 - e3),
-        rate: k,
-    })
+    s.wrap_positions();
+    s
 }
 
-/// Whether a plateau fit shows a positive limit, approached over at least one e-fold.
-fn positive(p: Option<Plateau>, y3: f64, window: f64) -> bool {
-    p.is_some_and(|p| p.level > PLATEAU_SHARE * y3 && p.rate * window > 1.0)
+/// The jamming test (see the module's header) on `state`.
+pub fn look(state: &State) -> Look {
+    let mut products = 0u64;
+    let verdict = test(state, &mut products);
+    Look { verdict, products }
 }
 
-/// Whether the rattler-free network of `state` can hold a positive pressure.
-pub fn rigid_core(state: &State) -> bool {
-    let c = contact_stats(state);
-    let core = state.n() - c.rattlers;
-    // z_no_rattlers = 2 N_c / N' over the core.
-    let contacts = (c.z_no_rattlers * core as f64 / 2.0).round() as usize;
-    core >= 2 && contacts + 1 >= 2 * core
+fn test(state: &State, products: &mut u64) -> Verdict {
+    let mut core = Core::of(state);
+    if !enough_contacts(&core) {
+        return Verdict::Not("no rigid core");
+    }
+    let mean_force = core.network().mean_contact_force();
+    let floor = RESOLUTION_ULPS * resolution(state.l, state.has_low_parts());
+    let target = (RESIDUAL_TOL * mean_force).max(floor);
+    let mut s = state.clone();
+    let mut residual = core.residual();
+    let residual_before = residual / mean_force;
+    let mut steps = 0;
+    while residual > target {
+        if steps == NEWTON_MAX {
+            return Verdict::Not("no force balance within the Newton steps");
+        }
+        let net = core.network();
+        let dx = match net.solve(&net.forces(), CG_TOL, CG_PER_COORDINATE * 2 * core.slots.len()) {
+            Solve::Solved { x, products: p } => {
+                *products += p as u64;
+                x
+            }
+            Solve::NegativeCurvature { curvature, products: p } => {
+                *products += p as u64;
+                return Verdict::Unstable { curvature };
+            }
+            Solve::NotConverged { products: p } => {
+                *products += p as u64;
+                return Verdict::Not("the Newton step did not converge");
+            }
+        };
+        let Some((next, next_core, r)) = descend(&s, &core, &dx, residual) else {
+            return Verdict::Not("the network changes on the way to force balance");
+        };
+        (s, core, residual) = (next, next_core, r);
+        steps += 1;
+    }
+    let lowest = core.network().lowest();
+    *products += lowest.products as u64;
+    if lowest.negative(ZERO_TOL) {
+        return Verdict::Unstable {
+            curvature: lowest.value,
+        };
+    }
+    if !lowest.positive(LANCZOS_REL_TOL, ZERO_TOL) {
+        return Verdict::Not("the Hessian's lowest eigenvalue is not resolved from zero");
+    }
+    let minimum = Minimum {
+        hessian_min: lowest.value,
+        residual_before,
+        residual: residual / core.network().mean_contact_force(),
+        newton_steps: steps,
+    };
+    Verdict::Jammed(Box::new(s), minimum)
 }
 
-/// What the jamming test reads of a relaxation: (t, p, E) at about t/2, 3t/4 and t.
-pub type Samples = [(f64, f64, f64); 3];
-
-/// The jamming test (see the module's header): both plateaus and a rigid core.
-pub fn is_jammed(samples: &Samples, state: &State) -> bool {
-    let [a, b, c] = samples;
-    let window = c.0 - a.0;
-    let p = plateau([(a.0, a.1), (b.0, b.1), (c.0, c.1)]);
-    let e = plateau([(a.0, a.2), (b.0, b.2), (c.0, c.2)]);
-    positive(p, c.1, window) && positive(e, c.2, window) && rigid_core(state)
+/// A Newton step, halved until the residual falls (at most four times), that keeps the
+/// core's contacts: the new state, its core and its residual.
+fn descend(state: &State, core: &Core, dx: &[f64], residual: f64) -> Option<(State, Core, f64)> {
+    let mut alpha = 1.0;
+    for _ in 0..5 {
+        let next = displaced(state, core, dx, alpha);
+        let next_core = Core::of(&next);
+        if !core.same_contacts(&next_core) {
+            return None;
+        }
+        let r = next_core.residual();
+        if r < residual {
+            return Some((next, next_core, r));
+        }
+        alpha *= 0.5;
+    }
+    None
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn at(t: [f64; 3], y: impl Fn(f64) -> f64) -> [(f64, f64); 3] {
-        t.map(|t| (t, y(t)))
-    }
-
-    #[test]
-    fn an_offset_exponential_is_recovered() {
-        let p = plateau(at([100.0, 151.0, 200.0], |t| 3e-6 + 2e-6 * (-t / 40.0).exp())).unwrap();
-        assert!((p.level / 3e-6 - 1.0).abs() < 1e-9, "{p:?}");
-        assert!((p.rate * 40.0 - 1.0).abs() < 1e-6, "{p:?}");
-    }
-
-    #[test]
-    fn a_pure_decay_has_no_plateau() {
-        let p = plateau(at([1e5, 1.5e5, 2e5], |t| 1e-6 * (-t / 5e4).exp())).unwrap();
-        assert!(p.level.abs() < 1e-12 * 1e-6, "{p:?}");
-        // Two modes (the faster still visible) bend the curve like a plateau, a little.
-        let y = |t: f64| (-t / 5e4).exp() + 5.0 * (-t / 2e4).exp();
-        let two = plateau(at([1e5, 1.5e5, 2e5], y)).unwrap();
-        assert!(two.level > 0.0 && two.level < 0.25 * y(2e5), "{two:?}");
-        assert!(!positive(Some(two), y(2e5), 1e5));
-    }
-
-    #[test]
-    fn linear_or_rising_curves_have_no_plateau() {
-        assert_eq!(plateau(at([1.0, 2.0, 3.0], |t| 10.0 - t)), None);
-        assert_eq!(plateau(at([1.0, 2.0, 3.0], |t| t)), None);
-        let flat = plateau(at([1.0, 2.0, 3.0], |_| 0.25)).unwrap();
-        assert_eq!(flat.level, 0.25);
-    }
-}
+mod tests;

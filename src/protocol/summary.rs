@@ -42,6 +42,15 @@ pub struct Summary {
     /// Force evaluations, stability estimates included (None: relaxed before they were
     /// counted).
     pub force_evaluations: Option<u64>,
+    /// For a jammed relaxation: the lowest eigenvalue of the Hessian of its rattler-free
+    /// network at the minimum (translations projected out), and the rms force per disk
+    /// over the mean contact force there.
+    pub hessian_min: Option<f64>,
+    pub force_residual: Option<f64>,
+    /// Jamming looks that found negative curvature, and the time from the first to the
+    /// last of them (tau_0): how long the relaxation sat near saddles.
+    pub unstable_looks: u32,
+    pub unstable_time: Option<f64>,
     /// CPU seconds the relaxation cost when it was computed (from its stage's manifest;
     /// measured, so not reproducible: only cost.csv and its figure use it).
     pub cpu_seconds: Option<f64>,
@@ -117,6 +126,10 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         steps: r.steps,
         list_builds: r.list_builds,
         force_evaluations: r.force_evaluations,
+        hessian_min: r.minimum.map(|m| m.hessian_min),
+        force_residual: r.minimum.map(|m| m.residual),
+        unstable_looks: r.stability.as_ref().map_or(0, |l| l.unstable),
+        unstable_time: r.stability.as_ref().and_then(|l| l.unstable_time()),
         cpu_seconds: None,
     }
 }
@@ -178,6 +191,8 @@ mod tests {
             end: none,
             tau_spec: None,
             early_margin: None,
+            stability: None,
+            minimum: None,
         }
     }
 

@@ -167,7 +167,7 @@ fn curve_series(b: &Branch, snapshot: usize, r: &Relaxation, dt: f64) -> Series 
     }
 }
 
-const RELAX_COLUMNS: [&str; 30] = [
+const RELAX_COLUMNS: [&str; 34] = [
     "model",
     "n",
     "phi",
@@ -198,6 +198,10 @@ const RELAX_COLUMNS: [&str; 30] = [
     "z1_roundoff",
     "integrator",
     "force_evaluations",
+    "hessian_min",
+    "force_residual",
+    "unstable_looks",
+    "unstable_time",
 ];
 
 /// A relaxation's p(t) and E(t): step, time, energy, pressure.
@@ -256,6 +260,10 @@ fn relax_row(b: &Branch, r: &RelaxRecord, settings: &crate::protocol::relax::Rel
         (s.z1.is_some() && s.p_end < roundoff_pressure(b.n, b.phi, fine)).to_string(),
         settings.integrator.name().into(),
         s.force_evaluations.map_or(String::new(), |f| f.to_string()),
+        opt(s.hessian_min),
+        opt(s.force_residual),
+        s.unstable_looks.to_string(),
+        opt(s.unstable_time),
     ]);
     row
 }

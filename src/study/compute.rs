@@ -109,7 +109,7 @@ impl Task for Stage {
                 ..
             } => {
                 let at = match checkpoint {
-                    Some(bytes) => payload::decode_checkpoint::<relax::Progress>(bytes)?,
+                    Some(bytes) => payload::decode::<relax::Progress>(bytes)?,
                     None => relax::start(&parent_state(parents)?.to_state()?, settings),
                 };
                 Box::new(RelaxRun {

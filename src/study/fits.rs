@@ -332,6 +332,10 @@ mod tests {
                     list_builds: 1,
                     force_evaluations: None,
                     fit_jumps: 0,
+                    hessian_min: None,
+                    force_residual: None,
+                    unstable_looks: 0,
+                    unstable_time: None,
                     cpu_seconds: None,
                 };
                 RelaxRecord {

@@ -7,6 +7,7 @@
 //! The loop advances in segments from a canonical state (see `engine::exec`), so a
 //! [`Progress`] is also the checkpoint and resuming changes no bit.
 
+mod look;
 mod network;
 pub mod rkc;
 
@@ -20,6 +21,7 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+pub use look::StabilityLog;
 pub use network::{early_stop_margin, spectral_tau};
 
 /// Points of the time grid per decade of steps.
@@ -65,9 +67,9 @@ pub struct RelaxSettings {
     pub skin: f64,
     /// Stop once p is below this.
     pub floor: f64,
-    /// Stop (jammed) after this time in tau_0.
+    /// Stop after this time in tau_0: jammed if the state then is, unfinished if not.
     pub time_limit: f64,
-    /// Stop (jammed) when p has not fallen by a decade for this long.
+    /// Look for jamming when p has not fallen by a decade for this long.
     pub stall_time: f64,
     /// The early stop is considered only below this pressure (the fit window's top).
     pub fit_max: f64,
@@ -99,8 +101,8 @@ pub enum Ending {
     /// not the dynamics, sets p from here on and the floor cannot be reached. Not
     /// jammed: the decay down to here is recorded and fitted as usual.
     Frozen,
-    /// The state is jammed: p and E approach positive plateaus and the rattler-free
-    /// network is rigid (see `protocol::jamming`).
+    /// The state is jammed: a stable minimum of its rattler-free network at positive
+    /// pressure (see `protocol::jamming`); z_1 and p_end are those of the minimum.
     Jammed,
     /// The time limit passed above the floor in a state not shown to be jammed: tau_1 is
     /// the decay over the last half of the run, a partial estimate.
@@ -177,8 +179,10 @@ pub struct Progress {
     next_jam_test: u64,
     /// Neighbour-list builds so far (one per segment start, and any the motion needs).
     pub list_builds: u64,
-    /// Force evaluations so far (stability estimates included).
+    /// Force evaluations so far (stability estimates and jamming looks included).
     pub force_evaluations: u64,
+    /// What the jamming looks saw so far.
+    pub stability: StabilityLog,
 }
 
 /// A finished relaxation.
@@ -202,6 +206,10 @@ pub struct Relaxation {
     pub tau_spec: Option<f64>,
     /// For an early stop: min_c (a v_c) / |r| at the stop (> 2 by construction).
     pub early_margin: Option<f64>,
+    /// What the jamming looks saw (None: relaxed before relax stage version 4).
+    pub stability: Option<StabilityLog>,
+    /// For a jammed relaxation, the minimum it was brought to.
+    pub minimum: Option<jamming::Minimum>,
 }
 
 /// The step of grid point m: round(10^(m / GRID_PER_DECADE)), and 0 for m = 0.
@@ -227,6 +235,7 @@ pub fn start(state: &State, s: &RelaxSettings) -> Progress {
         next_jam_test: 0,
         list_builds: 0,
         force_evaluations: 0,
+        stability: StabilityLog::default(),
     }
 }
 
@@ -280,7 +289,21 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
             }
         }
         let moved = sim.last_step_displacement();
-        if let Some(ending) = ending_at(&mut at, &point, moved, sim.state(), s) {
+        let ending = match ending_at(&mut at, &point, moved, sim.state(), s) {
+            Some(End::Jammed(minimum_state, minimum)) => {
+                at.count(&sim);
+                let r = finish(at, point, Ending::Jammed, &minimum_state, None, s.model);
+                let r = Relaxation {
+                    p_end: crate::physics::measure::measure(&minimum_state).pressure,
+                    minimum: Some(minimum),
+                    ..r
+                };
+                return Ok(Next::Done(Box::new(r), minimum_state));
+            }
+            Some(End::Plain(ending)) => Some(ending),
+            None => None,
+        };
+        if let Some(ending) = ending {
             let (sim, last) = if sim.steps_freely() {
                 at.count(&sim);
                 if at.curve.last().is_none_or(|c| c.step != point.step) {
@@ -338,6 +361,12 @@ impl Progress {
     }
 }
 
+/// How a relaxation ends: by one of the plain rules, or jammed at a minimum.
+enum End {
+    Plain(Ending),
+    Jammed(Box<State>, jamming::Minimum),
+}
+
 /// The floor, frozen, jamming and time-limit rules, at a point of p(t).
 fn ending_at(
     at: &mut Progress,
@@ -345,10 +374,10 @@ fn ending_at(
     step_displacement: f64,
     state: &State,
     s: &RelaxSettings,
-) -> Option<Ending> {
+) -> Option<End> {
     let p = point.pressure;
     if p < s.floor {
-        return Some(Ending::Floor);
+        return Some(End::Plain(Ending::Floor));
     }
     if p < at.p_ref / 10.0 {
         at.p_ref = p;
@@ -357,7 +386,7 @@ fn ending_at(
     // Near the floor, a step that moves no particle by more than a few units in the last
     // place of the positions cannot make progress: the dynamics is frozen by round-off.
     if !s.compensated && p <= 10.0 * s.floor && step_displacement < FROZEN_ULPS * f64::EPSILON * state.l {
-        return Some(Ending::Frozen);
+        return Some(End::Plain(Ending::Frozen));
     }
     let over = point.step as f64 * s.dt >= s.time_limit;
     let look = over || (point.step >= at.next_jam_test && slowed(at, point, s));
@@ -365,11 +394,14 @@ fn ending_at(
         return None;
     }
     // The clock says when to look; the state says whether it is jammed.
-    if jam_samples(&at.curve, point, s.dt).is_some_and(|x| jamming::is_jammed(&x, state)) {
-        return Some(Ending::Jammed);
+    let look = jamming::look(state);
+    at.force_evaluations += look.products;
+    at.stability.record(&look, point.step as f64 * s.dt);
+    if let jamming::Verdict::Jammed(minimum_state, minimum) = look.verdict {
+        return Some(End::Jammed(minimum_state, minimum));
     }
     if over {
-        return Some(Ending::Unfinished);
+        return Some(End::Plain(Ending::Unfinished));
     }
     // Not jammed: relax on, and look again a quarter of the run later.
     at.next_jam_test = point.step + point.step / 4;
@@ -398,14 +430,6 @@ fn slowed(at: &Progress, point: &CurvePoint, s: &RelaxSettings) -> bool {
     })
 }
 
-/// (t, p, E) at the last points of the curve at or before t/2 and 3t/4, and now.
-fn jam_samples(curve: &[CurvePoint], now: &CurvePoint, dt: f64) -> Option<jamming::Samples> {
-    let at_or_before = |frac: f64| curve.iter().rev().find(|c| c.step as f64 <= frac * now.step as f64);
-    let (a, b) = (at_or_before(0.5)?, at_or_before(0.75)?);
-    let sample = |c: &CurvePoint| (c.step as f64 * dt, c.pressure, c.energy);
-    (a.step < b.step && b.step < now.step).then(|| [sample(a), sample(b), sample(now)])
-}
-
 fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Option<f64>, model: Model) -> Relaxation {
     let mut curve = at.curve;
     if curve.last().is_none_or(|c| c.step != last.step) {
@@ -429,6 +453,8 @@ fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Op
         end: Contacts::of(state),
         tau_spec,
         early_margin: None,
+        stability: Some(at.stability),
+        minimum: None,
     }
 }
 

@@ -16,8 +16,12 @@ use serde::{Deserialize, Serialize};
 /// 4: relaxations count their force evaluations (objects of format 3 read, see [`old::v3`]).
 /// 5: shear stages count theirs, and shear checkpoints carry them and the RKC
 /// controller's memory (format-4 objects and checkpoints read, see [`old::v4`]).
-/// Checkpoints older than format 4 are refused, and their stage starts over.
-const FORMAT: u32 = 5;
+/// 6: relaxations log their jamming looks and the minimum a jammed one was brought to,
+/// and relaxation checkpoints carry the log (format-5 objects and shear checkpoints read,
+/// see [`old::v5`]). Shear checkpoints older than format 4, and relaxation checkpoints
+/// older than format 6 (of relax stages of an earlier version, whose keys are no longer
+/// asked for), are refused, and their stage starts over.
+const FORMAT: u32 = 6;
 
 /// The result of a stage.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -64,7 +68,7 @@ pub fn load(store: &Store, key: &Key) -> Result<Option<Payload>> {
 
 mod old;
 
-/// A stored object's payload, of this format or of formats 2 to 4 (read through [`old`]).
+/// A stored object's payload, of this format or of formats 2 to 5 (read through [`old`]).
 ///
 /// Errors: bytes of another format or not a valid encoding.
 pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
@@ -78,12 +82,16 @@ pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
         Ok((4, body)) => postcard::from_bytes::<old::v4::Payload>(body)
             .map_err(|e| Error::Corrupt(format!("undecodable payload of format 4: {e}")))?
             .upgrade(),
+        Ok((5, body)) => postcard::from_bytes::<old::v5::Payload>(body)
+            .map_err(|e| Error::Corrupt(format!("undecodable payload of format 5: {e}")))?
+            .upgrade(),
         _ => decode::<Payload>(bytes),
     }
 }
 
-/// A shear stage's checkpoint, of this format or of format 4 (no evaluation count, no
-/// controller: Heun's, whose evaluations before it are then unknown).
+/// A shear stage's checkpoint, of this format, of format 5 (the same layout) or of format
+/// 4 (no evaluation count, no controller: Heun's, whose evaluations before it are then
+/// unknown).
 ///
 /// Errors: bytes of another format or not a valid encoding.
 pub fn decode_shear_checkpoint(bytes: &[u8]) -> Result<ShearProgress> {
@@ -99,19 +107,10 @@ pub fn decode_shear_checkpoint(bytes: &[u8]) -> Result<ShearProgress> {
                 control: None,
             })
         }
-        _ => decode::<ShearProgress>(bytes),
-    }
-}
-
-/// A checkpoint whose layout format 5 left as it was (a relaxation's), of format 4 or 5.
-///
-/// Errors: bytes of another format or not a valid encoding.
-pub fn decode_checkpoint<T: for<'de> Deserialize<'de>>(bytes: &[u8]) -> Result<T> {
-    match postcard::take_from_bytes::<u32>(bytes) {
-        Ok((4, body)) => {
-            postcard::from_bytes(body).map_err(|e| Error::Corrupt(format!("undecodable checkpoint of format 4: {e}")))
+        Ok((5, body)) => {
+            postcard::from_bytes(body).map_err(|e| Error::Corrupt(format!("undecodable checkpoint of format 5: {e}")))
         }
-        _ => decode::<T>(bytes),
+        _ => decode::<ShearProgress>(bytes),
     }
 }
 

@@ -147,6 +147,8 @@ pub mod v3 {
                 p_end: r.p_end,
                 tau_spec: r.tau_spec,
                 early_margin: r.early_margin,
+                stability: None,
+                minimum: None,
             }
         }
     }
@@ -192,8 +194,8 @@ pub mod v3 {
 /// read) and their checkpoints carried the count and RKC's controller. Its analyses are
 /// not read: the analyze stages have a new version.
 pub mod v4 {
+    use super::v5::Relaxation;
     use crate::protocol::canonical::StateData;
-    use crate::protocol::relax::Relaxation;
     use crate::protocol::shear::Sample;
     use crate::{Error, Result};
     use serde::Deserialize;
@@ -224,7 +226,7 @@ pub mod v4 {
                     samples,
                     force_evaluations: None,
                 },
-                Payload::Relax(r) => super::Payload::Relax(r),
+                Payload::Relax(r) => super::Payload::Relax(Box::new((*r).into())),
                 Payload::Point(_) | Payload::Fits(_) => {
                     return Err(Error::Corrupt(
                         "an analysis stored in format 4: recomputed by this version".into(),
@@ -240,5 +242,93 @@ pub mod v4 {
         pub done_steps: u64,
         pub state: StateData,
         pub samples: Vec<Sample>,
+    }
+}
+
+/// Format 5, the layout before relaxations logged their jamming looks and the minimum a
+/// jammed one was brought to (both None when read). Its analyses are not read: the
+/// analyze stages have a new version.
+pub mod v5 {
+    use crate::protocol::canonical::StateData;
+    use crate::protocol::relax::{Contacts, CurvePoint, Ending};
+    use crate::protocol::shear::Sample;
+    use crate::{Error, Result};
+    use serde::Deserialize;
+
+    #[derive(Deserialize)]
+    pub struct Relaxation {
+        ending: Ending,
+        steps: u64,
+        list_builds: u64,
+        force_evaluations: Option<u64>,
+        curve: Vec<CurvePoint>,
+        start: Contacts,
+        end: Contacts,
+        p_start: f64,
+        p_end: f64,
+        tau_spec: Option<f64>,
+        early_margin: Option<f64>,
+    }
+
+    impl From<Relaxation> for crate::protocol::relax::Relaxation {
+        fn from(r: Relaxation) -> Self {
+            crate::protocol::relax::Relaxation {
+                ending: r.ending,
+                steps: r.steps,
+                list_builds: r.list_builds,
+                force_evaluations: r.force_evaluations,
+                curve: r.curve,
+                start: r.start,
+                end: r.end,
+                p_start: r.p_start,
+                p_end: r.p_end,
+                tau_spec: r.tau_spec,
+                early_margin: r.early_margin,
+                stability: None,
+                minimum: None,
+            }
+        }
+    }
+
+    /// The variants in format 5's order (an analysis's body is not decoded).
+    #[derive(Deserialize)]
+    pub enum Payload {
+        Init {
+            state: StateData,
+        },
+        Shear {
+            state: StateData,
+            steps: u64,
+            samples: Vec<Sample>,
+            force_evaluations: Option<u64>,
+        },
+        Relax(Box<Relaxation>),
+        Point(()),
+        Fits(()),
+    }
+
+    impl Payload {
+        pub fn upgrade(self) -> Result<super::Payload> {
+            Ok(match self {
+                Payload::Init { state } => super::Payload::Init { state },
+                Payload::Shear {
+                    state,
+                    steps,
+                    samples,
+                    force_evaluations,
+                } => super::Payload::Shear {
+                    state,
+                    steps,
+                    samples,
+                    force_evaluations,
+                },
+                Payload::Relax(r) => super::Payload::Relax(Box::new((*r).into())),
+                Payload::Point(_) | Payload::Fits(_) => {
+                    return Err(Error::Corrupt(
+                        "an analysis stored in format 5: recomputed by this version".into(),
+                    ));
+                }
+            })
+        }
     }
 }

@@ -72,11 +72,49 @@ fn format_3_relaxations_read() {
         p_end: 1e-13,
         tau_spec: Some(900.0),
         early_margin: None,
+        stability: None,
+        minimum: None,
     };
     assert_eq!(*r, want);
-    // Written now, the count is kept.
+    // Format 5's Relax: the same fields with the count after list_builds.
+    let old5 = (
+        5u32,
+        2u32,
+        Ending::Floor,
+        812u64,
+        3u64,
+        Some(1624u64),
+        want.curve.clone(),
+    );
+    let rest = (contacts, contacts, 1e-3, 1e-13, Some(900.0f64), None::<f64>);
+    let Payload::Relax(r5) = decode_payload(&postcard::to_stdvec(&(old5, rest)).unwrap()).unwrap() else {
+        panic!("not a relaxation")
+    };
+    assert_eq!(
+        *r5,
+        Relaxation {
+            force_evaluations: Some(1624),
+            ..want.clone()
+        }
+    );
+    // Written now, the count, the looks' log and the minimum are kept.
     let now = Payload::Relax(Box::new(Relaxation {
         force_evaluations: Some(1624),
+        stability: Some(crate::protocol::relax::StabilityLog {
+            looks: 3,
+            unstable: 1,
+            unstable_from: Some(2e3),
+            unstable_to: Some(2e3),
+            lowest_curvature: Some(-1e-4),
+            products: 900,
+            last_reason: Some("negative curvature".into()),
+        }),
+        minimum: Some(crate::protocol::jamming::Minimum {
+            hessian_min: 2e-5,
+            residual_before: 1e-3,
+            residual: 1e-9,
+            newton_steps: 2,
+        }),
         ..want
     }));
     assert_eq!(decode_payload(&encode(&now)).unwrap(), now);
@@ -96,8 +134,9 @@ fn sample(step: u64) -> Sample {
     }
 }
 
-/// Shear objects and checkpoints of format 4 read, their evaluations unknown; a
-/// relaxation's checkpoint of format 4 reads as it was written.
+/// Shear objects and checkpoints of format 4 read, their evaluations unknown; shear
+/// checkpoints of format 5 read as written; a relaxation's checkpoint of format 4 or 5 (a
+/// relax stage of an earlier version, whose key is no longer asked for) is refused.
 #[test]
 fn format_4_shear_objects_and_checkpoints_read() {
     let state = StateData::of(&State::random(32, 0.8, 5).unwrap());
@@ -125,11 +164,14 @@ fn format_4_shear_objects_and_checkpoints_read() {
     assert_eq!(decode_shear_checkpoint(&encode(&now)).unwrap(), now);
     // Format 3 is refused: its stage starts over.
     assert!(decode_shear_checkpoint(&postcard::to_stdvec(&(3u32, 200u64)).unwrap()).is_err());
-    let relax = (4u32, 5u64, 6u64);
-    assert_eq!(
-        decode_checkpoint::<(u64, u64)>(&postcard::to_stdvec(&relax).unwrap()).unwrap(),
-        (5, 6)
-    );
+    let mut five = encode(&now);
+    five[0] = 5;
+    assert_eq!(decode_shear_checkpoint(&five).unwrap(), now);
+    for format in [4u32, 5] {
+        let relax = (format, 5u64, 6u64);
+        assert!(decode::<(u64, u64)>(&postcard::to_stdvec(&relax).unwrap()).is_err());
+    }
+    assert_eq!(decode::<(u64, u64)>(&encode(&(5u64, 6u64))).unwrap(), (5, 6));
 }
 
 /// Format 2's state: l, gamma, gamma_total, x, y, radius, ux, uy.

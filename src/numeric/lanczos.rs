@@ -69,9 +69,9 @@ pub fn lowest(
         let k = alpha.len();
         let scale = alpha.iter().map(|a| a.abs()).fold(b, f64::max);
         let invariant = !(b > 1e-14 * scale);
-        if invariant || k >= next_check || k >= max_steps.min(n) {
+        if invariant || k >= next_check || k >= max_steps {
             let ritz = ritz_lowest(&alpha, &beta, if invariant { 0.0 } else { b });
-            if invariant || k >= max_steps.min(n) || ritz.negative(zero_tol) || ritz.positive(rel_tol, zero_tol) {
+            if invariant || k >= max_steps || ritz.negative(zero_tol) || ritz.positive(rel_tol, zero_tol) {
                 return Lowest { products: k, ..ritz };
             }
             // Checks cost O(k) each: space them out as the iteration grows.

@@ -72,6 +72,10 @@ pub struct Minimum {
     pub residual_before: f64,
     pub residual: f64,
     pub newton_steps: u32,
+    /// The pressure of the rattler-free network at balance: the minimum's pressure, since
+    /// at a minimum a rattler (fewer than three contacts) carries no force, even where the
+    /// dynamics has not yet pushed it out of contact.
+    pub pressure: f64,
 }
 
 /// The verdict of one look.
@@ -142,6 +146,16 @@ impl Core {
 
     fn network(&self) -> Network<'_> {
         Network::new(self.slots.len(), &self.bonds)
+    }
+
+    /// The virial pressure of the bonds, sum r f / (2 L^2) with f = overlap / d.
+    fn pressure(&self, l: f64) -> f64 {
+        let virial: f64 = self
+            .bonds
+            .iter()
+            .map(|b| b.d * (1.0 - b.overlap) * b.overlap / b.d)
+            .sum();
+        virial / (2.0 * l * l)
     }
 
     /// The rms force per disk.
@@ -240,6 +254,7 @@ fn test(state: &State, products: &mut u64) -> Verdict {
         residual_before,
         residual: residual / core.network().mean_contact_force(),
         newton_steps: steps,
+        pressure: core.pressure(s.l),
     };
     Verdict::Jammed(Box::new(s), minimum)
 }

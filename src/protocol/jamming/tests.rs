@@ -57,3 +57,27 @@ fn a_random_start_far_from_balance_is_not_jammed() {
     assert!(rigid_core(&state));
     assert!(!matches!(look(&state).verdict, Verdict::Jammed(..)));
 }
+
+#[test]
+fn too_few_contacts_are_no_rigid_core_before_any_hessian_work() {
+    // An 8 x 8 lattice with a gap across the box in x: the disks of the first and last
+    // column have 3 contacts (no rattler), N_c = 120 < 2 N' - 1 = 127.
+    let (k, a, b) = (8, 0.9, 0.925);
+    let l = k as f64 * b;
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    for m in 0..k * k {
+        x.push(((m % k) as f64 + 0.5) * a);
+        y.push(((m / k) as f64 + 0.5) * b);
+    }
+    let state = State::new(l, 0.0, 0.0, x, y, vec![0.5; k * k]).unwrap();
+    let core = Core::of(&state);
+    assert_eq!((core.slots.len(), core.bonds.len()), (64, 120));
+    assert!(!rigid_core(&state));
+    assert_eq!(
+        look(&state),
+        Look {
+            verdict: Verdict::Not("no rigid core"),
+            products: 0
+        }
+    );
+}

@@ -294,7 +294,7 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
                 at.count(&sim);
                 let r = finish(at, point, Ending::Jammed, &minimum_state, None, s.model);
                 let r = Relaxation {
-                    p_end: crate::physics::measure::measure(&minimum_state).pressure,
+                    p_end: minimum.pressure,
                     minimum: Some(minimum),
                     ..r
                 };

@@ -114,6 +114,7 @@ fn format_3_relaxations_read() {
             residual_before: 1e-3,
             residual: 1e-9,
             newton_steps: 2,
+            pressure: 3e-5,
         }),
         ..want
     }));

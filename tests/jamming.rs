@@ -1,0 +1,140 @@
+//! Jammed means a stable minimum (protocol/jamming.rs): the cases a rule on the shape of
+//! p(t) got wrong, each decided here by the state alone.
+
+mod common;
+
+use common::sheared_state;
+use jampipe::physics::State;
+use jampipe::physics::dynamics::Integrator;
+use jampipe::physics::geometry::two_sum;
+use jampipe::physics::measure::measure;
+use jampipe::protocol::relax::{self, Ending, RelaxSettings, Relaxation};
+use std::sync::atomic::AtomicBool;
+
+fn settings(time_limit: f64) -> RelaxSettings {
+    RelaxSettings {
+        model: jampipe::physics::Model::Rd,
+        mass: 0.0,
+        dt: 0.2,
+        skin: 0.3,
+        floor: 1e-13,
+        time_limit,
+        stall_time: 1e5,
+        fit_max: 1e-7,
+        early_stop: false,
+        compensated: true,
+        integrator: Integrator::Rkc { max_step: 5.0 },
+    }
+}
+
+fn relax(state: &State, s: &RelaxSettings) -> (Relaxation, State) {
+    relax::run_to_end_with_state(state, s, &AtomicBool::new(false), |_| {}).unwrap()
+}
+
+#[test]
+fn an_unjamming_relaxation_is_not_jammed_at_an_early_look_whatever_the_time_limit() {
+    // N = 128 at phi = 0.840 from gdot = 1e-4 (seeds 1 and 2): they decay to the floor
+    // (tau_1 = 1.9e3 and 1.0e3, z_1 = 3.68 and 3.74). Looked at early (a short time limit
+    // brings the looks forward), the network holds N_c >= 2 N' - 1 on its way down and p
+    // and E bend as if towards plateaus: relax stage version 3 called seed 1 jammed at
+    // t = 870-1470 (z_1 = 4.0, p = 1.6e-3) with time limits 3e3-1e5, and seed 2 at
+    // t = 1137 (z_1 = 3.95) with 1e4.
+    for (seed, limits) in [(1, vec![3e3, 1e4]), (2, vec![1e4])] {
+        let state = sheared_state(128, 0.840, 1e-4, 50_000, seed);
+        let (full, _) = relax(&state, &settings(1e6));
+        assert_eq!(full.ending, Ending::Floor, "seed {seed}");
+        assert!(full.end.z1.unwrap() < 3.8, "{:?}", full.end);
+        for limit in limits {
+            let (r, _) = relax(&state, &settings(limit));
+            let log = r.stability.as_ref().unwrap();
+            assert_eq!(r.ending, Ending::Unfinished, "seed {seed}, time limit {limit}: {log:?}");
+            assert!(log.looks >= 2, "{log:?}");
+        }
+    }
+}
+
+/// An 8 x 8 square lattice of equal disks, spacing 0.95, each position moved by up to
+/// 1e-9: four contacts each, forces balanced to 1e-9, a saddle of the energy.
+fn perturbed_square_lattice() -> State {
+    let (k, a) = (8usize, 0.95);
+    let jiggle = |m: usize| 1e-9 * ((m * 7919 % 101) as f64 / 101.0 - 0.5);
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    for m in 0..k * k {
+        x.push(((m % k) as f64 + 0.5) * a + jiggle(m));
+        y.push(((m / k) as f64 + 0.5) * a + jiggle(m + 37));
+    }
+    State::new(k as f64 * a, 0.0, 0.0, x, y, vec![0.5; k * k]).unwrap()
+}
+
+#[test]
+fn a_saddle_is_not_jammed_and_the_relaxation_goes_on_to_a_minimum() {
+    // Looked at after 50 tau_0, p and E are flat (the unstable modes have grown from 1e-9
+    // by e^{0.21 t}) and the count holds: a rule on curves and counts calls it jammed.
+    let state = perturbed_square_lattice();
+    let s = RelaxSettings {
+        stall_time: 50.0,
+        ..settings(1e5)
+    };
+    let (r, end) = relax(&state, &s);
+    let log = r.stability.as_ref().unwrap();
+    assert_eq!(r.ending, Ending::Jammed, "{log:?}");
+    assert!(log.unstable >= 1 && log.unstable_from.unwrap() < 100.0, "{log:?}");
+    assert!(log.lowest_curvature.unwrap() < 0.0, "{log:?}");
+    let m = r.minimum.unwrap();
+    assert!(m.hessian_min > 0.0 && m.residual <= 1e-6, "{m:?}");
+    let (e0, e1) = (measure(&state).energy, measure(&end).energy);
+    assert!(e1 < 0.9 * e0, "the minimum lies below the saddle: {e1} vs {e0}");
+    assert!(r.steps as f64 * s.dt > 100.0, "{}", r.steps);
+}
+
+#[test]
+fn a_minimum_approached_with_rising_p_is_jammed_at_the_first_look() {
+    // A jammed minimum (N = 128, phi = 0.840, seed 3: lowest Hessian eigenvalue about
+    // 9e-4), moved by 1e-5 along a direction that lowers p: relaxing back, E falls while
+    // p rises, for a time of order 1 / lambda_min. The look at t = time_limit / 100 finds
+    // it stable and brings it to the same minimum; a rule that needs p to fall (or to be
+    // flat to 1e-12) waits until the approach has died out.
+    let sheared = sheared_state(128, 0.840, 1e-4, 50_000, 3);
+    let (r, minimum) = relax(&sheared, &settings(1e6));
+    assert_eq!(r.ending, Ending::Jammed);
+    // p_end is the rattler-free network's pressure at the minimum; the curve's p is the
+    // whole state's (rattlers not yet pushed out of contact add a little).
+    let (p_min, p_full) = (r.p_end, measure(&minimum).pressure);
+    let direction: Vec<f64> = (0..2 * 128).map(|k| ((k * 7919 % 211) as f64 / 211.0 - 0.5)).collect();
+    let moved = |sign: f64| {
+        let mut s = minimum.clone();
+        for i in 0..128 {
+            (s.x[i], s.lo_x[i]) = two_sum(s.x[i], s.lo_x[i] + sign * 1e-5 * direction[2 * i]);
+            (s.y[i], s.lo_y[i]) = two_sum(s.y[i], s.lo_y[i] + sign * 1e-5 * direction[2 * i + 1]);
+        }
+        s
+    };
+    let start = [moved(1.0), moved(-1.0)]
+        .into_iter()
+        .min_by(|a, b| measure(a).pressure.total_cmp(&measure(b).pressure))
+        .unwrap();
+    assert!(measure(&start).pressure < p_full);
+    let s = settings(1e6);
+    let (back, end) = relax(&start, &s);
+    assert_eq!(back.ending, Ending::Jammed, "{:?}", back.stability);
+    // At the look p is still below the minimum's, and rising over the run's last half.
+    let last = back.curve.last().unwrap();
+    let half = back.curve.iter().rev().find(|c| c.step <= last.step / 2).unwrap();
+    assert!(
+        half.pressure < last.pressure && last.pressure < p_full,
+        "{half:?} {last:?} {p_full}"
+    );
+    let t = back.steps as f64 * s.dt;
+    assert!(t < 1.3e4, "jammed at the first look (t = 1e4), not at t = {t}");
+    assert!(
+        (back.p_end / p_min - 1.0).abs() < 1e-9,
+        "{} vs {p_min}: {:?} {:?} {:?} {:?}",
+        back.p_end,
+        back.minimum,
+        r.minimum,
+        back.end,
+        r.end
+    );
+    assert_eq!((back.end.z1, back.end.rattlers), (r.end.z1, r.end.rattlers));
+    assert!(measure(&end).energy <= measure(&minimum).energy * (1.0 + 1e-9));
+}

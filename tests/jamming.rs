@@ -100,7 +100,7 @@ fn a_minimum_approached_with_rising_p_is_jammed_at_the_first_look() {
     // p_end is the rattler-free network's pressure at the minimum; the curve's p is the
     // whole state's (rattlers not yet pushed out of contact add a little).
     let (p_min, p_full) = (r.p_end, measure(&minimum).pressure);
-    let direction: Vec<f64> = (0..2 * 128).map(|k| ((k * 7919 % 211) as f64 / 211.0 - 0.5)).collect();
+    let direction: Vec<f64> = (0..2 * 128).map(|k| (k * 7919 % 211) as f64 / 211.0 - 0.5).collect();
     let moved = |sign: f64| {
         let mut s = minimum.clone();
         for i in 0..128 {

@@ -15,6 +15,10 @@ pub enum Error {
     /// A stored object or checkpoint failed its digest or could not be decoded.
     #[error("{0}")]
     Corrupt(String),
+    /// A stored object was written by a newer jampipe (a payload format this one does not
+    /// know): it is left in place, never removed as unreadable.
+    #[error("{0}")]
+    Newer(String),
     /// Two computations of one stage gave different bytes: a determinism bug.
     #[error("{0}")]
     Determinism(String),

@@ -424,3 +424,40 @@ fn gc_from_another_pid_namespace_leaves_live_writes_alone() {
     assert!(live.exists(), "gc here keeps a live writer's entry");
     assert!(!dead.exists(), "gc here removes a dead writer's entry");
 }
+
+#[test]
+fn an_object_of_a_newer_format_is_left_in_place_and_stops_the_run() {
+    // An older jampipe that met a newer one's objects removed them as unreadable: a shared
+    // store lost work. Now such an object stops the run and stays.
+    let dir = setup(SMALL);
+    let run = || {
+        jampipe(
+            dir.path(),
+            &["run", "pipeline.yaml", "--store", "store", "-q", "--threads", "1"],
+        )
+        .output()
+        .unwrap()
+    };
+    assert!(run().status.success());
+    let key = keys(dir.path())[0].clone();
+    let object = dir.path().join("store/objects").join(&key[..2]).join(&key);
+    let packed = std::fs::read(object.join("payload.zst")).unwrap();
+    let mut bytes = zstd::decode_all(&packed[..]).unwrap();
+    assert!(bytes[0] < 0x7f, "the format is one varint byte");
+    bytes[0] += 1;
+    std::fs::write(object.join("payload.zst"), zstd::encode_all(&bytes[..], 3).unwrap()).unwrap();
+    let manifest = object.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+    m["digest"] = jampipe::engine::Key::digest(&bytes).hex().into();
+    std::fs::write(&manifest, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    let out = run();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("newer than this jampipe"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(object.join("payload.zst")).unwrap(),
+        zstd::encode_all(&bytes[..], 3).unwrap()
+    );
+}

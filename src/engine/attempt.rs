@@ -36,19 +36,23 @@ pub(super) enum Outcome {
 }
 
 /// The verified payloads of a stage's parents; Err(position) for one that is missing or
-/// unreadable (moved aside, to be computed again).
-fn load_parents<T: Task>(parents: &[&T], store: &Store) -> std::result::Result<Vec<Vec<u8>>, usize> {
+/// unreadable (moved aside, to be computed again), or the outcome for one written by a
+/// newer jampipe (left in place: this run cannot go on below it).
+fn load_parents<T: Task>(parents: &[&T], store: &Store) -> std::result::Result<Vec<Vec<u8>>, Outcome> {
     let mut loaded = Vec::with_capacity(parents.len());
     for (at, parent) in parents.iter().enumerate() {
         let key = parent.key();
         let Some((_, bytes)) = store.load(&key) else {
-            return Err(at);
+            return Err(Outcome::ParentLost(at));
         };
-        if let Err(e) = parent.check(&bytes) {
-            store.quarantine(&key, &e.to_string());
-            return Err(at);
+        match parent.check(&bytes) {
+            Err(e @ Error::Newer(_)) => return Err(Outcome::Fatal(e)),
+            Err(e) => {
+                store.quarantine(&key, &e.to_string());
+                return Err(Outcome::ParentLost(at));
+            }
+            Ok(()) => loaded.push(bytes),
         }
-        loaded.push(bytes);
     }
     Ok(loaded)
 }
@@ -89,7 +93,7 @@ pub(super) fn attempt<T: Task>(task: &T, parents: &[&T], run: &Run, running: imp
     }
     let parents = match load_parents(parents, store) {
         Ok(p) => p,
-        Err(at) => return Outcome::ParentLost(at),
+        Err(outcome) => return outcome,
     };
     let started = sysinfo::now_rfc3339();
     let wall0 = Instant::now();

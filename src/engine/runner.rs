@@ -231,12 +231,15 @@ impl<'t, T: Task> Sched<'t, T> {
 
     /// Finds what the store holds already: readable objects are done, recorded failures
     /// failed (or cleared with `retry_failed`); unreadable objects are moved aside.
-    fn survey(&mut self, store: &Store, retry_failed: bool) {
+    ///
+    /// Errors: an object written by a newer jampipe (left in place).
+    fn survey(&mut self, store: &Store, retry_failed: bool) -> Result<()> {
         for (i, task) in self.tasks.iter().enumerate() {
             let key = task.key();
             let readable = match store.load(&key) {
                 Some((_, bytes)) => match task.check(&bytes) {
                     Ok(()) => true,
+                    Err(e @ Error::Newer(_)) => return Err(e),
                     Err(e) => {
                         store.quarantine(&key, &e.to_string());
                         false
@@ -261,6 +264,7 @@ impl<'t, T: Task> Sched<'t, T> {
             .filter(|&i| self.status[i] == Status::Pending)
             .collect();
         self.tally = Tally::new(todo.len(), todo.iter().map(|&i| self.planned[i]).sum());
+        Ok(())
     }
 
     /// Records how an attempt at stage `i` went.
@@ -342,7 +346,7 @@ impl<'t, T: Task> Sched<'t, T> {
 /// the summary, and the stages below them are skipped.
 pub fn run<T: Task>(tasks: &[T], store: &Store, opts: &Options, stop: &AtomicBool) -> Result<Summary> {
     let mut sched = Sched::new(tasks, opts);
-    sched.survey(store, opts.retry_failed);
+    sched.survey(store, opts.retry_failed)?;
     let shared = (Mutex::new(sched), Condvar::new());
     let bars = Bars::new(opts.bars, opts.quiet);
     let cpu = Accountant::new();

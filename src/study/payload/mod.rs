@@ -129,6 +129,14 @@ pub fn encode<T: Serialize>(body: &T) -> Vec<u8> {
 pub fn decode<T: for<'de> Deserialize<'de>>(bytes: &[u8]) -> Result<T> {
     let framed: Framed<T> =
         postcard::from_bytes(bytes).map_err(|e| Error::Corrupt(format!("undecodable payload: {e}")))?;
+    // A format number far above any real one is damage, not a newer version.
+    if framed.format > FORMAT && framed.format < 1000 {
+        return Err(Error::Newer(format!(
+            "payload format {} is newer than this jampipe's {FORMAT}: written by a newer version \
+             (left in place; run that version, or give this one another --store)",
+            framed.format
+        )));
+    }
     if framed.format != FORMAT {
         return Err(Error::Corrupt(format!(
             "payload format {} (this jampipe reads format {FORMAT})",

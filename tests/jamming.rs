@@ -138,3 +138,19 @@ fn a_minimum_approached_with_rising_p_is_jammed_at_the_first_look() {
     assert_eq!((back.end.z1, back.end.rattlers), (r.end.z1, r.end.rattlers));
     assert!(measure(&end).energy <= measure(&minimum).energy * (1.0 + 1e-9));
 }
+
+#[test]
+fn a_relaxed_state_keeps_its_low_parts_through_a_file() {
+    // The minimum of a compensated relaxation, written and read back: the same bits, so
+    // the same contacts, rattlers and z_1 (without the low parts, an N = 4096 state gave
+    // z_1 3.77459 and 609 rattlers against the run's 3.78403 and 577).
+    let (r, state) = relax(&State::random(64, 0.9, 3).unwrap(), &settings(1e6));
+    assert_eq!(r.ending, Ending::Jammed);
+    assert!(state.has_low_parts() && state.lo_x.iter().any(|&v| v != 0.0));
+    let back = jampipe::io::xyz::parse(&jampipe::io::xyz::to_string(&state), "relaxed.xyz").unwrap();
+    let ordered = state.in_id_order();
+    assert_eq!((&back.x, &back.y), (&ordered.x, &ordered.y));
+    assert_eq!((&back.lo_x, &back.lo_y), (&ordered.lo_x, &ordered.lo_y));
+    assert_eq!(relax::Contacts::of(&back), relax::Contacts::of(&state));
+    assert_eq!(relax::Contacts::of(&back), r.end);
+}

@@ -186,7 +186,9 @@ pub fn run(args: Args) -> Result<()> {
         dt: args.dt,
         mass: args.mass,
         skin: args.skin,
-        compensated: false,
+        // An RD relaxation (gdot = 0) keeps low parts of its positions, as the relax
+        // stage's does: near the floor its steps are below the spacing of doubles.
+        compensated: args.model == Model::Rd && args.gdot == 0.0,
         integrator: args.integrator.with_tolerance(args.max_step, args.tolerance)?,
     };
     if args.model == Model::Rd {

@@ -15,6 +15,10 @@
 //! (the non-affine u that the dynamics uses: v - gdot y would lose bits) and `gdot=` on the
 //! comment line.
 //!
+//! A state with compensated positions (the low parts of a relaxation's positions) adds
+//! `pos_low:R:2`, the low parts of `pos_box`, so that a relaxed state read back has the
+//! same separations, contacts and z_1 to the last bit.
+//!
 //! Reading takes the box-frame position from `pos_box`, else from `pos` (any position:
 //! it wraps); the radius from `radius`, else from the species (H or S small, He or L
 //! large); u from `velo_nonaffine`, else from `velo` or `momenta / masses` and `gdot`,
@@ -61,6 +65,7 @@ pub fn to_string_with(state: &State, extras: &Extras) -> String {
 
 const PROPERTIES: &str = "species:S:1:pos:R:3:radius:R:1:size_class:I:1:pos_box:R:2";
 const VELOCITY_PROPERTIES: &str = ":masses:R:1:velo:R:3:momenta:R:3:velo_nonaffine:R:2";
+const LOW_PROPERTIES: &str = ":pos_low:R:2";
 
 fn text(state: &State, extras: &Extras) -> String {
     let mut s = state.in_id_order();
@@ -68,10 +73,14 @@ fn text(state: &State, extras: &Extras) -> String {
     let (l, g) = (s.l, s.geometry());
     let mut out = String::with_capacity(96 + 160 * s.n());
     let _ = writeln!(out, "{}", s.n());
-    let (props, rate) = match extras.velocities {
+    let (mut props, rate) = match extras.velocities {
         Some((gdot, _)) => (format!("{PROPERTIES}{VELOCITY_PROPERTIES}"), format!(" gdot={gdot}")),
         None => (PROPERTIES.to_string(), String::new()),
     };
+    let fine = s.has_low_parts();
+    if fine {
+        props.push_str(LOW_PROPERTIES);
+    }
     let mut info = String::new();
     for (k, v) in &extras.info {
         let quoted = if v.contains(char::is_whitespace) || v.is_empty() {
@@ -108,6 +117,9 @@ fn text(state: &State, extras: &Extras) -> String {
                 s.ux[i],
                 s.uy[i]
             );
+        }
+        if fine {
+            let _ = write!(out, " {} {}", s.lo_x[i], s.lo_y[i]);
         }
         out.push('\n');
     }
@@ -190,6 +202,7 @@ struct Columns {
     momenta: Option<usize>,
     masses: Option<usize>,
     velo_nonaffine: Option<usize>,
+    pos_low: Option<usize>,
     total: usize,
 }
 
@@ -200,6 +213,7 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
     }
     let (mut species, mut pos, mut radius, mut total) = (None, None, None, 0);
     let (mut velo, mut velo_nonaffine, mut pos_box, mut momenta, mut masses) = (None, None, None, None, None);
+    let mut pos_low = None;
     for p in parts.chunks(3) {
         let count: usize = p[2]
             .parse()
@@ -213,7 +227,12 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
             ("pos_box", "R", 2) => pos_box = Some(total),
             ("momenta", "R", 2 | 3) => momenta = Some(total),
             ("masses", "R", 1) => masses = Some(total),
-            ("species" | "pos" | "radius" | "velo" | "velo_nonaffine" | "pos_box" | "momenta" | "masses", t, c) => {
+            ("pos_low", "R", 2) => pos_low = Some(total),
+            (
+                "species" | "pos" | "radius" | "velo" | "velo_nonaffine" | "pos_box" | "momenta" | "masses" | "pos_low",
+                t,
+                c,
+            ) => {
                 return Err(format!("Properties: {} has type {t} and count {c}", p[0]));
             }
             _ => {}
@@ -230,6 +249,8 @@ fn columns(spec: &str) -> std::result::Result<Columns, String> {
         momenta: momenta.filter(|_| masses.is_some()),
         masses,
         velo_nonaffine,
+        // Low parts belong to the exact box-frame positions only.
+        pos_low: pos_low.filter(|_| pos_box.is_some()),
         total,
     })
 }
@@ -331,6 +352,7 @@ pub fn parse_with_rate(text: &str, name: &str) -> Result<(State, f64)> {
         Vec::with_capacity(held),
     );
     let (mut ux, mut uy) = (vec![0.0; held], vec![0.0; held]);
+    let (mut lo_x, mut lo_y) = (Vec::new(), Vec::new());
     for k in 0..n {
         let line_no = k + 3;
         let line = lines
@@ -378,6 +400,10 @@ pub fn parse_with_rate(text: &str, name: &str) -> Result<(State, f64)> {
             }
             (ux[k], uy[k]) = (read(c, "p_x")? / m - gdot * y[k], read(c + 1, "p_y")? / m);
         }
+        if let Some(c) = cols.pos_low {
+            lo_x.push(read(c, "low part of x")?);
+            lo_y.push(read(c + 1, "low part of y")?);
+        }
     }
     if let Some((k, extra)) = lines.enumerate().find(|(_, l)| !l.trim().is_empty()) {
         return Err(err(
@@ -387,6 +413,13 @@ pub fn parse_with_rate(text: &str, name: &str) -> Result<(State, f64)> {
     }
     // Wrapping a position changes no non-affine velocity, so u is set after State::new.
     State::new(l, gamma, gamma_total, x, y, radius)
+        .and_then(|s| {
+            if lo_x.is_empty() {
+                Ok(s)
+            } else {
+                s.with_low_parts(lo_x, lo_y)
+            }
+        })
         .and_then(|s| s.with_velocities(ux, uy))
         .map(|s| (s, gdot))
         .map_err(|e| input_err!("{name}: {e}"))

@@ -36,9 +36,11 @@ const fn time(default: f64) -> Limit {
 pub const FLOOR: Limit = pressure(1e-13);
 /// Top of the tau_1 fit window (the paper: 1e-7); its bottom is 10 x the floor.
 pub const FIT_MAX: Limit = pressure(1e-7);
-/// A relaxation still above the floor after this time is jammed.
+/// A relaxation still above the floor after this time ends: jammed if its state is a
+/// stable minimum (`protocol::jamming`), unfinished if not.
 pub const TIME_LIMIT: Limit = time(1e6);
-/// A relaxation whose p has not fallen by a decade for this long is jammed.
+/// A relaxation whose p has not fallen by a decade for this long is looked at for
+/// jamming (`protocol::jamming`); the look, not the clock, decides.
 pub const STALL_TIME: Limit = time(1e5);
 
 /// Longest RKC step of a relaxation (integrator rkc). pipelines/rkc-validation.yaml (48

@@ -154,3 +154,22 @@ fn a_relaxed_state_keeps_its_low_parts_through_a_file() {
     assert_eq!(relax::Contacts::of(&back), relax::Contacts::of(&state));
     assert_eq!(relax::Contacts::of(&back), r.end);
 }
+
+#[test]
+fn a_look_gives_the_same_bits_on_any_thread_count() {
+    // Thousands of disks, so that the Hessian products and the dot products run in
+    // several parallel chunks; the look at the minimum of a relaxation, and at a state
+    // far from it.
+    let (_, minimum) = relax(&State::random(3000, 0.9, 2).unwrap(), &settings(1e6));
+    for state in [minimum, State::random(3000, 0.9, 5).unwrap()] {
+        let looks: Vec<_> = [1, 2, 4]
+            .map(|t| common::on_threads(t, || jampipe::protocol::jamming::look(&state)))
+            .into();
+        assert!(looks[0].products > 0);
+        assert!(
+            looks.iter().all(|l| *l == looks[0]),
+            "{:?}",
+            looks.iter().map(|l| l.products).collect::<Vec<_>>()
+        );
+    }
+}

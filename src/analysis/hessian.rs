@@ -12,6 +12,7 @@ use crate::numeric::lanczos::{self, Lowest, dot};
 use nalgebra::{DMatrix, SymmetricEigen};
 use rand_pcg::Pcg64;
 use rand_pcg::rand_core::{Rng, SeedableRng};
+use rayon::prelude::*;
 
 /// One contact: particles i and j, the unit vector n from j to i, the contact distance d
 /// and the overlap 1 - r/d (> 0).
@@ -37,7 +38,14 @@ pub const ZERO_TOL: f64 = 1e-10;
 pub struct Network<'a> {
     n: usize,
     bonds: &'a [Bond],
+    /// Each particle's bonds (CSR: `first[p]..first[p + 1]` into `incident`), so that
+    /// H v is gathered per particle: parallel, and the same bits on any thread count.
+    first: Vec<usize>,
+    incident: Vec<u32>,
 }
+
+/// Particles per parallel task of the Hessian product.
+const CHUNK: usize = 1024;
 
 /// What a conjugate-gradient solve of H x = b found.
 #[derive(Clone, Debug, PartialEq)]
@@ -59,7 +67,28 @@ pub enum Solve {
 
 impl<'a> Network<'a> {
     pub fn new(n: usize, bonds: &'a [Bond]) -> Network<'a> {
-        Network { n, bonds }
+        let mut first = vec![0usize; n + 1];
+        for b in bonds {
+            first[b.i as usize + 1] += 1;
+            first[b.j as usize + 1] += 1;
+        }
+        for p in 0..n {
+            first[p + 1] += first[p];
+        }
+        let mut fill = first.clone();
+        let mut incident = vec![0u32; 2 * bonds.len()];
+        for (k, b) in bonds.iter().enumerate() {
+            for p in [b.i as usize, b.j as usize] {
+                incident[fill[p]] = k as u32;
+                fill[p] += 1;
+            }
+        }
+        Network {
+            n,
+            bonds,
+            first,
+            incident,
+        }
     }
 
     /// The contact forces summed per particle: F = -grad E.
@@ -88,20 +117,24 @@ impl<'a> Network<'a> {
         (1.0 / (b.d * b.d), -b.overlap / (b.d * r))
     }
 
-    /// out = H v.
+    /// out = H v: for each particle p, the sum over its bonds to q of K (v_p - v_q).
     pub fn apply(&self, v: &[f64], out: &mut [f64]) {
-        out.iter_mut().for_each(|o| *o = 0.0);
-        for b in self.bonds {
-            let (k_n, k_t) = Self::block(b);
-            let (i, j) = (2 * b.i as usize, 2 * b.j as usize);
-            let (ux, uy) = (v[i] - v[j], v[i + 1] - v[j + 1]);
-            let along = (k_n - k_t) * (b.nx * ux + b.ny * uy);
-            let (hx, hy) = (k_t * ux + along * b.nx, k_t * uy + along * b.ny);
-            out[i] += hx;
-            out[i + 1] += hy;
-            out[j] -= hx;
-            out[j + 1] -= hy;
-        }
+        out.par_chunks_mut(2 * CHUNK).enumerate().for_each(|(c, out)| {
+            for (k, o) in out.chunks_mut(2).enumerate() {
+                let p = c * CHUNK + k;
+                let (mut hx, mut hy) = (0.0, 0.0);
+                for &b in &self.incident[self.first[p]..self.first[p + 1]] {
+                    let b = &self.bonds[b as usize];
+                    let q = if b.i as usize == p { b.j } else { b.i } as usize;
+                    let (k_n, k_t) = Self::block(b);
+                    let (ux, uy) = (v[2 * p] - v[2 * q], v[2 * p + 1] - v[2 * q + 1]);
+                    let along = (k_n - k_t) * (b.nx * ux + b.ny * uy);
+                    hx += k_t * ux + along * b.nx;
+                    hy += k_t * uy + along * b.ny;
+                }
+                (o[0], o[1]) = (hx, hy);
+            }
+        });
     }
 
     /// H as a dense matrix (for small networks and tests).

@@ -9,6 +9,7 @@
 //! unconverged iteration).
 
 use super::tridiagonal;
+use rayon::prelude::*;
 
 /// The lowest Ritz value of an iteration and what backs it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -98,8 +99,18 @@ fn ritz_lowest(alpha: &[f64], beta: &[f64], b_next: f64) -> Lowest {
     }
 }
 
+/// Entries per parallel task of a dot product.
+const CHUNK: usize = 4096;
+
+/// a . b, summed in fixed chunks and then in chunk order: the same bits on any thread
+/// count.
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let parts: Vec<f64> = a
+        .par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .map(|(a, b)| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>())
+        .collect();
+    parts.into_iter().sum()
 }
 
 #[cfg(test)]

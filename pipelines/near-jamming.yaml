@@ -2,7 +2,8 @@
 # steady states at gdot = 1e-4 and 1e-5 (reached through 1e-3), 2 seeds x 3 snapshots.
 # Here a relaxation can take 1e5 tau_0 or more to decay, and a rule based on the clock
 # alone calls such a slow decay jammed: this study shows how the physical test
-# (protocol/jamming.rs: positive plateaus of p and E and a rigid core) classifies them.
+# (protocol/jamming.rs: a stable minimum of the rattler-free network at positive
+# pressure, by force balance and the Hessian) classifies them.
 # The early stop finishes a slow, unjammed relaxation once its slowest mode dominates.
 study: near-jamming
 model: rd

@@ -3,8 +3,9 @@
 //! sheared state (N = 64, phi = 0.81) down to p = 1e-15, where plain doubles (ulp(L) =
 //! 1.8e-15 here) no longer resolve the overlaps. The compensated run must end with the
 //! reference's rattlers, its contacts but those whose gap is below what a separation in
-//! doubles resolves, and its positions to 1e-14. Measured: after 82 478 steps the
-//! positions differ by 1.6e-16 (plain positions: 4.1e-12); 104 of the reference's 107
+//! doubles resolves, and its positions to 1e-15 (while plain positions are off by more
+//! than 1e-13). Measured: after 82 478 steps the positions differ by 1.6e-16 (plain
+//! positions: 4.1e-12); 104 of the reference's 107
 //! contacts, the other 3 with overlaps of 3e-17 to 8e-17; 15 rattlers in both. 4 s.
 //! JAMPIPE_PRECISION_N=256 runs a larger state (phi 0.83; about 80 s, and longer).
 
@@ -292,5 +293,8 @@ fn compensated_positions_follow_a_double_double_relaxation_to_p_1e_15() {
     };
     let (fine_off, plain_off) = (off(fine.state()), off(plain.state()));
     eprintln!("largest position difference from the reference: compensated {fine_off:.2e}, plain {plain_off:.2e}");
-    assert!(fine_off < 1e-14, "positions {fine_off:e} from the reference");
+    // Measured 1.6e-16 and 4.1e-12: bounds a factor 6 and 40 away, so that a compensation
+    // that lost its low parts (the plain run's error) fails both.
+    assert!(fine_off < 1e-15, "positions {fine_off:e} from the reference");
+    assert!(plain_off > 1e-13, "plain positions only {plain_off:e} from the reference: the check cannot tell");
 }

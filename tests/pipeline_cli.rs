@@ -125,14 +125,19 @@ fn killed_rkc_runs_resume_to_the_same_bits() {
 fn killed_and_resumed(text: &str, curve: &str) {
     let dir = tempfile::tempdir().unwrap();
     write_pipeline(dir.path(), text);
+    let started = Instant::now();
     run_to_end(dir.path(), "reference");
+    let whole = started.elapsed();
     let reference = plan(dir.path(), "reference");
     assert!(reference.iter().all(|(_, status, _)| status == "done"));
 
-    // Kill at a few moments spread over the run (fixed, so the test is repeatable; the
-    // work done before each kill still varies with the machine's speed).
+    // Kill at moments spread over the run, as shares of the uninterrupted run's time: the
+    // first five add up to 0.46 of it, and every attempt redoes at least its start, so
+    // the run is killed mid-way at least five times on any machine, even if the killed
+    // runs go twice as fast as the reference did (a test running beside it ended).
     let mut kills = 0;
-    for delay_ms in [300, 900, 600, 1500, 450, 1100] {
+    for share in [0.05, 0.12, 0.08, 0.15, 0.06, 0.1] {
+        let delay_ms = (share * whole.as_millis() as f64) as u64;
         let mut child = jampipe(
             dir.path(),
             &[
@@ -173,8 +178,8 @@ fn killed_and_resumed(text: &str, curve: &str) {
         }
     }
     assert!(
-        kills >= 2,
-        "the run must be killed mid-way at least twice (only {kills})"
+        kills >= 5,
+        "the run must be killed mid-way at least five times (only {kills} in a run of {whole:?})"
     );
     run_to_end(dir.path(), "killed");
     assert_eq!(plan(dir.path(), "killed"), reference);

@@ -90,6 +90,7 @@ fn relax_json(file: &Path) -> serde_json::Value {
         !(CORE.contains(&k)
             || k == "cpu_seconds"
             || k == "stop_certificate"
+            || k == "last_look"
             || (!fitted && FIT.contains(&k))
             || (!jammed && MINIMUM.contains(&k))
             || (!unstable && k == "unstable_time"))

@@ -296,5 +296,8 @@ fn compensated_positions_follow_a_double_double_relaxation_to_p_1e_15() {
     // Measured 1.6e-16 and 4.1e-12: bounds a factor 6 and 40 away, so that a compensation
     // that lost its low parts (the plain run's error) fails both.
     assert!(fine_off < 1e-15, "positions {fine_off:e} from the reference");
-    assert!(plain_off > 1e-13, "plain positions only {plain_off:e} from the reference: the check cannot tell");
+    assert!(
+        plain_off > 1e-13,
+        "plain positions only {plain_off:e} from the reference: the check cannot tell"
+    );
 }

@@ -51,6 +51,10 @@ pub struct Summary {
     /// last of them (tau_0): how long the relaxation sat near saddles.
     pub unstable_looks: u32,
     pub unstable_time: Option<f64>,
+    /// Why the last jamming look that did not find the relaxation jammed said so (no
+    /// rigid core, negative curvature, the network changes on the way to force balance,
+    /// ...); None without such a look.
+    pub last_look: Option<String>,
     /// CPU seconds the relaxation cost when it was computed (from its stage's manifest;
     /// measured, so not reproducible: only cost.csv and its figure use it).
     pub cpu_seconds: Option<f64>,
@@ -130,6 +134,7 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         force_residual: r.minimum.map(|m| m.residual),
         unstable_looks: r.stability.as_ref().map_or(0, |l| l.unstable),
         unstable_time: r.stability.as_ref().and_then(|l| l.unstable_time()),
+        last_look: r.stability.as_ref().and_then(|l| l.last_reason.clone()),
         cpu_seconds: None,
     }
 }

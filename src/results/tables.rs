@@ -167,7 +167,7 @@ fn curve_series(b: &Branch, snapshot: usize, r: &Relaxation, dt: f64) -> Series 
     }
 }
 
-const RELAX_COLUMNS: [&str; 34] = [
+const RELAX_COLUMNS: [&str; 35] = [
     "model",
     "n",
     "phi",
@@ -202,6 +202,7 @@ const RELAX_COLUMNS: [&str; 34] = [
     "force_residual",
     "unstable_looks",
     "unstable_time",
+    "last_look",
 ];
 
 /// A relaxation's p(t) and E(t): step, time, energy, pressure.
@@ -264,6 +265,7 @@ fn relax_row(b: &Branch, r: &RelaxRecord, settings: &crate::protocol::relax::Rel
         opt(s.force_residual),
         s.unstable_looks.to_string(),
         opt(s.unstable_time),
+        s.last_look.clone().unwrap_or_default(),
     ]);
     row
 }

@@ -336,6 +336,7 @@ mod tests {
                     force_residual: None,
                     unstable_looks: 0,
                     unstable_time: None,
+                    last_look: None,
                     cpu_seconds: None,
                 };
                 RelaxRecord {

@@ -131,11 +131,26 @@ fn mutated_xyz_files_never_panic() {
 }
 
 #[test]
-fn mutated_payloads_and_manifests_never_panic() {
+fn mutated_payloads_and_manifests_never_panic_and_are_never_used() {
     use jampipe::study::payload::{self, Payload};
     let state = jampipe::protocol::canonical::StateData::of(&jampipe::physics::State::random(16, 0.6, 1).unwrap());
     let bytes = payload::encode(&Payload::Init { state });
+    let dir = tempfile::tempdir().unwrap();
+    let store = jampipe::engine::Store::open(dir.path()).unwrap();
+    let key = jampipe::engine::Key::digest(b"a stage");
+    let object = dir.path().join("objects").join(&key.hex()[..2]).join(key.hex());
+    let manifest = format!(
+        "{{\"key\": \"{}\", \"kind\": \"init\", \"version\": 1, \"label\": \"x\", \"encoding\": \"\", \"params\": {{}}, \"parent\": null, \"digest\": \"{}\", \"payload_bytes\": 1, \"stored_bytes\": 1, \"particle_steps\": 0, \"jampipe_version\": \"\", \"git_commit\": \"\", \"host\": \"\", \"started\": \"\", \"finished\": \"\", \"wall_seconds\": 0.0, \"cpu_seconds\": 0.0, \"concurrent_stages\": 1}}",
+        key.hex(),
+        jampipe::engine::Key::digest(&bytes).hex()
+    );
+    let store_as = |payload: &[u8], manifest: &str| {
+        std::fs::create_dir_all(&object).unwrap();
+        std::fs::write(object.join("payload.zst"), zstd::encode_all(payload, 3).unwrap()).unwrap();
+        std::fs::write(object.join("manifest.json"), manifest).unwrap();
+    };
     let mut rng = Rng(0xda942042e4dd58b5);
+    let (mut refused, mut decoded) = (0, 0);
     for k in 0..20_000 {
         let mut b = bytes.clone();
         for _ in 0..1 + rng.below(4) {
@@ -147,22 +162,23 @@ fn mutated_payloads_and_manifests_never_panic() {
         }
         let r = catch_unwind(|| payload::decode::<Payload>(&b).map(|_| ()));
         assert!(r.is_ok(), "payload {k} panicked: {b:?}");
+        // Stored under the original manifest, changed bytes are refused (set aside),
+        // even those that decode (any 8 bytes decode to some float).
+        if k % 20 == 0 && b != bytes {
+            decoded += usize::from(matches!(r, Ok(Ok(()))));
+            store_as(&b, &manifest);
+            assert!(store.load(&key).is_none(), "mutated payload {k} was loaded");
+            refused += 1;
+        }
     }
-    // A stored object whose manifest is mutated: loads or is set aside, never a panic.
-    let dir = tempfile::tempdir().unwrap();
-    let store = jampipe::engine::Store::open(dir.path()).unwrap();
-    let key = jampipe::engine::Key::digest(b"a stage");
-    let manifest = format!(
-        "{{\"key\": \"{}\", \"kind\": \"init\", \"version\": 1, \"label\": \"x\", \"encoding\": \"\", \"params\": {{}}, \"parent\": null, \"digest\": \"{}\", \"payload_bytes\": 1, \"stored_bytes\": 1, \"particle_steps\": 0, \"jampipe_version\": \"\", \"git_commit\": \"\", \"host\": \"\", \"started\": \"\", \"finished\": \"\", \"wall_seconds\": 0.0, \"cpu_seconds\": 0.0, \"concurrent_stages\": 1}}",
-        key.hex(),
-        jampipe::engine::Key::digest(&bytes).hex()
-    );
-    let object = dir.path().join("objects").join(&key.hex()[..2]).join(key.hex());
+    assert!(refused > 900 && decoded > 100, "{refused} refused, {decoded} of them decodable");
+    // A stored object whose manifest is mutated: loads its own bytes or is set aside,
+    // never a panic, never other bytes.
     fuzz(&manifest, 0x94d049bb133111eb, 2_000, |text| {
-        std::fs::create_dir_all(&object).unwrap();
-        std::fs::write(object.join("payload.zst"), zstd::encode_all(&bytes[..], 3).unwrap()).unwrap();
-        std::fs::write(object.join("manifest.json"), text).unwrap();
-        let _ = store.load(&key);
+        store_as(&bytes, text);
+        if let Some((_, got)) = store.load(&key) {
+            assert_eq!(got, bytes, "a mutated manifest gave other bytes");
+        }
         let _ = store.manifest(&key);
         Ok(())
     });

@@ -50,19 +50,24 @@ fn total_force_is_zero_and_momentum_is_conserved_at_rest() {
 }
 
 /// sigma_dis = -(1/L^2) sum_{i<j} f^dis_x y_ij and p_dis = (1/2L^2) sum_{i<j} r_ij . f^dis,
-/// with f^dis = -k_d (v_i - v_j) over touching pairs, summed over all pairs and images
-/// independently of the neighbour list: equal to the kernel's to round-off.
+/// with f^dis = -k_d (v_i - v_j) over touching pairs, and p_el from the elastic forces,
+/// summed over all pairs and images independently of the neighbour list: equal to the
+/// kernel's to round-off.
 #[test]
 fn dissipative_stress_and_pressure_match_an_all_pairs_sum() {
     let gdot = 1e-3;
     let s = moving_state(200, 0.84, 3);
     let o = Cd::new(s.clone(), params(gdot, 0.2)).unwrap().observe().unwrap();
     let g = s.geometry();
-    let (mut sxy, mut virial) = (0.0, 0.0);
+    let (mut sxy, mut virial, mut virial_el) = (0.0, 0.0, 0.0);
     for i in 0..s.n() {
         for j in i + 1..s.n() {
             let (dx, dy) = g.separation(s.x[i], s.y[i], s.x[j], s.y[j]);
-            if dx * dx + dy * dy < (s.radius[i] + s.radius[j]).powi(2) {
+            let d = s.radius[i] + s.radius[j];
+            if dx * dx + dy * dy < d * d {
+                // The elastic force (1 - r/d) / d along the separation: r . f = r (1 - r/d) / d.
+                let r = (dx * dx + dy * dy).sqrt();
+                virial_el += r * (1.0 - r / d) / d;
                 // v_i - v_j of the touching image: u_i - u_j + gdot dy xhat.
                 let (dvx, dvy) = (s.ux[i] - s.ux[j] + gdot * dy, s.uy[i] - s.uy[j]);
                 let (fx, fy) = (-dvx, -dvy);
@@ -87,7 +92,10 @@ fn dissipative_stress_and_pressure_match_an_all_pairs_sum() {
         "{} vs {p_dis}",
         o.pressure_dis
     );
-    assert_eq!(o.pressure, o.pressure_el + o.pressure_dis);
+    // The total is the sum of the two, each checked against its own all-pairs sum.
+    let p_el = virial_el / (2.0 * area);
+    assert!((o.pressure_el - p_el).abs() < 1e-12 * p_el, "{} vs {p_el}", o.pressure_el);
+    assert!(((o.pressure - (p_el + p_dis)) / o.pressure).abs() < 1e-12, "{o:?}");
 }
 
 /// |(E + K)(t) - (E + K)(0) - integral of (V sigma gdot - P_diss - m gdot sum u_x u_y)|

@@ -59,7 +59,7 @@ fn dissipative_stress_and_pressure_match_an_all_pairs_sum() {
     let s = moving_state(200, 0.84, 3);
     let o = Cd::new(s.clone(), params(gdot, 0.2)).unwrap().observe().unwrap();
     let g = s.geometry();
-    let (mut sxy, mut virial, mut virial_el) = (0.0, 0.0, 0.0);
+    let (mut sxy, mut virial, mut virial_el, mut sxy_el) = (0.0, 0.0, 0.0, 0.0);
     for i in 0..s.n() {
         for j in i + 1..s.n() {
             let (dx, dy) = g.separation(s.x[i], s.y[i], s.x[j], s.y[j]);
@@ -68,6 +68,7 @@ fn dissipative_stress_and_pressure_match_an_all_pairs_sum() {
                 // The elastic force (1 - r/d) / d along the separation: r . f = r (1 - r/d) / d.
                 let r = (dx * dx + dy * dy).sqrt();
                 virial_el += r * (1.0 - r / d) / d;
+                sxy_el += (1.0 - r / d) / d * dx / r * dy;
                 // v_i - v_j of the touching image: u_i - u_j + gdot dy xhat.
                 let (dvx, dvy) = (s.ux[i] - s.ux[j] + gdot * dy, s.uy[i] - s.uy[j]);
                 let (fx, fy) = (-dvx, -dvy);
@@ -96,6 +97,9 @@ fn dissipative_stress_and_pressure_match_an_all_pairs_sum() {
     let p_el = virial_el / (2.0 * area);
     assert!((o.pressure_el - p_el).abs() < 1e-12 * p_el, "{} vs {p_el}", o.pressure_el);
     assert!(((o.pressure - (p_el + p_dis)) / o.pressure).abs() < 1e-12, "{o:?}");
+    let sigma_el = -sxy_el / area;
+    assert!((o.shear_stress_el - sigma_el).abs() < 1e-12 * sigma_el.abs(), "{o:?} vs {sigma_el}");
+    assert!(((o.shear_stress - (sigma_el + sigma_dis)) / o.shear_stress).abs() < 1e-12, "{o:?}");
 }
 
 /// |(E + K)(t) - (E + K)(0) - integral of (V sigma gdot - P_diss - m gdot sum u_x u_y)|

@@ -55,7 +55,7 @@ fn round(dir: &Path, stale: &str, mtime: SystemTime) -> usize {
     let children: Vec<_> = (0..RACERS)
         .map(|i| {
             Command::new(&exe)
-                .args(["--exact", "racer", "--nocapture", "--test-threads=1"])
+                .args(["--exact", "racer", "--ignored", "--nocapture", "--test-threads=1"])
                 .env("JAMPIPE_LEASE_RACER", dir)
                 .env("JAMPIPE_LEASE_RACER_ID", i.to_string())
                 .env("JAMPIPE_LEASE_STALE_SECONDS", "30")
@@ -94,8 +94,10 @@ fn round(dir: &Path, stale: &str, mtime: SystemTime) -> usize {
     won
 }
 
-/// The racer entry point: does nothing unless run by `round` as a child.
+/// The racer entry point, run only by `round` as a child (`--ignored`): ignored in a normal
+/// run rather than counted as a test that passed while doing nothing.
 #[test]
+#[ignore = "a child process of the lease races, started by them"]
 fn racer() {
     if let Ok(dir) = std::env::var("JAMPIPE_LEASE_RACER") {
         race_once(Path::new(&dir), &std::env::var("JAMPIPE_LEASE_RACER_ID").unwrap());

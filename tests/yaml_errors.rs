@@ -51,7 +51,13 @@ fn cases() -> Vec<(&'static str, String)> {
             GOOD.replace("shear:", "shear:\n  ladder: [1.0e-4, 1.0e-3]"),
         ),
         ("bad study name", GOOD.replace("study: s", "study: ../elsewhere")),
-        ("YAML syntax", GOOD.replace("phi: [0.80, 0.83]", "phi: [0.80, 0.83")),
+        ("YAML syntax", GOOD.replace("phi: [0.80, 0.83]", "phi: [0.80, 0.83]]")),
+        // A flow list may span lines, so YAML reads on into the next key's text.
+        (
+            "unclosed bracket, lines after it",
+            GOOD.replace("phi: [0.80, 0.83]", "phi: [0.80, 0.83"),
+        ),
+        ("unclosed bracket at the end", "study: s\ngrid:\n  phi: [0.80, 0.83\n".to_string()),
         ("not a mapping", "- just\n- a list\n".to_string()),
         (
             "sample interval below one step",

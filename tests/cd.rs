@@ -95,11 +95,21 @@ fn dissipative_stress_and_pressure_match_an_all_pairs_sum() {
     );
     // The total is the sum of the two, each checked against its own all-pairs sum.
     let p_el = virial_el / (2.0 * area);
-    assert!((o.pressure_el - p_el).abs() < 1e-12 * p_el, "{} vs {p_el}", o.pressure_el);
+    assert!(
+        (o.pressure_el - p_el).abs() < 1e-12 * p_el,
+        "{} vs {p_el}",
+        o.pressure_el
+    );
     assert!(((o.pressure - (p_el + p_dis)) / o.pressure).abs() < 1e-12, "{o:?}");
     let sigma_el = -sxy_el / area;
-    assert!((o.shear_stress_el - sigma_el).abs() < 1e-12 * sigma_el.abs(), "{o:?} vs {sigma_el}");
-    assert!(((o.shear_stress - (sigma_el + sigma_dis)) / o.shear_stress).abs() < 1e-12, "{o:?}");
+    assert!(
+        (o.shear_stress_el - sigma_el).abs() < 1e-12 * sigma_el.abs(),
+        "{o:?} vs {sigma_el}"
+    );
+    assert!(
+        ((o.shear_stress - (sigma_el + sigma_dis)) / o.shear_stress).abs() < 1e-12,
+        "{o:?}"
+    );
 }
 
 /// |(E + K)(t) - (E + K)(0) - integral of (V sigma gdot - P_diss - m gdot sum u_x u_y)|

@@ -171,7 +171,10 @@ fn mutated_payloads_and_manifests_never_panic_and_are_never_used() {
             refused += 1;
         }
     }
-    assert!(refused > 900 && decoded > 100, "{refused} refused, {decoded} of them decodable");
+    assert!(
+        refused > 900 && decoded > 100,
+        "{refused} refused, {decoded} of them decodable"
+    );
     // A stored object whose manifest is mutated: loads its own bytes or is set aside,
     // never a panic, never other bytes.
     fuzz(&manifest, 0x94d049bb133111eb, 2_000, |text| {

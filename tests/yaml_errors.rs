@@ -57,7 +57,10 @@ fn cases() -> Vec<(&'static str, String)> {
             "unclosed bracket, lines after it",
             GOOD.replace("phi: [0.80, 0.83]", "phi: [0.80, 0.83"),
         ),
-        ("unclosed bracket at the end", "study: s\ngrid:\n  phi: [0.80, 0.83\n".to_string()),
+        (
+            "unclosed bracket at the end",
+            "study: s\ngrid:\n  phi: [0.80, 0.83\n".to_string(),
+        ),
         ("not a mapping", "- just\n- a list\n".to_string()),
         (
             "sample interval below one step",

@@ -2,6 +2,7 @@
 //! stop's certificate that the network can no longer change.
 
 use super::GAP_RANGE;
+use crate::analysis::hessian::{Bond, Network};
 use crate::analysis::spectrum::{Contact, lambda_min, slowest_by_component};
 use crate::physics::State;
 use crate::physics::contacts::{ContactGeometry, contact_geometry};
@@ -71,16 +72,20 @@ pub fn early_stop_margin(state: &State) -> Option<(f64, f64)> {
 
 /// The largest net contact force on a particle, |sum_c (delta_c / d_c) n_c|.
 fn max_force(n: usize, contacts: &[ContactGeometry]) -> f64 {
-    let mut f = vec![0.0; 2 * n];
-    for c in contacts {
-        let k = c.overlap / c.d;
-        let (i, j) = (2 * c.i as usize, 2 * c.j as usize);
-        f[i] += k * c.nx;
-        f[i + 1] += k * c.ny;
-        f[j] -= k * c.nx;
-        f[j + 1] -= k * c.ny;
-    }
-    f.chunks(2)
+    let bonds: Vec<Bond> = contacts
+        .iter()
+        .map(|c| Bond {
+            i: c.i,
+            j: c.j,
+            nx: c.nx,
+            ny: c.ny,
+            d: c.d,
+            overlap: c.overlap,
+        })
+        .collect();
+    Network::new(n, &bonds)
+        .forces()
+        .chunks(2)
         .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
         .fold(0.0, f64::max)
 }

@@ -57,6 +57,8 @@ pub fn lowest(
     let (mut prev, mut w) = (vec![0.0; n], vec![0.0; n]);
     let (mut alpha, mut beta): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
     let mut next_check = 10;
+    // The largest |alpha| so far: the scale against which a vanishing beta is judged.
+    let mut scale = 0.0f64;
     loop {
         op(&q, &mut w);
         let a = dot(&w, &q);
@@ -68,8 +70,8 @@ pub fn lowest(
         alpha.push(a);
         let b = dot(&w, &w).sqrt();
         let k = alpha.len();
-        let scale = alpha.iter().map(|a| a.abs()).fold(b, f64::max);
-        let invariant = !(b > 1e-14 * scale);
+        scale = scale.max(a.abs());
+        let invariant = !(b > 1e-14 * scale.max(b));
         if invariant || k >= next_check || k >= max_steps {
             let ritz = ritz_lowest(&alpha, &beta, if invariant { 0.0 } else { b });
             if invariant || k >= max_steps || ritz.negative(zero_tol) || ritz.positive(rel_tol, zero_tol) {

@@ -34,7 +34,7 @@
 
 use crate::analysis::hessian::{Bond, LANCZOS_REL_TOL, Network, Solve, ZERO_TOL};
 use crate::physics::State;
-use crate::physics::contacts::{FINE_SKIN, contact_geometry, remove_rattlers};
+use crate::physics::contacts::{ContactGeometry, FINE_SKIN, contact_geometry, remove_rattlers};
 use crate::physics::geometry::two_sum;
 use serde::{Deserialize, Serialize};
 
@@ -99,6 +99,18 @@ pub struct Look {
     pub products: u64,
 }
 
+/// A contact as a bond of the Hessian's network (same slots).
+pub fn bond(c: &ContactGeometry) -> Bond {
+    Bond {
+        i: c.i,
+        j: c.j,
+        nx: c.nx,
+        ny: c.ny,
+        d: c.d,
+        overlap: c.overlap,
+    }
+}
+
 /// The rattler-free network of a state: its slots, and its bonds in dense indices.
 #[derive(PartialEq)]
 struct Core {
@@ -123,10 +135,7 @@ impl Core {
             .map(|c| Bond {
                 i: index[c.i as usize],
                 j: index[c.j as usize],
-                nx: c.nx,
-                ny: c.ny,
-                d: c.d,
-                overlap: c.overlap,
+                ..bond(c)
             })
             .collect();
         // In pair order, whatever order the neighbour list found them in.
@@ -148,13 +157,10 @@ impl Core {
         Network::new(self.slots.len(), &self.bonds)
     }
 
-    /// The virial pressure of the bonds, sum r f / (2 L^2) with f = overlap / d.
+    /// The virial pressure of the bonds, sum r f / (2 L^2): with r = d (1 - overlap) and
+    /// f = overlap / d, r f = (1 - overlap) overlap.
     fn pressure(&self, l: f64) -> f64 {
-        let virial: f64 = self
-            .bonds
-            .iter()
-            .map(|b| b.d * (1.0 - b.overlap) * b.overlap / b.d)
-            .sum();
+        let virial: f64 = self.bonds.iter().map(|b| (1.0 - b.overlap) * b.overlap).sum();
         virial / (2.0 * l * l)
     }
 

@@ -6,6 +6,7 @@ use crate::analysis::hessian::{Bond, Network};
 use crate::analysis::spectrum::{Contact, lambda_min, slowest_by_component};
 use crate::physics::State;
 use crate::physics::contacts::{ContactGeometry, contact_geometry};
+use crate::protocol::jamming;
 
 fn network_of(contacts: &[ContactGeometry]) -> Vec<Contact> {
     contacts
@@ -72,17 +73,7 @@ pub fn early_stop_margin(state: &State) -> Option<(f64, f64)> {
 
 /// The largest net contact force on a particle, |sum_c (delta_c / d_c) n_c|.
 fn max_force(n: usize, contacts: &[ContactGeometry]) -> f64 {
-    let bonds: Vec<Bond> = contacts
-        .iter()
-        .map(|c| Bond {
-            i: c.i,
-            j: c.j,
-            nx: c.nx,
-            ny: c.ny,
-            d: c.d,
-            overlap: c.overlap,
-        })
-        .collect();
+    let bonds: Vec<Bond> = contacts.iter().map(jamming::bond).collect();
     Network::new(n, &bonds)
         .forces()
         .chunks(2)

@@ -287,6 +287,24 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
     let logs = script.with_extension("");
     let log = |task: u32| logs.join(format!("{job}_{task}.out"));
 
+    // Task 2: killed without warning, mid-stage. First, so that task 1's requeued run is
+    // the only worker left and must finish the stage it was warned in itself.
+    wait_for("task 2 to work on a stage", 120, || {
+        read(&log(2)).lines().last().is_some_and(|x| x.starts_with("start "))
+    });
+    std::thread::sleep(Duration::from_millis(500));
+    let victim = worker_pid(&read(&log(2))).unwrap();
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &victim.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    wait_for("task 2's script to see the kill", 60, || {
+        read(&log(2)).contains("failed with exit code 137")
+    });
+
     // Task 1: the time-limit warning, mid-stage. A signal that lands before a stage's first
     // segment ends leaves nothing to checkpoint; then the requeued task is warned again.
     let mut stopped = None;
@@ -327,22 +345,17 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
         }
     }
     let (stopped_key, steps) = stopped.expect("a warning landed mid-stage with a checkpoint");
-
-    // Task 2: killed without warning, mid-stage.
-    wait_for("task 2 to work on a stage", 120, || {
-        read(&log(2)).lines().last().is_some_and(|x| x.starts_with("start "))
-    });
-    std::thread::sleep(Duration::from_millis(500));
-    let victim = worker_pid(&read(&log(2))).unwrap();
-    assert!(
-        Command::new("kill")
-            .args(["-KILL", &victim.to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
-    wait_for("task 2's script to see the kill", 60, || {
-        read(&log(2)).contains("failed with exit code 137")
+    // Task 1 requeued itself: its next start resumes the warned stage from the checkpoint
+    // and finishes it, before any resubmission.
+    let short = &stopped_key[..12];
+    wait_for("task 1's requeued run to finish the warned stage", 300, || {
+        let l = read(&log(1));
+        let after = l.rsplit("jampipe: stopped by a signal").next().unwrap_or_default();
+        after.lines().any(|x| x.starts_with("worker ") && x.contains(" pid "))
+            && after.contains(&format!("[{short}] from its checkpoint at step {steps}"))
+            && after
+                .lines()
+                .any(|x| x.starts_with("done ") && x.contains(&format!("[{short}]")))
     });
 
     // Resubmit the same script, and wait for every task of both arrays to end.
@@ -371,7 +384,7 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
     );
     assert_same_study((&pstore, &presults), (&store, &results));
     eprintln!(
-        "slurm: job {job} task 1 warned mid-stage (checkpoint of {stopped_key} at step {steps}, resumed from it), task 2's worker (pid {victim}) killed, job {second} resubmitted; 26 digests and the result files equal to the plain run's"
+        "slurm: job {job} task 2's worker (pid {victim}) killed, task 1 warned mid-stage (checkpoint of {stopped_key} at step {steps}), requeued and finished it from there, job {second} resubmitted; 26 digests and the result files equal to the plain run's"
     );
 }
 

@@ -272,6 +272,95 @@ fn an_interrupted_stage_resumes_to_the_same_bits() {
     assert_eq!(resumed.payload, uninterrupted.payload);
 }
 
+/// Control of a stage run with checkpoints only when it stops.
+fn control<'a>(
+    stop: &'a AtomicBool,
+    progress: &'a (dyn Fn(u64, u64) + Sync),
+    resumed: &'a (dyn Fn(u64) + Sync),
+) -> Control<'a> {
+    Control {
+        checkpoint_every: Duration::from_secs(3600),
+        stop,
+        progress,
+        resumed,
+    }
+}
+
+/// A checkpoint cut short (a full disk, a copy interrupted) and one of an older layout (a
+/// shear checkpoint of format 3, framed and digested as today's) are both refused with a
+/// warning: the stage starts over from its parents and ends with the same bits.
+#[test]
+fn a_truncated_or_old_format_checkpoint_is_refused_and_its_stage_starts_over() {
+    let g = graph(TINY);
+    let stage = g.get(&g.branches[0].preparation[1]).unwrap();
+    let parent = Payload::Init {
+        state: jampipe::protocol::canonical::StateData::of(
+            &jampipe::physics::State::random(64, 0.82, g.branches[0].preparation[0].seed()).unwrap(),
+        ),
+    };
+    let parents = [payload::encode(&parent)];
+    let never = AtomicBool::new(false);
+    let resumed_from = std::sync::Mutex::new(Vec::new());
+    let said = |steps: u64| resumed_from.lock().unwrap().push(steps);
+    let quiet = |_: u64, _: u64| {};
+    let whole = tempfile::tempdir().unwrap();
+    let want = exec::run(
+        stage,
+        &parents,
+        &Store::open(whole.path()).unwrap(),
+        &control(&never, &quiet, &|_| {}),
+    )
+    .unwrap();
+    let checkpoint_file = |dir: &Path| {
+        dir.join("partial")
+            .join(stage.key.hex())
+            .join(format!("ckpt-{:020}.bin", 100))
+    };
+    type Spoil<'a> = &'a dyn Fn(&Path, &Store);
+    let spoil: [(&str, Spoil); 3] = [
+        ("kept as it is", &|_, _| {}),
+        ("cut to half its length", &|dir, _| {
+            let f = checkpoint_file(dir);
+            let bytes = std::fs::read(&f).unwrap();
+            std::fs::write(&f, &bytes[..bytes.len() / 2]).unwrap();
+        }),
+        ("replaced by a format-3 shear checkpoint", &|_, store| {
+            let old = postcard::to_stdvec(&(3u32, 100u64)).unwrap();
+            store.save_checkpoint(&stage.key, 100, &old).unwrap();
+        }),
+    ];
+    for (how, spoil) in spoil {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        // Interrupted after 100 of its 250 steps: a checkpoint at step 100.
+        let stop = AtomicBool::new(false);
+        let progress = |done: u64, _total: u64| {
+            if done >= 100 {
+                stop.store(true, Ordering::Relaxed)
+            }
+        };
+        assert!(exec::run(stage, &parents, &store, &control(&stop, &progress, &|_| {})).is_err());
+        assert!(checkpoint_file(dir.path()).exists());
+        spoil(dir.path(), &store);
+        resumed_from.lock().unwrap().clear();
+        let out = exec::run(stage, &parents, &store, &control(&never, &quiet, &said)).unwrap();
+        assert_eq!(out.payload, want.payload, "{how}");
+        let (expect, announced) = if how == "kept as it is" {
+            (100, vec![100])
+        } else {
+            (0, vec![])
+        };
+        assert_eq!((out.resumed, out.steps), (expect, stage.steps()), "{how}");
+        assert_eq!(*resumed_from.lock().unwrap(), announced, "{how}");
+        if expect == 0 {
+            assert!(
+                !checkpoint_file(dir.path()).exists(),
+                "{how}: the refused checkpoint is removed"
+            );
+        }
+    }
+}
+
 /// A holder that was thought gone (its stage taken over and published meanwhile) stops
 /// at its next segment with the stored result; a checkpoint that does not validate is
 /// never announced as resumed from.
@@ -512,6 +601,62 @@ fn cost_is_accounted_once(out: &Path, process_cpu: f64) {
     }
 }
 
+/// The cells of a CSV text, as column -> cell per row.
+fn csv_rows(text: &str) -> Vec<std::collections::BTreeMap<String, String>> {
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines
+        .map(|l| header.iter().cloned().zip(l.split(',').map(String::from)).collect())
+        .collect()
+}
+
+/// Each point's tau_a and its error are the mean and standard error of the tau_1 of its
+/// relaxations with a measured tau_1 (relaxations.csv), to the last bit of the CSV.
+fn means_are_those_of_the_relaxations(points: &str, relaxations: &str) {
+    let relaxations = csv_rows(relaxations);
+    for p in csv_rows(points) {
+        let taus: Vec<f64> = relaxations
+            .iter()
+            .filter(|r| r["phi"] == p["phi"] && r["gdot"] == p["gdot"] && r["n"] == p["n"])
+            .filter(|r| r["jammed"] == "false" && r["ending"] != "unfinished")
+            .filter_map(|r| r["tau1"].parse::<f64>().ok())
+            .collect();
+        let n = taus.len() as f64;
+        let mean = taus.iter().sum::<f64>() / n;
+        let var = taus.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let (tau_a, err): (f64, f64) = (p["tau_a"].parse().unwrap(), p["tau_a_err"].parse().unwrap());
+        assert_eq!(taus.len().to_string(), p["fitted"], "{p:?}");
+        assert!((tau_a - mean).abs() <= 1e-12 * mean, "{tau_a} vs {mean}");
+        assert!(
+            (err - (var / n).sqrt()).abs() <= 1e-9 * err,
+            "{err} vs {}",
+            (var / n).sqrt()
+        );
+    }
+}
+
+/// (beta, its error, amplitude, chi^2 per degree of freedom) of y = A (phi_J - phi)^(-beta) fitted to the points'
+/// `column` by weighted least squares of ln y (weights (y / y_err)^2), the error scaled
+/// by chi^2 per degree of freedom when above 1.
+fn power_law_fit(points: &str, column: &str, phi_j: f64) -> (f64, f64, f64, f64) {
+    let (mut s, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut pts = Vec::new();
+    for p in csv_rows(points) {
+        let phi: f64 = p["phi"].parse().unwrap();
+        let y: f64 = p[column].parse().unwrap();
+        let e: f64 = p[&format!("{column}_err")].parse().unwrap();
+        let (x, y, w) = ((phi_j - phi).ln(), y.ln(), (y / e).powi(2));
+        (s, sx, sy, sxx, sxy) = (s + w, sx + w * x, sy + w * y, sxx + w * x * x, sxy + w * x * y);
+        pts.push((x, y, w));
+    }
+    let d = s * sxx - sx * sx;
+    let b = (s * sxy - sx * sy) / d;
+    let a = (sxx * sy - sx * sxy) / d;
+    let chi2: f64 = pts.iter().map(|(x, y, w)| w * (y - a - b * x).powi(2)).sum();
+    let per_dof = chi2 / (pts.len() as f64 - 2.0);
+    (-b, (per_dof.max(1.0) * s / d).sqrt(), a.exp(), per_dof)
+}
+
 #[test]
 fn the_analysis_of_a_small_study_is_pinned() {
     let dir = tempfile::tempdir().unwrap();
@@ -524,9 +669,28 @@ fn the_analysis_of_a_small_study_is_pinned() {
     let points = std::fs::read_to_string(out.join("points.csv")).unwrap();
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert_eq!(points.lines().count(), 4, "a header and three points");
-    let v: serde_json::Value = serde_json::from_str(&summary).unwrap();
-    let fit = &v["tau_against_phi_j_minus_phi"][0]["tau"];
-    assert!(fit["beta"].as_f64().unwrap() > 0.0, "tau grows towards phi_J: {fit}");
+    let mut v: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    let relaxations = std::fs::read_to_string(out.join("relaxations.csv")).unwrap();
+    means_are_those_of_the_relaxations(&points, &relaxations);
+    // The fits of tau_a and tau_diss against phi_J - phi, by the normal equations here. At
+    // N = 64 and phi <= 0.80 their exponents are noise (1.6 +- 1.6): the snapshot pins
+    // the fits' structure, this the numbers' arithmetic.
+    let phi_j = v["phi_j"].as_f64().unwrap();
+    for (name, column) in [("tau", "tau_a"), ("tau_diss", "tau_diss")] {
+        let fit = &mut v["tau_against_phi_j_minus_phi"][0][name];
+        let (beta, beta_err, amplitude, chi2_per_dof) = power_law_fit(&points, column, phi_j);
+        let numbers = [
+            ("beta", beta),
+            ("beta_err", beta_err),
+            ("amplitude", amplitude),
+            ("chi2_per_dof", chi2_per_dof),
+        ];
+        for (key, want) in numbers {
+            let got = fit[key].as_f64().unwrap();
+            assert!((got - want).abs() <= 1e-9 * want.abs(), "{name} {key}: {got} vs {want}");
+            fit[key] = serde_json::Value::String("checked".into());
+        }
+    }
     // Each listed figure exists as SVG and PNG; one without data (no relaxation of this
     // small study has a rigid core at both ends) is skipped, not drawn empty.
     let drawn: Vec<&str> = v["figures"]
@@ -545,6 +709,7 @@ fn the_analysis_of_a_small_study_is_pinned() {
             assert!(std::fs::metadata(&f).unwrap().len() > 1000, "{}", f.display());
         }
     }
+    let summary = serde_json::to_string_pretty(&v).unwrap();
     let text = format!("{}\n{}", rounded(&points, 4), rounded(&summary, 4));
     insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false, omit_expression => true}, {
         insta::assert_snapshot!("analysis_small_study", text);
@@ -918,8 +1083,19 @@ fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     assert!(rel("5e-2") < rel("2e-1") && rel("2e-1") < 1e-3, "{table}");
     assert_eq!(row("tau1", "2e-1")[col("within_stat_error")], "true", "{table}");
     assert_eq!(row("tau1", "9e-1")[col("count")], "0");
+    // Heun is second order: the steady shear's means (one trajectory per dt, differences
+    // of 1e-9 to 1e-7 here) show it, measured 2.31 (energy), 1.57 (p), 1.93 (sigma).
+    for q in ["energy_per_particle", "pressure", "shear_stress"] {
+        let order = row(q, "2e-1")[col("order")].parse::<f64>().unwrap();
+        assert!((1.5..2.5).contains(&order), "{q}: observed order {order}");
+    }
+    // tau_1's is lower (0.94 and 1.71 for the two starts whose differences shrink, median
+    // 1.33): it is fitted over a window that starts and ends on the curve's grid of steps,
+    // whose times move with dt, so besides Heun's O(dt^2) it carries a jitter of the
+    // window's placement that does not shrink smoothly (relative differences of 1e-5 to
+    // 3e-4). It must still say that the error shrinks.
     let order = row("tau1", "2e-1")[col("order")].parse::<f64>().unwrap();
-    assert!(order > 1.0, "Heun converges at least at first order: {order}");
+    assert!((1.0..2.5).contains(&order), "tau_1's observed order {order}");
     // The steady shear's quantities at each stable step, with their errors.
     assert!(!row("pressure", "1e-1")[col("stat_error")].is_empty(), "{table}");
     // RKC against the same limit: within 1e-3 (median over the relaxations), for fewer

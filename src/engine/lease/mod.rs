@@ -400,6 +400,47 @@ impl Drop for Lease {
 mod tests {
     use super::*;
 
+    /// The heartbeat README promises: a held lease's mtime is refreshed every 2 s (a lease
+    /// dated an hour back comes back to now within one refresh, then advances about
+    /// every 2 s), and a released lease is gone.
+    #[test]
+    fn a_held_lease_is_refreshed_every_two_seconds_and_removed_on_release() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let key = crate::engine::Key::digest(b"heartbeat");
+        let Claim::Got(lease) = claim(&store, &key).unwrap() else {
+            panic!("an empty store's lease is free")
+        };
+        let path = store.lease_path(&key);
+        let hour_ago = SystemTime::now() - Duration::from_secs(3600);
+        fs::File::options()
+            .write(true)
+            .open(&path)
+            .unwrap()
+            .set_modified(hour_ago)
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        let mut refreshes = Vec::new();
+        let mut last = hour_ago;
+        while t0.elapsed() < Duration::from_millis(6500) {
+            let m = fs::metadata(&path).unwrap().modified().unwrap();
+            if m != last {
+                refreshes.push(t0.elapsed().as_secs_f64());
+                last = m;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(age(&path).unwrap() < Duration::from_secs(3), "{refreshes:?}");
+        assert!((3..=4).contains(&refreshes.len()), "refreshed at {refreshes:?} s");
+        assert!(refreshes[0] <= 2.3, "first refresh at {refreshes:?} s");
+        for w in refreshes.windows(2) {
+            let gap = w[1] - w[0];
+            assert!((1.8..2.6).contains(&gap), "refreshed at {refreshes:?} s");
+        }
+        drop(lease);
+        assert!(!path.exists(), "released");
+    }
+
     #[test]
     fn a_lease_is_described_without_its_control_characters() {
         let h = Holder {

@@ -305,7 +305,15 @@ fn per_start(starts: &[Start], q: usize) -> Vec<Row> {
     let steps = steps_of(starts);
     let sequences: Vec<Sequence> = starts.iter().map(|s| sequence(s, q)).collect();
     let limits: Vec<Option<f64>> = sequences.iter().map(|s| s.limit(HEUN_ORDER)).collect();
-    let orders: Vec<f64> = sequences.iter().filter_map(|s| s.order()).collect();
+    // A start that ends in another network at one of the three finest steps jumps there:
+    // its differences measure the jump, not the method's order (at N = 64 one start of
+    // four took its observed tau_1 order from 2 to 1.3 that way).
+    let orders: Vec<f64> = sequences
+        .iter()
+        .zip(starts)
+        .filter(|(_, s)| same_network_at_finest(s, &steps))
+        .filter_map(|(seq, _)| seq.order())
+        .collect();
     let limit_mean = mean_of(limits.iter().copied());
     let finest: Vec<Option<f64>> = starts
         .iter()
@@ -445,6 +453,17 @@ fn steps_of(starts: &[Start]) -> Vec<f64> {
     steps.sort_by(f64::total_cmp);
     steps.dedup();
     steps
+}
+
+/// Whether a start's relaxations end with the same z_1 (or none) at the three finest
+/// Heun steps, those its observed order comes from.
+fn same_network_at_finest(s: &Start, steps: &[f64]) -> bool {
+    let z1: Vec<Option<f64>> = steps
+        .iter()
+        .take(3)
+        .map(|&dt| Pick::Heun(dt).run(&s.runs).and_then(|r| r.values[2]))
+        .collect();
+    z1.windows(2).all(|w| w[0] == w[1])
 }
 
 /// Heun's values of a start by dt.

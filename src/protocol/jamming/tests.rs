@@ -81,3 +81,45 @@ fn too_few_contacts_are_no_rigid_core_before_any_hessian_work() {
         }
     );
 }
+
+/// A k x m triangular lattice of equal disks (radius 0.5) in a square box of side l:
+/// rows m (even) apart by l / m, disks k in a row, every other row shifted by half a
+/// spacing. All six neighbours overlap when both spacings are below 1.
+fn triangular_lattice(k: usize, m: usize, l: f64) -> State {
+    let (mut x, mut y) = (Vec::new(), Vec::new());
+    let (ax, ay) = (l / k as f64, l / m as f64);
+    for row in 0..m {
+        for col in 0..k {
+            let shift = if row % 2 == 1 { 0.5 * ax } else { 0.0 };
+            x.push((col as f64 + 0.25) * ax + shift);
+            y.push((row as f64 + 0.5) * ay);
+        }
+    }
+    State::new(l, 0.0, 0.0, x, y, vec![0.5; k * m]).unwrap()
+}
+
+#[test]
+fn a_newton_path_that_closes_a_contact_defers_the_verdict_to_a_later_look() {
+    // A compressed triangular lattice is a stable minimum.
+    let lattice = triangular_lattice(7, 8, 6.65);
+    let Verdict::Jammed(_, minimum) = look(&lattice).verdict else {
+        panic!("the lattice is a stable minimum: {:?}", look(&lattice).verdict)
+    };
+    assert!(minimum.hessian_min > 0.0 && minimum.newton_steps == 0, "{minimum:?}");
+    // One disk pushed 0.07 towards its right neighbour: its left contact opens (spacing
+    // 0.95 + 0.07 > 1), every disk keeps at least 5 contacts, N_c >= 2 N' - 1. Force
+    // balance lies at the lattice, across the re-closing of that contact: this network is
+    // not the one the dynamics ends in, so the look says no (the dynamics re-closes the
+    // contact, and a later look finds the lattice jammed). Without the rule that Newton
+    // steps keep the contacts, this look would call the displaced state jammed.
+    let mut pushed = lattice.clone();
+    pushed.x[0] += 0.07;
+    let core = Core::of(&pushed);
+    assert_eq!(core.bonds.len(), 3 * 56 - 1, "one contact opened");
+    assert!(rigid_core(&pushed));
+    let verdict = look(&pushed).verdict;
+    assert!(
+        matches!(verdict, Verdict::Not(why) if why.contains("network changes") || why.contains("no force balance")),
+        "{verdict:?}"
+    );
+}

@@ -439,12 +439,14 @@ fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
     ]);
     let out = run(&["relax", cd.to_str().unwrap(), "--model", "cd", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    // Measured: one jump, fitted after it, tau_1 = 175.6, floor after 75 201 steps.
+    // Measured: one jump, fitted after it over 5 points (largest deviation 0.317),
+    // tau_1 = 175.64, floor after 75 201 steps.
     assert_eq!(v["ending"], "floor", "{v}");
     assert_eq!(v["jammed"], false, "{v}");
     assert!(v["fit_jumps"].as_u64().unwrap() >= 1, "{v}");
     assert_eq!(v["fit"], "fitted_after_jump", "{v}");
-    assert!(v["fit_max_deviation"].as_f64().unwrap() < 0.7, "{v}");
+    assert!(v["fit_max_deviation"].as_f64().unwrap() < 0.4, "{v}");
+    assert!((v["tau1"].as_f64().unwrap() / 175.64 - 1.0).abs() < 1e-2, "{v}");
 }
 
 #[test]

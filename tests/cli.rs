@@ -399,8 +399,8 @@ fn draw_pictures_a_configuration() {
 
 /// The near-jamming classification's CD case, pinned: a CD relaxation (N = 256, phi =
 /// 0.82, sheared at 1e-4 after an RD start) whose p(t) jumps once in the fit window from a
-/// collision is fitted after the jump (`fitted_after_jump`), reaches the floor and is not
-/// called jammed. (RD's cases, jammed above phi_J and a slow decay, are in tests/relax.rs.)
+/// collision is cut at the jump, its few points after it refused as no single
+/// exponential (`not_exponential`), reaches the floor and is not called jammed. (RD's cases, jammed above phi_J and a slow decay, are in tests/relax.rs.)
 #[test]
 fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
     let (rd, cd) = (scratch("collide-rd.xyz"), scratch("collide-cd.xyz"));
@@ -439,14 +439,17 @@ fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
     ]);
     let out = run(&["relax", cd.to_str().unwrap(), "--model", "cd", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    // Measured: one jump, fitted after it over 5 points (largest deviation 0.317),
-    // tau_1 = 175.64, floor after 75 201 steps.
+    // Measured: one jump; the 5 points after it (t = 13 522 to 14 826) deviate from a
+    // line by 0.317, more than a single exponential may (0.25): tau_1 is refused, where
+    // analyze version 6 fitted them to tau_1 = 175.64. Floor after 75 201 steps.
     assert_eq!(v["ending"], "floor", "{v}");
     assert_eq!(v["jammed"], false, "{v}");
     assert!(v["fit_jumps"].as_u64().unwrap() >= 1, "{v}");
-    assert_eq!(v["fit"], "fitted_after_jump", "{v}");
-    assert!(v["fit_max_deviation"].as_f64().unwrap() < 0.4, "{v}");
-    assert!((v["tau1"].as_f64().unwrap() / 175.64 - 1.0).abs() < 1e-2, "{v}");
+    assert_eq!(v["fit"], "not_exponential", "{v}");
+    assert!(v["tau1"].is_null(), "{v}");
+    assert_eq!(v["fit_points"].as_u64(), Some(5), "{v}");
+    let deviation = v["fit_max_deviation"].as_f64().unwrap();
+    assert!((0.25..0.4).contains(&deviation), "{v}");
 }
 
 #[test]

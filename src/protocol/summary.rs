@@ -10,6 +10,12 @@ use serde::{Deserialize, Serialize};
 /// network), not part of the network's decay.
 pub const JUMP_FACTOR: f64 = 2.0;
 
+/// A fit whose largest |ln p - fit| exceeds this is no single exponential (p off the
+/// line by more than 28 % somewhere in the window): its tau_1 is refused. Measured: clean
+/// RD fits deviate by 0.009 or less (cd-vs-rd.yaml, N = 256) and 0.014 to 0.06
+/// (near-jamming.yaml, N = 1024); CD fits spanning a collision by 1.6 to 7.1.
+pub const MAX_DEVIATION: f64 = 0.25;
+
 /// What a relaxation measured.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -25,10 +31,12 @@ pub struct Summary {
     pub p_end: f64,
     pub jammed: bool,
     pub ending: Ending,
-    /// How tau1 was obtained: fitted, fitted_after_jump (over the points after the last
-    /// collision in the window), fitted_across_jump (too few points after it: the fit
-    /// spans a collision and is not clean), unfinished, tau_spec (early stop), jammed,
-    /// not_decaying, or too_few_points_K.
+    /// How tau1 was obtained: fitted (over the whole window), fitted_after_jump (over
+    /// the contiguous falling stretch after the last collision in the window),
+    /// fitted_after_rise (after a smaller rise of p, or after p left the window and came
+    /// back), unfinished, tau_spec (early stop), jammed, not_decaying, too_few_points_K
+    /// (K points in the stretch), or not_exponential (largest deviation above
+    /// [`MAX_DEVIATION`]; tau1 is then None, the fit's other numbers are kept).
     pub fit: String,
     /// Collisions (rises of p by more than [`JUMP_FACTOR`]) inside the fit window.
     pub fit_jumps: usize,
@@ -61,9 +69,20 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// Whether the relaxation ran to its end unjammed, so that its tau_1 and z_1 enter a
-    /// point's statistics (an unfinished one is counted apart: its tau_1 is partial).
+    /// Whether the relaxation ran to its end unjammed with a tau_1 that can be trusted,
+    /// so that its tau_1 and z_1 enter a point's statistics (an unfinished one is counted
+    /// apart: its tau_1 is partial; a refused one apart too, see [`Summary::refused`]).
     pub fn measured(&self) -> bool {
+        self.ended() && self.tau1.is_some()
+    }
+
+    /// Whether the relaxation ran to its end unjammed but its tau_1 was refused: too few
+    /// points in the contiguous stretch of the window, not decaying, or not exponential.
+    pub fn refused(&self) -> bool {
+        self.ended() && self.tau1.is_none()
+    }
+
+    fn ended(&self) -> bool {
         !self.jammed && self.ending != Ending::Unfinished
     }
 }
@@ -79,7 +98,7 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         NoFit::TooFewPoints(k) => format!("too_few_points_{k}"),
         NoFit::NotDecaying => "not_decaying".to_string(),
     };
-    let cut = after_last_jump(&p, window);
+    let stretch = stretch(&p, window);
     let fit = match r.ending {
         Ending::EarlyStop => Err("tau_spec".to_string()),
         e if e.jammed() => Err("jammed".to_string()),
@@ -92,13 +111,13 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
             };
             fit_decay(&t[half..], &p[half..], &open).map_err(why)
         }
-        _ => {
-            let from = cut.unwrap_or(0);
-            fit_decay(&t[from..], &p[from..], window).map_err(why)
-        }
+        _ => fit_decay(&t[stretch.from..], &p[stretch.from..], window).map_err(why),
     };
     let jumps = jumps(&p, window).count();
-    let decay = fit.as_ref().ok();
+    let fitted = fit.as_ref().ok();
+    let straight =
+        |d: &&crate::analysis::fit::Decay| r.ending == Ending::Unfinished || d.max_deviation <= MAX_DEVIATION;
+    let decay = fitted.filter(straight);
     Summary {
         tau1: match r.ending {
             Ending::EarlyStop => r.tau_spec,
@@ -117,16 +136,15 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         ending: r.ending,
         fit: match (&fit, r.ending) {
             (Ok(_), Ending::Unfinished) => "unfinished".to_string(),
-            (Ok(_), _) if cut.is_some() => "fitted_after_jump".to_string(),
-            (Ok(_), _) if jumps > 0 => "fitted_across_jump".to_string(),
-            (Ok(_), _) => "fitted".to_string(),
+            (Ok(_), _) if decay.is_none() => "not_exponential".to_string(),
+            (Ok(_), _) => stretch.label().to_string(),
             (Err(why), _) => why.clone(),
         },
         fit_jumps: jumps,
-        fit_points: decay.map(|d| d.points),
-        fit_t_start: decay.map(|d| d.t_start),
-        fit_t_end: decay.map(|d| d.t_end),
-        fit_max_deviation: decay.map(|d| d.max_deviation),
+        fit_points: fitted.map(|d| d.points),
+        fit_t_start: fitted.map(|d| d.t_start),
+        fit_t_end: fitted.map(|d| d.t_end),
+        fit_max_deviation: fitted.map(|d| d.max_deviation),
         steps: r.steps,
         list_builds: r.list_builds,
         force_evaluations: r.force_evaluations,
@@ -139,21 +157,64 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
     }
 }
 
-/// Positions k of the curve where p rose by more than [`JUMP_FACTOR`] from k - 1, with
-/// p_k inside the window.
+/// Positions k of the curve where p rose by more than [`JUMP_FACTOR`] from k - 1, from
+/// or to a point inside the window (a collision that lifts p out of it counts).
 fn jumps<'a>(p: &'a [f64], w: &FitWindow) -> impl Iterator<Item = usize> + 'a {
     let (lo, hi) = (w.p_min, w.p_max);
-    (1..p.len()).filter(move |&k| p[k] > JUMP_FACTOR * p[k - 1] && p[k] < hi && p[k] > lo)
+    let inside = move |k: usize| p[k] < hi && p[k] > lo;
+    (1..p.len()).filter(move |&k| p[k] > JUMP_FACTOR * p[k - 1] && (inside(k) || inside(k - 1)))
 }
 
-/// Where the fit starts when it is cut: after the last collision in the window, if enough
-/// points of the window follow it (the decay that reaches the floor, of the network whose
-/// z_1 is measured). None without a collision, or with too few points after it (the fit
-/// then spans the collision, and says so).
-fn after_last_jump(p: &[f64], w: &FitWindow) -> Option<usize> {
-    let last = jumps(p, w).last()?;
-    let after = p[last..].iter().filter(|&&x| x < w.p_max && x > w.p_min).count();
-    (after >= w.min_points.max(3)).then_some(last)
+/// The part of the curve tau_1 is fitted to: from `from` to the last point of the window,
+/// the longest stretch over which p stays inside the window and falls at every point.
+/// Before it, p rose or left the window: the decay after that is the one that reaches the
+/// floor, of the network whose z_1 is measured; a fit across it would mix two decays.
+struct Stretch {
+    from: usize,
+    cut: Cut,
+}
+
+/// What ended the stretch's walk back from the window's last point.
+#[derive(PartialEq)]
+enum Cut {
+    /// Nothing: the stretch is all of the window.
+    None,
+    /// A rise of p by more than [`JUMP_FACTOR`] (a collision).
+    Jump,
+    /// A smaller rise, or p outside the window before the stretch and inside it again.
+    Rise,
+}
+
+impl Stretch {
+    fn label(&self) -> &'static str {
+        match self.cut {
+            Cut::None => "fitted",
+            Cut::Jump => "fitted_after_jump",
+            Cut::Rise => "fitted_after_rise",
+        }
+    }
+}
+
+fn stretch(p: &[f64], w: &FitWindow) -> Stretch {
+    let inside = |k: usize| p[k] < w.p_max && p[k] > w.p_min;
+    let Some(last) = (0..p.len()).rev().find(|&k| inside(k)) else {
+        return Stretch {
+            from: 0,
+            cut: Cut::None,
+        };
+    };
+    let mut from = last;
+    while from > 0 && inside(from - 1) && p[from - 1] > p[from] {
+        from -= 1;
+    }
+    let cut = match (0..from).find(|&k| inside(k)) {
+        None => Cut::None,
+        Some(first) if jumps(p, w).any(|k| k > first && k <= from) => Cut::Jump,
+        Some(_) => Cut::Rise,
+    };
+    // The points before a cut are left out of the fit (and out of its window).
+    let from = if cut == Cut::None { 0 } else { from };
+    Stretch { from, cut }
 }
 
 #[cfg(test)]
@@ -161,21 +222,15 @@ mod tests {
     use super::*;
     use crate::protocol::relax::{Contacts, CurvePoint};
 
-    /// p(t) on a grid of 10 tau_0: tau 100 until t = 1500, then a collision lifts p by
-    /// 1e3 and it decays with tau 300.
-    fn collided() -> Relaxation {
-        let curve: Vec<CurvePoint> = (0..=60)
+    /// A relaxation whose p(t), sampled every 50 tau_0 up to `t_end`, is `p`.
+    fn relaxation(p: impl Fn(f64) -> f64, t_end: f64) -> Relaxation {
+        let curve: Vec<CurvePoint> = (0..=(t_end / 50.0) as u64)
             .map(|k| {
                 let t = 50.0 * k as f64;
-                let p = if t < 1500.0 {
-                    1e-6 * (-t / 100.0).exp()
-                } else {
-                    1e3 * 1e-6 * (-15.0f64).exp() * (-(t - 1500.0) / 300.0).exp()
-                };
                 CurvePoint {
                     step: (t / 0.2) as u64,
-                    energy: p * p,
-                    pressure: p,
+                    energy: p(t) * p(t),
+                    pressure: p(t),
                 }
             })
             .collect();
@@ -201,24 +256,78 @@ mod tests {
         }
     }
 
+    /// tau 100 until t = 1500, then a collision lifts p by 1e3 and it decays with tau 300.
+    fn collided() -> Relaxation {
+        let p = |t: f64| {
+            if t < 1500.0 {
+                1e-6 * (-t / 100.0).exp()
+            } else {
+                1e3 * 1e-6 * (-15.0f64).exp() * (-(t - 1500.0) / 300.0).exp()
+            }
+        };
+        relaxation(p, 3000.0)
+    }
+
+    const WIDE: FitWindow = FitWindow {
+        p_max: 1e-7,
+        p_min: 1e-20,
+        min_points: 5,
+    };
+
     #[test]
     fn a_collision_in_the_window_is_cut_off_the_fit() {
-        let w = FitWindow {
-            p_max: 1e-7,
-            p_min: 1e-20,
-            min_points: 5,
-        };
+        let w = WIDE;
         let s = summarize(&collided(), 0.2, &w);
         assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_after_jump", 1));
         assert!((s.tau1.unwrap() / 300.0 - 1.0).abs() < 1e-9, "{s:?}");
         assert!(s.fit_t_start.unwrap() >= 1500.0);
-        // With too few points after it, the fit spans the collision and says so.
-        let across = FitWindow { min_points: 40, ..w };
-        let s = summarize(&collided(), 0.2, &across);
-        assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_across_jump", 1));
-        assert!(s.fit_max_deviation.unwrap() > 1.0, "{s:?}");
-        let late = FitWindow { min_points: 100, ..w };
-        let s = summarize(&collided(), 0.2, &late);
-        assert_eq!((s.fit.as_str(), s.fit_jumps), ("too_few_points_56", 1));
+        assert!(s.measured());
+        // With too few points after it, no tau_1: the fit never spans the collision.
+        let few = FitWindow { min_points: 40, ..w };
+        let s = summarize(&collided(), 0.2, &few);
+        assert_eq!((s.fit.as_str(), s.fit_jumps, s.tau1), ("too_few_points_31", 1, None));
+        assert!(s.refused() && !s.measured());
+    }
+
+    #[test]
+    fn a_collision_that_lifts_p_out_of_the_window_is_counted_and_cut_off() {
+        // The replica of issue 25: tau = 1000 down to 2.5e-8, a collision to 5e-7 (above
+        // p_max = 1e-7), then tau = 2000. A fit over the whole window was 20 % off.
+        let t_hit = 1000.0 * (1e-6f64 / 2.5e-8).ln();
+        let p = |t: f64| {
+            if t < t_hit {
+                1e-6 * (-t / 1000.0).exp()
+            } else {
+                5e-7 * (-(t - t_hit) / 2000.0).exp()
+            }
+        };
+        let s = summarize(&relaxation(p, 60000.0), 0.2, &WIDE);
+        assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_after_jump", 1), "{s:?}");
+        assert!((s.tau1.unwrap() / 2000.0 - 1.0).abs() < 1e-9, "{s:?}");
+    }
+
+    #[test]
+    fn a_small_rise_cuts_the_fit_and_a_bent_decay_is_refused() {
+        // A rise by 1.5 (below a collision's factor 2) at t = 3000 between tau 500 and 800.
+        let p = |t: f64| {
+            if t < 3000.0 {
+                1e-8 * (-t / 500.0).exp()
+            } else {
+                1.5e-8 * (-6.0f64).exp() * (-(t - 3000.0) / 800.0).exp()
+            }
+        };
+        let s = summarize(&relaxation(p, 20000.0), 0.2, &WIDE);
+        assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_after_rise", 0), "{s:?}");
+        assert!((s.tau1.unwrap() / 800.0 - 1.0).abs() < 1e-9, "{s:?}");
+        // tau 100 bending into tau 1000 with no rise: no single exponential.
+        let bent = |t: f64| 1e-8 * ((-t / 100.0).exp() + 1e-6 * (-t / 1000.0).exp());
+        let s = summarize(&relaxation(bent, 20000.0), 0.2, &WIDE);
+        assert_eq!((s.fit.as_str(), s.tau1), ("not_exponential", None), "{s:?}");
+        assert!(s.fit_max_deviation.unwrap() > MAX_DEVIATION && s.refused(), "{s:?}");
+        // A clean decay is fitted whole.
+        let clean = |t: f64| 1e-8 * (-t / 700.0).exp();
+        let s = summarize(&relaxation(clean, 20000.0), 0.2, &WIDE);
+        assert_eq!(s.fit, "fitted");
+        assert!((s.tau1.unwrap() / 700.0 - 1.0).abs() < 1e-9 && s.fit_max_deviation.unwrap() < 1e-9);
     }
 }

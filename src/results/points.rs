@@ -6,7 +6,7 @@ use super::PointResult;
 use crate::analysis::stats::Estimate;
 use crate::report::{Table, num, opt, text};
 
-const COLUMNS: [&str; 45] = [
+const COLUMNS: [&str; 46] = [
     "model",
     "n",
     "phi",
@@ -34,6 +34,7 @@ const COLUMNS: [&str; 45] = [
     "unfinished",
     "tau_unfinished",
     "fitted",
+    "refused",
     "tau_a",
     "tau_a_err",
     "tau_g",
@@ -95,6 +96,8 @@ fn row(p: &PointResult) -> Vec<String> {
         r.unfinished.to_string(),
         opt(r.tau_unfinished),
         r.fitted.to_string(),
+        // Ended unjammed but without a tau_1 to trust (see `Summary::refused`).
+        (r.count - r.jammed - r.unfinished - r.fitted).to_string(),
     ]);
     cells.extend(est(r.tau_a));
     cells.extend(est(r.tau_g));

@@ -17,7 +17,9 @@ pub struct PhiFit {
     pub gdot: f64,
     pub tau: Option<PowerLaw>,
     pub tau_diss: Option<PowerLaw>,
-    /// The densities that entered both fits.
+    /// The densities that entered the fits: below phi_J, inside the window, independent
+    /// of the rate, with a tau_a that has a standard error (a point with fewer than two
+    /// measured relaxations has none: it is in none of the lists).
     pub entered: Vec<f64>,
     /// Densities left out because tau_a differs beyond 2 standard errors from tau_a at
     /// the adjacent rate (the lower one, or for the lowest rate the next higher): the
@@ -150,6 +152,8 @@ fn phi_fits(points: &[PointAnalysis], settings: &FitSettings) -> Vec<PhiFit> {
                     fit.outside_window.push(p.id.phi);
                 } else if depends_on_rate(p, points) {
                     fit.rate_dependent.push(p.id.phi);
+                } else if p.stats.tau_a.and_then(|t| t.error).is_none_or(|e| !(e > 0.0)) {
+                    // The weighted fit cannot use it.
                 } else {
                     fit.entered.push(p.id.phi);
                     at.push(p);
@@ -350,6 +354,35 @@ mod tests {
         let summaries: Vec<&Summary> = p.relaxations.iter().map(|r| &r.summary).collect();
         p.stats = crate::study::point::relax_stats(&summaries);
         p
+    }
+
+    #[test]
+    fn refused_fits_count_for_nothing_and_a_density_without_a_tau_error_is_not_entered() {
+        // Four densities; at the last only one relaxation keeps its tau_1, the others'
+        // fits refused (not exponential): they leave tau_a, z_1 and delta z_1 alike.
+        let at = |phi: f64, measured: usize| {
+            let mut p = point(256);
+            p.id.phi = phi;
+            for r in p.relaxations.iter_mut().skip(measured) {
+                r.summary.tau1 = None;
+                r.summary.fit = "not_exponential".into();
+            }
+            let summaries: Vec<&Summary> = p.relaxations.iter().map(|r| &r.summary).collect();
+            p.stats = crate::study::point::relax_stats(&summaries);
+            p
+        };
+        let points = vec![at(0.80, 40), at(0.81, 40), at(0.82, 40), at(0.83, 1)];
+        let last = &points[3].stats;
+        assert_eq!((last.count, last.fitted, last.with_z1), (40, 1, 1));
+        assert!(last.tau_a.unwrap().error.is_none() && last.s_z1.is_none());
+        let settings = FitSettings {
+            phi_j: 0.8433,
+            dz_max: 0.5,
+            beta_window: None,
+        };
+        let fits = phi_fits(&points, &settings);
+        assert_eq!(fits[0].entered, vec![0.80, 0.81, 0.82]);
+        assert_eq!(fits[0].tau.unwrap().points, 3);
     }
 
     #[test]

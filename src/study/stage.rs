@@ -53,12 +53,15 @@ impl Kind {
             // 2: unfinished relaxations counted apart. 3: tau_1 fitted after the last
             // collision in the window. 4: shear means with p_el and p_dis (eta_p from the
             // total pressure, as eta from the total stress). 5: relaxation summaries carry
-            // their force evaluations. 6: the seeds' steady shears carry theirs.
-            Kind::Analyze => 6,
+            // their force evaluations. 6: the seeds' steady shears carry theirs. 7: tau_1
+            // fitted over the contiguous falling stretch at the window's end, refused when
+            // not exponential; refused fits enter no statistic.
+            Kind::Analyze => 7,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over
             // RD at equal delta z_1. 3: f_tau fitted over all relaxations with a rigid core.
-            Kind::Fit => 3,
+            // 4: `entered` lists only the densities fitted (a tau_a with an error).
+            Kind::Fit => 4,
             _ => 1,
         }
     }

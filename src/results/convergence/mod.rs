@@ -306,8 +306,7 @@ fn per_start(starts: &[Start], q: usize) -> Vec<Row> {
     let sequences: Vec<Sequence> = starts.iter().map(|s| sequence(s, q)).collect();
     let limits: Vec<Option<f64>> = sequences.iter().map(|s| s.limit(HEUN_ORDER)).collect();
     // A start that ends in another network at one of the three finest steps jumps there:
-    // its differences measure the jump, not the method's order (at N = 64 one start of
-    // four took its observed tau_1 order from 2 to 1.3 that way).
+    // its differences measure the jump, not the method's order.
     let orders: Vec<f64> = sequences
         .iter()
         .zip(starts)
@@ -455,8 +454,7 @@ fn steps_of(starts: &[Start]) -> Vec<f64> {
     steps
 }
 
-/// Whether a start's relaxations end with the same z_1 (or none) at the three finest
-/// Heun steps, those its observed order comes from.
+/// Whether a start ends with the same z_1 (or none) at the three finest Heun steps.
 fn same_network_at_finest(s: &Start, steps: &[f64]) -> bool {
     let z1: Vec<Option<f64>> = steps
         .iter()

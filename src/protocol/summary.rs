@@ -38,7 +38,8 @@ pub struct Summary {
     /// (K points in the stretch), or not_exponential (largest deviation above
     /// [`MAX_DEVIATION`]; tau1 is then None, the fit's other numbers are kept).
     pub fit: String,
-    /// Collisions (rises of p by more than [`JUMP_FACTOR`]) inside the fit window.
+    /// Collisions (rises of p by more than [`JUMP_FACTOR`]) from or to a point inside
+    /// the fit window.
     pub fit_jumps: usize,
     pub fit_points: Option<usize>,
     pub fit_t_start: Option<f64>,

@@ -4,6 +4,9 @@ use crate::analysis::powerlaw::{CommonExponent, PowerLaw};
 use crate::study::fits::Fits;
 use serde_json::{Value, json};
 
+/// What the lists of a fit against phi_J - phi mean, and what they cannot show.
+const SELECTION: &str = "entered: below phi_J (imposed, not fitted), inside beta_window, with a tau_a that has an error, and within 2 combined standard errors of tau_a at the adjacent rate: with errors of 10-40 % that is a failure to detect a rate dependence, not a demonstration of its absence. rate_dependent: beyond 2 standard errors. A density in no list has too few measured relaxations for an error.";
+
 /// The fits as JSON, with the names of the figures drawn.
 pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
     let tau_phi: Vec<Value> = fits
@@ -17,6 +20,7 @@ pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
                 "entered": f.entered,
                 "rate_dependent": f.rate_dependent,
                 "outside_window": f.outside_window,
+                "selection": SELECTION,
             })
         })
         .collect();

@@ -31,24 +31,10 @@ fn run(dir: &Path) -> Summary {
     s
 }
 
-/// Copies a folder tree.
-fn copy_tree(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let p = e.unwrap().path();
-        let dest = to.join(p.file_name().unwrap());
-        if p.is_dir() {
-            copy_tree(&p, &dest);
-        } else {
-            std::fs::copy(&p, &dest).unwrap();
-        }
-    }
-}
-
 #[test]
 fn the_previous_versions_store_is_read_back() {
     let old = tempfile::tempdir().unwrap();
-    copy_tree(&Path::new(FIXTURE).join("store"), old.path());
+    common::copy_tree(&Path::new(FIXTURE).join("store"), old.path());
     let stored_before = common::files_under(&old.path().join("objects")).len();
     let s = run(old.path());
     let fresh = tempfile::tempdir().unwrap();

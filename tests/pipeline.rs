@@ -213,17 +213,22 @@ fn a_study_with_relaxations_gives_the_same_objects_and_results_on_1_2_and_4_thre
     }
 }
 
+/// The parent payload of TINY's first equilibration: its init stage's random state.
+fn equilibration_parents(g: &Graph) -> [Vec<u8>; 1] {
+    let seed = g.branches[0].preparation[0].seed();
+    let state = jampipe::physics::State::random(64, 0.82, seed).unwrap();
+    let parent = Payload::Init {
+        state: jampipe::protocol::canonical::StateData::of(&state),
+    };
+    [payload::encode(&parent)]
+}
+
 #[test]
 fn an_interrupted_stage_resumes_to_the_same_bits() {
     let g = graph(TINY);
     let stage = g.get(&g.branches[0].preparation[1]).unwrap();
     assert_eq!(stage.steps(), 250);
-    let parent = Payload::Init {
-        state: jampipe::protocol::canonical::StateData::of(
-            &jampipe::physics::State::random(64, 0.82, g.branches[0].preparation[0].seed()).unwrap(),
-        ),
-    };
-    let parents = [payload::encode(&parent)];
+    let parents = equilibration_parents(&g);
     let (whole, parts) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let never = AtomicBool::new(false);
     let uninterrupted = exec::run(
@@ -293,12 +298,7 @@ fn control<'a>(
 fn a_truncated_or_old_format_checkpoint_is_refused_and_its_stage_starts_over() {
     let g = graph(TINY);
     let stage = g.get(&g.branches[0].preparation[1]).unwrap();
-    let parent = Payload::Init {
-        state: jampipe::protocol::canonical::StateData::of(
-            &jampipe::physics::State::random(64, 0.82, g.branches[0].preparation[0].seed()).unwrap(),
-        ),
-    };
-    let parents = [payload::encode(&parent)];
+    let parents = equilibration_parents(&g);
     let never = AtomicBool::new(false);
     let resumed_from = std::sync::Mutex::new(Vec::new());
     let said = |steps: u64| resumed_from.lock().unwrap().push(steps);
@@ -368,12 +368,7 @@ fn a_truncated_or_old_format_checkpoint_is_refused_and_its_stage_starts_over() {
 fn a_stage_stored_meanwhile_stops_its_old_holder_and_a_bad_checkpoint_is_not_resumed() {
     let g = graph(TINY);
     let stage = g.get(&g.branches[0].preparation[1]).unwrap();
-    let parent = Payload::Init {
-        state: jampipe::protocol::canonical::StateData::of(
-            &jampipe::physics::State::random(64, 0.82, g.branches[0].preparation[0].seed()).unwrap(),
-        ),
-    };
-    let parents = [payload::encode(&parent)];
+    let parents = equilibration_parents(&g);
     let (first, second) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let never = AtomicBool::new(false);
     let quiet = |_: u64, _: u64| {};
@@ -390,7 +385,7 @@ fn a_stage_stored_meanwhile_stops_its_old_holder_and_a_bad_checkpoint_is_not_res
     let (from, to) = (first.path().to_path_buf(), second.path().to_path_buf());
     let publish = move |done: u64, _: u64| {
         if (40..60).contains(&done) {
-            copy_tree(&from.join("objects"), &to.join("objects"));
+            common::copy_tree(&from.join("objects"), &to.join("objects"));
         }
     };
     let publish: &'static (dyn Fn(u64, u64) + Sync) = Box::leak(Box::new(publish));
@@ -419,18 +414,6 @@ fn a_stage_stored_meanwhile_stops_its_old_holder_and_a_bad_checkpoint_is_not_res
     let out = exec::run(stage, &parents, &store, &c).unwrap();
     assert_eq!((out.resumed, out.steps), (0, stage.steps()));
     assert!(announced.lock().unwrap().is_empty(), "{:?}", announced.lock().unwrap());
-}
-
-fn copy_tree(from: &Path, to: &Path) {
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let (src, dst) = (e.path(), to.join(e.file_name()));
-        if src.is_dir() {
-            std::fs::create_dir_all(&dst).unwrap();
-            copy_tree(&src, &dst);
-        } else {
-            std::fs::copy(&src, &dst).unwrap();
-        }
-    }
 }
 
 #[test]

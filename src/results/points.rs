@@ -6,7 +6,7 @@ use super::PointResult;
 use crate::analysis::stats::Estimate;
 use crate::report::{Table, num, opt, text};
 
-const COLUMNS: [&str; 46] = [
+const COLUMNS: [&str; 47] = [
     "model",
     "n",
     "phi",
@@ -37,6 +37,7 @@ const COLUMNS: [&str; 46] = [
     "refused",
     "tau_a",
     "tau_a_err",
+    "tau_a_censored_low",
     "tau_g",
     "tau_g_err",
     "with_z1",
@@ -100,6 +101,7 @@ fn row(p: &PointResult) -> Vec<String> {
         (r.count - r.jammed - r.unfinished - r.fitted).to_string(),
     ]);
     cells.extend(est(r.tau_a));
+    cells.push(opt(censored_low(r)));
     cells.extend(est(r.tau_g));
     cells.push(r.with_z1.to_string());
     for e in [r.dz_a, r.dz_g, r.s_z1, r.s_tau1_rel, a.tau_over_eta_p] {
@@ -108,4 +110,52 @@ fn row(p: &PointResult) -> Vec<String> {
     let w = &p.work;
     cells.extend([num(w.shear + w.relax), num(w.shear), num(w.relax)]);
     cells
+}
+
+/// A lower bound of the mean tau_1 over the measured and the unfinished relaxations: each
+/// unfinished one counted with its partial tau_1 (the decay of its last half, below its
+/// tau_1 since the decay slows). tau_a leaves the unfinished ones out; the difference
+/// shows at least how far that censoring moves it. Jammed ones, which never decay, are
+/// in neither. None without unfinished relaxations.
+fn censored_low(r: &crate::study::point::RelaxStats) -> Option<f64> {
+    let partial = r.tau_unfinished?;
+    let measured = r.tau_a.map_or(0.0, |t| t.value * r.fitted as f64);
+    Some((measured + partial * r.unfinished as f64) / (r.fitted + r.unfinished) as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::point::RelaxStats;
+
+    #[test]
+    fn the_censored_bound_counts_unfinished_relaxations_at_their_partial_tau() {
+        // near-jamming.yaml at gdot = 1e-4: 5 measured (tau_a 3.0784e4), 1 unfinished
+        // (partial tau_1 8.2250e4), 0 jammed.
+        let mut r = RelaxStats {
+            count: 6,
+            jammed: 0,
+            unfinished: 1,
+            tau_unfinished: Some(8.2250e4),
+            fitted: 5,
+            tau_a: Some(Estimate {
+                value: 3.0784e4,
+                error: Some(3.05e3),
+            }),
+            tau_g: None,
+            with_z1: 0,
+            dz_a: None,
+            dz_g: None,
+            s_z1: None,
+            s_tau1_rel: None,
+        };
+        let low = censored_low(&r).unwrap();
+        assert!((low - (5.0 * 3.0784e4 + 8.2250e4) / 6.0).abs() < 1e-9 * low, "{low}");
+        assert!(low > r.tau_a.unwrap().value);
+        // Only unfinished ones: their partial mean.
+        (r.fitted, r.tau_a) = (0, None);
+        assert_eq!(censored_low(&r), Some(8.2250e4));
+        r.tau_unfinished = None;
+        assert_eq!(censored_low(&r), None);
+    }
 }

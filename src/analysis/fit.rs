@@ -14,6 +14,13 @@ pub struct FitWindow {
     pub min_points: usize,
 }
 
+impl FitWindow {
+    /// Whether a pressure lies inside the window (both bounds excluded).
+    pub fn contains(&self, p: f64) -> bool {
+        p < self.p_max && p > self.p_min
+    }
+}
+
 /// A fitted decay.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Decay {
@@ -42,7 +49,7 @@ pub fn fit_decay(t: &[f64], p: &[f64], w: &FitWindow) -> Result<Decay, NoFit> {
     let (ts, ys): (Vec<f64>, Vec<f64>) = t
         .iter()
         .zip(p)
-        .filter(|&(_, &p)| p < w.p_max && p > w.p_min)
+        .filter(|&(_, &p)| w.contains(p))
         .map(|(&t, &p)| (t, p.ln()))
         .unzip();
     let n = ts.len();

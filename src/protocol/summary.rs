@@ -116,9 +116,8 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
     };
     let jumps = jumps(&p, window).count();
     let fitted = fit.as_ref().ok();
-    let straight =
-        |d: &&crate::analysis::fit::Decay| r.ending == Ending::Unfinished || d.max_deviation <= MAX_DEVIATION;
-    let decay = fitted.filter(straight);
+    // An unfinished relaxation's partial decay is reported as it is, straight or not.
+    let decay = fitted.filter(|d| r.ending == Ending::Unfinished || d.max_deviation <= MAX_DEVIATION);
     Summary {
         tau1: match r.ending {
             Ending::EarlyStop => r.tau_spec,
@@ -161,9 +160,8 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
 /// Positions k of the curve where p rose by more than [`JUMP_FACTOR`] from k - 1, from
 /// or to a point inside the window (a collision that lifts p out of it counts).
 fn jumps<'a>(p: &'a [f64], w: &FitWindow) -> impl Iterator<Item = usize> + 'a {
-    let (lo, hi) = (w.p_min, w.p_max);
-    let inside = move |k: usize| p[k] < hi && p[k] > lo;
-    (1..p.len()).filter(move |&k| p[k] > JUMP_FACTOR * p[k - 1] && (inside(k) || inside(k - 1)))
+    let w = *w;
+    (1..p.len()).filter(move |&k| p[k] > JUMP_FACTOR * p[k - 1] && (w.contains(p[k]) || w.contains(p[k - 1])))
 }
 
 /// The part of the curve tau_1 is fitted to: from `from` to the last point of the window,
@@ -176,7 +174,6 @@ struct Stretch {
 }
 
 /// What ended the stretch's walk back from the window's last point.
-#[derive(PartialEq)]
 enum Cut {
     /// Nothing: the stretch is all of the window.
     None,
@@ -197,7 +194,7 @@ impl Stretch {
 }
 
 fn stretch(p: &[f64], w: &FitWindow) -> Stretch {
-    let inside = |k: usize| p[k] < w.p_max && p[k] > w.p_min;
+    let inside = |k: usize| w.contains(p[k]);
     let Some(last) = (0..p.len()).rev().find(|&k| inside(k)) else {
         return Stretch {
             from: 0,
@@ -208,13 +205,13 @@ fn stretch(p: &[f64], w: &FitWindow) -> Stretch {
     while from > 0 && inside(from - 1) && p[from - 1] > p[from] {
         from -= 1;
     }
+    // Points before `from` are left out of the fit; without a cut none of them is inside
+    // the window anyway.
     let cut = match (0..from).find(|&k| inside(k)) {
         None => Cut::None,
         Some(first) if jumps(p, w).any(|k| k > first && k <= from) => Cut::Jump,
         Some(_) => Cut::Rise,
     };
-    // The points before a cut are left out of the fit (and out of its window).
-    let from = if cut == Cut::None { 0 } else { from };
     Stretch { from, cut }
 }
 

@@ -57,7 +57,7 @@ fn nulls(v: &serde_json::Value, at: &str, found: &mut Vec<String>) {
 }
 
 /// Fields a relaxation leaves undefined without a rigid core (at the start or the end).
-const CORE: [&str; 3] = ["z1", "dz1", "z1_start"];
+const CORE: [&str; 4] = ["z1", "dz1", "dz1_paper", "z1_start"];
 /// Fields defined only for a fitted decay.
 const FIT: [&str; 7] = [
     "tau1",

@@ -1,8 +1,8 @@
-//! A store written by the previous version (commit 60cd817: payload format 5, relax stage
-//! version 3), kept in tests/fixtures/format5/store: this version uses its preparation
-//! and shear objects as they are (their keys did not change), recomputes what changed
-//! (relaxations: stage version 4; the analyses), and writes the results a fresh store
-//! gives, byte for byte but for the times.
+//! Stores written by earlier versions, kept in tests/fixtures/formatN/store: commit 60cd817
+//! (payload format 5, relax stage version 3) and b06846e (payload format 6, analyze 7).
+//! This version uses their objects whose keys did not change as they are, recomputes
+//! what changed (format 5: relaxations, stage version 4, and the analyses; format 6: the
+//! analyses), and writes the results a fresh store gives, byte for byte but for the times.
 
 mod common;
 
@@ -13,16 +13,18 @@ use jampipe::study::{Graph, Kind, Pipeline};
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
-const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/format5");
+fn fixture(format: u32) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/fixtures/format{format}"))
+}
 
-fn graph() -> Graph {
-    let text = std::fs::read_to_string(Path::new(FIXTURE).join("study.yaml")).unwrap();
+fn graph(fixture: &Path) -> Graph {
+    let text = std::fs::read_to_string(fixture.join("study.yaml")).unwrap();
     Graph::expand(&Pipeline::parse(&text, "study.yaml").unwrap())
 }
 
-/// Runs the study on the store in `dir` and writes its results to dir/results.
-fn run(dir: &Path) -> Summary {
-    let g = graph();
+/// Runs the study of `fixture` on the store in `dir` and writes its results to dir/results.
+fn run(fixture: &Path, dir: &Path) -> Summary {
+    let g = graph(fixture);
     let store = Store::open(dir).unwrap();
     let stop = AtomicBool::new(false);
     let s = runner::run(&g.stages, &store, &Options::new(2, Some(1)), &stop).unwrap();
@@ -31,29 +33,39 @@ fn run(dir: &Path) -> Summary {
     s
 }
 
-#[test]
-fn the_previous_versions_store_is_read_back() {
+/// Runs the study of the fixture of `format` on a copy of its store and on an empty one;
+/// returns the kinds of stage recomputed on the copy.
+fn read_back(format: u32) -> Vec<Kind> {
+    let fixture = fixture(format);
     let old = tempfile::tempdir().unwrap();
-    common::copy_tree(&Path::new(FIXTURE).join("store"), old.path());
+    common::copy_tree(&fixture.join("store"), old.path());
     let stored_before = common::files_under(&old.path().join("objects")).len();
-    let s = run(old.path());
+    let s = run(&fixture, old.path());
     let fresh = tempfile::tempdir().unwrap();
-    let all = run(fresh.path());
-    let g = graph();
+    let all = run(&fixture, fresh.path());
+    let g = graph(&fixture);
     let kind_of = |label: &str| g.stages.iter().find(|t| t.label == *label).unwrap().kind;
     let ran: Vec<String> = s.ran.iter().map(|(_, label, _)| label.clone()).collect();
-    // Only relaxations and analyses ran again: init, equilibration and snapshots were read.
     assert!(s.reused > 0, "nothing of the old store was used: {ran:?}");
-    for label in &ran {
-        assert!(
-            matches!(kind_of(label), Kind::Relax | Kind::Analyze | Kind::Fit),
-            "{label} was recomputed"
-        );
-    }
-    assert!(ran.iter().any(|l| kind_of(l) == Kind::Relax), "{ran:?}");
     assert_eq!(s.reused + s.ran.len(), all.ran.len(), "{ran:?}");
-    eprintln!("read back {} stages of the old store, recomputed {ran:?}", s.reused);
+    eprintln!("read back {} stages of the format-{format} store, recomputed {ran:?}", s.reused);
     assert!(stored_before > 0);
     let compared = common::assert_same_results(&old.path().join("results"), &fresh.path().join("results"));
     assert!(compared > 5, "{compared} files compared");
+    let mut kinds: Vec<Kind> = ran.iter().map(|l| kind_of(l)).collect();
+    kinds.sort();
+    kinds.dedup();
+    kinds
+}
+
+#[test]
+fn the_format_5_store_is_read_back() {
+    // Init, equilibration and snapshots were read; relaxations (relax 4) and analyses ran.
+    assert_eq!(read_back(5), [Kind::Relax, Kind::Analyze, Kind::Fit]);
+}
+
+#[test]
+fn the_format_6_store_is_read_back() {
+    // Everything but the analyses (analyze 8, fit 5) was read.
+    assert_eq!(read_back(6), [Kind::Analyze, Kind::Fit]);
 }

@@ -35,7 +35,7 @@ const WINDOW: FitWindow = FitWindow {
 
 fn relax(state: &State, s: &RelaxSettings) -> (relax::Relaxation, Summary) {
     let r = relax::run_to_end(state, s, &AtomicBool::new(false), |_| {}).unwrap();
-    let summary = summary::summarize(&r, s.dt, &WINDOW);
+    let summary = summary::summarize(&r, s.dt, &WINDOW, state.n());
     (r, summary)
 }
 
@@ -245,8 +245,8 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     assert_eq!(resumed, straight);
     // And the physics does not depend on the segmentation beyond round-off.
     let (a, b) = (
-        summary::summarize(&whole, 0.2, &WINDOW),
-        summary::summarize(&resumed, 0.2, &WINDOW),
+        summary::summarize(&whole, 0.2, &WINDOW, state.n()),
+        summary::summarize(&resumed, 0.2, &WINDOW, state.n()),
     );
     assert!((a.tau1.unwrap() / b.tau1.unwrap() - 1.0).abs() < 1e-6);
 }

@@ -38,7 +38,7 @@ const WINDOW: FitWindow = FitWindow {
 
 fn relax(state: &State, s: &RelaxSettings) -> (Relaxation, Summary) {
     let r = relax::run_to_end(state, s, &AtomicBool::new(false), |_| {}).unwrap();
-    let summary = summary::summarize(&r, s.dt, &WINDOW);
+    let summary = summary::summarize(&r, s.dt, &WINDOW, state.n());
     (r, summary)
 }
 

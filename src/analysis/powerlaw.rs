@@ -142,9 +142,92 @@ pub fn fit_common_exponent(sets: [&[(f64, f64)]; 2]) -> Option<CommonExponent> {
     })
 }
 
+/// y = A (x_c - x)^-beta with x_c fitted too (phi_J free): the weighted power law of
+/// [`fit_power_law`] at each x_c, x_c where its chi^2 is least.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct CriticalFit {
+    pub x_c: f64,
+    /// Where chi^2 rises by max(1, chi^2 / dof) above its least value (dof = points - 3).
+    pub x_c_low: f64,
+    pub x_c_high: f64,
+    /// The law at x_c; its exponent_err holds x_c fixed.
+    pub law: PowerLaw,
+    /// The exponent at x_c_low and at x_c_high: the spread that x_c's freedom adds.
+    pub exponent_range: [f64; 2],
+    pub chi2_per_dof: f64,
+}
+
+/// Offsets x_c - max(x) tried, from 1e-5 to `span`, log-spaced.
+const CRITICAL_GRID: usize = 400;
+
+/// Fits y = A (x_c - x)^b with x_c in (max(x), max(x) + span]: a profile over a
+/// log-spaced grid of x_c. Returns None with fewer than 4 points with errors, or when the
+/// least chi^2 lies at an end of the grid (no minimum inside: the data do not fix x_c).
+pub fn fit_critical_power_law(x: &[f64], y: &[f64], y_err: &[f64], span: f64) -> Option<CriticalFit> {
+    let usable = (0..x.len()).filter(|&k| y[k] > 0.0 && y_err[k] > 0.0 && y_err[k].is_finite()).count();
+    if usable < 4 {
+        return None;
+    }
+    let top = x.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let at = |x_c: f64| {
+        let d: Vec<f64> = x.iter().map(|v| x_c - v).collect();
+        fit_power_law(&d, y, Some(y_err))
+    };
+    let chi2 = |f: &PowerLaw| f.chi2_per_dof * (f.points - 2) as f64;
+    let grid: Vec<(f64, PowerLaw)> = (0..CRITICAL_GRID)
+        .filter_map(|k| {
+            let x_c = top + 1e-5 * (span / 1e-5).powf(k as f64 / (CRITICAL_GRID - 1) as f64);
+            Some((x_c, at(x_c)?))
+        })
+        .collect();
+    let best = (0..grid.len()).min_by(|&a, &b| chi2(&grid[a].1).total_cmp(&chi2(&grid[b].1)))?;
+    if best == 0 || best + 1 == grid.len() {
+        return None;
+    }
+    let (x_c, law) = grid[best];
+    let dof = (law.points - 3) as f64;
+    let chi2_per_dof = chi2(&law) / dof;
+    let limit = chi2(&law) + chi2_per_dof.max(1.0);
+    let low = (0..best).rev().find(|&k| chi2(&grid[k].1) > limit).map_or(0, |k| k + 1);
+    let high = (best..grid.len()).find(|&k| chi2(&grid[k].1) > limit).map_or(grid.len() - 1, |k| k - 1);
+    Some(CriticalFit {
+        x_c,
+        x_c_low: grid[low].0,
+        x_c_high: grid[high].0,
+        law,
+        exponent_range: [grid[low].1.exponent, grid[high].1.exponent],
+        chi2_per_dof,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_free_critical_point_is_found_and_bounded() {
+        // tau = 2 (0.843 - phi)^-2.5 at seven densities with a 3 % wiggle and 3 % errors.
+        let phi: Vec<f64> = (0..7).map(|k| 0.80 + 0.005 * k as f64).collect();
+        let y: Vec<f64> = phi
+            .iter()
+            .enumerate()
+            .map(|(k, p)| 2.0 * (0.843 - p).powf(-2.5) * (1.0 + 0.03 * ((k as f64) * 2.1).sin()))
+            .collect();
+        let e: Vec<f64> = y.iter().map(|v| 0.03 * v).collect();
+        let f = fit_critical_power_law(&phi, &y, &e, 0.1).unwrap();
+        assert!(f.x_c_low < 0.843 && 0.843 < f.x_c_high, "{f:?}");
+        assert!(f.x_c_high - f.x_c_low < 0.01, "{f:?}");
+        let [lo, hi] = f.exponent_range;
+        assert!(lo.min(hi) < -2.5 && -2.5 < lo.max(hi), "{f:?}");
+        // Exact data: the critical point itself.
+        let exact: Vec<f64> = phi.iter().map(|p| 2.0 * (0.843 - p).powf(-2.5)).collect();
+        let f = fit_critical_power_law(&phi, &exact, &e, 0.1).unwrap();
+        assert!((f.x_c / 0.843 - 1.0).abs() < 2e-4 && (f.law.exponent + 2.5).abs() < 0.02, "{f:?}");
+        // Three points fix nothing; a pure exponential has no critical point in range.
+        assert!(fit_critical_power_law(&phi[..3], &y[..3], &e[..3], 0.1).is_none());
+        let flat: Vec<f64> = phi.iter().map(|p| (30.0 * p).exp()).collect();
+        assert!(fit_critical_power_law(&phi, &flat, &e, 0.01).is_none());
+    }
 
     #[test]
     fn recovers_a_known_exponent_within_its_error() {

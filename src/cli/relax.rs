@@ -123,7 +123,7 @@ pub fn run(args: Args) -> Result<()> {
         extras.info.push(("ending".into(), r.ending.name().into()));
         xyz::write_with(path, &relaxed, &extras)?;
     }
-    let s = summarize(&r, args.dt, &window);
+    let s = summarize(&r, args.dt, &window, state.n());
     if args.json {
         let mut json = serde_json::to_value(&s).expect("json");
         json["integrator"] = settings.integrator.name().into();

@@ -182,12 +182,15 @@ pub(super) fn write_results(common: &Common, pipeline: &Pipeline, graph: &Graph,
         .clone()
         .unwrap_or_else(|| PathBuf::from("results"))
         .join(&pipeline.study.0);
-    let (files, missing) = results::write(graph, store, &dir)?;
-    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    let written = results::write(graph, store, &dir)?;
+    let names: Vec<String> = written.files.iter().map(|f| f.display().to_string()).collect();
     if !common.quiet {
         say!("results: {}", names.join(", "));
     }
-    Ok(missing)
+    for w in &written.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(written.missing)
 }
 
 pub(super) fn report(s: &Summary, wall: f64) {

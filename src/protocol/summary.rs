@@ -24,7 +24,11 @@ pub struct Summary {
     pub tau_spec: Option<f64>,
     pub z1: Option<f64>,
     pub z1_start: Option<f64>,
+    /// delta z_1 at finite N: 4 - 4/N' - z_1, N' the disks of the rattler-free core (see
+    /// [`finite_n_dz1`]); every statistic and fit of delta z_1 uses it.
     pub dz1: Option<f64>,
+    /// The paper's delta z_1 = 4 - z_1 (its N -> infinity isostatic value), for comparison.
+    pub dz1_paper: Option<f64>,
     pub rattlers: usize,
     pub rattlers_start: usize,
     pub p_start: f64,
@@ -88,11 +92,58 @@ impl Summary {
     }
 }
 
+/// delta z_1 of a core of `core` disks with contact number z_1: the distance of z_1 from
+/// 4 - 4/N', the most an unjammed core can have. With the two translations, a core of N'
+/// disks and N_c contacts has n_f = 2N' - 2 - N_c floppy modes, and 4 - 4/N' - z_1 =
+/// 2 n_f / N': twice the floppy modes per disk, which is what vanishes at isostaticity.
+/// The paper's 4 - z_1 adds 4/N' to it (0.004 to 0.03 at N' = 128 to 1024, as large as
+/// its whole fit range delta z_1 < 0.08, and different for each N).
+pub fn finite_n_dz1(z1: f64, core: usize) -> f64 {
+    4.0 - 4.0 / core as f64 - z1
+}
+
+/// A relaxation that ran to the floor with tau_1 = `tau` and z_1 = `z1` (a core of 256
+/// disks), nothing else known: for the tests of the statistics.
+#[cfg(test)]
+pub(crate) fn measured_for_tests(tau: f64, z1: f64) -> Summary {
+    Summary {
+        tau1: Some(tau),
+        tau1_err: None,
+        tau_spec: None,
+        z1: Some(z1),
+        z1_start: None,
+        dz1: Some(finite_n_dz1(z1, 256)),
+        dz1_paper: Some(4.0 - z1),
+        rattlers: 0,
+        rattlers_start: 0,
+        p_start: 1e-3,
+        p_end: 1e-13,
+        jammed: false,
+        ending: Ending::Floor,
+        fit: "fitted".into(),
+        fit_jumps: 0,
+        fit_points: None,
+        fit_t_start: None,
+        fit_t_end: None,
+        fit_max_deviation: None,
+        steps: 1,
+        list_builds: 1,
+        force_evaluations: None,
+        hessian_min: None,
+        force_residual: None,
+        unstable_looks: 0,
+        unstable_time: None,
+        last_look: None,
+        cpu_seconds: None,
+    }
+}
+
 /// Fits tau_1 over `window`, unless the relaxation jammed (never fitted), stopped early
 /// (tau_1 = tau_spec, which the early stop certified) or is unfinished (tau_1 is then the
 /// decay of ln p over the last half of its time, whatever the window: a partial
 /// estimate, labelled `unfinished`).
-pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
+/// `n` is the number of disks (the core is n less the rattlers).
+pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow, n: usize) -> Summary {
     let t: Vec<f64> = r.curve.iter().map(|c| c.step as f64 * dt).collect();
     let p: Vec<f64> = r.curve.iter().map(|c| c.pressure).collect();
     let why = |e: NoFit| match e {
@@ -127,7 +178,8 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow) -> Summary {
         tau_spec: r.tau_spec,
         z1: r.end.z1,
         z1_start: r.start.z1,
-        dz1: r.end.z1.map(|z| 4.0 - z),
+        dz1: r.end.z1.map(|z| finite_n_dz1(z, n - r.end.rattlers)),
+        dz1_paper: r.end.z1.map(|z| 4.0 - z),
         rattlers: r.end.rattlers,
         rattlers_start: r.start.rattlers,
         p_start: r.p_start,
@@ -275,14 +327,14 @@ mod tests {
     #[test]
     fn a_collision_in_the_window_is_cut_off_the_fit() {
         let w = WIDE;
-        let s = summarize(&collided(), 0.2, &w);
+        let s = summarize(&collided(), 0.2, &w, 64);
         assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_after_jump", 1));
         assert!((s.tau1.unwrap() / 300.0 - 1.0).abs() < 1e-9, "{s:?}");
         assert!(s.fit_t_start.unwrap() >= 1500.0);
         assert!(s.measured());
         // With too few points after it, no tau_1: the fit never spans the collision.
         let few = FitWindow { min_points: 40, ..w };
-        let s = summarize(&collided(), 0.2, &few);
+        let s = summarize(&collided(), 0.2, &few, 64);
         assert_eq!((s.fit.as_str(), s.fit_jumps, s.tau1), ("too_few_points_31", 1, None));
         assert!(s.refused() && !s.measured());
     }
@@ -299,7 +351,7 @@ mod tests {
                 5e-7 * (-(t - t_hit) / 2000.0).exp()
             }
         };
-        let s = summarize(&relaxation(p, 60000.0), 0.2, &WIDE);
+        let s = summarize(&relaxation(p, 60000.0), 0.2, &WIDE, 64);
         assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_after_jump", 1), "{s:?}");
         assert!((s.tau1.unwrap() / 2000.0 - 1.0).abs() < 1e-9, "{s:?}");
     }
@@ -314,18 +366,33 @@ mod tests {
                 1.5e-8 * (-6.0f64).exp() * (-(t - 3000.0) / 800.0).exp()
             }
         };
-        let s = summarize(&relaxation(p, 20000.0), 0.2, &WIDE);
+        let s = summarize(&relaxation(p, 20000.0), 0.2, &WIDE, 64);
         assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_after_rise", 0), "{s:?}");
         assert!((s.tau1.unwrap() / 800.0 - 1.0).abs() < 1e-9, "{s:?}");
         // tau 100 bending into tau 1000 with no rise: no single exponential.
         let bent = |t: f64| 1e-8 * ((-t / 100.0).exp() + 1e-6 * (-t / 1000.0).exp());
-        let s = summarize(&relaxation(bent, 20000.0), 0.2, &WIDE);
+        let s = summarize(&relaxation(bent, 20000.0), 0.2, &WIDE, 64);
         assert_eq!((s.fit.as_str(), s.tau1), ("not_exponential", None), "{s:?}");
         assert!(s.fit_max_deviation.unwrap() > MAX_DEVIATION && s.refused(), "{s:?}");
         // A clean decay is fitted whole.
         let clean = |t: f64| 1e-8 * (-t / 700.0).exp();
-        let s = summarize(&relaxation(clean, 20000.0), 0.2, &WIDE);
+        let s = summarize(&relaxation(clean, 20000.0), 0.2, &WIDE, 64);
         assert_eq!(s.fit, "fitted");
         assert!((s.tau1.unwrap() / 700.0 - 1.0).abs() < 1e-9 && s.fit_max_deviation.unwrap() < 1e-9);
+    }
+
+    #[test]
+    fn delta_z1_counts_floppy_modes_at_finite_n() {
+        // A core of N' = 60 disks (64 less 4 rattlers) with N_c = 2N' - 2 - 5 contacts has
+        // 5 floppy modes: delta z_1 = 2 * 5 / N'; the paper's 4 - z_1 adds 4/N' to it.
+        let core = 60;
+        let z1 = 2.0 * (2 * core - 2 - 5) as f64 / core as f64;
+        assert!((finite_n_dz1(z1, core) - 10.0 / 60.0).abs() < 1e-12);
+        let mut r = relaxation(|t| 1e-8 * (-t / 700.0).exp(), 20000.0);
+        r.end.z1 = Some(z1);
+        r.end.rattlers = 4;
+        let s = summarize(&r, 0.2, &WIDE, 64);
+        assert!((s.dz1.unwrap() - 10.0 / 60.0).abs() < 1e-12, "{s:?}");
+        assert!((s.dz1_paper.unwrap() - s.dz1.unwrap() - 4.0 / 60.0).abs() < 1e-12);
     }
 }

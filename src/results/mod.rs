@@ -39,11 +39,18 @@ pub(crate) struct PointResult<'g> {
     pub work: work::Work,
 }
 
+/// What [`write`] wrote, and what it has to say.
+pub struct Written {
+    pub files: Vec<PathBuf>,
+    /// Branches left out because some of their stages are not finished.
+    pub missing: usize,
+    /// What a reader of the results must know (also in summary.json under `warnings`).
+    pub warnings: Vec<String>,
+}
+
 /// Writes the result files of `graph` into `dir` (created when missing). Branches whose
 /// stages are not all finished are left out and counted.
-///
-/// Returns the files written and the number of branches left out.
-pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, usize)> {
+pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<Written> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     for d in [dir.to_path_buf(), dir.join("figures"), dir.join("curves")] {
         remove_dead_temporaries(&d);
@@ -81,10 +88,15 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<(Vec<PathBuf>, 
         drawn.push(fig.name.clone());
     }
     let path = dir.join("summary.json");
-    let json = serde_json::to_string_pretty(&summary::json(&fits, &drawn)).expect("json") + "\n";
+    let warnings = summary::warnings(&points);
+    let json = serde_json::to_string_pretty(&summary::json(&fits, &drawn, &warnings)).expect("json") + "\n";
     crate::report::write_atomic(&path, json.as_bytes())?;
     files.push(path);
-    Ok((files, missing))
+    Ok(Written {
+        files,
+        missing,
+        warnings,
+    })
 }
 
 /// Every point with at least one complete branch, in grid order, and the number of

@@ -220,7 +220,7 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
     }
     Some(Figure {
         name: "tau1_against_dz1".into(),
-        title: "τ₁ against δz₁ = 4 − z₁".into(),
+        title: "τ₁ against δz₁ = 4 − 4/N′ − z₁".into(),
         x_label: "δz₁".into(),
         y_label: "τ₁ / τ₀".into(),
         log_x: true,

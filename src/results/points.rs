@@ -6,7 +6,7 @@ use super::PointResult;
 use crate::analysis::stats::Estimate;
 use crate::report::{Table, num, opt, text};
 
-const COLUMNS: [&str; 47] = [
+const COLUMNS: [&str; 52] = [
     "model",
     "n",
     "phi",
@@ -51,6 +51,11 @@ const COLUMNS: [&str; 47] = [
     "s_tau1_rel_err",
     "tau_over_eta_p",
     "tau_over_eta_p_err",
+    "snapshot_strain",
+    "decorrelation_strain",
+    "jackknife_block",
+    "lag1_tau1",
+    "lag1_z1",
     "particle_steps",
     "particle_steps_shear",
     "particle_steps_relax",
@@ -107,6 +112,13 @@ fn row(p: &PointResult) -> Vec<String> {
     for e in [r.dz_a, r.dz_g, r.s_z1, r.s_tau1_rel, a.tau_over_eta_p] {
         cells.extend(est(e));
     }
+    cells.extend([
+        num(a.snapshot_strain),
+        opt(a.decorrelation_strain),
+        r.block.map_or("seed".to_string(), |b| b.to_string()),
+        opt(r.lag1_tau1),
+        opt(r.lag1_z1),
+    ]);
     let w = &p.work;
     cells.extend([num(w.shear + w.relax), num(w.shear), num(w.relax)]);
     cells
@@ -148,6 +160,9 @@ mod tests {
             dz_g: None,
             s_z1: None,
             s_tau1_rel: None,
+            block: Some(1),
+            lag1_tau1: None,
+            lag1_z1: None,
         };
         let low = censored_low(&r).unwrap();
         assert!((low - (5.0 * 3.0784e4 + 8.2250e4) / 6.0).abs() < 1e-9 * low, "{low}");

@@ -5,10 +5,69 @@ use crate::study::fits::Fits;
 use serde_json::{Value, json};
 
 /// What the lists of a fit against phi_J - phi mean, and what they cannot show.
-const SELECTION: &str = "entered: below phi_J (imposed, not fitted), inside beta_window, with a tau_a that has an error, and within 2 combined standard errors of tau_a at the adjacent rate: with errors of 10-40 % that is a failure to detect a rate dependence, not a demonstration of its absence. rate_dependent: beyond 2 standard errors. A density in no list has too few measured relaxations for an error.";
+const SELECTION: &str = "entered: below phi_J (imposed for tau and tau_diss; tau_free_phi_j fits it too over the same densities), inside beta_window, with a tau_a that has an error, and within 2 combined standard errors of tau_a at the adjacent rate: with errors of 10-40 % that is a failure to detect a rate dependence, not a demonstration of its absence. rate_dependent: beyond 2 standard errors. A density in no list has too few measured relaxations for an error.";
 
-/// The fits as JSON, with the names of the figures drawn.
-pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
+/// The points whose snapshots are closer than their steady shear's decorrelation strain:
+/// their relaxations are correlated, and their errors come from groups of snapshots.
+pub(super) fn warnings(points: &[super::PointResult]) -> Vec<String> {
+    points
+        .iter()
+        .map(|p| &p.analysis)
+        .filter(|a| a.stats.block != Some(1) && !a.relaxations.is_empty())
+        .map(|a| {
+            let point = format!(
+                "{} n={} phi={} gdot={}",
+                a.id.model.name(),
+                a.id.n,
+                a.id.phi,
+                crate::report::num(a.id.gdot)
+            );
+            let lags = format!(
+                "lag-1 correlation of tau_1 {}, of z_1 {}",
+                a.stats.lag1_tau1.map_or("unknown".into(), |r| format!("{r:.2}")),
+                a.stats.lag1_z1.map_or("unknown".into(), |r| format!("{r:.2}"))
+            );
+            match (a.stats.block, a.decorrelation_strain) {
+                (Some(b), Some(d)) => format!(
+                    "{point}: snapshots {:.3} apart in strain, closer than the steady shear's decorrelation \
+                     strain {d:.3}: their relaxations are correlated ({lags}); errors jackknifed over groups of \
+                     {b} consecutive snapshots (never below the plain jackknife's)",
+                    a.snapshot_strain
+                ),
+                _ => format!(
+                    "{point}: the steady shear of a seed is too short to measure its decorrelation strain \
+                     (more than a twentieth of it), so snapshots {:.3} apart may be correlated ({lags}); {}",
+                    a.snapshot_strain,
+                    match a.seeds {
+                        1 => "errors as if they were independent (one seed: no grouping is possible)".to_string(),
+                        k => format!("errors jackknifed over the {k} seeds (never below the plain jackknife's)"),
+                    }
+                ),
+            }
+        })
+        .collect()
+}
+
+/// Which delta z_1 every fit uses.
+const DZ1: &str = "4 - 4/N' - z1, N' the disks of the rattler-free core: twice the floppy modes per disk, 0 at the most contacts an unjammed core can have; relaxations.csv also has dz1_paper = 4 - z1 (N -> infinity), larger by 4/N'";
+
+/// tau against phi_J - phi with phi_J fitted too, or a note.
+fn free(f: Option<&crate::analysis::powerlaw::CriticalFit>) -> Value {
+    match f {
+        Some(f) => json!({
+            "phi_j": f.x_c, "phi_j_low": f.x_c_low, "phi_j_high": f.x_c_high,
+            "beta": -f.law.exponent, "beta_err_at_this_phi_j": f.law.exponent_err,
+            "beta_at_phi_j_low_high": [-f.exponent_range[0], -f.exponent_range[1]],
+            "amplitude": f.law.amplitude, "points": f.law.points, "chi2_per_dof": f.chi2_per_dof,
+        }),
+        None => json!({
+            "note": "fewer than 4 densities entered, or chi^2 has no minimum for phi_J up to 0.05 above the densest: the data do not fix phi_J",
+        }),
+    }
+}
+
+/// The fits as JSON, with the names of the figures drawn and the warnings.
+pub(super) fn json(fits: &Fits, figures: &[String], warnings: &[String]) -> Value {
     let tau_phi: Vec<Value> = fits
         .tau_against_phi
         .iter()
@@ -17,6 +76,7 @@ pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
                 "model": f.model.name(), "n": f.n, "gdot": f.gdot,
                 "tau": law(f.tau, "beta", true, "fewer than 3 points with data"),
                 "tau_diss": law(f.tau_diss, "beta", true, "fewer than 3 points with data"),
+                "tau_free_phi_j": free(f.tau_free_phi_j.as_ref()),
                 "entered": f.entered,
                 "rate_dependent": f.rate_dependent,
                 "outside_window": f.outside_window,
@@ -32,9 +92,18 @@ pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
             json!({
                 "model": f.model.name(),
                 "individual": law(f.individual, "beta_over_uz", true, dz_note),
-                "f_tau": law(f.f_tau, "beta_over_uz", true, "fewer than 3 relaxations with dz1 > 0"),
                 "arithmetic_means": law(f.arithmetic_means, "beta_over_uz", true, dz_note),
                 "geometric_means": law(f.geometric_means, "beta_over_uz", true, dz_note),
+            })
+        })
+        .collect();
+    let f_tau: Vec<Value> = fits
+        .f_tau
+        .iter()
+        .map(|f| {
+            json!({
+                "model": f.model.name(), "phi": f.phi, "gdot": f.gdot,
+                "law": law(f.law, "beta_over_uz", true, "fewer than 3 relaxations with dz1 > 0"),
             })
         })
         .collect();
@@ -56,10 +125,14 @@ pub(super) fn json(fits: &Fits, figures: &[String]) -> Value {
         "phi_j": fits.phi_j,
         "dz_max": fits.dz_max,
         "tau_against_phi_j_minus_phi": tau_phi,
+        "dz1": DZ1,
         "tau1_against_dz1": tau_dz,
+        "f_tau": f_tau,
+        "f_tau_note": "fitted per (model, phi, gdot) over every N, whatever dz1; the spreads scale by the one of their (model, phi, gdot); the paper's f_tau is fitted at phi = 0.838 (N = 1024-65536, gdot -> 0)",
         "spreads_against_n": spreads,
         "cd_over_rd_at_equal_dz1": ratio(fits.cd_over_rd_at_equal_dz1.as_ref(), fits.dz_max),
         "figures": figures,
+        "warnings": warnings,
     })
 }
 

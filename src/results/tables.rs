@@ -167,7 +167,7 @@ fn curve_series(b: &Branch, snapshot: usize, r: &Relaxation, dt: f64) -> Series 
     }
 }
 
-const RELAX_COLUMNS: [&str; 35] = [
+const RELAX_COLUMNS: [&str; 36] = [
     "model",
     "n",
     "phi",
@@ -181,6 +181,7 @@ const RELAX_COLUMNS: [&str; 35] = [
     "z1",
     "z1_start",
     "dz1",
+    "dz1_paper",
     "rattlers",
     "rattlers_start",
     "p_start",
@@ -242,6 +243,7 @@ fn relax_row(b: &Branch, r: &RelaxRecord, settings: &crate::protocol::relax::Rel
         opt(s.z1),
         opt(s.z1_start),
         opt(s.dz1),
+        opt(s.dz1_paper),
         s.rattlers.to_string(),
         s.rattlers_start.to_string(),
         num(s.p_start),

@@ -109,7 +109,7 @@ impl Task for Stage {
                 ..
             } => {
                 let at = match checkpoint {
-                    Some(bytes) => payload::decode::<relax::Progress>(bytes)?,
+                    Some(bytes) => payload::decode_relax_checkpoint(bytes)?,
                     None => relax::start(&parent_state(parents)?.to_state()?, settings),
                 };
                 Box::new(RelaxRun {

@@ -3,11 +3,12 @@
 //! summary.json and the figures both read these structs.
 
 use super::point::PointAnalysis;
-use crate::analysis::powerlaw::{CommonExponent, PowerLaw, fit_common_exponent, fit_power_law};
+use crate::analysis::powerlaw::{
+    CommonExponent, CriticalFit, PowerLaw, fit_common_exponent, fit_critical_power_law, fit_power_law,
+};
 use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, spread};
 use crate::physics::Model;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 
 /// tau = A (phi_J - phi)^-beta and the same for tau_diss, for one (model, n, gdot).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -17,6 +18,10 @@ pub struct PhiFit {
     pub gdot: f64,
     pub tau: Option<PowerLaw>,
     pub tau_diss: Option<PowerLaw>,
+    /// tau = A (phi_J - phi)^-beta over the same densities with phi_J fitted too (None
+    /// with fewer than 4 of them, or when chi^2 has no minimum in (phi_max, phi_max +
+    /// [`FREE_PHI_J_SPAN`]]).
+    pub tau_free_phi_j: Option<CriticalFit>,
     /// The densities that entered the fits: below phi_J, inside the window, independent
     /// of the rate, with a tau_a that has a standard error (a point with fewer than two
     /// measured relaxations has none: it is in none of the lists).
@@ -29,17 +34,30 @@ pub struct PhiFit {
     pub outside_window: Vec<f64>,
 }
 
-/// tau_1 = A (delta z_1)^-(beta/u_z) for one model: over the individual relaxations, and
-/// over the points' arithmetic and geometric means (both means over the same
-/// relaxations of the point: those with a tau_1 and a rigid core, delta z_1 > 0).
+/// How far above the densest fitted density a free phi_J is looked for.
+pub const FREE_PHI_J_SPAN: f64 = 0.05;
+
+/// tau_1 = A (delta z_1)^-(beta/u_z) for one model (delta z_1 = 4 - 4/N' - z_1, the
+/// finite-N one): over the individual relaxations with delta z_1 < dz_max, and over the
+/// points' arithmetic and geometric means (both means over the same relaxations of the
+/// point: those with a tau_1 and a rigid core, delta z_1 > 0).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DzFit {
     pub model: Model,
-    /// The fit over every relaxation with a rigid core (no delta z_1 cut): f_tau.
-    pub f_tau: Option<PowerLaw>,
     pub individual: Option<PowerLaw>,
     pub arithmetic_means: Option<PowerLaw>,
     pub geometric_means: Option<PowerLaw>,
+}
+
+/// f_tau(delta z_1) = A (delta z_1)^-(beta/u_z) for one (model, phi, gdot): the fit over
+/// all its relaxations with a rigid core, of every N, whatever their delta z_1 (the paper
+/// fits f_tau at phi = 0.838 to its finite-size data themselves).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FTau {
+    pub model: Model,
+    pub phi: f64,
+    pub gdot: f64,
+    pub law: Option<PowerLaw>,
 }
 
 /// The spreads against N for one (model, phi, gdot), each as a power of N.
@@ -61,6 +79,7 @@ pub struct Fits {
     pub beta_window: Option<f64>,
     pub tau_against_phi: Vec<PhiFit>,
     pub tau1_against_dz1: Vec<DzFit>,
+    pub f_tau: Vec<FTau>,
     pub spreads_against_n: Vec<SpreadFit>,
     /// tau_1 of CD over RD at equal delta z_1: both models' relaxations (0 < delta z_1 <
     /// dz_max) fitted with one exponent (the paper: about 1.5).
@@ -91,7 +110,8 @@ pub struct FitSettings {
 /// Fits the points of a study (in grid order).
 pub fn fit(points: &[PointAnalysis], settings: &FitSettings) -> Fits {
     let FitSettings { phi_j, dz_max, .. } = *settings;
-    let (tau1_against_dz1, f_tau) = dz_fits(points, dz_max);
+    let tau1_against_dz1 = dz_fits(points, dz_max);
+    let f_tau = f_tau_fits(points);
     let of_model = |model: Model| -> Vec<(f64, f64)> {
         points
             .iter()
@@ -107,6 +127,7 @@ pub fn fit(points: &[PointAnalysis], settings: &FitSettings) -> Fits {
         tau_against_phi: phi_fits(points, settings),
         spreads_against_n: spread_fits(points, &f_tau),
         tau1_against_dz1,
+        f_tau,
         cd_over_rd_at_equal_dz1: fit_common_exponent([&of_model(Model::Rd), &of_model(Model::Cd)]),
     }
 }
@@ -136,6 +157,7 @@ fn phi_fits(points: &[PointAnalysis], settings: &FitSettings) -> Vec<PhiFit> {
                 gdot: f64::from_bits(gdot),
                 tau: None,
                 tau_diss: None,
+                tau_free_phi_j: None,
                 entered: Vec::new(),
                 rate_dependent: Vec::new(),
                 outside_window: Vec::new(),
@@ -163,6 +185,8 @@ fn phi_fits(points: &[PointAnalysis], settings: &FitSettings) -> Vec<PhiFit> {
             let (tau, tau_err) = values(&at.iter().map(|p| p.stats.tau_a).collect::<Vec<_>>());
             let (d, d_err) = values(&at.iter().map(|p| Some(p.derived.tau_diss)).collect::<Vec<_>>());
             fit.tau = fit_power_law(&x, &tau, Some(&tau_err));
+            let phi: Vec<f64> = at.iter().map(|p| p.id.phi).collect();
+            fit.tau_free_phi_j = fit_critical_power_law(&phi, &tau, &tau_err, FREE_PHI_J_SPAN);
             fit.tau_diss = fit_power_law(&x, &d, Some(&d_err));
             fit
         })
@@ -195,15 +219,12 @@ fn depends_on_rate(p: &PointAnalysis, points: &[PointAnalysis]) -> bool {
     }
 }
 
-/// tau_1 against delta z_1 per model, and each model's f_tau: the fit over all its
-/// relaxations with a rigid core, whatever their delta z_1 (as the paper fits f_tau to
-/// the finite-size data themselves), which the spreads scale by.
-fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> (Vec<DzFit>, HashMap<Model, PowerLaw>) {
-    let mut fits = Vec::new();
-    let mut f_tau = HashMap::new();
+/// tau_1 against delta z_1 per model.
+fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> Vec<DzFit> {
     let mut models: Vec<Model> = points.iter().map(|p| p.id.model).collect();
     models.sort();
     models.dedup();
+    let mut fits = Vec::new();
     for model in models {
         let at: Vec<&PointAnalysis> = points.iter().filter(|p| p.id.model == model).collect();
         let (x, y): (Vec<f64>, Vec<f64>) = at.iter().flat_map(|p| pairs(p)).filter(|(dz, _)| *dz < dz_max).unzip();
@@ -219,21 +240,46 @@ fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> (Vec<DzFit>, HashMap<Model,
                 .unzip();
             fit_power_law(&x, &y, None)
         };
-        let individual = fit_power_law(&x, &y, None);
-        let (all_dz, all_tau): (Vec<f64>, Vec<f64>) = at.iter().flat_map(|p| pairs(p)).unzip();
-        let wide = fit_power_law(&all_dz, &all_tau, None);
-        if let Some(f) = wide {
-            f_tau.insert(model, f);
-        }
         fits.push(DzFit {
             model,
-            f_tau: wide,
-            individual,
+            individual: fit_power_law(&x, &y, None),
             arithmetic_means: means(mean),
             geometric_means: means(geometric_mean),
         });
     }
-    (fits, f_tau)
+    fits
+}
+
+/// f_tau per (model, phi, gdot), over the relaxations of every N.
+fn f_tau_fits(points: &[PointAnalysis]) -> Vec<FTau> {
+    let mut keys: Vec<(Model, u64, u64)> = points.iter().map(slice_key).collect();
+    keys.sort();
+    keys.dedup();
+    keys.into_iter()
+        .map(|key| {
+            let (dz, tau): (Vec<f64>, Vec<f64>) = points
+                .iter()
+                .filter(|p| slice_key(p) == key)
+                .flat_map(pairs)
+                .unzip();
+            FTau {
+                model: key.0,
+                phi: f64::from_bits(key.1),
+                gdot: f64::from_bits(key.2),
+                law: fit_power_law(&dz, &tau, None),
+            }
+        })
+        .collect()
+}
+
+/// (model, phi, gdot) of an f_tau, comparable.
+fn slice_key_of(f: &FTau) -> (Model, u64, u64) {
+    (f.model, f.phi.to_bits(), f.gdot.to_bits())
+}
+
+/// (model, phi, gdot) of a point, comparable.
+fn slice_key(p: &PointAnalysis) -> (Model, u64, u64) {
+    (p.id.model, p.id.phi.to_bits(), p.id.gdot.to_bits())
 }
 
 /// (delta z_1, tau_1) of a point's measured relaxations with both, delta z_1 > 0.
@@ -243,20 +289,17 @@ fn pairs(p: &PointAnalysis) -> impl Iterator<Item = (f64, f64)> + '_ {
 }
 
 /// The spreads s(z_1), s(tau_1)/tau_a and s[tau_1 / f_tau(z_1)] against N, each fitted as
-/// a power of N, per (model, phi, gdot) with at least three system sizes. f_tau is the
-/// model's power-law fit of tau_1 against delta z_1 over all its relaxations.
-fn spread_fits(points: &[PointAnalysis], f_tau: &HashMap<Model, PowerLaw>) -> Vec<SpreadFit> {
-    let mut keys: Vec<(Model, u64, u64)> = points
-        .iter()
-        .map(|p| (p.id.model, p.id.phi.to_bits(), p.id.gdot.to_bits()))
-        .collect();
+/// a power of N, per (model, phi, gdot) with at least three system sizes. f_tau is that
+/// (model, phi, gdot)'s fit of tau_1 against delta z_1 over the relaxations of every N.
+fn spread_fits(points: &[PointAnalysis], f_tau: &[FTau]) -> Vec<SpreadFit> {
+    let mut keys: Vec<(Model, u64, u64)> = points.iter().map(slice_key).collect();
     keys.sort();
     keys.dedup();
     let mut out = Vec::new();
     for (model, phi, gdot) in keys {
         let mut at: Vec<&PointAnalysis> = points
             .iter()
-            .filter(|p| p.id.model == model && p.id.phi.to_bits() == phi && p.id.gdot.to_bits() == gdot)
+            .filter(|p| slice_key(p) == (model, phi, gdot))
             .collect();
         if at.len() < 3 {
             continue;
@@ -268,7 +311,7 @@ fn spread_fits(points: &[PointAnalysis], f_tau: &HashMap<Model, PowerLaw>) -> Ve
             fit_power_law(&n, &y, Some(&err))
         };
         let scaled = |p: &PointAnalysis| -> Option<Estimate> {
-            let f = f_tau.get(&model)?;
+            let f = f_tau.iter().find(|f| slice_key_of(f) == (model, phi, gdot))?.law?;
             let r: Vec<f64> = p
                 .measured()
                 .filter_map(|s| Some(s.tau1? / (f.amplitude * s.dz1.filter(|d| *d > 0.0)?.powf(f.exponent))))
@@ -290,8 +333,7 @@ fn spread_fits(points: &[PointAnalysis], f_tau: &HashMap<Model, PowerLaw>) -> Ve
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::protocol::relax::Ending;
-    use crate::protocol::summary::Summary;
+    use crate::protocol::summary::{Summary, measured_for_tests};
     use crate::study::point::{Method, PointId, RelaxRecord, analyze};
 
     /// A point of `n` disks whose relaxations spread in z_1 and tau_1 as n^-1/2.
@@ -315,33 +357,8 @@ mod tests {
                 let u = ((k * 17) % 40) as f64 / 19.5 - 1.0;
                 let z1 = 3.9 + width * u;
                 let summary = Summary {
-                    tau1: Some(100.0 * (1.0 + width * u)),
-                    tau1_err: None,
-                    tau_spec: None,
-                    z1: Some(z1),
-                    z1_start: None,
                     dz1: Some(4.0 - z1),
-                    rattlers: 0,
-                    rattlers_start: 0,
-                    p_start: 1e-3,
-                    p_end: 1e-13,
-                    jammed: false,
-                    ending: Ending::Floor,
-                    fit: "fitted".into(),
-                    fit_points: None,
-                    fit_t_start: None,
-                    fit_t_end: None,
-                    fit_max_deviation: None,
-                    steps: 1,
-                    list_builds: 1,
-                    force_evaluations: None,
-                    fit_jumps: 0,
-                    hessian_min: None,
-                    force_residual: None,
-                    unstable_looks: 0,
-                    unstable_time: None,
-                    last_look: None,
-                    cpu_seconds: None,
+                    ..measured_for_tests(100.0 * (1.0 + width * u), z1)
                 };
                 RelaxRecord {
                     seed: 0,
@@ -351,8 +368,7 @@ mod tests {
                 }
             })
             .collect();
-        let summaries: Vec<&Summary> = p.relaxations.iter().map(|r| &r.summary).collect();
-        p.stats = crate::study::point::relax_stats(&summaries);
+        p.stats = crate::study::point::relax_stats(&p.relaxations, Some(1));
         p
     }
 
@@ -367,8 +383,7 @@ mod tests {
                 r.summary.tau1 = None;
                 r.summary.fit = "not_exponential".into();
             }
-            let summaries: Vec<&Summary> = p.relaxations.iter().map(|r| &r.summary).collect();
-            p.stats = crate::study::point::relax_stats(&summaries);
+            p.stats = crate::study::point::relax_stats(&p.relaxations, Some(1));
             p
         };
         let points = vec![at(0.80, 40), at(0.81, 40), at(0.82, 40), at(0.83, 1)];
@@ -388,9 +403,11 @@ mod tests {
     #[test]
     fn spreads_recover_a_known_power_of_n() {
         let points: Vec<PointAnalysis> = [256, 1024, 4096, 16384].into_iter().map(point).collect();
-        let f_tau = HashMap::from([(
-            Model::Rd,
-            PowerLaw {
+        let f_tau = [FTau {
+            model: Model::Rd,
+            phi: 0.838,
+            gdot: 1e-7,
+            law: Some(PowerLaw {
                 exponent: 0.0,
                 exponent_err: 0.0,
                 amplitude: 100.0,
@@ -398,8 +415,8 @@ mod tests {
                 chi2_per_dof: 0.0,
                 x_min: 0.0,
                 x_max: 0.0,
-            },
-        )]);
+            }),
+        }];
         let fits = spread_fits(&points, &f_tau);
         let f = &fits[0];
         for (what, law) in [

@@ -5,11 +5,16 @@
 //! Errors: steady-shear means combine the seeds' blocking errors as independent runs;
 //! ratios (mu, tau_diss, tau / eta_p) propagate them to first order as if independent
 //! (an overestimate for positively correlated quantities such as E and sigma);
-//! relaxation statistics use the jackknife over the relaxations of the point.
+//! relaxation statistics use the jackknife over groups of relaxations: one relaxation
+//! each when snapshots lie at least one decorrelation strain apart, else blocks of
+//! consecutive snapshots of a seed spanning at least twice it, or the seeds when the
+//! steady shear is too short to measure its decorrelation (see [`jackknife_block`]).
 
-use crate::analysis::blocking::MeanError;
+use crate::analysis::blocking::{MeanError, decorrelation_lag};
 use crate::analysis::fit::FitWindow;
-use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, relative_spread, spread};
+use crate::analysis::stats::{
+    Estimate, geometric_mean, grouped_jackknife, jackknife, lag1, mean, relative_spread, spread,
+};
 use crate::physics::Model;
 use crate::physics::state::box_side;
 use crate::protocol::relax::{Ending, Relaxation};
@@ -76,7 +81,17 @@ pub struct RelaxStats {
     pub dz_g: Option<Estimate>,
     pub s_z1: Option<Estimate>,
     pub s_tau1_rel: Option<Estimate>,
+    /// Consecutive snapshots of a seed per jackknife group (1: each relaxation alone;
+    /// None: each seed one group, as the decorrelation strain is not known).
+    pub block: Option<usize>,
+    /// The lag-1 correlation of tau_1, and of z_1, between consecutive snapshots of a seed
+    /// (over the pairs where both are measured; None with fewer than [`MIN_PAIRS`]).
+    pub lag1_tau1: Option<f64>,
+    pub lag1_z1: Option<f64>,
 }
+
+/// Fewest pairs of consecutive measured snapshots for a lag-1 correlation.
+pub const MIN_PAIRS: usize = 3;
 
 /// Everything measured at one point.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -89,6 +104,13 @@ pub struct PointAnalysis {
     pub pressure: Estimate,
     pub shear_stress: Estimate,
     pub z: Estimate,
+    /// Strain between snapshots, and the strain over which the steady shear decorrelates:
+    /// the largest lag at which the autocorrelation of p, E or z (the seeds pooled) first
+    /// falls below e^-2, times the strain between samples (None when one of them does not
+    /// fall that far within a twentieth of a seed's shear: too short to tell, see
+    /// `analysis::blocking::decorrelation_lag`).
+    pub snapshot_strain: f64,
+    pub decorrelation_strain: Option<f64>,
     pub derived: Derived,
     pub stats: RelaxStats,
     /// tau_a / eta_p (the paper's A_p as gdot -> 0).
@@ -123,6 +145,7 @@ pub struct Method {
 
 /// Analyses a point from its seeds (at least one).
 pub fn analyze(id: PointId, method: &Method, seeds: Vec<SeedInput>) -> PointAnalysis {
+    let decorrelation = decorrelation_strain(&seeds.iter().map(|s| &s.samples[..]).collect::<Vec<_>>());
     let mut shear = Vec::new();
     let mut relaxations = Vec::new();
     for s in seeds {
@@ -139,7 +162,7 @@ pub fn analyze(id: PointId, method: &Method, seeds: Vec<SeedInput>) -> PointAnal
                     seed: s.seed,
                     snapshot: k + 1,
                     strain: *strain,
-                    summary: summarize(r, method.dt, window),
+                    summary: summarize(r, method.dt, window, id.n),
                 });
             }
         }
@@ -150,8 +173,7 @@ pub fn analyze(id: PointId, method: &Method, seeds: Vec<SeedInput>) -> PointAnal
     let pressure = combine(ms.iter().map(|m| m.pressure));
     let shear_stress = combine(ms.iter().map(|m| m.shear_stress));
     let derived = derive(&id, energy_per_particle, pressure, shear_stress);
-    let summaries: Vec<&Summary> = relaxations.iter().map(|r| &r.summary).collect();
-    let stats = relax_stats(&summaries);
+    let stats = relax_stats(&relaxations, jackknife_block(method.snapshot_strain, decorrelation));
     let eta_p = derived.eta_p;
     PointAnalysis {
         id,
@@ -161,6 +183,8 @@ pub fn analyze(id: PointId, method: &Method, seeds: Vec<SeedInput>) -> PointAnal
         pressure,
         shear_stress,
         z: combine(ms.iter().map(|m| m.z)),
+        snapshot_strain: method.snapshot_strain,
+        decorrelation_strain: decorrelation,
         derived,
         stats,
         tau_over_eta_p: stats
@@ -233,30 +257,210 @@ fn product(value: f64, parts: &[(Estimate, f64)]) -> Estimate {
     }
 }
 
-/// Means and spreads over a point's relaxations, with jackknife errors.
-pub fn relax_stats(relax: &[&Summary]) -> RelaxStats {
-    let measured = || relax.iter().filter(|s| s.measured());
-    let taus: Vec<f64> = measured().filter_map(|s| s.tau1).collect();
-    let dz: Vec<f64> = measured().filter_map(|s| s.dz1).filter(|d| *d > 0.0).collect();
-    let z1: Vec<f64> = measured().filter_map(|s| s.z1).collect();
-    let partial: Vec<f64> = relax
-        .iter()
+/// The decorrelation strain of the seeds' steady shears (see [`PointAnalysis`]).
+pub fn decorrelation_strain(seeds: &[&[Sample]]) -> Option<f64> {
+    let first = seeds.first()?;
+    let spacing = (first.last()?.strain - first.first()?.strain) / (first.len() as f64 - 1.0);
+    let series = |f: fn(&Sample) -> f64| -> Vec<Vec<f64>> {
+        seeds.iter().map(|s| s.iter().map(f).collect()).collect()
+    };
+    let lag = |runs: Vec<Vec<f64>>| decorrelation_lag(&runs.iter().map(|r| &r[..]).collect::<Vec<_>>());
+    let lags = [series(|s| s.pressure), series(|s| s.energy), series(|s| s.z)].map(lag);
+    let slowest = lags.into_iter().collect::<Option<Vec<usize>>>()?.into_iter().max()?;
+    Some(slowest as f64 * spacing)
+}
+
+/// Snapshots per jackknife group: 1 when snapshots lie at least the decorrelation strain
+/// apart (their correlation is then below about e^-2), else enough consecutive ones to
+/// span twice it, so that neighbouring groups are nearly independent (for an exponential
+/// decay, a group twice the decorrelation strain long loses about 13 % of the error).
+/// None when the decorrelation strain is not known: the groups are then the seeds, the
+/// one grouping that is independent by construction.
+pub fn jackknife_block(snapshot_strain: f64, decorrelation_strain: Option<f64>) -> Option<usize> {
+    match decorrelation_strain {
+        Some(d) if snapshot_strain < d => Some((2.0 * d / snapshot_strain).ceil() as usize),
+        Some(_) => Some(1),
+        None => None,
+    }
+}
+
+/// Means and spreads over a point's relaxations, with jackknife errors over groups of
+/// `block` consecutive snapshots of a seed (None: over the seeds).
+pub fn relax_stats(relax: &[RelaxRecord], block: Option<usize>) -> RelaxStats {
+    let block = block.map(|b| b.max(1));
+    let group = group_labels(relax, block);
+    // The values of the relaxations `keep` selects, with their groups.
+    let select = |value: &dyn Fn(&Summary) -> Option<f64>| -> (Vec<f64>, Vec<usize>) {
+        relax
+            .iter()
+            .zip(&group)
+            .filter(|(r, _)| r.summary.measured())
+            .filter_map(|(r, g)| Some((value(&r.summary)?, *g)))
+            .unzip()
+    };
+    let taus = select(&|s| s.tau1);
+    let dz = select(&|s| s.dz1.filter(|d| *d > 0.0));
+    let z1 = select(&|s| s.z1);
+    let summaries = || relax.iter().map(|r| &r.summary);
+    let partial: Vec<f64> = summaries()
         .filter(|s| s.ending == Ending::Unfinished)
         .filter_map(|s| s.tau1)
         .collect();
-    let some = |x: &[f64], f: fn(&[f64]) -> f64, min: usize| (x.len() >= min).then(|| jackknife(x, f));
+    let some = |(x, g): &(Vec<f64>, Vec<usize>), f: fn(&[f64]) -> f64, min: usize| {
+        (x.len() >= min).then(|| at_least_plain(grouped_jackknife(x, g, f), jackknife(x, f)))
+    };
     RelaxStats {
         count: relax.len(),
-        jammed: relax.iter().filter(|s| s.jammed).count(),
-        unfinished: relax.iter().filter(|s| s.ending == Ending::Unfinished).count(),
+        jammed: summaries().filter(|s| s.jammed).count(),
+        unfinished: summaries().filter(|s| s.ending == Ending::Unfinished).count(),
         tau_unfinished: (!partial.is_empty()).then(|| mean(&partial)),
-        fitted: taus.len(),
+        fitted: taus.0.len(),
         tau_a: some(&taus, mean, 1),
         tau_g: some(&taus, geometric_mean, 1),
-        with_z1: dz.len(),
+        with_z1: dz.0.len(),
         dz_a: some(&dz, mean, 1),
         dz_g: some(&dz, geometric_mean, 1),
         s_z1: some(&z1, spread, 3),
         s_tau1_rel: some(&taus, relative_spread, 3),
+        block,
+        lag1_tau1: lag1(&in_sequence(relax, |s| s.tau1), MIN_PAIRS),
+        lag1_z1: lag1(&in_sequence(relax, |s| s.z1), MIN_PAIRS),
+    }
+}
+
+/// The grouped estimate with an error no smaller than the plain jackknife's: positive
+/// correlation between relaxations only adds to the error, and an error from few groups
+/// (two seeds: one degree of freedom) can come out small by chance. With a single group
+/// (one seed), the plain error: the warning of the results says it assumes independence.
+fn at_least_plain(grouped: Estimate, plain: Estimate) -> Estimate {
+    let error = match (grouped.error, plain.error) {
+        (Some(g), Some(p)) => Some(g.max(p)),
+        (g, p) => g.or(p),
+    };
+    Estimate { error, ..grouped }
+}
+
+/// The jackknife group of each relaxation: its seed and its block of `block` consecutive
+/// snapshots (groups never span two seeds; without a block, the seed alone).
+fn group_labels(relax: &[RelaxRecord], block: Option<usize>) -> Vec<usize> {
+    let mut seeds: Vec<u64> = Vec::new();
+    relax
+        .iter()
+        .map(|r| {
+            let k = seeds.iter().position(|&s| s == r.seed).unwrap_or_else(|| {
+                seeds.push(r.seed);
+                seeds.len() - 1
+            });
+            (k << 32) | block.map_or(0, |b| (r.snapshot - 1) / b)
+        })
+        .collect()
+}
+
+/// The measured relaxations' `value` in snapshot order, None where a relaxation is not
+/// measured, with a None between seeds so that no pair spans two of them.
+fn in_sequence(relax: &[RelaxRecord], value: fn(&Summary) -> Option<f64>) -> Vec<Option<f64>> {
+    let mut out = Vec::with_capacity(relax.len() + 8);
+    for (k, r) in relax.iter().enumerate() {
+        let next_in_seed = k > 0 && relax[k - 1].seed == r.seed && relax[k - 1].snapshot + 1 == r.snapshot;
+        if k > 0 && !next_in_seed {
+            out.push(None);
+        }
+        out.push(Some(&r.summary).filter(|s| s.measured()).and_then(value));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::testing::{ar1, gaussians};
+    use crate::protocol::summary::measured_for_tests;
+
+    /// Two seeds of `per_seed` snapshots whose tau_1 = 100 + AR(1) with coefficient `a`.
+    fn correlated(a: f64, per_seed: usize) -> Vec<RelaxRecord> {
+        (0..2u64)
+            .flat_map(|seed| {
+                let x = ar1(a, per_seed, 20 + seed);
+                x.into_iter().enumerate().map(move |(k, v)| RelaxRecord {
+                    seed: seed + 1,
+                    snapshot: k + 1,
+                    strain: 0.1 * (k + 1) as f64,
+                    summary: measured_for_tests(100.0 + v, 3.9 + 0.001 * v),
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn correlated_snapshots_are_jackknifed_in_groups() {
+        // AR(1) with a = 0.8: the mean's true error is 3 times the naive one (see
+        // analysis::testing::ar1).
+        let (a, per_seed) = (0.8, 2000);
+        let r = correlated(a, per_seed);
+        let n = r.len() as f64;
+        let truth = (1.0 / (1.0 - a * a) / n * (1.0 + a) / (1.0 - a)).sqrt();
+        let plain = relax_stats(&r, Some(1));
+        let grouped = relax_stats(&r, Some(40));
+        let (e1, e40) = (plain.tau_a.unwrap().error.unwrap(), grouped.tau_a.unwrap().error.unwrap());
+        assert!(e1 < 0.45 * truth, "plain {e1:e}, truth {truth:e}");
+        assert!((e40 / truth - 1.0).abs() < 0.25, "grouped {e40:e}, truth {truth:e}");
+        assert_eq!((plain.block, grouped.block), (Some(1), Some(40)));
+        assert_eq!(plain.tau_a.unwrap().value, grouped.tau_a.unwrap().value);
+        // The correlation between consecutive snapshots is seen in tau_1 and z_1 alike.
+        for lag in [grouped.lag1_tau1, grouped.lag1_z1] {
+            assert!((lag.unwrap() - a).abs() < 0.05, "{lag:?}");
+        }
+        // Independent relaxations show none.
+        let r = correlated(0.0, per_seed);
+        assert!(relax_stats(&r, Some(1)).lag1_tau1.unwrap().abs() < 0.05);
+        // Over the two seeds: one degree of freedom, but independent by construction.
+        let seeds = relax_stats(&r, None);
+        assert!(seeds.block.is_none());
+        // Never below the plain jackknife's (two groups can agree by chance).
+        let plain = relax_stats(&r, Some(1)).tau_a.unwrap().error.unwrap();
+        assert!(seeds.tau_a.unwrap().error.unwrap() >= plain);
+    }
+
+    #[test]
+    fn the_group_size_comes_from_the_decorrelation_strain() {
+        assert_eq!(jackknife_block(0.25, Some(0.13)), Some(1));
+        assert_eq!(jackknife_block(0.1, Some(0.1)), Some(1));
+        assert_eq!(jackknife_block(0.1, Some(0.3)), Some(6));
+        assert_eq!(jackknife_block(0.1, None), None);
+        // A steady shear sampled every 0.01 whose p is AR(1) with a = 0.9 (its
+        // autocorrelation falls below e^-2 after 19 samples) and whose E and z are
+        // independent noise.
+        let p = ar1(0.9, 1 << 14, 3);
+        let noise = gaussians(1 << 14, 4);
+        let samples: Vec<Sample> = (0..p.len())
+            .map(|k| Sample {
+                step: k as u64,
+                strain: 0.01 * k as f64,
+                energy: 1.0 + 1e-3 * noise[k],
+                pressure: 1.0 + 1e-3 * p[k],
+                pressure_dis: 0.0,
+                shear_stress: 0.0,
+                shear_stress_dis: 0.0,
+                kinetic_energy: 0.0,
+                z: 4.0 + 1e-3 * noise[(k + 1) % noise.len()],
+            })
+            .collect();
+        let d = decorrelation_strain(&[&samples]).unwrap();
+        assert!((d / 0.19 - 1.0).abs() < 0.2, "decorrelation strain {d}");
+        // Two seeds of 30 samples (near-jamming.yaml's) cannot show a decorrelation over 19.
+        assert_eq!(decorrelation_strain(&[&samples[..30], &samples[30..60]]), None);
+        assert_eq!(decorrelation_strain(&[&samples[..1]]), None);
+        assert_eq!(decorrelation_strain(&[]), None);
+    }
+
+    #[test]
+    fn groups_stay_within_a_seed_and_lag_pairs_need_neighbours() {
+        let r = correlated(0.5, 5);
+        let second = 1 << 32;
+        assert_eq!(group_labels(&r, Some(2)), [0, 0, 1, 1, 2, second, second, second | 1, second | 1, second | 2]);
+        assert_eq!(group_labels(&r, None), [0, 0, 0, 0, 0, second, second, second, second, second]);
+        // Ten values, one None between the seeds: 8 pairs.
+        let seq = in_sequence(&r, |s| s.tau1);
+        assert_eq!((seq.len(), seq.iter().filter(|v| v.is_none()).count()), (11, 1));
     }
 }

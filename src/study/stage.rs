@@ -55,13 +55,16 @@ impl Kind {
             // total pressure, as eta from the total stress). 5: relaxation summaries carry
             // their force evaluations. 6: the seeds' steady shears carry theirs. 7: tau_1
             // fitted over the contiguous falling stretch at the window's end, refused when
-            // not exponential; refused fits enter no statistic.
-            Kind::Analyze => 7,
+            // not exponential; refused fits enter no statistic. 8: delta z_1 from the finite-N
+            // bound 4 - 4/N'; jackknife over groups of snapshots closer than the steady
+            // shear's decorrelation strain; lag-1 correlations of tau_1 and z_1.
+            Kind::Analyze => 8,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over
             // RD at equal delta z_1. 3: f_tau fitted over all relaxations with a rigid core.
             // 4: `entered` lists only the densities fitted (a tau_a with an error).
-            Kind::Fit => 4,
+            // 5: the finite-N delta z_1; f_tau per density; phi_J also fitted free.
+            Kind::Fit => 5,
             _ => 1,
         }
     }

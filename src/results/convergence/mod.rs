@@ -155,7 +155,7 @@ fn relax_start<'g>(
         if let Some(Payload::Relax(r)) = payload::load(store, key)? {
             // The work from the record, not the manifest (which no digest covers).
             run.particle_steps = Some((r.steps * b.n as u64) as f64);
-            let s = summarize(&r, c.dt, window);
+            let s = summarize(&r, c.dt, window, b.n);
             run.force_evaluations = s.force_evaluations.map(|f| f as f64);
             if s.measured() {
                 let rattlers = s.z1.map(|_| s.rattlers as f64);

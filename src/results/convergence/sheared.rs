@@ -53,6 +53,8 @@ pub(super) fn rows(
     if shears.len() < 2 || shears[1..].iter().all(|(_, k)| k.is_empty()) {
         return Ok(Vec::new());
     }
+    // The branches are of one point, so of one n.
+    let n = branches[0].n;
     let mut measured = Vec::new();
     for (tolerance, keys) in &shears {
         let mut values = [Vec::new(), Vec::new()];
@@ -61,7 +63,7 @@ pub(super) fn rows(
             let Some(Payload::Relax(r)) = payload::load(store, key)? else {
                 continue;
             };
-            let s = summarize(&r, dt, window);
+            let s = summarize(&r, dt, window, n);
             evaluations.push(s.force_evaluations.map(|f| f as f64));
             if !s.measured() {
                 continue;

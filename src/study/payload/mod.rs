@@ -5,7 +5,7 @@ use super::fits::Fits;
 use super::point::PointAnalysis;
 use crate::engine::{Key, Store};
 use crate::protocol::canonical::StateData;
-use crate::protocol::relax::Relaxation;
+use crate::protocol::relax::{self, Relaxation};
 use crate::protocol::shear::{Sample, ShearProgress};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -18,10 +18,12 @@ use serde::{Deserialize, Serialize};
 /// controller's memory (format-4 objects and checkpoints read, see [`old::v4`]).
 /// 6: relaxations log their jamming looks and the minimum a jammed one was brought to,
 /// and relaxation checkpoints carry the log (format-5 objects and shear checkpoints read,
-/// see [`old::v5`]). Shear checkpoints older than format 4, and relaxation checkpoints
+/// see [`old::v5`]). 7: analyses carry the decorrelation strain, the jackknife groups,
+/// the lag-1 correlations and the finite-N delta z_1 (format-6 simulation objects read,
+/// see [`old::v6`]; its analyses are recomputed). Shear checkpoints older than format 4, and relaxation checkpoints
 /// older than format 6 (of relax stages of an earlier version, whose keys are no longer
 /// asked for), are refused, and their stage starts over.
-const FORMAT: u32 = 6;
+const FORMAT: u32 = 7;
 
 /// The result of a stage.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -68,7 +70,7 @@ pub fn load(store: &Store, key: &Key) -> Result<Option<Payload>> {
 
 mod old;
 
-/// A stored object's payload, of this format or of formats 2 to 5 (read through [`old`]).
+/// A stored object's payload, of this format or of formats 2 to 6 (read through [`old`]).
 ///
 /// Errors: bytes of another format or not a valid encoding.
 pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
@@ -85,11 +87,14 @@ pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
         Ok((5, body)) => postcard::from_bytes::<old::v5::Payload>(body)
             .map_err(|e| Error::Corrupt(format!("undecodable payload of format 5: {e}")))?
             .upgrade(),
+        Ok((6, body)) => postcard::from_bytes::<old::v6::Payload>(body)
+            .map_err(|e| Error::Corrupt(format!("undecodable payload of format 6: {e}")))?
+            .upgrade(),
         _ => decode::<Payload>(bytes),
     }
 }
 
-/// A shear stage's checkpoint, of this format, of format 5 (the same layout) or of format
+/// A shear stage's checkpoint, of this format, of formats 5 and 6 (the same layout) or of format
 /// 4 (no evaluation count, no controller: Heun's, whose evaluations before it are then
 /// unknown).
 ///
@@ -107,10 +112,22 @@ pub fn decode_shear_checkpoint(bytes: &[u8]) -> Result<ShearProgress> {
                 control: None,
             })
         }
-        Ok((5, body)) => {
-            postcard::from_bytes(body).map_err(|e| Error::Corrupt(format!("undecodable checkpoint of format 5: {e}")))
+        Ok((f @ (5 | 6), body)) => {
+            postcard::from_bytes(body).map_err(|e| Error::Corrupt(format!("undecodable checkpoint of format {f}: {e}")))
         }
         _ => decode::<ShearProgress>(bytes),
+    }
+}
+
+/// A relax stage's checkpoint, of this format or of format 6 (the same layout).
+///
+/// Errors: bytes of another format or not a valid encoding.
+pub fn decode_relax_checkpoint(bytes: &[u8]) -> Result<relax::Progress> {
+    match postcard::take_from_bytes::<u32>(bytes) {
+        Ok((6, body)) => {
+            postcard::from_bytes(body).map_err(|e| Error::Corrupt(format!("undecodable checkpoint of format 6: {e}")))
+        }
+        _ => decode::<relax::Progress>(bytes),
     }
 }
 

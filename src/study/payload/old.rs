@@ -249,10 +249,7 @@ pub mod v4 {
 /// jammed one was brought to (both None when read). Its analyses are not read: the
 /// analyze stages have a new version.
 pub mod v5 {
-    use crate::protocol::canonical::StateData;
     use crate::protocol::relax::{Contacts, CurvePoint, Ending};
-    use crate::protocol::shear::Sample;
-    use crate::{Error, Result};
     use serde::Deserialize;
 
     #[derive(Deserialize)]
@@ -290,45 +287,59 @@ pub mod v5 {
         }
     }
 
-    /// The variants in format 5's order (an analysis's body is not decoded).
-    #[derive(Deserialize)]
-    pub enum Payload {
-        Init {
-            state: StateData,
-        },
-        Shear {
-            state: StateData,
-            steps: u64,
-            samples: Vec<Sample>,
-            force_evaluations: Option<u64>,
-        },
-        Relax(Box<Relaxation>),
-        Point(()),
-        Fits(()),
-    }
+    /// Format 5's variants, its relaxations of format 5.
+    pub type Payload = super::Simulation<Relaxation>;
+}
 
-    impl Payload {
-        pub fn upgrade(self) -> Result<super::Payload> {
-            Ok(match self {
-                Payload::Init { state } => super::Payload::Init { state },
-                Payload::Shear {
-                    state,
-                    steps,
-                    samples,
-                    force_evaluations,
-                } => super::Payload::Shear {
-                    state,
-                    steps,
-                    samples,
-                    force_evaluations,
-                },
-                Payload::Relax(r) => super::Payload::Relax(Box::new((*r).into())),
-                Payload::Point(_) | Payload::Fits(_) => {
-                    return Err(Error::Corrupt(
-                        "an analysis stored in format 5: recomputed by this version".into(),
-                    ));
-                }
-            })
-        }
+/// Format 6, the layout before analyses carried the decorrelation strain, the jackknife
+/// groups, the lag-1 correlations and the finite-N delta z_1: its simulation payloads are
+/// this format's, its analyses are not read (the analyze and fit stages have new
+/// versions).
+pub mod v6 {
+    /// Format 6's variants, its relaxations of this format's layout.
+    pub type Payload = super::Simulation<crate::protocol::relax::Relaxation>;
+}
+
+/// The variants of formats 5 and 6 in their order, with relaxations of layout `R`: the
+/// simulation payloads convert; an analysis's body is not decoded (the analyze and fit
+/// stages have new versions, and are recomputed).
+#[derive(serde::Deserialize)]
+pub enum Simulation<R> {
+    Init {
+        state: StateData,
+    },
+    Shear {
+        state: StateData,
+        steps: u64,
+        samples: Vec<Sample>,
+        force_evaluations: Option<u64>,
+    },
+    Relax(Box<R>),
+    Point(()),
+    Fits(()),
+}
+
+impl<R: Into<crate::protocol::relax::Relaxation>> Simulation<R> {
+    pub fn upgrade(self) -> crate::Result<Payload> {
+        Ok(match self {
+            Simulation::Init { state } => Payload::Init { state },
+            Simulation::Shear {
+                state,
+                steps,
+                samples,
+                force_evaluations,
+            } => Payload::Shear {
+                state,
+                steps,
+                samples,
+                force_evaluations,
+            },
+            Simulation::Relax(r) => Payload::Relax(Box::new((*r).into())),
+            Simulation::Point(_) | Simulation::Fits(_) => {
+                return Err(crate::Error::Corrupt(
+                    "an analysis stored in an earlier format: recomputed by this version".into(),
+                ));
+            }
+        })
     }
 }

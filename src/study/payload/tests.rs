@@ -165,9 +165,11 @@ fn format_4_shear_objects_and_checkpoints_read() {
     assert_eq!(decode_shear_checkpoint(&encode(&now)).unwrap(), now);
     // Format 3 is refused: its stage starts over.
     assert!(decode_shear_checkpoint(&postcard::to_stdvec(&(3u32, 200u64)).unwrap()).is_err());
-    let mut five = encode(&now);
-    five[0] = 5;
-    assert_eq!(decode_shear_checkpoint(&five).unwrap(), now);
+    for format in [5, 6] {
+        let mut old = encode(&now);
+        old[0] = format;
+        assert_eq!(decode_shear_checkpoint(&old).unwrap(), now);
+    }
     for format in [4u32, 5] {
         let relax = (format, 5u64, 6u64);
         assert!(decode::<(u64, u64)>(&postcard::to_stdvec(&relax).unwrap()).is_err());
@@ -244,4 +246,36 @@ fn format_2_objects_read() {
         state: StateData::of(&State::random(32, 0.8, 9).unwrap()),
     });
     assert!(matches!(decode_payload(&now).unwrap(), Payload::Init { .. }));
+}
+
+/// A relaxation's checkpoint of format 6 (the layout of this format's) resumes; older
+/// ones (relax stages of version 3, whose keys are no longer asked for) are refused.
+#[test]
+fn format_6_relaxation_checkpoints_resume() {
+    use crate::physics::dynamics::Integrator;
+    use crate::protocol::relax::{RelaxSettings, start};
+    let settings = RelaxSettings {
+        model: crate::physics::Model::Rd,
+        mass: 0.0,
+        dt: 0.2,
+        skin: 0.3,
+        floor: 1e-13,
+        time_limit: 1e6,
+        stall_time: 1e5,
+        fit_max: 1e-7,
+        early_stop: false,
+        compensated: true,
+        integrator: Integrator::Heun,
+    };
+    let at = start(&State::random(32, 0.8, 5).unwrap(), &settings);
+    let now = encode(&at);
+    assert_eq!(decode_relax_checkpoint(&now).unwrap(), at);
+    let mut six = now.clone();
+    six[0] = 6;
+    assert_eq!(decode_relax_checkpoint(&six).unwrap(), at);
+    for format in [4, 5] {
+        let mut old = now.clone();
+        old[0] = format;
+        assert!(decode_relax_checkpoint(&old).is_err());
+    }
 }

@@ -593,28 +593,45 @@ fn csv_rows(text: &str) -> Vec<std::collections::BTreeMap<String, String>> {
         .collect()
 }
 
-/// Each point's tau_a and its error are the mean and standard error of the tau_1 of its
-/// relaxations with a measured tau_1 (relaxations.csv), to the last bit of the CSV.
+/// Each point's tau_a and its error are the mean of the tau_1 of its relaxations with a
+/// measured tau_1 (relaxations.csv) and the larger of their standard error and the
+/// jackknife error over the groups points.csv names (`jackknife_block` consecutive
+/// snapshots of a seed, or the seeds), to the last bits of the CSV.
 fn means_are_those_of_the_relaxations(points: &str, relaxations: &str) {
     let relaxations = csv_rows(relaxations);
     for p in csv_rows(points) {
-        let taus: Vec<f64> = relaxations
+        let block: Option<usize> = p["jackknife_block"].parse().ok();
+        let (taus, groups): (Vec<f64>, Vec<(String, usize)>) = relaxations
             .iter()
             .filter(|r| r["phi"] == p["phi"] && r["gdot"] == p["gdot"] && r["n"] == p["n"])
             .filter(|r| r["jammed"] == "false" && r["ending"] != "unfinished")
-            .filter_map(|r| r["tau1"].parse::<f64>().ok())
-            .collect();
+            .filter_map(|r| {
+                let snapshot: usize = r["snapshot"].parse().unwrap();
+                let group = (r["seed"].clone(), block.map_or(0, |b| (snapshot - 1) / b));
+                Some((r["tau1"].parse::<f64>().ok()?, group))
+            })
+            .unzip();
         let n = taus.len() as f64;
         let mean = taus.iter().sum::<f64>() / n;
         let var = taus.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let mut labels = groups.clone();
+        labels.sort();
+        labels.dedup();
+        let leave_out: Vec<f64> = labels
+            .iter()
+            .map(|l| {
+                let rest: Vec<f64> = taus.iter().zip(&groups).filter(|(_, g)| *g != l).map(|(t, _)| *t).collect();
+                rest.iter().sum::<f64>() / rest.len() as f64
+            })
+            .collect();
+        let g = labels.len() as f64;
+        let m = leave_out.iter().sum::<f64>() / g;
+        let grouped = (leave_out.iter().map(|v| (v - m).powi(2)).sum::<f64>() * (g - 1.0) / g).sqrt();
+        let expected = (var / n).sqrt().max(grouped);
         let (tau_a, err): (f64, f64) = (p["tau_a"].parse().unwrap(), p["tau_a_err"].parse().unwrap());
         assert_eq!(taus.len().to_string(), p["fitted"], "{p:?}");
         assert!((tau_a - mean).abs() <= 1e-12 * mean, "{tau_a} vs {mean}");
-        assert!(
-            (err - (var / n).sqrt()).abs() <= 1e-9 * err,
-            "{err} vs {}",
-            (var / n).sqrt()
-        );
+        assert!((err - expected).abs() <= 1e-9 * err, "{err} vs {expected}");
     }
 }
 

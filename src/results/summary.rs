@@ -61,7 +61,10 @@ fn free(f: Option<&crate::analysis::powerlaw::CriticalFit>) -> Value {
             "amplitude": f.law.amplitude, "points": f.law.points, "chi2_per_dof": f.chi2_per_dof,
         }),
         None => json!({
-            "note": "fewer than 4 densities entered, or chi^2 has no minimum for phi_J up to 0.05 above the densest: the data do not fix phi_J",
+            "note": format!(
+                "fewer than 4 densities entered, or chi^2 has no minimum for phi_J up to {} above the densest: the data do not fix phi_J",
+                crate::study::fits::FREE_PHI_J_SPAN
+            ),
         }),
     }
 }

@@ -187,8 +187,15 @@ pub(super) fn write_results(common: &Common, pipeline: &Pipeline, graph: &Graph,
     if !common.quiet {
         say!("results: {}", names.join(", "));
     }
-    for w in &written.warnings {
+    // The first two in full; the rest counted (summary.json has every one).
+    for w in written.warnings.iter().take(2) {
         eprintln!("warning: {w}");
+    }
+    if written.warnings.len() > 2 {
+        eprintln!(
+            "warning: and {} more points with correlated or possibly correlated snapshots (summary.json lists every one under `warnings`)",
+            written.warnings.len() - 2
+        );
     }
     Ok(written.missing)
 }

@@ -567,6 +567,9 @@ fn a_worker_with_nothing_ready_exits_idle_and_status_shows_who_holds_what() {
             "--store",
         ])
         .arg(&store)
+        // Its own results folder, or it would make ./results in the checkout.
+        .arg("--results")
+        .arg(dir.path().join("results"))
         .output()
         .unwrap();
     assert_eq!(idle.status.code(), Some(3), "{}", text(&idle));

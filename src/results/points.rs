@@ -6,7 +6,7 @@ use super::PointResult;
 use crate::analysis::stats::Estimate;
 use crate::report::{Table, num, opt, text};
 
-const COLUMNS: [&str; 52] = [
+const COLUMNS: [&str; 54] = [
     "model",
     "n",
     "phi",
@@ -54,6 +54,8 @@ const COLUMNS: [&str; 52] = [
     "snapshot_strain",
     "decorrelation_strain",
     "jackknife_block",
+    "jackknife_groups",
+    "tau_a_err_rel_uncertainty",
     "lag1_tau1",
     "lag1_z1",
     "particle_steps",
@@ -116,12 +118,22 @@ fn row(p: &PointResult) -> Vec<String> {
         num(a.snapshot_strain),
         opt(a.decorrelation_strain),
         r.block.map_or("seed".to_string(), |b| b.to_string()),
+        a.tau_groups().to_string(),
+        // The relative uncertainty of an error from k groups: 1 / sqrt(2 (k - 1)) (71 % from
+        // two seeds, 21 % from 12 relaxations).
+        opt(error_uncertainty(a.tau_groups())),
         opt(r.lag1_tau1),
         opt(r.lag1_z1),
     ]);
     let w = &p.work;
     cells.extend([num(w.shear + w.relax), num(w.shear), num(w.relax)]);
     cells
+}
+
+/// 1 / sqrt(2 (k - 1)), the relative standard deviation of an error estimated from k
+/// independent groups (Gaussian values); None below 2 groups.
+fn error_uncertainty(groups: usize) -> Option<f64> {
+    (groups >= 2).then(|| 1.0 / (2.0 * (groups as f64 - 1.0)).sqrt())
 }
 
 /// A lower bound of the mean tau_1 over the measured and the unfinished relaxations: each
@@ -139,6 +151,13 @@ fn censored_low(r: &crate::study::point::RelaxStats) -> Option<f64> {
 mod tests {
     use super::*;
     use crate::study::point::RelaxStats;
+
+    #[test]
+    fn an_error_from_few_groups_is_itself_uncertain() {
+        assert_eq!(error_uncertainty(1), None);
+        assert!((error_uncertainty(2).unwrap() - 0.5f64.sqrt()).abs() < 1e-15);
+        assert!((error_uncertainty(13).unwrap() - 1.0 / 24f64.sqrt()).abs() < 1e-15);
+    }
 
     #[test]
     fn the_censored_bound_counts_unfinished_relaxations_at_their_partial_tau() {

@@ -208,6 +208,22 @@ impl PointAnalysis {
             .map(|r| &r.summary)
             .filter(|s| s.ending == Ending::Unfinished)
     }
+
+    /// The jackknife groups that hold a measured tau_1: the degrees of freedom of tau_a's
+    /// error (plus one).
+    pub fn tau_groups(&self) -> usize {
+        let labels = group_labels(&self.relaxations, self.stats.block);
+        let mut measured: Vec<usize> = self
+            .relaxations
+            .iter()
+            .zip(labels)
+            .filter(|(r, _)| r.summary.measured())
+            .map(|(_, g)| g)
+            .collect();
+        measured.sort();
+        measured.dedup();
+        measured.len()
+    }
 }
 
 fn derive(id: &PointId, energy_per_particle: Estimate, p: Estimate, sigma: Estimate) -> Derived {
@@ -456,6 +472,26 @@ mod tests {
     #[test]
     fn groups_stay_within_a_seed_and_lag_pairs_need_neighbours() {
         let r = correlated(0.5, 5);
+        // The groups holding a measured tau_1: every relaxation here is measured.
+        let mut a = analyze(
+            PointId {
+                model: Model::Rd,
+                n: 256,
+                phi: 0.83,
+                gdot: 1e-5,
+            },
+            &Method {
+                snapshot_strain: 0.1,
+                dt: 0.2,
+                window: None,
+            },
+            Vec::new(),
+        );
+        a.relaxations = r.clone();
+        for (block, groups) in [(Some(1), 10), (Some(2), 6), (None, 2)] {
+            a.stats = relax_stats(&a.relaxations, block);
+            assert_eq!(a.tau_groups(), groups, "{block:?}");
+        }
         let second = 1 << 32;
         assert_eq!(group_labels(&r, Some(2)), [0, 0, 1, 1, 2, second, second, second | 1, second | 1, second | 2]);
         assert_eq!(group_labels(&r, None), [0, 0, 0, 0, 0, second, second, second, second, second]);

@@ -48,7 +48,10 @@ fn read_back(format: u32) -> Vec<Kind> {
     let ran: Vec<String> = s.ran.iter().map(|(_, label, _)| label.clone()).collect();
     assert!(s.reused > 0, "nothing of the old store was used: {ran:?}");
     assert_eq!(s.reused + s.ran.len(), all.ran.len(), "{ran:?}");
-    eprintln!("read back {} stages of the format-{format} store, recomputed {ran:?}", s.reused);
+    eprintln!(
+        "read back {} stages of the format-{format} store, recomputed {ran:?}",
+        s.reused
+    );
     assert!(stored_before > 0);
     let compared = common::assert_same_results(&old.path().join("results"), &fresh.path().join("results"));
     assert!(compared > 5, "{compared} files compared");

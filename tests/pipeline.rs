@@ -620,7 +620,12 @@ fn means_are_those_of_the_relaxations(points: &str, relaxations: &str) {
         let leave_out: Vec<f64> = labels
             .iter()
             .map(|l| {
-                let rest: Vec<f64> = taus.iter().zip(&groups).filter(|(_, g)| *g != l).map(|(t, _)| *t).collect();
+                let rest: Vec<f64> = taus
+                    .iter()
+                    .zip(&groups)
+                    .filter(|(_, g)| *g != l)
+                    .map(|(t, _)| *t)
+                    .collect();
                 rest.iter().sum::<f64>() / rest.len() as f64
             })
             .collect();

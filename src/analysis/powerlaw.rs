@@ -164,7 +164,9 @@ const CRITICAL_GRID: usize = 400;
 /// log-spaced grid of x_c. Returns None with fewer than 4 points with errors, or when the
 /// least chi^2 lies at an end of the grid (no minimum inside: the data do not fix x_c).
 pub fn fit_critical_power_law(x: &[f64], y: &[f64], y_err: &[f64], span: f64) -> Option<CriticalFit> {
-    let usable = (0..x.len()).filter(|&k| y[k] > 0.0 && y_err[k] > 0.0 && y_err[k].is_finite()).count();
+    let usable = (0..x.len())
+        .filter(|&k| y[k] > 0.0 && y_err[k] > 0.0 && y_err[k].is_finite())
+        .count();
     if usable < 4 {
         return None;
     }
@@ -189,7 +191,9 @@ pub fn fit_critical_power_law(x: &[f64], y: &[f64], y_err: &[f64], span: f64) ->
     let chi2_per_dof = chi2(&law) / dof;
     let limit = chi2(&law) + chi2_per_dof.max(1.0);
     let low = (0..best).rev().find(|&k| chi2(&grid[k].1) > limit).map_or(0, |k| k + 1);
-    let high = (best..grid.len()).find(|&k| chi2(&grid[k].1) > limit).map_or(grid.len() - 1, |k| k - 1);
+    let high = (best..grid.len())
+        .find(|&k| chi2(&grid[k].1) > limit)
+        .map_or(grid.len() - 1, |k| k - 1);
     Some(CriticalFit {
         x_c,
         x_c_low: grid[low].0,
@@ -222,7 +226,10 @@ mod tests {
         // Exact data: the critical point itself.
         let exact: Vec<f64> = phi.iter().map(|p| 2.0 * (0.843 - p).powf(-2.5)).collect();
         let f = fit_critical_power_law(&phi, &exact, &e, 0.1).unwrap();
-        assert!((f.x_c / 0.843 - 1.0).abs() < 2e-4 && (f.law.exponent + 2.5).abs() < 0.02, "{f:?}");
+        assert!(
+            (f.x_c / 0.843 - 1.0).abs() < 2e-4 && (f.law.exponent + 2.5).abs() < 0.02,
+            "{f:?}"
+        );
         // Three points fix nothing; a pure exponential has no critical point in range.
         assert!(fit_critical_power_law(&phi[..3], &y[..3], &e[..3], 0.1).is_none());
         let flat: Vec<f64> = phi.iter().map(|p| (30.0 * p).exp()).collect();

@@ -132,7 +132,10 @@ mod tests {
         let plain = jackknife(&x, mean).error.unwrap();
         let groups: Vec<usize> = (0..n).map(|k| k / 40).collect();
         let grouped = grouped_jackknife(&x, &groups, mean).error.unwrap();
-        assert!((grouped / truth - 1.0).abs() < 0.25, "grouped {grouped:e}, truth {truth:e}");
+        assert!(
+            (grouped / truth - 1.0).abs() < 0.25,
+            "grouped {grouped:e}, truth {truth:e}"
+        );
         assert!(plain < 0.45 * truth, "plain {plain:e}, truth {truth:e}");
         // Its lag-1 correlation is a.
         let opt: Vec<Option<f64>> = x.iter().map(|v| Some(*v)).collect();

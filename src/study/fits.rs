@@ -257,11 +257,7 @@ fn f_tau_fits(points: &[PointAnalysis]) -> Vec<FTau> {
     keys.dedup();
     keys.into_iter()
         .map(|key| {
-            let (dz, tau): (Vec<f64>, Vec<f64>) = points
-                .iter()
-                .filter(|p| slice_key(p) == key)
-                .flat_map(pairs)
-                .unzip();
+            let (dz, tau): (Vec<f64>, Vec<f64>) = points.iter().filter(|p| slice_key(p) == key).flat_map(pairs).unzip();
             FTau {
                 model: key.0,
                 phi: f64::from_bits(key.1),
@@ -297,10 +293,7 @@ fn spread_fits(points: &[PointAnalysis], f_tau: &[FTau]) -> Vec<SpreadFit> {
     keys.dedup();
     let mut out = Vec::new();
     for (model, phi, gdot) in keys {
-        let mut at: Vec<&PointAnalysis> = points
-            .iter()
-            .filter(|p| slice_key(p) == (model, phi, gdot))
-            .collect();
+        let mut at: Vec<&PointAnalysis> = points.iter().filter(|p| slice_key(p) == (model, phi, gdot)).collect();
         if at.len() < 3 {
             continue;
         }

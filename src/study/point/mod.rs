@@ -277,9 +277,7 @@ fn product(value: f64, parts: &[(Estimate, f64)]) -> Estimate {
 pub fn decorrelation_strain(seeds: &[&[Sample]]) -> Option<f64> {
     let first = seeds.first()?;
     let spacing = (first.last()?.strain - first.first()?.strain) / (first.len() as f64 - 1.0);
-    let series = |f: fn(&Sample) -> f64| -> Vec<Vec<f64>> {
-        seeds.iter().map(|s| s.iter().map(f).collect()).collect()
-    };
+    let series = |f: fn(&Sample) -> f64| -> Vec<Vec<f64>> { seeds.iter().map(|s| s.iter().map(f).collect()).collect() };
     let lag = |runs: Vec<Vec<f64>>| decorrelation_lag(&runs.iter().map(|r| &r[..]).collect::<Vec<_>>());
     let lags = [series(|s| s.pressure), series(|s| s.energy), series(|s| s.z)].map(lag);
     let slowest = lags.into_iter().collect::<Option<Vec<usize>>>()?.into_iter().max()?;

@@ -29,7 +29,10 @@ fn correlated_snapshots_are_jackknifed_in_groups() {
     let truth = (1.0 / (1.0 - a * a) / n * (1.0 + a) / (1.0 - a)).sqrt();
     let plain = relax_stats(&r, Some(1));
     let grouped = relax_stats(&r, Some(40));
-    let (e1, e40) = (plain.tau_a.unwrap().error.unwrap(), grouped.tau_a.unwrap().error.unwrap());
+    let (e1, e40) = (
+        plain.tau_a.unwrap().error.unwrap(),
+        grouped.tau_a.unwrap().error.unwrap(),
+    );
     assert!(e1 < 0.45 * truth, "plain {e1:e}, truth {truth:e}");
     assert!((e40 / truth - 1.0).abs() < 0.25, "grouped {e40:e}, truth {truth:e}");
     assert_eq!((plain.block, grouped.block), (Some(1), Some(40)));
@@ -105,8 +108,14 @@ fn groups_stay_within_a_seed_and_lag_pairs_need_neighbours() {
         assert_eq!(a.tau_groups(), groups, "{block:?}");
     }
     let second = 1 << 32;
-    assert_eq!(group_labels(&r, Some(2)), [0, 0, 1, 1, 2, second, second, second | 1, second | 1, second | 2]);
-    assert_eq!(group_labels(&r, None), [0, 0, 0, 0, 0, second, second, second, second, second]);
+    assert_eq!(
+        group_labels(&r, Some(2)),
+        [0, 0, 1, 1, 2, second, second, second | 1, second | 1, second | 2]
+    );
+    assert_eq!(
+        group_labels(&r, None),
+        [0, 0, 0, 0, 0, second, second, second, second, second]
+    );
     // Ten values, one None between the seeds: 8 pairs.
     let seq = in_sequence(&r, |s| s.tau1);
     assert_eq!((seq.len(), seq.iter().filter(|v| v.is_none()).count()), (11, 1));

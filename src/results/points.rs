@@ -114,14 +114,15 @@ fn row(p: &PointResult) -> Vec<String> {
     for e in [r.dz_a, r.dz_g, r.s_z1, r.s_tau1_rel, a.tau_over_eta_p] {
         cells.extend(est(e));
     }
+    let groups = a.tau_groups();
     cells.extend([
         num(a.snapshot_strain),
         opt(a.decorrelation_strain),
         r.block.map_or("seed".to_string(), |b| b.to_string()),
-        a.tau_groups().to_string(),
+        groups.to_string(),
         // The relative uncertainty of an error from k groups: 1 / sqrt(2 (k - 1)) (71 % from
         // two seeds, 21 % from 12 relaxations).
-        opt(error_uncertainty(a.tau_groups())),
+        opt(error_uncertainty(groups)),
         opt(r.lag1_tau1),
         opt(r.lag1_z1),
     ]);

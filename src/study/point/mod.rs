@@ -287,7 +287,8 @@ pub fn decorrelation_strain(seeds: &[&[Sample]]) -> Option<f64> {
 /// Snapshots per jackknife group: 1 when snapshots lie at least the decorrelation strain
 /// apart (their correlation is then below about e^-2), else enough consecutive ones to
 /// span twice it, so that neighbouring groups are nearly independent (for an exponential
-/// decay, a group twice the decorrelation strain long loses about 13 % of the error).
+/// autocorrelation, a group twice the decorrelation strain long gives about 0.87 of the
+/// error: computed, not measured).
 /// None when the decorrelation strain is not known: the groups are then the seeds, the
 /// one grouping that is independent by construction.
 pub fn jackknife_block(snapshot_strain: f64, decorrelation_strain: Option<f64>) -> Option<usize> {
@@ -303,7 +304,7 @@ pub fn jackknife_block(snapshot_strain: f64, decorrelation_strain: Option<f64>) 
 pub fn relax_stats(relax: &[RelaxRecord], block: Option<usize>) -> RelaxStats {
     let block = block.map(|b| b.max(1));
     let group = group_labels(relax, block);
-    // The values of the relaxations `keep` selects, with their groups.
+    // `value` of each measured relaxation that has one, with its group.
     let select = |value: &dyn Fn(&Summary) -> Option<f64>| -> (Vec<f64>, Vec<usize>) {
         relax
             .iter()

@@ -36,6 +36,39 @@ pub(super) fn figures(results: &[PointResult], fits: &Fits) -> Vec<Figure> {
     .collect()
 }
 
+/// The density symbol (DejaVu Sans draws it open, as physics texts do, not as a capital).
+pub(super) const PHI: &str = "φ";
+
+/// A shear rate typeset for a legend: `γ̇ = 10^{−4}`, `2×10^{−5}` (raised by the figure's
+/// text).
+fn rate(gdot: f64) -> String {
+    let k = gdot.log10().floor() as i32;
+    let m = gdot / 10f64.powi(k);
+    let (m, k) = if (m - 10.0).abs() < 1e-9 { (1.0, k + 1) } else { (m, k) };
+    let power = format!("10^{{{}}}", k.to_string().replace('-', "−"));
+    if (m - 1.0).abs() < 1e-9 {
+        format!("γ̇={power}")
+    } else {
+        format!("γ̇={}×{power}", crate::report::human(m))
+    }
+}
+
+/// A legend's name for a group of points, in one vocabulary: `RD N=256 φ=0.82 γ̇=10^{−4}`
+/// (the parts the group has).
+pub(super) fn tag(model: Model, n: Option<usize>, phi: Option<f64>, gdot: Option<f64>) -> String {
+    let mut out = model.name().to_uppercase();
+    if let Some(n) = n {
+        out += &format!(" N={n}");
+    }
+    if let Some(phi) = phi {
+        out += &format!(" {PHI}={phi}");
+    }
+    if let Some(g) = gdot {
+        out += &format!(" {}", rate(g));
+    }
+    out
+}
+
 fn point(x: f64, e: Option<Estimate>) -> Option<(f64, f64, Option<f64>)> {
     e.map(|e| (x, e.value, e.error))
 }
@@ -102,7 +135,7 @@ fn tau_against_phi(points: &[&PointAnalysis], fits: &Fits, which: Which) -> Opti
                 point(phi_j - p.id.phi, e)
             })
             .collect();
-        let tag = format!("{} N={n} gdot={gdot:e}", model.name());
+        let tag = tag(model, Some(n), None, Some(gdot));
         series.push(Series {
             label: tag.clone(),
             points: pts,
@@ -138,7 +171,7 @@ fn tau_and_eta_p(points: &[&PointAnalysis]) -> Option<Figure> {
         .into_iter()
         .enumerate()
     {
-        let tag = format!("{} N={n} gdot={:e}", model.name(), f64::from_bits(gdot));
+        let tag = tag(model, Some(n), None, Some(f64::from_bits(gdot)));
         series.push(Series {
             label: format!("τ, {tag}"),
             points: at.iter().filter_map(|p| point(p.id.phi, p.stats.tau_a)).collect(),
@@ -185,7 +218,7 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
                 .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, None)))
                 .collect();
             let colour = series.len();
-            let tag = format!("{} N={n} φ={phi}", model.name());
+            let tag = tag(model, Some(n), Some(phi), None);
             series.push(Series {
                 label: tag.clone(),
                 points: pts,
@@ -213,7 +246,7 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
             lines.extend(fit_line(
                 f.individual.as_ref(),
                 true,
-                format!("{}: β/u_z", model.name()),
+                format!("{}: β/u_z", tag(model, None, None, None)),
                 first,
             ));
         }
@@ -244,7 +277,7 @@ fn cd_against_rd_at_equal_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<
             .collect()
     };
     let series = [Model::Rd, Model::Cd].map(|m| Series {
-        label: format!("{} relaxations", m.name()),
+        label: format!("{} relaxations", tag(m, None, None, None)),
         points: relaxations(m),
         ..Default::default()
     });
@@ -311,7 +344,7 @@ fn z1_against_start(points: &[&PointAnalysis]) -> Option<Figure> {
     let series = groups(points, |p| (p.id.model, p.id.n, p.id.phi))
         .into_iter()
         .map(|((model, n, phi), at)| Series {
-            label: format!("{} N={n} φ={phi}", model.name()),
+            label: tag(model, Some(n), Some(phi), None),
             points: at
                 .iter()
                 .flat_map(|p| p.relaxations.iter().map(|r| &r.summary))
@@ -338,7 +371,8 @@ fn spreads(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
     let mut series = Vec::new();
     let mut lines = Vec::new();
     for f in &fits.spreads_against_n {
-        let (model, phi, gdot) = (f.model.name(), f.phi, f.gdot);
+        let (phi, gdot) = (f.phi, f.gdot);
+        let model = tag(f.model, None, Some(phi), Some(gdot));
         let at: Vec<&PointAnalysis> = points
             .iter()
             .copied()
@@ -350,7 +384,7 @@ fn spreads(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
                 .filter_map(|p| point(p.id.n as f64, if of_z1 { p.stats.s_z1 } else { p.stats.s_tau1_rel }))
                 .collect();
             series.push(Series {
-                label: format!("{symbol} {model} φ={phi}"),
+                label: format!("{symbol} {model}"),
                 points: pts,
                 line: false,
                 ..Default::default()
@@ -358,7 +392,7 @@ fn spreads(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
             lines.extend(fit_line(
                 law.as_ref(),
                 false,
-                format!("{symbol} {model} φ={phi}: exponent"),
+                format!("{symbol} {model}: exponent"),
                 series.len() - 1,
             ));
         }
@@ -396,7 +430,7 @@ fn error_against_work(points: &[PointResult], seconds: bool) -> Option<Figure> {
             (pts.len() >= 2).then(|| Series {
                 label: {
                     let id = &p.analysis.id;
-                    format!("{} N={} phi={} gdot={:e}", id.model.name(), id.n, id.phi, id.gdot)
+                    tag(id.model, Some(id.n), Some(id.phi), Some(id.gdot))
                 },
                 points: pts,
                 line: true,
@@ -407,20 +441,22 @@ fn error_against_work(points: &[PointResult], seconds: bool) -> Option<Figure> {
     if series.is_empty() {
         return None;
     }
-    let (name, x_label) = if seconds {
+    let (name, x_label, title) = if seconds {
         (
             "error_against_cpu_time",
             "CPU seconds (shear share + relaxations so far)",
+            "Relative error of τ_a against the CPU time spent",
         )
     } else {
         (
             "error_against_cost",
             "particle-steps (shear share + relaxations so far)",
+            "Relative error of τ_a against the particle-steps spent",
         )
     };
     Some(Figure {
         name: name.into(),
-        title: "Relative error of τ_a against the work spent".into(),
+        title: title.into(),
         x_label: x_label.into(),
         y_label: "error of τ_a / τ_a".into(),
         log_x: true,

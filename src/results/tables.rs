@@ -18,8 +18,8 @@ use crate::study::payload::{self, Payload};
 use crate::study::point::RelaxRecord;
 use std::path::Path;
 
-/// Relaxations drawn in the figure of p(t).
-const CURVES_SHOWN: usize = 4;
+/// At most this many points' curves in the figure (one each).
+const CURVES_SHOWN: usize = 12;
 
 /// The branch of `point` with `seed`.
 fn branch_of<'g>(graph: &'g Graph, point: &Point, seed: u64) -> &'g Branch {
@@ -85,7 +85,13 @@ pub(super) fn relaxations(
     let mut t = Table::new(&RELAX_COLUMNS);
     let mut shown = Vec::new();
     let mut written = std::collections::HashSet::new();
-    for p in points {
+    // One curve per point (its first relaxation), coloured by density, dashed for CD: the
+    // figure shows how the decay slows towards phi_J.
+    let mut shown_points = std::collections::HashSet::new();
+    let mut densities: Vec<f64> = points.iter().map(|p| p.analysis.id.phi).collect();
+    densities.sort_by(f64::total_cmp);
+    densities.dedup();
+    for (point_index, p) in points.iter().enumerate() {
         for r in &p.analysis.relaxations {
             let b = branch_of(graph, p.point, r.seed);
             let key = b.relaxations[r.snapshot - 1];
@@ -101,8 +107,8 @@ pub(super) fn relaxations(
             );
             curve_table(&relaxation, dt).write(&curves.join(&name))?;
             written.insert(name);
-            if shown.len() < CURVES_SHOWN {
-                shown.push(curve_series(b, r.snapshot, &relaxation, dt));
+            if shown.len() < CURVES_SHOWN && shown_points.insert(point_index) {
+                shown.push(curve_series(b, &relaxation, dt, &densities));
             }
             t.push(relax_row(b, r, relax_settings(graph, &key)));
         }
@@ -151,18 +157,18 @@ fn stored_relaxation(graph: &Graph, store: &Store, key: &Key) -> Result<(Relaxat
     }
 }
 
-fn curve_series(b: &Branch, snapshot: usize, r: &Relaxation, dt: f64) -> Series {
+fn curve_series(b: &Branch, r: &Relaxation, dt: f64, densities: &[f64]) -> Series {
+    let colour = densities.iter().position(|&phi| phi == b.phi);
     Series {
         label: format!(
-            "{} N={} phi={} gdot={:e} seed={} snapshot {snapshot}",
-            b.model.name(),
-            b.n,
-            b.phi,
-            b.gdot,
-            b.seed,
+            "{}, seed {}",
+            super::plots::tag(b.model, Some(b.n), Some(b.phi), Some(b.gdot)),
+            b.seed
         ),
         points: r.curve.iter().map(|c| (c.step as f64 * dt, c.pressure, None)).collect(),
         line: true,
+        colour,
+        dashed: b.model == crate::physics::Model::Cd,
         ..Default::default()
     }
 }

@@ -1,7 +1,8 @@
 //! Figures as SVG and PNG, drawn like a paper's: log axes where the data span decades
 //! (plotted as log10 with decade labels), labelled axes, a legend, error bars, fit lines
 //! with their exponent. Text is rendered by a pure-Rust rasteriser (ab_glyph) from a font
-//! embedded in the binary (Ubuntu Light, from the epaint_default_fonts crate), so a fresh
+//! embedded in the binary (DejaVu Sans, from the dejavu crate: it has the open φ, γ̇ and
+//! the primes that physics labels need), so a fresh
 //! machine needs no system fonts.
 
 use crate::{Error, Result};
@@ -30,6 +31,9 @@ pub struct Series {
     /// With `line`: also a marker at every point (a few points per line, as in a
     /// work-precision diagram, where the marker tells which method a line is).
     pub marked: bool,
+    /// With `line`: dashed (a second family of curves in the same colours, e.g. CD beside
+    /// RD).
+    pub dashed: bool,
 }
 
 /// A fitted power law y = amplitude x^exponent drawn over [x_min, x_max].
@@ -98,7 +102,7 @@ fn axis(v: f64, log: bool) -> Option<f64> {
 /// Tick label of a linear axis, at a precision the axis needs (the tick positions carry
 /// float noise); log axes get theirs from `style::log_tick_label`.
 fn tick(v: f64) -> String {
-    if v != 0.0 && !(1e-3..1e4).contains(&v.abs()) {
+    if v != 0.0 && !(1e-3..1e6).contains(&v.abs()) {
         return format!("{v:.2e}");
     }
     let t = format!("{v:.4}");
@@ -180,7 +184,7 @@ fn entries(fig: &Figure, k: u32) -> Vec<Entry> {
         }
         let color = colour(s.colour.unwrap_or(n)).to_rgba();
         let glyph = if s.line && !s.marked {
-            Glyph::Line(color, false)
+            Glyph::Line(color, s.dashed)
         } else {
             Glyph::Marker(marker(n), series_style(s, color, k))
         };
@@ -263,6 +267,28 @@ fn draw_legend<DB: DrawingBackend>(
     Ok(())
 }
 
+/// Offsets along x, in pixels at unit scale, of the marker series that share an x value
+/// with another, so that none hides another (as papers dodge them); lines stay put, and
+/// the offsets of all of them together span at most 40 pixels.
+fn dodges(fig: &Figure) -> Vec<f64> {
+    let markers: Vec<&Series> = fig.series.iter().filter(|s| !s.line).collect();
+    let shares_x = |a: &Series| {
+        markers
+            .iter()
+            .any(|b| !std::ptr::eq(*b, a) && b.points.iter().any(|p| a.points.iter().any(|q| q.0 == p.0)))
+    };
+    let crowded: Vec<usize> = (0..fig.series.len())
+        .filter(|&n| !fig.series[n].line && shares_x(&fig.series[n]))
+        .collect();
+    let mut out = vec![0.0; fig.series.len()];
+    let m = crowded.len() as f64;
+    let step = (40.0 / m).min(7.0);
+    for (j, &n) in crowded.iter().enumerate() {
+        out[n] = (j as f64 - (m - 1.0) / 2.0) * step;
+    }
+    out
+}
+
 /// Draws `fig` at `k` device pixels per unit (1 for SVG, [`PNG_SCALE`] for PNG): the
 /// plot on the left (SIZE), the legend in a column on its right.
 fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32) -> std::result::Result<(), String> {
@@ -316,7 +342,9 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
         }
     }
     let r = px(4) as i32;
+    let dodge = dodges(fig);
     for (n, s) in fig.series.iter().enumerate() {
+        let shift = (dodge[n] * k as f64).round() as i32;
         let color = colour(s.colour.unwrap_or(n)).to_rgba();
         let style = series_style(s, color, k);
         let xy: Vec<(f64, f64)> = s
@@ -324,10 +352,21 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
             .iter()
             .filter_map(|&(x, y, _)| Some((axis(x, lx)?, axis(y, ly)?)))
             .collect();
-        if s.line {
+        if s.line && s.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    xy.clone(),
+                    px(8),
+                    px(5),
+                    color.stroke_width(px(2)),
+                ))
+                .map_err(e)?;
+        } else if s.line {
             chart
                 .draw_series(LineSeries::new(xy.clone(), color.stroke_width(px(2))))
                 .map_err(e)?;
+        }
+        if s.line {
             if !s.marked {
                 continue;
             }
@@ -343,6 +382,7 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
             };
             let lo = axis(y - err, ly).unwrap_or(y0);
             let (bx, top) = chart.backend_coord(&(px_, hi));
+            let bx = bx + shift;
             let (_, bottom) = chart.backend_coord(&(px_, lo));
             let cap = px(4) as i32;
             let line = color.stroke_width(k);
@@ -355,7 +395,8 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
             }
         }
         for p in xy {
-            draw_glyph(&root, marker(n), style, chart.backend_coord(&p), r)?;
+            let (gx, gy) = chart.backend_coord(&p);
+            draw_glyph(&root, marker(n), style, (gx + shift, gy), r)?;
         }
     }
     for (n, (f, line)) in fig.fits.iter().zip(fit_lines).enumerate() {

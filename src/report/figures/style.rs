@@ -47,7 +47,7 @@ pub(in crate::report) fn register_fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The embedded font is valid; a failure here would be a broken dependency.
-        let _ = register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT);
+        let _ = register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
     });
 }
 
@@ -80,17 +80,19 @@ pub(super) fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 /// The label of a log tick at log10 value v, as its base and its exponent (drawn
-/// raised and smaller): 0.01 ... 1000 as plain numbers, else 10 or m×10 with the
+/// raised and smaller): 0.01 ... 1000 as plain numbers with the digits they need, else 10 or m×10 with the
 /// exponent k (the embedded font has superscript digits but no superscript minus).
 pub(super) fn log_tick_label(v: f64) -> (String, Option<String>) {
     let k = v.floor() as i32;
     let m = (10f64.powf(v - k as f64) * 1e6).round() / 1e6;
     let (k, m) = if m >= 10.0 { (k + 1, m / 10.0) } else { (k, m) };
     if (-2..=3).contains(&k) {
+        // As many decimals as the value needs: 0.015 is 1.5 x 10^-2, three of them.
+        let fractional = (m - m.round()).abs() > 1e-6;
+        let decimals = (fractional as i32 - k).max(0) as usize;
         let x = m * 10f64.powi(k);
-        let t = format!("{x:.2}");
-        let t = t.trim_end_matches('0').trim_end_matches('.');
-        return (t.to_string(), None);
+        let t = format!("{x:.decimals$}");
+        return (t, None);
     }
     let exponent = Some(k.to_string().replace('-', "−"));
     if (m - 1.0).abs() < 1e-9 {

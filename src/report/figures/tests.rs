@@ -136,4 +136,57 @@ fn log_ticks_are_1_2_5_with_powers_of_ten() {
     // Many decades: only the decades.
     assert_eq!(log_ticks(0.0, 8.0).len(), 9);
     assert_eq!(text(13.0f64.log10() + 5.0), "1.3×10^6");
+    // Too few 1-2-5 ticks: the 1.5 x 10^k tick reads as what it is (it read 0.01).
+    let t: Vec<String> = log_ticks(0.0133f64.log10(), 0.0333f64.log10())
+        .into_iter()
+        .map(text)
+        .collect();
+    assert_eq!(t, ["0.015", "0.02", "0.03"]);
+    let t: Vec<String> = log_ticks(2.9, 3.4).into_iter().map(text).collect();
+    assert_eq!(t, ["800", "900", "1000", "1500", "2000"]);
+    // Every label names its own tick: read back, it is the tick's value.
+    for lo in [-1.9, -1.2, -0.3, 0.2, 1.1, 2.5] {
+        for v in log_ticks(lo, lo + 0.4) {
+            let back: f64 = text(v).parse().unwrap();
+            assert!(
+                (back.log10() - v).abs() < 1e-9,
+                "tick {} labelled {}",
+                10f64.powf(v),
+                text(v)
+            );
+        }
+    }
+}
+
+#[test]
+fn marker_series_at_the_same_x_are_dodged_and_lines_stay() {
+    let mut fig = scatter(vec![(0.8, 1.0), (0.81, 2.0)]);
+    let series = |points: Vec<(f64, f64, Option<f64>)>, line: bool| Series {
+        label: "s".into(),
+        points,
+        line,
+        ..Default::default()
+    };
+    fig.series.push(series(vec![(0.8, 3.0, None)], false));
+    fig.series.push(series(vec![(0.8, 4.0, None), (0.81, 1.0, None)], true));
+    fig.series.push(series(vec![(0.9, 4.0, None)], false));
+    let d = super::dodges(&fig);
+    assert_eq!(d.len(), 4);
+    assert!(d[0] < 0.0 && d[1] > 0.0 && (d[0] + d[1]).abs() < 1e-12, "{d:?}");
+    assert_eq!((d[2], d[3]), (0.0, 0.0), "a line and a lone series stay");
+    // Many at one x: the offsets together span at most 40 pixels.
+    fig.series = (0..12)
+        .map(|k| series(vec![(0.8, k as f64 + 1.0, None)], false))
+        .collect();
+    let d = super::dodges(&fig);
+    let span = d.iter().cloned().fold(f64::MIN, f64::max) - d.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(span > 30.0 && span <= 40.0, "{span}");
+}
+
+#[test]
+fn linear_ticks_print_the_digits_they_need() {
+    assert_eq!(super::tick(12000.000000001), "12000");
+    assert_eq!(super::tick(0.8250000001), "0.825");
+    assert_eq!(super::tick(-0.0), "0");
+    assert_eq!(super::tick(2.5e6), "2.50e6");
 }

@@ -1,54 +1,73 @@
-//! Text with subscripts: a label writes `τ_a`, `φ_J` or `τ_{diss}` and gets a lowered,
-//! smaller run, as a typeset paper has it (Unicode has subscript digits but no subscript
-//! J, a or diss, and a literal underscore beside `τ₁` reads as a typo).
+//! Text with subscripts and superscripts: a label writes `τ_a`, `φ_J` or `τ_{diss}` and
+//! gets a lowered, smaller run, `10^{−4}` a raised one, as a typeset paper has it
+//! (Unicode has subscript digits but no subscript J, a or diss, the embedded font no
+//! superscript minus, and a literal underscore beside `τ₁` reads as a typo).
 
 use super::style::FONT;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontTransform;
 
-/// A run of text, on the baseline or lowered.
+/// Where a run sits: on the baseline, lowered or raised.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Place {
+    Line,
+    Sub,
+    Sup,
+}
+
+/// A run of text and its place.
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Run {
     pub text: String,
-    pub sub: bool,
+    pub place: Place,
 }
 
-/// Splits `s` at `_x` (one character) and `_{...}` (a group) into runs.
+impl Run {
+    fn size(&self, size: u32) -> u32 {
+        if self.place == Place::Line { size } else { size * 7 / 10 }
+    }
+}
+
+/// Splits `s` at `_x` / `^x` (one character) and `_{...}` / `^{...}` (a group) into runs.
 pub(super) fn runs(s: &str) -> Vec<Run> {
     let mut out: Vec<Run> = Vec::new();
-    let push = |out: &mut Vec<Run>, text: String, sub: bool| {
+    let push = |out: &mut Vec<Run>, text: String, place: Place| {
         if text.is_empty() {
             return;
         }
         match out.last_mut() {
-            Some(last) if last.sub == sub => last.text.push_str(&text),
-            _ => out.push(Run { text, sub }),
+            Some(last) if last.place == place => last.text.push_str(&text),
+            _ => out.push(Run { text, place }),
         }
     };
     let mut chars = s.chars().peekable();
     let mut plain = String::new();
     while let Some(c) = chars.next() {
         let next = chars.peek().copied();
-        if c != '_' || next.is_none_or(char::is_whitespace) {
+        let place = match c {
+            '_' => Place::Sub,
+            '^' => Place::Sup,
+            _ => Place::Line,
+        };
+        if place == Place::Line || next.is_none_or(char::is_whitespace) {
             plain.push(c);
             continue;
         }
-        push(&mut out, std::mem::take(&mut plain), false);
-        let sub: String = if next == Some('{') {
+        push(&mut out, std::mem::take(&mut plain), Place::Line);
+        let group: String = if next == Some('{') {
             chars.next();
             chars.by_ref().take_while(|&c| c != '}').collect()
         } else {
             chars.next().into_iter().collect()
         };
-        push(&mut out, sub, true);
+        push(&mut out, group, place);
     }
-    push(&mut out, plain, false);
+    push(&mut out, plain, Place::Line);
     out
 }
 
-fn font(size: u32, sub: bool, rotated: bool) -> TextStyle<'static> {
-    let size = if sub { size * 7 / 10 } else { size };
+fn font(size: u32, rotated: bool) -> TextStyle<'static> {
     let f = (FONT, size).into_font().color(&BLACK);
     if rotated {
         f.transform(FontTransform::Rotate270)
@@ -62,10 +81,7 @@ pub(super) fn size(s: &str, size: u32) -> (u32, u32) {
     let (mut w, mut h) = (0, 0);
     for r in runs(s) {
         // The embedded font always measures; a failure would leave the label unmeasured.
-        let (rw, rh) = (FONT, if r.sub { size * 7 / 10 } else { size })
-            .into_font()
-            .box_size(&r.text)
-            .unwrap_or((0, 0));
+        let (rw, rh) = (FONT, r.size(size)).into_font().box_size(&r.text).unwrap_or((0, 0));
         w += rw;
         h = h.max(rh);
     }
@@ -83,7 +99,7 @@ pub(super) enum Anchor {
     Upwards,
 }
 
-/// Draws `s` with its subscripts at `at`.
+/// Draws `s` with its subscripts and superscripts at `at`.
 pub(super) fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     s: &str,
@@ -98,8 +114,13 @@ pub(super) fn draw<DB: DrawingBackend>(
     let mut offset = 0;
     for r in runs(s) {
         let rotated = matches!(anchor, Anchor::Upwards);
-        let style = font(size_px, r.sub, rotated);
-        let shift = if r.sub { drop } else { 0 };
+        let style = font(r.size(size_px), rotated);
+        // Pixels down (the upwards text: to the right) from the line's top.
+        let shift = match r.place {
+            Place::Line => 0,
+            Place::Sub => drop,
+            Place::Sup => -drop / 2,
+        };
         let pos = match anchor {
             Anchor::TopCentre => (at.0 - w / 2 + offset, at.1 + shift),
             Anchor::LeftMiddle => (at.0 + offset, at.1 - h / 2 + shift),
@@ -107,7 +128,7 @@ pub(super) fn draw<DB: DrawingBackend>(
             Anchor::Upwards => (at.0 + shift, at.1 + w / 2 - offset),
         };
         // Measured unrotated: a rotated font's box is its height along x.
-        let rw = size(&r.text, if r.sub { size_px * 7 / 10 } else { size_px }).0 as i32;
+        let rw = size(&r.text, r.size(size_px)).0 as i32;
         root.draw(&Text::new(r.text, pos, style)).map_err(e)?;
         offset += rw;
     }
@@ -119,7 +140,11 @@ mod tests {
     use super::*;
 
     fn r(text: &str, sub: bool) -> Run {
-        Run { text: text.into(), sub }
+        let place = if sub { Place::Sub } else { Place::Line };
+        Run {
+            text: text.into(),
+            place,
+        }
     }
 
     #[test]
@@ -135,6 +160,12 @@ mod tests {
         // An underscore at the end or before a space is kept as it is.
         assert_eq!(runs("a_ b_"), vec![r("a_ b_", false)]);
         assert_eq!(runs("plain"), vec![r("plain", false)]);
+        let sup = |text: &str| Run {
+            text: text.into(),
+            place: Place::Sup,
+        };
+        assert_eq!(runs("γ̇ = 10^{−4}"), vec![r("γ̇ = 10", false), sup("−4")]);
+        assert_eq!(runs("x^2_i"), vec![r("x", false), sup("2"), r("i", true)]);
     }
 
     #[test]

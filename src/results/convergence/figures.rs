@@ -111,6 +111,7 @@ impl Lines {
                     marked: true,
                     colour: Some(colour),
                     hollow: method == "rkc",
+                    dashed: false,
                 }
             })
             .collect()

@@ -540,3 +540,62 @@ fn relax_by_rkc_reports_its_integrator_and_force_evaluations() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("rkc is for RD"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_bad_output_path_is_refused_before_the_work_naming_its_option() {
+    // A state to relax: 64 disks sheared briefly.
+    let state = scratch("paths.xyz");
+    let s = state.to_str().unwrap();
+    let o = jampipe(&[
+        "simulate", "--n", "64", "--phi", "0.84", "--gdot", "1e-3", "--steps", "200", "--out", s,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let results = scratch("paths-results");
+    let r = results.to_str().unwrap();
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["relax", s, "--curve", "/nonexistent/x.csv"],
+            "--curve /nonexistent/x.csv",
+        ),
+        (&["relax", s, "--out", "/nonexistent/x.xyz"], "--out /nonexistent/x.xyz"),
+        (
+            &[
+                "simulate",
+                "--n",
+                "64",
+                "--phi",
+                "0.84",
+                "--steps",
+                "10",
+                "--trace",
+                "/nonexistent/t.csv",
+            ],
+            "--trace /nonexistent/t.csv",
+        ),
+        (
+            &["run", "pipelines/quick.yaml", "--store", "/proc/nope", "--results", r],
+            "--store /proc/nope",
+        ),
+        (
+            &["run", "pipelines/quick.yaml", "--results", "/proc/nope"],
+            "--results /proc/nope",
+        ),
+    ];
+    for (args, named) in cases {
+        let started = std::time::Instant::now();
+        let o = jampipe(args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(named), "{args:?} should name {named}: {err}");
+        // Refused at once: nothing was simulated first.
+        assert!(
+            started.elapsed().as_secs_f64() < 5.0,
+            "{args:?} took {:?}",
+            started.elapsed()
+        );
+    }
+    assert!(
+        !std::path::Path::new(".jampipe").exists() && !std::path::Path::new("results").exists(),
+        "nothing made in the checkout"
+    );
+}

@@ -663,6 +663,14 @@ fn a_signal_sets_the_exit_code_and_the_rerun_resumes() {
             text.contains("checkpoint at step") || text.contains("nothing to keep"),
             "{text}"
         );
+        // It says that the run stops, what it did, and how to resume; not "error".
+        assert!(
+            text.contains("stopped: the run stops")
+                && text.contains("before it this run finished")
+                && text.contains("resumes from them")
+                && !text.contains("error:"),
+            "{text}"
+        );
         said.push_str(&text);
     }
     let out = run_to_end(dir.path(), "s");
@@ -854,11 +862,21 @@ fn export_writes_a_stored_snapshot() {
         "{header}"
     );
     assert!(
-        header.contains("jampipe_strain=0.25") && header.contains(" strain="),
+        header.contains("jampipe_stage_sheared_strain=0.25") && header.contains(" strain="),
         "{header}"
     );
     let state = jampipe::io::xyz::parse(&a, "a.xyz").unwrap();
     assert_eq!(state.n(), 256);
+    // relax takes the same key prefix, and the file it names gives the same relaxation.
+    let relax = |what: &str| {
+        let out = jampipe(dir.path(), &["relax", what, "--store", "store", "--json"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        (v["tau1"].clone(), v["z1"].clone(), v["steps"].clone())
+    };
+    assert_eq!(relax(&key), relax("a.xyz"));
     // Refusals: several branches match; a relaxation; a missing directory.
     let many = export(&["pipeline.yaml", "--phi", "0.82", "-o", "c.xyz"]);
     assert_eq!(many.status.code(), Some(2));

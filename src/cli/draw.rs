@@ -29,6 +29,7 @@ pub struct Args {
     /// Dynamics of the relaxation (with --relax).
     #[arg(long, value_enum, default_value_t = Model::Rd)]
     model: Model,
+    /// Threads of the relaxation (default: all cores). The picture does not depend on it.
     #[arg(long)]
     threads: Option<usize>,
     #[command(flatten)]
@@ -42,7 +43,7 @@ pub fn run(args: Args) -> Result<()> {
             args.out.display()
         ));
     }
-    super::simulate::writable_dir(&args.out)?;
+    super::simulate::writable("--out", &args.out)?;
     let path = std::path::Path::new(&args.what);
     let state = if path.is_file() {
         xyz::read(path)?

@@ -14,7 +14,7 @@ use std::path::PathBuf;
 /// states with their velocities). Name the stage by a key prefix, or by
 /// a pipeline file and a selection (--model, --n, --phi, --gdot, --seed, --snapshot; any
 /// that the pipeline leaves no choice in may be omitted). A relaxation stores no state:
-/// export its snapshot and relax it with `jampipe relax FILE --out RELAXED.xyz`.
+/// relax its snapshot with `jampipe relax KEY --out RELAXED.xyz` (a key prefix or a file).
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// A key prefix of a stored stage, or a pipeline file (.yaml).
@@ -22,14 +22,19 @@ pub struct Args {
     /// The file to write.
     #[arg(long, short = 'o')]
     out: PathBuf,
+    /// With a pipeline: the branch's model.
     #[arg(long)]
     model: Option<Model>,
+    /// With a pipeline: the branch's number of disks.
     #[arg(long)]
     n: Option<usize>,
+    /// With a pipeline: the branch's packing fraction.
     #[arg(long)]
     phi: Option<f64>,
+    /// With a pipeline: the branch's shear rate (in 1/tau_0).
     #[arg(long)]
     gdot: Option<f64>,
+    /// With a pipeline: the branch's seed.
     #[arg(long)]
     seed: Option<u64>,
     /// Snapshot 1..K of the branch (default: the last).
@@ -40,7 +45,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    super::simulate::writable_dir(&args.out)?;
+    super::simulate::writable("--out", &args.out)?;
     let store = args.store.existing(true)?;
     let key = if args.what.ends_with(".yaml") || args.what.ends_with(".yml") {
         select(
@@ -150,7 +155,14 @@ pub(super) fn stored_state(store: &Store, key: &Key) -> Result<(crate::physics::
             serde_json::Value::String(s) => s.clone(),
             other => other.to_string(),
         };
-        extras.info.push((format!("jampipe_{k}"), text));
+        // The stage's `strain` is how far it sheared (a snapshot: the interval), beside
+        // the file's `strain`, where the state is: named for what it is.
+        let name = if k == "strain" {
+            "jampipe_stage_sheared_strain".to_string()
+        } else {
+            format!("jampipe_{k}")
+        };
+        extras.info.push((name, text));
     }
     Ok((state, extras))
 }

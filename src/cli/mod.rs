@@ -6,6 +6,7 @@ mod draw;
 mod export;
 mod gc;
 mod measure;
+mod memory;
 mod plan;
 mod relax;
 mod run;
@@ -72,7 +73,9 @@ impl StoreArgs {
     /// cannot be created.
     fn open(&self) -> crate::Result<crate::engine::Store> {
         self.check_path()?;
-        crate::engine::Store::open(&self.path)
+        let p = &self.path;
+        std::fs::create_dir_all(p).map_err(|e| crate::input_err!("--store {}: cannot create it ({e})", p.display()))?;
+        crate::engine::Store::open(p)
     }
 
     /// Errors: something that is no directory lies at the store's path.
@@ -186,7 +189,7 @@ impl std::str::FromStr for Sci {
 pub enum Model {
     /// Reservoir dissipation: drag against the affine flow (m = 0).
     Rd,
-    /// Contact dissipation: drag between disks in contact, with mass (--mass).
+    /// Contact dissipation: drag between disks in contact, with a disk mass (1 unless set).
     Cd,
 }
 
@@ -292,12 +295,14 @@ pub fn main() -> i32 {
     };
     match result {
         Ok(code) => code,
+        Err(crate::Error::Interrupted(why)) => {
+            // Not an error: the user asked it to stop.
+            eprintln!("stopped: {why}");
+            crate::engine::sysinfo::stopped_exit_code()
+        }
         Err(e) => {
             eprintln!("error: {e}");
-            match e {
-                crate::Error::Interrupted(_) => crate::engine::sysinfo::stopped_exit_code(),
-                _ => e.exit_code(),
-            }
+            e.exit_code()
         }
     }
 }

@@ -23,8 +23,9 @@ use std::sync::atomic::AtomicBool;
 /// reported unfinished, with tau1 fitted to the last half of its run.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The configuration (extended XYZ, as `simulate --out` writes).
-    config: PathBuf,
+    /// The configuration: an extended XYZ file (as `simulate --out` writes), or a key
+    /// prefix of a stored init, equilibrate or snapshot stage (as `show` lists them).
+    config: String,
     /// Dynamics: rd, or cd (velocities from the file; no tau_spec, no early stop).
     #[arg(long, value_enum, default_value_t = Model::Rd)]
     model: Model,
@@ -80,6 +81,8 @@ pub struct Args {
     /// Threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    #[command(flatten)]
+    store: super::StoreArgs,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -89,9 +92,20 @@ pub fn run(args: Args) -> Result<()> {
         p_min: 10.0 * args.floor.0,
         min_points: args.min_points as usize,
     };
-    let state = xyz::read(&args.config)?;
+    let path = std::path::Path::new(&args.config);
+    let state = if path.is_file() {
+        xyz::read(path)?
+    } else {
+        let store = args.store.existing(true)?;
+        let key = super::show::find_key(&store, &args.config)?;
+        super::export::stored_state(&store, &key)?.0
+    };
+    // The outputs' paths are checked before the work, not after it.
     if let Some(out) = &args.out {
-        super::simulate::writable_dir(out)?;
+        super::simulate::writable("--out", out)?;
+    }
+    if let Some(curve) = &args.curve {
+        super::simulate::writable("--curve", curve)?;
     }
     let bar = if std::io::stderr().is_terminal() && !args.json {
         let b = ProgressBar::new_spinner();
@@ -117,9 +131,7 @@ pub fn run(args: Args) -> Result<()> {
         if settings.model == crate::physics::Model::Cd {
             extras.velocities = Some((0.0, settings.mass));
         }
-        extras
-            .info
-            .push(("relaxed_from".into(), args.config.display().to_string()));
+        extras.info.push(("relaxed_from".into(), args.config.clone()));
         extras.info.push(("ending".into(), r.ending.name().into()));
         xyz::write_with(path, &relaxed, &extras)?;
     }

@@ -11,7 +11,8 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 /// Run a pipeline: every stage it needs that is not in the store, resuming partial stages
-/// from their last checkpoint, then write results/<study>/ (shear.csv, timings.csv).
+/// from their last checkpoint, then write results/<study>/ (tables, figures, summary.json)
+/// and print the study's headline numbers beside the paper's.
 ///
 /// Stopping with Ctrl-C or SIGTERM saves a checkpoint first; run the same command again to
 /// go on. Several runs may share one store: a stage another run is computing is waited
@@ -81,7 +82,10 @@ pub fn run(args: Args) -> Result<()> {
             store.root().display()
         );
     }
-    let summary = runner::run(&graph.stages, &store, &opts, stop)?;
+    let summary = match runner::run(&graph.stages, &store, &opts, stop) {
+        Err(Error::Interrupted(why)) => return Err(stopped(&why, &store, &args.study)),
+        other => other?,
+    };
     let missing = write_results(&args.common, &pipeline, &graph, &store)?;
     report(&summary, started.elapsed().as_secs_f64());
     if missing > 0 {
@@ -95,6 +99,16 @@ pub fn run(args: Args) -> Result<()> {
         )));
     }
     failures(&summary, &args.study)
+}
+
+/// What a run stopped by a signal says: what it did, that the store keeps it, and the
+/// command that resumes.
+pub(super) fn stopped(why: &str, store: &Store, study: &StudyArgs) -> Error {
+    Error::Interrupted(format!(
+        "the run stops ({why}). Finished stages and each running stage's last checkpoint stay in {}; `jampipe run {}` with the same options resumes from them",
+        store.root().display(),
+        study.pipeline.display()
+    ))
 }
 
 /// "1 branch is incomplete", "3 branches are incomplete".
@@ -183,9 +197,20 @@ pub(super) fn write_results(common: &Common, pipeline: &Pipeline, graph: &Graph,
         .unwrap_or_else(|| PathBuf::from("results"))
         .join(&pipeline.study.0);
     let written = results::write(graph, store, &dir)?;
-    let names: Vec<String> = written.files.iter().map(|f| f.display().to_string()).collect();
     if !common.quiet {
-        say!("results: {}", names.join(", "));
+        let figures = written
+            .files
+            .iter()
+            .filter(|f| f.parent().is_some_and(|p| p.ends_with("figures")))
+            .count();
+        say!(
+            "results: {}/ ({} files: tables, summary.json and {figures} figure files)",
+            dir.display(),
+            written.files.len()
+        );
+        for line in results::headline::lines(&written.headline) {
+            say!("{line}");
+        }
     }
     // The first two in full; the rest counted (summary.json has every one).
     for w in written.warnings.iter().take(2) {

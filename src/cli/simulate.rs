@@ -83,7 +83,9 @@ pub struct Args {
     /// positions, in d_s (with --integrator rkc; as shear_tolerance in a pipeline).
     #[arg(long, allow_hyphen_values = true)]
     tolerance: Option<f64>,
-    /// Neighbour-list skin in small diameters (speed only; results are exact either way).
+    /// Neighbour-list skin in small diameters: speed only. Forces are exact with any skin,
+    /// but the skin decides which pairs are listed and so the order of the force sums:
+    /// two skins agree to round-off, not bit for bit.
     #[arg(long, default_value_t = SKIN.default, allow_hyphen_values = true)]
     skin: f64,
 }
@@ -111,26 +113,41 @@ fn step_count(args: &Args) -> Result<u64> {
 fn initial_state(args: &Args) -> Result<State> {
     match (&args.config, args.n, args.phi) {
         (Some(path), _, _) => xyz::read(path),
-        (None, Some(n), Some(phi)) => State::random(n, phi, args.seed),
+        (None, Some(n), Some(phi)) => {
+            crate::physics::state::validate_n_phi(n, phi)?;
+            super::memory::check(n, super::memory::available())?;
+            State::random(n, phi, args.seed)
+        }
         _ => Err(input_err!(
             "give a starting state: --config FILE.xyz, or --n N --phi PHI [--seed S]"
         )),
     }
 }
 
-/// Errors: `path`'s directory does not exist or is not a directory.
-pub(super) fn writable_dir(path: &Path) -> Result<()> {
+/// Checks before any work that `path` can be written as the output of `flag`: its
+/// directory exists and takes a new file (a probe, removed at once). A bad path found
+/// only after the work would lose it.
+///
+/// Errors (exit 2, naming the option): no such directory, or it refuses a file.
+pub(super) fn writable(flag: &str, path: &Path) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
     if !dir.is_dir() {
         return Err(input_err!(
-            "--out {}: the directory {} does not exist",
+            "{flag} {}: the directory {} does not exist",
             path.display(),
             dir.display()
         ));
     }
+    if path.is_dir() {
+        return Err(input_err!("{flag} {}: a directory; give a file name", path.display()));
+    }
+    let probe = dir.join(format!(".jampipe-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"")
+        .map_err(|e| input_err!("{flag} {}: cannot write in {} ({e})", path.display(), dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
     Ok(())
 }
 
@@ -177,7 +194,10 @@ pub fn run(args: Args) -> Result<()> {
     let steps = step_count(&args)?;
     // The output's directory is checked before the work, not after it.
     if let Some(out) = &args.out {
-        writable_dir(out)?;
+        writable("--out", out)?;
+    }
+    if let Some(trace) = &args.trace {
+        writable("--trace", trace)?;
     }
     let state = initial_state(&args)?;
     let settings = Settings {

@@ -37,7 +37,8 @@ impl Bars {
         let multi = (bars && !quiet).then(|| MultiProgress::with_draw_target(ProgressDrawTarget::stderr()));
         let study = multi.as_ref().map(|m| {
             let b = m.add(ProgressBar::no_length());
-            b.set_style(ProgressStyle::with_template("{msg}").expect("a valid template"));
+            // wide_msg: cut to the terminal's width, so that a redraw leaves no fragments.
+            b.set_style(ProgressStyle::with_template("{wide_msg}").expect("a valid template"));
             b
         });
         Bars { multi, study, quiet }
@@ -76,7 +77,9 @@ impl Bars {
         let bar = self.multi.as_ref().map(|m| {
             let b = m.add(ProgressBar::new(steps.max(1)));
             b.set_style(
-                ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} ({eta} left)").expect("a valid template"),
+                ProgressStyle::with_template("{bar:20} {percent:>3}% {left}{wide_msg}")
+                    .expect("a valid template")
+                    .with_key("left", left),
             );
             b.set_message(stage.label().to_string());
             b
@@ -182,15 +185,20 @@ impl Tally {
 
     /// "study: 3 of 12 stages (25 % of the work), about 4 min left".
     pub fn line(&self) -> String {
+        self.line_at(self.started.elapsed().as_secs_f64())
+    }
+
+    /// The line after `elapsed` seconds.
+    fn line_at(&self, elapsed: f64) -> String {
         let frac = if self.work > 0.0 {
             (self.work_done / self.work).min(1.0)
         } else {
             1.0
         };
-        let elapsed = self.started.elapsed().as_secs_f64();
         let left = match frac {
             f if f >= 1.0 || self.done >= self.stages => String::new(),
-            f if f > 0.0 => format!(", about {} left", duration(elapsed * (1.0 - f) / f)),
+            // Said once the rate means something: a twentieth of the work and 5 s done.
+            f if f >= 0.05 && elapsed >= 5.0 => format!(", about {} left", duration(elapsed * (1.0 - f) / f)),
             _ => String::new(),
         };
         format!(
@@ -199,6 +207,14 @@ impl Tally {
             self.stages,
             100.0 * frac
         )
+    }
+}
+
+/// "3 min left " once a stage has a rate to tell (some steps done, 2 s spent), else
+/// nothing: an estimate from no progress is a guess.
+fn left(state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write) {
+    if state.pos() > 0 && state.elapsed().as_secs_f64() >= 2.0 {
+        let _ = write!(w, "{} left ", duration(state.eta().as_secs_f64()));
     }
 }
 
@@ -220,10 +236,11 @@ mod tests {
         let mut t = Tally::new(4, 100.0);
         assert_eq!(t.line(), "study: 0 of 4 stages (0 % of the work)");
         t.finished(25.0);
-        assert!(
-            t.line().starts_with("study: 1 of 4 stages (25 % of the work), about "),
-            "{}",
-            t.line()
+        // No estimate until the rate means something (5 s), then one.
+        assert_eq!(t.line_at(1.0), "study: 1 of 4 stages (25 % of the work)");
+        assert_eq!(
+            t.line_at(10.0),
+            "study: 1 of 4 stages (25 % of the work), about 30 s left"
         );
         t.dropped(50.0);
         t.finished(25.0);

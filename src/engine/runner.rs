@@ -377,6 +377,13 @@ pub fn run<T: Task>(tasks: &[T], store: &Store, opts: &Options, stop: &AtomicBoo
         .filter(|s| matches!(s, Status::Pending | Status::Running))
         .count();
     match sched.fatal {
+        // What was done before the signal, for the closing line.
+        Some(Error::Interrupted(why)) => Err(Error::Interrupted(format!(
+            "{why}; before it this run finished {} stages and reused {}, {} are left",
+            sched.summary.ran.len(),
+            sched.summary.reused,
+            sched.summary.left
+        ))),
         Some(e) => Err(e),
         None => Ok(sched.summary),
     }

@@ -10,6 +10,10 @@ use rand_pcg::rand_core::{Rng, SeedableRng};
 /// Smallest accepted number of particles.
 pub const MIN_PARTICLES: usize = 16;
 
+/// The most disks a state may have, on the command line and in pipelines alike (2^26:
+/// about 25 GB of memory for a simulation, past any one node's share here).
+pub const MAX_PARTICLES: usize = 1 << 26;
+
 /// Positions are box-frame (see [`LeesEdwards`]); arrays may be permuted for memory
 /// locality, and `id[k]` is the original index of the particle stored at slot k, so that
 /// files and reports always list particles in id order.
@@ -71,8 +75,10 @@ pub fn validate_n_phi(n: usize, phi: f64) -> Result<()> {
             "n = {n}: the number of particles must be even and at least {MIN_PARTICLES}"
         ));
     }
-    if n > u32::MAX as usize / 2 {
-        return Err(input_err!("n = {n}: at most {} particles are supported", u32::MAX / 2));
+    if n > MAX_PARTICLES {
+        return Err(input_err!(
+            "n = {n}: at most 2^26 = {MAX_PARTICLES} particles are supported"
+        ));
     }
     if !(phi > 0.0 && phi < 1.0) {
         return Err(input_err!("phi = {phi}: the packing fraction must lie in (0, 1)"));

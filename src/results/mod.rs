@@ -15,6 +15,7 @@
 
 mod convergence;
 mod cost;
+pub mod headline;
 mod plots;
 mod points;
 mod summary;
@@ -46,6 +47,8 @@ pub struct Written {
     pub missing: usize,
     /// What a reader of the results must know (also in summary.json under `warnings`).
     pub warnings: Vec<String>,
+    /// The study's headline numbers beside the paper's (also in summary.json).
+    pub headline: Vec<headline::Row>,
 }
 
 /// Writes the result files of `graph` into `dir` (created when missing). Branches whose
@@ -89,13 +92,18 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<Written> {
     }
     let path = dir.join("summary.json");
     let warnings = summary::warnings(&points);
-    let json = serde_json::to_string_pretty(&summary::json(&fits, &drawn, &warnings)).expect("json") + "\n";
+    let analyses: Vec<&PointAnalysis> = points.iter().map(|p| &p.analysis).collect();
+    let headline = headline::rows(&analyses, &fits);
+    let mut json = summary::json(&fits, &drawn, &warnings);
+    json["headline"] = headline::json(&headline);
+    let json = serde_json::to_string_pretty(&json).expect("json") + "\n";
     crate::report::write_atomic(&path, json.as_bytes())?;
     files.push(path);
     Ok(Written {
         files,
         missing,
         warnings,
+        headline,
     })
 }
 

@@ -202,7 +202,7 @@ impl Graph {
             // CD from random positions is unstable at dt = 0.2 (the overlaps make its
             // contact damping too fast): it starts from RD's state at the first rate,
             // the same stage an RD branch of this grid point uses.
-            let strain = p.shear.start_strain.map_or(p.shear.equilibrate_strain.0, |s| s.0);
+            let strain = p.shear.start_strain.map_or(p.equilibrate_strain(), |s| s.0);
             let input = shear_input(p, Kind::Equilibrate, parent, Model::Rd, rates[0], strain);
             let label = format!(
                 "equilibrate rd n={n} phi={phi} seed={seed} at gdot={:e} from the random start",
@@ -223,7 +223,7 @@ impl Graph {
         for (i, &rate) in rates.iter().enumerate() {
             let strain = match (i, p.shear.start_strain, model) {
                 (0, Some(s), Model::Rd) => s.0,
-                _ => p.shear.equilibrate_strain.0,
+                _ => p.equilibrate_strain(),
             };
             let input = shear_input(p, Kind::Equilibrate, parent, model, rate, strain);
             let from = match (i, model) {

@@ -104,3 +104,66 @@ fn default_skin() -> Skin {
 fn default_segment() -> SegmentSteps {
     SegmentSteps(SEGMENT_STEPS.default)
 }
+
+/// The numerics' checks against the rest of the pipeline (called by its `check`): the
+/// pipeline's models and whether it has relaxations.
+impl Numerics {
+    /// RKC relaxes RD only, on compensated positions, and only where there are relaxations.
+    pub(super) fn check_integrator(
+        &self,
+        models: &[crate::physics::Model],
+        relaxes: bool,
+    ) -> std::result::Result<(), (&'static str, String)> {
+        let n = self;
+        if n.integrator == IntegratorName::Heun {
+            return match n.max_step {
+                Some(_) => Err(("numerics.max_step", "is used only by integrator: rkc".into())),
+                None => Ok(()),
+            };
+        }
+        if !relaxes {
+            return Err((
+                "numerics.integrator",
+                "rkc steps relaxations, and this study has no relax section".into(),
+            ));
+        }
+        if let Some(why) = models.iter().find_map(|&m| n.relax_integrator().refusal(m)) {
+            return Err(("numerics.integrator", why));
+        }
+        if n.positions == Positions::Plain {
+            return Err((
+                "numerics.integrator",
+                "rkc keeps compensated positions (its stages are displacements on them): drop positions: plain".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Shear by RKC is RD's; its tolerance and step bound go with it.
+    pub(super) fn check_shear_integrator(
+        &self,
+        models: &[crate::physics::Model],
+    ) -> std::result::Result<(), (&'static str, String)> {
+        let n = self;
+        if n.shear_integrator == IntegratorName::Heun {
+            return match (n.shear_tolerance, n.shear_max_step) {
+                (Some(_), _) => Err((
+                    "numerics.shear_tolerance",
+                    "is used only by shear_integrator: rkc".into(),
+                )),
+                (_, Some(_)) => Err((
+                    "numerics.shear_max_step",
+                    "is used only by shear_integrator: rkc".into(),
+                )),
+                _ => Ok(()),
+            };
+        }
+        if models.contains(&crate::physics::Model::Cd) {
+            return Err((
+                "numerics.shear_integrator",
+                "rkc shears RD only: CD's inertia gives its linearised dynamics complex eigenvalues, outside RKC's real stability interval; a study with model cd (alone or beside rd) shears by heun".into(),
+            ));
+        }
+        Ok(())
+    }
+}

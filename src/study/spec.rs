@@ -99,8 +99,11 @@ pub struct Shear {
     /// equilibrate_strain).
     #[serde(default)]
     pub start_strain: Option<Strain>,
-    /// Strain sheared and discarded at every later rate (each rung and the grid rate).
-    pub equilibrate_strain: Strain,
+    /// Strain sheared and discarded at every later rate (each rung and the grid rate), and
+    /// at the first when start_strain is not given. Required only where it is used: with
+    /// a ladder rung above a grid rate, without start_strain, or for CD.
+    #[serde(default)]
+    pub equilibrate_strain: Option<Strain>,
     /// Strain of steady shear that is sampled and snapshotted.
     pub strain: PositiveStrain,
     /// Strain between snapshots; the steady shear is strain / snapshot_every segments.
@@ -230,58 +233,6 @@ impl Pipeline {
     }
 
     /// Checks across fields; an error is (field path, message).
-    /// RKC relaxes RD only, on compensated positions, and only where there are relaxations.
-    fn check_integrator(&self) -> std::result::Result<(), (&'static str, String)> {
-        let n = &self.numerics;
-        if n.integrator == IntegratorName::Heun {
-            return match n.max_step {
-                Some(_) => Err(("numerics.max_step", "is used only by integrator: rkc".into())),
-                None => Ok(()),
-            };
-        }
-        if self.relax.is_none() {
-            return Err((
-                "numerics.integrator",
-                "rkc steps relaxations, and this study has no relax section".into(),
-            ));
-        }
-        if let Some(why) = self.model.0.iter().find_map(|&m| n.relax_integrator().refusal(m)) {
-            return Err(("numerics.integrator", why));
-        }
-        if n.positions == Positions::Plain {
-            return Err((
-                "numerics.integrator",
-                "rkc keeps compensated positions (its stages are displacements on them): drop positions: plain".into(),
-            ));
-        }
-        Ok(())
-    }
-
-    /// Shear by RKC is RD's; its tolerance and step bound go with it.
-    fn check_shear_integrator(&self) -> std::result::Result<(), (&'static str, String)> {
-        let n = &self.numerics;
-        if n.shear_integrator == IntegratorName::Heun {
-            return match (n.shear_tolerance, n.shear_max_step) {
-                (Some(_), _) => Err((
-                    "numerics.shear_tolerance",
-                    "is used only by shear_integrator: rkc".into(),
-                )),
-                (_, Some(_)) => Err((
-                    "numerics.shear_max_step",
-                    "is used only by shear_integrator: rkc".into(),
-                )),
-                _ => Ok(()),
-            };
-        }
-        if self.model.0.contains(&Model::Cd) {
-            return Err((
-                "numerics.shear_integrator",
-                "rkc shears RD only: CD's inertia gives its linearised dynamics complex eigenvalues, outside RKC's real stability interval; a study with model cd (alone or beside rd) shears by heun".into(),
-            ));
-        }
-        Ok(())
-    }
-
     fn check(&self) -> std::result::Result<(), (&'static str, String)> {
         let g = &self.grid;
         non_empty("model", self.model.0.len())?;
@@ -304,6 +255,20 @@ impl Pipeline {
             }
         }
         let s = &self.shear;
+        if s.equilibrate_strain.is_none() {
+            let why = if s.start_strain.is_none() {
+                Some("without start_strain it is the strain sheared from the random start")
+            } else if self.model.0.contains(&Model::Cd) {
+                Some("CD shears it at its first rate, after RD's start")
+            } else if g.gdot.iter().any(|r| !self.rungs_above(r.0).is_empty()) {
+                Some("it is sheared at every rate below the first rung of the ladder")
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                return Err(("shear.equilibrate_strain", format!("missing: {why}")));
+            }
+        }
         if s.ladder.windows(2).any(|w| w[1].0 >= w[0].0) {
             return Err((
                 "shear.ladder",
@@ -347,8 +312,8 @@ impl Pipeline {
                 }
             }
         }
-        self.check_integrator()?;
-        self.check_shear_integrator()?;
+        self.numerics.check_integrator(&self.model.0, self.relax.is_some())?;
+        self.numerics.check_shear_integrator(&self.model.0)?;
         self.check_convergence()?;
         for gdot in &g.gdot {
             let strain_per_step = gdot.0 * self.dt.0;
@@ -459,6 +424,12 @@ impl Pipeline {
     }
 
     /// The rungs a grid rate passes through: the ladder's rates above it.
+    /// The strain discarded at every rate after the first (0 where the check found it
+    /// unused and it was not given).
+    pub fn equilibrate_strain(&self) -> f64 {
+        self.shear.equilibrate_strain.map_or(0.0, |s| s.0)
+    }
+
     pub fn rungs_above(&self, gdot: f64) -> Vec<f64> {
         self.shear.ladder.iter().map(|r| r.0).filter(|&r| r > gdot).collect()
     }

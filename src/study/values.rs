@@ -2,6 +2,7 @@
 //! are parsed (so an error names the value's line), the study's name, the models and the
 //! seeds.
 
+use crate::physics::state::{MAX_PARTICLES, MIN_PARTICLES};
 use crate::protocol::defaults::{
     self, DT, DZ_MAX, FLOOR, MASS, MAX_STEP, MIN_POINTS, SAMPLE_EVERY, SEGMENT_STEPS, SHEAR_TOLERANCE, SKIN, TIME_LIMIT,
 };
@@ -114,7 +115,7 @@ checked!(Skin, f64, |v| SKIN.contains(v), SKIN.rule());
 checked!(
     ParticleCount,
     u64,
-    |v| v >= 16 && v % 2 == 0 && v <= 1 << 26,
+    |v| v >= MIN_PARTICLES as u64 && v % 2 == 0 && v <= MAX_PARTICLES as u64,
     "n must be even, at least 16 and at most 2^26"
 );
 checked!(Pressure, f64, |v| FLOOR.contains(v), FLOOR.rule());

@@ -1,0 +1,204 @@
+//! The headline numbers of a study beside the paper's, each with both regimes: what
+//! `run` prints at its end and summary.json keeps under `headline`. A row is there only
+//! when the study measured it; the paper's value and regime come from its text (Olsson
+//! 2015, N = 65536, shear rates down to 1e-9), and the two are different regimes unless
+//! the study reaches the paper's.
+
+use crate::analysis::powerlaw::PowerLaw;
+use crate::analysis::stats::Estimate;
+use crate::physics::Model;
+use crate::report::{human, human_err};
+use crate::study::fits::Fits;
+use crate::study::point::PointAnalysis;
+use serde_json::{Value, json};
+
+/// One headline number of the study beside the paper's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub quantity: String,
+    pub value: f64,
+    pub error: Option<f64>,
+    /// N, densities and rate of the study's number.
+    pub regime: String,
+    pub paper: f64,
+    pub paper_regime: &'static str,
+}
+
+const PAPER_BETA_TAU: f64 = 2.71;
+const PAPER_BETA_TAU_DISS: f64 = 2.78;
+const PAPER_BETA_TAU_REGIME: &str = "N=65536, phi_J-phi<0.006, gdot->0, phi_J=0.8433";
+const PAPER_BETA_UZ_RD: f64 = 2.69;
+const PAPER_BETA_UZ_CD: f64 = 2.63;
+const PAPER_BETA_UZ_REGIME: &str = "N=65536, relaxations with 4-z_1<0.08 (RD: 1625 of 2719)";
+const PAPER_A_P: f64 = 36.0;
+const PAPER_A_P_REGIME: &str = "N=65536, gdot->0";
+const PAPER_CD_OVER_RD: f64 = 1.5;
+const PAPER_CD_OVER_RD_REGIME: &str = "N=65536, equal 4-z_1";
+
+/// The rows the study supports, RD before CD.
+pub fn rows(points: &[&PointAnalysis], fits: &Fits) -> Vec<Row> {
+    let mut out = Vec::new();
+    for model in [Model::Rd, Model::Cd] {
+        out.extend(beta_rows(fits, model));
+        out.extend(beta_over_uz(points, fits, model));
+        out.extend(a_p(points, model));
+    }
+    out.extend(cd_over_rd(fits));
+    out
+}
+
+/// beta from tau and from tau_diss, at the largest N and then the lowest rate that has a
+/// fit (the regime nearest the paper's).
+fn beta_rows(fits: &Fits, model: Model) -> Vec<Row> {
+    let best = fits
+        .tau_against_phi
+        .iter()
+        .filter(|f| f.model == model && f.tau.is_some())
+        .max_by(|a, b| a.n.cmp(&b.n).then(b.gdot.total_cmp(&a.gdot)));
+    let Some(f) = best else { return Vec::new() };
+    let regime = |law: &PowerLaw| {
+        format!(
+            "N={}, phi_J-phi={}-{}, gdot={:e}, phi_J={} imposed",
+            f.n,
+            human(law.x_min),
+            human(law.x_max),
+            f.gdot,
+            fits.phi_j
+        )
+    };
+    let mut out = Vec::new();
+    for (quantity, law, paper) in [
+        (name(model, "beta from tau"), f.tau.as_ref(), PAPER_BETA_TAU),
+        (
+            name(model, "beta from tau_diss"),
+            f.tau_diss.as_ref(),
+            PAPER_BETA_TAU_DISS,
+        ),
+    ] {
+        if let Some(law) = law {
+            out.push(Row {
+                quantity,
+                value: -law.exponent,
+                error: Some(law.exponent_err),
+                regime: regime(law),
+                paper,
+                paper_regime: PAPER_BETA_TAU_REGIME,
+            });
+        }
+    }
+    out
+}
+
+/// beta/u_z from the individual relaxations with 0 < delta z_1 < dz_max.
+fn beta_over_uz(points: &[&PointAnalysis], fits: &Fits, model: Model) -> Option<Row> {
+    let law = fits.dz_fit(model)?.individual.as_ref()?;
+    let ns = sizes(points, model);
+    let paper = if model == Model::Rd {
+        PAPER_BETA_UZ_RD
+    } else {
+        PAPER_BETA_UZ_CD
+    };
+    Some(Row {
+        quantity: name(model, "beta/u_z"),
+        value: -law.exponent,
+        error: Some(law.exponent_err),
+        regime: format!(
+            "N={ns}, {} relaxations, dz1=4-4/N'-z_1 in {}-{}",
+            law.points,
+            human(law.x_min),
+            human(law.x_max)
+        ),
+        paper,
+        paper_regime: PAPER_BETA_UZ_REGIME,
+    })
+}
+
+/// tau / eta_p at the lowest rate and, there, the lowest density with a value: the point
+/// nearest the gdot -> 0 limit in which the paper's A_p holds.
+fn a_p(points: &[&PointAnalysis], model: Model) -> Option<Row> {
+    let (p, e): (&PointAnalysis, Estimate) = points
+        .iter()
+        .filter(|p| p.id.model == model)
+        .filter_map(|p| p.tau_over_eta_p.map(|e| (*p, e)))
+        .min_by(|(a, _), (b, _)| {
+            (a.id.gdot.total_cmp(&b.id.gdot))
+                .then(b.id.n.cmp(&a.id.n))
+                .then(a.id.phi.total_cmp(&b.id.phi))
+        })?;
+    Some(Row {
+        quantity: name(model, "tau/eta_p"),
+        value: e.value,
+        error: e.error,
+        regime: format!("N={}, phi={}, gdot={:e}", p.id.n, p.id.phi, p.id.gdot),
+        paper: PAPER_A_P,
+        paper_regime: PAPER_A_P_REGIME,
+    })
+}
+
+/// CD tau_1 over RD tau_1 at equal delta z_1.
+fn cd_over_rd(fits: &Fits) -> Option<Row> {
+    let c = fits.cd_over_rd_at_equal_dz1.as_ref()?;
+    Some(Row {
+        quantity: "CD/RD tau_1 at equal dz1".into(),
+        value: c.ratio,
+        error: Some(c.ratio_err),
+        regime: format!(
+            "{} RD and {} CD relaxations, 0<dz1<{}",
+            c.points[0],
+            c.points[1],
+            human(fits.dz_max)
+        ),
+        paper: PAPER_CD_OVER_RD,
+        paper_regime: PAPER_CD_OVER_RD_REGIME,
+    })
+}
+
+fn name(model: Model, what: &str) -> String {
+    format!("{what} ({})", model.name().to_uppercase())
+}
+
+/// The system sizes of a model's points, as `256` or `128-1024`.
+fn sizes(points: &[&PointAnalysis], model: Model) -> String {
+    let ns: Vec<usize> = points.iter().filter(|p| p.id.model == model).map(|p| p.id.n).collect();
+    match (ns.iter().min(), ns.iter().max()) {
+        (Some(a), Some(b)) if a == b => a.to_string(),
+        (Some(a), Some(b)) => format!("{a}-{b}"),
+        _ => String::new(),
+    }
+}
+
+/// The rows for summary.json.
+pub fn json(rows: &[Row]) -> Value {
+    Value::Array(
+        rows.iter()
+            .map(|r| {
+                json!({
+                    "quantity": r.quantity, "value": r.value, "error": r.error, "regime": r.regime,
+                    "paper": r.paper, "paper_regime": r.paper_regime,
+                })
+            })
+            .collect(),
+    )
+}
+
+/// The rows as lines for a terminal of 80 columns: the two numbers on one line, each
+/// regime on its own; nothing without rows.
+pub fn lines(rows: &[Row]) -> Vec<String> {
+    if rows.is_empty() {
+        return Vec::new();
+    }
+    let mut out = vec!["headline (this study beside the paper; the regimes differ unless they match):".to_string()];
+    for r in rows {
+        let value = match r.error {
+            Some(e) => format!("{} ± {}", human(r.value), human_err(e)),
+            None => human(r.value),
+        };
+        out.push(format!("  {:<26} {:<16} paper {}", r.quantity, value, human(r.paper)));
+        out.push(format!("      here:  {}", r.regime));
+        out.push(format!("      paper: {}", r.paper_regime));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests;

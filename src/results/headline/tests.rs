@@ -1,0 +1,130 @@
+use super::*;
+use crate::study::fits::{DzFit, PhiFit};
+use crate::study::point::{Method, PointId, analyze};
+
+fn law(exponent: f64, x_min: f64, x_max: f64, points: usize) -> PowerLaw {
+    PowerLaw {
+        exponent,
+        exponent_err: 0.2,
+        amplitude: 1.0,
+        points,
+        chi2_per_dof: 1.0,
+        x_min,
+        x_max,
+    }
+}
+
+fn phi_fit(n: usize, gdot: f64, beta: f64) -> PhiFit {
+    PhiFit {
+        model: Model::Rd,
+        n,
+        gdot,
+        tau: Some(law(-beta, 0.0133, 0.0333, 3)),
+        tau_diss: Some(law(-1.3, 0.0133, 0.0333, 3)),
+        tau_free_phi_j: None,
+        entered: vec![0.81, 0.82, 0.83],
+        rate_dependent: Vec::new(),
+        outside_window: Vec::new(),
+    }
+}
+
+fn point(n: usize, phi: f64, gdot: f64, tau_over_eta_p: f64) -> PointAnalysis {
+    let id = PointId {
+        model: Model::Rd,
+        n,
+        phi,
+        gdot,
+    };
+    let method = Method {
+        snapshot_strain: 0.25,
+        dt: 0.2,
+        window: None,
+    };
+    let mut p = analyze(id, &method, Vec::new());
+    p.tau_over_eta_p = Some(Estimate {
+        value: tau_over_eta_p,
+        error: Some(1.0),
+    });
+    p
+}
+
+fn fits(phi: Vec<PhiFit>, dz: Option<PowerLaw>) -> Fits {
+    Fits {
+        phi_j: 0.8433,
+        dz_max: 0.3,
+        beta_window: None,
+        tau_against_phi: phi,
+        tau1_against_dz1: vec![DzFit {
+            model: Model::Rd,
+            individual: dz,
+            arithmetic_means: None,
+            geometric_means: None,
+        }],
+        f_tau: Vec::new(),
+        spreads_against_n: Vec::new(),
+        cd_over_rd_at_equal_dz1: None,
+    }
+}
+
+#[test]
+fn beta_comes_from_the_largest_n_and_then_the_lowest_rate() {
+    let f = fits(
+        vec![
+            phi_fit(256, 1e-4, 2.0),
+            phi_fit(512, 1e-3, 2.5),
+            phi_fit(512, 1e-4, 2.65),
+        ],
+        Some(law(-1.57, 0.065, 0.298, 28)),
+    );
+    let points = [point(512, 0.81, 1e-4, 40.0)];
+    let refs: Vec<&PointAnalysis> = points.iter().collect();
+    let rows = rows(&refs, &f);
+    let names: Vec<&str> = rows.iter().map(|r| r.quantity.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "beta from tau (RD)",
+            "beta from tau_diss (RD)",
+            "beta/u_z (RD)",
+            "tau/eta_p (RD)"
+        ]
+    );
+    assert_eq!(rows[0].value, 2.65, "beta is positive, the exponent negated");
+    assert_eq!(
+        rows[0].regime,
+        "N=512, phi_J-phi=0.0133-0.0333, gdot=1e-4, phi_J=0.8433 imposed"
+    );
+    assert_eq!(
+        (rows[0].paper, rows[1].paper, rows[2].paper, rows[3].paper),
+        (2.71, 2.78, 2.69, 36.0)
+    );
+    assert_eq!(rows[2].regime, "N=512, 28 relaxations, dz1=4-4/N'-z_1 in 0.065-0.298");
+}
+
+#[test]
+fn a_p_comes_from_the_lowest_rate_and_there_the_lowest_density() {
+    let points = [
+        point(256, 0.80, 1e-3, 300.0),
+        point(256, 0.82, 1e-4, 60.0),
+        point(256, 0.81, 1e-4, 42.0),
+        point(256, 0.83, 1e-4, 215.0),
+    ];
+    let refs: Vec<&PointAnalysis> = points.iter().collect();
+    let rows = rows(&refs, &fits(Vec::new(), None));
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    assert_eq!(
+        (rows[0].value, rows[0].regime.as_str()),
+        (42.0, "N=256, phi=0.81, gdot=1e-4")
+    );
+}
+
+#[test]
+fn a_study_without_fits_has_no_headline_and_the_lines_fit_80_columns() {
+    assert!(rows(&[], &fits(Vec::new(), None)).is_empty());
+    let f = fits(vec![phi_fit(1024, 1e-7, 2.65)], Some(law(-1.57, 0.065, 0.298, 1625)));
+    let lines = lines(&rows(&[], &f));
+    assert_eq!(lines.len(), 1 + 3 * 3);
+    for l in &lines {
+        assert!(l.chars().count() <= 80, "{} columns: {l}", l.chars().count());
+    }
+}

@@ -662,6 +662,30 @@ fn power_law_fit(points: &str, column: &str, phi_j: f64) -> (f64, f64, f64, f64)
     (-b, (per_dof.max(1.0) * s / d).sqrt(), a.exp(), per_dof)
 }
 
+/// Every column of the result tables is described in docs/outputs.md (an `X_err` by its
+/// `X` and the rule for errors), so the outputs' reference cannot fall behind the files.
+fn every_column_is_documented(out: &Path) {
+    let docs = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/outputs.md")).unwrap();
+    assert!(
+        docs.contains("A column `X_err` is the standard error of\n`X`"),
+        "the rule for _err columns"
+    );
+    let mut missing = Vec::new();
+    for table in ["shear.csv", "relaxations.csv", "points.csv", "cost.csv", "timings.csv"] {
+        let text = std::fs::read_to_string(out.join(table)).unwrap();
+        for column in text.lines().next().unwrap().split(',') {
+            let base = column.strip_suffix("_err").unwrap_or(column);
+            if !docs.contains(&format!("`{column}`")) && !docs.contains(&format!("`{base}`")) {
+                missing.push(format!("{table}: {column}"));
+            }
+        }
+    }
+    assert!(
+        missing.is_empty(),
+        "columns docs/outputs.md does not describe: {missing:?}"
+    );
+}
+
 #[test]
 fn the_analysis_of_a_small_study_is_pinned() {
     let dir = tempfile::tempdir().unwrap();
@@ -671,6 +695,7 @@ fn the_analysis_of_a_small_study_is_pinned() {
     let out = dir.path().join("results");
     results::write(&graph(ANALYZED), &Store::open(dir.path()).unwrap(), &out).unwrap();
     cost_is_accounted_once(&out, cpu);
+    every_column_is_documented(&out);
     let points = std::fs::read_to_string(out.join("points.csv")).unwrap();
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert_eq!(points.lines().count(), 4, "a header and three points");

@@ -1,0 +1,351 @@
+//! The documentation cannot drift from the code: the field reference of docs/pipelines.md
+//! is generated from the limits the code checks, every YAML example in the docs goes
+//! through `jampipe plan`, every relative link points at a file, and README.md stays a
+//! front page.
+//!
+//! To regenerate the field table after changing a default or a range:
+//! `JAMPIPE_WRITE_DOCS=1 cargo test --release --test docs`.
+
+use jampipe::physics::limits::{DT, Limit, MASS, SKIN, show};
+use jampipe::physics::state::{MAX_PARTICLES, MIN_PARTICLES};
+use jampipe::protocol::defaults::{
+    Count, DZ_MAX, FIT_MAX, FLOOR, MAX_STEP, MIN_POINTS, PHI_J, SAMPLE_EVERY, SEGMENT_STEPS, SHEAR_TOLERANCE,
+    STALL_TIME, TIME_LIMIT,
+};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The markdown files a user reads.
+fn documents() -> Vec<PathBuf> {
+    let mut out = vec![
+        root().join("README.md"),
+        root().join("CONTRIBUTING.md"),
+        root().join("CHANGELOG.md"),
+        root().join("pipelines/README.md"),
+        root().join("pipelines/early-stop/README.md"),
+    ];
+    let mut docs: Vec<PathBuf> = std::fs::read_dir(root().join("docs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "md"))
+        .collect();
+    docs.sort();
+    out.extend(docs);
+    out
+}
+
+fn limit(l: &Limit) -> (String, String) {
+    (show(l.default), format!("{}{}", l.range(), l.unit))
+}
+
+fn count(c: &Count) -> (String, String) {
+    let range = if c.high == u64::MAX {
+        format!("at least {}", c.low)
+    } else {
+        format!("[{}, {}]", c.low, c.high)
+    };
+    (c.default.to_string(), range)
+}
+
+/// The field table: (field, default, accepted values, what it is).
+fn fields() -> Vec<(String, String, String, &'static str)> {
+    let given = |d: &str, r: &str| (d.to_string(), r.to_string());
+    let rows: Vec<(&str, (String, String), &str)> = vec![
+        (
+            "study",
+            given("required", "a name usable as a directory"),
+            "results go to results/<study>/",
+        ),
+        (
+            "model",
+            given("rd", "rd, cd or a list"),
+            "RD: drag against the affine flow; CD: drag between disks in contact",
+        ),
+        ("dt", limit(&DT), "Heun time step"),
+        ("mass", limit(&MASS), "disk mass of CD (only with model cd)"),
+        (
+            "grid.n",
+            given("required", &format!("even, in [{MIN_PARTICLES}, {MAX_PARTICLES}]")),
+            "numbers of disks (a list)",
+        ),
+        ("grid.phi", given("required", "(0, 1)"), "packing fractions (a list)"),
+        (
+            "grid.gdot",
+            given("required", "(0, 0.1] 1/tau_0"),
+            "shear rates (a list)",
+        ),
+        (
+            "seeds",
+            given("1", "a count (seeds 0..count) or a list"),
+            "independent shear runs per point",
+        ),
+        (
+            "shear.ladder",
+            given("none", "decreasing rates in (0, 0.1]"),
+            "higher rates passed on the way down",
+        ),
+        (
+            "shear.start_strain",
+            given("equilibrate_strain", "[0, 1e4]"),
+            "strain from the random start",
+        ),
+        (
+            "shear.equilibrate_strain",
+            given("required where used", "[0, 1e4]"),
+            "strain discarded at every later rate (with a ladder, without start_strain, or for CD)",
+        ),
+        (
+            "shear.strain",
+            given("required", &limit(&SAMPLE_EVERY).1),
+            "steady shear, sampled and snapshotted",
+        ),
+        (
+            "shear.snapshot_every",
+            given("required", &limit(&SAMPLE_EVERY).1),
+            "strain between snapshots",
+        ),
+        (
+            "shear.sample_every",
+            limit(&SAMPLE_EVERY),
+            "strain between samples of E, p, sigma, z",
+        ),
+        (
+            "relax.floor",
+            limit(&FLOOR),
+            "a relaxation stops once p is below it (eps/d_s^2)",
+        ),
+        (
+            "relax.fit_max",
+            limit(&FIT_MAX),
+            "top of the tau_1 fit window; its bottom is 10 x floor",
+        ),
+        (
+            "relax.min_points",
+            count(&MIN_POINTS),
+            "fewest points of p(t) in the window for a fit",
+        ),
+        (
+            "relax.time_limit",
+            limit(&TIME_LIMIT),
+            "a relaxation still above the floor then ends jammed or unfinished",
+        ),
+        (
+            "relax.stall_time",
+            limit(&STALL_TIME),
+            "p not down a decade for this long: look for jamming",
+        ),
+        (
+            "relax.early_stop",
+            given("false", "true or false"),
+            "stop once the slowest mode dominates; tau_spec as tau_1",
+        ),
+        (
+            "analysis.phi_j",
+            limit(&PHI_J),
+            "phi_J imposed in tau ~ (phi_J - phi)^-beta",
+        ),
+        (
+            "analysis.dz_max",
+            limit(&DZ_MAX),
+            "tau_1 against delta z_1 over 0 < dz1 < dz_max",
+        ),
+        (
+            "analysis.beta_window",
+            given("none", "(0, 1)"),
+            "fit beta only where phi_J - phi < beta_window",
+        ),
+        (
+            "numerics.skin",
+            limit(&SKIN),
+            "neighbour-list skin (speed; part of the keys)",
+        ),
+        (
+            "numerics.segment_steps",
+            count(&SEGMENT_STEPS),
+            "steps between canonical restarts",
+        ),
+        (
+            "numerics.positions",
+            given("compensated", "compensated or plain"),
+            "RD relaxations' position update",
+        ),
+        (
+            "numerics.integrator",
+            given("heun", "heun or rkc (RD)"),
+            "how relaxations are stepped",
+        ),
+        (
+            "numerics.max_step",
+            limit(&MAX_STEP),
+            "longest RKC step of a relaxation (rkc only)",
+        ),
+        (
+            "numerics.shear_integrator",
+            given("heun", "heun or rkc (RD)"),
+            "how shear stages are stepped",
+        ),
+        (
+            "numerics.shear_tolerance",
+            limit(&SHEAR_TOLERANCE),
+            "RMS local error of an RKC shear step",
+        ),
+        (
+            "numerics.shear_max_step",
+            given("none", &limit(&MAX_STEP).1),
+            "longest RKC shear step",
+        ),
+        (
+            "convergence.dt",
+            given("the study's dt", "at least 3 distinct steps"),
+            "a work-precision study over dt",
+        ),
+        (
+            "convergence.shear",
+            given("true", "true or false"),
+            "also the steady shear at each dt",
+        ),
+        (
+            "convergence.rkc",
+            given("none", &limit(&MAX_STEP).1),
+            "RD snapshots also relaxed by RKC with these bounds",
+        ),
+        (
+            "convergence.shear_rkc",
+            given("none", &limit(&SHEAR_TOLERANCE).1),
+            "RD steady shears also run by RKC with these tolerances",
+        ),
+    ];
+    rows.into_iter()
+        .map(|(f, (d, r), w)| (f.to_string(), d, r, w))
+        .collect()
+}
+
+fn table() -> String {
+    let mut out = String::from("| field | default | accepted | what |\n|---|---|---|---|\n");
+    for (field, default, range, what) in fields() {
+        out += &format!("| `{field}` | {default} | {range} | {what} |\n");
+    }
+    out
+}
+
+#[test]
+fn the_field_reference_is_the_codes() {
+    let path = root().join("docs/pipelines.md");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (open, close) = ("<!-- fields: generated -->\n", "<!-- /fields -->");
+    let start = text.find(open).expect("docs/pipelines.md has the field markers") + open.len();
+    let end = text[start..].find(close).unwrap() + start;
+    let want = table();
+    if text[start..end] != want {
+        if std::env::var_os("JAMPIPE_WRITE_DOCS").is_some() {
+            std::fs::write(&path, format!("{}{want}{}", &text[..start], &text[end..])).unwrap();
+        } else {
+            panic!(
+                "docs/pipelines.md's field table differs from the code; regenerate it with JAMPIPE_WRITE_DOCS=1 cargo test --release --test docs. Wanted:\n{want}"
+            );
+        }
+    }
+    // Every field of the schema is in the table: a pipeline naming any other is refused.
+    let named: Vec<String> = fields().into_iter().map(|f| f.0).collect();
+    for field in [
+        "numerics.shear_max_step",
+        "relax.stall_time",
+        "analysis.beta_window",
+        "mass",
+    ] {
+        assert!(named.iter().any(|f| f == field), "{field}");
+    }
+}
+
+/// The fenced ```yaml blocks of a markdown text.
+fn yaml_blocks(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut current: Option<String> = None;
+    for line in text.lines() {
+        match (&mut current, line.trim_start()) {
+            (None, l) if l.starts_with("```yaml") => current = Some(String::new()),
+            (Some(_), l) if l.starts_with("```") => out.push(current.take().unwrap()),
+            (Some(block), _) => {
+                block.push_str(line);
+                block.push('\n');
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+#[test]
+fn every_yaml_example_in_the_docs_plans() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut checked = 0;
+    for doc in documents() {
+        let text = std::fs::read_to_string(&doc).unwrap();
+        for (k, block) in yaml_blocks(&text).into_iter().enumerate() {
+            let file = dir.path().join(format!("example-{checked}.yaml"));
+            std::fs::write(&file, &block).unwrap();
+            let out = Command::new(env!("CARGO_BIN_EXE_jampipe"))
+                .args(["plan", file.to_str().unwrap(), "--store"])
+                .arg(dir.path().join("no-store"))
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success(),
+                "{} example {}: {}\n{block}",
+                doc.display(),
+                k + 1,
+                String::from_utf8_lossy(&out.stderr)
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 2, "only {checked} YAML examples found");
+}
+
+/// Relative link targets of a markdown text: `[text](target)`, without anchors.
+fn links(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut rest = text;
+    while let Some(i) = rest.find("](") {
+        rest = &rest[i + 2..];
+        let Some(end) = rest.find(')') else { break };
+        let target = rest[..end].split('#').next().unwrap_or_default();
+        if !target.is_empty() && !target.contains("://") && !target.starts_with("mailto:") {
+            out.push(target.to_string());
+        }
+    }
+    out
+}
+
+#[test]
+fn every_relative_link_points_at_a_file() {
+    for doc in documents() {
+        let text = std::fs::read_to_string(&doc).unwrap();
+        let dir = doc.parent().unwrap_or(Path::new("."));
+        for target in links(&text) {
+            assert!(
+                dir.join(&target).exists(),
+                "{}: a link to {target}, which does not exist",
+                doc.display()
+            );
+        }
+    }
+}
+
+#[test]
+fn the_readme_is_a_front_page() {
+    let text = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let lines = text.lines().count();
+    assert!(lines <= 160, "README.md has {lines} lines: depth belongs under docs/");
+    for command in [
+        "cargo run --release -- run pipelines/quick.yaml",
+        "cargo test --release",
+        "cargo install --path .",
+    ] {
+        assert!(text.contains(command), "README.md lacks `{command}`");
+    }
+}

@@ -37,25 +37,27 @@ pub fn run(args: Args) -> Result<()> {
     if args.json {
         println!("{}", serde_json::to_string(&m).expect("a measurement serializes"));
     } else {
+        // For people: six decimals (of the mantissa for energies and stresses); --json
+        // keeps every bit.
         println!("n                    {}", m.n);
-        println!("phi                  {}", m.phi);
-        println!("box                  {}", m.box_side);
-        println!("strain               {}", m.strain);
-        println!("energy               {:e}", m.energy);
-        println!("energy_per_particle  {:e}", m.energy_per_particle);
-        println!("pressure             {:e}", m.pressure);
-        println!("shear_stress         {:e}", m.shear_stress);
+        println!("phi                  {:.6}", m.phi);
+        println!("box                  {:.6}", m.box_side);
+        println!("strain               {:.6}", m.strain);
+        println!("energy               {:.6e}", m.energy);
+        println!("energy_per_particle  {:.6e}", m.energy_per_particle);
+        println!("pressure             {:.6e}", m.pressure);
+        println!("shear_stress         {:.6e}", m.shear_stress);
         println!("contacts             {}", m.contacts);
-        println!("z                    {}", m.z);
-        println!("z_no_rattlers        {}", m.z_no_rattlers);
+        println!("z                    {:.6}", m.z);
+        println!("z_no_rattlers        {:.6}", m.z_no_rattlers);
         println!("rattlers             {}", m.rattlers);
         if let Some(cd) = m.cd {
-            println!("pressure_el          {:e}", cd.pressure_el);
-            println!("pressure_dis         {:e}", cd.pressure_dis);
-            println!("shear_stress_el      {:e}", cd.shear_stress_el);
-            println!("shear_stress_dis     {:e}", cd.shear_stress_dis);
-            println!("kinetic_energy       {:e}", cd.kinetic_energy);
-            println!("dissipated_power     {:e}", cd.dissipated_power);
+            println!("pressure_el          {:.6e}", cd.pressure_el);
+            println!("pressure_dis         {:.6e}", cd.pressure_dis);
+            println!("shear_stress_el      {:.6e}", cd.shear_stress_el);
+            println!("shear_stress_dis     {:.6e}", cd.shear_stress_dis);
+            println!("kinetic_energy       {:.6e}", cd.kinetic_energy);
+            println!("dissipated_power     {:.6e}", cd.dissipated_power);
         }
     }
     Ok(())

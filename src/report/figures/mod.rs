@@ -10,6 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
+mod common;
 mod style;
 pub(super) use style::{FONT, register_fonts};
 mod text;
@@ -74,6 +75,7 @@ const PNG_SCALE: u32 = 2;
 /// Errors: no finite point to draw, or the files cannot be written.
 pub fn draw(fig: &Figure, dir: &Path) -> Result<Vec<PathBuf>> {
     register_fonts();
+    let fig = &common::factored(fig);
     let (svg, png) = (
         dir.join(format!("{}.svg", fig.name)),
         dir.join(format!("{}.png", fig.name)),

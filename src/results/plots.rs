@@ -392,14 +392,14 @@ fn spreads(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
             lines.extend(fit_line(
                 law.as_ref(),
                 false,
-                format!("{symbol} {model}: exponent"),
+                format!("{symbol} {model}: x"),
                 series.len() - 1,
             ));
         }
     }
     Some(Figure {
         name: "spreads_against_n".into(),
-        title: "Spreads of z₁ and τ₁ against N".into(),
+        title: "Spreads of z₁ and τ₁ against N, fits ∝ N^x".into(),
         x_label: "N".into(),
         y_label: "s(z₁), and s(τ₁) / τ_a (relative)".into(),
         log_x: true,

@@ -14,7 +14,7 @@ mod common;
 mod style;
 pub(super) use style::{FONT, register_fonts};
 mod text;
-use style::{Marker, colour, draw_glyph, draw_tick_label, log_tick_label, log_ticks, marker};
+use style::{Marker, colour, dashed_pass, draw_glyph, draw_tick_label, log_tick_label, log_ticks, marker};
 use text::Anchor;
 
 /// One set of points: (x, y, error of y).
@@ -186,7 +186,7 @@ fn entries(fig: &Figure, k: u32) -> Vec<Entry> {
         }
         let color = colour(s.colour.unwrap_or(n)).to_rgba();
         let glyph = if s.line && !s.marked {
-            Glyph::Line(color, s.dashed)
+            Glyph::Line(color, s.dashed || dashed_pass(s.colour.unwrap_or(n)))
         } else {
             Glyph::Marker(marker(n), series_style(s, color, k))
         };
@@ -354,7 +354,7 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
             .iter()
             .filter_map(|&(x, y, _)| Some((axis(x, lx)?, axis(y, ly)?)))
             .collect();
-        if s.line && s.dashed {
+        if s.line && (s.dashed || dashed_pass(s.colour.unwrap_or(n))) {
             chart
                 .draw_series(DashedLineSeries::new(
                     xy.clone(),

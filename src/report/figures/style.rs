@@ -20,6 +20,12 @@ pub(super) fn colour(k: usize) -> RGBColor {
     PALETTE[k % PALETTE.len()]
 }
 
+/// Whether colour index `k` is in an odd pass through the palette: its lines are then
+/// dashed, so that twelve curves stay twelve distinct lines (markers differ by shape).
+pub(super) fn dashed_pass(k: usize) -> bool {
+    (k / PALETTE.len()) % 2 == 1
+}
+
 /// Marker shapes, by series index.
 #[derive(Clone, Copy, Debug)]
 pub(super) enum Marker {

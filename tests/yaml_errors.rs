@@ -236,3 +236,20 @@ fn a_floor_below_the_positions_resolution_is_warned_about() {
     assert_eq!(roundoff_pressure(1024, 0.83, false), 10.0 * 2f64.powi(-47));
     assert_eq!(roundoff_pressure(65536, 0.83, true), 10.0 * 2f64.powi(-52));
 }
+
+#[test]
+fn equilibrate_strain_is_required_only_where_it_is_used() {
+    // One rate, a start strain, RD: nothing is equilibrated after the start.
+    let unused = GOOD.replace("  equilibrate_strain: 1.0\n", "  start_strain: 1.0\n");
+    assert!(Pipeline::parse(&unused, "s.yaml").is_ok());
+    let needs = |text: String, why: &str| {
+        let e = Pipeline::parse(&text, "s.yaml").expect_err(why).to_string();
+        assert!(e.contains("shear.equilibrate_strain") && e.contains(why), "{e}");
+    };
+    needs(GOOD.replace("  equilibrate_strain: 1.0\n", ""), "without start_strain");
+    needs(
+        unused.replace("shear:", "shear:\n  ladder: [1.0e-2]"),
+        "below the first rung",
+    );
+    needs(unused.replace("model: rd", "model: cd"), "CD shears it");
+}

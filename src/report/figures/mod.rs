@@ -122,24 +122,37 @@ fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     Some((lo - pad, hi + pad))
 }
 
-/// A fit line in plotted coordinates, within the data's y range (a steep line would
-/// otherwise stretch the axes far beyond the points).
+/// A fit line in plotted coordinates over its x range, cut where it leaves the axes'
+/// y range (the data's, error bars included), at the crossing: it starts at its first
+/// point's x when inside and ends at the axis border when not, instead of stretching the
+/// axes (a steep line would) or starting late.
 fn fit_points(f: &FitLine, fig: &Figure) -> Vec<(f64, f64)> {
-    let ys = fig
-        .series
-        .iter()
-        .flat_map(|s| s.points.iter())
-        .filter_map(|&(_, y, _)| axis(y, fig.log_y));
-    let Some((y0, y1)) = range(ys) else {
+    let Some((_, (y0, y1))) = axis_ranges(fig) else {
         return Vec::new();
     };
-    (0..=50)
+    let line: Vec<(f64, f64)> = (0..=50)
         .filter_map(|i| {
             let x = f.x_min * (f.x_max / f.x_min).powf(i as f64 / 50.0);
             Some((axis(x, fig.log_x)?, axis(f.amplitude * x.powf(f.exponent), fig.log_y)?))
         })
-        .filter(|&(_, y)| y >= y0 && y <= y1)
-        .collect()
+        .collect();
+    let inside = |y: f64| y >= y0 && y <= y1;
+    let mut out = Vec::new();
+    for (k, &(x, y)) in line.iter().enumerate() {
+        if k > 0 {
+            let (xp, yp) = line[k - 1];
+            // Entering or leaving: the point on the border between the two samples.
+            if inside(y) != inside(yp) {
+                let edge = if y.max(yp) > y1 { y1 } else { y0 };
+                let t = (edge - yp) / (y - yp);
+                out.push((xp + t * (x - xp), edge));
+            }
+        }
+        if inside(y) {
+            out.push((x, y));
+        }
+    }
+    out
 }
 
 /// The plotted ranges (log10 on log axes) that hold every point and every error bar,

@@ -190,3 +190,34 @@ fn linear_ticks_print_the_digits_they_need() {
     assert_eq!(super::tick(-0.0), "0");
     assert_eq!(super::tick(2.5e6), "2.50e6");
 }
+
+#[test]
+fn a_fit_line_stays_inside_the_axes_and_reaches_their_border() {
+    // Data y in [10, 100] on log axes; the fit is steeper than the data, so it starts
+    // above the top of the axes and would have begun late (or stretched the axes).
+    let mut fig = scatter(vec![(1.0, 100.0), (2.0, 40.0), (4.0, 10.0)]);
+    (fig.log_x, fig.log_y) = (true, true);
+    fig.fits.push(FitLine {
+        label: "fit".into(),
+        amplitude: 400.0,
+        exponent: -2.0,
+        x_min: 1.0,
+        x_max: 4.0,
+        of_series: Some(0),
+        dashed: false,
+    });
+    let ((_, _), (y0, y1)) = axis_ranges(&fig).unwrap();
+    let line = fit_points(&fig.fits[0], &fig);
+    assert!(
+        line.iter().all(|&(_, y)| y >= y0 - 1e-12 && y <= y1 + 1e-12),
+        "{line:?}"
+    );
+    // It enters at the top border, and runs to its last x.
+    assert!((line[0].1 - y1).abs() < 1e-12, "{:?} vs top {y1}", line[0]);
+    assert!((line.last().unwrap().0 - 4f64.log10()).abs() < 1e-12);
+    // A fit inside the axes starts at its first x.
+    fig.fits[0].amplitude = 100.0;
+    fig.fits[0].exponent = -1.0;
+    let line = fit_points(&fig.fits[0], &fig);
+    assert!(line[0].0.abs() < 1e-12 && line.len() == 51, "{:?}", &line[..2]);
+}

@@ -18,9 +18,10 @@ use std::sync::atomic::AtomicBool;
 /// Relax a configuration (shear rate 0, at the strain in the file) until p falls below the
 /// floor, and report tau_1 (fitted to ln p over floor * 10 < p < fit-max), tau_spec (1 /
 /// lambda_min of the final contact network), z_1 at both ends and the number of rattlers.
-/// A relaxation whose p and E approach positive plateaus while its rattler-free network is
-/// rigid is reported as jammed and not fitted; one still decaying at --time-limit is
-/// reported unfinished, with tau1 fitted to the last half of its run.
+/// A relaxation that reaches a mechanically stable minimum at p > 0 (force balance and a
+/// positive lowest Hessian eigenvalue of the rattler-free network) is reported as jammed
+/// and not fitted; one still decaying at --time-limit is reported unfinished, with tau1
+/// fitted to the last half of its run.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The configuration: an extended XYZ file (as `simulate --out` writes), or a key
@@ -48,8 +49,8 @@ pub struct Args {
     /// tau1 fitted to the last half of its run.
     #[arg(long, default_value_t = Sci(TIME_LIMIT.default), allow_hyphen_values = true)]
     time_limit: Sci,
-    /// The jamming test (plateaus and a rigid core) is made once p has not fallen by a
-    /// decade for this long (tau_0).
+    /// The jamming test (force balance and the Hessian of the rigid core) is made once p
+    /// has not fallen by a decade for this long (tau_0).
     #[arg(long, default_value_t = Sci(STALL_TIME.default), allow_hyphen_values = true)]
     stall_time: Sci,
     /// Stop once the slowest mode provably dominates; tau_1 is then tau_spec.

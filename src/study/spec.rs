@@ -125,10 +125,12 @@ pub struct Relax {
     /// Fewest points in the fit window for a fit.
     #[serde(default = "default_min_points")]
     pub min_points: MinPoints,
-    /// A relaxation still above the floor after this time (tau_0) is jammed.
+    /// A relaxation still above the floor after this time (tau_0) ends: jammed if its state
+    /// is a stable minimum, unfinished if not.
     #[serde(default = "default_time_limit")]
     pub time_limit: Time,
-    /// A relaxation whose p has not fallen by a decade for this long (tau_0) is jammed.
+    /// A relaxation whose p has not fallen by a decade for this long (tau_0) is looked at
+    /// for jamming; the look (force balance, the Hessian), not the clock, decides.
     #[serde(default = "default_stall_time")]
     pub stall_time: Time,
     /// Stop once the slowest mode provably dominates and report tau_spec as tau_1.

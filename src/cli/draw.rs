@@ -1,7 +1,6 @@
 //! `jampipe draw`: a picture of a configuration.
 
 use super::{Model, StoreArgs, with_threads};
-use crate::io::xyz;
 use crate::physics::State;
 use crate::physics::contacts::{contact_geometry, remove_rattlers};
 use crate::protocol::defaults;
@@ -44,14 +43,7 @@ pub fn run(args: Args) -> Result<()> {
         ));
     }
     super::simulate::writable("--out", &args.out)?;
-    let path = std::path::Path::new(&args.what);
-    let state = if path.is_file() {
-        xyz::read(path)?
-    } else {
-        let store = args.store.existing(true)?;
-        let key = super::show::find_key(&store, &args.what)?;
-        super::export::stored_state(&store, &key)?.0
-    };
+    let state = super::export::file_or_stored(&args.what, &args.store)?;
     let state = if args.relax {
         let settings = RelaxSettings {
             model: args.model.model(),

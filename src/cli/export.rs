@@ -116,6 +116,20 @@ fn select(args: &Args, graph: &Graph) -> Result<Key> {
     Ok(b.snapshots[k - 1])
 }
 
+/// The state `what` names: an extended XYZ file if there is one at that path, else a key
+/// prefix of a stored init, equilibrate or snapshot stage (as `relax` and `draw` take it).
+///
+/// Errors: no such file and no such stage, or the stage holds no state.
+pub(super) fn file_or_stored(what: &str, store: &super::StoreArgs) -> Result<crate::physics::State> {
+    let path = std::path::Path::new(what);
+    if path.is_file() {
+        return xyz::read(path);
+    }
+    let store = store.existing(true)?;
+    let key = super::show::find_key(&store, what)?;
+    Ok(stored_state(&store, &key)?.0)
+}
+
 /// A stored stage's state and what goes on its comment line.
 ///
 /// Errors: the stage is not stored, or holds no state (a relaxation, an analysis).

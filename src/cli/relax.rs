@@ -93,14 +93,7 @@ pub fn run(args: Args) -> Result<()> {
         p_min: 10.0 * args.floor.0,
         min_points: args.min_points as usize,
     };
-    let path = std::path::Path::new(&args.config);
-    let state = if path.is_file() {
-        xyz::read(path)?
-    } else {
-        let store = args.store.existing(true)?;
-        let key = super::show::find_key(&store, &args.config)?;
-        super::export::stored_state(&store, &key)?.0
-    };
+    let state = super::export::file_or_stored(&args.config, &args.store)?;
     // The outputs' paths are checked before the work, not after it.
     if let Some(out) = &args.out {
         super::simulate::writable("--out", out)?;

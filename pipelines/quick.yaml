@@ -4,7 +4,8 @@
 # (tau against phi_J - phi) and beta/u_z (tau_1 against delta z_1), draws the figures and
 # prints those numbers beside the paper's with both regimes: the paper's are N = 65536
 # and phi_J - phi < 0.006, so the numbers differ and are not meant to agree.
-# Shear and relaxations step by RKC (the Heun runs take about 4 times as long).
+# Shear and relaxations step by RKC: by Heun this grid with 2 seeds and a shorter shear
+# (strain 2) took 133 s, by RKC with strain 3 35 s.
 study: quick
 model: rd
 grid:

@@ -80,6 +80,8 @@ fn significant(v: f64, digits: i32, trim: bool) -> String {
     format!("{}e{exponent}", trim_zeros(mantissa.to_string()))
 }
 
+/// A decimal without its trailing zeros (and point): "0.1500" -> "0.15", "12.000" ->
+/// "12"; a whole number as it is.
 fn trim_zeros(s: String) -> String {
     if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_string()

@@ -87,12 +87,11 @@ pub(super) fn relaxations(
     let mut written = std::collections::HashSet::new();
     // One curve per point (its first relaxation), coloured by density, dashed for CD: the
     // figure shows how the decay slows towards phi_J.
-    let mut shown_points = std::collections::HashSet::new();
     let mut densities: Vec<f64> = points.iter().map(|p| p.analysis.id.phi).collect();
     densities.sort_by(f64::total_cmp);
     densities.dedup();
-    for (point_index, p) in points.iter().enumerate() {
-        for r in &p.analysis.relaxations {
+    for p in points {
+        for (k, r) in p.analysis.relaxations.iter().enumerate() {
             let b = branch_of(graph, p.point, r.seed);
             let key = b.relaxations[r.snapshot - 1];
             let (relaxation, dt) = stored_relaxation(graph, store, &key)?;
@@ -107,7 +106,7 @@ pub(super) fn relaxations(
             );
             curve_table(&relaxation, dt).write(&curves.join(&name))?;
             written.insert(name);
-            if shown.len() < CURVES_SHOWN && shown_points.insert(point_index) {
+            if k == 0 && shown.len() < CURVES_SHOWN {
                 shown.push(curve_series(b, &relaxation, dt, &densities));
             }
             t.push(relax_row(b, r, relax_settings(graph, &key)));

@@ -107,9 +107,8 @@ fn tick(v: f64) -> String {
     if v != 0.0 && !(1e-3..1e6).contains(&v.abs()) {
         return format!("{v:.2e}");
     }
-    let t = format!("{v:.4}");
-    let t = t.trim_end_matches('0').trim_end_matches('.');
-    if t == "-0" { "0".into() } else { t.to_string() }
+    let t = super::trim_zeros(format!("{v:.4}"));
+    if t == "-0" { "0".into() } else { t }
 }
 
 /// The range covering `values`, padded by 5 %.

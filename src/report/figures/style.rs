@@ -104,11 +104,7 @@ pub(super) fn log_tick_label(v: f64) -> (String, Option<String>) {
     if (m - 1.0).abs() < 1e-9 {
         ("10".into(), exponent)
     } else {
-        let mantissa = format!("{m:.1}");
-        (
-            format!("{}×10", mantissa.trim_end_matches('0').trim_end_matches('.')),
-            exponent,
-        )
+        (format!("{}×10", super::super::trim_zeros(format!("{m:.1}"))), exponent)
     }
 }
 

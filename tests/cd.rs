@@ -270,3 +270,78 @@ fn the_estimated_limit_separates_stable_from_unstable_runs() {
         "unstable at 1.15 x the limit {limit}: K = {above:e}"
     );
 }
+
+/// 16 disks on a grid of spacing 3 in a box of 12 (no contacts), with the small disk 2
+/// moved to `at` and every disk moving at `u` along x.
+fn grid(at: (f64, f64), u: f64) -> State {
+    let n = 16;
+    let (mut x, mut y): (Vec<f64>, Vec<f64>) = (0..n)
+        .map(|k| (1.5 + 3.0 * (k % 4) as f64, 1.5 + 3.0 * (k / 4) as f64))
+        .unzip();
+    (x[2], y[2]) = at;
+    let radius = (0..n).map(jampipe::physics::state::bidisperse_radius).collect();
+    State::new(12.0, 0.0, 0.0, x, y, radius)
+        .unwrap()
+        .with_velocities(vec![u; n], vec![0.0; n])
+        .unwrap()
+}
+
+fn compensated(gdot: f64) -> CdParams {
+    CdParams {
+        compensated: true,
+        ..params(gdot, 0.2)
+    }
+}
+
+#[test]
+fn compensated_cd_positions_keep_moves_below_the_spacing_of_doubles() {
+    // Issue 24: CD relaxed on plain positions, where a step below half an ulp of a
+    // position is lost; compensated, the low parts carry it, as RD's do.
+    let u = 3e-17;
+    let start = grid((7.5, 1.5), u);
+    let run = |p: CdParams| {
+        let mut cd = Cd::new(start.clone(), p).unwrap();
+        for _ in 0..1000 {
+            cd.step(false).unwrap();
+        }
+        cd.into_state()
+    };
+    let moved = |s: &State| -> f64 {
+        let k = s.id.iter().position(|&i| i == 5).unwrap();
+        let lo = s.lo_x.get(k).copied().unwrap_or(0.0);
+        (s.x[k] - start.x[5]) + lo
+    };
+    let expected = 1000.0 * 0.2 * u;
+    let (fine, plain) = (run(compensated(0.0)), run(params(0.0, 0.2)));
+    assert!(
+        (moved(&fine) - expected).abs() < 1e-6 * expected,
+        "{} against {expected:e}",
+        moved(&fine)
+    );
+    assert_eq!(moved(&plain), 0.0, "each step rounds away on plain positions");
+}
+
+#[test]
+fn compensated_cd_sees_an_overlap_held_in_the_low_parts() {
+    // Disks 14 and 2 (d = 1) whose high parts are exactly in touch (x = 7.5 and 8.5)
+    // and whose low parts overlap them by 5e-16, below half an ulp of 8.5 (8.9e-16)
+    // and above that of the separation (1.1e-16): a contact for both the elastic and
+    // the dissipative force.
+    let mut s = grid((8.5, 10.5), 0.0);
+    let k2 = s.id.iter().position(|&i| i == 2).unwrap();
+    s.ux[k2] = 1e-3;
+    let mut lo = vec![0.0; s.n()];
+    lo[k2] = -5e-16;
+    let s = s.with_low_parts(lo, vec![0.0; 16]).unwrap();
+    let force_on_2 = |p: CdParams| {
+        let mut cd = Cd::new(s.clone(), p).unwrap();
+        cd.observe().unwrap();
+        let k = cd.state().id.iter().position(|&i| i == 2).unwrap();
+        cd.forces().0[k]
+    };
+    // Drag -k_d (v_2 - v_14) = -1e-3 (k_d = 1), the elastic push 5e-16 beside it.
+    let f = force_on_2(compensated(0.0));
+    assert!((f + 1e-3).abs() < 1e-15, "compensated: {f:e}");
+    // Plain positions round the low parts in: 8.5 - 5e-16 is 8.5, no contact.
+    assert_eq!(force_on_2(params(0.0, 0.2)), 0.0);
+}

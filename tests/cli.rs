@@ -437,11 +437,19 @@ fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
         "--out",
         cd.to_str().unwrap(),
     ]);
-    let out = run(&["relax", cd.to_str().unwrap(), "--model", "cd", "--json"]);
+    // On plain positions (CD's relaxations before they were compensated), measured: one
+    // jump; the 5 points after it (t = 13 522 to 14 826) deviate from a line by 0.317,
+    // more than a single exponential may (0.25): tau_1 is refused, where analyze version
+    // 6 fitted them to tau_1 = 175.64. Floor after 75 201 steps.
+    let out = run(&[
+        "relax",
+        cd.to_str().unwrap(),
+        "--model",
+        "cd",
+        "--plain-positions",
+        "--json",
+    ]);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    // Measured: one jump; the 5 points after it (t = 13 522 to 14 826) deviate from a
-    // line by 0.317, more than a single exponential may (0.25): tau_1 is refused, where
-    // analyze version 6 fitted them to tau_1 = 175.64. Floor after 75 201 steps.
     assert_eq!(v["ending"], "floor", "{v}");
     assert_eq!(v["jammed"], false, "{v}");
     assert!(v["fit_jumps"].as_u64().unwrap() >= 1, "{v}");
@@ -450,6 +458,18 @@ fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
     assert_eq!(v["fit_points"].as_u64(), Some(5), "{v}");
     let deviation = v["fit_max_deviation"].as_f64().unwrap();
     assert!((0.25..0.4).contains(&deviation), "{v}");
+    // Compensated (the default), the collision comes elsewhere (the dynamics is chaotic
+    // through it); measured: one jump, 4 points after it, too few to fit; floor after
+    // 74 781 steps.
+    let out = run(&["relax", cd.to_str().unwrap(), "--model", "cd", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        (v["ending"].as_str(), v["jammed"].as_bool()),
+        (Some("floor"), Some(false)),
+        "{v}"
+    );
+    assert!(v["fit_jumps"].as_u64().unwrap() >= 1 && v["tau1"].is_null(), "{v}");
+    assert_eq!(v["fit"], "too_few_points_4", "{v}");
 }
 
 #[test]

@@ -55,7 +55,7 @@ pub fn run(args: Args) -> Result<()> {
             stall_time: defaults::STALL_TIME.default,
             fit_max: defaults::FIT_MAX.default,
             early_stop: false,
-            compensated: args.model == Model::Rd,
+            compensated: true,
             integrator: crate::physics::dynamics::Integrator::Heun,
         };
         let stop = AtomicBool::new(false);

@@ -56,7 +56,7 @@ pub struct Args {
     /// Stop once the slowest mode provably dominates; tau_1 is then tau_spec.
     #[arg(long)]
     early_stop: bool,
-    /// Plain position updates (RD): x += dx rounded at every step, as before jampipe
+    /// Plain position updates: x += dx rounded at every step, as before jampipe
     /// compensated them; steps below the spacing of doubles near the floor are then lost.
     #[arg(long)]
     plain_positions: bool,
@@ -179,7 +179,7 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
         stall_time: a.stall_time.0,
         fit_max: a.fit_max.0,
         early_stop: a.early_stop,
-        compensated: model == crate::physics::Model::Rd && !a.plain_positions,
+        compensated: !a.plain_positions,
         integrator,
     })
 }

@@ -206,9 +206,9 @@ pub fn run(args: Args) -> Result<()> {
         dt: args.dt,
         mass: args.mass,
         skin: args.skin,
-        // An RD relaxation (gdot = 0) keeps low parts of its positions, as the relax
-        // stage's does: near the floor its steps are below the spacing of doubles.
-        compensated: args.model == Model::Rd && args.gdot == 0.0,
+        // A relaxation (gdot = 0) keeps low parts of its positions, as the relax stage's
+        // does: near the floor its steps are below the spacing of doubles.
+        compensated: args.gdot == 0.0,
         integrator: args.integrator.with_tolerance(args.max_step, args.tolerance)?,
     };
     if args.model == Model::Rd {

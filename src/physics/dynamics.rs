@@ -70,8 +70,8 @@ pub struct Settings {
     /// Disk mass (CD only).
     pub mass: f64,
     pub skin: f64,
-    /// Compensated position updates (RD only; see [`RdParams::compensated`]; RKC always
-    /// compensates).
+    /// Compensated positions (see [`RdParams::compensated`], `CdParams::compensated`; RKC
+    /// relaxations always compensate).
     pub compensated: bool,
     pub integrator: Integrator,
 }
@@ -149,6 +149,7 @@ impl Dynamics {
                     dt: s.dt,
                     mass: s.mass,
                     skin: s.skin,
+                    compensated: s.compensated,
                     ..Default::default()
                 },
             )?),

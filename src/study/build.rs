@@ -62,7 +62,7 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
         stall_time: r.stall_time.0,
         fit_max: r.fit_max.0,
         early_stop: r.early_stop,
-        compensated: model == Model::Rd && p.numerics.positions == Positions::Compensated,
+        compensated: p.numerics.positions == Positions::Compensated,
         integrator: p.numerics.relax_integrator(),
     };
     let mut input = with_model(
@@ -90,7 +90,7 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
     // schedule (the step bound and growth, the stages' margin, how often the stiffest rate
     // is estimated, the Heun tail): a retuned constant is a new key, never a stale object.
     if let Integrator::Rkc { max_step } = settings.integrator {
-        use crate::physics::rkc::{RATE_CHECK_EVERY, RATE_CHECK_TIME, RATE_MARGIN, coefficients::DAMPING};
+        use crate::physics::rkc::{RATE_CHECK_EVERY, RATE_CHECK_TIME, RATE_MARGIN, coefficients::DAMPING, guard};
         use crate::protocol::relax::rkc::{GROWTH, TAIL_STEPS};
         input = input
             .param("integrator", Param::Str("rkc2_heun_tail".into()))
@@ -102,7 +102,16 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
                 "rkc_rate_check",
                 Param::Str(format!("{RATE_CHECK_EVERY} steps, {RATE_CHECK_TIME} tau_0")),
             )
-            .param("rkc_tail_steps", Param::U64(TAIL_STEPS));
+            .param("rkc_tail_steps", Param::U64(TAIL_STEPS))
+            // The stages also cover the contacts closed since the estimate (guard.rs).
+            .param(
+                "rkc_stage_guard",
+                Param::Str(format!(
+                    "new contacts, watch {}, estimate x{}",
+                    guard::WATCH,
+                    guard::ESTIMATE_MARGIN
+                )),
+            );
     }
     if r.early_stop {
         input = input

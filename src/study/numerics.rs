@@ -15,7 +15,7 @@ pub struct Numerics {
     /// checkpoints can be taken, so a resumed run gives the same bits (part of the keys).
     #[serde(default = "default_segment")]
     pub segment_steps: SegmentSteps,
-    /// How RD relaxations update positions: `compensated` (the default) carries each
+    /// How relaxations (RD and CD) update positions: `compensated` (the default) carries each
     /// update's rounding error into the next, so that steps below the spacing of doubles
     /// near the floor still move the disks; `plain` is the update of jampipe 0.1 before
     /// it (and keeps its stored relaxations' keys). Part of the relax stages' keys.
@@ -74,7 +74,7 @@ impl Numerics {
     }
 }
 
-/// Position updates of RD relaxations (see [`Numerics::positions`]).
+/// Position updates of relaxations (see [`Numerics::positions`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Positions {

@@ -200,8 +200,8 @@ impl Pipeline {
         let Some(r) = &self.relax else { return Vec::new() };
         let mut out = Vec::new();
         for &model in &self.model.0 {
-            // Compensated RD resolves separations to ulp(d), far below any floor allowed.
-            let fine = model == Model::Rd && self.numerics.positions == Positions::Compensated;
+            // Compensated positions resolve separations to ulp(d), far below any floor allowed.
+            let fine = self.numerics.positions == Positions::Compensated;
             for n in &self.grid.n {
                 let n = n.0 as usize;
                 // The resolution falls with the box: the densest phi has the smallest box.
@@ -213,7 +213,7 @@ impl Pipeline {
                         r.floor.0,
                         model.name(),
                         if fine { "a contact distance" } else { "the box side" },
-                        if model == Model::Rd { ", as do numerics: {positions: compensated}, the default, and early_stop: true for the relaxations it stops" } else { "" }
+                        if model == Model::Rd { ", as do numerics: {positions: compensated}, the default, and early_stop: true for the relaxations it stops" } else { ", as does numerics: {positions: compensated}, the default" }
                     ));
                 }
             }

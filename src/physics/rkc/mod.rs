@@ -17,6 +17,7 @@
 pub mod adaptive;
 pub mod coefficients;
 pub mod control;
+pub mod guard;
 mod passes;
 
 use super::force::{Observables, Particles, Sums};
@@ -44,8 +45,16 @@ pub struct Rkc {
     core: Core,
     skin: f64,
     gdot: f64,
-    /// lambda_max / k_d from the last estimate, with [`RATE_MARGIN`].
+    /// lambda_max / k_d by the last estimate, without margin.
+    estimate: f64,
+    /// The rate the stages cover: the estimate with [`RATE_MARGIN`], or with
+    /// [`guard::ESTIMATE_MARGIN`] plus the rise that new contacts may have caused, where
+    /// that is more (compensated runs, the relaxations: see [`guard`]).
     rate: f64,
+    /// The contacts of the last estimate and the pairs watched (compensated runs).
+    guard: Option<guard::Guard>,
+    /// Steps whose stages covered more than the estimate with its margin (new contacts).
+    guarded: u64,
     /// Steps and time (tau_0) since the last estimate (None before the first).
     since_estimate: Option<(u64, f64)>,
     /// The rate F(y) at the step's start.
@@ -184,7 +193,10 @@ impl Rkc {
             core: Core::new(state, skin, fine),
             skin,
             gdot,
+            estimate: 0.0,
             rate: 0.0,
+            guard: None,
+            guarded: 0,
             since_estimate: None,
             f0: Pair::zeros(n),
             now: stage(),
@@ -208,16 +220,47 @@ impl Rkc {
         self.last_stages
     }
 
-    /// The stiffest rate lambda_max / k_d from the last estimate (with its margin).
+    /// The stiffest rate lambda_max / k_d the stages of the last step covered.
     pub fn rate(&self) -> f64 {
         self.rate
     }
 
+    /// Steps so far whose stages covered more than the estimate with [`RATE_MARGIN`]:
+    /// contacts had closed since the estimate (compensated runs, see [`guard`]).
+    pub fn guarded_steps(&self) -> u64 {
+        self.guarded
+    }
+
     fn estimate_rate(&mut self) {
         let s = &self.core.state;
-        let (stiffness, products) = max_stiffness(&s.geometry(), &s.particles(), &self.core.nl);
+        let (g, p) = (s.geometry(), s.particles());
+        let (stiffness, products) = max_stiffness(&g, &p, &self.core.nl);
         self.core.evaluations += products;
-        self.rate = stiffness / K_D * RATE_MARGIN;
+        self.estimate = stiffness / K_D;
+        self.rate = self.estimate * RATE_MARGIN;
+        if self.fine {
+            self.guard = Some(guard::Guard::new(&g, &p, &self.core.nl));
+        }
+    }
+
+    /// The rate the stages must cover with the contacts that closed since the estimate,
+    /// or may close within the coming step (compensated runs; see [`guard`]).
+    fn guard_rate(&mut self) {
+        let Some(guard) = &mut self.guard else {
+            return;
+        };
+        let s = &self.core.state;
+        // Two disks approach by at most twice the largest displacement of a step, and the
+        // next step moves about as far as the last one.
+        let reach = 2.0 * self.core.last_step_displacement;
+        let rise = guard.rise_bound(&s.geometry(), &s.particles(), &self.core.nl, reach) / K_D;
+        let covered = self.estimate * guard::ESTIMATE_MARGIN + rise;
+        self.rate = if covered > self.estimate * RATE_MARGIN {
+            self.guarded += 1;
+            covered
+        } else {
+            self.estimate * RATE_MARGIN
+        };
     }
 
     fn rebuild(&mut self, reorder: bool, skin: f64) -> Result<()> {
@@ -231,9 +274,7 @@ impl Rkc {
     fn unstable(&self, what: &str) -> Error {
         Error::Unstable(format!(
             "{what} at RKC step {} ({} stages, stiffest rate {:.3}/tau_0): the dynamics is unstable; reduce the RKC step (max_step) or use integrator: heun",
-            self.core.steps,
-            self.last_stages,
-            self.rate / RATE_MARGIN
+            self.core.steps, self.last_stages, self.estimate
         ))
     }
 
@@ -251,7 +292,7 @@ impl Rkc {
             Error::Input(format!(
                 "an RKC step of {h} tau_0 needs more than {} stages at this state's stiffest rate {:.3}/tau_0: use a smaller max_step",
                 coefficients::MAX_STAGES,
-                self.rate / RATE_MARGIN
+                self.estimate
             ))
         })?;
         let below = match c.stages {
@@ -279,6 +320,7 @@ impl Rkc {
             self.estimate_rate();
             self.since_estimate = Some((0, 0.0));
         }
+        self.guard_rate();
         let (c, below) = self.coefficients_for(h)?;
         self.last_stages = c.stages;
         let done = match self.try_step(h, &c, record) {

@@ -166,3 +166,72 @@ fn a_step_beyond_the_largest_stage_count_is_refused_with_the_step_named() {
         "{e}"
     );
 }
+
+/// The stiffest rate of `r`'s current state by a fresh estimate (from below, 2 %).
+fn fresh_rate(r: &Rkc) -> f64 {
+    let s = &r.core.state;
+    max_stiffness(&s.geometry(), &s.particles(), &r.core.nl).0 / K_D
+}
+
+#[test]
+fn stages_cover_a_contact_that_closed_since_the_estimate() {
+    let mut r = Rkc::new(decaying(256, 7), 0.3, 0.0).unwrap();
+    r.step(0.2, false).unwrap();
+    let estimate = r.estimate;
+    // Close a contact by hand: the small disk with the most contacts moved onto its
+    // nearest small neighbour out of contact (the estimate is not due for 1000 tau_0).
+    let s = &r.core.state;
+    let (g, p) = (s.geometry(), s.particles());
+    let small = |i: usize| s.radius[i] < 0.6;
+    let count = |i: usize| {
+        r.core
+            .nl
+            .neighbors(i)
+            .iter()
+            .filter(|&&j| guard_gap(&g, &p, i, j as usize) < 0.0)
+            .count()
+    };
+    let nearest_open = |i: usize| {
+        r.core
+            .nl
+            .neighbors(i)
+            .iter()
+            .map(|&j| j as usize)
+            .filter(|&j| small(j) && guard_gap(&g, &p, i, j) > 0.0)
+            .min_by(|&a, &b| guard_gap(&g, &p, i, a).total_cmp(&guard_gap(&g, &p, i, b)))
+    };
+    let i = (0..s.n())
+        .filter(|&i| small(i) && nearest_open(i).is_some())
+        .max_by_key(|&i| count(i))
+        .unwrap();
+    let j = nearest_open(i).unwrap();
+    let (dx, dy) = p.separation(&g, j, i);
+    let push = (guard_gap(&g, &p, i, j) + 0.02) / (dx * dx + dy * dy).sqrt();
+    r.core.state.x[i] += push * dx;
+    r.core.state.y[i] += push * dy;
+    let fresh = fresh_rate(&r);
+    r.step(0.2, false).unwrap();
+    assert_eq!(r.guarded_steps(), 1);
+    assert_eq!(r.estimate, estimate, "no new estimate was due");
+    // One new pair of small disks: 2 / d^2 = 2 above the estimate's 1.02.
+    assert!((r.rate() - (estimate * 1.02 + 2.0 / K_D)).abs() < 1e-12 * r.rate());
+    assert!(r.rate() >= fresh, "covered {} below the state's {fresh}", r.rate());
+}
+
+#[test]
+fn a_relaxation_never_steps_with_fewer_stages_than_its_stiffest_rate_needs() {
+    let mut r = Rkc::new(decaying(256, 8), 0.3, 0.0).unwrap();
+    r.step(0.2, false).unwrap();
+    let mut worst: f64 = 0.0;
+    for k in 1..400 {
+        let fresh = fresh_rate(&r);
+        r.step(0.2 + 0.02 * k as f64, false).unwrap();
+        worst = worst.max(fresh / r.rate());
+    }
+    assert!(worst <= 1.0, "a step covered {worst} of its state's rate");
+}
+
+fn guard_gap(g: &crate::physics::geometry::LeesEdwards, p: &Particles, i: usize, j: usize) -> f64 {
+    let (dx, dy) = p.separation(g, i, j);
+    (dx * dx + dy * dy).sqrt() - (p.radius[i] + p.radius[j])
+}

@@ -380,10 +380,9 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
                 .draw_series(LineSeries::new(xy.clone(), color.stroke_width(px(2))))
                 .map_err(e)?;
         }
-        if s.line {
-            if !s.marked {
-                continue;
-            }
+        // A plain line has no bars.
+        if s.line && !s.marked {
+            continue;
         }
         // Bars with caps, drawn by hand: plotters' ErrorBar also rings the point with a
         // circle, which hides every marker shape but the disc.

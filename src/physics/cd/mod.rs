@@ -10,15 +10,18 @@
 //! sigma_dis = -(1/L^2) sum_{i<j} f^dis_ij,x y_ij and p_dis = (1/2L^2) sum_{i<j} r_ij .
 //! f^dis_ij, and the dissipated power is sum over contacts k_d |v_i - v_j|^2.
 
+mod kernel;
+
 use super::K_D;
-use super::force::{CHUNK, Observables, Particles, Sums, chunk_forces};
+use super::force::{CHUNK, Particles, Sums};
 use super::geometry::LeesEdwards;
+use super::geometry::two_sum;
 use super::integrator::{Core, MAX_STEP_DISPLACEMENT, STABILITY_CHECK_EVERY, STABILITY_MARGIN, max_displacement_sq};
 use super::limits;
-use super::neighbor::NeighborList;
 use super::stability::{cd_max_stable_dt, max_damping, max_stiffness};
 use super::state::State;
 use crate::{Error, Result, input_err};
+use kernel::{DisSums, chunk_total, fold, observables};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -32,6 +35,10 @@ pub struct CdParams {
     pub skin: f64,
     /// Check Heun's linear stability every [`STABILITY_CHECK_EVERY`] steps.
     pub stability_check: bool,
+    /// Compensated positions, as RD's (`RdParams::compensated`): low parts kept through
+    /// every update and separations taken from both parts, so that a relaxation's
+    /// contacts near the floor are not decided by the rounding of positions of size L.
+    pub compensated: bool,
 }
 
 impl Default for CdParams {
@@ -42,6 +49,7 @@ impl Default for CdParams {
             mass: limits::MASS.default,
             skin: limits::SKIN.default,
             stability_check: true,
+            compensated: false,
         }
     }
 }
@@ -78,156 +86,6 @@ pub struct CdObservables {
     pub dissipated_power: f64,
 }
 
-/// Per-chunk sums of the dissipative terms over the full list (pairs counted twice).
-#[derive(Clone, Copy, Default)]
-struct DisSums {
-    stress_xy: f64,
-    virial: f64,
-    power: f64,
-    kinetic: f64,
-}
-
-impl DisSums {
-    fn plus(self, o: DisSums) -> DisSums {
-        DisSums {
-            stress_xy: self.stress_xy + o.stress_xy,
-            virial: self.virial + o.virial,
-            power: self.power + o.power,
-            kinetic: self.kinetic + o.kinetic,
-        }
-    }
-}
-
-fn observables(el: Sums, dis: DisSums, l: f64, mass: f64) -> CdObservables {
-    let Observables {
-        energy,
-        pressure,
-        shear_stress,
-    } = el.observables(l);
-    let sigma_dis = -0.5 * dis.stress_xy / (l * l);
-    // As the elastic pressure: the full list counts each pair twice.
-    let p_dis = 0.5 * dis.virial / (2.0 * l * l);
-    CdObservables {
-        energy,
-        pressure: pressure + p_dis,
-        pressure_el: pressure,
-        pressure_dis: p_dis,
-        shear_stress: shear_stress + sigma_dis,
-        shear_stress_el: shear_stress,
-        shear_stress_dis: sigma_dis,
-        kinetic_energy: 0.5 * mass * dis.kinetic,
-        dissipated_power: 0.5 * dis.power,
-    }
-}
-
-/// Adds the dissipative forces -k_d sum_j (v_i - v_j) over the contacts of the chunk's
-/// particles to `fx`, `fy`; with OBS, returns the chunk's dissipative sums.
-#[allow(clippy::too_many_arguments)]
-fn add_dissipation<const OBS: bool>(
-    c: usize,
-    g: &LeesEdwards,
-    p: &Particles,
-    ux: &[f64],
-    uy: &[f64],
-    gdot: f64,
-    nl: &NeighborList,
-    fx: &mut [f64],
-    fy: &mut [f64],
-) -> DisSums {
-    let n = p.x.len();
-    assert!(
-        p.y.len() == n && p.radius.len() == n && ux.len() == n && uy.len() == n && nl.particles() == n,
-        "dissipation arrays and neighbour list disagree in length"
-    );
-    let mut sums = DisSums::default();
-    for k in 0..fx.len() {
-        let i = c * CHUNK + k;
-        let acc = if nl.is_interior(i) {
-            particle_dissipation::<OBS, false>(g, p, ux, uy, gdot, i, nl.neighbors(i))
-        } else {
-            particle_dissipation::<OBS, true>(g, p, ux, uy, gdot, i, nl.neighbors(i))
-        };
-        fx[k] += acc[0];
-        fy[k] += acc[1];
-        if OBS {
-            sums.stress_xy += acc[2];
-            sums.power += acc[3];
-            sums.virial += acc[4];
-            sums.kinetic += ux[i] * ux[i] + uy[i] * uy[i];
-        }
-    }
-    sums
-}
-
-/// One particle's dissipative force and (with OBS) stress, power and virial terms, over
-/// its list.
-/// Branch-free: a listed pair out of contact is weighted by exactly 0 (a branch on the
-/// contact test mispredicts often and costs more than the arithmetic it saves).
-#[inline(always)]
-fn particle_dissipation<const OBS: bool, const WRAP: bool>(
-    g: &LeesEdwards,
-    p: &Particles,
-    ux: &[f64],
-    uy: &[f64],
-    gdot: f64,
-    i: usize,
-    nbrs: &[u32],
-) -> [f64; 5] {
-    let (xi, yi, ri, uxi, uyi) = (p.x[i], p.y[i], p.radius[i], ux[i], uy[i]);
-    let (mut ax, mut ay, mut stress, mut power, mut virial) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for &j in nbrs {
-        let j = j as usize;
-        // SAFETY: add_dissipation checked that every array has the list's length, and a
-        // list holds only slot indices below it.
-        let (xj, yj, rj, uxj, uyj) = unsafe {
-            (
-                *p.x.get_unchecked(j),
-                *p.y.get_unchecked(j),
-                *p.radius.get_unchecked(j),
-                *ux.get_unchecked(j),
-                *uy.get_unchecked(j),
-            )
-        };
-        let (dx, dy) = if WRAP {
-            g.separation(xi, yi, xj, yj)
-        } else {
-            (xi - xj, yi - yj)
-        };
-        let d = ri + rj;
-        let w = if dx * dx + dy * dy < d * d { K_D } else { 0.0 };
-        // v_i - v_j of the image actually touching i.
-        let dvx = uxi - uxj + gdot * dy;
-        let dvy = uyi - uyj;
-        ax -= w * dvx;
-        ay -= w * dvy;
-        if OBS {
-            stress -= w * dvx * dy;
-            power += w * (dvx * dvx + dvy * dvy);
-            // r_ij . f^dis_ij with f^dis_ij = -w (v_i - v_j).
-            virial -= w * (dvx * dx + dvy * dy);
-        }
-    }
-    [ax, ay, stress, power, virial]
-}
-
-/// Elastic plus dissipative forces on chunk `c`, into chunk-local buffers.
-#[allow(clippy::too_many_arguments)]
-fn chunk_total<const OBS: bool>(
-    c: usize,
-    g: &LeesEdwards,
-    p: &Particles,
-    ux: &[f64],
-    uy: &[f64],
-    gdot: f64,
-    nl: &NeighborList,
-    fx: &mut [f64],
-    fy: &mut [f64],
-) -> (Sums, DisSums) {
-    let el = chunk_forces::<OBS>(c, g, p, nl, fx, fy);
-    let dis = add_dissipation::<OBS>(c, g, p, ux, uy, gdot, nl, fx, fy);
-    (el, dis)
-}
-
 /// A CD run: the state (with velocities), the neighbour list and Heun's scratch arrays.
 pub struct Cd {
     core: Core,
@@ -237,9 +95,11 @@ pub struct Cd {
     vy: Vec<f64>,
     ax: Vec<f64>,
     ay: Vec<f64>,
-    /// The predictor's state.
+    /// The predictor's state, with the low parts of its positions when compensated.
     xp: Vec<f64>,
     yp: Vec<f64>,
+    lo_xp: Vec<f64>,
+    lo_yp: Vec<f64>,
     uxp: Vec<f64>,
     uyp: Vec<f64>,
     /// Forces of the last `observe`.
@@ -261,8 +121,9 @@ impl Cd {
         params.validate()?;
         let n = state.n();
         let z = || vec![0.0; n];
+        let lo = || if params.compensated { vec![0.0; n] } else { Vec::new() };
         Ok(Cd {
-            core: Core::new(state, params.skin, false),
+            core: Core::new(state, params.skin, params.compensated),
             params,
             vx: z(),
             vy: z(),
@@ -270,6 +131,8 @@ impl Cd {
             ay: z(),
             xp: z(),
             yp: z(),
+            lo_xp: lo(),
+            lo_yp: lo(),
             uxp: z(),
             uyp: z(),
             fx: z(),
@@ -444,10 +307,29 @@ impl Cd {
             sums = (sums.0.plus(el), sums.1.plus(dis));
             fastest = fastest.max(f);
         }
+        if self.params.compensated {
+            self.predict_low_parts();
+        }
         (sums, fastest)
     }
 
-    /// Pass 2: rates at the predicted state, then r += dt/2 (v0 + v_p), u += dt/2 (a0 + a_p).
+    /// The predicted positions again with their low parts: r_p = r + dt v with the
+    /// rounding of the sum carried (`two_sum`), as RD's predictor does.
+    fn predict_low_parts(&mut self) {
+        let dt = self.params.dt;
+        let s = &self.core.state;
+        let carry = |r: &mut [f64], lo: &mut [f64], at: &[f64], at_lo: &[f64], v: &[f64]| {
+            r.par_iter_mut()
+                .zip(lo.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (r, lo))| (*r, *lo) = two_sum(at[i], dt * v[i] + at_lo[i]));
+        };
+        carry(&mut self.xp, &mut self.lo_xp, &s.x, &s.lo_x, &self.vx);
+        carry(&mut self.yp, &mut self.lo_yp, &s.y, &s.lo_y, &self.vy);
+    }
+
+    /// Pass 2: rates at the predicted state, then r += dt/2 (v0 + v_p), u += dt/2 (a0 + a_p)
+    /// (with the rounding of r's update carried in its low parts when compensated).
     fn correct(&mut self, gamma_p: f64) {
         let (half, gdot, m) = (0.5 * self.params.dt, self.params.gdot, self.params.mass);
         let State {
@@ -458,43 +340,60 @@ impl Cd {
             id,
             ux,
             uy,
+            lo_x,
+            lo_y,
             ..
         } = &mut self.core.state;
         let g = LeesEdwards::new(*l, gamma_p);
-        // CD keeps no low parts (Core::new drops any).
+        // Empty low parts for plain positions (Core::new dropped any).
         let p = Particles {
             x: &self.xp,
             y: &self.yp,
             radius,
             id,
-            lo_x: &[],
-            lo_y: &[],
+            lo_x: &self.lo_xp,
+            lo_y: &self.lo_yp,
         };
         let (uxp, uyp, nl) = (&self.uxp, &self.uyp, &self.core.nl);
         let (vx, vy, ax, ay) = (&self.vx, &self.vy, &self.ax, &self.ay);
-        x.par_chunks_mut(CHUNK)
+        let chunk = |c: usize,
+                     x: &mut [f64],
+                     y: &mut [f64],
+                     ux: &mut [f64],
+                     uy: &mut [f64],
+                     lo: Option<(&mut [f64], &mut [f64])>| {
+            let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
+            let len = x.len();
+            chunk_total::<false>(c, &g, &p, uxp, uyp, gdot, nl, &mut fx[..len], &mut fy[..len]);
+            let mut lo = lo;
+            for k in 0..len {
+                let i = c * CHUNK + k;
+                let dx = half * (vx[i] + (uxp[i] + gdot * p.y[i]));
+                let dy = half * (vy[i] + uyp[i]);
+                match &mut lo {
+                    Some((lo_x, lo_y)) => {
+                        (x[k], lo_x[k]) = two_sum(x[k], dx + lo_x[k]);
+                        (y[k], lo_y[k]) = two_sum(y[k], dy + lo_y[k]);
+                    }
+                    None => {
+                        x[k] += dx;
+                        y[k] += dy;
+                    }
+                }
+                ux[k] += half * (ax[i] + (fx[k] / m - gdot * uyp[i]));
+                uy[k] += half * (ay[i] + fy[k] / m);
+            }
+        };
+        let rows = x
+            .par_chunks_mut(CHUNK)
             .zip(y.par_chunks_mut(CHUNK))
             .zip(ux.par_chunks_mut(CHUNK).zip(uy.par_chunks_mut(CHUNK)))
-            .enumerate()
-            .for_each(|(c, ((x, y), (ux, uy)))| {
-                let (mut fx, mut fy) = ([0.0; CHUNK], [0.0; CHUNK]);
-                let len = x.len();
-                chunk_total::<false>(c, &g, &p, uxp, uyp, gdot, nl, &mut fx[..len], &mut fy[..len]);
-                for k in 0..len {
-                    let i = c * CHUNK + k;
-                    x[k] += half * (vx[i] + (uxp[i] + gdot * p.y[i]));
-                    y[k] += half * (vy[i] + uyp[i]);
-                    ux[k] += half * (ax[i] + (fx[k] / m - gdot * uyp[i]));
-                    uy[k] += half * (ay[i] + fy[k] / m);
-                }
-            });
+            .enumerate();
+        if self.params.compensated {
+            rows.zip(lo_x.par_chunks_mut(CHUNK).zip(lo_y.par_chunks_mut(CHUNK)))
+                .for_each(|((c, ((x, y), (ux, uy))), (lo_x, lo_y))| chunk(c, x, y, ux, uy, Some((lo_x, lo_y))));
+        } else {
+            rows.for_each(|(c, ((x, y), (ux, uy)))| chunk(c, x, y, ux, uy, None));
+        }
     }
-}
-
-fn fold(parts: Vec<(Sums, DisSums)>) -> (Sums, DisSums) {
-    parts
-        .into_iter()
-        .fold((Sums::default(), DisSums::default()), |(a, b), (c, d)| {
-            (a.plus(c), b.plus(d))
-        })
 }

@@ -71,12 +71,12 @@ fn add_dissipation<const OBS: bool>(
     let mut sums = DisSums::default();
     for k in 0..fx.len() {
         let i = c * CHUNK + k;
-        let acc = if p.fine() {
-            particle_dissipation::<OBS, true>(g, p, ux, uy, gdot, i, nl.neighbors(i))
-        } else if nl.is_interior(i) {
-            particle_dissipation::<OBS, false>(g, p, ux, uy, gdot, i, nl.neighbors(i))
-        } else {
-            particle_dissipation::<OBS, true>(g, p, ux, uy, gdot, i, nl.neighbors(i))
+        let nbrs = nl.neighbors(i);
+        let acc = match (p.fine(), nl.is_interior(i)) {
+            (false, true) => particle_dissipation::<OBS, false, false>(g, p, ux, uy, gdot, i, nbrs),
+            (false, false) => particle_dissipation::<OBS, true, false>(g, p, ux, uy, gdot, i, nbrs),
+            (true, true) => particle_dissipation::<OBS, false, true>(g, p, ux, uy, gdot, i, nbrs),
+            (true, false) => particle_dissipation::<OBS, true, true>(g, p, ux, uy, gdot, i, nbrs),
         };
         fx[k] += acc[0];
         fy[k] += acc[1];
@@ -90,13 +90,21 @@ fn add_dissipation<const OBS: bool>(
     sums
 }
 
+/// Squared separations this far from d^2 decide the contact test from the plain
+/// positions even when there are low parts: plain and compensated separations differ
+/// by a few ulp(L), below 1e-12 for any box jampipe allows.
+const FINE_SLACK: f64 = 1e-9;
+
 /// One particle's dissipative force and (with OBS) stress, power and virial terms, over
-/// its list. With low parts (compensated) the separation comes from both parts, so the
-/// contact test agrees with the elastic force's.
-/// Branch-free: a listed pair out of contact is weighted by exactly 0 (a branch on the
-/// contact test mispredicts often and costs more than the arithmetic it saves).
+/// its list. With FINE (low parts) a pair within [`FINE_SLACK`] of contact takes its
+/// contact test from both parts, so that it agrees with the elastic force's; the pair's
+/// stress and virial terms take the plain separation (they differ from the compensated
+/// ones in the last bits, and only the reported p_dis and sigma_dis see them).
+/// Branch-free on the plain path: a listed pair out of contact is weighted by exactly 0
+/// (a branch on the contact test mispredicts often and costs more than the arithmetic
+/// it saves).
 #[inline(always)]
-fn particle_dissipation<const OBS: bool, const WRAP: bool>(
+fn particle_dissipation<const OBS: bool, const WRAP: bool, const FINE: bool>(
     g: &LeesEdwards,
     p: &Particles,
     ux: &[f64],
@@ -120,15 +128,20 @@ fn particle_dissipation<const OBS: bool, const WRAP: bool>(
                 *uy.get_unchecked(j),
             )
         };
-        let (dx, dy) = if p.fine() {
-            p.separation(g, i, j)
-        } else if WRAP {
+        let (dx, dy) = if WRAP {
             g.separation(xi, yi, xj, yj)
         } else {
             (xi - xj, yi - yj)
         };
         let d = ri + rj;
-        let w = if dx * dx + dy * dy < d * d { K_D } else { 0.0 };
+        let r2 = dx * dx + dy * dy;
+        let mut touching = r2 < d * d;
+        // Rare, so the branch predicts well (one taken for every pair would mispredict).
+        if FINE && (r2 - d * d).abs() < FINE_SLACK {
+            let (fx, fy) = p.separation(g, i, j);
+            touching = fx * fx + fy * fy < d * d;
+        }
+        let w = if touching { K_D } else { 0.0 };
         // v_i - v_j of the image actually touching i.
         let dvx = uxi - uxj + gdot * dy;
         let dvy = uyi - uyj;

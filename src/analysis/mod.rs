@@ -9,6 +9,7 @@ pub mod powerlaw;
 pub mod richardson;
 pub mod spectrum;
 pub mod stats;
+pub mod survival;
 
 /// Synthetic series for the tests of the statistics.
 #[cfg(test)]

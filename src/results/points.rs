@@ -6,7 +6,7 @@ use super::PointResult;
 use crate::analysis::stats::Estimate;
 use crate::report::{Table, num, opt, text};
 
-const COLUMNS: [&str; 54] = [
+const COLUMNS: [&str; 56] = [
     "model",
     "n",
     "phi",
@@ -38,6 +38,8 @@ const COLUMNS: [&str; 54] = [
     "tau_a",
     "tau_a_err",
     "tau_a_censored_low",
+    "tau_km",
+    "tau_km_lower_bound",
     "tau_g",
     "tau_g_err",
     "with_z1",
@@ -109,6 +111,8 @@ fn row(p: &PointResult) -> Vec<String> {
     ]);
     cells.extend(est(r.tau_a));
     cells.push(opt(censored_low(r)));
+    cells.push(opt(r.tau_km.map(|k| k.0)));
+    cells.push(r.tau_km.map_or(String::new(), |k| k.1.to_string()));
     cells.extend(est(r.tau_g));
     cells.push(r.with_z1.to_string());
     for e in [r.dz_a, r.dz_g, r.s_z1, r.s_tau1_rel, a.tau_over_eta_p] {
@@ -174,6 +178,7 @@ mod tests {
                 value: 3.0784e4,
                 error: Some(3.05e3),
             }),
+            tau_km: None,
             tau_g: None,
             with_z1: 0,
             dz_a: None,

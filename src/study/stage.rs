@@ -57,8 +57,9 @@ impl Kind {
             // fitted over the contiguous falling stretch at the window's end, refused when
             // not exponential; refused fits enter no statistic. 8: delta z_1 from the finite-N
             // bound 4 - 4/N'; jackknife over groups of snapshots closer than the steady
-            // shear's decorrelation strain; lag-1 correlations of tau_1 and z_1.
-            Kind::Analyze => 8,
+            // shear's decorrelation strain; lag-1 correlations of tau_1 and z_1. 9: the
+            // Kaplan-Meier restricted mean of tau_1 with the unfinished ones censored.
+            Kind::Analyze => 9,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over
             // RD at equal delta z_1. 3: f_tau fitted over all relaxations with a rigid core.

@@ -15,6 +15,7 @@ use crate::analysis::fit::FitWindow;
 use crate::analysis::stats::{
     Estimate, geometric_mean, grouped_jackknife, jackknife, lag1, mean, relative_spread, spread,
 };
+use crate::analysis::survival::restricted_mean;
 use crate::physics::Model;
 use crate::physics::state::box_side;
 use crate::protocol::relax::{Ending, Relaxation};
@@ -75,6 +76,10 @@ pub struct RelaxStats {
     pub tau_unfinished: Option<f64>,
     pub fitted: usize,
     pub tau_a: Option<Estimate>,
+    /// The Kaplan-Meier restricted mean of tau_1 over the fitted relaxations and the
+    /// unfinished ones (censored at their partial tau_1), and whether it is a lower bound
+    /// (the largest is censored); see `analysis::survival`. None without either.
+    pub tau_km: Option<(f64, bool)>,
     pub tau_g: Option<Estimate>,
     pub with_z1: usize,
     pub dz_a: Option<Estimate>,
@@ -331,6 +336,7 @@ pub fn relax_stats(relax: &[RelaxRecord], block: Option<usize>) -> RelaxStats {
         tau_unfinished: (!partial.is_empty()).then(|| mean(&partial)),
         fitted: taus.0.len(),
         tau_a: some(&taus, mean, 1),
+        tau_km: restricted_mean(&taus.0, &partial),
         tau_g: some(&taus, geometric_mean, 1),
         with_z1: dz.0.len(),
         dz_a: some(&dz, mean, 1),

@@ -120,3 +120,28 @@ fn groups_stay_within_a_seed_and_lag_pairs_need_neighbours() {
     let seq = in_sequence(&r, |s| s.tau1);
     assert_eq!((seq.len(), seq.iter().filter(|v| v.is_none()).count()), (11, 1));
 }
+
+#[test]
+fn unfinished_relaxations_enter_the_kaplan_meier_mean_as_censored() {
+    // Fitted 100, 300 and one unfinished at a partial 200: tau_a leaves it out (200),
+    // Kaplan-Meier keeps it as "at least 200" (S = 2/3 on [100, 300): 100 + 200 x 2/3),
+    // and the largest value is an event, so it is not a bound.
+    let record = |snapshot: usize, summary: Summary| RelaxRecord {
+        seed: 1,
+        snapshot,
+        strain: 0.1 * snapshot as f64,
+        summary,
+    };
+    let mut cut = measured_for_tests(200.0, 3.9);
+    cut.ending = Ending::Unfinished;
+    let r = vec![
+        record(1, measured_for_tests(100.0, 3.9)),
+        record(2, cut),
+        record(3, measured_for_tests(300.0, 3.9)),
+    ];
+    let s = relax_stats(&r, Some(1));
+    assert_eq!((s.fitted, s.unfinished), (2, 1));
+    assert!((s.tau_a.unwrap().value - 200.0).abs() < 1e-12);
+    let (km, bound) = s.tau_km.unwrap();
+    assert!((km - (100.0 + 200.0 * 2.0 / 3.0)).abs() < 1e-12 && !bound, "{km}");
+}

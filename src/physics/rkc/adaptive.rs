@@ -63,6 +63,9 @@ impl Rkc {
     pub fn resume(&mut self, m: Memory) {
         self.control = m;
         self.rate = m.rate;
+        // Controlled runs are not guarded: their rate is the estimate with its margin
+        // (kept for the error messages).
+        self.estimate = m.rate / super::RATE_MARGIN;
         self.since_estimate = m.since_estimate;
     }
 

@@ -57,10 +57,10 @@ mod tests {
         // the censoring at 2 leaves one at risk, which falls at 4): mean 1 + 3 x 2/3 = 3.
         let (m, bound) = restricted_mean(&[1.0, 4.0], &[2.0]).unwrap();
         assert!((m - 3.0).abs() < 1e-15 && !bound, "{m}");
-        // Above the mean with the censored value taken as exact (7/3) and the mean
-        // without it (5/2): the censored one is at least 2, and the only value above 2
-        // is 4.
-        assert!(m > 7.0 / 3.0 && m > 2.5);
+        // Above the mean with the censored value taken as exact (7/3), the plain bound:
+        // the censored one is at least 2, and the only value above 2 is 4.
+        let as_exact = (1.0 + 2.0 + 4.0) / 3.0;
+        assert!(m > as_exact, "{m} against {as_exact}");
     }
 
     #[test]

@@ -26,8 +26,20 @@ pub struct Bond {
     pub overlap: f64,
 }
 
-/// Most operator products of one lowest-eigenvalue estimate.
+/// Most operator products of one lowest-eigenvalue estimate, at any N (see
+/// [`lanczos_max`]).
 pub const LANCZOS_MAX: usize = 20_000;
+
+/// Most operator products of one lowest-eigenvalue estimate on `n` particles. A stable
+/// packing's lowest mode is a long-wavelength phonon, lambda_min ~ G / L^2, and Lanczos
+/// needs about sqrt(lambda_max / lambda_min) ~ L ~ sqrt(n) products: measured on a stable
+/// packing at phi = 0.86 (p = 5e-3), 1461 at n = 4096 and 13659 at n = 2^20 (13 sqrt(n)).
+/// Closer to phi_J the shear modulus G falls, so the cap grows as 64 sqrt(n) above the
+/// fixed 20 000 (reached at n = 97 657): a jammed state is not left unresolved for want
+/// of products.
+pub fn lanczos_max(n: usize) -> usize {
+    LANCZOS_MAX.max((64.0 * (n as f64).sqrt()) as usize)
+}
 /// The lowest eigenvalue is known when an eigenvalue lies within this share of it.
 pub const LANCZOS_REL_TOL: f64 = 1e-2;
 /// Eigenvalues within this share of the largest are round-off of zero: neither a
@@ -189,7 +201,7 @@ impl<'a> Network<'a> {
             |v, out| self.apply(v, out),
             remove_translations,
             start,
-            LANCZOS_MAX,
+            lanczos_max(self.n),
             LANCZOS_REL_TOL,
             ZERO_TOL,
         )

@@ -3,7 +3,9 @@
 use crate::Result;
 use crate::io::xyz;
 use crate::physics::measure::{measure, measure_cd};
+use crate::protocol::jamming::{self, Look, Verdict};
 use std::path::PathBuf;
+use std::time::Instant;
 
 /// Print energy, pressure, shear stress and contact numbers of a configuration.
 ///
@@ -22,6 +24,15 @@ pub struct Args {
     /// Disk mass for the kinetic energy of a file with velocities (CD).
     #[arg(long, default_value_t = crate::protocol::defaults::MASS.default, allow_hyphen_values = true)]
     mass: f64,
+    /// Also run the jamming test of `jampipe relax` on the state: Newton steps to force
+    /// balance in its rattler-free network, then the lowest eigenvalue of the full Hessian
+    /// there by Lanczos; print the verdict, the eigenvalue, the force residual, the
+    /// Hessian-vector products it took and its wall time (`stability` in --json).
+    #[arg(long)]
+    stability: bool,
+    /// Threads for --stability (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -34,8 +45,16 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         measure(&state)
     };
+    let stability = match args.stability {
+        true => Some(super::with_threads(args.threads, || stability(&state))?),
+        false => None,
+    };
     if args.json {
-        println!("{}", serde_json::to_string(&m).expect("a measurement serializes"));
+        let mut v = serde_json::to_value(m).expect("a measurement serializes");
+        if let Some(s) = &stability {
+            v["stability"] = serde_json::to_value(s).expect("a stability test serializes");
+        }
+        println!("{v}");
     } else {
         // For people: six decimals (of the mantissa for energies and stresses); --json
         // keeps every bit.
@@ -59,6 +78,76 @@ pub fn run(args: Args) -> Result<()> {
             println!("kinetic_energy       {:.6e}", cd.kinetic_energy);
             println!("dissipated_power     {:.6e}", cd.dissipated_power);
         }
+        if let Some(s) = &stability {
+            print_stability(s);
+        }
     }
     Ok(())
+}
+
+/// What `--stability` found: the jamming test's verdict and, for a jammed state, its
+/// minimum; its cost in Hessian-vector products and seconds.
+#[derive(serde::Serialize)]
+struct Stability {
+    verdict: String,
+    /// For a jammed state: what `jampipe relax` reports of its minimum.
+    hessian_min: Option<f64>,
+    force_residual: Option<f64>,
+    force_residual_before: Option<f64>,
+    newton_steps: Option<u32>,
+    pressure_at_balance: Option<f64>,
+    /// For an unstable state: a curvature that bounds the lowest eigenvalue above.
+    curvature: Option<f64>,
+    hessian_products: u64,
+    seconds: f64,
+}
+
+fn stability(state: &crate::physics::State) -> Stability {
+    let start = Instant::now();
+    let Look { verdict, products } = jamming::look(state);
+    let seconds = start.elapsed().as_secs_f64();
+    let (verdict, minimum, curvature) = match verdict {
+        Verdict::Jammed(_, min) => ("jammed".to_string(), Some(min), None),
+        Verdict::Unstable { curvature } => ("unstable".to_string(), None, Some(curvature)),
+        Verdict::Not(why) => (format!("not jammed: {why}"), None, None),
+    };
+    Stability {
+        verdict,
+        hessian_min: minimum.map(|m| m.hessian_min),
+        force_residual: minimum.map(|m| m.residual),
+        force_residual_before: minimum.map(|m| m.residual_before),
+        newton_steps: minimum.map(|m| m.newton_steps),
+        pressure_at_balance: minimum.map(|m| m.pressure),
+        curvature,
+        hessian_products: products,
+        seconds,
+    }
+}
+
+/// The text form: the JSON object's keys in their declared order, those that apply.
+fn print_stability(s: &Stability) {
+    let v = serde_json::to_value(s).expect("a stability test serializes");
+    let keys = [
+        "verdict",
+        "hessian_min",
+        "force_residual",
+        "force_residual_before",
+        "newton_steps",
+        "pressure_at_balance",
+        "curvature",
+        "hessian_products",
+        "seconds",
+    ];
+    for key in keys {
+        match &v[key] {
+            serde_json::Value::Null => {}
+            serde_json::Value::String(text) => println!("{:<21}{text}", stability_label(key)),
+            value => println!("{:<21}{value}", stability_label(key)),
+        }
+    }
+}
+
+/// The verdict's line is `stability`, as its key in --json is.
+fn stability_label(key: &str) -> &str {
+    if key == "verdict" { "stability" } else { key }
 }

@@ -74,9 +74,9 @@ pub struct Args {
     /// Write p(t) and E(t): step,time,energy,pressure.
     #[arg(long)]
     curve: Option<PathBuf>,
-    /// Write the relaxed configuration (extended XYZ; CD with its velocities). Its
-    /// positions are rounded to doubles: the low parts a compensated relaxation keeps are
-    /// not in the file.
+    /// Write the relaxed configuration (extended XYZ; CD with its velocities): for a
+    /// jammed relaxation its balanced minimum. A compensated relaxation's low parts are in
+    /// the `pos_low` column, so reading the file back gives the same contacts and z_1.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Threads (default: all cores). Results do not depend on it.

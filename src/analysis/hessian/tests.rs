@@ -130,3 +130,13 @@ fn translations_are_the_null_space_that_is_projected() {
     remove_translations(&mut v);
     assert!(v.iter().all(|x| x.abs() < 1e-15));
 }
+
+#[test]
+fn the_lanczos_cap_grows_as_the_phonon_gap_closes() {
+    // Fixed up to n = 97 657, then 64 sqrt(n): 65 536 products at n = 2^20, where a
+    // stable packing at phi = 0.86 needed 13 659.
+    assert_eq!(lanczos_max(4096), LANCZOS_MAX);
+    assert_eq!(lanczos_max(97_000), LANCZOS_MAX);
+    assert_eq!(lanczos_max(1 << 20), 65_536);
+    assert!(lanczos_max(1 << 20) > 4 * 13_659);
+}

@@ -437,39 +437,29 @@ fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
         "--out",
         cd.to_str().unwrap(),
     ]);
-    // On plain positions (CD's relaxations before they were compensated), measured: one
-    // jump; the 5 points after it (t = 13 522 to 14 826) deviate from a line by 0.317,
-    // more than a single exponential may (0.25): tau_1 is refused, where analyze version
-    // 6 fitted them to tau_1 = 175.64. Floor after 75 201 steps.
-    let out = run(&[
-        "relax",
-        cd.to_str().unwrap(),
-        "--model",
-        "cd",
-        "--plain-positions",
-        "--json",
-    ]);
-    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    assert_eq!(v["ending"], "floor", "{v}");
-    assert_eq!(v["jammed"], false, "{v}");
-    assert!(v["fit_jumps"].as_u64().unwrap() >= 1, "{v}");
-    assert_eq!(v["fit"], "not_exponential", "{v}");
-    assert!(v["tau1"].is_null(), "{v}");
-    assert_eq!(v["fit_points"].as_u64(), Some(5), "{v}");
-    let deviation = v["fit_max_deviation"].as_f64().unwrap();
-    assert!((0.25..0.4).contains(&deviation), "{v}");
-    // Compensated (the default), the collision comes elsewhere (the dynamics is chaotic
-    // through it); measured: one jump, 4 points after it, too few to fit; floor after
-    // 74 781 steps.
-    let out = run(&["relax", cd.to_str().unwrap(), "--model", "cd", "--json"]);
-    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    assert_eq!(
-        (v["ending"].as_str(), v["jammed"].as_bool()),
-        (Some("floor"), Some(false)),
-        "{v}"
-    );
-    assert!(v["fit_jumps"].as_u64().unwrap() >= 1 && v["tau1"].is_null(), "{v}");
-    assert_eq!(v["fit"], "too_few_points_4", "{v}");
+    // The curve keeps the top of every rise between its grid points (relax version 5):
+    // measured, 6 such tops here, 3 of them collisions (more than 2x) from or into the
+    // window, the last 1 point before the window's end, so there is nothing left to fit
+    // (with relax version 4, which saw one collision: `not_exponential` over 5 points
+    // on plain positions, `too_few_points_4` compensated). Plain positions (CD's
+    // relaxations before they were compensated) and compensated ones agree on that;
+    // floor after 75 201 and 74 781 steps.
+    for plain in [true, false] {
+        let mut args = vec!["relax", cd.to_str().unwrap(), "--model", "cd", "--json"];
+        if plain {
+            args.push("--plain-positions");
+        }
+        let v: serde_json::Value = serde_json::from_str(&run(&args)).unwrap();
+        assert_eq!(
+            (v["ending"].as_str(), v["jammed"].as_bool()),
+            (Some("floor"), Some(false)),
+            "{v}"
+        );
+        assert_eq!(v["fit_jumps"].as_u64(), Some(3), "{v}");
+        assert_eq!(v["fit"], "too_few_points_1", "{v}");
+        assert!(v["tau1"].is_null(), "{v}");
+        assert_eq!(v["steps"].as_u64(), Some(if plain { 75_201 } else { 74_781 }), "{v}");
+    }
 }
 
 #[test]
@@ -617,5 +607,58 @@ fn a_bad_output_path_is_refused_before_the_work_naming_its_option() {
     assert!(
         !std::path::Path::new(".jampipe").exists() && !std::path::Path::new("results").exists(),
         "nothing made in the checkout"
+    );
+}
+
+#[test]
+fn measure_stability_tells_a_minimum_from_a_sheared_state() {
+    // A sheared state at phi = 0.9 is not at a minimum; its relaxation ends jammed, and
+    // `measure --stability` on the relaxed file finds what the relaxation found (the file
+    // keeps the low parts).
+    let (sheared, relaxed) = (scratch("stab-s.xyz"), scratch("stab-r.xyz"));
+    let s = |p: &PathBuf| p.to_str().unwrap().to_string();
+    let o = jampipe(&[
+        "simulate",
+        "--n",
+        "64",
+        "--phi",
+        "0.9",
+        "--seed",
+        "5",
+        "--gdot",
+        "1e-3",
+        "--steps",
+        "500",
+        "--out",
+        &s(&sheared),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = jampipe(&["relax", &s(&sheared), "--json", "--out", &s(&relaxed)]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let r: serde_json::Value = serde_json::from_str(&stdout(&r)).unwrap();
+    assert_eq!(r["ending"], "jammed");
+    let look = |f: &PathBuf| {
+        let m = jampipe(&["measure", &s(f), "--stability", "--json"]);
+        assert!(m.status.success(), "{}", stderr(&m));
+        serde_json::from_str::<serde_json::Value>(&stdout(&m)).unwrap()["stability"].clone()
+    };
+    let before = look(&sheared);
+    assert_ne!(before["verdict"], "jammed", "{before}");
+    let after = look(&relaxed);
+    assert_eq!(after["verdict"], "jammed", "{after}");
+    // The file holds the disks in id order, the relaxation in cell order, so Lanczos
+    // starts from another vector: the eigenvalue agrees to its tolerance (1 %; measured
+    // 3e-7 relative).
+    let (a, b) = (
+        after["hessian_min"].as_f64().unwrap(),
+        r["hessian_min"].as_f64().unwrap(),
+    );
+    assert!((a - b).abs() <= 1e-2 * b, "{a} vs {b}");
+    assert_eq!(after["newton_steps"], 0, "the written minimum is balanced: {after}");
+    assert!(after["hessian_products"].as_u64().unwrap() > 0 && after["seconds"].as_f64().unwrap() >= 0.0);
+    let text = stdout(&jampipe(&["measure", &s(&relaxed), "--stability"]));
+    assert!(
+        text.contains("stability            jammed") && text.contains("hessian_min"),
+        "{text}"
     );
 }

@@ -1,8 +1,9 @@
 //! Stores written by earlier versions, kept in tests/fixtures/formatN/store: commit 60cd817
-//! (payload format 5, relax stage version 3) and b06846e (payload format 6, analyze 7).
-//! This version uses their objects whose keys did not change as they are, recomputes
-//! what changed (format 5: relaxations, stage version 4, and the analyses; format 6: the
-//! analyses), and writes the results a fresh store gives, byte for byte but for the times.
+//! (payload format 5, relax stage version 3), b06846e (payload format 6, analyze 7) and
+//! e187a58 (payload format 7, relax 4, analyze 9). This version uses their objects whose
+//! keys did not change as they are, recomputes what changed (the relaxations, stage
+//! version 5, and the analyses), and writes the results a fresh store gives, byte for
+//! byte but for the times.
 
 mod common;
 
@@ -69,6 +70,13 @@ fn the_format_5_store_is_read_back() {
 
 #[test]
 fn the_format_6_store_is_read_back() {
-    // Everything but the analyses (analyze 8, fit 5) was read.
-    assert_eq!(read_back(6), [Kind::Analyze, Kind::Fit]);
+    // Init, equilibration and snapshots were read; relaxations (relax 5) and analyses ran.
+    assert_eq!(read_back(6), [Kind::Relax, Kind::Analyze, Kind::Fit]);
+}
+
+#[test]
+fn the_format_7_store_is_read_back() {
+    // Format 7 objects have this format's layout: read as they are. Relaxations (relax 5,
+    // whose curves keep the tops of rises between grid points) and analyses ran.
+    assert_eq!(read_back(7), [Kind::Relax, Kind::Analyze, Kind::Fit]);
 }

@@ -49,7 +49,8 @@ impl Kind {
             // 3: jammed by a physical test (plateaus and a rigid core), not by the clock;
             // unfinished at the time limit otherwise. 4: jammed means a stable minimum (force
             // balance within the network, a positive Hessian), measured at that minimum.
-            Kind::Relax => 4,
+            // 5: the curve keeps the highest p between two of its points when p rose there.
+            Kind::Relax => 5,
             // 2: unfinished relaxations counted apart. 3: tau_1 fitted after the last
             // collision in the window. 4: shear means with p_el and p_dis (eta_p from the
             // total pressure, as eta from the total stress). 5: relaxation summaries carry

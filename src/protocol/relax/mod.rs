@@ -7,6 +7,7 @@
 //! The loop advances in segments from a canonical state (see `engine::exec`), so a
 //! [`Progress`] is also the checkpoint and resuming changes no bit.
 
+mod curve;
 mod look;
 mod network;
 pub mod rkc;
@@ -21,11 +22,11 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+pub use curve::CurvePoint;
+use curve::grid_step;
 pub use look::StabilityLog;
 pub use network::{early_stop_margin, spectral_tau};
 
-/// Points of the time grid per decade of steps.
-const GRID_PER_DECADE: f64 = 100.0;
 /// Steps between pressure checks against the floor and the stall rules.
 const CHECK_EVERY: u64 = 10;
 /// A step moving no particle by more than this many units in the last place of the box
@@ -133,14 +134,6 @@ impl std::fmt::Display for Ending {
     }
 }
 
-/// One point of p(t), E(t) (time = step * dt).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CurvePoint {
-    pub step: u64,
-    pub energy: f64,
-    pub pressure: f64,
-}
-
 /// Contacts of one configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Contacts {
@@ -183,6 +176,10 @@ pub struct Progress {
     pub force_evaluations: u64,
     /// What the jamming looks saw so far.
     pub stability: StabilityLog,
+    /// The highest pressure observed since the last curve point, when it is above that
+    /// point's: it enters the curve before the next point, so that a rise that falls
+    /// again between two points (a collision lasting less than their spacing) is seen.
+    peak: Option<CurvePoint>,
 }
 
 /// A finished relaxation.
@@ -212,15 +209,6 @@ pub struct Relaxation {
     pub minimum: Option<jamming::Minimum>,
 }
 
-/// The step of grid point m: round(10^(m / GRID_PER_DECADE)), and 0 for m = 0.
-fn grid_step(m: u32) -> u64 {
-    if m == 0 {
-        0
-    } else {
-        10f64.powf((m - 1) as f64 / GRID_PER_DECADE).round() as u64
-    }
-}
-
 /// A relaxation about to start from `state`.
 pub fn start(state: &State, s: &RelaxSettings) -> Progress {
     Progress {
@@ -236,6 +224,7 @@ pub fn start(state: &State, s: &RelaxSettings) -> Progress {
         list_builds: 0,
         force_evaluations: 0,
         stability: StabilityLog::default(),
+        peak: None,
     }
 }
 
@@ -283,10 +272,12 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
             pressure: o.pressure_el,
         };
         if on_grid {
-            at.curve.push(point);
+            at.push(point);
             while grid_step(at.grid_index) <= step {
                 at.grid_index += 1;
             }
+        } else {
+            at.note_peak(point);
         }
         let moved = sim.last_step_displacement();
         let ending = match ending_at(&mut at, &point, moved, sim.state(), s) {
@@ -306,9 +297,7 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
         if let Some(ending) = ending {
             let (sim, last) = if sim.steps_freely() {
                 at.count(&sim);
-                if at.curve.last().is_none_or(|c| c.step != point.step) {
-                    at.curve.push(point);
-                }
+                at.push(point);
                 rkc::heun_tail(&sim, k, s)?
             } else {
                 (sim, point)
@@ -430,11 +419,16 @@ fn slowed(at: &Progress, point: &CurvePoint, s: &RelaxSettings) -> bool {
     })
 }
 
-fn finish(at: Progress, last: CurvePoint, ending: Ending, state: &State, tau: Option<f64>, model: Model) -> Relaxation {
-    let mut curve = at.curve;
-    if curve.last().is_none_or(|c| c.step != last.step) {
-        curve.push(last);
-    }
+fn finish(
+    mut at: Progress,
+    last: CurvePoint,
+    ending: Ending,
+    state: &State,
+    tau: Option<f64>,
+    model: Model,
+) -> Relaxation {
+    at.push(last);
+    let curve = at.curve;
     // The spectral prediction is RD's overdamped network dynamics; CD has none.
     let tau_spec = match (ending, tau, model) {
         (_, Some(t), _) => Some(t),

@@ -20,10 +20,12 @@ use serde::{Deserialize, Serialize};
 /// and relaxation checkpoints carry the log (format-5 objects and shear checkpoints read,
 /// see [`old::v5`]). 7: analyses carry the decorrelation strain, the jackknife groups,
 /// the lag-1 correlations and the finite-N delta z_1 (format-6 simulation objects read,
-/// see [`old::v6`]; its analyses are recomputed). Shear checkpoints older than format 4, and relaxation checkpoints
-/// older than format 6 (of relax stages of an earlier version, whose keys are no longer
-/// asked for), are refused, and their stage starts over.
-const FORMAT: u32 = 7;
+/// see [`old::v6`]; its analyses are recomputed). 8: relaxation checkpoints carry the peak
+/// pressure since the last curve point (objects and shear checkpoints of format 7 have
+/// this format's layout and read as they are). Shear checkpoints older than format 4, and
+/// relaxation checkpoints older than format 8 (of relax stages of an earlier version, whose
+/// keys are no longer asked for), are refused, and their stage starts over.
+const FORMAT: u32 = 8;
 
 /// The result of a stage.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -70,7 +72,8 @@ pub fn load(store: &Store, key: &Key) -> Result<Option<Payload>> {
 
 mod old;
 
-/// A stored object's payload, of this format or of formats 2 to 6 (read through [`old`]).
+/// A stored object's payload, of this format, of format 7 (the same layout) or of formats 2
+/// to 6 (read through [`old`]).
 ///
 /// Errors: bytes of another format or not a valid encoding.
 pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
@@ -90,11 +93,13 @@ pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
         Ok((6, body)) => postcard::from_bytes::<old::v6::Payload>(body)
             .map_err(|e| Error::Corrupt(format!("undecodable payload of format 6: {e}")))?
             .upgrade(),
+        Ok((7, body)) => postcard::from_bytes::<Payload>(body)
+            .map_err(|e| Error::Corrupt(format!("undecodable payload of format 7: {e}"))),
         _ => decode::<Payload>(bytes),
     }
 }
 
-/// A shear stage's checkpoint, of this format, of formats 5 and 6 (the same layout) or of format
+/// A shear stage's checkpoint, of this format, of formats 5 to 7 (the same layout) or of format
 /// 4 (no evaluation count, no controller: Heun's, whose evaluations before it are then
 /// unknown).
 ///
@@ -112,23 +117,19 @@ pub fn decode_shear_checkpoint(bytes: &[u8]) -> Result<ShearProgress> {
                 control: None,
             })
         }
-        Ok((f @ (5 | 6), body)) => {
+        Ok((f @ (5..=7), body)) => {
             postcard::from_bytes(body).map_err(|e| Error::Corrupt(format!("undecodable checkpoint of format {f}: {e}")))
         }
         _ => decode::<ShearProgress>(bytes),
     }
 }
 
-/// A relax stage's checkpoint, of this format or of format 6 (the same layout).
+/// A relax stage's checkpoint, of this format (older ones belong to relax stages of an
+/// earlier version, whose keys are no longer asked for).
 ///
 /// Errors: bytes of another format or not a valid encoding.
 pub fn decode_relax_checkpoint(bytes: &[u8]) -> Result<relax::Progress> {
-    match postcard::take_from_bytes::<u32>(bytes) {
-        Ok((6, body)) => {
-            postcard::from_bytes(body).map_err(|e| Error::Corrupt(format!("undecodable checkpoint of format 6: {e}")))
-        }
-        _ => decode::<relax::Progress>(bytes),
-    }
+    decode::<relax::Progress>(bytes)
 }
 
 #[derive(Serialize, Deserialize)]

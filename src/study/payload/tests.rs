@@ -165,7 +165,7 @@ fn format_4_shear_objects_and_checkpoints_read() {
     assert_eq!(decode_shear_checkpoint(&encode(&now)).unwrap(), now);
     // Format 3 is refused: its stage starts over.
     assert!(decode_shear_checkpoint(&postcard::to_stdvec(&(3u32, 200u64)).unwrap()).is_err());
-    for format in [5, 6] {
+    for format in [5, 6, 7] {
         let mut old = encode(&now);
         old[0] = format;
         assert_eq!(decode_shear_checkpoint(&old).unwrap(), now);
@@ -246,12 +246,16 @@ fn format_2_objects_read() {
         state: StateData::of(&State::random(32, 0.8, 9).unwrap()),
     });
     assert!(matches!(decode_payload(&now).unwrap(), Payload::Init { .. }));
+    // Format 7 objects have this format's layout (only relaxation checkpoints changed).
+    let mut seven = now.clone();
+    seven[0] = 7;
+    assert_eq!(decode_payload(&seven).unwrap(), decode_payload(&now).unwrap());
 }
 
-/// A relaxation's checkpoint of format 6 (the layout of this format's) resumes; older
-/// ones (relax stages of version 3, whose keys are no longer asked for) are refused.
+/// A relaxation's checkpoint of this format resumes; older ones (relax stages of versions
+/// 3 and 4, whose keys are no longer asked for) are refused.
 #[test]
-fn format_6_relaxation_checkpoints_resume() {
+fn only_this_formats_relaxation_checkpoints_resume() {
     use crate::physics::dynamics::Integrator;
     use crate::protocol::relax::{RelaxSettings, start};
     let settings = RelaxSettings {
@@ -270,10 +274,7 @@ fn format_6_relaxation_checkpoints_resume() {
     let at = start(&State::random(32, 0.8, 5).unwrap(), &settings);
     let now = encode(&at);
     assert_eq!(decode_relax_checkpoint(&now).unwrap(), at);
-    let mut six = now.clone();
-    six[0] = 6;
-    assert_eq!(decode_relax_checkpoint(&six).unwrap(), at);
-    for format in [4, 5] {
+    for format in [4, 5, 6, 7] {
         let mut old = now.clone();
         old[0] = format;
         assert!(decode_relax_checkpoint(&old).is_err());

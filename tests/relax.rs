@@ -6,24 +6,14 @@ mod common;
 use common::sheared_state;
 use jampipe::analysis::fit::FitWindow;
 use jampipe::physics::State;
-use jampipe::physics::dynamics::Integrator;
 use jampipe::protocol::relax::{self, Ending, RelaxSettings};
 use jampipe::protocol::summary::{self, Summary};
 use std::sync::atomic::AtomicBool;
 
 fn settings() -> RelaxSettings {
     RelaxSettings {
-        model: jampipe::physics::Model::Rd,
         mass: 0.0,
-        dt: 0.2,
-        skin: 0.3,
-        floor: 1e-13,
-        time_limit: 1e6,
-        stall_time: 1e5,
-        fit_max: 1e-7,
-        early_stop: false,
-        compensated: true,
-        integrator: Integrator::Heun,
+        ..RelaxSettings::defaults(jampipe::physics::Model::Rd)
     }
 }
 

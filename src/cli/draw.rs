@@ -3,7 +3,6 @@
 use super::{Model, StoreArgs, with_threads};
 use crate::physics::State;
 use crate::physics::contacts::{contact_geometry, remove_rattlers};
-use crate::protocol::defaults;
 use crate::protocol::relax::{self, RelaxSettings};
 use crate::report::packing::{self, Packing};
 use crate::{Result, input_err};
@@ -45,19 +44,7 @@ pub fn run(args: Args) -> Result<()> {
     super::simulate::writable("--out", &args.out)?;
     let state = super::export::file_or_stored(&args.what, &args.store)?;
     let state = if args.relax {
-        let settings = RelaxSettings {
-            model: args.model.model(),
-            mass: defaults::MASS.default,
-            dt: crate::physics::limits::DT.default,
-            skin: crate::physics::limits::SKIN.default,
-            floor: defaults::FLOOR.default,
-            time_limit: defaults::TIME_LIMIT.default,
-            stall_time: defaults::STALL_TIME.default,
-            fit_max: defaults::FIT_MAX.default,
-            early_stop: false,
-            compensated: true,
-            integrator: crate::physics::dynamics::Integrator::Heun,
-        };
+        let settings = RelaxSettings::defaults(args.model.model());
         let stop = AtomicBool::new(false);
         let (r, relaxed) = with_threads(args.threads, || {
             relax::run_to_end_with_state(&state, &settings, &stop, |_| {})

@@ -56,20 +56,10 @@ mod tests {
     use crate::protocol::relax::{RelaxSettings, start};
 
     fn progress() -> Progress {
-        let s = RelaxSettings {
-            model: crate::physics::Model::Rd,
-            mass: 0.0,
-            dt: 0.2,
-            skin: 0.3,
-            floor: 1e-13,
-            time_limit: 1e6,
-            stall_time: 1e5,
-            fit_max: 1e-7,
-            early_stop: false,
-            compensated: true,
-            integrator: crate::physics::dynamics::Integrator::Heun,
-        };
-        start(&State::random(16, 0.8, 1).unwrap(), &s)
+        start(
+            &State::random(16, 0.8, 1).unwrap(),
+            &RelaxSettings::defaults(crate::physics::Model::Rd),
+        )
     }
 
     fn at(step: u64, pressure: f64) -> CurvePoint {

@@ -340,6 +340,25 @@ impl RelaxSettings {
             integrator,
         }
     }
+
+    /// A relaxation of `model` by Heun with every default (`protocol::defaults`), the
+    /// early stop off and compensated positions: what `jampipe relax` does unasked.
+    pub fn defaults(model: Model) -> RelaxSettings {
+        use super::defaults::{DT, FIT_MAX, FLOOR, MASS, SKIN, STALL_TIME, TIME_LIMIT};
+        RelaxSettings {
+            model,
+            mass: MASS.default,
+            dt: DT.default,
+            skin: SKIN.default,
+            floor: FLOOR.default,
+            time_limit: TIME_LIMIT.default,
+            stall_time: STALL_TIME.default,
+            fit_max: FIT_MAX.default,
+            early_stop: false,
+            compensated: true,
+            integrator: Integrator::Heun,
+        }
+    }
 }
 
 impl Progress {

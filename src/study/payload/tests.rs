@@ -256,21 +256,8 @@ fn format_2_objects_read() {
 /// 3 and 4, whose keys are no longer asked for) are refused.
 #[test]
 fn only_this_formats_relaxation_checkpoints_resume() {
-    use crate::physics::dynamics::Integrator;
     use crate::protocol::relax::{RelaxSettings, start};
-    let settings = RelaxSettings {
-        model: crate::physics::Model::Rd,
-        mass: 0.0,
-        dt: 0.2,
-        skin: 0.3,
-        floor: 1e-13,
-        time_limit: 1e6,
-        stall_time: 1e5,
-        fit_max: 1e-7,
-        early_stop: false,
-        compensated: true,
-        integrator: Integrator::Heun,
-    };
+    let settings = RelaxSettings::defaults(crate::physics::Model::Rd);
     let at = start(&State::random(32, 0.8, 5).unwrap(), &settings);
     let now = encode(&at);
     assert_eq!(decode_relax_checkpoint(&now).unwrap(), at);

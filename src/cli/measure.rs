@@ -50,11 +50,20 @@ pub fn run(args: Args) -> Result<()> {
         false => None,
     };
     if args.json {
-        let mut v = serde_json::to_value(m).expect("a measurement serializes");
-        if let Some(s) = &stability {
-            v["stability"] = serde_json::to_value(s).expect("a stability test serializes");
+        // Flattened, so the measurement's keys keep their order and --stability only adds
+        // one key at the end.
+        #[derive(serde::Serialize)]
+        struct Output<'a, M: serde::Serialize> {
+            #[serde(flatten)]
+            measurement: &'a M,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            stability: Option<&'a Stability>,
         }
-        println!("{v}");
+        let out = Output {
+            measurement: &m,
+            stability: stability.as_ref(),
+        };
+        println!("{}", serde_json::to_string(&out).expect("a measurement serializes"));
     } else {
         // For people: six decimals (of the mantissa for energies and stresses); --json
         // keeps every bit.
@@ -147,7 +156,7 @@ fn print_stability(s: &Stability) {
     }
 }
 
-/// The verdict's line is `stability`, as its key in --json is.
+/// The verdict's line is named `stability`, as the object that holds it in --json is.
 fn stability_label(key: &str) -> &str {
     if key == "verdict" { "stability" } else { key }
 }

@@ -90,9 +90,7 @@ impl Guard {
         }
         2.0 * worst
     }
-}
 
-impl Guard {
     /// The largest displacement of a disk since the watch list was made.
     fn moved(&self, p: &Particles) -> f64 {
         let sq = (0..p.x.len())

@@ -26,8 +26,8 @@ pub struct Bond {
     pub overlap: f64,
 }
 
-/// Most operator products of one lowest-eigenvalue estimate, at any N (see
-/// [`lanczos_max`]).
+/// Most operator products of one lowest-eigenvalue estimate up to n = 97 657, and the
+/// least above (see [`lanczos_max`]).
 pub const LANCZOS_MAX: usize = 20_000;
 
 /// Most operator products of one lowest-eigenvalue estimate on `n` particles. A stable
@@ -40,6 +40,7 @@ pub const LANCZOS_MAX: usize = 20_000;
 pub fn lanczos_max(n: usize) -> usize {
     LANCZOS_MAX.max((64.0 * (n as f64).sqrt()) as usize)
 }
+
 /// The lowest eigenvalue is known when an eigenvalue lies within this share of it.
 pub const LANCZOS_REL_TOL: f64 = 1e-2;
 /// Eigenvalues within this share of the largest are round-off of zero: neither a

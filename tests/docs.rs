@@ -131,7 +131,7 @@ fn fields() -> Vec<(String, String, String, &'static str)> {
         (
             "relax.time_limit",
             limit(&TIME_LIMIT),
-            "a relaxation still above the floor then ends jammed or unfinished",
+            "a relaxation still above the floor then ends jammed or unfinished (or stuck, when not decaying)",
         ),
         (
             "relax.stall_time",

@@ -21,7 +21,8 @@ use std::sync::atomic::AtomicBool;
 /// A relaxation that reaches a mechanically stable minimum at p > 0 (force balance and a
 /// positive lowest Hessian eigenvalue of the rattler-free network) is reported as jammed
 /// and not fitted; one still decaying at --time-limit is reported unfinished, with tau1
-/// fitted to the last half of its run.
+/// fitted to the last half of its run, and one whose p fell by less than a factor e over
+/// that half is reported stuck, without tau1.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The configuration: an extended XYZ file (as `simulate --out` writes), or a key
@@ -46,7 +47,8 @@ pub struct Args {
     #[arg(long, default_value_t = MIN_POINTS.default)]
     min_points: u64,
     /// A relaxation still above the floor at this time (tau_0) ends unfinished, with
-    /// tau1 fitted to the last half of its run.
+    /// tau1 fitted to the last half of its run (stuck, without tau1, if p fell by less
+    /// than a factor e over that half).
     #[arg(long, default_value_t = Sci(TIME_LIMIT.default), allow_hyphen_values = true)]
     time_limit: Sci,
     /// The jamming test (force balance and the Hessian of the rigid core) is made once p
@@ -117,6 +119,7 @@ pub fn run(args: Args) -> Result<()> {
     })??;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
+    let s = summarize(&r, args.dt, &window, state.n());
     if let Some(path) = &args.curve {
         curve_table(&r, args.dt).write(path)?;
     }
@@ -126,10 +129,9 @@ pub fn run(args: Args) -> Result<()> {
             extras.velocities = Some((0.0, settings.mass));
         }
         extras.info.push(("relaxed_from".into(), args.config.clone()));
-        extras.info.push(("ending".into(), r.ending.name().into()));
+        extras.info.push(("ending".into(), s.ending.name().into()));
         xyz::write_with(path, &relaxed, &extras)?;
     }
-    let s = summarize(&r, args.dt, &window, state.n());
     if args.json {
         let mut json = serde_json::to_value(&s).expect("json");
         json["integrator"] = settings.integrator.name().into();
@@ -197,6 +199,7 @@ fn print_summary(s: &Summary, n: usize, wall: f64, integrator: &str) {
         match s.ending {
             Ending::Jammed => " (jammed: not fitted)",
             Ending::Unfinished => " (unfinished at the time limit: tau1 is the decay of its last half)",
+            Ending::Stuck => " (at the time limit, p fell by less than a factor e over the last half: no tau1)",
             _ => "",
         }
     );

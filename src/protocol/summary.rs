@@ -16,6 +16,16 @@ pub const JUMP_FACTOR: f64 = 2.0;
 /// (near-jamming.yaml, N = 1024); CD fits spanning a collision by 1.6 to 7.1.
 pub const MAX_DEVIATION: f64 = 0.25;
 
+/// An unfinished relaxation whose partial tau_1 exceeds this fraction of its run is
+/// `stuck`: p fell by less than a factor e over the last half of the run (the partial fit
+/// spans that half), so the run does not resolve its decay, and its partial tau_1 is a fit
+/// to a nearly flat curve, not a lower bound of anything. Measured on cd-vs-rd-dense.yaml
+/// (N = 1024, phi = 0.838-0.840, runs of 1e6 tau_0): the 3 unfinished relaxations that sat
+/// near saddles (15-19 looks with negative curvature, p_end 3e-5 to 3e-4) have partial
+/// tau_1 / run = 0.67, 1.0 and 3400; the 7 still decaying (p_end 1e-12 to 2e-6) 0.056 to
+/// 0.37; near-jamming.yaml's 2 unfinished ones 0.074 and 0.082.
+pub const STUCK_FRACTION: f64 = 0.5;
+
 /// What a relaxation measured.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -38,7 +48,8 @@ pub struct Summary {
     /// How tau1 was obtained: fitted (over the whole window), fitted_after_jump (over
     /// the contiguous falling stretch after the last collision in the window),
     /// fitted_after_rise (after a smaller rise of p, or after p left the window and came
-    /// back), unfinished, tau_spec (early stop), jammed, not_decaying, too_few_points_K
+    /// back), unfinished, stuck (no tau1; see [`STUCK_FRACTION`]), tau_spec (early stop),
+    /// jammed, not_decaying, too_few_points_K
     /// (K points in the stretch), or not_exponential (largest deviation above
     /// [`MAX_DEVIATION`]; tau1 is then None, the fit's other numbers are kept).
     pub fit: String,
@@ -88,7 +99,7 @@ impl Summary {
     }
 
     fn ended(&self) -> bool {
-        !self.jammed && self.ending != Ending::Unfinished
+        !self.jammed && !matches!(self.ending, Ending::Unfinished | Ending::Stuck)
     }
 }
 
@@ -141,7 +152,8 @@ pub(crate) fn measured_for_tests(tau: f64, z1: f64) -> Summary {
 /// Fits tau_1 over `window`, unless the relaxation jammed (never fitted), stopped early
 /// (tau_1 = tau_spec, which the early stop certified) or is unfinished (tau_1 is then the
 /// decay of ln p over the last half of its time, whatever the window: a partial
-/// estimate, labelled `unfinished`).
+/// estimate, labelled `unfinished`; or no tau_1 and the ending `stuck` when that decay is
+/// slower than [`STUCK_FRACTION`] of the run, or p did not fall).
 /// `n` is the number of disks (the core is n less the rattlers).
 pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow, n: usize) -> Summary {
     let t: Vec<f64> = r.curve.iter().map(|c| c.step as f64 * dt).collect();
@@ -167,8 +179,18 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow, n: usize) -> Summa
     };
     let jumps = jumps(&p, window).count();
     let fitted = fit.as_ref().ok();
-    // An unfinished relaxation's partial decay is reported as it is, straight or not.
-    let decay = fitted.filter(|d| r.ending == Ending::Unfinished || d.max_deviation <= MAX_DEVIATION);
+    let ending = match (r.ending, &fit) {
+        (Ending::Unfinished, Ok(d)) if d.tau > STUCK_FRACTION * t.last().copied().unwrap_or(0.0) => Ending::Stuck,
+        (Ending::Unfinished, Err(e)) if e == "not_decaying" => Ending::Stuck,
+        (e, _) => e,
+    };
+    // An unfinished relaxation's partial decay is reported as it is, straight or not; a
+    // stuck one's is no decay time.
+    let decay = fitted.filter(|d| match ending {
+        Ending::Unfinished => true,
+        Ending::Stuck => false,
+        _ => d.max_deviation <= MAX_DEVIATION,
+    });
     Summary {
         tau1: match r.ending {
             Ending::EarlyStop => r.tau_spec,
@@ -185,8 +207,9 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow, n: usize) -> Summa
         p_start: r.p_start,
         p_end: r.p_end,
         jammed: r.ending.jammed(),
-        ending: r.ending,
-        fit: match (&fit, r.ending) {
+        ending,
+        fit: match (&fit, ending) {
+            (_, Ending::Stuck) => "stuck".to_string(),
             (Ok(_), Ending::Unfinished) => "unfinished".to_string(),
             (Ok(_), _) if decay.is_none() => "not_exponential".to_string(),
             (Ok(_), _) => stretch.label().to_string(),
@@ -379,6 +402,33 @@ mod tests {
         let s = summarize(&relaxation(clean, 20000.0), 0.2, &WIDE, 64);
         assert_eq!(s.fit, "fitted");
         assert!((s.tau1.unwrap() / 700.0 - 1.0).abs() < 1e-9 && s.fit_max_deviation.unwrap() < 1e-9);
+    }
+
+    #[test]
+    fn an_unfinished_relaxation_that_is_not_decaying_is_stuck() {
+        // Runs of 20000 tau_0 cut by the time limit; the partial fit spans the last half.
+        let cut = |p: &dyn Fn(f64) -> f64| {
+            let mut r = relaxation(p, 20000.0);
+            r.ending = Ending::Unfinished;
+            summarize(&r, 0.2, &WIDE, 64)
+        };
+        // tau 8000 (0.4 of the run: p fell by e^1.25 over the last half): still decaying.
+        let s = cut(&|t| 1e-3 * (-t / 8000.0).exp());
+        assert_eq!((s.ending, s.fit.as_str()), (Ending::Unfinished, "unfinished"));
+        assert!((s.tau1.unwrap() / 8000.0 - 1.0).abs() < 1e-9, "{s:?}");
+        // tau 12000 (0.6 of the run: by e^0.83): stuck, no tau_1, in no statistic.
+        let s = cut(&|t| 1e-3 * (-t / 12000.0).exp());
+        assert_eq!(
+            (s.ending, s.fit.as_str(), s.tau1),
+            (Ending::Stuck, "stuck", None),
+            "{s:?}"
+        );
+        assert!(!s.measured() && !s.refused() && !s.jammed);
+        // A rising p, and a flat one, are stuck too.
+        for p in [&(|t: f64| 1e-4 * (1.0 + t / 1e5)) as &dyn Fn(f64) -> f64, &|_| 3.2e-4] {
+            let s = cut(p);
+            assert_eq!((s.ending, s.tau1), (Ending::Stuck, None), "{s:?}");
+        }
     }
 
     #[test]

@@ -6,7 +6,7 @@ use super::PointResult;
 use crate::analysis::stats::Estimate;
 use crate::report::{Table, num, opt, text};
 
-const COLUMNS: [&str; 56] = [
+const COLUMNS: [&str; 57] = [
     "model",
     "n",
     "phi",
@@ -32,6 +32,7 @@ const COLUMNS: [&str; 56] = [
     "relaxations",
     "jammed",
     "unfinished",
+    "stuck",
     "tau_unfinished",
     "fitted",
     "refused",
@@ -104,10 +105,11 @@ fn row(p: &PointResult) -> Vec<String> {
         r.count.to_string(),
         r.jammed.to_string(),
         r.unfinished.to_string(),
+        r.stuck.to_string(),
         opt(r.tau_unfinished),
         r.fitted.to_string(),
         // Ended unjammed but without a tau_1 to trust (see `Summary::refused`).
-        (r.count - r.jammed - r.unfinished - r.fitted).to_string(),
+        (r.count - r.jammed - r.unfinished - r.stuck - r.fitted).to_string(),
     ]);
     cells.extend(est(r.tau_a));
     cells.push(opt(censored_low(r)));
@@ -172,6 +174,7 @@ mod tests {
             count: 6,
             jammed: 0,
             unfinished: 1,
+            stuck: 0,
             tau_unfinished: Some(8.2250e4),
             fitted: 5,
             tau_a: Some(Estimate {

@@ -1,51 +1,79 @@
 //! `summary.json`: the study's fits (as stored by its fit stage) and the figures drawn.
 
 use crate::analysis::powerlaw::{CommonExponent, PowerLaw};
+use crate::protocol::relax::Ending;
 use crate::study::fits::Fits;
+use crate::study::point::PointAnalysis;
 use serde_json::{Value, json};
 
 /// What the lists of a fit against phi_J - phi mean, and what they cannot show.
 const SELECTION: &str = "entered: below phi_J (imposed for tau and tau_diss; tau_free_phi_j fits it too over the same densities), inside beta_window, with a tau_a that has an error, and within 2 combined standard errors of tau_a at the adjacent rate: with errors of 10-40 % that is a failure to detect a rate dependence, not a demonstration of its absence. rate_dependent: beyond 2 standard errors. A density in no list has too few measured relaxations for an error.";
 
-/// The points whose snapshots are closer than their steady shear's decorrelation strain:
-/// their relaxations are correlated, and their errors come from groups of snapshots.
+/// What a reader must know about the points: correlated snapshots, stuck relaxations.
 pub(super) fn warnings(points: &[super::PointResult]) -> Vec<String> {
-    points
-        .iter()
-        .map(|p| &p.analysis)
-        .filter(|a| a.stats.block != Some(1) && !a.relaxations.is_empty())
-        .map(|a| {
-            let point = format!(
-                "{} n={} phi={} gdot={}",
-                a.id.model.name(),
-                a.id.n,
-                a.id.phi,
-                crate::report::num(a.id.gdot)
-            );
-            let lags = format!(
-                "lag-1 correlation of tau_1 {}, of z_1 {}",
-                a.stats.lag1_tau1.map_or("unknown".into(), |r| format!("{r:.2}")),
-                a.stats.lag1_z1.map_or("unknown".into(), |r| format!("{r:.2}"))
-            );
-            match (a.stats.block, a.decorrelation_strain) {
-                (Some(b), Some(d)) => format!(
-                    "{point}: snapshots {:.3} apart in strain, closer than the steady shear's decorrelation \
-                     strain {d:.3}: their relaxations are correlated ({lags}); errors jackknifed over groups of \
-                     {b} consecutive snapshots (never below the plain jackknife's)",
-                    a.snapshot_strain
-                ),
-                _ => format!(
-                    "{point}: the steady shear of a seed is too short to measure its decorrelation strain \
-                     (more than a twentieth of it), so snapshots {:.3} apart may be correlated ({lags}); {}",
-                    a.snapshot_strain,
-                    match a.seeds {
-                        1 => "errors as if they were independent (one seed: no grouping is possible)".to_string(),
-                        k => format!("errors jackknifed over the {k} seeds (never below the plain jackknife's)"),
-                    }
-                ),
-            }
-        })
+    let analyses = || points.iter().map(|p| &p.analysis);
+    analyses()
+        .filter_map(correlated)
+        .chain(analyses().filter_map(stuck))
         .collect()
+}
+
+fn point_name(a: &PointAnalysis) -> String {
+    format!(
+        "{} n={} phi={} gdot={}",
+        a.id.model.name(),
+        a.id.n,
+        a.id.phi,
+        crate::report::num(a.id.gdot)
+    )
+}
+
+/// A point with relaxations that ended `stuck`: left out of every mean, which may then
+/// be low, since their decay time is unknown (beyond half their run).
+fn stuck(a: &PointAnalysis) -> Option<String> {
+    let k = a.stats.stuck;
+    let looks = a.relaxations.iter().filter(|r| r.summary.ending == Ending::Stuck);
+    let unstable: u32 = looks.map(|r| r.summary.unstable_looks).sum();
+    (k > 0).then(|| {
+        format!(
+            "{}: {k} of {} relaxations stuck at the time limit (p fell by less than a factor e over the \
+             last half of the run; {unstable} jamming looks found negative curvature in them): left out of \
+             tau_a, tau_km and tau_a_censored_low, which may be low by as much as their decay times, unknown",
+            point_name(a),
+            a.stats.count
+        )
+    })
+}
+
+/// A point whose snapshots are closer than its steady shear's decorrelation strain: its
+/// relaxations are correlated, and its errors come from groups of snapshots.
+fn correlated(a: &PointAnalysis) -> Option<String> {
+    if a.stats.block == Some(1) || a.relaxations.is_empty() {
+        return None;
+    }
+    let point = point_name(a);
+    let lags = format!(
+        "lag-1 correlation of tau_1 {}, of z_1 {}",
+        a.stats.lag1_tau1.map_or("unknown".into(), |r| format!("{r:.2}")),
+        a.stats.lag1_z1.map_or("unknown".into(), |r| format!("{r:.2}"))
+    );
+    Some(match (a.stats.block, a.decorrelation_strain) {
+        (Some(b), Some(d)) => format!(
+            "{point}: snapshots {:.3} apart in strain, closer than the steady shear's decorrelation \
+             strain {d:.3}: their relaxations are correlated ({lags}); errors jackknifed over groups of \
+             {b} consecutive snapshots (never below the plain jackknife's)",
+            a.snapshot_strain
+        ),
+        _ => format!(
+            "{point}: the steady shear of a seed is too short to measure its decorrelation strain \
+             (more than a twentieth of it), so snapshots {:.3} apart may be correlated ({lags}); {}",
+            a.snapshot_strain,
+            match a.seeds {
+                1 => "errors as if they were independent (one seed: no grouping is possible)".to_string(),
+                k => format!("errors jackknifed over the {k} seeds (never below the plain jackknife's)"),
+            }
+        ),
+    })
 }
 
 /// Which delta z_1 every fit uses.

@@ -108,6 +108,10 @@ pub enum Ending {
     /// The time limit passed above the floor in a state not shown to be jammed: tau_1 is
     /// the decay over the last half of the run, a partial estimate.
     Unfinished,
+    /// Unfinished, but not decaying: p fell by less than a factor e over the last half of
+    /// the run (see `protocol::summary::STUCK_FRACTION`). Assigned by the summary from the
+    /// stored curve, never by the dynamics: its tau_1 is not even bounded from below.
+    Stuck,
 }
 
 impl Ending {
@@ -124,6 +128,7 @@ impl Ending {
             Ending::Frozen => "frozen",
             Ending::Jammed => "jammed",
             Ending::Unfinished => "unfinished",
+            Ending::Stuck => "stuck",
         }
     }
 }

@@ -64,14 +64,17 @@ pub struct Derived {
     pub tau_diss: Estimate,
 }
 
-/// Relaxation statistics of a point: jammed and unfinished relaxations are counted, and
-/// only those that ran to their end unjammed are averaged.
+/// Relaxation statistics of a point: jammed, unfinished and stuck relaxations are counted,
+/// and only those that ran to their end unjammed are averaged.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RelaxStats {
     pub count: usize,
     pub jammed: usize,
-    /// Stopped by the time limit in a state not shown to be jammed.
+    /// Stopped by the time limit in a state not shown to be jammed, still decaying.
     pub unfinished: usize,
+    /// Stopped by the time limit without decaying (see `protocol::summary::STUCK_FRACTION`):
+    /// in no mean, censored or not, since not even a lower bound of their tau_1 is known.
+    pub stuck: usize,
     /// The mean of the unfinished ones' partial tau_1 (a lower bound of their tau_1).
     pub tau_unfinished: Option<f64>,
     pub fitted: usize,
@@ -333,6 +336,7 @@ pub fn relax_stats(relax: &[RelaxRecord], block: Option<usize>) -> RelaxStats {
         count: relax.len(),
         jammed: summaries().filter(|s| s.jammed).count(),
         unfinished: summaries().filter(|s| s.ending == Ending::Unfinished).count(),
+        stuck: summaries().filter(|s| s.ending == Ending::Stuck).count(),
         tau_unfinished: (!partial.is_empty()).then(|| mean(&partial)),
         fitted: taus.0.len(),
         tau_a: some(&taus, mean, 1),

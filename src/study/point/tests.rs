@@ -145,3 +145,28 @@ fn unfinished_relaxations_enter_the_kaplan_meier_mean_as_censored() {
     let (km, bound) = s.tau_km.unwrap();
     assert!((km - (100.0 + 200.0 * 2.0 / 3.0)).abs() < 1e-12 && !bound, "{km}");
 }
+
+#[test]
+fn stuck_relaxations_are_counted_and_in_no_mean() {
+    // As above, with the unfinished one stuck instead (a partial fit to a flat curve,
+    // 3.4e9 in cd-vs-rd-dense): it enters neither tau_a, nor Kaplan-Meier, nor the partial
+    // mean, and is not counted as unfinished or refused.
+    let record = |snapshot: usize, summary: Summary| RelaxRecord {
+        seed: 1,
+        snapshot,
+        strain: 0.1 * snapshot as f64,
+        summary,
+    };
+    let mut stuck = measured_for_tests(3.4e9, 3.9);
+    (stuck.ending, stuck.tau1) = (Ending::Stuck, None);
+    let r = vec![
+        record(1, measured_for_tests(100.0, 3.9)),
+        record(2, stuck),
+        record(3, measured_for_tests(300.0, 3.9)),
+    ];
+    let s = relax_stats(&r, Some(1));
+    assert_eq!((s.fitted, s.unfinished, s.stuck, s.jammed), (2, 0, 1, 0));
+    assert_eq!((s.tau_unfinished, s.tau_km), (None, Some((200.0, false))));
+    assert!((s.tau_a.unwrap().value - 200.0).abs() < 1e-12);
+    assert!(!r[1].summary.measured() && !r[1].summary.refused());
+}

@@ -218,6 +218,41 @@ fn fields() -> Vec<(String, String, String, &'static str)> {
             given("none", &limit(&SHEAR_TOLERANCE).1),
             "RD steady shears also run by RKC with these tolerances",
         ),
+        (
+            "targets.tau_a",
+            given("none", "(0, 1]"),
+            "relative error of tau_a to reach at every point (the seeds and strain above are the pilot)",
+        ),
+        (
+            "targets.eta_p",
+            given("none", "(0, 1]"),
+            "relative error of eta_p to reach",
+        ),
+        (
+            "targets.tau_diss",
+            given("none", "(0, 1]"),
+            "relative error of tau_diss to reach",
+        ),
+        (
+            "targets.z1",
+            given("none", "(0, 1]"),
+            "absolute error of z1_a (mean z_1) to reach",
+        ),
+        (
+            "targets.dz1",
+            given("none", "(0, 1]"),
+            "absolute error of dz_a (mean finite-N delta z_1) to reach",
+        ),
+        (
+            "targets.max_seeds",
+            given("required", "[seeds, 100000]"),
+            "the most seeds a point may get",
+        ),
+        (
+            "targets.max_strain",
+            given("required", "[shear.strain, 1e4]"),
+            "the most steady-shear strain a seed may get",
+        ),
     ];
     rows.into_iter()
         .map(|(f, (d, r), w)| (f.to_string(), d, r, w))

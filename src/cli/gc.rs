@@ -2,7 +2,7 @@
 
 use super::StoreArgs;
 use crate::engine::Key;
-use crate::study::{Graph, Pipeline};
+use crate::study::Pipeline;
 use crate::{Result, input_err};
 use std::collections::HashSet;
 use std::path::PathBuf;
@@ -66,12 +66,13 @@ pub fn run(args: Args) -> Result<()> {
             "give --keep PIPELINE.yaml (repeatable) or, to remove everything, --all"
         ));
     }
+    let store = args.store.existing(true)?;
     let mut keep = HashSet::new();
     for p in &args.keep {
-        let graph = Graph::expand(&Pipeline::read(p)?);
-        keep.extend(graph.stages.iter().map(|s| s.key));
+        // With targets, the stages of every extension the stored analyses asked for too.
+        let e = crate::study::targets::expand(&Pipeline::read(p)?, &store)?;
+        keep.extend(e.graph.stages.iter().map(|s| s.key).chain(e.superseded));
     }
-    let store = args.store.existing(true)?;
     let objects = store.object_keys();
     refuse_unreached(&args, &store, &objects, &keep)?;
     let mut all: Vec<Key> = objects;

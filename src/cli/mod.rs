@@ -138,7 +138,9 @@ impl StudyArgs {
         let (pipeline, graph) = self.read()?;
         self.store.check_path()?;
         let checked = check()?;
-        Ok((pipeline, graph, self.store.open()?, checked))
+        let store = self.store.open()?;
+        let graph = sized(&pipeline, graph, &store)?;
+        Ok((pipeline, graph, store, checked))
     }
 
     /// As [`StudyArgs::open`] for a command that only reads: creates no store (see
@@ -148,7 +150,9 @@ impl StudyArgs {
         required: bool,
     ) -> crate::Result<(crate::study::Pipeline, crate::study::Graph, crate::engine::Store)> {
         let (pipeline, graph) = self.read()?;
-        Ok((pipeline, graph, self.store.existing(required)?))
+        let store = self.store.existing(required)?;
+        let graph = sized(&pipeline, graph, &store)?;
+        Ok((pipeline, graph, store))
     }
 
     /// Reads and checks the pipeline file (printing its warnings) and expands it.
@@ -159,6 +163,21 @@ impl StudyArgs {
         }
         let graph = crate::study::Graph::expand(&pipeline);
         Ok((pipeline, graph))
+    }
+}
+
+/// The graph of a pipeline with targets at the sizes its stored analyses lead to
+/// (`study::targets`); `pilot` itself without targets.
+///
+/// Errors: a stored analysis that does not decode.
+fn sized(
+    pipeline: &crate::study::Pipeline,
+    pilot: crate::study::Graph,
+    store: &crate::engine::Store,
+) -> crate::Result<crate::study::Graph> {
+    match pipeline.targets {
+        Some(_) => Ok(crate::study::targets::expand(pipeline, store)?.graph),
+        None => Ok(pilot),
     }
 }
 

@@ -20,7 +20,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let (_, graph, store) = args.study.open_read(false)?;
+    let (pipeline, graph, store) = args.study.open_read(false)?;
     let rows: Vec<(StageStatus, &Stage)> = graph
         .stages
         .iter()
@@ -91,6 +91,37 @@ pub fn run(args: Args) -> Result<()> {
         .collect();
     if !rates.is_empty() {
         println!("rates in force evaluations x N per core-second: {}", rates.join(", "));
+    }
+    targets(&pipeline, &graph, &store)
+}
+
+/// Per point of a pipeline with targets: the pilot's size, the current one and where it
+/// stands, and the size its stored errors predict for meeting every target (at
+/// 1/sqrt(work), within the caps), or that the caps stop short of it.
+fn targets(pipeline: &crate::study::Pipeline, graph: &crate::study::Graph, store: &Store) -> Result<()> {
+    use crate::study::targets::{self, Size};
+    let Some(t) = &pipeline.targets else { return Ok(()) };
+    let pilot = Size::pilot(pipeline);
+    let states = targets::expand(pipeline, store)?.points;
+    for (point, s) in graph.points.iter().zip(&states) {
+        let id = &point.id;
+        let prediction = match targets::predicted(t, pipeline, s.size, &s.reached) {
+            _ if s.reached.is_empty() => "no errors yet".to_string(),
+            (at, false) => format!("predicted to meet them at {} x {}", at.seeds, at.snapshots),
+            (at, true) => format!("the caps stop short: {} x {} at most", at.seeds, at.snapshots),
+        };
+        println!(
+            "targets {} n={} phi={} gdot={:e}: pilot {} seeds x {} snapshots, now {} x {}: {}; {prediction}",
+            id.model.name(),
+            id.n,
+            id.phi,
+            id.gdot,
+            pilot.seeds,
+            pilot.snapshots,
+            s.size.seeds,
+            s.size.snapshots,
+            s.describe()
+        );
     }
     Ok(())
 }

@@ -82,7 +82,7 @@ pub fn run(args: Args) -> Result<()> {
             store.root().display()
         );
     }
-    let summary = match runner::run(&graph.stages, &store, &opts, stop) {
+    let (graph, summary) = match rounds(&pipeline, graph, &store, &opts, stop) {
         Err(Error::Interrupted(why)) => return Err(stopped(&why, &store, &args.study)),
         other => other?,
     };
@@ -99,6 +99,41 @@ pub fn run(args: Args) -> Result<()> {
         )));
     }
     failures(&summary, &args.study)
+}
+
+/// Runs `graph`; with targets, then the extensions its new analyses ask for
+/// (`study::targets`), until no point grows. Returns the last graph and the runs' summary.
+///
+/// Errors: as [`runner::run`], or a stored analysis that does not decode.
+pub(super) fn rounds(
+    pipeline: &Pipeline,
+    mut graph: Graph,
+    store: &Store,
+    opts: &Options,
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<(Graph, Summary)> {
+    let mut summary = runner::run(&graph.stages, store, opts, stop)?;
+    while pipeline.targets.is_some() && summary.failed.is_empty() && summary.left == 0 {
+        let crate::study::targets::Expansion {
+            graph: next,
+            points: states,
+            ..
+        } = crate::study::targets::expand(pipeline, store)?;
+        let new = next.stages.iter().filter(|s| graph.get(&s.key).is_none()).count();
+        if new == 0 {
+            break;
+        }
+        if !opts.quiet {
+            let grown = states
+                .iter()
+                .filter(|s| s.status == crate::study::targets::Status::Pending)
+                .count();
+            say!("targets: {grown} points below their targets extended, {new} new stages");
+        }
+        graph = next;
+        summary.then(runner::run(&graph.stages, store, opts, stop)?);
+    }
+    Ok((graph, summary))
 }
 
 /// What a run stopped by a signal says: what it did, that the store keeps it, and the
@@ -196,7 +231,15 @@ pub(super) fn write_results(common: &Common, pipeline: &Pipeline, graph: &Graph,
         .clone()
         .unwrap_or_else(|| PathBuf::from("results"))
         .join(&pipeline.study.0);
-    let written = results::write(graph, store, &dir)?;
+    let written = match pipeline.targets {
+        Some(_) => results::write_with_targets(
+            graph,
+            &crate::study::targets::expand(pipeline, store)?.points,
+            store,
+            &dir,
+        )?,
+        None => results::write(graph, store, &dir)?,
+    };
     if !common.quiet {
         let figures = written
             .files

@@ -4,7 +4,7 @@
 use super::StudyArgs;
 use super::run::{self, Common, say};
 use crate::engine::lease::Holder;
-use crate::engine::{runner, sysinfo};
+use crate::engine::sysinfo;
 use crate::{Error, Result, input_err};
 use std::time::{Duration, Instant};
 
@@ -82,7 +82,7 @@ pub fn run(args: Args) -> Result<i32> {
             opts.jobs,
         );
     }
-    let summary = match runner::run(&graph.stages, &store, &opts, stop) {
+    let (graph, summary) = match run::rounds(&pipeline, graph, &store, &opts, stop) {
         Err(Error::Interrupted(why)) => {
             say!("worker {why}: checkpoints written and leases released for the stages it held; exit {EXIT_STOPPED}");
             return Err(Error::Interrupted(why));

@@ -79,6 +79,18 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// Adds a later run over a larger graph to this one: its computed, failed and
+    /// finished-by-others stages; the stages reused stay those found at the first start
+    /// (a later run finds this one's stages too), blocked and left are the later run's.
+    pub fn then(&mut self, later: Summary) {
+        self.ran.extend(later.ran);
+        self.by_others += later.by_others;
+        self.failed.extend(later.failed);
+        self.failed_optional.extend(later.failed_optional);
+        self.blocked = later.blocked;
+        self.left = later.left;
+    }
+
     /// Records a failed stage, apart when it is optional.
     fn add_failure(&mut self, task: &dyn Task, why: String) {
         let list = match task.optional() {

@@ -31,6 +31,7 @@ use crate::report::figures::draw;
 use crate::study::analyze::{fits_in_store, point_in_store};
 use crate::study::graph::{Graph, Point};
 use crate::study::point::PointAnalysis;
+use crate::study::targets::PointTargets;
 use std::path::{Path, PathBuf};
 
 /// A point's analysis and what it cost.
@@ -38,6 +39,8 @@ pub(crate) struct PointResult<'g> {
     pub point: &'g Point,
     pub analysis: PointAnalysis,
     pub work: work::Work,
+    /// Where it stands against the pipeline's targets (None: the pipeline has none).
+    pub targets: Option<&'g PointTargets>,
 }
 
 /// What [`write`] wrote, and what it has to say.
@@ -54,11 +57,17 @@ pub struct Written {
 /// Writes the result files of `graph` into `dir` (created when missing). Branches whose
 /// stages are not all finished are left out and counted.
 pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<Written> {
+    write_with_targets(graph, &[], store, dir)
+}
+
+/// As [`write`], for a pipeline with targets: `targets` says where each point of the graph
+/// (in its order) stands (`study::targets::expand`).
+pub fn write_with_targets(graph: &Graph, targets: &[PointTargets], store: &Store, dir: &Path) -> Result<Written> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     for d in [dir.to_path_buf(), dir.join("figures"), dir.join("curves")] {
         remove_dead_temporaries(&d);
     }
-    let (points, missing) = analysed_points(graph, store)?;
+    let (points, missing) = analysed_points(graph, targets, store)?;
     let fits = fits_in_store(graph, || points.iter().map(|p| p.analysis.clone()).collect(), store)?;
     let mut files = Vec::new();
     let mut table = |name: &str, t: crate::report::Table| -> Result<()> {
@@ -95,6 +104,9 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<Written> {
     let analyses: Vec<&PointAnalysis> = points.iter().map(|p| &p.analysis).collect();
     let headline = headline::rows(&analyses, &fits);
     let mut json = summary::json(&fits, &drawn, &warnings);
+    if !targets.is_empty() {
+        json["targets"] = summary::targets(graph, targets);
+    }
     json["headline"] = headline::json(&headline);
     let json = serde_json::to_string_pretty(&json).expect("json") + "\n";
     crate::report::write_atomic(&path, json.as_bytes())?;
@@ -109,16 +121,25 @@ pub fn write(graph: &Graph, store: &Store, dir: &Path) -> Result<Written> {
 
 /// Every point with at least one complete branch, in grid order, and the number of
 /// branches left out.
-fn analysed_points<'g>(graph: &'g Graph, store: &Store) -> Result<(Vec<PointResult<'g>>, usize)> {
+fn analysed_points<'g>(
+    graph: &'g Graph,
+    targets: &'g [PointTargets],
+    store: &Store,
+) -> Result<(Vec<PointResult<'g>>, usize)> {
     let shares = work::stage_shares(graph);
     let mut points = Vec::new();
     let mut missing = 0;
-    for point in &graph.points {
+    for (i, point) in graph.points.iter().enumerate() {
         let (analysis, left_out) = point_in_store(graph, point, store)?;
         missing += left_out;
         if let Some(analysis) = analysis {
             let work = work::of_point(graph, store, &shares, point, &analysis);
-            points.push(PointResult { point, analysis, work });
+            points.push(PointResult {
+                point,
+                analysis,
+                work,
+                targets: targets.get(i),
+            });
         }
     }
     Ok((points, missing))

@@ -6,7 +6,7 @@ use super::PointResult;
 use crate::analysis::stats::Estimate;
 use crate::report::{Table, num, opt, text};
 
-const COLUMNS: [&str; 57] = [
+const COLUMNS: [&str; 60] = [
     "model",
     "n",
     "phi",
@@ -43,6 +43,8 @@ const COLUMNS: [&str; 57] = [
     "tau_km_lower_bound",
     "tau_g",
     "tau_g_err",
+    "z1_a",
+    "z1_a_err",
     "with_z1",
     "dz_a",
     "dz_a_err",
@@ -64,6 +66,7 @@ const COLUMNS: [&str; 57] = [
     "particle_steps",
     "particle_steps_shear",
     "particle_steps_relax",
+    "targets",
 ];
 
 /// points.csv.
@@ -116,6 +119,7 @@ fn row(p: &PointResult) -> Vec<String> {
     cells.push(opt(r.tau_km.map(|k| k.0)));
     cells.push(r.tau_km.map_or(String::new(), |k| k.1.to_string()));
     cells.extend(est(r.tau_g));
+    cells.extend(est(r.z1_a));
     cells.push(r.with_z1.to_string());
     for e in [r.dz_a, r.dz_g, r.s_z1, r.s_tau1_rel, a.tau_over_eta_p] {
         cells.extend(est(e));
@@ -134,6 +138,7 @@ fn row(p: &PointResult) -> Vec<String> {
     ]);
     let w = &p.work;
     cells.extend([num(w.shear + w.relax), num(w.shear), num(w.relax)]);
+    cells.push(text(&p.targets.map_or(String::new(), |t| t.describe())));
     cells
 }
 
@@ -183,6 +188,7 @@ mod tests {
             }),
             tau_km: None,
             tau_g: None,
+            z1_a: None,
             with_z1: 0,
             dz_a: None,
             dz_g: None,

@@ -76,6 +76,27 @@ fn correlated(a: &PointAnalysis) -> Option<String> {
     })
 }
 
+/// Where each point stands against the pipeline's targets, in grid order.
+pub(super) fn targets(graph: &crate::study::Graph, targets: &[crate::study::targets::PointTargets]) -> Value {
+    let rows: Vec<Value> = graph
+        .points
+        .iter()
+        .zip(targets)
+        .map(|(p, t)| {
+            json!({
+                "model": p.id.model.name(), "n": p.id.n, "phi": p.id.phi, "gdot": p.id.gdot,
+                "seeds": t.size.seeds, "snapshots_per_seed": t.size.snapshots,
+                "status": t.status, "summary": t.describe(),
+                "reached": t.reached.iter().map(|r| json!({
+                    "quantity": r.quantity, "relative": r.relative, "error": r.error,
+                    "target": r.target, "met": r.met(),
+                })).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    Value::Array(rows)
+}
+
 /// Which delta z_1 every fit uses.
 const DZ1: &str = "4 - 4/N' - z1, N' the disks of the rattler-free core: twice the floppy modes per disk, 0 at the most contacts an unjammed core can have; relaxations.csv also has dz1_paper = 4 - z1 (N -> infinity), larger by 4/N'";
 

@@ -12,6 +12,7 @@ use super::point::{Method, PointId};
 use super::spec::{IntegratorName, MaxStep, Model, Numerics, Pipeline, Relax, ShearTolerance};
 use crate::engine::key::{Key, KeyInput, Param};
 use crate::physics::dynamics::Integrator;
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
 pub use super::stage::{Kind, RELAX_TIME_GUESS, Stage, Work};
@@ -85,8 +86,18 @@ impl Graph {
         self.index.get(key).copied()
     }
 
-    /// Expands the grid (model x n x phi x gdot x seed, in that order).
+    /// Expands the grid (model x n x phi x gdot x seed, in that order), each point with
+    /// the pipeline's seeds and snapshots.
     pub fn expand(p: &Pipeline) -> Graph {
+        let pilot = vec![Size::pilot(p); point_ids(p).len()];
+        Graph::expand_sized(p, &pilot)
+    }
+
+    /// As [`Graph::expand`], point i (in grid order) with `sizes[i]` seeds and snapshots
+    /// per seed: the pipeline's seeds first, then the next unused seed numbers above them.
+    /// A point's stages for a larger size include those for a smaller one (snapshot keys do
+    /// not depend on how many follow), so a point extended by `targets` reuses its pilot.
+    pub fn expand_sized(p: &Pipeline, sizes: &[Size]) -> Graph {
         let mut g = Graph {
             stages: Vec::new(),
             index: HashMap::new(),
@@ -95,26 +106,14 @@ impl Graph {
             fits: Key([0; 32]),
             at_steps: std::rc::Rc::new(at_steps(p)),
         };
-        for &model in &p.model.0 {
-            for n in &p.grid.n {
-                for phi in &p.grid.phi {
-                    for gdot in &p.grid.gdot {
-                        let id = PointId {
-                            model,
-                            n: n.0 as usize,
-                            phi: phi.0,
-                            gdot: gdot.0,
-                        };
-                        let first = g.branches.len();
-                        for &seed in &p.seeds.0 {
-                            let b = g.branch(p, model, id.n, id.phi, id.gdot, seed);
-                            g.branches.push(b);
-                        }
-                        let point = g.point(p, id, first..g.branches.len());
-                        g.points.push(point);
-                    }
-                }
+        for (id, size) in point_ids(p).into_iter().zip(sizes) {
+            let first = g.branches.len();
+            for seed in size.seed_numbers(p) {
+                let b = g.branch(p, id, seed, size.snapshots);
+                g.branches.push(b);
             }
+            let point = g.point(p, id, first..g.branches.len());
+            g.points.push(point);
         }
         g.fits = g.add(fit_stage(p, g.points.iter().map(|pt| pt.analysis).collect()));
         g
@@ -180,7 +179,8 @@ impl Graph {
         key
     }
 
-    fn branch(&mut self, p: &Pipeline, model: Model, n: usize, phi: f64, gdot: f64, seed: u64) -> Branch {
+    fn branch(&mut self, p: &Pipeline, id: PointId, seed: u64, count: u64) -> Branch {
+        let PointId { model, n, phi, gdot } = id;
         let tag = format!("{} n={n} phi={phi} gdot={gdot:e} seed={seed}", model.name());
         let init = KeyInput::new(Kind::Init.name(), Kind::Init.version(), None)
             .param("n", Param::U64(n as u64))
@@ -238,7 +238,6 @@ impl Graph {
             parent = self.add(shear_stage(p, Kind::Equilibrate, input, model, n, rate, strain, label));
             preparation.push(parent);
         }
-        let count = p.snapshots();
         let mut snapshots = Vec::new();
         for k in 1..=count {
             let strain = p.shear.snapshot_every.0;
@@ -416,4 +415,58 @@ fn at_steps(p: &Pipeline) -> Vec<Pipeline> {
         .filter(|dt| dt.0 != p.dt.0)
         .map(|&dt| Pipeline { dt, ..p.clone() })
         .collect()
+}
+
+/// A point's work: its seeds, and the snapshots (each with its relaxation) per seed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Size {
+    pub seeds: usize,
+    pub snapshots: u64,
+}
+
+impl Size {
+    /// The pipeline's own seeds and snapshots.
+    pub fn pilot(p: &Pipeline) -> Size {
+        Size {
+            seeds: p.seeds.0.len(),
+            snapshots: p.snapshots(),
+        }
+    }
+
+    /// The seed numbers: the pipeline's, then the smallest numbers not among them.
+    pub fn seed_numbers(&self, p: &Pipeline) -> Vec<u64> {
+        let mut out: Vec<u64> = p.seeds.0.iter().copied().take(self.seeds).collect();
+        let mut next = 0;
+        while out.len() < self.seeds {
+            if !p.seeds.0.contains(&next) {
+                out.push(next);
+            }
+            next += 1;
+        }
+        out
+    }
+
+    pub fn work(&self) -> f64 {
+        self.seeds as f64 * self.snapshots as f64
+    }
+}
+
+/// The grid's points in grid order (model x n x phi x gdot).
+pub fn point_ids(p: &Pipeline) -> Vec<PointId> {
+    let mut out = Vec::new();
+    for &model in &p.model.0 {
+        for n in &p.grid.n {
+            for phi in &p.grid.phi {
+                for gdot in &p.grid.gdot {
+                    out.push(PointId {
+                        model,
+                        n: n.0 as usize,
+                        phi: phi.0,
+                        gdot: gdot.0,
+                    });
+                }
+            }
+        }
+    }
+    out
 }

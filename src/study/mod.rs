@@ -13,6 +13,7 @@ pub mod payload;
 pub mod point;
 pub mod spec;
 pub mod stage;
+pub mod targets;
 pub mod values;
 pub mod yaml;
 

@@ -4,7 +4,7 @@
 pub use super::numerics::{IntegratorName, Numerics, Positions};
 pub use super::values::{
     DeltaZ, Fraction, Mass, MaxStep, MinPoints, Model, Models, ParticleCount, PositiveStrain, Pressure, Rate, Seeds,
-    SegmentSteps, ShearTolerance, Skin, Strain, StudyName, Time, TimeStep, show_f64,
+    SegmentSteps, ShearTolerance, Skin, Strain, StudyName, Targets, Time, TimeStep, show_f64,
 };
 use super::yaml;
 use crate::Result;
@@ -45,6 +45,11 @@ pub struct Pipeline {
     /// Settings that change how a run goes, never what it computes.
     #[serde(default)]
     pub numerics: Numerics,
+    /// Errors to reach at every point: the pipeline's seeds and strain are a pilot, and a
+    /// point that misses a target is given more strain per seed, then more seeds, within
+    /// the caps (absent: the pilot is the study).
+    #[serde(default)]
+    pub targets: Option<Targets>,
     /// A work-precision study: every snapshot relaxed again, and the steady shear run
     /// again, at each of these time steps (absent: none).
     #[serde(default)]
@@ -317,6 +322,15 @@ impl Pipeline {
         self.numerics.check_integrator(&self.model.0, self.relax.is_some())?;
         self.numerics.check_shear_integrator(&self.model.0)?;
         self.check_convergence()?;
+        if let Some(t) = &self.targets {
+            t.check(&super::values::Pilot {
+                seeds: self.seeds.0.len(),
+                strain: self.shear.strain.0,
+                snapshot_every: self.shear.snapshot_every.0,
+                relax: self.relax.is_some(),
+                convergence: self.convergence.is_some(),
+            })?;
+        }
         for gdot in &g.gdot {
             let strain_per_step = gdot.0 * self.dt.0;
             if s.sample_every.0 < strain_per_step {

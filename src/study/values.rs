@@ -131,6 +131,18 @@ checked!(MinPoints, u64, |v| MIN_POINTS.contains(v), MIN_POINTS.rule());
 checked!(DeltaZ, f64, |v| DZ_MAX.contains(v), DZ_MAX.rule());
 checked!(Mass, f64, |v| MASS.contains(v), MASS.rule());
 checked!(SegmentSteps, u64, |v| SEGMENT_STEPS.contains(v), SEGMENT_STEPS.rule());
+checked!(
+    ErrorTarget,
+    f64,
+    |v| v > 0.0 && v <= 1.0,
+    "an error target must lie in (0, 1]"
+);
+checked!(
+    SeedCap,
+    u64,
+    |v| (1..=100_000).contains(&v),
+    "max_seeds must lie in [1, 100000]"
+);
 
 /// The study's name, used as a directory name.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -239,5 +251,92 @@ impl<'de> Deserialize<'de> for Seeds {
             }
         }
         d.deserialize_any(V)
+    }
+}
+
+/// The `targets:` section.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Targets {
+    /// Relative error (error / value) of tau_a, the mean tau_1.
+    #[serde(default)]
+    pub tau_a: Option<ErrorTarget>,
+    /// Relative error of eta_p = p / gdot.
+    #[serde(default)]
+    pub eta_p: Option<ErrorTarget>,
+    /// Relative error of tau_diss = 2E / (V sigma gdot).
+    #[serde(default)]
+    pub tau_diss: Option<ErrorTarget>,
+    /// Absolute error of z1_a, the mean z_1.
+    #[serde(default)]
+    pub z1: Option<ErrorTarget>,
+    /// Absolute error of dz_a, the mean delta z_1 (finite-N, 4 - 4/N' - z_1).
+    #[serde(default)]
+    pub dz1: Option<ErrorTarget>,
+    /// The most seeds a point may have.
+    pub max_seeds: SeedCap,
+    /// The most steady-shear strain a seed may have (at least shear.strain).
+    pub max_strain: Strain,
+}
+
+/// What the targets are checked against: the pilot's seeds and strain and the sections
+/// the pipeline has.
+pub struct Pilot {
+    pub seeds: usize,
+    pub strain: f64,
+    pub snapshot_every: f64,
+    pub relax: bool,
+    pub convergence: bool,
+}
+
+impl Targets {
+    /// The targets named: (quantity, target, relative).
+    pub fn asked(&self) -> Vec<(&'static str, f64, bool)> {
+        [
+            ("tau_a", self.tau_a, true),
+            ("eta_p", self.eta_p, true),
+            ("tau_diss", self.tau_diss, true),
+            ("z1", self.z1, false),
+            ("dz1", self.dz1, false),
+        ]
+        .into_iter()
+        .filter_map(|(q, v, rel)| v.map(|v| (q, v.0, rel)))
+        .collect()
+    }
+
+    /// The checks against the rest of the pipeline; an error is (field path, message).
+    pub fn check(&self, p: &Pilot) -> std::result::Result<(), (&'static str, String)> {
+        if self.asked().is_empty() {
+            return Err((
+                "targets",
+                "names no error: give at least one of tau_a, eta_p, tau_diss, z1, dz1".into(),
+            ));
+        }
+        if [self.tau_a, self.z1, self.dz1].iter().any(Option::is_some) && !p.relax {
+            return Err((
+                "targets",
+                "tau_a, z1 and dz1 come from relaxations, and this pipeline has no relax section".into(),
+            ));
+        }
+        if (self.max_seeds.0 as usize) < p.seeds {
+            let why = format!("{} is below the pilot's {} seeds", self.max_seeds.0, p.seeds);
+            return Err(("targets.max_seeds", why));
+        }
+        if self.max_strain.0 < p.strain {
+            let why = format!("{} is below the pilot's shear.strain = {}", self.max_strain.0, p.strain);
+            return Err(("targets.max_strain", why));
+        }
+        if self.max_strain.0 / p.snapshot_every > 1e5 {
+            let why = "max_strain / shear.snapshot_every is above 100000 snapshots".into();
+            return Err(("targets.max_strain", why));
+        }
+        if p.convergence {
+            return Err((
+                "targets",
+                "a work-precision study (convergence) runs every snapshot at every step: give it fixed seeds and strain"
+                    .into(),
+            ));
+        }
+        Ok(())
     }
 }

@@ -84,6 +84,8 @@ pub struct RelaxStats {
     /// (the largest is censored); see `analysis::survival`. None without either.
     pub tau_km: Option<(f64, bool)>,
     pub tau_g: Option<Estimate>,
+    /// The mean z_1 over the fitted relaxations with a rigid core.
+    pub z1_a: Option<Estimate>,
     pub with_z1: usize,
     pub dz_a: Option<Estimate>,
     pub dz_g: Option<Estimate>,
@@ -342,6 +344,7 @@ pub fn relax_stats(relax: &[RelaxRecord], block: Option<usize>) -> RelaxStats {
         tau_a: some(&taus, mean, 1),
         tau_km: restricted_mean(&taus.0, &partial),
         tau_g: some(&taus, geometric_mean, 1),
+        z1_a: some(&z1, mean, 1),
         with_z1: dz.0.len(),
         dz_a: some(&dz, mean, 1),
         dz_g: some(&dz, geometric_mean, 1),

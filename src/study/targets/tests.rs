@@ -1,0 +1,121 @@
+use super::*;
+
+/// Two seeds, 4 snapshots per seed (strain 1, every 0.25), targets on tau_a (5 %) and z1.
+fn pipeline(targets: &str) -> Pipeline {
+    let text = format!(
+        "study: t\ngrid: {{n: [64], phi: [0.82], gdot: [1.0e-2]}}\nseeds: 2\n\
+         shear: {{start_strain: 0.5, strain: 1.0, snapshot_every: 0.25}}\nrelax: {{}}\ntargets: {targets}\n"
+    );
+    Pipeline::parse(&text, "t.yaml").unwrap()
+}
+
+fn reached(quantity: &'static str, error: Option<f64>, target: f64) -> Reached {
+    Reached {
+        quantity,
+        relative: true,
+        error,
+        target,
+    }
+}
+
+const PILOT: Size = Size { seeds: 2, snapshots: 4 };
+
+#[test]
+fn a_point_that_meets_every_target_is_not_extended() {
+    let p = pipeline("{tau_a: 0.05, z1: 0.01, max_seeds: 8, max_strain: 4}");
+    let t = p.targets.unwrap();
+    let r = [reached("tau_a", Some(0.05), 0.05), reached("z1", Some(0.002), 0.01)];
+    assert_eq!(next(&t, &p, PILOT, &r), Status::Met);
+}
+
+#[test]
+fn more_strain_first_then_more_seeds() {
+    // tau_a at 10 % against 5 %: four times the work, 8 -> 32 relaxations: 16 per seed
+    // fit under max_strain = 4 (16 snapshots).
+    let p = pipeline("{tau_a: 0.05, max_seeds: 8, max_strain: 4}");
+    let t = p.targets.unwrap();
+    let r = [reached("tau_a", Some(0.1), 0.05)];
+    assert_eq!(
+        next(&t, &p, PILOT, &r),
+        Status::Extended(Size {
+            seeds: 2,
+            snapshots: 16
+        })
+    );
+    // With max_strain = 2 (8 snapshots per seed), the rest comes from seeds: 32 / 8 = 4.
+    let p = pipeline("{tau_a: 0.05, max_seeds: 8, max_strain: 2}");
+    let t = p.targets.unwrap();
+    assert_eq!(
+        next(&t, &p, PILOT, &r),
+        Status::Extended(Size { seeds: 4, snapshots: 8 })
+    );
+    // The factor is the largest any target asks: eta_p at 3 % against 2 % asks 2.25.
+    let p = pipeline("{tau_a: 0.05, eta_p: 0.02, max_seeds: 8, max_strain: 4}");
+    let t = p.targets.unwrap();
+    let r = [reached("tau_a", Some(0.05), 0.05), reached("eta_p", Some(0.03), 0.02)];
+    assert_eq!(
+        next(&t, &p, PILOT, &r),
+        Status::Extended(Size { seeds: 2, snapshots: 9 })
+    );
+}
+
+#[test]
+fn one_extension_grows_the_work_at_most_four_times_and_the_caps_end_it() {
+    let p = pipeline("{tau_a: 0.05, max_seeds: 3, max_strain: 2}");
+    let t = p.targets.unwrap();
+    // 50 % against 5 % would ask 100 times the work: 4 times, 8 -> 32, capped at 3 x 8.
+    let r = [reached("tau_a", Some(0.5), 0.05)];
+    assert_eq!(
+        next(&t, &p, PILOT, &r),
+        Status::Extended(Size { seeds: 3, snapshots: 8 })
+    );
+    assert_eq!(next(&t, &p, Size { seeds: 3, snapshots: 8 }, &r), Status::Capped);
+    // plan's prediction has no growth limit, and says when the caps stop short.
+    let (at, short) = predicted(&t, &p, PILOT, &r);
+    assert_eq!((at, short), (Size { seeds: 3, snapshots: 8 }, true));
+    let p4 = pipeline("{tau_a: 0.05, max_seeds: 100, max_strain: 100}");
+    let (at, short) = predicted(&p4.targets.unwrap(), &p4, PILOT, &r);
+    assert_eq!(
+        (at, short),
+        (
+            Size {
+                seeds: 2,
+                snapshots: 400
+            },
+            false
+        )
+    );
+    // No error yet (one measured relaxation): double the work.
+    let r = [reached("tau_a", None, 0.05)];
+    assert_eq!(
+        next(&t, &p, PILOT, &r),
+        Status::Extended(Size { seeds: 2, snapshots: 8 })
+    );
+}
+
+#[test]
+fn added_seeds_are_the_smallest_numbers_not_in_the_pilot() {
+    let text = "study: t\ngrid: {n: [64], phi: [0.82], gdot: [1.0e-2]}\nseeds: [1, 5]\n\
+                shear: {start_strain: 0.5, strain: 1.0, snapshot_every: 0.25}\n";
+    let p = Pipeline::parse(text, "t.yaml").unwrap();
+    let size = Size { seeds: 4, snapshots: 4 };
+    assert_eq!(size.seed_numbers(&p), vec![1, 5, 0, 2]);
+    assert_eq!(Size::pilot(&p), Size { seeds: 2, snapshots: 4 });
+}
+
+#[test]
+fn the_section_is_checked() {
+    let bad = |targets: &str, relax: bool| {
+        let text = format!(
+            "study: t\ngrid: {{n: [64], phi: [0.82], gdot: [1.0e-2]}}\nseeds: 2\n\
+             shear: {{start_strain: 0.5, strain: 1.0, snapshot_every: 0.25}}\n{}targets: {targets}\n",
+            if relax { "relax: {}\n" } else { "" }
+        );
+        Pipeline::parse(&text, "t.yaml").unwrap_err().to_string()
+    };
+    assert!(bad("{max_seeds: 4, max_strain: 2}", true).contains("names no error"));
+    assert!(bad("{tau_a: 0.05, max_seeds: 4, max_strain: 2}", false).contains("no relax section"));
+    assert!(bad("{eta_p: 0.05, max_seeds: 1, max_strain: 2}", false).contains("below the pilot's 2 seeds"));
+    assert!(bad("{eta_p: 0.05, max_seeds: 4, max_strain: 0.5}", false).contains("below the pilot's shear.strain"));
+    assert!(bad("{eta_p: 0, max_seeds: 4, max_strain: 2}", false).contains("(0, 1]"));
+}

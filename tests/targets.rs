@@ -1,0 +1,179 @@
+//! Precision targets as a user meets them: a study whose pilot misses its targets extends
+//! (more strain per seed, then more seeds) until it meets them or its caps stop it; a rerun
+//! computes nothing; a run killed during an extension resumes to the same store as one
+//! run straight through.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_jampipe");
+
+/// One point, 2 seeds x 2 snapshots in the pilot: tau_a to 3 % and eta_p to 4 % are out of
+/// its reach, so it extends; within 3 seeds x 8 snapshots. About 2 s on one thread.
+const STUDY: &str = "
+study: targeted
+grid: {n: [64], phi: [0.80], gdot: [1.0e-2]}
+seeds: 2
+shear: {start_strain: 0.5, strain: 0.5, snapshot_every: 0.25}
+relax: {}
+targets: {tau_a: 0.03, eta_p: 0.04, max_seeds: 3, max_strain: 2.0}
+";
+
+fn jampipe(dir: &Path, args: &[&str]) -> Command {
+    let mut c = Command::new(BIN);
+    c.current_dir(dir).args(args).env_remove("JAMPIPE_STORE");
+    c
+}
+
+fn run(dir: &Path, store: &str) -> Output {
+    let results = format!("{store}-results");
+    let args = [
+        "run",
+        "p.yaml",
+        "--store",
+        store,
+        "--results",
+        &results,
+        "--threads",
+        "1",
+    ];
+    let out = jampipe(dir, &args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The points.csv row of the study's one point, as (column, value) pairs.
+fn point_row(dir: &Path, store: &str) -> std::collections::HashMap<String, String> {
+    let text = std::fs::read_to_string(dir.join(format!("{store}-results/targeted/points.csv"))).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    header
+        .iter()
+        .zip(row)
+        .map(|(h, v)| (h.to_string(), v.to_string()))
+        .collect()
+}
+
+/// (key, status, payload digest) of every stage of the extended graph, from `plan --json`
+/// (the manifests beside the payloads record wall times, so they are not compared).
+fn stages(dir: &Path, store: &str) -> Vec<(String, String, String)> {
+    let out = jampipe(dir, &["plan", "p.yaml", "--json", "--store", store])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let field = |s: &serde_json::Value, k: &str| s[k].as_str().unwrap_or("").to_string();
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|s| (field(s, "key"), field(s, "status"), field(s, "digest")))
+        .collect()
+}
+
+#[test]
+fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("p.yaml"), STUDY).unwrap();
+    let first = run(dir.path(), "a");
+    assert!(
+        stdout(&first).contains("targets: 1 points below their targets extended"),
+        "{}",
+        stdout(&first)
+    );
+    let row = point_row(dir.path(), "a");
+    let (seeds, strain): (usize, f64) = (row["seeds"].parse().unwrap(), row["strain"].parse().unwrap());
+    // Extended beyond the pilot (2 seeds x 0.5), within the caps (3 x 2.0).
+    assert!(
+        seeds * 4 > 4 && seeds <= 3 && strain > 1.0 && strain <= 3.0 * 2.0 + 1e-9,
+        "{row:?}"
+    );
+    let status = &row["targets"];
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("a-results/targeted/summary.json")).unwrap()).unwrap();
+    let point = &summary["targets"][0];
+    assert_eq!(point["summary"].as_str().unwrap(), status.trim_matches('"'));
+    // Met, or stopped by the caps at their size, with the target missed named.
+    match point["status"].as_str() {
+        Some("met") => assert!(point["reached"].as_array().unwrap().iter().all(|r| r["met"] == true)),
+        Some("capped") => {
+            assert_eq!(
+                (point["seeds"].as_u64(), point["snapshots_per_seed"].as_u64()),
+                (Some(3), Some(8))
+            );
+            assert!(status.contains("capped: ") && status.contains(" > "), "{status}");
+        }
+        other => panic!("status {other:?}: {point}"),
+    }
+    // plan says where the point stands; a rerun computes nothing.
+    let plan = jampipe(dir.path(), &["plan", "p.yaml", "--store", "a"])
+        .output()
+        .unwrap();
+    let plan = stdout(&plan);
+    assert!(
+        plan.contains("targets rd n=64 phi=0.8 gdot=1e-2: pilot 2 seeds x 2 snapshots, now "),
+        "{plan}"
+    );
+    assert!(plan.contains(" 0.000e0 left"), "{plan}");
+    let again = run(dir.path(), "a");
+    assert!(stdout(&again).contains("ran 0 stages"), "{}", stdout(&again));
+    // A run killed once its first extension has started resumes to the same objects.
+    let mut child = jampipe(
+        dir.path(),
+        &[
+            "run",
+            "p.yaml",
+            "--store",
+            "b",
+            "--results",
+            "b-results",
+            "--threads",
+            "1",
+        ],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::null())
+    .spawn()
+    .unwrap();
+    let lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let mut extended = false;
+    for line in lines {
+        if line.unwrap().starts_with("targets: ") {
+            extended = true;
+            child.kill().unwrap();
+            break;
+        }
+    }
+    child.wait().unwrap();
+    assert!(extended, "the run extended the pilot");
+    run(dir.path(), "b");
+    let (a, b) = (stages(dir.path(), "a"), stages(dir.path(), "b"));
+    assert!(
+        a.len() > 10 && a.iter().all(|s| s.1 == "done" && !s.2.is_empty()),
+        "{a:?}"
+    );
+    assert_eq!(a, b, "the same stages with the same payloads");
+    common::assert_same_results(&dir.path().join("a-results"), &dir.path().join("b-results"));
+}
+
+#[test]
+fn a_point_that_meets_its_targets_in_the_pilot_is_not_extended() {
+    let dir = tempfile::tempdir().unwrap();
+    let loose = STUDY.replace("tau_a: 0.03, eta_p: 0.04", "eta_p: 1.0");
+    std::fs::write(dir.path().join("p.yaml"), loose).unwrap();
+    let out = run(dir.path(), "a");
+    assert!(!stdout(&out).contains("targets: "), "{}", stdout(&out));
+    let row = point_row(dir.path(), "a");
+    assert_eq!(
+        (row["seeds"].as_str(), row["targets"].as_str()),
+        ("2", "met"),
+        "{row:?}"
+    );
+}

@@ -153,6 +153,15 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
     }
     child.wait().unwrap();
     assert!(extended, "the run extended the pilot");
+    // status shows the extension pending, with the errors that asked for it.
+    let status = jampipe(dir.path(), &["status", "p.yaml", "--store", "b"])
+        .output()
+        .unwrap();
+    let status = stdout(&status);
+    assert!(
+        status.contains("targets rd n=64 phi=0.8 gdot=1e-2: ") && status.contains(", pending (tau_a "),
+        "{status}"
+    );
     run(dir.path(), "b");
     let (a, b) = (stages(dir.path(), "a"), stages(dir.path(), "b"));
     assert!(
@@ -161,6 +170,30 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
     );
     assert_eq!(a, b, "the same stages with the same payloads");
     common::assert_same_results(&dir.path().join("a-results"), &dir.path().join("b-results"));
+    // Two runs at once on one store (as two workers) extend the same way.
+    let args = [
+        "run",
+        "p.yaml",
+        "--store",
+        "c",
+        "--results",
+        "c-results",
+        "--threads",
+        "1",
+        "--jobs",
+        "1",
+        "-q",
+    ];
+    let spawn = || jampipe(dir.path(), &args).stderr(Stdio::null()).spawn().unwrap();
+    let two = [spawn(), spawn()];
+    for mut child in two {
+        assert!(child.wait().unwrap().success());
+    }
+    assert_eq!(
+        stages(dir.path(), "c"),
+        a,
+        "two runs on one store reach the same stages and payloads"
+    );
 }
 
 #[test]

@@ -105,7 +105,8 @@ fn targets(pipeline: &crate::study::Pipeline, graph: &crate::study::Graph, store
     let states = targets::expand(pipeline, store)?.points;
     for (point, s) in graph.points.iter().zip(&states) {
         let id = &point.id;
-        let prediction = match targets::predicted(t, pipeline, s.size, &s.reached) {
+        let from = s.measured_at.unwrap_or(s.size);
+        let prediction = match targets::predicted(t, pipeline, from, &s.reached) {
             _ if s.reached.is_empty() => "no errors yet".to_string(),
             (at, false) => format!("predicted to meet them at {} x {}", at.seeds, at.snapshots),
             (at, true) => format!("the caps stop short: {} x {} at most", at.seeds, at.snapshots),

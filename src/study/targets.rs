@@ -57,12 +57,15 @@ pub enum Status {
     Capped,
 }
 
-/// A point's targets: its current size, its status and the errors of its stored analysis.
+/// A point's targets: its current size, its status and the errors of its latest stored
+/// analysis (that of `measured_at`, smaller than `size` while an extension is pending).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PointTargets {
     pub size: Size,
     pub status: Status,
     pub reached: Vec<Reached>,
+    /// The size whose analysis gave `reached` (None: none stored yet).
+    pub measured_at: Option<Size>,
 }
 
 impl PointTargets {
@@ -79,7 +82,8 @@ impl PointTargets {
             })
             .collect();
         match self.status {
-            Status::Pending => "pending".into(),
+            Status::Pending if missed.is_empty() => "pending".into(),
+            Status::Pending => format!("pending ({} at the last size)", missed.join(", ")),
             Status::Met => "met".into(),
             Status::Extended(s) => format!(
                 "extended to {} seeds x {} snapshots ({})",
@@ -178,6 +182,7 @@ pub struct Expansion {
 pub fn expand(p: &Pipeline, store: &Store) -> Result<Expansion> {
     let mut sizes = vec![Size::pilot(p); super::graph::point_ids(p).len()];
     let mut superseded = Vec::new();
+    let mut previous: Vec<PointTargets> = Vec::new();
     loop {
         let graph = Graph::expand_sized(p, &sizes);
         let Some(t) = &p.targets else {
@@ -188,17 +193,28 @@ pub fn expand(p: &Pipeline, store: &Store) -> Result<Expansion> {
             });
         };
         let mut states = Vec::new();
-        for (point, &size) in graph.points.iter().zip(&sizes) {
+        for (i, (point, &size)) in graph.points.iter().zip(&sizes).enumerate() {
             let state = match load(store, &point.analysis)? {
                 Some(Payload::Point(a)) => {
                     let reached = reached(t, &a);
                     let status = next(t, p, size, &reached);
-                    PointTargets { size, status, reached }
+                    PointTargets {
+                        size,
+                        status,
+                        reached,
+                        measured_at: Some(size),
+                    }
                 }
+                // Pending: the errors of the size it grew from, if any.
                 _ => PointTargets {
                     size,
                     status: Status::Pending,
-                    reached: Vec::new(),
+                    ..previous.get(i).cloned().unwrap_or(PointTargets {
+                        size,
+                        status: Status::Pending,
+                        reached: Vec::new(),
+                        measured_at: None,
+                    })
                 },
             };
             states.push(state);
@@ -220,6 +236,7 @@ pub fn expand(p: &Pipeline, store: &Store) -> Result<Expansion> {
         superseded.extend(graph.points.iter().map(|pt| pt.analysis));
         superseded.push(graph.fits);
         sizes = grown;
+        previous = states;
     }
 }
 

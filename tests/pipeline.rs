@@ -7,6 +7,7 @@ mod common;
 use jampipe::engine::Store;
 use jampipe::engine::exec::{self, Control};
 use jampipe::engine::runner::{self, Options, Summary};
+use jampipe::engine::task::Parents;
 use jampipe::physics::dynamics::Integrator;
 use jampipe::results;
 use jampipe::study::payload::{self, Payload};
@@ -214,13 +215,13 @@ fn a_study_with_relaxations_gives_the_same_objects_and_results_on_1_2_and_4_thre
 }
 
 /// The parent payload of TINY's first equilibration: its init stage's random state.
-fn equilibration_parents(g: &Graph) -> [Vec<u8>; 1] {
+fn equilibration_parents(g: &Graph) -> Parents<'static> {
     let seed = g.branches[0].preparation[0].seed();
     let state = jampipe::physics::State::random(64, 0.82, seed).unwrap();
     let parent = Payload::Init {
         state: jampipe::protocol::canonical::StateData::of(&state),
     };
-    [payload::encode(&parent)]
+    Parents::InMemory(vec![payload::encode(&parent)])
 }
 
 #[test]
@@ -846,7 +847,7 @@ fn a_checkpoint_is_resumed_only_by_its_own_stage() {
         progress: &progress,
         resumed: &|_| {},
     };
-    assert!(exec::run(stage, &[payload::encode(&parent)], &store, &ctl).is_err());
+    assert!(exec::run(stage, &Parents::InMemory(vec![payload::encode(&parent)]), &store, &ctl).is_err());
     let partial = |k: &jampipe::engine::Key| dir.path().join("partial").join(k.hex());
     let own = partial(&a).join(format!("ckpt-{:020}.bin", 40));
     assert!(own.is_file());
@@ -978,7 +979,7 @@ impl jampipe::engine::Task for Panicking {
     fn check(&self, _: &[u8]) -> jampipe::Result<()> {
         Ok(())
     }
-    fn begin(&self, _: &[Vec<u8>], _: Option<&[u8]>) -> jampipe::Result<Box<dyn jampipe::engine::task::Progress + '_>> {
+    fn begin(&self, _: &Parents, _: Option<&[u8]>) -> jampipe::Result<Box<dyn jampipe::engine::task::Progress + '_>> {
         panic!("index out of bounds (on purpose)")
     }
 }

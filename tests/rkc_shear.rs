@@ -249,7 +249,7 @@ fn an_interrupted_rkc_stage_resumes_to_the_same_bits() {
     let parent = Payload::Init {
         state: StateData::of(&State::random(128, 0.83, g.branches[0].preparation[0].seed()).unwrap()),
     };
-    let parents = [payload::encode(&parent)];
+    let parents = jampipe::engine::task::Parents::InMemory(vec![payload::encode(&parent)]);
     let never = AtomicBool::new(false);
     let quiet = |_: u64, _: u64| {};
     let ctl = |stop| Control {

@@ -7,7 +7,7 @@ use super::lease::{self, Claim};
 use super::progress::Bars;
 use super::store::{Manifest, Published, Store};
 use super::sysinfo;
-use super::task::Task;
+use super::task::{Parents, Task};
 use crate::Error;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
@@ -35,11 +35,12 @@ pub(super) enum Outcome {
     Fatal(Error),
 }
 
-/// The verified payloads of a stage's parents; Err(position) for one that is missing or
-/// unreadable (moved aside, to be computed again), or the outcome for one written by a
-/// newer jampipe (left in place: this run cannot go on below it).
-fn load_parents<T: Task>(parents: &[&T], store: &Store) -> std::result::Result<Vec<Vec<u8>>, Outcome> {
-    let mut loaded = Vec::with_capacity(parents.len());
+/// A stage's parents, each verified (and then let go: the task reads them again one at a
+/// time, see [`Parents`]); Err(position) for one that is missing or unreadable (moved
+/// aside, to be computed again), or the outcome for one written by a newer jampipe (left
+/// in place: this run cannot go on below it).
+fn load_parents<'s, T: Task>(parents: &[&T], store: &'s Store) -> std::result::Result<Parents<'s>, Outcome> {
+    let mut keys = Vec::with_capacity(parents.len());
     for (at, parent) in parents.iter().enumerate() {
         let key = parent.key();
         let Some((_, bytes)) = store.load(&key) else {
@@ -51,10 +52,10 @@ fn load_parents<T: Task>(parents: &[&T], store: &Store) -> std::result::Result<V
                 store.quarantine(&key, &e.to_string());
                 return Err(Outcome::ParentLost(at));
             }
-            Ok(()) => loaded.push(bytes),
+            Ok(()) => keys.push(key),
         }
     }
-    Ok(loaded)
+    Ok(Parents::Stored { keys, store })
 }
 
 /// Claims, computes and publishes one stage.

@@ -3,7 +3,7 @@
 //! every stage kind.
 
 use super::store::Store;
-use super::task::{Advance, Task};
+use super::task::{Advance, Parents, Task};
 use crate::{Error, Result};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
@@ -34,7 +34,7 @@ pub struct Output {
 ///
 /// Errors: the task failed (e.g. unstable dynamics), the run was interrupted (after the
 /// state at the last segment boundary was checkpointed), or the store failed.
-pub fn run(task: &dyn Task, parents: &[Vec<u8>], store: &Store, ctl: &Control) -> Result<Output> {
+pub fn run(task: &dyn Task, parents: &Parents, store: &Store, ctl: &Control) -> Result<Output> {
     let key = task.key();
     let resume = store.load_checkpoint(&key);
     let mut at = match task.begin(parents, resume.as_ref().map(|(_, bytes)| bytes.as_slice())) {

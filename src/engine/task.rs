@@ -3,8 +3,49 @@
 //! sees only bytes; what they mean is the task's business.
 
 use super::key::{Key, KeyInput};
-use crate::Result;
+use super::store::Store;
+use crate::{Error, Result};
+use std::borrow::Cow;
 use std::sync::atomic::AtomicBool;
+
+/// A stage's parents' payloads, in the order of [`KeyInput::parents`]: held in memory, or
+/// read from the store one at a time when asked, so that a stage of many parents (a
+/// point's analysis over hundreds of snapshots) holds one in memory, not all.
+pub enum Parents<'a> {
+    InMemory(Vec<Vec<u8>>),
+    /// Verified by the engine before the stage begins; read again on each `get`.
+    Stored {
+        keys: Vec<Key>,
+        store: &'a Store,
+    },
+}
+
+impl Parents<'_> {
+    pub fn len(&self) -> usize {
+        match self {
+            Parents::InMemory(b) => b.len(),
+            Parents::Stored { keys, .. } => keys.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The payload of parent `i`.
+    ///
+    /// Errors: `i` is out of range, or the parent left the store since it was verified.
+    pub fn get(&self, i: usize) -> Result<Cow<'_, [u8]>> {
+        let missing = || Error::Corrupt(format!("a stage's parent {i} of {} is not in the store", self.len()));
+        match self {
+            Parents::InMemory(b) => b.get(i).map(|v| Cow::Borrowed(v.as_slice())).ok_or_else(missing),
+            Parents::Stored { keys, store } => {
+                let key = keys.get(i).ok_or_else(missing)?;
+                store.load(key).map(|(_, bytes)| Cow::Owned(bytes)).ok_or_else(missing)
+            }
+        }
+    }
+}
 
 /// A stage kind's computation.
 pub trait Task: Sync {
@@ -39,7 +80,7 @@ pub trait Task: Sync {
     ///
     /// Errors: a parent's payload or the checkpoint does not decode, or the parameters are
     /// refused by the physics.
-    fn begin(&self, parents: &[Vec<u8>], checkpoint: Option<&[u8]>) -> Result<Box<dyn Progress + '_>>;
+    fn begin(&self, parents: &Parents, checkpoint: Option<&[u8]>) -> Result<Box<dyn Progress + '_>>;
 }
 
 /// A stage part-way through its computation.

@@ -20,31 +20,35 @@ pub struct PointPlan<'a> {
     pub relaxations: bool,
 }
 
-/// Analyses a point from its parents' payloads, ordered as in its key: for each seed its
-/// snapshots, then its relaxations.
+/// Analyses a point from its `count` parents' payloads, ordered as in its key: for each
+/// seed its snapshots, then its relaxations. They are taken one at a time, and of each
+/// only what the analysis needs is kept (a snapshot's samples and strain, not its state).
 ///
-/// Errors: a payload of the wrong kind, or too few of them (a corrupt object).
-pub fn point_from(plan: &PointPlan, parents: Vec<Payload>) -> Result<PointAnalysis> {
+/// Errors: a payload that does not decode or is of the wrong kind, or too few of them
+/// (a corrupt object).
+pub fn point_from(
+    plan: &PointPlan,
+    count: usize,
+    parents: impl Iterator<Item = Result<Payload>>,
+) -> Result<PointAnalysis> {
     let per_seed = plan.snapshots * if plan.relaxations { 2 } else { 1 };
-    if parents.len() != per_seed * plan.seeds.len() || plan.seeds.is_empty() {
+    if count != per_seed * plan.seeds.len() || plan.seeds.is_empty() {
         return Err(Error::Corrupt(format!(
-            "an analyze stage of {} seeds needs {} parents, given {}",
+            "an analyze stage of {} seeds needs {} parents, given {count}",
             plan.seeds.len(),
             per_seed * plan.seeds.len(),
-            parents.len()
         )));
     }
-    let mut parents = parents.into_iter();
+    let mut parents = parents;
     let mut seeds = Vec::new();
     for &seed in plan.seeds {
-        let of_seed: Vec<Payload> = parents.by_ref().take(per_seed).collect();
-        seeds.push(seed_input(seed, plan.snapshots, of_seed)?);
+        seeds.push(seed_input(seed, plan.snapshots, parents.by_ref().take(per_seed))?);
     }
     Ok(analyze(plan.id, plan.method, seeds))
 }
 
 /// One seed's samples and relaxations from its snapshots, then its relaxations.
-fn seed_input(seed: u64, snapshots: usize, payloads: Vec<Payload>) -> Result<SeedInput> {
+fn seed_input(seed: u64, snapshots: usize, payloads: impl IntoIterator<Item = Result<Payload>>) -> Result<SeedInput> {
     let mut input = SeedInput {
         seed,
         snapshots,
@@ -54,7 +58,7 @@ fn seed_input(seed: u64, snapshots: usize, payloads: Vec<Payload>) -> Result<See
     };
     let mut strains = Vec::with_capacity(snapshots);
     for (k, p) in payloads.into_iter().enumerate() {
-        match p {
+        match p? {
             Payload::Shear {
                 state,
                 samples,
@@ -113,7 +117,7 @@ pub fn point_in_store(graph: &Graph, point: &Point, store: &Store) -> Result<(Op
     for &b in &point.branches {
         let branch = &graph.branches[b];
         match branch_payloads(branch, *relaxations, store)? {
-            Some(payloads) => seeds.push(seed_input(branch.seed, *snapshots, payloads)?),
+            Some(payloads) => seeds.push(seed_input(branch.seed, *snapshots, payloads.into_iter().map(Ok))?),
             None => missing += 1,
         }
     }

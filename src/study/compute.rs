@@ -7,7 +7,7 @@ use super::analyze::{self, PointPlan};
 use super::graph::{RELAX_TIME_GUESS, Stage, Work};
 use super::payload::{self, Payload};
 use crate::engine::key::{Key, KeyInput};
-use crate::engine::task::{Advance, Progress, Task};
+use crate::engine::task::{Advance, Parents, Progress, Task};
 use crate::physics::State;
 use crate::physics::dynamics::Settings;
 use crate::protocol::canonical::StateData;
@@ -45,7 +45,7 @@ impl Task for Stage {
         payload::decode_payload(bytes).map(|_| ())
     }
 
-    fn begin(&self, parents: &[Vec<u8>], checkpoint: Option<&[u8]>) -> Result<Box<dyn Progress + '_>> {
+    fn begin(&self, parents: &Parents, checkpoint: Option<&[u8]>) -> Result<Box<dyn Progress + '_>> {
         Ok(match &self.work {
             Work::Init { n, phi } => {
                 let state = StateData::of(&State::random(*n, *phi, self.key.seed())?);
@@ -65,11 +65,13 @@ impl Task for Stage {
                     snapshots: *snapshots,
                     relaxations: *relaxations,
                 };
-                let point = analyze::point_from(&plan, decode_all(parents)?)?;
+                // One parent decoded at a time: an analysis of hundreds of snapshots keeps
+                // their summaries, not their states.
+                let point = analyze::point_from(&plan, parents.len(), decoded(parents))?;
                 Box::new(Computed(Some(payload::encode(&Payload::Point(Box::new(point))))))
             }
             Work::Fit(settings) => {
-                let fits = analyze::fits_from(settings, decode_all(parents)?)?;
+                let fits = analyze::fits_from(settings, decoded(parents).collect::<Result<_>>()?)?;
                 Box::new(Computed(Some(payload::encode(&Payload::Fits(Box::new(fits))))))
             }
             Work::Shear {
@@ -123,20 +125,21 @@ impl Task for Stage {
 }
 
 /// The state a child starts from: its one parent's.
-fn parent_state(parents: &[Vec<u8>]) -> Result<StateData> {
-    let [bytes] = parents else {
+fn parent_state(parents: &Parents) -> Result<StateData> {
+    if parents.len() != 1 {
         return Err(Error::Corrupt(format!(
             "a stage needs one parent, given {}",
             parents.len()
         )));
-    };
-    payload::decode_payload(bytes)?
+    }
+    payload::decode_payload(&parents.get(0)?)?
         .into_state()
         .ok_or_else(|| Error::Corrupt("the parent stage holds no state to continue from".into()))
 }
 
-fn decode_all(parents: &[Vec<u8>]) -> Result<Vec<Payload>> {
-    parents.iter().map(|b| payload::decode_payload(b)).collect()
+/// The parents' payloads, each read and decoded when the iterator reaches it.
+fn decoded<'a>(parents: &'a Parents) -> impl Iterator<Item = Result<Payload>> + 'a {
+    (0..parents.len()).map(|i| payload::decode_payload(&parents.get(i)?))
 }
 
 /// A stage computed in one go when it begins (random positions, an analysis): its

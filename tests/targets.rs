@@ -99,6 +99,8 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("a-results/targeted/summary.json")).unwrap()).unwrap();
     let point = &summary["targets"][0];
+    let figures = summary["figures"].as_array().unwrap();
+    assert!(figures.iter().any(|f| f == "targets_error_against_work"), "{figures:?}");
     assert_eq!(point["summary"].as_str().unwrap(), status.trim_matches('"'));
     // Met, or stopped by the caps at their size, with the target missed named.
     match point["status"].as_str() {

@@ -20,6 +20,7 @@ mod plots;
 mod points;
 mod summary;
 mod tables;
+mod targets;
 
 pub use tables::curve_table;
 mod work;
@@ -85,6 +86,7 @@ pub fn write_with_targets(graph: &Graph, targets: &[PointTargets], store: &Store
     table("points.csv", points::table(&points))?;
     table("cost.csv", cost::table(&points))?;
     let mut all = plots::figures(&points, &fits);
+    all.extend(targets::error_against_work(&points));
     all.extend(figures);
     if convergence::present(graph) {
         let (runs, summary, work_precision) = convergence::tables(graph, store, &points)?;

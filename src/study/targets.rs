@@ -66,6 +66,9 @@ pub struct PointTargets {
     pub reached: Vec<Reached>,
     /// The size whose analysis gave `reached` (None: none stored yet).
     pub measured_at: Option<Size>,
+    /// Every size analysed so far, pilot first, with the errors reached there: the
+    /// prediction of each extension checked against what it gave.
+    pub history: Vec<(Size, Vec<Reached>)>,
 }
 
 impl PointTargets {
@@ -198,11 +201,14 @@ pub fn expand(p: &Pipeline, store: &Store) -> Result<Expansion> {
                 Some(Payload::Point(a)) => {
                     let reached = reached(t, &a);
                     let status = next(t, p, size, &reached);
+                    let mut history = previous.get(i).map_or(Vec::new(), |s| s.history.clone());
+                    history.push((size, reached.clone()));
                     PointTargets {
                         size,
                         status,
                         reached,
                         measured_at: Some(size),
+                        history,
                     }
                 }
                 // Pending: the errors of the size it grew from, if any.
@@ -214,6 +220,7 @@ pub fn expand(p: &Pipeline, store: &Store) -> Result<Expansion> {
                         status: Status::Pending,
                         reached: Vec::new(),
                         measured_at: None,
+                        history: Vec::new(),
                     })
                 },
             };

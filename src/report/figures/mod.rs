@@ -185,7 +185,8 @@ enum Glyph {
 const LEGEND_TEXT: u32 = 15;
 const LEGEND_ROW: u32 = 22;
 
-/// The legend's entries: every series with something to draw, every fit, the diagonal.
+/// The legend's entries: every series with something to draw, every fit with a label
+/// (one without is explained by the title), the diagonal.
 fn entries(fig: &Figure, k: u32) -> Vec<Entry> {
     let mut out = Vec::new();
     for (n, s) in fig.series.iter().enumerate() {
@@ -207,7 +208,7 @@ fn entries(fig: &Figure, k: u32) -> Vec<Entry> {
             glyph,
         });
     }
-    for (n, f) in fig.fits.iter().enumerate() {
+    for (n, f) in fig.fits.iter().enumerate().filter(|(_, f)| !f.label.is_empty()) {
         let glyph = Glyph::Line(fit_colour(fig, f, n), f.dashed);
         out.push(Entry {
             label: f.label.clone(),

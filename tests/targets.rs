@@ -124,6 +124,11 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
         "{plan}"
     );
     assert!(plan.contains(" 0.000e0 left"), "{plan}");
+    // gc keeps every size's stages, the analyses that asked for each extension too.
+    let gc = jampipe(dir.path(), &["gc", "--keep", "p.yaml", "--store", "a", "--dry-run"])
+        .output()
+        .unwrap();
+    assert!(stdout(&gc).contains("0 stages or checkpoints"), "{}", stdout(&gc));
     let again = run(dir.path(), "a");
     assert!(stdout(&again).contains("ran 0 stages"), "{}", stdout(&again));
     // A run killed once its first extension has started resumes to the same objects.

@@ -661,4 +661,10 @@ fn measure_stability_tells_a_minimum_from_a_sheared_state() {
         text.contains("stability            jammed") && text.contains("hessian_min"),
         "{text}"
     );
+    // relax's text says what the minimum is.
+    let text = stdout(&jampipe(&["relax", &s(&sheared)]));
+    assert!(
+        text.contains("ending      jammed") && text.contains("minimum     lowest Hessian eigenvalue "),
+        "{text}"
+    );
 }

@@ -225,4 +225,23 @@ fn print_summary(s: &Summary, n: usize, wall: f64, integrator: &str) {
         "cost        {} force evaluations ({integrator}, stability estimates included), {wall:.2} s",
         s.force_evaluations.map_or("-".into(), |f| f.to_string())
     );
+    print_looks(s);
+}
+
+/// What the jamming looks found: at a jammed end the minimum's curvature and residual
+/// force; otherwise how long it sat near saddles and why the last look said no.
+fn print_looks(s: &Summary) {
+    if let (Some(h), Some(r)) = (s.hessian_min, s.force_residual) {
+        println!("minimum     lowest Hessian eigenvalue {h:.4e}, rms force / mean contact force {r:.2e}");
+    }
+    let over = s
+        .unstable_time
+        .map_or(String::new(), |t| format!(" over {t:.3e} tau_0"));
+    let last = s
+        .last_look
+        .as_deref()
+        .map_or(String::new(), |w| format!("; last look: {w}"));
+    if s.unstable_looks > 0 || !last.is_empty() {
+        println!("looks       {} with negative curvature{over}{last}", s.unstable_looks);
+    }
 }

@@ -91,6 +91,13 @@ pub(super) fn targets(graph: &crate::study::Graph, targets: &[crate::study::targ
                     "quantity": r.quantity, "relative": r.relative, "error": r.error,
                     "target": r.target, "met": r.met(),
                 })).collect::<Vec<_>>(),
+                "predicted_from_pilot": t.pilot_prediction.map(|(s, capped)| json!({
+                    "seeds": s.seeds, "snapshots_per_seed": s.snapshots, "caps_stop_short": capped,
+                })),
+                "history": t.history.iter().map(|(s, reached)| json!({
+                    "seeds": s.seeds, "snapshots_per_seed": s.snapshots,
+                    "errors": reached.iter().map(|r| (r.quantity.to_string(), json!(r.error))).collect::<serde_json::Map<_, _>>(),
+                })).collect::<Vec<_>>(),
             })
         })
         .collect();

@@ -69,6 +69,9 @@ pub struct PointTargets {
     /// Every size analysed so far, pilot first, with the errors reached there: the
     /// prediction of each extension checked against what it gave.
     pub history: Vec<(Size, Vec<Reached>)>,
+    /// The size the pilot's errors predicted for meeting every target, and whether the
+    /// caps stopped short of it (None before the pilot's analysis).
+    pub pilot_prediction: Option<(Size, bool)>,
 }
 
 impl PointTargets {
@@ -203,11 +206,13 @@ pub fn expand(p: &Pipeline, store: &Store) -> Result<Expansion> {
                     let status = next(t, p, size, &reached);
                     let mut history = previous.get(i).map_or(Vec::new(), |s| s.history.clone());
                     history.push((size, reached.clone()));
+                    let (pilot, first) = &history[0];
                     PointTargets {
                         size,
                         status,
-                        reached,
                         measured_at: Some(size),
+                        pilot_prediction: Some(predicted(t, p, *pilot, first)),
+                        reached,
                         history,
                     }
                 }
@@ -221,6 +226,7 @@ pub fn expand(p: &Pipeline, store: &Store) -> Result<Expansion> {
                         reached: Vec::new(),
                         measured_at: None,
                         history: Vec::new(),
+                        pilot_prediction: None,
                     })
                 },
             };

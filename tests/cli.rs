@@ -1,6 +1,6 @@
 //! The command line as a user meets it: outputs, files and errors.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn jampipe(args: &[&str]) -> Output {
@@ -11,9 +11,28 @@ fn jampipe(args: &[&str]) -> Output {
 }
 
 fn scratch(name: &str) -> PathBuf {
+    static SWEPT: std::sync::Once = std::sync::Once::new();
+    SWEPT.call_once(remove_dead_scratch);
     let dir = std::env::temp_dir().join(format!("jampipe-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
+}
+
+/// Removes the scratch directories of earlier test processes that have ended (a test
+/// binary cannot remove its own at exit: the tests share it until the last one ends).
+fn remove_dead_scratch() {
+    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name.strip_prefix("jampipe-cli-").and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
 }
 
 fn stdout(o: &Output) -> String {

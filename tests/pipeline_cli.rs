@@ -2,6 +2,8 @@
 //! with the same store objects and results as an uninterrupted run; two runs on one store
 //! share the work without computing any stage twice.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -46,11 +48,7 @@ fn write_pipeline(dir: &Path, text: &str) -> std::path::PathBuf {
     p
 }
 
-fn jampipe(dir: &Path, args: &[&str]) -> Command {
-    let mut c = Command::new(BIN);
-    c.current_dir(dir).args(args).env_remove("JAMPIPE_STORE");
-    c
-}
+use common::jampipe_in as jampipe;
 
 /// A run of pipeline.yaml into `store`: two stages at once asked for, on one thread.
 const TWO_JOBS_ONE_THREAD: [&str; 8] = [
@@ -66,42 +64,12 @@ const TWO_JOBS_ONE_THREAD: [&str; 8] = [
 
 /// Runs to the end with results in `<store>-results/<study>`.
 fn run_to_end(dir: &Path, store: &str) -> Output {
-    let results = format!("{store}-results");
-    let args = [
-        "run",
-        "pipeline.yaml",
-        "--store",
-        store,
-        "--results",
-        &results,
-        "--threads",
-        "1",
-        "--jobs",
-        "1",
-    ];
-    let out = jampipe(dir, &args).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    out
+    common::run_to_end(dir, "pipeline.yaml", store)
 }
 
 /// (key, status, digest) of every stage, from `jampipe plan --json`.
 fn plan(dir: &Path, store: &str) -> Vec<(String, String, String)> {
-    let out = jampipe(dir, &["plan", "pipeline.yaml", "--json", "--store", store])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|s| {
-            (
-                s["key"].as_str().unwrap().to_string(),
-                s["status"].as_str().unwrap().to_string(),
-                s["digest"].as_str().unwrap_or("").to_string(),
-            )
-        })
-        .collect()
+    common::plan_digests(dir, "pipeline.yaml", store)
 }
 
 fn ran_count(out: &Output) -> usize {

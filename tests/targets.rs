@@ -7,9 +7,7 @@ mod common;
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
-
-const BIN: &str = env!("CARGO_BIN_EXE_jampipe");
+use std::process::{Output, Stdio};
 
 /// One point, 2 seeds x 2 snapshots in the pilot: tau_a to 3 % and eta_p to 4 % are out of
 /// its reach, so it extends; within 3 seeds x 8 snapshots. About 2 s on one thread.
@@ -22,27 +20,10 @@ relax: {}
 targets: {tau_a: 0.03, eta_p: 0.04, max_seeds: 3, max_strain: 2.0}
 ";
 
-fn jampipe(dir: &Path, args: &[&str]) -> Command {
-    let mut c = Command::new(BIN);
-    c.current_dir(dir).args(args).env_remove("JAMPIPE_STORE");
-    c
-}
+use common::jampipe_in as jampipe;
 
 fn run(dir: &Path, store: &str) -> Output {
-    let results = format!("{store}-results");
-    let args = [
-        "run",
-        "p.yaml",
-        "--store",
-        store,
-        "--results",
-        &results,
-        "--threads",
-        "1",
-    ];
-    let out = jampipe(dir, &args).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    out
+    common::run_to_end(dir, "p.yaml", store)
 }
 
 fn stdout(out: &Output) -> String {
@@ -62,20 +43,9 @@ fn point_row(dir: &Path, store: &str) -> std::collections::HashMap<String, Strin
         .collect()
 }
 
-/// (key, status, payload digest) of every stage of the extended graph, from `plan --json`
-/// (the manifests beside the payloads record wall times, so they are not compared).
+/// (key, status, payload digest) of every stage of the extended graph.
 fn stages(dir: &Path, store: &str) -> Vec<(String, String, String)> {
-    let out = jampipe(dir, &["plan", "p.yaml", "--json", "--store", store])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let field = |s: &serde_json::Value, k: &str| s[k].as_str().unwrap_or("").to_string();
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|s| (field(s, "key"), field(s, "status"), field(s, "digest")))
-        .collect()
+    common::plan_digests(dir, "p.yaml", store)
 }
 
 #[test]

@@ -102,3 +102,47 @@ pub fn copy_tree(from: &std::path::Path, to: &std::path::Path) {
         }
     }
 }
+
+/// The jampipe binary run in `dir` with `args`, blind to the user's $JAMPIPE_STORE.
+pub fn jampipe_in(dir: &std::path::Path, args: &[&str]) -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_jampipe"));
+    c.current_dir(dir).args(args).env_remove("JAMPIPE_STORE");
+    c
+}
+
+/// (key, status, payload digest) of every stage of `pipeline` in `store`, from
+/// `jampipe plan --json` run in `dir` (the manifests record wall times, the digests not).
+pub fn plan_digests(dir: &std::path::Path, pipeline: &str, store: &str) -> Vec<(String, String, String)> {
+    let out = jampipe_in(dir, &["plan", pipeline, "--json", "--store", store])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let field = |s: &serde_json::Value, k: &str| s[k].as_str().unwrap_or("").to_string();
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|s| (field(s, "key"), field(s, "status"), field(s, "digest")))
+        .collect()
+}
+
+/// `jampipe run PIPELINE` in `dir` to the end, one stage at a time on one thread, with
+/// results in `<store>-results/<study>`; asserts it succeeded.
+pub fn run_to_end(dir: &std::path::Path, pipeline: &str, store: &str) -> std::process::Output {
+    let results = format!("{store}-results");
+    let args = [
+        "run",
+        pipeline,
+        "--store",
+        store,
+        "--results",
+        &results,
+        "--threads",
+        "1",
+        "--jobs",
+        "1",
+    ];
+    let out = jampipe_in(dir, &args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    out
+}

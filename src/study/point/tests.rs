@@ -121,17 +121,21 @@ fn groups_stay_within_a_seed_and_lag_pairs_need_neighbours() {
     assert_eq!((seq.len(), seq.iter().filter(|v| v.is_none()).count()), (11, 1));
 }
 
+/// Snapshot `snapshot` of seed 1 (0.1 apart in strain) with its summary.
+fn record(snapshot: usize, summary: Summary) -> RelaxRecord {
+    RelaxRecord {
+        seed: 1,
+        snapshot,
+        strain: 0.1 * snapshot as f64,
+        summary,
+    }
+}
+
 #[test]
 fn unfinished_relaxations_enter_the_kaplan_meier_mean_as_censored() {
     // Fitted 100, 300 and one unfinished at a partial 200: tau_a leaves it out (200),
     // Kaplan-Meier keeps it as "at least 200" (S = 2/3 on [100, 300): 100 + 200 x 2/3),
     // and the largest value is an event, so it is not a bound.
-    let record = |snapshot: usize, summary: Summary| RelaxRecord {
-        seed: 1,
-        snapshot,
-        strain: 0.1 * snapshot as f64,
-        summary,
-    };
     let mut cut = measured_for_tests(200.0, 3.9);
     cut.ending = Ending::Unfinished;
     let r = vec![
@@ -151,12 +155,6 @@ fn stuck_relaxations_are_counted_and_in_no_mean() {
     // As above, with the unfinished one stuck instead (a partial fit to a flat curve,
     // 3.4e9 in cd-vs-rd-dense): it enters neither tau_a, nor Kaplan-Meier, nor the partial
     // mean, and is not counted as unfinished or refused.
-    let record = |snapshot: usize, summary: Summary| RelaxRecord {
-        seed: 1,
-        snapshot,
-        strain: 0.1 * snapshot as f64,
-        summary,
-    };
     let mut stuck = measured_for_tests(3.4e9, 3.9);
     (stuck.ending, stuck.tau1) = (Ending::Stuck, None);
     let r = vec![

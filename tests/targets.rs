@@ -60,9 +60,9 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
     );
     let row = point_row(dir.path(), "a");
     let (seeds, strain): (usize, f64) = (row["seeds"].parse().unwrap(), row["strain"].parse().unwrap());
-    // Extended beyond the pilot (2 seeds x 0.5), within the caps (3 x 2.0).
+    // Extended beyond the pilot (2 seeds x 0.5, strain 1 in all), within the caps (3 x 2.0).
     assert!(
-        seeds * 4 > 4 && seeds <= 3 && strain > 1.0 && strain <= 3.0 * 2.0 + 1e-9,
+        (2..=3).contains(&seeds) && strain > 1.0 && strain <= 3.0 * 2.0 + 1e-9,
         "{row:?}"
     );
     let status = &row["targets"];

@@ -139,20 +139,18 @@ impl StudyArgs {
         self.store.check_path()?;
         let checked = check()?;
         let store = self.store.open()?;
-        let graph = sized(&pipeline, graph, &store)?;
+        let (graph, _) = sized(&pipeline, graph, &store)?;
         Ok((pipeline, graph, store, checked))
     }
 
     /// As [`StudyArgs::open`] for a command that only reads: creates no store (see
-    /// [`StoreArgs::existing`]).
-    fn open_read(
-        &self,
-        required: bool,
-    ) -> crate::Result<(crate::study::Pipeline, crate::study::Graph, crate::engine::Store)> {
+    /// [`StoreArgs::existing`]). Also where each point stands against the targets (empty
+    /// without them).
+    fn open_read(&self, required: bool) -> crate::Result<(crate::study::Pipeline, Sized, crate::engine::Store)> {
         let (pipeline, graph) = self.read()?;
         let store = self.store.existing(required)?;
-        let graph = sized(&pipeline, graph, &store)?;
-        Ok((pipeline, graph, store))
+        let sized = sized(&pipeline, graph, &store)?;
+        Ok((pipeline, sized, store))
     }
 
     /// Reads and checks the pipeline file (printing its warnings) and expands it.
@@ -166,18 +164,25 @@ impl StudyArgs {
     }
 }
 
+/// A pipeline's graph at the sizes its stored analyses lead to, and where each point
+/// stands against the targets.
+type Sized = (crate::study::Graph, Vec<crate::study::targets::PointTargets>);
+
 /// The graph of a pipeline with targets at the sizes its stored analyses lead to
-/// (`study::targets`); `pilot` itself without targets.
+/// (`study::targets`), with each point's standing; `pilot` itself without targets.
 ///
 /// Errors: a stored analysis that does not decode.
 fn sized(
     pipeline: &crate::study::Pipeline,
     pilot: crate::study::Graph,
     store: &crate::engine::Store,
-) -> crate::Result<crate::study::Graph> {
+) -> crate::Result<Sized> {
     match pipeline.targets {
-        Some(_) => Ok(crate::study::targets::expand(pipeline, store)?.graph),
-        None => Ok(pilot),
+        Some(_) => {
+            let e = crate::study::targets::expand(pipeline, store)?;
+            Ok((e.graph, e.points))
+        }
+        None => Ok((pilot, Vec::new())),
     }
 }
 

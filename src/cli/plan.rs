@@ -6,6 +6,7 @@ use crate::engine::{StageStatus, Store};
 use crate::study::Stage;
 use crate::study::cost::{Costs, Method};
 use crate::study::graph::RELAX_TIME_GUESS;
+use crate::study::targets::{self, Size};
 
 /// A dry run: list every stage with its key prefix, status (done, partial with percent,
 /// failed, pending) and work in particle-steps (units of dt x N), and the core-hours left
@@ -20,7 +21,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let (pipeline, graph, store) = args.study.open_read(false)?;
+    let (pipeline, (graph, states), store) = args.study.open_read(false)?;
     let rows: Vec<(StageStatus, &Stage)> = graph
         .stages
         .iter()
@@ -92,31 +93,26 @@ pub fn run(args: Args) -> Result<()> {
     if !rates.is_empty() {
         println!("rates in force evaluations x N per core-second: {}", rates.join(", "));
     }
-    targets(&pipeline, &graph, &store)
+    print_targets(&pipeline, &graph, &states);
+    Ok(())
 }
 
 /// Per point of a pipeline with targets: the pilot's size, the current one and where it
 /// stands, and the size its stored errors predict for meeting every target (at
 /// 1/sqrt(work), within the caps), or that the caps stop short of it.
-fn targets(pipeline: &crate::study::Pipeline, graph: &crate::study::Graph, store: &Store) -> Result<()> {
-    use crate::study::targets::{self, Size};
-    let Some(t) = &pipeline.targets else { return Ok(()) };
+fn print_targets(pipeline: &crate::study::Pipeline, graph: &crate::study::Graph, states: &[targets::PointTargets]) {
+    let Some(t) = &pipeline.targets else { return };
     let pilot = Size::pilot(pipeline);
-    let states = targets::expand(pipeline, store)?.points;
-    for (point, s) in graph.points.iter().zip(&states) {
-        let id = &point.id;
-        let from = s.measured_at.unwrap_or(s.size);
-        let prediction = match targets::predicted(t, pipeline, from, &s.reached) {
-            _ if s.reached.is_empty() => "no errors yet".to_string(),
+    for (point, s) in graph.points.iter().zip(states) {
+        let from = s.measured_at().unwrap_or(s.size);
+        let prediction = match targets::predicted(t, pipeline, from, s.reached()) {
+            _ if s.reached().is_empty() => "no errors yet".to_string(),
             (at, false) => format!("predicted to meet them at {} x {}", at.seeds, at.snapshots),
             (at, true) => format!("the caps stop short: {} x {} at most", at.seeds, at.snapshots),
         };
         println!(
-            "targets {} n={} phi={} gdot={:e}: pilot {} seeds x {} snapshots, now {} x {}: {}; {prediction}",
-            id.model.name(),
-            id.n,
-            id.phi,
-            id.gdot,
+            "targets {}: pilot {} seeds x {} snapshots, now {} x {}: {}; {prediction}",
+            point.id,
             pilot.seeds,
             pilot.snapshots,
             s.size.seeds,
@@ -124,7 +120,6 @@ fn targets(pipeline: &crate::study::Pipeline, graph: &crate::study::Graph, store
             s.describe()
         );
     }
-    Ok(())
 }
 
 /// "about 12.3 core-hours", in the unit that keeps the number readable.

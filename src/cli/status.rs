@@ -24,7 +24,7 @@ const STATUSES: [&str; 4] = ["done", "partial", "pending", "failed"];
 
 pub fn run(args: Args) -> Result<()> {
     crate::engine::lease::stale_setting()?;
-    let (pipeline, graph, store) = args.study.open_read(true)?;
+    let (pipeline, (graph, targets), store) = args.study.open_read(true)?;
     // Kinds in pipeline order, statuses in a fixed order.
     let mut counts: Vec<(&str, BTreeMap<&str, usize>)> = Kind::ALL
         .iter()
@@ -40,10 +40,6 @@ pub fn run(args: Args) -> Result<()> {
             .expect("every status") += 1;
     }
     let bytes = store.total_bytes();
-    let targets = match pipeline.targets {
-        Some(_) => crate::study::targets::expand(&pipeline, &store)?.points,
-        None => Vec::new(),
-    };
     let leases = held(&graph, &store);
     let stale = leases.iter().filter(|(_, f)| f.stale).count();
     if args.json {
@@ -58,7 +54,7 @@ pub fn run(args: Args) -> Result<()> {
             "running": running,
             "stale_leases": stale,
             "store_bytes": bytes,
-            "targets": targets_json(&graph, &targets),
+            "targets": crate::results::targets_json(&graph, &targets),
         });
         println!("{}", serde_json::to_string_pretty(&v).expect("json"));
         return Ok(());
@@ -77,11 +73,8 @@ pub fn run(args: Args) -> Result<()> {
     print_running(&leases, stale, &store);
     for (point, t) in graph.points.iter().zip(&targets) {
         println!(
-            "targets {} n={} phi={} gdot={:e}: {} seeds x {} snapshots, {}",
-            point.id.model.name(),
-            point.id.n,
-            point.id.phi,
-            point.id.gdot,
+            "targets {}: {} seeds x {} snapshots, {}",
+            point.id,
             t.size.seeds,
             t.size.snapshots,
             t.describe()
@@ -89,17 +82,6 @@ pub fn run(args: Args) -> Result<()> {
     }
     println!("store size: {:.1} MB ({bytes} bytes)", bytes as f64 / 1e6);
     Ok(())
-}
-
-/// Each point's standing against the targets (an empty list without them).
-fn targets_json(graph: &Graph, targets: &[crate::study::targets::PointTargets]) -> serde_json::Value {
-    let rows = graph.points.iter().zip(targets).map(|(p, t)| {
-        serde_json::json!({
-            "model": p.id.model.name(), "n": p.id.n, "phi": p.id.phi, "gdot": p.id.gdot,
-            "summary": t.describe(), "standing": t,
-        })
-    });
-    serde_json::Value::Array(rows.collect())
 }
 
 /// The stages of the graph that have a lease, with it.

@@ -163,27 +163,30 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow, n: usize) -> Summa
         NoFit::NotDecaying => "not_decaying".to_string(),
     };
     let stretch = stretch(&p, window);
-    let fit = match r.ending {
-        Ending::EarlyStop => Err("tau_spec".to_string()),
-        e if e.jammed() => Err("jammed".to_string()),
-        Ending::Unfinished => {
-            let half = t.partition_point(|&x| x < 0.5 * t.last().copied().unwrap_or(0.0));
-            let open = FitWindow {
-                p_max: f64::INFINITY,
-                p_min: 0.0,
-                ..*window
-            };
-            fit_decay(&t[half..], &p[half..], &open).map_err(why)
-        }
+    let t_end = t.last().copied().unwrap_or(0.0);
+    // An unfinished relaxation's decay over the last half of its time, whatever the window.
+    let partial = (r.ending == Ending::Unfinished).then(|| {
+        let half = t.partition_point(|&x| x < 0.5 * t_end);
+        let open = FitWindow {
+            p_max: f64::INFINITY,
+            p_min: 0.0,
+            ..*window
+        };
+        fit_decay(&t[half..], &p[half..], &open)
+    });
+    let ending = match &partial {
+        Some(Ok(d)) if d.tau > STUCK_FRACTION * t_end => Ending::Stuck,
+        Some(Err(NoFit::NotDecaying)) => Ending::Stuck,
+        _ => r.ending,
+    };
+    let fit = match (r.ending, partial) {
+        (Ending::EarlyStop, _) => Err("tau_spec".to_string()),
+        (e, _) if e.jammed() => Err("jammed".to_string()),
+        (_, Some(partial)) => partial.map_err(why),
         _ => fit_decay(&t[stretch.from..], &p[stretch.from..], window).map_err(why),
     };
     let jumps = jumps(&p, window).count();
     let fitted = fit.as_ref().ok();
-    let ending = match (r.ending, &fit) {
-        (Ending::Unfinished, Ok(d)) if d.tau > STUCK_FRACTION * t.last().copied().unwrap_or(0.0) => Ending::Stuck,
-        (Ending::Unfinished, Err(e)) if e == "not_decaying" => Ending::Stuck,
-        (e, _) => e,
-    };
     // An unfinished relaxation's partial decay is reported as it is, straight or not; a
     // stuck one's is no decay time.
     let decay = fitted.filter(|d| match ending {

@@ -22,6 +22,7 @@ mod summary;
 mod tables;
 mod targets;
 
+pub use summary::targets as targets_json;
 pub use tables::curve_table;
 mod work;
 

@@ -76,8 +76,9 @@ fn correlated(a: &PointAnalysis) -> Option<String> {
     })
 }
 
-/// Where each point stands against the pipeline's targets, in grid order.
-pub(super) fn targets(graph: &crate::study::Graph, targets: &[crate::study::targets::PointTargets]) -> Value {
+/// Where each point stands against the pipeline's targets, in grid order (summary.json
+/// and `status --json`).
+pub fn targets(graph: &crate::study::Graph, targets: &[crate::study::targets::PointTargets]) -> Value {
     let rows: Vec<Value> = graph
         .points
         .iter()
@@ -87,7 +88,7 @@ pub(super) fn targets(graph: &crate::study::Graph, targets: &[crate::study::targ
                 "model": p.id.model.name(), "n": p.id.n, "phi": p.id.phi, "gdot": p.id.gdot,
                 "seeds": t.size.seeds, "snapshots_per_seed": t.size.snapshots,
                 "status": t.status, "summary": t.describe(),
-                "reached": t.reached.iter().map(|r| json!({
+                "reached": t.reached().iter().map(|r| json!({
                     "quantity": r.quantity, "relative": r.relative, "error": r.error,
                     "target": r.target, "met": r.met(),
                 })).collect::<Vec<_>>(),

@@ -154,13 +154,7 @@ impl Graph {
                 relaxations: p.relax.is_some(),
             },
             n: 0,
-            label: format!(
-                "analyze {} n={} phi={} gdot={:e}",
-                id.model.name(),
-                id.n,
-                id.phi,
-                id.gdot
-            ),
+            label: format!("analyze {id}"),
             optional: false,
         };
         Point {
@@ -181,7 +175,7 @@ impl Graph {
 
     fn branch(&mut self, p: &Pipeline, id: PointId, seed: u64, count: u64) -> Branch {
         let PointId { model, n, phi, gdot } = id;
-        let tag = format!("{} n={n} phi={phi} gdot={gdot:e} seed={seed}", model.name());
+        let tag = format!("{id} seed={seed}");
         let init = KeyInput::new(Kind::Init.name(), Kind::Init.version(), None)
             .param("n", Param::U64(n as u64))
             .param("phi", Param::F64(phi))

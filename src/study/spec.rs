@@ -436,7 +436,12 @@ impl Pipeline {
 
     /// Snapshots per steady shear: the largest k with k * snapshot_every <= strain.
     pub fn snapshots(&self) -> u64 {
-        (self.shear.strain.0 / self.shear.snapshot_every.0 + 1e-9).floor() as u64
+        self.snapshots_in(self.shear.strain.0)
+    }
+
+    /// Snapshots in a steady shear of `strain`.
+    pub fn snapshots_in(&self, strain: f64) -> u64 {
+        (strain / self.shear.snapshot_every.0 + 1e-9).floor() as u64
     }
 
     /// The rungs a grid rate passes through: the ladder's rates above it.

@@ -57,17 +57,15 @@ pub enum Status {
     Capped,
 }
 
-/// A point's targets: its current size, its status and the errors of its latest stored
-/// analysis (that of `measured_at`, smaller than `size` while an extension is pending).
+/// A point's targets: its current size, its status, and the errors of every analysis
+/// stored on the way to it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PointTargets {
     pub size: Size,
     pub status: Status,
-    pub reached: Vec<Reached>,
-    /// The size whose analysis gave `reached` (None: none stored yet).
-    pub measured_at: Option<Size>,
     /// Every size analysed so far, pilot first, with the errors reached there: the
-    /// prediction of each extension checked against what it gave.
+    /// prediction of each extension checked against what it gave. The last is smaller
+    /// than `size` while an extension is pending.
     pub history: Vec<(Size, Vec<Reached>)>,
     /// The size the pilot's errors predicted for meeting every target, and whether the
     /// caps stopped short of it (None before the pilot's analysis).
@@ -75,11 +73,21 @@ pub struct PointTargets {
 }
 
 impl PointTargets {
+    /// The size of the latest stored analysis (None: none yet).
+    pub fn measured_at(&self) -> Option<Size> {
+        self.history.last().map(|(s, _)| *s)
+    }
+
+    /// The errors of the latest stored analysis (empty: none yet).
+    pub fn reached(&self) -> &[Reached] {
+        self.history.last().map_or(&[], |(_, r)| r)
+    }
+
     /// One line: `met`, `pending`, `extended to S seeds x K snapshots`, or `capped` with
     /// the targets missed (error above target, or no error).
     pub fn describe(&self) -> String {
         let missed: Vec<String> = self
-            .reached
+            .reached()
             .iter()
             .filter(|r| !r.met())
             .map(|r| match r.error {
@@ -160,7 +168,7 @@ fn factor(reached: &[Reached]) -> f64 {
 /// more seeds up to max_seeds, rounded up to whole snapshots and seeds.
 fn grow(t: &Targets, p: &Pipeline, size: Size, factor: f64) -> Size {
     let need = (size.work() * factor).ceil();
-    let max_snapshots = (t.max_strain.0 / p.shear.snapshot_every.0 + 1e-9).floor() as u64;
+    let max_snapshots = p.snapshots_in(t.max_strain.0);
     let per_seed = (need / size.seeds as f64).ceil() as u64;
     let snapshots = per_seed.clamp(size.snapshots, max_snapshots.max(size.snapshots));
     let seeds = match snapshots as f64 * size.seeds as f64 >= need {
@@ -200,36 +208,26 @@ pub fn expand(p: &Pipeline, store: &Store) -> Result<Expansion> {
         };
         let mut states = Vec::new();
         for (i, (point, &size)) in graph.points.iter().zip(&sizes).enumerate() {
-            let state = match load(store, &point.analysis)? {
-                Some(Payload::Point(a)) => {
-                    let reached = reached(t, &a);
-                    let status = next(t, p, size, &reached);
-                    let mut history = previous.get(i).map_or(Vec::new(), |s| s.history.clone());
-                    history.push((size, reached.clone()));
-                    let (pilot, first) = &history[0];
-                    PointTargets {
-                        size,
-                        status,
-                        measured_at: Some(size),
-                        pilot_prediction: Some(predicted(t, p, *pilot, first)),
-                        reached,
-                        history,
-                    }
-                }
-                // Pending: the errors of the size it grew from, if any.
-                _ => PointTargets {
-                    size,
-                    status: Status::Pending,
-                    ..previous.get(i).cloned().unwrap_or(PointTargets {
-                        size,
-                        status: Status::Pending,
-                        reached: Vec::new(),
-                        measured_at: None,
-                        history: Vec::new(),
-                        pilot_prediction: None,
-                    })
-                },
-            };
+            let before = previous.get(i);
+            // A point that did not grow stands where it stood: its analysis is not read again.
+            if let Some(s) = before.filter(|s| s.size == size) {
+                states.push(s.clone());
+                continue;
+            }
+            let mut state = before.cloned().unwrap_or(PointTargets {
+                size,
+                status: Status::Pending,
+                history: Vec::new(),
+                pilot_prediction: None,
+            });
+            (state.size, state.status) = (size, Status::Pending);
+            if let Some(Payload::Point(a)) = load(store, &point.analysis)? {
+                let reached = reached(t, &a);
+                state.status = next(t, p, size, &reached);
+                state.history.push((size, reached));
+                let (pilot, first) = &state.history[0];
+                state.pilot_prediction = Some(predicted(t, p, *pilot, first));
+            }
             states.push(state);
         }
         let grown: Vec<Size> = states

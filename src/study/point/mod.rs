@@ -32,6 +32,20 @@ pub struct PointId {
     pub gdot: f64,
 }
 
+impl std::fmt::Display for PointId {
+    /// `rd n=256 phi=0.83 gdot=1e-4`, as stage labels and command output name a point.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} n={} phi={} gdot={:e}",
+            self.model.name(),
+            self.n,
+            self.phi,
+            self.gdot
+        )
+    }
+}
+
 /// One seed's steady-shear means.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SeedShear {

@@ -206,6 +206,9 @@ fn bad_input_is_a_one_line_error_with_exit_code_2() {
         ),
         // A configuration where a pipeline goes: one short line, not the file quoted.
         (vec!["plan", huge.to_str().unwrap()], "not a pipeline file"),
+        // clap's own refusals, their names included (it puts them on the lines below).
+        (vec!["run"], "required arguments were not provided: <PIPELINE>"),
+        (vec!["simulate", "--n", "64", "--what"], "unexpected argument '--what'"),
     ];
     for (args, want) in cases {
         let o = jampipe(&args);

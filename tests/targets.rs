@@ -94,6 +94,35 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
         "{plan}"
     );
     assert!(plan.contains(" 0.000e0 left"), "{plan}");
+    // export and slurm see the extended study: its seeds beyond the pilot's, the growth.
+    if seeds == 3 {
+        let export = jampipe(
+            dir.path(),
+            &["export", "p.yaml", "--store", "a", "--seed", "2", "--out", "s.xyz"],
+        )
+        .output()
+        .unwrap();
+        assert!(
+            stdout(&export).contains("snapshot 8/8 rd n=64 phi=0.8 gdot=1e-2 seed=2"),
+            "{export:?}"
+        );
+    }
+    let store = dir.path().join("a");
+    let slurm = jampipe(
+        dir.path(),
+        &[
+            "slurm",
+            "p.yaml",
+            "--store",
+            store.to_str().unwrap(),
+            "--workers",
+            "2",
+            "--dry-run",
+        ],
+    )
+    .output()
+    .unwrap();
+    assert!(stdout(&slurm).contains("# The pipeline has targets: "), "{slurm:?}");
     // gc keeps every size's stages, the analyses that asked for each extension too.
     let gc = jampipe(dir.path(), &["gc", "--keep", "p.yaml", "--store", "a", "--dry-run"])
         .output()
@@ -138,6 +167,19 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
     assert!(
         status.contains("targets rd n=64 phi=0.8 gdot=1e-2: ") && status.contains(", pending (tau_a "),
         "{status}"
+    );
+    // plan prices the extension: the work at the size the stored errors predict, some of it left.
+    let plan = jampipe(dir.path(), &["plan", "p.yaml", "--store", "b"])
+        .output()
+        .unwrap();
+    let plan = stdout(&plan);
+    let line = plan.lines().find(|l| l.starts_with("targets rd")).unwrap();
+    let (_, predicted) = line.split_once("; ").unwrap();
+    assert!(
+        (predicted.starts_with("predicted to meet them at ") || predicted.starts_with("the caps stop short: "))
+            && predicted.contains(" particle-steps (")
+            && !predicted.contains("(0.00e0 left"),
+        "{line}"
     );
     run(dir.path(), "b");
     let (a, b) = (stages(dir.path(), "a"), stages(dir.path(), "b"));

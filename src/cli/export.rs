@@ -48,10 +48,9 @@ pub fn run(args: Args) -> Result<()> {
     super::simulate::writable("--out", &args.out)?;
     let store = args.store.existing(true)?;
     let key = if args.what.ends_with(".yaml") || args.what.ends_with(".yml") {
-        select(
-            &args,
-            &Graph::expand(&Pipeline::read(std::path::Path::new(&args.what))?),
-        )?
+        // With targets, the branches the study has grown to (more seeds than the pilot's).
+        let pipeline = Pipeline::read(std::path::Path::new(&args.what))?;
+        select(&args, &super::sized(&pipeline, Graph::expand(&pipeline), &store)?.0)?
     } else {
         super::show::find_key(&store, &args.what)?
     };

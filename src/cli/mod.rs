@@ -172,7 +172,7 @@ type Sized = (crate::study::Graph, Vec<crate::study::targets::PointTargets>);
 /// (`study::targets`), with each point's standing; `pilot` itself without targets.
 ///
 /// Errors: a stored analysis that does not decode.
-fn sized(
+pub(super) fn sized(
     pipeline: &crate::study::Pipeline,
     pilot: crate::study::Graph,
     store: &crate::engine::Store,
@@ -343,13 +343,24 @@ fn usage_error(e: clap::Error) -> i32 {
         return e.exit_code();
     }
     let text = e.render().to_string();
-    let first = text
-        .lines()
-        .find(|l| !l.trim().is_empty())
-        .unwrap_or("error: bad arguments");
-    let first = first.trim_start_matches("error: ");
-    eprintln!("error: {first} (see jampipe --help, or jampipe COMMAND --help)");
+    eprintln!(
+        "error: {} (see jampipe --help, or jampipe COMMAND --help)",
+        first_paragraph(&text)
+    );
     2
+}
+
+/// The first paragraph of clap's message on one line: a missing argument's name is on the
+/// lines below "the following required arguments were not provided:".
+fn first_paragraph(text: &str) -> String {
+    let lines: Vec<&str> = (text.lines().map(str::trim))
+        .skip_while(|l| l.is_empty())
+        .take_while(|l| !l.is_empty())
+        .collect();
+    match lines.join(" ") {
+        one if one.is_empty() => "bad arguments".to_string(),
+        one => one.trim_start_matches("error: ").to_string(),
+    }
 }
 
 /// Runs `f` on a rayon pool of `threads` threads (all cores when None).

@@ -2,11 +2,12 @@
 
 use super::StudyArgs;
 use crate::Result;
+use crate::engine::Key;
 use crate::engine::{StageStatus, Store};
-use crate::study::Stage;
 use crate::study::cost::{Costs, Method};
 use crate::study::graph::RELAX_TIME_GUESS;
 use crate::study::targets::{self, Size};
+use crate::study::{Graph, Stage};
 
 /// A dry run: list every stage with its key prefix, status (done, partial with percent,
 /// failed, pending) and work in particle-steps (units of dt x N), and the core-hours left
@@ -36,25 +37,9 @@ pub fn run(args: Args) -> Result<()> {
         "{:<12}  {:<11}  {:<13}  {:>15}  stage",
         "key", "kind", "status", "particle-steps"
     );
-    let (mut total, mut left, mut seconds_left, mut evaluations_left) = (0.0, 0.0, 0.0, 0.0);
+    let mut tally = Tally::default();
     for (st, s) in &rows {
-        let (units, known) = costs.units(s, done_units(st, s, &store));
-        let work = units * s.n as f64;
-        let done = match st {
-            StageStatus::Done { .. } => work,
-            StageStatus::Partial { done_steps } => (*done_steps * s.n as u64) as f64,
-            _ => 0.0,
-        };
-        let share_left = if work > 0.0 {
-            ((work - done) / work).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let cost = costs.of(s, done_units(st, s, &store));
-        total += work;
-        left += (work - done).max(0.0);
-        evaluations_left += share_left * cost.evaluations;
-        seconds_left += share_left * costs.seconds(&cost);
+        let (work, known) = tally.add(st, s, &store, &costs);
         println!(
             "{:<12}  {:<11}  {:<13}  {}{:>14.3e}  {}",
             s.key.short(),
@@ -77,10 +62,10 @@ pub fn run(args: Args) -> Result<()> {
     println!(
         "{} stages; work {:.3e} particle-steps in all, {:.3e} left: about {:.3e} force evaluations x N, {}",
         rows.len(),
-        total,
-        left,
-        evaluations_left,
-        core_hours(seconds_left)
+        tally.total,
+        tally.left,
+        tally.evaluations_left,
+        core_hours(tally.seconds_left)
     );
     let used: Vec<Method> = Method::ALL
         .into_iter()
@@ -93,31 +78,134 @@ pub fn run(args: Args) -> Result<()> {
     if !rates.is_empty() {
         println!("rates in force evaluations x N per core-second: {}", rates.join(", "));
     }
-    print_targets(&pipeline, &graph, &states);
+    print_targets(&pipeline, &graph, &states, &store, &costs);
     Ok(())
+}
+
+/// The work of some stages: all of it and what is left, in particle-steps, and what is
+/// left in force evaluations x N and core-seconds.
+#[derive(Default)]
+struct Tally {
+    total: f64,
+    left: f64,
+    evaluations_left: f64,
+    seconds_left: f64,
+}
+
+impl Tally {
+    /// Adds a stage; returns its work in particle-steps and whether that is known (not a
+    /// guessed relaxation length).
+    fn add(&mut self, st: &StageStatus, s: &Stage, store: &Store, costs: &Costs) -> (f64, bool) {
+        let (units, known) = costs.units(s, done_units(st, s, store));
+        let work = units * s.n as f64;
+        let done = match st {
+            StageStatus::Done { .. } => work,
+            StageStatus::Partial { done_steps } => (*done_steps * s.n as u64) as f64,
+            _ => 0.0,
+        };
+        let share_left = if work > 0.0 {
+            ((work - done) / work).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let cost = costs.of(s, done_units(st, s, store));
+        self.total += work;
+        self.left += (work - done).max(0.0);
+        self.evaluations_left += share_left * cost.evaluations;
+        self.seconds_left += share_left * costs.seconds(&cost);
+        (work, known)
+    }
+
+    /// The stages of point `i` of `graph` (each once).
+    fn point(graph: &Graph, i: usize, store: &Store, costs: &Costs) -> Tally {
+        let mut tally = Tally::default();
+        for key in point_keys(graph, i) {
+            let s = graph.get(&key).expect("a point's stage is in its graph");
+            tally.add(&StageStatus::of(&key, store), s, store, costs);
+        }
+        tally
+    }
+
+    /// "1.2e10 particle-steps (3.4e9 left, about 2.1 core-hours)".
+    fn describe(&self) -> String {
+        format!(
+            "{:.2e} particle-steps ({:.2e} left, {})",
+            self.total,
+            self.left,
+            core_hours(self.seconds_left)
+        )
+    }
+}
+
+/// Every stage point `i` of `graph` needs: its branches' preparation, snapshots,
+/// relaxations and convergence runs, and its analysis; each once, in graph order.
+fn point_keys(graph: &Graph, i: usize) -> Vec<Key> {
+    let point = &graph.points[i];
+    let mut keys: Vec<Key> = vec![point.analysis];
+    for b in point.branches.iter().map(|&b| &graph.branches[b]) {
+        keys.extend(b.preparation.iter().chain(&b.snapshots).chain(&b.relaxations));
+        for runs in &b.convergence {
+            keys.extend(runs.shear.iter().chain(&runs.relaxations));
+        }
+    }
+    keys.sort_by_key(|k| graph.position(k));
+    keys.dedup();
+    keys
 }
 
 /// Per point of a pipeline with targets: the pilot's size, the current one and where it
 /// stands, and the size its stored errors predict for meeting every target (at
-/// 1/sqrt(work), within the caps), or that the caps stop short of it.
-fn print_targets(pipeline: &crate::study::Pipeline, graph: &crate::study::Graph, states: &[targets::PointTargets]) {
+/// 1/sqrt(work), within the caps), or that the caps stop short of it; with the work of the
+/// point now and at the predicted size, at the plan's rates and expected relaxation lengths.
+fn print_targets(
+    pipeline: &crate::study::Pipeline,
+    graph: &Graph,
+    states: &[targets::PointTargets],
+    store: &Store,
+    costs: &Costs,
+) {
     let Some(t) = &pipeline.targets else { return };
     let pilot = Size::pilot(pipeline);
-    for (point, s) in graph.points.iter().zip(states) {
-        let from = s.measured_at().unwrap_or(s.size);
-        let prediction = match targets::predicted(t, pipeline, from, s.reached()) {
-            _ if s.reached().is_empty() => "no errors yet".to_string(),
-            (at, false) => format!("predicted to meet them at {} x {}", at.seeds, at.snapshots),
-            (at, true) => format!("the caps stop short: {} x {} at most", at.seeds, at.snapshots),
+    let predictions: Vec<Option<(Size, bool)>> = (states.iter())
+        .map(|s| {
+            let from = s.measured_at().unwrap_or(s.size);
+            (!s.reached().is_empty()).then(|| targets::predicted(t, pipeline, from, s.reached()))
+        })
+        .collect();
+    let sizes: Vec<Size> = (predictions.iter().zip(states))
+        .map(|(p, s)| p.map_or(s.size, |(at, _)| at))
+        .collect();
+    let predicted = Graph::expand_sized(pipeline, &sizes);
+    for (i, (point, s)) in graph.points.iter().zip(states).enumerate() {
+        let at = |size: Size| {
+            format!(
+                "{} x {}: {}",
+                size.seeds,
+                size.snapshots,
+                Tally::point(&predicted, i, store, costs).describe()
+            )
+        };
+        let prediction = match predictions[i] {
+            None => "no errors yet".to_string(),
+            Some((size, false)) => format!("predicted to meet them at {}", at(size)),
+            Some((size, true)) => {
+                let asked = targets::asked(s.measured_at().unwrap_or(s.size), s.reached());
+                format!(
+                    "the caps stop short: {} at most, where the targets ask about {asked:.0} relaxations ({:.1}x)",
+                    at(size),
+                    asked / size.work()
+                )
+            }
         };
         println!(
-            "targets {}: pilot {} seeds x {} snapshots, now {} x {}: {}; {prediction}",
+            "targets {}: pilot {} seeds x {} snapshots, now {} x {}: {}, {}; {prediction}",
             point.id,
             pilot.seeds,
             pilot.snapshots,
             s.size.seeds,
             s.size.snapshots,
-            s.describe()
+            s.describe(),
+            Tally::point(graph, i, store, costs).describe()
         );
     }
 }

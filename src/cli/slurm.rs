@@ -107,6 +107,8 @@ pub fn run(args: Args) -> Result<()> {
 struct Plan {
     study: String,
     stages: usize,
+    /// The pipeline has targets: the workers add stages as its points extend.
+    extends: bool,
     pipeline: PathBuf,
     store: PathBuf,
     results: PathBuf,
@@ -168,7 +170,12 @@ impl Plan {
         }
         let pipeline = absolute(&args.pipeline)?;
         let spec = Pipeline::read(&pipeline)?;
-        let stages = Graph::expand(&spec).stages.len();
+        // With targets, the stages the stored analyses have grown the study to so far.
+        let stages = super::sized(&spec, Graph::expand(&spec), &crate::engine::Store::at(&store))?
+            .0
+            .stages
+            .len();
+        let extends = spec.targets.is_some();
         let study = spec.study.0.clone();
         let results = absolute(args.results.as_deref().unwrap_or(Path::new("results")))?;
         let name = format!("{study}-{}", stamp(&crate::engine::sysinfo::now_rfc3339()));
@@ -191,6 +198,7 @@ impl Plan {
         Ok(Plan {
             study,
             stages,
+            extends,
             pipeline,
             store,
             results,
@@ -223,6 +231,11 @@ impl Plan {
             self.stages,
             self.store.display()
         ));
+        if self.extends {
+            line(
+                "# The pipeline has targets: its points that miss them grow by more snapshots and seeds as the workers store their analyses.",
+            );
+        }
         line("# Written by `jampipe slurm`. Submitting it again resumes the study from what is stored.");
         line(&format!("#SBATCH --job-name=jampipe-{}", self.study));
         line(&format!("#SBATCH --array=1-{}", args.workers));

@@ -154,9 +154,14 @@ pub fn next(t: &Targets, p: &Pipeline, size: Size, reached: &[Reached]) -> Statu
 /// The size at which the errors reached at `size` would meet every target, at 1/sqrt(work)
 /// and within the caps (what `plan` predicts), and whether the caps stop short of it.
 pub fn predicted(t: &Targets, p: &Pipeline, size: Size, reached: &[Reached]) -> (Size, bool) {
-    let f = factor(reached);
-    let grown = grow(t, p, size, f);
-    (grown, grown.work() < (size.work() * f).ceil())
+    let grown = grow(t, p, size, factor(reached));
+    (grown, grown.work() < asked(size, reached))
+}
+
+/// The relaxations (seeds x snapshots) the errors reached at `size` ask for every target,
+/// at 1/sqrt(work) and without the caps.
+pub fn asked(size: Size, reached: &[Reached]) -> f64 {
+    (size.work() * factor(reached)).ceil()
 }
 
 /// The largest factor of work any target asks (at least 1).

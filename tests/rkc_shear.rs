@@ -342,3 +342,35 @@ fn plans_learn_rkc_costs_and_rates_from_the_store() {
     // (2.78 here): RKC pays at slow shear.
     assert!(per_unit > 0.05 && per_unit < 10.0, "{per_unit}");
 }
+
+#[test]
+fn a_plan_takes_heun_rates_from_other_stages_in_the_store_before_its_defaults() {
+    use jampipe::engine::StageStatus;
+    use jampipe::study::cost::{Costs, Method, Source};
+    let heun = STUDY.replace(
+        "shear_integrator: rkc, shear_tolerance: 1.0e-6",
+        "shear_integrator: heun",
+    ) + "relax: {floor: 1.0e-9}\n";
+    let dir = tempfile::tempdir().unwrap();
+    digests(&heun, dir.path(), 1);
+    let store = Store::open(dir.path()).unwrap();
+    let rates = |g: &Graph| {
+        let rows: Vec<(StageStatus, &jampipe::study::Stage)> = (g.stages.iter())
+            .map(|s| (StageStatus::of(&s.key, &store), s))
+            .collect();
+        Costs::learn(&rows, &store).rates
+    };
+    let own = rates(&graph(&heun));
+    // Another seed: none of its stages is stored, so it learns from the stored study's.
+    let other = rates(&graph(&heun.replace("seeds: 1", "seeds: [7]")));
+    for m in [Method::HeunRd, Method::HeunRdRelax] {
+        let (a, b) = (
+            own.iter().find(|r| r.0 == m).unwrap(),
+            other.iter().find(|r| r.0 == m).unwrap(),
+        );
+        assert_eq!((a.2, b.2), (Source::Store, Source::Elsewhere), "{}", m.name());
+        assert!((a.1 - b.1).abs() < 1e-9 * a.1, "{}: {a:?} {b:?}", m.name());
+    }
+    let cd = other.iter().find(|r| r.0 == Method::HeunCd).unwrap();
+    assert_eq!(cd.2, Source::Default, "no CD stage stored");
+}

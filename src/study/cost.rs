@@ -1,8 +1,10 @@
 //! What a study's stages cost before they run, in the currency both integrators share:
 //! force evaluations x N (Heun takes two per step, RKC as many as its stages and its
 //! rejected steps need), turned into core-seconds at a rate per method (Heun RD, Heun CD,
-//! RKC RD), each measured from the store's finished stages when it has some, else the
-//! documented default below.
+//! RKC RD), each measured from the study's own finished stages when it has some, else
+//! from the store's other finished Heun stages (other studies', or this study's under an
+//! older stage version: a relaxation costs about what it did before a version bump), else
+//! the documented default below.
 //!
 //! What an unfinished stage will take is also learnt from the store: an RKC shear's
 //! evaluations per unit of dt from finished RKC shears at the same rate and tolerance, a
@@ -52,7 +54,10 @@ pub const RKC_SHEAR_PER_UNIT: [(f64, [(f64, f64); 3]); 2] = [
 /// How a number was found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Source {
+    /// The study's own finished stages.
     Store,
+    /// Other finished stages in the store (other studies', or older versions of this one's).
+    Elsewhere,
     Default,
 }
 
@@ -60,8 +65,21 @@ impl Source {
     pub fn name(self) -> &'static str {
         match self {
             Source::Store => "from the store",
+            Source::Elsewhere => "from other studies' stages in the store",
             Source::Default => "default",
         }
+    }
+}
+
+/// The Heun method of a stored stage, from its manifest (None for RKC, whose work is
+/// counted in its payload, and for stages that integrate nothing).
+fn heun_method(kind: &str, model: Model, integrator: Option<&str>) -> Option<Method> {
+    match (kind, model, integrator) {
+        (_, _, Some(i)) if i != "heun" => None,
+        ("snapshot" | "equilibrate" | "relax", Model::Cd, _) => Some(Method::HeunCd),
+        ("snapshot" | "equilibrate", Model::Rd, _) => Some(Method::HeunRd),
+        ("relax", Model::Rd, _) => Some(Method::HeunRdRelax),
+        _ => None,
     }
 }
 
@@ -195,16 +213,21 @@ impl Costs {
                 timed.push((method, w, m.cpu_seconds));
             }
         }
-        costs.learn_elsewhere(stages, store);
-        for method in Method::ALL {
-            let (w, c) = timed
-                .iter()
+        let elsewhere = costs.learn_elsewhere(stages, store);
+        let rate = |timed: &[(Method, f64, f64)], method| {
+            let (w, c) = (timed.iter())
                 .filter(|t| t.0 == method)
                 .fold((0.0, 0.0), |(w, c), t| (w + t.1, c + t.2));
-            costs.rates.push(match c > 0.0 {
-                true => (method, w / c, Source::Store),
-                false => (method, method.default_rate(), Source::Default),
-            });
+            (c > 0.0).then(|| w / c)
+        };
+        for method in Method::ALL {
+            costs
+                .rates
+                .push(match (rate(&timed, method), rate(&elsewhere, method)) {
+                    (Some(r), _) => (method, r, Source::Store),
+                    (None, Some(r)) => (method, r, Source::Elsewhere),
+                    (None, None) => (method, method.default_rate(), Source::Default),
+                });
         }
         costs
     }
@@ -212,10 +235,13 @@ impl Costs {
     /// What the store's other finished stages (other studies', as other pipelines made
     /// them) tell: relaxation lengths and RKC shears' evaluations per unit, read from their
     /// manifests (labels and parameters; a plan's estimate, no result) and, for a few RKC
-    /// shears, their payloads.
-    fn learn_elsewhere(&mut self, stages: &[(StageStatus, &Stage)], store: &Store) {
+    /// shears, their payloads. Returns their Heun stages' timings (method, evaluations x N,
+    /// CPU seconds) for the methods a study has not timed itself yet: a study rerun after
+    /// a relaxation's version changed, say, whose old relaxations cost what the new will.
+    fn learn_elsewhere(&mut self, stages: &[(StageStatus, &Stage)], store: &Store) -> Vec<(Method, f64, f64)> {
         let own: std::collections::HashSet<crate::engine::Key> = stages.iter().map(|(_, s)| s.key).collect();
         let mut sampled: std::collections::HashMap<(u64, u64, u64), usize> = Default::default();
+        let mut timed = Vec::new();
         for key in store.object_keys().into_iter().filter(|k| !own.contains(k)) {
             let Some(m) = store.manifest(&key) else { continue };
             let word = |name: &str| {
@@ -233,6 +259,12 @@ impl Costs {
             };
             let units = m.particle_steps as f64 / n.max(1.0);
             let rkc = m.params.get("integrator").and_then(|v| v.as_str());
+            if let Some(method) = heun_method(&m.kind, model, rkc)
+                && m.cpu_seconds > 0.0
+                && m.resumed_particle_steps == 0
+            {
+                timed.push((method, 2.0 * m.particle_steps as f64, m.cpu_seconds));
+            }
             match (m.kind.as_str(), rkc) {
                 ("relax", _) => self.relaxations.push((model, phi, units * dt, None)),
                 ("snapshot" | "equilibrate", Some("rkc2_error_controlled")) => {
@@ -263,6 +295,7 @@ impl Costs {
                 _ => {}
             }
         }
+        timed
     }
 
     /// The rate of `method` (evaluations x N per core-second).

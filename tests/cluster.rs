@@ -73,13 +73,17 @@ fn result_files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 }
 
 fn assert_same_study(plain: (&Path, &Path), other: (&Path, &Path)) {
-    let (a, b) = (digests(plain.0), digests(other.0));
+    let a = digests(plain.0);
     assert_eq!(a.len(), 26, "the test study has 26 stages");
+    assert_same_objects_and_results(plain, other, "cluster-test");
+}
+
+/// The same objects (keys and payload digests) in two stores, and the same result files
+/// of `study` but for timings.
+fn assert_same_objects_and_results(plain: (&Path, &Path), other: (&Path, &Path), study: &str) {
+    let (a, b) = (digests(plain.0), digests(other.0));
     assert_eq!(a, b, "stage digests differ from the plain run");
-    let (ra, rb) = (
-        result_files(&plain.1.join("cluster-test")),
-        result_files(&other.1.join("cluster-test")),
-    );
+    let (ra, rb) = (result_files(&plain.1.join(study)), result_files(&other.1.join(study)));
     assert!(ra.len() >= 10, "results: {:?}", ra.keys());
     assert_eq!(ra.keys().collect::<Vec<_>>(), rb.keys().collect::<Vec<_>>());
     for (path, bytes) in &ra {
@@ -383,9 +387,63 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
         "stage {stopped_key} did not resume from its checkpoint at step {steps}: {m}"
     );
     assert_same_study((&pstore, &presults), (&store, &results));
+    let extended = targets_by_an_array(&cluster, dir.path());
     eprintln!(
-        "slurm: job {job} task 2's worker (pid {victim}) killed, task 1 warned mid-stage (checkpoint of {stopped_key} at step {steps}), requeued and finished it from there, job {second} resubmitted; 26 digests and the result files equal to the plain run's"
+        "slurm: {extended}; job {job} task 2's worker (pid {victim}) killed, task 1 warned mid-stage (checkpoint of {stopped_key} at step {steps}), requeued and finished it from there, job {second} resubmitted; 26 digests and the result files equal to the plain run's"
     );
+}
+
+/// A study with precision targets (tests/fixtures/targeted.yaml) run by a 2-task array:
+/// its workers extend it as a plain run does, to the same objects and results.
+fn targets_by_an_array(cluster: &Cluster, dir: &Path) -> String {
+    let study = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/targeted.yaml");
+    let (pstore, presults) = (dir.join("targets-plain"), dir.join("targets-plain-results"));
+    let plain = jampipe()
+        .args(["run", study, "--threads", "1", "--store"])
+        .arg(&pstore)
+        .arg("--results")
+        .arg(&presults)
+        .output()
+        .unwrap();
+    assert!(plain.status.success(), "{}", text(&plain));
+    let (store, results) = (dir.join("targets"), dir.join("targets-results"));
+    let out = jampipe()
+        .env("SLURM_CONF", cluster.conf())
+        .args(["slurm", study, "--workers", "2", "--time", "00:10:00", "--store"])
+        .arg(&store)
+        .arg("--results")
+        .arg(&results)
+        .output()
+        .unwrap();
+    let said = text(&out);
+    assert!(out.status.success(), "{said}");
+    let job = said
+        .lines()
+        .find_map(|l| l.strip_prefix("Submitted batch job "))
+        .unwrap_or_else(|| panic!("no sbatch line in: {said}"))
+        .trim()
+        .to_string();
+    wait_for("the targets array to finish", 300, || {
+        let q = cluster
+            .cmd("squeue")
+            .args(["-h", "-o", "%i", "-j", &job])
+            .output()
+            .unwrap();
+        q.status.success() && String::from_utf8_lossy(&q.stdout).trim().is_empty()
+    });
+    // The pilot's stages: what plan lists before anything is stored.
+    let planned = jampipe()
+        .args(["plan", study, "--json", "--store"])
+        .arg(dir.join("nothing"))
+        .output()
+        .unwrap();
+    let pilot = serde_json::from_slice::<Vec<serde_json::Value>>(&planned.stdout)
+        .unwrap()
+        .len();
+    let stored = digests(&pstore).len();
+    assert!(stored > pilot, "the plain run extended the pilot: {stored} objects");
+    assert_same_objects_and_results((&pstore, &presults), (&store, &results), "targeted");
+    format!("targets job {job}: {stored} objects extended from the pilot, equal to a plain run's")
 }
 
 /// `jampipe slurm` with the given arguments and PATH.

@@ -9,16 +9,8 @@ use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Output, Stdio};
 
-/// One point, 2 seeds x 2 snapshots in the pilot: tau_a to 3 % and eta_p to 4 % are out of
-/// its reach, so it extends; within 3 seeds x 8 snapshots. About 2 s on one thread.
-const STUDY: &str = "
-study: targeted
-grid: {n: [64], phi: [0.80], gdot: [1.0e-2]}
-seeds: 2
-shear: {start_strain: 0.5, strain: 0.5, snapshot_every: 0.25}
-relax: {}
-targets: {tau_a: 0.03, eta_p: 0.04, max_seeds: 3, max_strain: 2.0}
-";
+/// The study (tests/fixtures/targeted.yaml): one point whose pilot misses its targets.
+const STUDY: &str = include_str!("fixtures/targeted.yaml");
 
 use common::jampipe_in as jampipe;
 

@@ -221,3 +221,38 @@ fn a_point_that_meets_its_targets_in_the_pilot_is_not_extended() {
         "{row:?}"
     );
 }
+
+#[test]
+fn a_point_that_misses_its_targets_in_the_pilot_extends_until_it_meets_them() {
+    let dir = tempfile::tempdir().unwrap();
+    // tau_a to 12 %: the pilot's 34 % asks for 4x the work at most, 2 x 8 reaches 11.6 %.
+    let reachable = STUDY.replace("tau_a: 0.03, eta_p: 0.04", "tau_a: 0.12, eta_p: 0.04");
+    std::fs::write(dir.path().join("p.yaml"), reachable).unwrap();
+    let out = run(dir.path(), "a");
+    assert!(
+        stdout(&out).contains("targets: 1 points below their targets extended"),
+        "{}",
+        stdout(&out)
+    );
+    let row = point_row(dir.path(), "a");
+    assert_eq!(row["targets"], "met", "{row:?}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("a-results/targeted/summary.json")).unwrap()).unwrap();
+    let point = &summary["targets"][0];
+    let history = point["history"].as_array().unwrap();
+    assert!(history.len() >= 2, "extended at least once: {point}");
+    let (first, last) = (
+        &history[0]["errors"]["tau_a"],
+        &history[history.len() - 1]["errors"]["tau_a"],
+    );
+    assert!(
+        first.as_f64().unwrap() > 0.12 && last.as_f64().unwrap() <= 0.12,
+        "{point}"
+    );
+    assert!(
+        point["reached"].as_array().unwrap().iter().all(|r| r["met"] == true),
+        "{point}"
+    );
+    let again = run(dir.path(), "a");
+    assert!(stdout(&again).contains("ran 0 stages"), "{}", stdout(&again));
+}

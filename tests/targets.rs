@@ -82,7 +82,8 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
         .unwrap();
     let plan = stdout(&plan);
     assert!(
-        plan.contains("targets rd n=64 phi=0.8 gdot=1e-2: pilot 2 seeds x 2 snapshots, now "),
+        plan.contains("targets rd n=64 phi=0.8 gdot=1e-2: pilot 2 seeds x 2 snapshots (")
+            && plan.contains(" particle-steps), now "),
         "{plan}"
     );
     assert!(plan.contains(" 0.000e0 left"), "{plan}");

@@ -176,6 +176,7 @@ fn print_targets(
         .map(|(p, s)| p.map_or(s.size, |(at, _)| at))
         .collect();
     let predicted = Graph::expand_sized(pipeline, &sizes);
+    let pilot_graph = Graph::expand(pipeline);
     for (i, (point, s)) in graph.points.iter().zip(states).enumerate() {
         let at = |size: Size| {
             format!(
@@ -198,10 +199,11 @@ fn print_targets(
             }
         };
         println!(
-            "targets {}: pilot {} seeds x {} snapshots, now {} x {}: {}, {}; {prediction}",
+            "targets {}: pilot {} seeds x {} snapshots ({:.2e} particle-steps), now {} x {}: {}, {}; {prediction}",
             point.id,
             pilot.seeds,
             pilot.snapshots,
+            Tally::point(&pilot_graph, i, store, costs).total,
             s.size.seeds,
             s.size.snapshots,
             s.describe(),

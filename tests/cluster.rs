@@ -265,23 +265,7 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
     plain_run(&pstore, &presults);
 
     let (store, results) = (dir.path().join("store"), dir.path().join("results"));
-    let out = jampipe()
-        .env("SLURM_CONF", cluster.conf())
-        .env("JAMPIPE_LEASE_STALE_SECONDS", "5")
-        .args(["slurm", STUDY, "--workers", "2", "--time", "00:30:00", "--store"])
-        .arg(&store)
-        .arg("--results")
-        .arg(&results)
-        .output()
-        .unwrap();
-    let said = text(&out);
-    assert!(out.status.success(), "{said}");
-    let job: String = said
-        .lines()
-        .find_map(|l| l.strip_prefix("Submitted batch job "))
-        .unwrap_or_else(|| panic!("no sbatch line in: {said}"))
-        .trim()
-        .into();
+    let (job, said) = submit(&cluster, STUDY, "00:30:00", (&store, &results));
     let script = said
         .lines()
         .find_map(|l| l.strip_prefix("script: "))
@@ -372,12 +356,7 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
         .unwrap()
         .to_string();
     wait_for("both arrays to finish", 300, || {
-        let q = cluster
-            .cmd("squeue")
-            .args(["-h", "-o", "%i", "-j", &format!("{job},{second}")])
-            .output()
-            .unwrap();
-        q.status.success() && String::from_utf8_lossy(&q.stdout).trim().is_empty()
+        finished(&cluster, &format!("{job},{second}"))
     });
 
     // The warned stage went on from its checkpoint rather than from the start.
@@ -391,6 +370,39 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
     eprintln!(
         "slurm: {extended}; job {job} task 2's worker (pid {victim}) killed, task 1 warned mid-stage (checkpoint of {stopped_key} at step {steps}), requeued and finished it from there, job {second} resubmitted; 26 digests and the result files equal to the plain run's"
     );
+}
+
+/// `jampipe slurm` of `study` as a 2-task array on the cluster (a lease goes stale after
+/// 5 s); returns the job id and what it printed.
+fn submit(cluster: &Cluster, study: &str, time: &str, (store, results): (&Path, &Path)) -> (String, String) {
+    let out = jampipe()
+        .env("SLURM_CONF", cluster.conf())
+        .env("JAMPIPE_LEASE_STALE_SECONDS", "5")
+        .args(["slurm", study, "--workers", "2", "--time", time, "--store"])
+        .arg(store)
+        .arg("--results")
+        .arg(results)
+        .output()
+        .unwrap();
+    let said = text(&out);
+    assert!(out.status.success(), "{said}");
+    let job = said
+        .lines()
+        .find_map(|l| l.strip_prefix("Submitted batch job "))
+        .unwrap_or_else(|| panic!("no sbatch line in: {said}"))
+        .trim()
+        .to_string();
+    (job, said)
+}
+
+/// Whether every task of the jobs (comma-separated ids) has left the queue.
+fn finished(cluster: &Cluster, jobs: &str) -> bool {
+    let q = cluster
+        .cmd("squeue")
+        .args(["-h", "-o", "%i", "-j", jobs])
+        .output()
+        .unwrap();
+    q.status.success() && String::from_utf8_lossy(&q.stdout).trim().is_empty()
 }
 
 /// A study with precision targets (tests/fixtures/targeted.yaml) run by a 2-task array:
@@ -407,30 +419,8 @@ fn targets_by_an_array(cluster: &Cluster, dir: &Path) -> String {
         .unwrap();
     assert!(plain.status.success(), "{}", text(&plain));
     let (store, results) = (dir.join("targets"), dir.join("targets-results"));
-    let out = jampipe()
-        .env("SLURM_CONF", cluster.conf())
-        .args(["slurm", study, "--workers", "2", "--time", "00:10:00", "--store"])
-        .arg(&store)
-        .arg("--results")
-        .arg(&results)
-        .output()
-        .unwrap();
-    let said = text(&out);
-    assert!(out.status.success(), "{said}");
-    let job = said
-        .lines()
-        .find_map(|l| l.strip_prefix("Submitted batch job "))
-        .unwrap_or_else(|| panic!("no sbatch line in: {said}"))
-        .trim()
-        .to_string();
-    wait_for("the targets array to finish", 300, || {
-        let q = cluster
-            .cmd("squeue")
-            .args(["-h", "-o", "%i", "-j", &job])
-            .output()
-            .unwrap();
-        q.status.success() && String::from_utf8_lossy(&q.stdout).trim().is_empty()
-    });
+    let (job, _) = submit(cluster, study, "00:10:00", (&store, &results));
+    wait_for("the targets array to finish", 300, || finished(cluster, &job));
     // The pilot's stages: what plan lists before anything is stored.
     let planned = jampipe()
         .args(["plan", study, "--json", "--store"])

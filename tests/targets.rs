@@ -35,6 +35,23 @@ fn point_row(dir: &Path, store: &str) -> std::collections::HashMap<String, Strin
         .collect()
 }
 
+/// Writes `study` as p.yaml and runs it into store "a"; it must have extended its pilot.
+fn run_extended(dir: &Path, study: &str) {
+    std::fs::write(dir.join("p.yaml"), study).unwrap();
+    let out = run(dir, "a");
+    assert!(
+        stdout(&out).contains("targets: 1 points below their targets extended"),
+        "{}",
+        stdout(&out)
+    );
+}
+
+/// The study's summary.json in the results of store `store`.
+fn summary(dir: &Path, store: &str) -> serde_json::Value {
+    let path = dir.join(format!("{store}-results/targeted/summary.json"));
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
 /// (key, status, payload digest) of every stage of the extended graph.
 fn stages(dir: &Path, store: &str) -> Vec<(String, String, String)> {
     common::plan_digests(dir, "p.yaml", store)
@@ -43,13 +60,7 @@ fn stages(dir: &Path, store: &str) -> Vec<(String, String, String)> {
 #[test]
 fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("p.yaml"), STUDY).unwrap();
-    let first = run(dir.path(), "a");
-    assert!(
-        stdout(&first).contains("targets: 1 points below their targets extended"),
-        "{}",
-        stdout(&first)
-    );
+    run_extended(dir.path(), STUDY);
     let row = point_row(dir.path(), "a");
     let (seeds, strain): (usize, f64) = (row["seeds"].parse().unwrap(), row["strain"].parse().unwrap());
     // Extended beyond the pilot (2 seeds x 0.5, strain 1 in all), within the caps (3 x 2.0).
@@ -58,8 +69,7 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
         "{row:?}"
     );
     let status = &row["targets"];
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("a-results/targeted/summary.json")).unwrap()).unwrap();
+    let summary = summary(dir.path(), "a");
     let point = &summary["targets"][0];
     let figures = summary["figures"].as_array().unwrap();
     assert!(figures.iter().any(|f| f == "targets_error_against_work"), "{figures:?}");
@@ -228,17 +238,10 @@ fn a_point_that_misses_its_targets_in_the_pilot_extends_until_it_meets_them() {
     let dir = tempfile::tempdir().unwrap();
     // tau_a to 12 %: the pilot's 34 % asks for 4x the work at most, 2 x 8 reaches 11.6 %.
     let reachable = STUDY.replace("tau_a: 0.03, eta_p: 0.04", "tau_a: 0.12, eta_p: 0.04");
-    std::fs::write(dir.path().join("p.yaml"), reachable).unwrap();
-    let out = run(dir.path(), "a");
-    assert!(
-        stdout(&out).contains("targets: 1 points below their targets extended"),
-        "{}",
-        stdout(&out)
-    );
+    run_extended(dir.path(), &reachable);
     let row = point_row(dir.path(), "a");
     assert_eq!(row["targets"], "met", "{row:?}");
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.path().join("a-results/targeted/summary.json")).unwrap()).unwrap();
+    let summary = summary(dir.path(), "a");
     let point = &summary["targets"][0];
     let history = point["history"].as_array().unwrap();
     assert!(history.len() >= 2, "extended at least once: {point}");

@@ -97,6 +97,15 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
         "{plan}"
     );
     assert!(plan.contains(" 0.000e0 left"), "{plan}");
+    if status.contains("capped") {
+        // Which targets the caps stop, and the work they ask at 1/sqrt(work).
+        assert!(
+            plan.contains("the caps stop short: 3 x 8: ")
+                && plan.contains("where tau_a ")
+                && plan.contains(" relaxations ("),
+            "{plan}"
+        );
+    }
     // export and slurm see the extended study: its seeds beyond the pilot's, the growth.
     if seeds == 3 {
         let export = jampipe(

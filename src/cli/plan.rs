@@ -190,10 +190,18 @@ fn print_targets(
             None => "no errors yet".to_string(),
             Some((size, false)) => format!("predicted to meet them at {}", at(size)),
             Some((size, true)) => {
-                let asked = targets::asked(s.measured_at().unwrap_or(s.size), s.reached());
+                let from = s.measured_at().unwrap_or(s.size);
+                let asked = targets::asked(from, s.reached());
+                // The targets that alone ask more than the caps allow.
+                let beyond: Vec<&str> = (s.reached().iter())
+                    .filter(|r| from.work() * r.factor() > size.work())
+                    .map(|r| r.quantity)
+                    .collect();
                 format!(
-                    "the caps stop short: {} at most, where the targets ask about {asked:.0} relaxations ({:.1}x)",
+                    "the caps stop short: {} at most, where {} {} about {asked:.0} relaxations ({:.1}x)",
                     at(size),
+                    beyond.join(" and "),
+                    if beyond.len() == 1 { "asks" } else { "ask" },
                     asked / size.work()
                 )
             }

@@ -39,7 +39,7 @@ impl Reached {
 
     /// The factor of work that would bring the error to the target at 1/sqrt(work); 2
     /// without an error (double the work until there is one).
-    fn factor(&self) -> f64 {
+    pub fn factor(&self) -> f64 {
         self.error.map_or(2.0, |e| (e / self.target).powi(2))
     }
 }

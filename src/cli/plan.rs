@@ -155,8 +155,9 @@ fn point_keys(graph: &Graph, i: usize) -> Vec<Key> {
 
 /// Per point of a pipeline with targets: the pilot's size, the current one and where it
 /// stands, and the size its stored errors predict for meeting every target (at
-/// 1/sqrt(work), within the caps), or that the caps stop short of it; with the work of the
-/// point now and at the predicted size, at the plan's rates and expected relaxation lengths.
+/// 1/sqrt(work), within the caps), or that the caps stop short of it (which targets, and
+/// how many relaxations they ask); with the point's work in the pilot, now and at the
+/// predicted size, at the plan's rates and expected relaxation lengths.
 fn print_targets(
     pipeline: &crate::study::Pipeline,
     graph: &Graph,

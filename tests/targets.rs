@@ -97,28 +97,25 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
         "{plan}"
     );
     assert!(plan.contains(" 0.000e0 left"), "{plan}");
-    if status.contains("capped") {
-        // Which targets the caps stop, and the work they ask at 1/sqrt(work).
-        assert!(
-            plan.contains("the caps stop short: 3 x 8: ")
-                && plan.contains("where tau_a ")
-                && plan.contains(" relaxations ("),
-            "{plan}"
-        );
-    }
+    // The fixture ends capped at 3 x 8 (tau_a 1.03e-1 > 3.00e-2, the same bytes on every
+    // run): plan says which targets the caps stop and the work they ask.
+    assert!(
+        plan.contains("the caps stop short: 3 x 8: ")
+            && plan.contains("where tau_a ")
+            && plan.contains(" relaxations ("),
+        "{plan}"
+    );
     // export and slurm see the extended study: its seeds beyond the pilot's, the growth.
-    if seeds == 3 {
-        let export = jampipe(
-            dir.path(),
-            &["export", "p.yaml", "--store", "a", "--seed", "2", "--out", "s.xyz"],
-        )
-        .output()
-        .unwrap();
-        assert!(
-            stdout(&export).contains("snapshot 8/8 rd n=64 phi=0.8 gdot=1e-2 seed=2"),
-            "{export:?}"
-        );
-    }
+    let export = jampipe(
+        dir.path(),
+        &["export", "p.yaml", "--store", "a", "--seed", "2", "--out", "s.xyz"],
+    )
+    .output()
+    .unwrap();
+    assert!(
+        stdout(&export).contains("snapshot 8/8 rd n=64 phi=0.8 gdot=1e-2 seed=2"),
+        "{export:?}"
+    );
     let store = dir.path().join("a");
     let slurm = jampipe(
         dir.path(),

@@ -96,7 +96,8 @@ impl Tally {
     /// Adds a stage; returns its work in particle-steps and whether that is known (not a
     /// guessed relaxation length).
     fn add(&mut self, st: &StageStatus, s: &Stage, store: &Store, costs: &Costs) -> (f64, bool) {
-        let (units, known) = costs.units(s, done_units(st, s, store));
+        let counted = done_units(st, s, store);
+        let (units, known) = costs.units(s, counted);
         let work = units * s.n as f64;
         let done = match st {
             StageStatus::Done { .. } => work,
@@ -108,7 +109,7 @@ impl Tally {
         } else {
             0.0
         };
-        let cost = costs.of(s, done_units(st, s, store));
+        let cost = costs.of(s, counted);
         self.total += work;
         self.left += (work - done).max(0.0);
         self.evaluations_left += share_left * cost.evaluations;
@@ -167,14 +168,15 @@ fn print_targets(
 ) {
     let Some(t) = &pipeline.targets else { return };
     let pilot = Size::pilot(pipeline);
-    let predictions: Vec<Option<(Size, bool)>> = (states.iter())
+    // Per point: the size its latest errors were measured at, and what they predict.
+    let predictions: Vec<Option<(Size, (Size, bool))>> = (states.iter())
         .map(|s| {
             let from = s.measured_at().unwrap_or(s.size);
-            (!s.reached().is_empty()).then(|| targets::predicted(t, pipeline, from, s.reached()))
+            (!s.reached().is_empty()).then(|| (from, targets::predicted(t, pipeline, from, s.reached())))
         })
         .collect();
     let sizes: Vec<Size> = (predictions.iter().zip(states))
-        .map(|(p, s)| p.map_or(s.size, |(at, _)| at))
+        .map(|(p, s)| p.map_or(s.size, |(_, (at, _))| at))
         .collect();
     let predicted = Graph::expand_sized(pipeline, &sizes);
     let pilot_graph = Graph::expand(pipeline);
@@ -189,9 +191,8 @@ fn print_targets(
         };
         let prediction = match predictions[i] {
             None => "no errors yet".to_string(),
-            Some((size, false)) => format!("predicted to meet them at {}", at(size)),
-            Some((size, true)) => {
-                let from = s.measured_at().unwrap_or(s.size);
+            Some((_, (size, false))) => format!("predicted to meet them at {}", at(size)),
+            Some((from, (size, true))) => {
                 let asked = targets::asked(from, s.reached());
                 // The targets that alone ask more than the caps allow.
                 let beyond: Vec<&str> = (s.reached().iter())
@@ -260,8 +261,9 @@ fn stage_json(st: &StageStatus, s: &Stage, store: &Store, costs: &Costs) -> serd
         StageStatus::Done { digest } => Some(digest.clone()),
         _ => None,
     };
-    let (units, known) = costs.units(s, done_units(st, s, store));
-    let cost = costs.of(s, done_units(st, s, store));
+    let counted = done_units(st, s, store);
+    let (units, known) = costs.units(s, counted);
+    let cost = costs.of(s, counted);
     let particle_steps = units * s.n as f64;
     let steps = units.round() as u64;
     let done = match st {

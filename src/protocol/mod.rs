@@ -3,6 +3,7 @@
 //! and the canonical form in which states are kept between segments.
 
 pub mod canonical;
+pub mod collisions;
 pub mod defaults;
 pub mod jamming;
 pub mod relax;

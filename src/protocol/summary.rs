@@ -1,6 +1,7 @@
 //! What a relaxation measured, with tau_1 fitted from its stored p(t): the row of
 //! relaxations.csv and the object `jampipe relax --json` prints.
 
+use super::collisions::fit_past_spikes;
 use super::relax::{Ending, Relaxation};
 use crate::analysis::fit::{FitWindow, NoFit, fit_decay};
 use serde::{Deserialize, Serialize};
@@ -45,8 +46,10 @@ pub struct Summary {
     pub p_end: f64,
     pub jammed: bool,
     pub ending: Ending,
-    /// How tau1 was obtained: fitted (over the whole window), fitted_after_jump (over
-    /// the contiguous falling stretch after the last collision in the window),
+    /// How tau1 was obtained: fitted (over the whole window), fitted_past_collisions
+    /// (over the window less the spikes of passing collisions, see
+    /// [`super::collisions`]), fitted_after_jump (over the contiguous falling stretch
+    /// after the last collision in the window, when the collisions cannot be stepped over),
     /// fitted_after_rise (after a smaller rise of p, or after p left the window and came
     /// back), unfinished, stuck (no tau1; see [`STUCK_FRACTION`]), tau_spec (early stop),
     /// jammed, not_decaying, too_few_points_K
@@ -182,9 +185,16 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow, n: usize) -> Summa
     let fit = match (r.ending, partial) {
         (Ending::EarlyStop, _) => Err("tau_spec".to_string()),
         (e, _) if e.jammed() => Err("jammed".to_string()),
-        (_, Some(partial)) => partial.map_err(why),
-        _ => fit_decay(&t[stretch.from..], &p[stretch.from..], window).map_err(why),
+        (_, Some(partial)) => partial.map(|d| (d, "unfinished")).map_err(why),
+        _ => match fit_past_spikes(&t, &p, window, MAX_DEVIATION) {
+            Some((d, _)) => Ok((d, "fitted_past_collisions")),
+            None => fit_decay(&t[stretch.from..], &p[stretch.from..], window)
+                .map(|d| (d, stretch.label()))
+                .map_err(why),
+        },
     };
+    let label = fit.as_ref().map_or("", |f| f.1);
+    let fit = fit.map(|f| f.0);
     let jumps = jumps(&p, window).count();
     let fitted = fit.as_ref().ok();
     // An unfinished relaxation's partial decay is reported as it is, straight or not; a
@@ -215,7 +225,7 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow, n: usize) -> Summa
             (_, Ending::Stuck) => "stuck".to_string(),
             (Ok(_), Ending::Unfinished) => "unfinished".to_string(),
             (Ok(_), _) if decay.is_none() => "not_exponential".to_string(),
-            (Ok(_), _) => stretch.label().to_string(),
+            (Ok(_), _) => label.to_string(),
             (Err(why), _) => why.clone(),
         },
         fit_jumps: jumps,
@@ -363,6 +373,15 @@ mod tests {
         let s = summarize(&collided(), 0.2, &few, 64);
         assert_eq!((s.fit.as_str(), s.fit_jumps, s.tau1), ("too_few_points_31", 1, None));
         assert!(s.refused() && !s.measured());
+    }
+
+    #[test]
+    fn a_spike_that_falls_back_onto_the_decay_is_stepped_over() {
+        // tau 500, and at t = 4000 a collision lifts one point 6x; the next is on the line.
+        let p = |t: f64| 1e-8 * (-t / 500.0).exp() * if t == 4000.0 { 6.0 } else { 1.0 };
+        let s = summarize(&relaxation(p, 20000.0), 0.2, &WIDE, 64);
+        assert_eq!((s.fit.as_str(), s.fit_jumps), ("fitted_past_collisions", 1), "{s:?}");
+        assert!((s.tau1.unwrap() / 500.0 - 1.0).abs() < 1e-9 && s.measured(), "{s:?}");
     }
 
     #[test]

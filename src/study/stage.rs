@@ -61,7 +61,9 @@ impl Kind {
             // shear's decorrelation strain; lag-1 correlations of tau_1 and z_1. 9: the
             // Kaplan-Meier restricted mean of tau_1 with the unfinished ones censored.
             // 10: unfinished relaxations that are not decaying are `stuck`, in no mean.
-            Kind::Analyze => 10,
+            // 11: tau_1 fitted past the spikes of passing collisions when the decay before
+            // and after each is one exponential.
+            Kind::Analyze => 11,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over
             // RD at equal delta z_1. 3: f_tau fitted over all relaxations with a rigid core.

@@ -12,8 +12,9 @@ use crate::analysis::fit::{Decay, FitWindow, fit_decay};
 
 /// A spike may last this many points of the curve (the top of the rise and the points
 /// still lifted after it); a longer excursion above the line is not a passing collision
-/// (measured on cd-vs-rd-dense.yaml's CD curves at N = 1024: 1 or 2 points, the grid
-/// spacing there being 2 % of t, about 7e3 tau_0 at t = 3e5).
+/// (measured on cd-vs-rd-dense.yaml's CD curves at N = 1024: in the 4 relaxations fitted
+/// past collisions, 18 of 163 window points left out, in runs of 1 or 2; the grid
+/// spacing there is 2 % of t, about 7e3 tau_0 at t = 3e5).
 pub const MAX_SPIKE_POINTS: usize = 3;
 
 /// The decay fitted to the window's points after p last stood at or above the window's

@@ -35,8 +35,7 @@ pub const MAX_SPIKE_POINTS: usize = 3;
 pub fn fit_past_spikes(t: &[f64], p: &[f64], w: &FitWindow, max_deviation: f64) -> Option<(Decay, usize)> {
     let entry = (0..p.len()).rev().find(|&k| p[k] >= w.p_max).map_or(0, |k| k + 1);
     let window: Vec<usize> = (entry..p.len()).filter(|&k| w.contains(p[k])).collect();
-    let rose = |k: usize| k > 0 && p[k] > p[k - 1];
-    if !window.iter().any(|&k| rose(k)) {
+    if !window.iter().any(|&k| rose(p, k)) {
         return None;
     }
     let mut kept = window.clone();
@@ -52,6 +51,11 @@ pub fn fit_past_spikes(t: &[f64], p: &[f64], w: &FitWindow, max_deviation: f64) 
         return None;
     }
     Some((decay, window.len() - kept.len()))
+}
+
+/// Whether p rose at point k of the curve (from k - 1).
+fn rose(p: &[f64], k: usize) -> bool {
+    k > 0 && p[k] > p[k - 1]
 }
 
 /// The decay fitted to the curve's points `at`.
@@ -92,8 +96,7 @@ fn spikes_pass(p: &[f64], w: &FitWindow, window: &[usize], kept: &[usize]) -> bo
     }
     runs.iter().all(|&(first, last)| {
         let after = last + 1;
-        first > 0
-            && p[first] > p[first - 1]
+        rose(p, first)
             && last - first < MAX_SPIKE_POINTS
             && (after == p.len() || p[after] <= w.p_min || kept.binary_search(&after).is_ok())
     })
@@ -158,11 +161,10 @@ mod tests {
 
     #[test]
     fn a_collision_that_leaves_the_decay_on_another_line_is_not_stepped_over() {
-        let (_, clean) = curve(|_, p| p);
-        let (t0, k) = (clean.len(), below(&clean, 1e-9));
+        let (t, clean) = curve(|_, p| p);
+        let k = below(&clean, 1e-9);
         // From the collision on p decays with tau 5e4 instead of 3.45e4.
-        let t: Vec<f64> = (0..t0).map(|i| 10f64.powf(i as f64 / 100.0)).collect();
-        let p: Vec<f64> = (0..t0)
+        let p: Vec<f64> = (0..t.len())
             .map(|i| match i {
                 i if i < k => clean[i],
                 _ => 3.0 * clean[k] * (-(t[i] - t[k]) / 5e4).exp(),

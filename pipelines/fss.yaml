@@ -20,6 +20,8 @@ shear:
   sample_every: 0.01
 # tau_1 reaches 1e5-5e5 at N = 65536 here (the paper's Fig. 3), and a relaxation from
 # p ~ 1e-4 to the floor takes about 20 tau_1: up to 1e7 tau_0 (2e6 RKC steps of 5).
-relax: {floor: 1.0e-13, fit_max: 1.0e-7, time_limit: 1.0e7}
+# Those still above the floor at 1e6 are continued (to 1e7, then 1e8): the same results
+# as one long limit, without pricing every relaxation at it.
+relax: {floor: 1.0e-13, fit_max: 1.0e-7, time_limit: 1.0e6, extend_to: 1.0e8}
 numerics: {shear_integrator: rkc, shear_tolerance: 1.0e-6, integrator: rkc}
 analysis: {phi_j: 0.8433, dz_max: 0.08}

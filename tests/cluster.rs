@@ -74,7 +74,11 @@ fn result_files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 
 fn assert_same_study(plain: (&Path, &Path), other: (&Path, &Path)) {
     let a = digests(plain.0);
-    assert_eq!(a.len(), 26, "the test study has 26 stages");
+    assert_eq!(
+        a.len(),
+        34,
+        "the test study has 34 stages (8 relaxations, each with the stage that would extend it)"
+    );
     assert_same_objects_and_results(plain, other, "cluster-test");
 }
 
@@ -141,7 +145,7 @@ fn four_workers_on_one_store_compute_each_stage_once_and_agree_with_a_plain_run(
             assert!(seen.insert(key.clone()), "stage {key} was computed twice");
         }
     }
-    assert_eq!(seen.len(), 26, "stages published");
+    assert_eq!(seen.len(), 34, "stages published");
     let plain = tempfile::tempdir().unwrap();
     let (pstore, presults) = (plain.path().join("store"), plain.path().join("results"));
     plain_run(&pstore, &presults);
@@ -368,7 +372,7 @@ fn a_slurm_array_survives_a_warning_signal_a_kill_and_a_resubmission() {
     assert_same_study((&pstore, &presults), (&store, &results));
     let extended = targets_by_an_array(&cluster, dir.path());
     eprintln!(
-        "slurm: {extended}; job {job} task 2's worker (pid {victim}) killed, task 1 warned mid-stage (checkpoint of {stopped_key} at step {steps}), requeued and finished it from there, job {second} resubmitted; 26 digests and the result files equal to the plain run's"
+        "slurm: {extended}; job {job} task 2's worker (pid {victim}) killed, task 1 warned mid-stage (checkpoint of {stopped_key} at step {steps}), requeued and finished it from there, job {second} resubmitted; 34 digests and the result files equal to the plain run's"
     );
 }
 
@@ -670,5 +674,5 @@ fn gc_removes_stale_leases_and_checkpoints_of_finished_stages_but_not_live_lease
         "{said}"
     );
     assert!(!stale.exists() && live.exists() && !partial.exists());
-    assert_eq!(digests(&store).len(), 26, "gc --keep keeps every stage");
+    assert_eq!(digests(&store).len(), 34, "gc --keep keeps every stage");
 }

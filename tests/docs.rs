@@ -134,6 +134,11 @@ fn fields() -> Vec<(String, String, String, &'static str)> {
             "a relaxation still above the floor then ends jammed or unfinished (or stuck, when not decaying)",
         ),
         (
+            "relax.extend_to",
+            given("10 x time_limit", "[time_limit, 1e9] tau_0"),
+            "an unfinished relaxation is continued from its limit, 10x at a time, up to this",
+        ),
+        (
             "relax.stall_time",
             limit(&STALL_TIME),
             "p not down a decade for this long: look for jamming",

@@ -34,21 +34,34 @@ fn relax(state: &State, s: &RelaxSettings) -> (Relaxation, State) {
 #[test]
 fn an_unjamming_relaxation_is_not_jammed_at_an_early_look_whatever_the_time_limit() {
     // N = 128 at phi = 0.840 from gdot = 1e-4 (seeds 1 and 2): they decay to the floor
-    // (tau_1 = 1.9e3 and 1.0e3, z_1 = 3.68 and 3.74). Looked at early (a short time limit
-    // brings the looks forward), the network holds N_c >= 2 N' - 1 on its way down and p
-    // and E bend as if towards plateaus: relax stage version 3 called seed 1 jammed at
-    // t = 870-1470 (z_1 = 4.0, p = 1.6e-3) with time limits 3e3-1e5, and seed 2 at
-    // t = 1137 (z_1 = 3.95) with 1e4.
-    for (seed, limits) in [(1, vec![3e3, 1e4]), (2, vec![1e4])] {
+    // (tau_1 = 1.9e3 and 1.0e3, z_1 = 3.68 and 3.74). Looked at early, the network holds
+    // N_c >= 2 N' - 1 on its way down and p and E bend as if towards plateaus: relax stage
+    // version 3 called seed 1 jammed at t = 870-1470 (z_1 = 4.0, p = 1.6e-3) with time
+    // limits 3e3-1e5, and seed 2 at t = 1137 (z_1 = 3.95) with 1e4. Since relax stage
+    // version 6 the looks do not depend on the limit: a short stall time brings them
+    // forward, and a short limit ends the run with one more look, at the limit.
+    for (seed, early) in [(1, vec![300.0, 1e3]), (2, vec![1e3])] {
         let state = sheared_state(128, 0.840, 1e-4, 50_000, seed);
         let (full, _) = relax(&state, &settings(1e6));
         assert_eq!(full.ending, Ending::Floor, "seed {seed}");
         assert!(full.end.z1.unwrap() < 3.8, "{:?}", full.end);
-        for limit in limits {
+        for stall_time in early {
+            let s = RelaxSettings {
+                stall_time,
+                ..settings(1e6)
+            };
+            let (r, _) = relax(&state, &s);
+            let log = r.stability.as_ref().unwrap();
+            assert_eq!(r.ending, Ending::Floor, "seed {seed}, stall time {stall_time}: {log:?}");
+            assert!(log.looks >= 2, "{log:?}");
+            // The looks do not move the trajectory.
+            assert_eq!((r.steps, &r.curve), (full.steps, &full.curve));
+        }
+        for limit in [3e3, 1e4] {
             let (r, _) = relax(&state, &settings(limit));
             let log = r.stability.as_ref().unwrap();
             assert_eq!(r.ending, Ending::Unfinished, "seed {seed}, time limit {limit}: {log:?}");
-            assert!(log.looks >= 2, "{log:?}");
+            assert!(log.looks >= 1, "{log:?}");
         }
     }
 }

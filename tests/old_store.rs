@@ -1,9 +1,9 @@
 //! Stores written by earlier versions, kept in tests/fixtures/formatN/store: commit 60cd817
 //! (payload format 5, relax stage version 3), b06846e (payload format 6, analyze 7) and
 //! e187a58 (payload format 7, relax 4, analyze 9). This version uses their objects whose
-//! keys did not change as they are, recomputes what changed (the relaxations, stage
-//! version 5, and the analyses), and writes the results a fresh store gives, byte for
-//! byte but for the times.
+//! keys did not change as they are, recomputes what changed (the relaxations, now stage
+//! version 6, and the analyses), and writes the results a fresh store gives, byte for
+//! byte but for the times and the digests of the old objects it read.
 
 mod common;
 
@@ -54,12 +54,40 @@ fn read_back(format: u32) -> Vec<Kind> {
         s.reused
     );
     assert!(stored_before > 0);
+    // The digests file lists each stored object's digest: an object of an older payload
+    // format keeps its own bytes' (read as an upgraded payload, never rewritten), so only
+    // the stages recomputed here share the fresh store's digests.
+    let (old_digests, fresh_digests) = (digests_of(old.path()), digests_of(fresh.path()));
+    assert_eq!(old_digests.len(), fresh_digests.len());
+    for ((kind, key, digest), fresh) in old_digests.iter().zip(&fresh_digests) {
+        assert_eq!((kind, key), (&fresh.0, &fresh.1));
+        if ran
+            .iter()
+            .any(|l| g.get(&jampipe::engine::Key::from_hex(key).unwrap()).unwrap().label == *l)
+        {
+            assert_eq!(digest, &fresh.2, "{kind} {key}");
+        }
+    }
     let compared = common::assert_same_results(&old.path().join("results"), &fresh.path().join("results"));
     assert!(compared > 5, "{compared} files compared");
     let mut kinds: Vec<Kind> = ran.iter().map(|l| kind_of(l)).collect();
     kinds.sort();
     kinds.dedup();
     kinds
+}
+
+/// The rows of the digests file of the results in `dir`, which it then removes.
+fn digests_of(dir: &Path) -> Vec<(String, String, String)> {
+    let path = dir.join("results/digests");
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (c[0].to_string(), c[1].to_string(), c[2].to_string())
+        })
+        .collect()
 }
 
 #[test]

@@ -85,7 +85,10 @@ fn keys_of_every_kind_and_method_are_pinned() {
     };
     let with_relax = format!("{TINY}relax: {{}}\n");
     let g = graph(&with_relax);
-    add(&g, &[g.branches[0].relaxations[0], g.points[0].analysis, g.fits]);
+    // A relaxation's first stage and the one that extends it.
+    let last = g.branches[0].relaxations[0];
+    let first = g.get(&last).and_then(|s| s.extends()).unwrap();
+    add(&g, &[first, last, g.points[0].analysis, g.fits]);
     let rkc = with_relax.replace(
         "numerics: {segment_steps: 20}",
         "numerics: {segment_steps: 20, integrator: rkc, shear_integrator: rkc, shear_tolerance: 1.0e-5}",
@@ -203,8 +206,11 @@ fn a_study_with_relaxations_gives_the_same_objects_and_results_on_1_2_and_4_thre
             let out = dir.path().join("results");
             results::write(&graph(&text), &Store::open(dir.path()).unwrap(), &out).unwrap();
         }
-        let relaxations = graph(&text).stages.iter().filter(|s| s.kind == Kind::Relax).count();
-        assert_eq!(relaxations, 2, "{text}");
+        let g = graph(&text);
+        let relax = g.stages.iter().filter(|s| s.kind == Kind::Relax);
+        // Two relaxations, each with the stage that would extend it.
+        assert_eq!(relax.clone().count(), 4, "{text}");
+        assert_eq!(relax.filter(|s| s.extends().is_none()).count(), 2, "{text}");
         let d = digests(&text, runs[0].path());
         for (dir, threads) in runs.iter().zip([1, 2, 4]).skip(1) {
             assert_eq!(d, digests(&text, dir.path()), "{threads} threads");

@@ -257,6 +257,7 @@ fn a_rerun_writes_identical_results_and_computes_nothing() {
         files,
         [
             "cost.csv",
+            "digests",
             "figures",
             "points.csv",
             "shear.csv",

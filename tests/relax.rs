@@ -213,7 +213,7 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     let resumed = loop {
         match relax::advance(at, 10_000, &s, &stop).unwrap() {
             relax::Next::Continue(next) => at = *next,
-            relax::Next::Done(r, _) => break *r,
+            relax::Next::Done(r, ..) => break *r,
         }
     };
     // Segments restart the dynamics from the canonical state, so only segment lengths that
@@ -229,7 +229,7 @@ fn a_relaxation_resumed_from_its_progress_takes_the_same_steps() {
     let straight = loop {
         match relax::advance(at, 10_000, &s, &stop).unwrap() {
             relax::Next::Continue(next) => at = *next,
-            relax::Next::Done(r, _) => break *r,
+            relax::Next::Done(r, ..) => break *r,
         }
     };
     assert_eq!(resumed, straight);

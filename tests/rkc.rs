@@ -105,7 +105,7 @@ fn rkc_gives_the_same_bits_on_any_thread_count_and_across_a_resume() {
                         at = jampipe::study::payload::decode(&bytes).unwrap();
                     }
                 }
-                relax::Next::Done(r, _) => return *r,
+                relax::Next::Done(r, ..) => return *r,
             }
         }
         unreachable!()

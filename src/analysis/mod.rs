@@ -9,7 +9,6 @@ pub mod powerlaw;
 pub mod richardson;
 pub mod spectrum;
 pub mod stats;
-pub mod survival;
 
 /// Synthetic series for the tests of the statistics.
 #[cfg(test)]

@@ -15,7 +15,14 @@ pub struct PowerLaw {
     pub chi2_per_dof: f64,
     pub x_min: f64,
     pub x_max: f64,
+    /// The independent groups the exponent's error was computed over (see
+    /// [`fit_power_law_grouped`]); None: the points were taken as independent.
+    pub groups: Option<usize>,
 }
+
+/// Fewest independent groups for a jackknife error of a fit; with fewer, the fit's own
+/// error is scaled by sqrt(points / groups), as if each group were one point.
+pub const MIN_GROUPS: usize = 3;
 
 /// Fits ln y = ln A + b ln x over the points with x, y > 0 and finite. `y_err`, when
 /// given, are absolute errors of y (the weight of a point is (y / y_err)^2); without
@@ -66,7 +73,44 @@ pub fn fit_power_law(x: &[f64], y: &[f64], y_err: Option<&[f64]>) -> Option<Powe
         chi2_per_dof,
         x_min: xs.clone().fold(f64::INFINITY, f64::min),
         x_max: xs.fold(0.0, f64::max),
+        groups: None,
     })
+}
+
+/// [`fit_power_law`] unweighted over points that fall into correlated groups (`group[k]`
+/// names point k's: relaxations of one seed, or of one block of its snapshots): the
+/// exponent's error is the jackknife over the groups (each left out in turn and the law
+/// fitted again), so that correlated points do not count as independent ones: copies of
+/// a point within its group leave the error as it was, where the least-squares error
+/// would shrink. With fewer than [`MIN_GROUPS`] groups, the least-squares error scaled by
+/// sqrt(points / groups).
+///
+/// Returns None with fewer than 3 usable points.
+pub fn fit_power_law_grouped(x: &[f64], y: &[f64], group: &[usize]) -> Option<PowerLaw> {
+    assert_eq!(x.len(), group.len(), "one group per point");
+    let usable: Vec<usize> = (0..x.len())
+        .filter(|&k| x[k] > 0.0 && y[k] > 0.0 && x[k].is_finite() && y[k].is_finite())
+        .collect();
+    let mut law = fit_power_law(x, y, None)?;
+    let mut labels: Vec<usize> = usable.iter().map(|&k| group[k]).collect();
+    labels.sort_unstable();
+    labels.dedup();
+    let g = labels.len();
+    law.groups = Some(g);
+    let leave_out: Vec<f64> = labels
+        .iter()
+        .filter_map(|l| {
+            let rest: Vec<usize> = usable.iter().copied().filter(|&k| group[k] != *l).collect();
+            let (xs, ys): (Vec<f64>, Vec<f64>) = rest.iter().map(|&k| (x[k], y[k])).unzip();
+            fit_power_law(&xs, &ys, None).map(|f| f.exponent)
+        })
+        .collect();
+    if g >= MIN_GROUPS && leave_out.len() == g {
+        law.exponent_err = crate::analysis::stats::leave_out_error(&leave_out);
+    } else {
+        law.exponent_err *= (law.points as f64 / g.max(1) as f64).sqrt();
+    }
+    Some(law)
 }
 
 /// Two power laws y = A_g x^b with one exponent b: the ratio of the amplitudes
@@ -82,6 +126,9 @@ pub struct CommonExponent {
     pub points: [usize; 2],
     /// The x range of each set.
     pub x_ranges: [[f64; 2]; 2],
+    /// The independent groups the errors were computed over (see
+    /// [`fit_common_exponent_grouped`]); None: the points were taken as independent.
+    pub groups: Option<usize>,
 }
 
 /// Fits ln y = ln A_g + b ln x to two sets of points (x, y > 0) at once, unweighted: one
@@ -139,7 +186,43 @@ pub fn fit_common_exponent(sets: [&[(f64, f64)]; 2]) -> Option<CommonExponent> {
         ratio_err: ratio * var.sqrt(),
         points: [na, nb],
         x_ranges: [range(&a), range(&b)],
+        groups: None,
     })
+}
+
+/// [`fit_common_exponent`] over points in correlated groups (the third member of each
+/// point names its group; the two sets' groups are apart): the errors of the exponent and
+/// of the ratio are the jackknife over the groups, as in [`fit_power_law_grouped`], and
+/// with fewer than [`MIN_GROUPS`] groups the scatter's errors scaled by
+/// sqrt(points / groups).
+pub fn fit_common_exponent_grouped(sets: [&[(f64, f64, usize)]; 2]) -> Option<CommonExponent> {
+    let plain = |set: &[(f64, f64, usize)], skip: Option<usize>| -> Vec<(f64, f64)> {
+        set.iter().filter(|p| Some(p.2) != skip).map(|p| (p.0, p.1)).collect()
+    };
+    let mut fit = fit_common_exponent([&plain(sets[0], None), &plain(sets[1], None)])?;
+    let usable = |p: &&(f64, f64, usize)| p.0 > 0.0 && p.1 > 0.0 && p.0.is_finite() && p.1.is_finite();
+    let mut labels: Vec<usize> = sets.iter().flat_map(|s| s.iter().filter(usable).map(|p| p.2)).collect();
+    labels.sort_unstable();
+    labels.dedup();
+    let g = labels.len();
+    fit.groups = Some(g);
+    let leave_out: Vec<(f64, f64)> = labels
+        .iter()
+        .filter_map(|&l| {
+            let f = fit_common_exponent([&plain(sets[0], Some(l)), &plain(sets[1], Some(l))])?;
+            Some((f.exponent, f.ratio.ln()))
+        })
+        .collect();
+    if g >= MIN_GROUPS && leave_out.len() == g {
+        let (b, r): (Vec<f64>, Vec<f64>) = leave_out.into_iter().unzip();
+        fit.exponent_err = crate::analysis::stats::leave_out_error(&b);
+        fit.ratio_err = fit.ratio * crate::analysis::stats::leave_out_error(&r);
+    } else {
+        let inflate = ((fit.points[0] + fit.points[1]) as f64 / g.max(1) as f64).sqrt();
+        fit.exponent_err *= inflate;
+        fit.ratio_err *= inflate;
+    }
+    Some(fit)
 }
 
 /// y = A (x_c - x)^-beta with x_c fitted too (phi_J free): the weighted power law of
@@ -207,6 +290,65 @@ pub fn fit_critical_power_law(x: &[f64], y: &[f64], y_err: &[f64], span: f64) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// y = 50 x^-2.7 at 24 values of x in [0.01, 0.3] with a deterministic 20 % wiggle.
+    fn scattered() -> (Vec<f64>, Vec<f64>) {
+        let x: Vec<f64> = (0..24).map(|k| 0.01 * 30f64.powf(k as f64 / 23.0)).collect();
+        let y = x
+            .iter()
+            .enumerate()
+            .map(|(k, v)| 50.0 * v.powf(-2.7) * (1.0 + 0.2 * ((k * 7 % 11) as f64 / 5.0 - 1.0)))
+            .collect();
+        (x, y)
+    }
+
+    #[test]
+    fn copies_within_a_group_do_not_shrink_a_grouped_error() {
+        let (x, y) = scattered();
+        let own: Vec<usize> = (0..x.len()).collect();
+        let independent = fit_power_law_grouped(&x, &y, &own).unwrap();
+        // Each point five times, the copies in the point's group: least squares takes them
+        // for 120 independent points and its error falls by about sqrt(5); the jackknife
+        // over the groups does not move.
+        let copies = |v: &[f64]| v.iter().flat_map(|a| [*a; 5]).collect::<Vec<f64>>();
+        let (cx, cy) = (copies(&x), copies(&y));
+        let groups: Vec<usize> = own.iter().flat_map(|g| [*g; 5]).collect();
+        let plain = fit_power_law(&cx, &cy, None).unwrap();
+        let grouped = fit_power_law_grouped(&cx, &cy, &groups).unwrap();
+        assert!(
+            plain.exponent_err < 0.5 * independent.exponent_err,
+            "{plain:?} {independent:?}"
+        );
+        assert!((grouped.exponent - independent.exponent).abs() < 1e-9, "{grouped:?}");
+        assert!(
+            grouped.exponent_err >= independent.exponent_err * (1.0 - 1e-9),
+            "{grouped:?}"
+        );
+        assert_eq!((grouped.groups, grouped.points), (Some(24), 120));
+        // Two groups: too few for a jackknife; least squares as if each were one point.
+        let two: Vec<usize> = (0..x.len()).map(|k| k % 2).collect();
+        let few = fit_power_law_grouped(&x, &y, &two).unwrap();
+        let ols = fit_power_law(&x, &y, None).unwrap();
+        assert!(
+            (few.exponent_err / ols.exponent_err - 12f64.sqrt()).abs() < 1e-12,
+            "{few:?}"
+        );
+    }
+
+    #[test]
+    fn a_common_exponent_over_copies_keeps_its_errors() {
+        let (x, y) = scattered();
+        let set = |factor: f64, offset: usize, copies: usize| -> Vec<(f64, f64, usize)> {
+            (0..x.len())
+                .flat_map(|k| std::iter::repeat_n((x[k], factor * y[k], offset + k), copies))
+                .collect()
+        };
+        let one = fit_common_exponent_grouped([&set(1.0, 0, 1), &set(1.5, 100, 1)]).unwrap();
+        let many = fit_common_exponent_grouped([&set(1.0, 0, 4), &set(1.5, 100, 4)]).unwrap();
+        assert!((one.ratio - 1.5).abs() < 1e-9 && (many.ratio - 1.5).abs() < 1e-9);
+        assert!(many.exponent_err >= one.exponent_err * (1.0 - 1e-9), "{many:?} {one:?}");
+        assert!(many.ratio_err >= one.ratio_err * (1.0 - 1e-9), "{many:?} {one:?}");
+    }
 
     #[test]
     fn a_free_critical_point_is_found_and_bounded() {

@@ -66,7 +66,7 @@ pub fn grouped_jackknife(x: &[f64], group: &[usize], f: impl Fn(&[f64]) -> f64) 
 }
 
 /// sqrt((n-1)/n sum_k (f_k - f_mean)^2) of the n leave-one-out values f_k.
-fn leave_out_error(leave_out: &[f64]) -> f64 {
+pub fn leave_out_error(leave_out: &[f64]) -> f64 {
     let n = leave_out.len() as f64;
     let m = mean(leave_out);
     (leave_out.iter().map(|v| (v - m) * (v - m)).sum::<f64>() * (n - 1.0) / n).sqrt()

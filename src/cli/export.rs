@@ -139,7 +139,7 @@ pub(super) fn stored_state(store: &Store, key: &Key) -> Result<(crate::physics::
     let payload = payload::load(store, key)?.ok_or_else(|| input_err!("stage {} is not stored", key.short()))?;
     let state = match payload {
         Payload::Init { state } | Payload::Shear { state, .. } => state.to_state()?,
-        Payload::Relax(_) => {
+        Payload::Relax(_) | Payload::Unfinished { .. } => {
             let parent = m.parent.as_deref().map_or("?", |p| p.get(..12).unwrap_or(p));
             return Err(input_err!(
                 "stage {} is a relaxation, whose final state is not stored: export its snapshot ({parent}) and run `jampipe relax FILE.xyz --out RELAXED.xyz`",

@@ -14,6 +14,7 @@ mod show;
 mod simulate;
 mod slurm;
 mod status;
+mod verify;
 mod worker;
 
 use clap::{Parser, Subcommand, ValueEnum};
@@ -42,6 +43,7 @@ enum Command {
     Measure(measure::Args),
     Relax(relax::Args),
     Simulate(simulate::Args),
+    Verify(verify::Args),
     Bench(bench::Args),
     Completions(completions::Args),
 }
@@ -314,6 +316,7 @@ pub fn main() -> i32 {
         Command::Measure(a) => measure::run(a).map(|()| 0),
         Command::Relax(a) => relax::run(a).map(|()| 0),
         Command::Simulate(a) => simulate::run(a).map(|()| 0),
+        Command::Verify(a) => verify::run(a),
         Command::Bench(a) => bench::run(a).map(|()| 0),
         Command::Completions(a) => completions::run(a).map(|()| 0),
     };

@@ -14,6 +14,7 @@ pub mod runner;
 pub mod store;
 pub mod sysinfo;
 pub mod task;
+pub mod verify;
 
 pub use key::Key;
 pub use store::Store;

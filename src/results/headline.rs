@@ -103,8 +103,9 @@ fn beta_over_uz(points: &[&PointAnalysis], fits: &Fits, model: Model) -> Option<
         value: -law.exponent,
         error: Some(law.exponent_err),
         regime: format!(
-            "N={ns}, {} relaxations, dz1=4-4/N'-z_1 in {}-{}",
+            "N={ns}, {} relaxations{}, dz1=4-4/N'-z_1 in {}-{}",
             law.points,
+            law.groups.map_or(String::new(), |g| format!(" in {g} groups")),
             human(law.x_min),
             human(law.x_max)
         ),
@@ -135,18 +136,29 @@ fn a_p(points: &[&PointAnalysis], model: Model) -> Option<Row> {
     })
 }
 
-/// CD tau_1 over RD tau_1 at equal delta z_1.
+/// CD tau_1 over RD tau_1 at equal delta z_1: said so only where the two delta z_1
+/// ranges overlap; otherwise the ratio is the common power law's extrapolation between
+/// them, and the row says that and both ranges.
 fn cd_over_rd(fits: &Fits) -> Option<Row> {
     let c = fits.cd_over_rd_at_equal_dz1.as_ref()?;
+    let [rd, cd] = c.x_ranges;
+    let overlap = rd[0] <= cd[1] && cd[0] <= rd[1];
+    let range = |r: [f64; 2]| format!("{}-{}", human(r[0]), human(r[1]));
     Some(Row {
-        quantity: "CD/RD tau_1 at equal dz1".into(),
+        quantity: if overlap {
+            "CD/RD tau_1 at equal dz1".into()
+        } else {
+            "CD/RD tau_1 (dz1 apart)".into()
+        },
         value: c.ratio,
         error: Some(c.ratio_err),
         regime: format!(
-            "{} RD and {} CD relaxations, 0<dz1<{}",
+            "{} RD, dz1 {}; {} CD, dz1 {}{}",
             c.points[0],
+            range(rd),
             c.points[1],
-            human(fits.dz_max)
+            range(cd),
+            if overlap { "" } else { ": no overlap" }
         ),
         paper: PAPER_CD_OVER_RD,
         paper_regime: PAPER_CD_OVER_RD_REGIME,

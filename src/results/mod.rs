@@ -84,7 +84,8 @@ pub fn write_with_targets(graph: &Graph, targets: &[PointTargets], store: &Store
         table("relaxations.csv", t)?;
         figures.extend(curves);
     }
-    table("points.csv", points::table(&points))?;
+    table("points.csv", points::table(&points, store))?;
+    table("digests", tables::digests(graph, store))?;
     table("cost.csv", cost::table(&points))?;
     let mut all = plots::figures(&points, &fits);
     all.extend(targets::error_against_work(&points));

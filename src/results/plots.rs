@@ -226,7 +226,7 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
                 colour: Some(colour),
                 ..Default::default()
             });
-            // Unfinished relaxations, at their partial tau_1 (a lower bound): shown, not fitted.
+            // Censored relaxations, at their partial tau_1 (an estimate): shown, not fitted.
             let partial: Vec<_> = at
                 .iter()
                 .flat_map(|p| p.unfinished())

@@ -6,7 +6,7 @@ use super::PointResult;
 use crate::analysis::stats::Estimate;
 use crate::report::{Table, num, opt, text};
 
-const COLUMNS: [&str; 60] = [
+const COLUMNS: [&str; 62] = [
     "model",
     "n",
     "phi",
@@ -33,14 +33,14 @@ const COLUMNS: [&str; 60] = [
     "jammed",
     "unfinished",
     "stuck",
-    "tau_unfinished",
+    "tau_partial",
     "fitted",
     "refused",
     "tau_a",
     "tau_a_err",
-    "tau_a_censored_low",
-    "tau_km",
-    "tau_km_lower_bound",
+    "tau_a_with_partial",
+    "fitted_unfinished",
+    "extended",
     "tau_g",
     "tau_g_err",
     "z1_a",
@@ -67,13 +67,18 @@ const COLUMNS: [&str; 60] = [
     "particle_steps_shear",
     "particle_steps_relax",
     "targets",
+    "key",
+    "digest",
 ];
 
-/// points.csv.
-pub(super) fn table(points: &[PointResult]) -> Table {
+/// points.csv, each row ending with its analyze stage's key and stored digest (empty for a
+/// point analysed from an incomplete study, which is not stored).
+pub(super) fn table(points: &[PointResult], store: &crate::engine::Store) -> Table {
     let mut t = Table::new(&COLUMNS);
     for p in points {
-        t.push(row(p));
+        let mut cells = row(p);
+        cells.extend(super::tables::key_and_digest(store, &p.point.analysis));
+        t.push(cells);
     }
     t
 }
@@ -109,15 +114,15 @@ fn row(p: &PointResult) -> Vec<String> {
         r.jammed.to_string(),
         r.unfinished.to_string(),
         r.stuck.to_string(),
-        opt(r.tau_unfinished),
+        opt(r.tau_partial),
         r.fitted.to_string(),
         // Ended unjammed but without a tau_1 to trust (see `Summary::refused`).
         (r.count - r.jammed - r.unfinished - r.stuck - r.fitted).to_string(),
     ]);
     cells.extend(est(r.tau_a));
-    cells.push(opt(censored_low(r)));
-    cells.push(opt(r.tau_km.map(|k| k.0)));
-    cells.push(r.tau_km.map_or(String::new(), |k| k.1.to_string()));
+    cells.push(opt(with_partial(r)));
+    cells.push(r.fitted_unfinished.to_string());
+    cells.push(r.extended.to_string());
     cells.extend(est(r.tau_g));
     cells.extend(est(r.z1_a));
     cells.push(r.with_z1.to_string());
@@ -148,13 +153,13 @@ fn error_uncertainty(groups: usize) -> Option<f64> {
     (groups >= 2).then(|| 1.0 / (2.0 * (groups as f64 - 1.0)).sqrt())
 }
 
-/// A lower bound of the mean tau_1 over the measured and the unfinished relaxations: each
-/// unfinished one counted with its partial tau_1 (the decay of its last half, below its
-/// tau_1 since the decay slows). tau_a leaves the unfinished ones out; the difference
-/// shows at least how far that censoring moves it. Jammed ones, which never decay, are
-/// in neither. None without unfinished relaxations.
-fn censored_low(r: &crate::study::point::RelaxStats) -> Option<f64> {
-    let partial = r.tau_unfinished?;
+/// The mean tau_1 over the measured relaxations and those censored at the last time
+/// limit, each of these counted at its partial tau_1 (an estimate: near phi_J the final
+/// tau_1 can be above or below it). With tau_a, which leaves them out, it brackets the
+/// effect of the censoring as far as the partial values tell. Jammed and stuck ones are in
+/// neither. None without censored relaxations.
+fn with_partial(r: &crate::study::point::RelaxStats) -> Option<f64> {
+    let partial = r.tau_partial?;
     let measured = r.tau_a.map_or(0.0, |t| t.value * r.fitted as f64);
     Some((measured + partial * r.unfinished as f64) / (r.fitted + r.unfinished) as f64)
 }
@@ -172,7 +177,7 @@ mod tests {
     }
 
     #[test]
-    fn the_censored_bound_counts_unfinished_relaxations_at_their_partial_tau() {
+    fn the_censored_mean_counts_unfinished_relaxations_at_their_partial_tau() {
         // near-jamming.yaml at gdot = 1e-4: 5 measured (tau_a 3.0784e4), 1 unfinished
         // (partial tau_1 8.2250e4), 0 jammed.
         let mut r = RelaxStats {
@@ -180,13 +185,14 @@ mod tests {
             jammed: 0,
             unfinished: 1,
             stuck: 0,
-            tau_unfinished: Some(8.2250e4),
+            tau_partial: Some(8.2250e4),
             fitted: 5,
+            fitted_unfinished: 0,
+            extended: 1,
             tau_a: Some(Estimate {
                 value: 3.0784e4,
                 error: Some(3.05e3),
             }),
-            tau_km: None,
             tau_g: None,
             z1_a: None,
             with_z1: 0,
@@ -198,13 +204,12 @@ mod tests {
             lag1_tau1: None,
             lag1_z1: None,
         };
-        let low = censored_low(&r).unwrap();
-        assert!((low - (5.0 * 3.0784e4 + 8.2250e4) / 6.0).abs() < 1e-9 * low, "{low}");
-        assert!(low > r.tau_a.unwrap().value);
+        let with = with_partial(&r).unwrap();
+        assert!((with - (5.0 * 3.0784e4 + 8.2250e4) / 6.0).abs() < 1e-9 * with, "{with}");
         // Only unfinished ones: their partial mean.
         (r.fitted, r.tau_a) = (0, None);
-        assert_eq!(censored_low(&r), Some(8.2250e4));
-        r.tau_unfinished = None;
-        assert_eq!(censored_low(&r), None);
+        assert_eq!(with_partial(&r), Some(8.2250e4));
+        r.tau_partial = None;
+        assert_eq!(with_partial(&r), None);
     }
 }

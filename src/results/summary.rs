@@ -38,7 +38,7 @@ fn stuck(a: &PointAnalysis) -> Option<String> {
         format!(
             "{}: {k} of {} relaxations stuck at the time limit (p fell by less than a factor e over the \
              last half of the run; {unstable} jamming looks found negative curvature in them): left out of \
-             tau_a, tau_km and tau_a_censored_low, which may be low by as much as their decay times, unknown",
+             tau_a and tau_a_with_partial, which may be low by as much as their decay times, unknown",
             point_name(a),
             a.stats.count
         )
@@ -208,6 +208,10 @@ fn law(f: Option<PowerLaw>, name: &str, negate: bool, note: &str) -> Value {
     });
     v[name] = json!(if negate { -f.exponent } else { f.exponent });
     v[format!("{name}_err")] = json!(f.exponent_err);
+    // The independent groups behind the error (absent: the points taken as independent).
+    if let Some(g) = f.groups {
+        v["error_groups"] = json!(g);
+    }
     v
 }
 
@@ -218,6 +222,8 @@ fn ratio(f: Option<&CommonExponent>, dz_max: f64) -> Value {
             "ratio": f.ratio, "ratio_err": f.ratio_err,
             "slope": -f.exponent, "slope_err": f.exponent_err,
             "points_rd": f.points[0], "points_cd": f.points[1], "dz_max": dz_max,
+            "error_groups": f.groups,
+            "dz1_range_rd": f.x_ranges[0], "dz1_range_cd": f.x_ranges[1],
         }),
         None => json!({
             "note": "needs 2 or more RD and CD relaxations each with 0 < dz1 < dz_max",

@@ -109,7 +109,9 @@ pub(super) fn relaxations(
             if k == 0 && shown.len() < CURVES_SHOWN {
                 shown.push(curve_series(b, &relaxation, dt, &densities));
             }
-            t.push(relax_row(b, r, relax_settings(graph, &key)));
+            let mut row = relax_row(b, r, relax_settings(graph, &key));
+            row.extend(key_and_digest(store, &key));
+            t.push(row);
         }
     }
     remove_stale_curves(curves, &written)?;
@@ -148,7 +150,7 @@ fn stored_relaxation(graph: &Graph, store: &Store, key: &Key) -> Result<(Relaxat
     match payload::load(store, key)?
         .ok_or_else(|| crate::Error::Corrupt(format!("relaxation {} went missing", key.short())))?
     {
-        Payload::Relax(r) => Ok((*r, dt)),
+        Payload::Relax(r) | Payload::Unfinished { record: r, .. } => Ok((*r, dt)),
         _ => Err(crate::Error::Corrupt(format!(
             "stage {} holds no relaxation",
             key.short()
@@ -172,7 +174,7 @@ fn curve_series(b: &Branch, r: &Relaxation, dt: f64, densities: &[f64]) -> Serie
     }
 }
 
-const RELAX_COLUMNS: [&str; 36] = [
+const RELAX_COLUMNS: [&str; 38] = [
     "model",
     "n",
     "phi",
@@ -209,6 +211,8 @@ const RELAX_COLUMNS: [&str; 36] = [
     "unstable_looks",
     "unstable_time",
     "last_look",
+    "key",
+    "digest",
 ];
 
 /// A relaxation's p(t) and E(t): step, time, energy, pressure.
@@ -275,6 +279,24 @@ fn relax_row(b: &Branch, r: &RelaxRecord, settings: &crate::protocol::relax::Rel
         s.last_look.clone().unwrap_or_default(),
     ]);
     row
+}
+
+/// A stage's key and the digest of its stored payload (empty while it is not stored): what
+/// `jampipe verify` checks a row against.
+pub(super) fn key_and_digest(store: &Store, key: &Key) -> [String; 2] {
+    [key.hex(), store.manifest(key).map_or(String::new(), |m| m.digest)]
+}
+
+/// Every stored stage of the study: kind, key and payload digest, in graph order (the
+/// `digests` file that `jampipe verify --digests` reads).
+pub(super) fn digests(graph: &Graph, store: &Store) -> Table {
+    let mut t = Table::new(&["kind", "key", "digest"]);
+    for s in &graph.stages {
+        if let Some(m) = store.manifest(&s.key) {
+            t.push(vec![s.kind.name().to_string(), s.key.hex(), m.digest]);
+        }
+    }
+    t
 }
 
 /// The cells naming a branch: model, n, phi, gdot, seed.

@@ -7,7 +7,7 @@
 use crate::engine::Key;
 use crate::engine::store::Store;
 use crate::study::graph::{Graph, Kind, Point};
-use crate::study::payload::{self, Payload};
+use crate::study::payload;
 use crate::study::point::PointAnalysis;
 use std::collections::HashMap;
 
@@ -59,7 +59,7 @@ pub fn of_point(
             match graph.get(key).map(|s| s.kind) {
                 Some(Kind::Relax) => {
                     w.relax += work;
-                    relax_cpu.insert(*key, manifest.map(|m| m.stage_cpu_seconds()));
+                    relax_cpu.insert(*key, relaxation_cpu(graph, store, key));
                 }
                 _ => {
                     w.shear += work;
@@ -83,13 +83,27 @@ pub fn of_point(
     w
 }
 
-/// A stage's work in particle-steps: a relaxation's from its stored record (0 while it is
-/// not stored), a shear's as planned (its steps are fixed).
+/// The CPU seconds of the relaxation whose last stage is `key`: of its stages that ran
+/// (None when the last is not stored).
+fn relaxation_cpu(graph: &Graph, store: &Store, key: &Key) -> Option<f64> {
+    let mut total = store.manifest(key)?.stage_cpu_seconds();
+    let mut at = *key;
+    while let Some(parent) = graph.get(&at).and_then(|s| s.extends()) {
+        total += store.manifest(&parent).map_or(0.0, |m| m.stage_cpu_seconds());
+        at = parent;
+    }
+    Some(total)
+}
+
+/// A stage's work in particle-steps: a relaxation's (the whole relaxation's, when `key` is
+/// the last of the stages that extend it) from its stored record (0 while it is not
+/// stored), a shear's as planned (its steps are fixed).
 fn stage_work(graph: &Graph, store: &Store, key: &Key) -> f64 {
     let Some(stage) = graph.get(key) else { return 0.0 };
     match stage.kind {
+        // The record of a relaxation's last stage spans the stages that extended it.
         Kind::Relax => match payload::load(store, key) {
-            Ok(Some(Payload::Relax(r))) => (r.steps * stage.n as u64) as f64,
+            Ok(Some(p)) => p.relaxation().map_or(0.0, |r| (r.steps * stage.n as u64) as f64),
             _ => 0.0,
         },
         _ => stage.particle_steps() as f64,

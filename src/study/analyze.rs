@@ -69,7 +69,9 @@ fn seed_input(seed: u64, snapshots: usize, payloads: impl IntoIterator<Item = Re
                 input.samples.extend(samples);
                 input.force_evaluations = input.force_evaluations.zip(force_evaluations).map(|(a, b)| a + b);
             }
-            Payload::Relax(r) if k >= snapshots => input.relaxations.push((strains[k - snapshots], *r)),
+            Payload::Relax(r) | Payload::Unfinished { record: r, .. } if k >= snapshots => {
+                input.relaxations.push((strains[k - snapshots], *r))
+            }
             _ => {
                 return Err(Error::Corrupt(
                     "an analyze stage's parent holds the wrong kind of payload".into(),

@@ -52,13 +52,79 @@ pub(super) fn fit_stage(p: &Pipeline, points: Vec<Key>) -> Stage {
 /// The relax stage from snapshot `parent`. The fit settings are analysis, not part of the
 /// key, except that an early stop is checked only below fit_max.
 pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n: usize, label: String) -> Stage {
+    relax_stage_until(p, r, parent, model, n, label, None, r.time_limit.0)
+}
+
+/// The relax stage that continues relaxation `parent` (time limit `from`) to `limit`.
+pub(super) fn extension_stage(
+    p: &Pipeline,
+    r: &Relax,
+    parent: Key,
+    (model, n): (Model, usize),
+    label: String,
+    (from, limit): (f64, f64),
+) -> Stage {
+    relax_stage_until(p, r, parent, model, n, label, Some(from), limit)
+}
+
+/// The time limits of the extensions of a relaxation past `r.time_limit`: ten times the
+/// last, up to `extend_to` (none when that is the time limit itself).
+pub(super) fn extension_limits(r: &Relax) -> Vec<f64> {
+    let cap = extend_to(r);
+    let mut limits = Vec::new();
+    let mut t = r.time_limit.0;
+    while t < cap {
+        t = (EXTENSION_FACTOR * t).min(cap);
+        limits.push(t);
+    }
+    limits
+}
+
+/// The steps at which a relaxation's first stage stops at its time limit (the first
+/// segment end at or past it, see `protocol::relax::advance`), when later stages extend it.
+pub(super) fn first_stop(p: &Pipeline, r: &Relax) -> Option<u64> {
+    if extension_limits(r).is_empty() {
+        return None;
+    }
+    Some(crate::protocol::relax::limit_stop(
+        r.time_limit.0,
+        p.dt.0,
+        p.numerics.segment_steps.0,
+    ))
+}
+
+/// The longest a relaxation runs: the last limit its extensions reach.
+fn extend_to(r: &Relax) -> f64 {
+    r.extend_to
+        .map_or(EXTEND_FACTOR_DEFAULT * r.time_limit.0, |t| t.0)
+        .min(crate::protocol::defaults::TIME_LIMIT.high)
+}
+
+/// Without `extend_to`, relaxations unfinished at the time limit are continued to this
+/// many times the limit (one extension).
+pub const EXTEND_FACTOR_DEFAULT: f64 = 10.0;
+
+/// How much longer each extension of an unfinished relaxation runs than the one before.
+pub const EXTENSION_FACTOR: f64 = 10.0;
+
+#[allow(clippy::too_many_arguments)]
+fn relax_stage_until(
+    p: &Pipeline,
+    r: &Relax,
+    parent: Key,
+    model: Model,
+    n: usize,
+    label: String,
+    extends: Option<f64>,
+    limit: f64,
+) -> Stage {
     let settings = RelaxSettings {
         model,
         mass: mass_of(p, model),
         dt: p.dt.0,
         skin: p.numerics.skin.0,
         floor: r.floor.0,
-        time_limit: r.time_limit.0,
+        time_limit: limit,
         stall_time: r.stall_time.0,
         fit_max: r.fit_max.0,
         early_stop: r.early_stop,
@@ -126,6 +192,7 @@ pub(super) fn relax_stage(p: &Pipeline, r: &Relax, parent: Key, model: Model, n:
             model,
             settings,
             segment_steps: p.numerics.segment_steps.0,
+            extends,
         },
         n,
         label,

@@ -108,15 +108,22 @@ impl Task for Stage {
             Work::Relax {
                 settings,
                 segment_steps,
+                extends,
                 ..
             } => {
                 let at = match checkpoint {
                     Some(bytes) => payload::decode_relax_checkpoint(bytes)?,
-                    None => relax::start(&parent_state(parents)?.to_state()?, settings),
+                    None => match relax_start(parents, settings)? {
+                        Ok(at) => at,
+                        // The relaxation this one extends ended before its limit: it is
+                        // this one too (its bytes, which a run with this limit would give).
+                        Err(finished) => return Ok(Box::new(Computed(Some(finished)))),
+                    },
                 };
                 Box::new(RelaxRun {
                     settings: *settings,
                     segment_steps: *segment_steps,
+                    from_steps: extends.map_or(0, |t| relax::limit_stop(t, settings.dt, *segment_steps)),
                     at: Some(at),
                 })
             }
@@ -135,6 +142,29 @@ fn parent_state(parents: &Parents) -> Result<StateData> {
     payload::decode_payload(&parents.get(0)?)?
         .into_state()
         .ok_or_else(|| Error::Corrupt("the parent stage holds no state to continue from".into()))
+}
+
+/// Where a relax stage starts: from its parent's state (a snapshot), or, extending a
+/// relaxation with a shorter limit, from that relaxation's progress at its limit; Err
+/// with the parent's payload when the relaxation it extends has ended before its limit.
+fn relax_start(parents: &Parents, s: &RelaxSettings) -> Result<std::result::Result<relax::Progress, Vec<u8>>> {
+    if parents.len() != 1 {
+        return Err(Error::Corrupt(format!(
+            "a stage needs one parent, given {}",
+            parents.len()
+        )));
+    }
+    let bytes = parents.get(0)?;
+    match payload::decode_payload(&bytes)? {
+        Payload::Unfinished { resume, .. } => Ok(Ok(*resume)),
+        Payload::Relax(_) => Ok(Err(bytes.to_vec())),
+        other => match other.into_state() {
+            Some(state) => Ok(Ok(relax::start(&state.to_state()?, s))),
+            None => Err(Error::Corrupt(
+                "the parent stage holds no state to continue from".into(),
+            )),
+        },
+    }
 }
 
 /// The parents' payloads, each read and decoded when the iterator reaches it.
@@ -206,6 +236,8 @@ impl Progress for ShearRun {
 struct RelaxRun {
     settings: RelaxSettings,
     segment_steps: u64,
+    /// Where this stage took the relaxation over (an extension: its parent's stop).
+    from_steps: u64,
     /// None only after the relaxation has finished.
     at: Option<relax::Progress>,
 }
@@ -230,9 +262,13 @@ impl Progress for RelaxRun {
                 self.at = Some(*next);
                 Ok(Advance::Continue)
             }
-            Ok(Next::Done(r, _)) => Ok(Advance::Finished {
-                steps: r.steps,
-                payload: payload::encode(&Payload::Relax(r)),
+            Ok(Next::Done(r, _, resume)) => Ok(Advance::Finished {
+                // This stage's own steps: an extension's start is its parent's work.
+                steps: r.steps.saturating_sub(self.from_steps),
+                payload: payload::encode(&match resume {
+                    Some(resume) => Payload::Unfinished { record: r, resume },
+                    None => Payload::Relax(r),
+                }),
             }),
             Err(e) => {
                 self.at = Some(at);

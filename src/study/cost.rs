@@ -14,6 +14,7 @@
 
 use super::graph::{RELAX_TIME_GUESS, Stage, Work};
 use super::payload::{self, Payload};
+use super::stage::EXTENDED;
 use crate::engine::{StageStatus, Store};
 use crate::physics::Model;
 use crate::physics::dynamics::Integrator;
@@ -193,11 +194,25 @@ impl Costs {
             } else {
                 evaluations_of(store, s)
             };
-            if let Work::Relax { model, settings, .. } = &s.work {
-                let per_unit = counted.map(|e| e / units.max(1.0));
-                costs
-                    .relaxations
-                    .push((*model, phi_of(s), units * settings.dt, per_unit));
+            // A relaxation's length from the stage that ended it: not from one that only
+            // took over a finished record (no steps), nor from one cut at its limit.
+            if let Work::Relax {
+                model,
+                settings,
+                extends,
+                ..
+            } = &s.work
+                && units > 0.0
+                && extends.unwrap_or(0.0) + units * settings.dt < settings.time_limit
+            {
+                // An extension's record counts the evaluations of the whole relaxation.
+                let per_unit = counted.filter(|_| extends.is_none()).map(|e| e / units.max(1.0));
+                costs.relaxations.push((
+                    *model,
+                    phi_of(s),
+                    extends.unwrap_or(0.0) + units * settings.dt,
+                    per_unit,
+                ));
             }
             if let (Work::Shear { gdot, integrator, .. }, Some(e)) = (&s.work, counted)
                 && let Integrator::RkcControlled { tolerance, .. } = integrator
@@ -266,7 +281,15 @@ impl Costs {
                 timed.push((method, 2.0 * m.particle_steps as f64, m.cpu_seconds));
             }
             match (m.kind.as_str(), rkc) {
-                ("relax", _) => self.relaxations.push((model, phi, units * dt, None)),
+                // Whole relaxations only: not an extension (its own part), nor one cut at
+                // its limit.
+                ("relax", _)
+                    if !m.label.contains(EXTENDED)
+                        && units > 0.0
+                        && param("time_limit").is_none_or(|t| units * dt < t) =>
+                {
+                    self.relaxations.push((model, phi, units * dt, None))
+                }
                 ("snapshot" | "equilibrate", Some("rkc2_error_controlled")) => {
                     let (Some(gdot), Some(tolerance)) = (param("gdot"), param("tolerance")) else {
                         continue;
@@ -342,9 +365,17 @@ impl Costs {
     pub fn units(&self, s: &Stage, done_units: Option<f64>) -> (f64, bool) {
         match (done_units, &s.work) {
             (Some(u), _) => (u, true),
-            (None, Work::Relax { settings, model, .. }) => {
-                let time = self.relax_time(*model, phi_of(s)).min(settings.time_limit);
-                ((time / settings.dt).floor(), false)
+            (
+                None,
+                Work::Relax {
+                    settings,
+                    model,
+                    extends,
+                    ..
+                },
+            ) => {
+                let time = self.relax_time(*model, phi_of(s)).min(settings.time_limit) - extends.unwrap_or(0.0);
+                ((time.max(0.0) / settings.dt).floor(), false)
             }
             (None, _) => (s.steps() as f64, true),
         }
@@ -438,7 +469,7 @@ fn phi_of(s: &Stage) -> f64 {
 fn evaluations_of(store: &Store, s: &Stage) -> Option<f64> {
     match payload::load(store, &s.key).ok()?? {
         Payload::Shear { force_evaluations, .. } => force_evaluations.map(|e| e as f64),
-        Payload::Relax(r) => r.force_evaluations.map(|e| e as f64),
+        Payload::Relax(r) | Payload::Unfinished { record: r, .. } => r.force_evaluations.map(|e| e as f64),
         _ => None,
     }
 }

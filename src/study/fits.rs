@@ -4,9 +4,10 @@
 
 use super::point::PointAnalysis;
 use crate::analysis::powerlaw::{
-    CommonExponent, CriticalFit, PowerLaw, fit_common_exponent, fit_critical_power_law, fit_power_law,
+    CommonExponent, CriticalFit, PowerLaw, fit_common_exponent_grouped, fit_critical_power_law, fit_power_law,
+    fit_power_law_grouped,
 };
-use crate::analysis::stats::{Estimate, geometric_mean, jackknife, mean, spread};
+use crate::analysis::stats::{Estimate, geometric_mean, grouped_jackknife, jackknife, mean, spread};
 use crate::physics::Model;
 use serde::{Deserialize, Serialize};
 
@@ -112,13 +113,9 @@ pub fn fit(points: &[PointAnalysis], settings: &FitSettings) -> Fits {
     let FitSettings { phi_j, dz_max, .. } = *settings;
     let tau1_against_dz1 = dz_fits(points, dz_max);
     let f_tau = f_tau_fits(points);
-    let of_model = |model: Model| -> Vec<(f64, f64)> {
-        points
-            .iter()
-            .filter(|p| p.id.model == model)
-            .flat_map(pairs)
-            .filter(|(dz, _)| *dz < dz_max)
-            .collect()
+    let of_model = |model: Model| -> Vec<(f64, f64, usize)> {
+        let at: Vec<&PointAnalysis> = points.iter().filter(|p| p.id.model == model).collect();
+        grouped_pairs(&at).into_iter().filter(|(dz, ..)| *dz < dz_max).collect()
     };
     Fits {
         phi_j,
@@ -128,7 +125,7 @@ pub fn fit(points: &[PointAnalysis], settings: &FitSettings) -> Fits {
         spreads_against_n: spread_fits(points, &f_tau),
         tau1_against_dz1,
         f_tau,
-        cd_over_rd_at_equal_dz1: fit_common_exponent([&of_model(Model::Rd), &of_model(Model::Cd)]),
+        cd_over_rd_at_equal_dz1: fit_common_exponent_grouped([&of_model(Model::Rd), &of_model(Model::Cd)]),
     }
 }
 
@@ -227,7 +224,7 @@ fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> Vec<DzFit> {
     let mut fits = Vec::new();
     for model in models {
         let at: Vec<&PointAnalysis> = points.iter().filter(|p| p.id.model == model).collect();
-        let (x, y): (Vec<f64>, Vec<f64>) = at.iter().flat_map(|p| pairs(p)).filter(|(dz, _)| *dz < dz_max).unzip();
+        let (x, y, g) = unzip3(grouped_pairs(&at).into_iter().filter(|(dz, ..)| *dz < dz_max));
         // A point's means of delta z_1 and tau_1 over one subset: its relaxations with both.
         let means = |average: fn(&[f64]) -> f64| {
             let (x, y): (Vec<f64>, Vec<f64>) = at
@@ -242,7 +239,7 @@ fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> Vec<DzFit> {
         };
         fits.push(DzFit {
             model,
-            individual: fit_power_law(&x, &y, None),
+            individual: fit_power_law_grouped(&x, &y, &g),
             arithmetic_means: means(mean),
             geometric_means: means(geometric_mean),
         });
@@ -257,12 +254,13 @@ fn f_tau_fits(points: &[PointAnalysis]) -> Vec<FTau> {
     keys.dedup();
     keys.into_iter()
         .map(|key| {
-            let (dz, tau): (Vec<f64>, Vec<f64>) = points.iter().filter(|p| slice_key(p) == key).flat_map(pairs).unzip();
+            let at: Vec<&PointAnalysis> = points.iter().filter(|p| slice_key(p) == key).collect();
+            let (dz, tau, g) = unzip3(grouped_pairs(&at));
             FTau {
                 model: key.0,
                 phi: f64::from_bits(key.1),
                 gdot: f64::from_bits(key.2),
-                law: fit_power_law(&dz, &tau, None),
+                law: fit_power_law_grouped(&dz, &tau, &g),
             }
         })
         .collect()
@@ -282,6 +280,30 @@ fn slice_key(p: &PointAnalysis) -> (Model, u64, u64) {
 fn pairs(p: &PointAnalysis) -> impl Iterator<Item = (f64, f64)> + '_ {
     p.measured()
         .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?)))
+}
+
+/// (delta z_1, tau_1, group) of the points' measured relaxations with both, delta z_1 > 0:
+/// the group is the point's jackknife group of the relaxation, apart for each point
+/// (different points are independent runs).
+fn grouped_pairs(points: &[&PointAnalysis]) -> Vec<(f64, f64, usize)> {
+    points
+        .iter()
+        .enumerate()
+        .flat_map(|(i, p)| {
+            p.measured_in_groups()
+                .filter_map(move |(s, g)| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, (i << 48) | g)))
+        })
+        .collect()
+}
+
+fn unzip3(v: impl IntoIterator<Item = (f64, f64, usize)>) -> (Vec<f64>, Vec<f64>, Vec<usize>) {
+    let (mut a, mut b, mut c) = (Vec::new(), Vec::new(), Vec::new());
+    for (x, y, g) in v {
+        a.push(x);
+        b.push(y);
+        c.push(g);
+    }
+    (a, b, c)
 }
 
 /// The spreads s(z_1), s(tau_1)/tau_a and s[tau_1 / f_tau(z_1)] against N, each fitted as
@@ -305,11 +327,18 @@ fn spread_fits(points: &[PointAnalysis], f_tau: &[FTau]) -> Vec<SpreadFit> {
         };
         let scaled = |p: &PointAnalysis| -> Option<Estimate> {
             let f = f_tau.iter().find(|f| slice_key_of(f) == (model, phi, gdot))?.law?;
-            let r: Vec<f64> = p
-                .measured()
-                .filter_map(|s| Some(s.tau1? / (f.amplitude * s.dz1.filter(|d| *d > 0.0)?.powf(f.exponent))))
-                .collect();
-            (r.len() >= 3).then(|| jackknife(&r, spread))
+            let (r, g): (Vec<f64>, Vec<usize>) = p
+                .measured_in_groups()
+                .filter_map(|(s, g)| {
+                    Some((
+                        s.tau1? / (f.amplitude * s.dz1.filter(|d| *d > 0.0)?.powf(f.exponent)),
+                        g,
+                    ))
+                })
+                .unzip();
+            // Grouped as s(z_1) and s(tau_1)/tau_a are (and never below the plain error).
+            (r.len() >= 3)
+                .then(|| crate::study::point::at_least_plain(grouped_jackknife(&r, &g, spread), jackknife(&r, spread)))
         };
         out.push(SpreadFit {
             model,
@@ -342,6 +371,7 @@ mod tests {
             snapshot_strain: 1.0,
             dt: 0.2,
             window: None,
+            first_stop: None,
         };
         let mut p = analyze(id, &method, Vec::new());
         p.relaxations = (0..40)
@@ -357,12 +387,43 @@ mod tests {
                     seed: 0,
                     snapshot: k + 1,
                     strain: 1.0,
+                    extended: false,
                     summary,
                 }
             })
             .collect();
         p.stats = crate::study::point::relax_stats(&p.relaxations, Some(1));
         p
+    }
+
+    #[test]
+    fn correlated_copies_do_not_report_a_smaller_error_than_their_independent_part() {
+        // 40 independent relaxations (each its own jackknife group), and the same study
+        // with every relaxation four times in a row (four correlated snapshots, grouped
+        // in blocks of 4): beta/u_z, f_tau and s[tau_1 / f_tau] keep their errors.
+        let indep = point(256);
+        let mut copies = indep.clone();
+        copies.relaxations = (indep.relaxations.iter())
+            .flat_map(|r| {
+                (0..4).map(move |c| RelaxRecord {
+                    snapshot: 4 * (r.snapshot - 1) + c + 1,
+                    ..r.clone()
+                })
+            })
+            .collect();
+        copies.stats = crate::study::point::relax_stats(&copies.relaxations, Some(4));
+        let fit = |p: &PointAnalysis| dz_fits(std::slice::from_ref(p), 1.0)[0].individual.unwrap();
+        let (a, b) = (fit(&indep), fit(&copies));
+        assert_eq!((a.points, b.points, a.groups, b.groups), (40, 160, Some(40), Some(40)));
+        assert!(b.exponent_err >= a.exponent_err * (1.0 - 1e-9), "{b:?} against {a:?}");
+        let (x, y): (Vec<f64>, Vec<f64>) = copies.measured().map(|s| (s.dz1.unwrap(), s.tau1.unwrap())).unzip();
+        let plain = fit_power_law(&x, &y, None).unwrap();
+        assert!(
+            plain.exponent_err < 0.6 * a.exponent_err,
+            "least squares shrinks: {plain:?}"
+        );
+        let f = |p: &PointAnalysis| f_tau_fits(std::slice::from_ref(p))[0].law.unwrap();
+        assert!(f(&copies).exponent_err >= f(&indep).exponent_err * (1.0 - 1e-9));
     }
 
     #[test]
@@ -408,6 +469,7 @@ mod tests {
                 chi2_per_dof: 0.0,
                 x_min: 0.0,
                 x_max: 0.0,
+                groups: None,
             }),
         }];
         let fits = spread_fits(&points, &f_tau);

@@ -7,7 +7,9 @@
 //! for one snapshot interval. Its key depends on k and on what came before it, never on
 //! how many snapshots follow, so lengthening the shear reuses every existing snapshot.
 
-use super::build::{fit_stage, fit_window, relax_stage, shear_input, shear_stage};
+use super::build::{
+    extension_limits, extension_stage, first_stop, fit_stage, fit_window, relax_stage, shear_input, shear_stage,
+};
 use super::point::{Method, PointId};
 use super::spec::{IntegratorName, MaxStep, Model, Numerics, Pipeline, Relax, ShearTolerance};
 use crate::engine::key::{Key, KeyInput, Param};
@@ -148,6 +150,7 @@ impl Graph {
                     snapshot_strain,
                     dt: p.dt.0,
                     window,
+                    first_stop: p.relax.as_ref().and_then(|r| first_stop(p, r)),
                 },
                 seeds,
                 snapshots: branches[0].snapshots.len(),
@@ -246,7 +249,7 @@ impl Graph {
                 .enumerate()
                 .map(|(k, &snap)| {
                     let label = format!("relax snapshot {}/{count} {tag}", k + 1);
-                    self.add(relax_stage(p, r, snap, model, n, label))
+                    self.relaxation(p, r, relax_stage(p, r, snap, model, n, label))
                 })
                 .collect(),
             None => Vec::new(),
@@ -264,6 +267,26 @@ impl Graph {
         };
         b.convergence = self.convergence(p, &b, &tag);
         b
+    }
+
+    /// Adds relax stage `first` and the stages that extend it past its time limit (see
+    /// [`extension_limits`]); returns the last, whose record is the relaxation's.
+    fn relaxation(&mut self, p: &Pipeline, r: &Relax, first: Stage) -> Key {
+        let (model, n, optional) = match first.work {
+            Work::Relax { model, .. } => (model, first.n, first.optional),
+            _ => unreachable!("a relaxation starts with a relax stage"),
+        };
+        let base = first.label.clone();
+        let mut from = r.time_limit.0;
+        let mut key = self.add(first);
+        for limit in extension_limits(r) {
+            let label = format!("{base}{} t={limit:e}", super::stage::EXTENDED);
+            let mut stage = extension_stage(p, r, key, (model, n), label, (from, limit));
+            stage.optional = optional;
+            key = self.add(stage);
+            from = limit;
+        }
+        key
     }
 
     /// The work-precision runs of branch `b` at each step of the convergence section: the
@@ -306,7 +329,7 @@ impl Graph {
                         let label = format!("converge relax dt={dt} snapshot {}/{} {tag}", k + 1, b.snapshots.len());
                         let mut stage = relax_stage(at, r, snap, b.model, b.n, label);
                         stage.optional = true;
-                        self.add(stage)
+                        self.relaxation(at, r, stage)
                     })
                     .collect(),
                 None => Vec::new(),
@@ -360,7 +383,7 @@ impl Graph {
                 let label = format!("converge relax rkc-sheared tolerance={tolerance:e} snapshot {k}/{count} {tag}");
                 let mut stage = relax_stage(p, r, parent, b.model, b.n, label);
                 stage.optional = true;
-                relaxations.push(self.add(stage));
+                relaxations.push(self.relaxation(p, r, stage));
             }
         }
         DtRuns {
@@ -390,7 +413,7 @@ impl Graph {
                 );
                 let mut stage = relax_stage(&at, r, snap, b.model, b.n, label);
                 stage.optional = true;
-                self.add(stage)
+                self.relaxation(&at, r, stage)
             })
             .collect();
         DtRuns {

@@ -134,6 +134,10 @@ pub struct Relax {
     /// is a stable minimum, unfinished if not.
     #[serde(default = "default_time_limit")]
     pub time_limit: Time,
+    /// A relaxation unfinished at its time limit is continued from there, in stages of
+    /// ten times the last limit, up to this time (tau_0); absent: ten times the limit.
+    #[serde(default)]
+    pub extend_to: Option<Time>,
     /// A relaxation whose p has not fallen by a decade for this long (tau_0) is looked at
     /// for jamming; the look (force balance, the Hessian), not the clock, decides.
     #[serde(default = "default_stall_time")]
@@ -317,6 +321,16 @@ impl Pipeline {
                 if let Some(e) = defaults::relax_conflict(model, dt, floor, fit_max, time_limit, r.early_stop) {
                     return Err(e);
                 }
+            }
+            if let Some(t) = r.extend_to.filter(|t| t.0 < r.time_limit.0) {
+                return Err((
+                    "relax.extend_to",
+                    format!(
+                        "{} is shorter than relax.time_limit = {}: it is the last limit an unfinished relaxation is continued to",
+                        defaults::show(t.0),
+                        defaults::show(r.time_limit.0)
+                    ),
+                ));
             }
         }
         self.numerics.check_integrator(&self.model.0, self.relax.is_some())?;

@@ -50,7 +50,10 @@ impl Kind {
             // unfinished at the time limit otherwise. 4: jammed means a stable minimum (force
             // balance within the network, a positive Hessian), measured at that minimum.
             // 5: the curve keeps the highest p between two of its points when p rose there.
-            Kind::Relax => 5,
+            // 6: the time limit is checked at segment ends and the looks do not depend on
+            // it, so that an unfinished relaxation extended by a relax stage with a longer
+            // limit (its child) ends as one run with that limit from the start.
+            Kind::Relax => 6,
             // 2: unfinished relaxations counted apart. 3: tau_1 fitted after the last
             // collision in the window. 4: shear means with p_el and p_dis (eta_p from the
             // total pressure, as eta from the total stress). 5: relaxation summaries carry
@@ -62,14 +65,20 @@ impl Kind {
             // Kaplan-Meier restricted mean of tau_1 with the unfinished ones censored.
             // 10: unfinished relaxations that are not decaying are `stuck`, in no mean.
             // 11: tau_1 fitted past the spikes of passing collisions when the decay before
-            // and after each is one exponential.
-            Kind::Analyze => 11,
+            // and after each is one exponential. 12: an unfinished relaxation that measured
+            // the window is fitted there (`fitted_unfinished`) and enters the means; the
+            // partial tau_1 of the rest is an estimate (`tau_partial`), no Kaplan-Meier
+            // mean (it took the partial values for bounds); extended relaxations counted.
+            Kind::Analyze => 12,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over
             // RD at equal delta z_1. 3: f_tau fitted over all relaxations with a rigid core.
             // 4: `entered` lists only the densities fitted (a tau_a with an error).
             // 5: the finite-N delta z_1; f_tau per density; phi_J also fitted free.
-            Kind::Fit => 5,
+            // 6: the fits over single relaxations (beta/u_z, f_tau, CD over RD) take their
+            // errors from the jackknife over independent groups (seeds or decorrelated
+            // blocks), and s[tau_1 / f_tau] is grouped as the other spreads.
+            Kind::Fit => 6,
             _ => 1,
         }
     }
@@ -94,11 +103,14 @@ pub enum Work {
         /// Heun at dt, or error-controlled RKC in steps of whole dt (RD).
         integrator: Integrator,
     },
-    /// Relax the parent's state at gdot = 0 (the length is not known in advance).
+    /// Relax the parent's state at gdot = 0 (the length is not known in advance); or, when
+    /// `extends` holds the time limit of the parent relaxation, continue that relaxation
+    /// from its limit to this one's if it ended there unfinished (its record otherwise).
     Relax {
         model: Model,
         settings: RelaxSettings,
         segment_steps: u64,
+        extends: Option<f64>,
     },
     /// Analyse one point from its parents: for each seed in turn, its snapshot stages and
     /// then (with relaxations) its relax stages.
@@ -112,6 +124,10 @@ pub enum Work {
     /// Fit across the points, the parents (analyze stages) in grid order.
     Fit(FitSettings),
 }
+
+/// What the label of a relax stage that extends another says (plans tell them apart by it
+/// in the manifests of other studies).
+pub const EXTENDED: &str = " extended to";
 
 /// A guess of a relaxation's length in tau_0 for plans, before any has finished
 /// (200 000 steps at dt = 0.2).
@@ -149,7 +165,17 @@ impl Stage {
         match self.work {
             Work::Init { .. } | Work::Analyze { .. } | Work::Fit { .. } => 0,
             Work::Shear { steps, .. } => steps,
-            Work::Relax { settings, .. } => (time.min(settings.time_limit) / settings.dt) as u64,
+            Work::Relax { settings, extends, .. } => {
+                ((time.min(settings.time_limit) - extends.unwrap_or(0.0)).max(0.0) / settings.dt) as u64
+            }
+        }
+    }
+
+    /// The relaxation this stage extends past its time limit (its parent), if it does.
+    pub fn extends(&self) -> Option<Key> {
+        match self.work {
+            Work::Relax { extends: Some(_), .. } => self.parent(),
+            _ => None,
         }
     }
 

@@ -9,6 +9,7 @@
 
 mod curve;
 mod ending;
+mod limit;
 mod look;
 mod network;
 pub mod rkc;
@@ -26,6 +27,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 pub use curve::CurvePoint;
 use curve::grid_step;
 pub use ending::Ending;
+pub use limit::limit_stop;
+use limit::{at_time_limit, jammed};
 pub use look::StabilityLog;
 pub use network::{early_stop_margin, spectral_tau};
 
@@ -182,18 +185,23 @@ pub fn start(state: &State, s: &RelaxSettings) -> Progress {
 /// Either the relaxation goes on, or it has ended.
 pub enum Next {
     Continue(Box<Progress>),
-    /// The record, and the final state (which the store does not keep; `jampipe relax
-    /// --out` writes it).
-    Done(Box<Relaxation>, Box<State>),
+    /// The record, the final state (which the store does not keep; `jampipe relax
+    /// --out` writes it) and, for a relaxation that reached its time limit unfinished,
+    /// the progress at that limit: a later stage with a longer limit continues from it
+    /// exactly as a run with that limit from the start would have gone on.
+    Done(Box<Relaxation>, Box<State>, Option<Box<Progress>>),
 }
 
-/// Advances a relaxation by at most `len` steps.
+/// Advances a relaxation by at most `len` steps. The time limit is checked at the end of
+/// the segment, so that a relaxation that reaches it unfinished stops at a segment
+/// boundary, where its progress is a checkpoint that a longer limit continues bit for bit.
 ///
 /// Errors: unstable dynamics, or `stop` was set.
 pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool) -> Result<Next> {
     let mut sim = Dynamics::new(at.state.to_state()?, &s.dynamics(s.integrator, s.compensated))?;
     let end = at.done_steps + len;
     let mut k = at.done_steps;
+    let mut last = None;
     while k < end {
         if stop.load(Ordering::Relaxed) {
             return Err(Error::Interrupted(format!("stopped at step {k}")));
@@ -222,6 +230,7 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
             energy: o.energy,
             pressure: o.pressure_el,
         };
+        last = Some(point);
         if on_grid {
             at.push(point);
             while grid_step(at.grid_index) <= step {
@@ -235,12 +244,7 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
             Some(End::Jammed(minimum_state, minimum)) => {
                 at.count(&sim);
                 let r = finish(at, point, Ending::Jammed, &minimum_state, None, s.model);
-                let r = Relaxation {
-                    p_end: minimum.pressure,
-                    minimum: Some(minimum),
-                    ..r
-                };
-                return Ok(Next::Done(Box::new(r), minimum_state));
+                return Ok(jammed(r, minimum_state, minimum));
             }
             Some(End::Plain(ending)) => Some(ending),
             None => None,
@@ -255,7 +259,7 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
             };
             at.count(&sim);
             let r = finish(at, last, ending, sim.state(), None, s.model);
-            return Ok(Next::Done(Box::new(r), Box::new(sim.into_state())));
+            return Ok(Next::Done(Box::new(r), Box::new(sim.into_state()), None));
         }
         if s.early_stop && point.pressure < at.next_early_check {
             // Checked once per half decade of p below the fit window's top. The
@@ -268,14 +272,17 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
                     early_margin: Some(margin),
                     ..r
                 };
-                return Ok(Next::Done(Box::new(r), Box::new(sim.into_state())));
+                return Ok(Next::Done(Box::new(r), Box::new(sim.into_state()), None));
             }
         }
     }
     at.done_steps = end;
     at.count(&sim);
     at.state = StateData::of(sim.state());
-    Ok(Next::Continue(Box::new(at)))
+    match last {
+        Some(point) if end as f64 * s.dt >= s.time_limit => at_time_limit(at, point, sim, s),
+        _ => Ok(Next::Continue(Box::new(at))),
+    }
 }
 
 impl RelaxSettings {
@@ -347,35 +354,43 @@ fn ending_at(
     if !s.compensated && p <= 10.0 * s.floor && step_displacement < FROZEN_ULPS * f64::EPSILON * state.l {
         return Some(End::Plain(Ending::Frozen));
     }
-    let over = point.step as f64 * s.dt >= s.time_limit;
-    let look = over || (point.step >= at.next_jam_test && slowed(at, point, s));
-    if !look {
+    if !(point.step >= at.next_jam_test && slowed(at, point, s)) {
         return None;
     }
-    // The clock says when to look; the state says whether it is jammed.
-    let look = jamming::look(state);
-    at.force_evaluations += look.products;
-    at.stability.record(&look, point.step as f64 * s.dt);
-    if let jamming::Verdict::Jammed(minimum_state, minimum) = look.verdict {
-        return Some(End::Jammed(minimum_state, minimum));
-    }
-    if over {
-        return Some(End::Plain(Ending::Unfinished));
-    }
+    let found = look_at(at, state, point.step as f64 * s.dt);
     // Not jammed: relax on, and look again a quarter of the run later.
     at.next_jam_test = point.step + point.step / 4;
-    None
+    found
 }
 
+/// A look for jamming at time t: the clock says when to look; the state says whether it
+/// is jammed.
+fn look_at(at: &mut Progress, state: &State, t: f64) -> Option<End> {
+    let look = jamming::look(state);
+    at.force_evaluations += look.products;
+    at.stability.record(&look, t);
+    match look.verdict {
+        jamming::Verdict::Jammed(minimum_state, minimum) => Some(End::Jammed(minimum_state, minimum)),
+        _ => None,
+    }
+}
+
+/// How much longer than the stall time a decay may still need to reach the floor
+/// before the state is looked at; and how much shorter the run must be before looks start.
+const SLOW_FACTOR: f64 = 10.0;
+
 /// Whether p has slowed down enough to look for jamming: no decade of decrease for the
-/// stall time, or the decay rate of the later half of the run would not reach the floor
-/// within the time limit.
+/// stall time, or, after a tenth of the stall time, the decay rate of the later half of
+/// the run would need more than ten stall times to reach the floor. Not the time limit:
+/// the looks, like the dynamics, must not depend on it, so that a relaxation continued
+/// past its limit goes on as one run with the longer limit from the start (with the
+/// default stall time of 1e5 this is the rule that the default limit of 1e6 gave before).
 fn slowed(at: &Progress, point: &CurvePoint, s: &RelaxSettings) -> bool {
     let t = point.step as f64 * s.dt;
     if (point.step - at.step_ref) as f64 * s.dt > s.stall_time {
         return true;
     }
-    if t <= s.time_limit / 100.0 {
+    if t <= s.stall_time / SLOW_FACTOR {
         return false;
     }
     let half = at
@@ -385,7 +400,7 @@ fn slowed(at: &Progress, point: &CurvePoint, s: &RelaxSettings) -> bool {
         .find(|c| (c.step as f64) <= 0.5 * point.step as f64);
     half.is_some_and(|h| {
         let rate = (h.pressure / point.pressure).ln() / ((point.step - h.step) as f64 * s.dt);
-        !(rate > 0.0) || (point.pressure / s.floor).ln() / rate > s.time_limit - t
+        !(rate > 0.0) || (point.pressure / s.floor).ln() / rate > SLOW_FACTOR * s.stall_time
     })
 }
 
@@ -439,7 +454,7 @@ pub fn run_to_end_with_state(
     let mut at = start(state, s);
     loop {
         match advance(at, super::defaults::SEGMENT_STEPS.default, s, stop)? {
-            Next::Done(r, state) => return Ok((*r, *state)),
+            Next::Done(r, state, _) => return Ok((*r, *state)),
             Next::Continue(next) => {
                 progress(next.done_steps);
                 at = *next;

@@ -24,7 +24,6 @@ use super::PointResult;
 use crate::Result;
 use crate::analysis::richardson::{HEUN_ORDER, Sequence};
 use crate::analysis::stats::mean;
-use crate::engine::Key;
 use crate::engine::store::Store;
 use crate::physics::dynamics::Integrator;
 use crate::protocol::shear::ShearMeans;
@@ -37,9 +36,11 @@ use crate::study::payload::{self, Payload};
 mod figures;
 mod rows;
 mod sheared;
+mod status;
 
 use figures::Lines;
 use rows::{RUN_COLUMNS, SUMMARY_COLUMNS, run_row, summary_row};
+use status::{cost, relaxation_cost};
 
 /// The quantities of a relaxation and of a steady shear, in column order.
 const RELAX_QUANTITIES: [&str; 4] = ["tau1", "tau_spec", "z1", "rattlers"];
@@ -94,7 +95,7 @@ pub(super) fn tables(graph: &Graph, store: &Store, points: &[PointResult]) -> Re
         for b in &branches {
             if let Some(w) = &window {
                 for k in 0..b.snapshots.len() {
-                    relax_starts.push(relax_start(store, b, k, w)?);
+                    relax_starts.push(relax_start(graph, store, b, k, w)?);
                 }
             }
             if b.convergence.iter().any(|c| !c.shear.is_empty()) {
@@ -139,6 +140,7 @@ fn graph_dt(graph: &Graph, p: &PointResult) -> f64 {
 
 /// A relaxation start's runs: snapshot k of `b` relaxed at every step.
 fn relax_start<'g>(
+    graph: &Graph,
     store: &Store,
     b: &'g Branch,
     k: usize,
@@ -148,11 +150,11 @@ fn relax_start<'g>(
     // The relaxations of an RKC shear start from its own snapshots: compared by point.
     for c in b.convergence.iter().filter(|c| !rkc_shear(c)) {
         let Some(key) = c.relaxations.get(k) else { continue };
-        let mut run = cost(store, key, c.dt);
+        let mut run = relaxation_cost(graph, store, key, c.dt);
         if let Integrator::Rkc { max_step } = c.integrator {
             run.max_step = Some(max_step);
         }
-        if let Some(Payload::Relax(r)) = payload::load(store, key)? {
+        if let Some(r) = payload::load(store, key)?.and_then(Payload::into_relaxation) {
             // The work from the record, not the manifest (which no digest covers).
             run.particle_steps = Some((r.steps * b.n as u64) as f64);
             let s = summarize(&r, c.dt, window, b.n);
@@ -235,25 +237,6 @@ fn shear_start<'g>(store: &Store, b: &'g Branch) -> Result<Start<'g>> {
         snapshot: 0,
         runs,
     })
-}
-
-/// A stage's status and CPU seconds: done (with its manifest's CPU seconds, a timing like
-/// timings.csv's; its work is read from the payload by the caller), failed (with the reason
-/// the store recorded) or missing.
-fn cost(store: &Store, key: &Key, dt: f64) -> Run {
-    let mut run = Run {
-        dt,
-        ..Default::default()
-    };
-    if let Some(m) = store.manifest(key) {
-        run.status = "done";
-        run.cpu_seconds = Some(m.stage_cpu_seconds());
-    } else if let Some(why) = store.failure(key) {
-        (run.status, run.reason) = ("failed", why);
-    } else {
-        run.status = "missing";
-    }
-    run
 }
 
 /// One row of work_precision.csv before its point's columns.

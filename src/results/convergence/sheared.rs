@@ -60,7 +60,7 @@ pub(super) fn rows(
         let mut values = [Vec::new(), Vec::new()];
         let mut evaluations = Vec::new();
         for key in keys {
-            let Some(Payload::Relax(r)) = payload::load(store, key)? else {
+            let Some(r) = payload::load(store, key)?.and_then(Payload::into_relaxation) else {
                 continue;
             };
             let s = summarize(&r, dt, window, n);

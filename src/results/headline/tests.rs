@@ -11,6 +11,7 @@ fn law(exponent: f64, x_min: f64, x_max: f64, points: usize) -> PowerLaw {
         chi2_per_dof: 1.0,
         x_min,
         x_max,
+        groups: None,
     }
 }
 
@@ -39,6 +40,7 @@ fn point(n: usize, phi: f64, gdot: f64, tau_over_eta_p: f64) -> PointAnalysis {
         snapshot_strain: 0.25,
         dt: 0.2,
         window: None,
+        first_stop: None,
     };
     let mut p = analyze(id, &method, Vec::new());
     p.tau_over_eta_p = Some(Estimate {

@@ -24,8 +24,11 @@ use serde::{Deserialize, Serialize};
 /// pressure since the last curve point (objects and shear checkpoints of format 7 have
 /// this format's layout and read as they are). Shear checkpoints older than format 4, and
 /// relaxation checkpoints older than format 8 (of relax stages of an earlier version, whose
-/// keys are no longer asked for), are refused, and their stage starts over.
-const FORMAT: u32 = 8;
+/// keys are no longer asked for), are refused, and their stage starts over. 9: a relaxation
+/// that reached its time limit unfinished keeps its progress there ([`Payload::Unfinished`],
+/// a variant after the others: objects and shear checkpoints of formats 7 and 8 read as
+/// they are).
+const FORMAT: u32 = 9;
 
 /// The result of a stage.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -47,6 +50,13 @@ pub enum Payload {
     Point(Box<PointAnalysis>),
     /// The fits across the points.
     Fits(Box<Fits>),
+    /// A relaxation that reached its time limit unfinished: its record, and its progress
+    /// at the limit (state, curve, look log), from which a relax stage with a longer limit
+    /// continues as one run with that limit from the start would have.
+    Unfinished {
+        record: Box<Relaxation>,
+        resume: Box<relax::Progress>,
+    },
 }
 
 impl Payload {
@@ -55,6 +65,23 @@ impl Payload {
     pub fn into_state(self) -> Option<StateData> {
         match self {
             Payload::Init { state } | Payload::Shear { state, .. } => Some(state),
+            _ => None,
+        }
+    }
+
+    /// The relaxation record of a relax stage, finished or unfinished (None for other
+    /// stages).
+    pub fn relaxation(&self) -> Option<&Relaxation> {
+        match self {
+            Payload::Relax(r) | Payload::Unfinished { record: r, .. } => Some(r),
+            _ => None,
+        }
+    }
+
+    /// [`Payload::relaxation`], taken out of the payload.
+    pub fn into_relaxation(self) -> Option<Relaxation> {
+        match self {
+            Payload::Relax(r) | Payload::Unfinished { record: r, .. } => Some(*r),
             _ => None,
         }
     }
@@ -72,8 +99,8 @@ pub fn load(store: &Store, key: &Key) -> Result<Option<Payload>> {
 
 mod old;
 
-/// A stored object's payload, of this format, of format 7 (the same layout) or of formats 2
-/// to 6 (read through [`old`]).
+/// A stored object's payload, of this format, of formats 7 and 8 (the same layout less the
+/// last variant) or of formats 2 to 6 (read through [`old`]).
 ///
 /// Errors: bytes of another format or not a valid encoding.
 pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
@@ -93,13 +120,13 @@ pub fn decode_payload(bytes: &[u8]) -> Result<Payload> {
         Ok((6, body)) => postcard::from_bytes::<old::v6::Payload>(body)
             .map_err(|e| Error::Corrupt(format!("undecodable payload of format 6: {e}")))?
             .upgrade(),
-        Ok((7, body)) => postcard::from_bytes::<Payload>(body)
-            .map_err(|e| Error::Corrupt(format!("undecodable payload of format 7: {e}"))),
+        Ok((f @ (7 | 8), body)) => postcard::from_bytes::<Payload>(body)
+            .map_err(|e| Error::Corrupt(format!("undecodable payload of format {f}: {e}"))),
         _ => decode::<Payload>(bytes),
     }
 }
 
-/// A shear stage's checkpoint, of this format, of formats 5 to 7 (the same layout) or of format
+/// A shear stage's checkpoint, of this format, of formats 5 to 8 (the same layout) or of format
 /// 4 (no evaluation count, no controller: Heun's, whose evaluations before it are then
 /// unknown).
 ///
@@ -117,7 +144,7 @@ pub fn decode_shear_checkpoint(bytes: &[u8]) -> Result<ShearProgress> {
                 control: None,
             })
         }
-        Ok((f @ (5..=7), body)) => {
+        Ok((f @ (5..=8), body)) => {
             postcard::from_bytes(body).map_err(|e| Error::Corrupt(format!("undecodable checkpoint of format {f}: {e}")))
         }
         _ => decode::<ShearProgress>(bytes),

@@ -15,7 +15,6 @@ use crate::analysis::fit::FitWindow;
 use crate::analysis::stats::{
     Estimate, geometric_mean, grouped_jackknife, jackknife, lag1, mean, relative_spread, spread,
 };
-use crate::analysis::survival::restricted_mean;
 use crate::physics::Model;
 use crate::physics::state::box_side;
 use crate::protocol::relax::{Ending, Relaxation};
@@ -66,6 +65,9 @@ pub struct RelaxRecord {
     pub snapshot: usize,
     /// The accumulated strain of the snapshot.
     pub strain: f64,
+    /// Whether it ran past the time limit of its first relax stage (unfinished there, and
+    /// continued by the stages that extend it).
+    pub extended: bool,
     pub summary: Summary,
 }
 
@@ -84,19 +86,22 @@ pub struct Derived {
 pub struct RelaxStats {
     pub count: usize,
     pub jammed: usize,
-    /// Stopped by the time limit in a state not shown to be jammed, still decaying.
+    /// Stopped by the last time limit (extensions included) in a state not shown to be
+    /// jammed, still decaying, with no fit of the window: censored.
     pub unfinished: usize,
     /// Stopped by the time limit without decaying (see `protocol::summary::STUCK_FRACTION`):
-    /// in no mean, censored or not, since not even a lower bound of their tau_1 is known.
+    /// in no mean, since their partial fit is to a nearly flat curve and estimates nothing.
     pub stuck: usize,
-    /// The mean of the unfinished ones' partial tau_1 (a lower bound of their tau_1).
-    pub tau_unfinished: Option<f64>,
+    /// The mean of the unfinished ones' partial tau_1: an estimate of their tau_1, not a
+    /// bound (near phi_J a decay that leaves a saddle speeds up, so the final tau_1 can lie
+    /// on either side of it).
+    pub tau_partial: Option<f64>,
     pub fitted: usize,
+    /// Of the fitted, those that ended unfinished with the fit window measured.
+    pub fitted_unfinished: usize,
+    /// Relaxations continued past their first time limit (whatever their ending).
+    pub extended: usize,
     pub tau_a: Option<Estimate>,
-    /// The Kaplan-Meier restricted mean of tau_1 over the fitted relaxations and the
-    /// unfinished ones (censored at their partial tau_1), and whether it is a lower bound
-    /// (the largest is censored); see `analysis::survival`. None without either.
-    pub tau_km: Option<(f64, bool)>,
     pub tau_g: Option<Estimate>,
     /// The mean z_1 over the fitted relaxations with a rigid core.
     pub z1_a: Option<Estimate>,
@@ -165,6 +170,9 @@ pub struct Method {
     pub dt: f64,
     /// The tau_1 fit window (None when the study has no relaxations).
     pub window: Option<FitWindow>,
+    /// The steps at which a relaxation's first relax stage stops at its time limit, when
+    /// later stages extend it (None: no extensions); a record longer than that was extended.
+    pub first_stop: Option<u64>,
 }
 
 /// Analyses a point from its seeds (at least one).
@@ -186,6 +194,7 @@ pub fn analyze(id: PointId, method: &Method, seeds: Vec<SeedInput>) -> PointAnal
                     seed: s.seed,
                     snapshot: k + 1,
                     strain: *strain,
+                    extended: method.first_stop.is_some_and(|steps| r.steps > steps),
                     summary: summarize(r, method.dt, window, id.n),
                 });
             }
@@ -225,12 +234,23 @@ impl PointAnalysis {
         self.relaxations.iter().map(|r| &r.summary).filter(|s| s.measured())
     }
 
-    /// The summaries of the unfinished relaxations (partial tau_1).
+    /// The measured relaxations' summaries, each with its jackknife group (the groups of
+    /// tau_a's error: a seed, or a block of its snapshots; see [`RelaxStats::block`]).
+    pub fn measured_in_groups(&self) -> impl Iterator<Item = (&Summary, usize)> {
+        let groups = group_labels(&self.relaxations, self.stats.block);
+        self.relaxations
+            .iter()
+            .zip(groups)
+            .map(|(r, g)| (&r.summary, g))
+            .filter(|(s, _)| s.measured())
+    }
+
+    /// The summaries of the censored relaxations (unfinished, partial tau_1).
     pub fn unfinished(&self) -> impl Iterator<Item = &Summary> {
         self.relaxations
             .iter()
             .map(|r| &r.summary)
-            .filter(|s| s.ending == Ending::Unfinished)
+            .filter(|s| s.ending == Ending::Unfinished && !s.measured())
     }
 
     /// The jackknife groups that hold a measured tau_1: the degrees of freedom of tau_a's
@@ -342,7 +362,7 @@ pub fn relax_stats(relax: &[RelaxRecord], block: Option<usize>) -> RelaxStats {
     let z1 = select(&|s| s.z1);
     let summaries = || relax.iter().map(|r| &r.summary);
     let partial: Vec<f64> = summaries()
-        .filter(|s| s.ending == Ending::Unfinished)
+        .filter(|s| s.ending == Ending::Unfinished && !s.measured())
         .filter_map(|s| s.tau1)
         .collect();
     let some = |(x, g): &(Vec<f64>, Vec<usize>), f: fn(&[f64]) -> f64, min: usize| {
@@ -351,12 +371,17 @@ pub fn relax_stats(relax: &[RelaxRecord], block: Option<usize>) -> RelaxStats {
     RelaxStats {
         count: relax.len(),
         jammed: summaries().filter(|s| s.jammed).count(),
-        unfinished: summaries().filter(|s| s.ending == Ending::Unfinished).count(),
+        unfinished: summaries()
+            .filter(|s| s.ending == Ending::Unfinished && !s.measured())
+            .count(),
         stuck: summaries().filter(|s| s.ending == Ending::Stuck).count(),
-        tau_unfinished: (!partial.is_empty()).then(|| mean(&partial)),
+        tau_partial: (!partial.is_empty()).then(|| mean(&partial)),
         fitted: taus.0.len(),
+        fitted_unfinished: summaries()
+            .filter(|s| s.measured() && s.ending == Ending::Unfinished)
+            .count(),
+        extended: relax.iter().filter(|r| r.extended).count(),
         tau_a: some(&taus, mean, 1),
-        tau_km: restricted_mean(&taus.0, &partial),
         tau_g: some(&taus, geometric_mean, 1),
         z1_a: some(&z1, mean, 1),
         with_z1: dz.0.len(),
@@ -374,7 +399,7 @@ pub fn relax_stats(relax: &[RelaxRecord], block: Option<usize>) -> RelaxStats {
 /// correlation between relaxations only adds to the error, and an error from few groups
 /// (two seeds: one degree of freedom) can come out small by chance. With a single group
 /// (one seed), the plain error: the warning of the results says it assumes independence.
-fn at_least_plain(grouped: Estimate, plain: Estimate) -> Estimate {
+pub(crate) fn at_least_plain(grouped: Estimate, plain: Estimate) -> Estimate {
     let error = match (grouped.error, plain.error) {
         (Some(g), Some(p)) => Some(g.max(p)),
         (g, p) => g.or(p),

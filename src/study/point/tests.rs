@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::analysis::testing::{ar1, gaussians};
-use crate::protocol::summary::measured_for_tests;
+use crate::protocol::summary::{FITTED_UNFINISHED, measured_for_tests};
 
 /// Two seeds of `per_seed` snapshots whose tau_1 = 100 + AR(1) with coefficient `a`.
 fn correlated(a: f64, per_seed: usize) -> Vec<RelaxRecord> {
@@ -13,6 +13,7 @@ fn correlated(a: f64, per_seed: usize) -> Vec<RelaxRecord> {
                 seed: seed + 1,
                 snapshot: k + 1,
                 strain: 0.1 * (k + 1) as f64,
+                extended: false,
                 summary: measured_for_tests(100.0 + v, 3.9 + 0.001 * v),
             })
         })
@@ -99,6 +100,7 @@ fn groups_stay_within_a_seed_and_lag_pairs_need_neighbours() {
             snapshot_strain: 0.1,
             dt: 0.2,
             window: None,
+            first_stop: None,
         },
         Vec::new(),
     );
@@ -127,27 +129,30 @@ fn record(snapshot: usize, summary: Summary) -> RelaxRecord {
         seed: 1,
         snapshot,
         strain: 0.1 * snapshot as f64,
+        extended: false,
         summary,
     }
 }
 
 #[test]
-fn unfinished_relaxations_enter_the_kaplan_meier_mean_as_censored() {
-    // Fitted 100, 300 and one unfinished at a partial 200: tau_a leaves it out (200),
-    // Kaplan-Meier keeps it as "at least 200" (S = 2/3 on [100, 300): 100 + 200 x 2/3),
-    // and the largest value is an event, so it is not a bound.
+fn unfinished_relaxations_count_as_measured_only_when_their_window_was_fitted() {
+    // Fitted 100, 300; one censored at a partial 200 (out of tau_a, its partial value
+    // reported apart); one unfinished whose window was fitted at 500 (in tau_a).
     let mut cut = measured_for_tests(200.0, 3.9);
-    cut.ending = Ending::Unfinished;
-    let r = vec![
+    (cut.ending, cut.fit) = (Ending::Unfinished, "unfinished".into());
+    let mut deep = measured_for_tests(500.0, 3.9);
+    (deep.ending, deep.fit) = (Ending::Unfinished, FITTED_UNFINISHED.into());
+    let mut r = vec![
         record(1, measured_for_tests(100.0, 3.9)),
         record(2, cut),
         record(3, measured_for_tests(300.0, 3.9)),
+        record(4, deep),
     ];
+    r[3].extended = true;
     let s = relax_stats(&r, Some(1));
-    assert_eq!((s.fitted, s.unfinished), (2, 1));
-    assert!((s.tau_a.unwrap().value - 200.0).abs() < 1e-12);
-    let (km, bound) = s.tau_km.unwrap();
-    assert!((km - (100.0 + 200.0 * 2.0 / 3.0)).abs() < 1e-12 && !bound, "{km}");
+    assert_eq!((s.fitted, s.fitted_unfinished, s.unfinished, s.extended), (3, 1, 1, 1));
+    assert!((s.tau_a.unwrap().value - 300.0).abs() < 1e-12);
+    assert_eq!(s.tau_partial, Some(200.0));
 }
 
 #[test]
@@ -164,7 +169,7 @@ fn stuck_relaxations_are_counted_and_in_no_mean() {
     ];
     let s = relax_stats(&r, Some(1));
     assert_eq!((s.fitted, s.unfinished, s.stuck, s.jammed), (2, 0, 1, 0));
-    assert_eq!((s.tau_unfinished, s.tau_km), (None, Some((200.0, false))));
+    assert_eq!(s.tau_partial, None);
     assert!((s.tau_a.unwrap().value - 200.0).abs() < 1e-12);
     assert!(!r[1].summary.measured() && !r[1].summary.refused());
 }

@@ -166,6 +166,18 @@ fn a_study_extends_its_unfinished_relaxations_to_the_long_runs_results() {
         payload::load(&store, &root).unwrap(),
         Some(Payload::Unfinished { .. })
     ));
+    // Each stage of the chain records its own work, none of it as resumed: together they
+    // integrated the final record's steps (to the few steps between the last curve point
+    // and the segment end at which an unfinished stage stops).
+    let chain = g.relaxation_stages(&first.key);
+    let manifests: Vec<_> = chain.iter().map(|k| store.manifest(k).unwrap()).collect();
+    assert!(manifests.iter().all(|m| m.resumed_particle_steps == 0), "{manifests:?}");
+    let own: u64 = manifests.iter().map(|m| m.particle_steps).sum();
+    let Some(Payload::Relax(last)) = payload::load(&store, &first.key).unwrap() else {
+        panic!("the chain ends at the floor")
+    };
+    let whole = last.steps * 64;
+    assert!(own.abs_diff(whole) < whole / 100, "{own} against {whole}");
     assert_eq!(
         relaxation_payloads(&short, a.path()),
         relaxation_payloads(&long, b.path())

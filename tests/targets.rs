@@ -266,3 +266,46 @@ fn a_point_that_misses_its_targets_in_the_pilot_extends_until_it_meets_them() {
     let again = run(dir.path(), "a");
     assert!(stdout(&again).contains("ran 0 stages"), "{}", stdout(&again));
 }
+
+#[test]
+fn plan_prices_generous_caps_without_building_them() {
+    // Caps of 100 seeds x 800 snapshots (80 000 relaxations, the most a point's caps may
+    // ask is 1e5): plan used to expand the study at its predicted size, seconds to minutes
+    // and gigabytes; now it prices the growth from the pilot's stages.
+    let dir = tempfile::tempdir().unwrap();
+    // tau_a to 0.1 % asks far more than the caps: they are priced.
+    let generous = STUDY
+        .replace("max_seeds: 3, max_strain: 2.0", "max_seeds: 100, max_strain: 200")
+        .replace("tau_a: 0.03", "tau_a: 0.001");
+    assert_ne!(generous, STUDY);
+    let pilot: String = STUDY
+        .lines()
+        .filter(|l| !l.starts_with("targets:"))
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(dir.path().join("pilot.yaml"), pilot).unwrap();
+    common::run_to_end(dir.path(), "pilot.yaml", "a");
+    std::fs::write(dir.path().join("p.yaml"), generous).unwrap();
+    let started = std::time::Instant::now();
+    let out = jampipe(dir.path(), &["plan", "p.yaml", "--store", "a"])
+        .output()
+        .unwrap();
+    let said = stdout(&out);
+    assert!(out.status.success(), "{said}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        started.elapsed().as_secs_f64() < 5.0,
+        "plan took {:?}",
+        started.elapsed()
+    );
+    let line = said
+        .lines()
+        .find(|l| l.starts_with("targets "))
+        .expect("a targets line");
+    // The pilot's 2 x 2 is done; the prediction is priced in particle-steps and core time.
+    assert!(line.contains("pilot 2 seeds x 2 snapshots"), "{line}");
+    assert!(line.contains("the caps stop short: 100 x 800"), "{line}");
+    assert!(
+        line.matches("particle-steps").count() >= 3 && line.contains("core-"),
+        "{line}"
+    );
+}

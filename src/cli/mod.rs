@@ -140,6 +140,9 @@ impl StudyArgs {
         let (pipeline, graph) = self.read()?;
         self.store.check_path()?;
         let checked = check()?;
+        // Before any work or store: a stage too large for the memory here would be killed
+        // (or abort) after its parents had run.
+        memory::check_study(&graph.stages, memory::available())?;
         let store = self.store.open()?;
         let (graph, _) = sized(&pipeline, graph, &store)?;
         Ok((pipeline, graph, store, checked))

@@ -21,6 +21,29 @@ pub struct Args {
     json: bool,
 }
 
+/// The memory of each simulation stage kind at its largest N, and the study's peak against
+/// what this machine has (analyses stream their parents: a few MB).
+fn print_memory(stages: &[Stage]) {
+    let mb = |b: u64| b as f64 / 1e6;
+    let mut kinds = Vec::new();
+    for kind in crate::study::Kind::ALL {
+        let of_kind: Vec<Stage> = stages.iter().filter(|s| s.kind == kind).cloned().collect();
+        if let Some((s, bytes)) = super::memory::peak(&of_kind).filter(|(_, b)| *b > 0) {
+            kinds.push(format!("{} {:.0} MB (n={})", kind.name(), mb(bytes), s.n));
+        }
+    }
+    let Some((peak, bytes)) = super::memory::peak(stages).filter(|(_, b)| *b > 0) else {
+        return;
+    };
+    let here = super::memory::available().map_or("unknown".to_string(), |b| format!("{:.0} MB", mb(b)));
+    println!(
+        "memory per stage: {}; peak {:.0} MB ({}), available here {here}",
+        kinds.join(", "),
+        mb(bytes),
+        peak.label
+    );
+}
+
 pub fn run(args: Args) -> Result<()> {
     let (pipeline, (graph, states), store) = args.study.open_read(false)?;
     let rows: Vec<(StageStatus, &Stage)> = graph
@@ -78,6 +101,7 @@ pub fn run(args: Args) -> Result<()> {
     if !rates.is_empty() {
         println!("rates in force evaluations x N per core-second: {}", rates.join(", "));
     }
+    print_memory(&graph.stages);
     print_targets(&pipeline, &graph, &states, &store, &costs);
     Ok(())
 }
@@ -127,6 +151,50 @@ impl Tally {
         tally
     }
 
+    /// `k` times `other`'s work added to this one, all of it left (stages not yet made).
+    fn plus(mut self, other: &Tally, k: f64) -> Tally {
+        self.total += k * other.total;
+        self.left += k * other.total;
+        self.evaluations_left += k * other.evaluations_left;
+        self.seconds_left += k * other.seconds_left;
+        self
+    }
+
+    /// Point `i` of `graph` at `size` (at least its size in `graph`), priced without
+    /// making the larger graph: its stages as they are, and each seed and snapshot added
+    /// at the mean cost of the point's own, as if pending (the caps may allow millions).
+    fn point_at(graph: &Graph, i: usize, size: Size, store: &Store, costs: &Costs) -> Tally {
+        let now = Tally::point(graph, i, store, costs);
+        let point = &graph.points[i];
+        let branches: Vec<&crate::study::graph::Branch> = point.branches.iter().map(|&b| &graph.branches[b]).collect();
+        let (seeds, snapshots) = (
+            branches.len() as f64,
+            branches.first().map_or(0, |b| b.snapshots.len()) as f64,
+        );
+        if seeds == 0.0 || snapshots == 0.0 {
+            return now;
+        }
+        let pending = |keys: &mut dyn Iterator<Item = Key>| {
+            let mut t = Tally::default();
+            for key in keys {
+                let s = graph.get(&key).expect("a point's stage is in its graph");
+                t.add(&StageStatus::Pending, s, store, costs);
+            }
+            t
+        };
+        let prep = pending(&mut branches.iter().flat_map(|b| b.preparation.iter().copied()));
+        let per_snapshot = pending(&mut branches.iter().flat_map(|b| {
+            let relax = b.relaxations.iter().flat_map(|k| graph.relaxation_stages(k));
+            b.snapshots.iter().copied().chain(relax)
+        }));
+        let (s2, k2) = (size.seeds as f64, size.snapshots as f64);
+        // New snapshots of the seeds there are, then new seeds with every snapshot.
+        let more_snapshots = seeds * (k2 - snapshots).max(0.0) / (seeds * snapshots);
+        let more_seeds = (s2 - seeds).max(0.0);
+        now.plus(&per_snapshot, more_snapshots + more_seeds * k2 / (seeds * snapshots))
+            .plus(&prep, more_seeds / seeds)
+    }
+
     /// "1.2e10 particle-steps (3.4e9 left, about 2.1 core-hours)".
     fn describe(&self) -> String {
         format!(
@@ -144,9 +212,11 @@ fn point_keys(graph: &Graph, i: usize) -> Vec<Key> {
     let point = &graph.points[i];
     let mut keys: Vec<Key> = vec![point.analysis];
     for b in point.branches.iter().map(|&b| &graph.branches[b]) {
-        keys.extend(b.preparation.iter().chain(&b.snapshots).chain(&b.relaxations));
+        keys.extend(b.preparation.iter().chain(&b.snapshots));
+        keys.extend(b.relaxations.iter().flat_map(|k| graph.relaxation_stages(k)));
         for runs in &b.convergence {
-            keys.extend(runs.shear.iter().chain(&runs.relaxations));
+            keys.extend(&runs.shear);
+            keys.extend(runs.relaxations.iter().flat_map(|k| graph.relaxation_stages(k)));
         }
     }
     keys.sort_by_key(|k| graph.position(k));
@@ -175,10 +245,6 @@ fn print_targets(
             (!s.reached().is_empty()).then(|| (from, targets::predicted(t, pipeline, from, s.reached())))
         })
         .collect();
-    let sizes: Vec<Size> = (predictions.iter().zip(states))
-        .map(|(p, s)| p.map_or(s.size, |(_, (at, _))| at))
-        .collect();
-    let predicted = Graph::expand_sized(pipeline, &sizes);
     let pilot_graph = Graph::expand(pipeline);
     for (i, (point, s)) in graph.points.iter().zip(states).enumerate() {
         let at = |size: Size| {
@@ -186,7 +252,7 @@ fn print_targets(
                 "{} x {}: {}",
                 size.seeds,
                 size.snapshots,
-                Tally::point(&predicted, i, store, costs).describe()
+                Tally::point_at(graph, i, size, store, costs).describe()
             )
         };
         let prediction = match predictions[i] {

@@ -31,7 +31,8 @@ pub struct Args {
     partition: Option<String>,
     #[arg(long)]
     account: Option<String>,
-    /// Memory per task, as Slurm writes it (e.g. 4G).
+    /// Memory per task, as Slurm writes it (e.g. 4G); default: the study's largest stage
+    /// once per core of the task, and a quarter more (`jampipe plan` shows it).
     #[arg(long)]
     mem: Option<String>,
     /// A further #SBATCH line, e.g. --sbatch "--qos=long" (repeatable).
@@ -53,6 +54,15 @@ pub struct Args {
     /// Wall-clock seconds between a worker's checkpoints: what a killed worker loses.
     #[arg(long, default_value_t = 300)]
     checkpoint_seconds: u64,
+}
+
+/// A task's memory when --mem is not given: the study's largest stage (`memory::peak`)
+/// once per core of the task (a worker runs that many stages at once), with a quarter
+/// more for the runtime, in MiB as Slurm writes it. None when no stage simulates.
+fn derived_mem(stages: &[crate::study::Stage], cpus: u32) -> Option<String> {
+    let (_, bytes) = super::memory::peak(stages).filter(|(_, b)| *b > 0)?;
+    let mib = (bytes as f64 * cpus.max(1) as f64 * 1.25 / 1048576.0).ceil().max(100.0);
+    Some(format!("{mib:.0}M"))
 }
 
 /// The most tasks an array may have here (Slurm's own MaxArraySize is often 1001).
@@ -107,6 +117,8 @@ pub fn run(args: Args) -> Result<()> {
 struct Plan {
     study: String,
     stages: usize,
+    /// Memory per task: --mem, else derived from the study's largest stage.
+    mem: Option<String>,
     /// The pipeline has targets: the workers add stages as its points extend.
     extends: bool,
     pipeline: PathBuf,
@@ -171,10 +183,12 @@ impl Plan {
         let pipeline = absolute(&args.pipeline)?;
         let spec = Pipeline::read(&pipeline)?;
         // With targets, the stages the stored analyses have grown the study to so far.
-        let stages = super::sized(&spec, Graph::expand(&spec), &crate::engine::Store::at(&store))?
-            .0
-            .stages
-            .len();
+        let graph = super::sized(&spec, Graph::expand(&spec), &crate::engine::Store::at(&store))?.0;
+        let stages = graph.stages.len();
+        let mem = args
+            .mem
+            .clone()
+            .or_else(|| derived_mem(&graph.stages, args.cpus_per_task));
         let extends = spec.targets.is_some();
         let study = spec.study.0.clone();
         let results = absolute(args.results.as_deref().unwrap_or(Path::new("results")))?;
@@ -198,6 +212,7 @@ impl Plan {
         Ok(Plan {
             study,
             stages,
+            mem,
             extends,
             pipeline,
             store,
@@ -246,7 +261,7 @@ impl Plan {
         for (flag, value) in [
             ("partition", &args.partition),
             ("account", &args.account),
-            ("mem", &args.mem),
+            ("mem", &self.mem),
         ] {
             if let Some(v) = value {
                 line(&format!("#SBATCH --{flag}={v}"));

@@ -86,13 +86,15 @@ pub fn of_point(
 /// The CPU seconds of the relaxation whose last stage is `key`: of its stages that ran
 /// (None when the last is not stored).
 fn relaxation_cpu(graph: &Graph, store: &Store, key: &Key) -> Option<f64> {
-    let mut total = store.manifest(key)?.stage_cpu_seconds();
-    let mut at = *key;
-    while let Some(parent) = graph.get(&at).and_then(|s| s.extends()) {
-        total += store.manifest(&parent).map_or(0.0, |m| m.stage_cpu_seconds());
-        at = parent;
-    }
-    Some(total)
+    store.manifest(key)?;
+    let stages = graph.relaxation_stages(key);
+    Some(
+        stages
+            .iter()
+            .filter_map(|k| store.manifest(k))
+            .map(|m| m.stage_cpu_seconds())
+            .sum(),
+    )
 }
 
 /// A stage's work in particle-steps: a relaxation's (the whole relaxation's, when `key` is

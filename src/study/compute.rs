@@ -108,22 +108,24 @@ impl Task for Stage {
             Work::Relax {
                 settings,
                 segment_steps,
-                extends,
                 ..
             } => {
+                let start = match relax_start(parents, settings)? {
+                    Ok(at) => at,
+                    // The relaxation this one extends ended before its limit: it is this
+                    // one too (its bytes, which a run with this limit would give).
+                    Err(finished) => return Ok(Box::new(Computed(Some(finished)))),
+                };
+                // Where this stage takes over: 0, or the step its parent stopped at.
+                let from_steps = start.done_steps;
                 let at = match checkpoint {
                     Some(bytes) => payload::decode_relax_checkpoint(bytes)?,
-                    None => match relax_start(parents, settings)? {
-                        Ok(at) => at,
-                        // The relaxation this one extends ended before its limit: it is
-                        // this one too (its bytes, which a run with this limit would give).
-                        Err(finished) => return Ok(Box::new(Computed(Some(finished)))),
-                    },
+                    None => start,
                 };
                 Box::new(RelaxRun {
                     settings: *settings,
                     segment_steps: *segment_steps,
-                    from_steps: extends.map_or(0, |t| relax::limit_stop(t, settings.dt, *segment_steps)),
+                    from_steps,
                     at: Some(at),
                 })
             }
@@ -242,16 +244,22 @@ struct RelaxRun {
     at: Option<relax::Progress>,
 }
 
+// Steps count from where this stage took the relaxation over (an extension starts at its
+// parent's stop): its checkpoints, progress and manifest are its own work, not the
+// relaxation's, which the stage it extends already did (and was charged for).
 impl Progress for RelaxRun {
     fn done_steps(&self) -> u64 {
-        self.at.as_ref().map_or(0, |at| at.done_steps)
+        self.at
+            .as_ref()
+            .map_or(0, |at| at.done_steps.saturating_sub(self.from_steps))
     }
 
     fn expected_steps(&self) -> u64 {
-        match &self.at {
+        let whole = match &self.at {
             Some(at) => expected_relax_steps(at, &self.settings),
             None => (RELAX_TIME_GUESS.min(self.settings.time_limit) / self.settings.dt) as u64,
-        }
+        };
+        whole.saturating_sub(self.from_steps)
     }
 
     fn advance(&mut self, stop: &AtomicBool) -> Result<Advance> {

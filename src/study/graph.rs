@@ -83,6 +83,17 @@ impl Graph {
         self.position(key).map(|i| &self.stages[i])
     }
 
+    /// The stages of the relaxation whose last stage is `last`: its first and those that
+    /// extend it, in that order.
+    pub fn relaxation_stages(&self, last: &Key) -> Vec<Key> {
+        let mut chain = vec![*last];
+        while let Some(parent) = chain.last().and_then(|k| self.get(k)).and_then(|s| s.extends()) {
+            chain.push(parent);
+        }
+        chain.reverse();
+        chain
+    }
+
     /// Where a stage is in [`Graph::stages`].
     pub fn position(&self, key: &Key) -> Option<usize> {
         self.index.get(key).copied()

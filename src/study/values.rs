@@ -254,6 +254,9 @@ impl<'de> Deserialize<'de> for Seeds {
     }
 }
 
+/// The most snapshots (each with its relaxation) that a point's target caps may reach.
+pub const MAX_CAPPED_SNAPSHOTS: f64 = 1e5;
+
 /// The `targets:` section.
 #[derive(Clone, Copy, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -329,6 +332,15 @@ impl Targets {
         if self.max_strain.0 / p.snapshot_every > 1e5 {
             let why = "max_strain / shear.snapshot_every is above 100000 snapshots".into();
             return Err(("targets.max_strain", why));
+        }
+        // Every snapshot is a few stages of the graph that run, plan and gc hold in
+        // memory: the caps must describe a study a machine can hold.
+        let capped = self.max_seeds.0 as f64 * (self.max_strain.0 / p.snapshot_every).floor();
+        if capped > MAX_CAPPED_SNAPSHOTS {
+            let why = format!(
+                "max_seeds x max_strain / shear.snapshot_every = {capped:.0} snapshots per point: at most {MAX_CAPPED_SNAPSHOTS:.0} (lower either cap)"
+            );
+            return Err(("targets.max_seeds", why));
         }
         if p.convergence {
             return Err((

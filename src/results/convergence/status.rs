@@ -27,10 +27,8 @@ pub(super) fn cost(store: &Store, key: &Key, dt: f64) -> Run {
 /// As [`cost`] for a relaxation whose last stage is `key`: done when that is stored (CPU
 /// seconds summed over the stages that extended it), failed when one of them failed.
 pub(super) fn relaxation_cost(graph: &Graph, store: &Store, key: &Key, dt: f64) -> Run {
-    let mut chain = vec![*key];
-    while let Some(parent) = graph.get(chain.last().expect("not empty")).and_then(|s| s.extends()) {
-        chain.push(parent);
-    }
+    let mut chain = graph.relaxation_stages(key);
+    chain.reverse();
     let runs: Vec<Run> = chain.iter().map(|k| cost(store, k, dt)).collect();
     match runs.iter().find(|r| r.status == "failed") {
         Some(failed) if runs[0].status != "done" => failed.clone(),

@@ -118,4 +118,17 @@ fn the_section_is_checked() {
     assert!(bad("{eta_p: 0.05, max_seeds: 1, max_strain: 2}", false).contains("below the pilot's 2 seeds"));
     assert!(bad("{eta_p: 0.05, max_seeds: 4, max_strain: 0.5}", false).contains("below the pilot's shear.strain"));
     assert!(bad("{eta_p: 0, max_seeds: 4, max_strain: 2}", false).contains("(0, 1]"));
+    // Caps a machine cannot hold (issue 44: plan died building 1e5 seeds x 4e4 snapshots).
+    let e = bad("{tau_a: 0.05, max_seeds: 100000, max_strain: 1.0e4}", true);
+    assert!(
+        e.contains("targets.max_seeds") && e.contains("4000000000 snapshots per point"),
+        "{e}"
+    );
+    let within = "study: t\ngrid: {n: [64], phi: [0.82], gdot: [1.0e-2]}\nseeds: 2\n\
+                  shear: {start_strain: 0.5, strain: 1.0, snapshot_every: 0.25}\nrelax: {}\n\
+                  targets: {tau_a: 0.05, max_seeds: 100, max_strain: 200}\n";
+    assert!(
+        Pipeline::parse(within, "t.yaml").is_ok(),
+        "80000 snapshots per point are allowed"
+    );
 }

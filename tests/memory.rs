@@ -1,0 +1,74 @@
+//! Memory before work: a study (or a simulation) that cannot fit in the memory this
+//! process may use is refused before anything is computed or stored, under `ulimit -v`
+//! as under the machine's own limit, and `slurm` asks for the memory the study needs.
+
+mod common;
+
+use std::process::Command;
+
+/// A study whose largest stage has 2^24 disks (about 6.7 GB).
+const BIG: &str = "study: big
+grid: {n: [1024, 16777216], phi: [0.84], gdot: [1.0e-4]}
+shear: {start_strain: 0.1, strain: 0.1, snapshot_every: 0.1}
+";
+
+/// `jampipe ARGS` in `dir` under an address-space limit of `kb` KiB (`ulimit -v`).
+fn limited(dir: &std::path::Path, kb: u64, args: &str) -> std::process::Output {
+    Command::new("bash")
+        .current_dir(dir)
+        .env_remove("JAMPIPE_STORE")
+        .arg("-c")
+        .arg(format!("ulimit -v {kb}; exec {} {args}", env!("CARGO_BIN_EXE_jampipe")))
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_study_too_large_for_the_memory_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("big.yaml"), BIG).unwrap();
+    for command in ["run", "worker"] {
+        let started = std::time::Instant::now();
+        let out = limited(dir.path(), 3_000_000, &format!("{command} big.yaml --store s"));
+        let said = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{command}: {said}");
+        assert!(said.contains("n=16777216") && said.contains("6.7 GB"), "{said}");
+        assert!(said.contains("is available here"), "{said}");
+        assert!(started.elapsed().as_secs_f64() < 5.0, "refused before the work");
+        assert!(!dir.path().join("s").exists(), "{command} created no store");
+    }
+    // The same stage alone, by `simulate`: refused (exit 2), not aborted (134).
+    let out = limited(
+        dir.path(),
+        3_000_000,
+        "simulate --n 16777216 --phi 0.84 --gdot 1e-4 --strain 1e-6",
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn slurm_asks_for_the_memory_of_the_largest_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("big.yaml"), BIG).unwrap();
+    let store = dir.path().join("store");
+    let script = |extra: &[&str]| {
+        let mut args = vec!["slurm", "big.yaml", "--workers", "2", "--dry-run", "--store"];
+        args.push(store.to_str().unwrap());
+        args.extend_from_slice(extra);
+        let out = common::jampipe_in(dir.path(), &args).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    // 2^24 disks x 400 bytes x 1.25, in MiB, once per core.
+    let per_core = (16777216.0 * 400.0 * 1.25 / 1048576.0f64).ceil();
+    assert!(script(&[]).contains(&format!("#SBATCH --mem={per_core:.0}M\n")));
+    let two = script(&["--cpus-per-task", "2"]);
+    assert!(
+        two.contains(&format!(
+            "#SBATCH --mem={:.0}M\n",
+            (2.0 * 16777216.0 * 400.0 * 1.25 / 1048576.0f64).ceil()
+        )),
+        "{two}"
+    );
+    assert!(script(&["--mem", "64G"]).contains("#SBATCH --mem=64G\n"));
+}

@@ -4,6 +4,8 @@
 //! The racers are this test binary run again (with JAMPIPE_LEASE_RACER set), so that they
 //! are real processes with their own pids, as workers on a shared store are.
 
+mod common;
+
 use jampipe::engine::lease::{self, Claim};
 use jampipe::engine::{Key, Store};
 use std::path::{Path, PathBuf};
@@ -155,4 +157,40 @@ fn a_live_holders_lease_is_never_taken() {
     assert_eq!(found.holder.unwrap().pid, std::process::id());
     drop(held);
     assert!(lease::find(&store, &key()).is_none(), "released on drop");
+}
+
+#[test]
+fn a_lease_left_on_a_finished_stage_is_not_running_and_the_next_run_removes_it() {
+    // A kill 0-15 ms after a publication left the stage's lease (issue 44): status called
+    // the finished study "running", and later runs kept the leases.
+    let dir = tempfile::tempdir().unwrap();
+    let study = "study: done\ngrid: {n: [64], phi: [0.8], gdot: [1.0e-2]}\n\
+                 shear: {start_strain: 0.2, strain: 0.2, snapshot_every: 0.1}\n";
+    std::fs::write(dir.path().join("p.yaml"), study).unwrap();
+    common::run_to_end(dir.path(), "p.yaml", "s");
+    let stored: Vec<String> = common::plan_digests(dir.path(), "p.yaml", "s")
+        .into_iter()
+        .map(|(key, status, _)| {
+            assert_eq!(status, "done");
+            key
+        })
+        .collect();
+    // Live-looking leases (a fresh heartbeat, a host that is not this one) on two of them.
+    let leases = dir.path().join("s/leases");
+    std::fs::create_dir_all(&leases).unwrap();
+    for key in &stored[..2] {
+        let holder = "{\"host\":\"elsewhere\",\"pid\":7,\"since\":\"2026-01-01T00:00:00Z\"}\n";
+        std::fs::write(leases.join(format!("{key}.lease")), holder).unwrap();
+    }
+    let status = common::jampipe_in(dir.path(), &["status", "p.yaml", "--store", "s"])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&status.stdout);
+    assert!(status.status.success() && said.contains("running: none"), "{said}");
+    let out = common::jampipe_in(dir.path(), &["run", "p.yaml", "--store", "s", "-q"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let left: Vec<_> = std::fs::read_dir(&leases).unwrap().collect();
+    assert!(left.is_empty(), "{left:?}");
 }

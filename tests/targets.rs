@@ -309,3 +309,49 @@ fn plan_prices_generous_caps_without_building_them() {
         "{line}"
     );
 }
+
+#[test]
+fn gc_keeps_an_extension_whose_analyses_cannot_be_read_and_plan_deletes_nothing() {
+    // Issue 44: with an analysis setting edited (min_points: 6 re-keys every analysis),
+    // the reach fell back to the pilot and `gc --keep --force` removed 46 of 56 stages.
+    let dir = tempfile::tempdir().unwrap();
+    run_extended(dir.path(), STUDY);
+    let objects = || common::files_under(&dir.path().join("a/objects")).len();
+    let before = objects();
+    let edited = STUDY.replace("relax: {}", "relax: {min_points: 6}");
+    assert_ne!(edited, STUDY);
+    std::fs::write(dir.path().join("q.yaml"), &edited).unwrap();
+    let gc = jampipe(dir.path(), &["gc", "--keep", "q.yaml", "--store", "a", "--force"])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&gc.stderr);
+    assert_eq!(gc.status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("extend the targeted study") && said.contains("jampipe run q.yaml"),
+        "{said}"
+    );
+    assert_eq!(objects(), before, "nothing removed");
+    // A corrupt analysis: plan (which only reads) reports it and leaves it for the next run.
+    // The pilot's analysis, which plan reads to derive the extension.
+    let out = jampipe(dir.path(), &["plan", "p.yaml", "--json", "--store", "a"])
+        .output()
+        .unwrap();
+    let stages: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let analysis = (stages.as_array().unwrap().iter())
+        .find(|s| s["kind"] == "analyze" && s["status"] == "done")
+        .map(|s| s["key"].as_str().unwrap().to_string())
+        .unwrap();
+    let payload = dir
+        .path()
+        .join(format!("a/objects/{}/{analysis}/payload.zst", &analysis[..2]));
+    assert!(payload.exists(), "{}", payload.display());
+    std::fs::write(&payload, b"not zstd").unwrap();
+    let plan = jampipe(dir.path(), &["plan", "p.yaml", "--store", "a"])
+        .output()
+        .unwrap();
+    let warned = String::from_utf8_lossy(&plan.stderr);
+    assert!(plan.status.success(), "{warned}");
+    assert!(warned.contains("left in place"), "plan read the analysis: {warned}");
+    assert!(payload.exists(), "plan removed a stored object");
+    assert_eq!(objects(), before);
+}

@@ -4,7 +4,7 @@ use super::StoreArgs;
 use crate::engine::Key;
 use crate::study::Pipeline;
 use crate::{Result, input_err};
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::path::PathBuf;
 
 /// Remove stored objects, checkpoints and failure records that none of the kept
@@ -59,6 +59,78 @@ fn refuse_unreached(args: &Args, store: &crate::engine::Store, objects: &[Key], 
     ))
 }
 
+/// Errors (even with --force): stored stages extend the targeted study at `path` beyond what
+/// its stored analyses reach: they descend from its stages, or from the random start of
+/// one of its points' further seeds (up to max_seeds). An analysis of an earlier round is
+/// missing, unreadable or keyed by other settings, so the expansion cannot be derived, and
+/// removing them would throw away its extension's work.
+fn refuse_underived(
+    store: &crate::engine::Store,
+    objects: &[Key],
+    keep: &HashSet<Key>,
+    (path, pipeline, reached): (&PathBuf, &Pipeline, &HashSet<Key>),
+) -> Result<()> {
+    let Some(t) = &pipeline.targets else { return Ok(()) };
+    let points: Vec<(usize, f64)> = (pipeline.grid.n.iter())
+        .flat_map(|n| pipeline.grid.phi.iter().map(move |phi| (n.0 as usize, phi.0)))
+        .collect();
+    let max_seed = t.max_seeds.0 + pipeline.seeds.0.iter().copied().max().unwrap_or(0) + 1;
+    // A random start of this study's grid with a seed its caps may reach.
+    let own_start = |m: &crate::engine::store::Manifest| {
+        let p = |k: &str| m.params.get(k).and_then(|v| v.as_f64());
+        m.kind == "init"
+            && matches!((p("n"), p("phi"), p("seed")), (Some(n), Some(phi), Some(seed))
+                if seed < max_seed as f64 && points.iter().any(|&(pn, pphi)| pn as f64 == n && pphi == phi))
+    };
+    let mut extends: HashMap<Key, bool> = HashMap::new();
+    let mut found = 0;
+    for k in objects.iter().filter(|k| !keep.contains(k)) {
+        if descends(store, k, reached, &own_start, &mut extends) {
+            found += 1;
+        }
+    }
+    if found == 0 {
+        return Ok(());
+    }
+    Err(input_err!(
+        "gc would remove {found} stored stages that extend the targeted study of {} beyond what its stored analyses reach (an analysis of an earlier round is missing, unreadable or was made with other settings), even with --force: `jampipe run {}` recomputes the analyses and reaches them again (if they are another study's on the same grid, add its pipeline with --keep); `gc --all` empties the store",
+        path.display(),
+        path.display()
+    ))
+}
+
+/// Whether `key` or one of its ancestors (by the manifests' parents) is in `reached` or is
+/// an `own_start`; memoized in `seen`.
+fn descends(
+    store: &crate::engine::Store,
+    key: &Key,
+    reached: &HashSet<Key>,
+    own_start: &dyn Fn(&crate::engine::store::Manifest) -> bool,
+    seen: &mut HashMap<Key, bool>,
+) -> bool {
+    let mut chain = Vec::new();
+    let mut at = Some(*key);
+    let answer = loop {
+        let Some(k) = at else { break false };
+        if reached.contains(&k) {
+            break true;
+        }
+        if let Some(&known) = seen.get(&k) {
+            break known;
+        }
+        chain.push(k);
+        let Some(m) = store.manifest(&k) else { break false };
+        if own_start(&m) {
+            break true;
+        }
+        at = m.parent.as_deref().and_then(Key::from_hex);
+    };
+    for k in chain {
+        seen.insert(k, answer);
+    }
+    answer
+}
+
 pub fn run(args: Args) -> Result<()> {
     crate::engine::lease::stale_setting()?;
     if args.keep.is_empty() && !args.all {
@@ -68,12 +140,23 @@ pub fn run(args: Args) -> Result<()> {
     }
     let store = args.store.existing(true)?;
     let mut keep = HashSet::new();
+    let mut targeted = Vec::new();
     for p in &args.keep {
         // With targets, the stages of every extension the stored analyses asked for too.
-        let e = crate::study::targets::expand(&Pipeline::read(p)?, &store)?;
-        keep.extend(e.graph.stages.iter().map(|s| s.key).chain(e.superseded));
+        let pipeline = Pipeline::read(p)?;
+        let e = crate::study::targets::expand(&pipeline, &store)?;
+        let reached: HashSet<Key> = e.graph.stages.iter().map(|s| s.key).chain(e.superseded).collect();
+        if pipeline.targets.is_some() {
+            targeted.push((p.clone(), pipeline, reached.clone()));
+        }
+        keep.extend(reached);
     }
     let objects = store.object_keys();
+    if !args.all {
+        for (path, pipeline, reached) in &targeted {
+            refuse_underived(&store, &objects, &keep, (path, pipeline, reached))?;
+        }
+    }
     refuse_unreached(&args, &store, &objects, &keep)?;
     let mut all: Vec<Key> = objects;
     all.extend(store.partial_keys());

@@ -39,7 +39,10 @@ fn address_space_left() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmSize:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some((r.rlim_cur as u64).saturating_sub(kb * 1024))
+    // rlim_t is u64 here, but not on every platform.
+    #[allow(clippy::unnecessary_cast)]
+    let limit = r.rlim_cur as u64;
+    Some(limit.saturating_sub(kb * 1024))
 }
 
 /// The bytes a stage of `s.n` disks needs (0 for the analyses, which stream their parents

@@ -84,11 +84,13 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// The stages of the graph that have a lease, with it.
+/// The stages of the graph that have a lease, with it: not those whose object is stored,
+/// which are finished whatever a leftover lease says (the next run removes it).
 fn held<'g>(graph: &'g Graph, store: &Store) -> Vec<(&'g Stage, Found)> {
     graph
         .stages
         .iter()
+        .filter(|s| !store.has(&s.key))
         .filter_map(|s| lease::find(store, &s.key).map(|f| (s, f)))
         .collect()
 }

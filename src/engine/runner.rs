@@ -262,6 +262,7 @@ impl<'t, T: Task> Sched<'t, T> {
             if readable {
                 self.status[i] = Status::Done;
                 self.summary.reused += 1;
+                super::lease::clear_finished(store, &key);
             } else if let Some(why) = store.failure(&key) {
                 if retry_failed {
                     store.clear_failure(&key);

@@ -314,6 +314,14 @@ pub fn find(store: &Store, key: &Key) -> Option<Found> {
     })
 }
 
+/// Removes the lease of `key` if its object is stored: a finished stage is computed by no
+/// one, whatever the lease says (a kill between the publication and the lease's removal
+/// leaves one). Returns whether there was one to remove.
+pub fn clear_finished(store: &Store, key: &Key) -> bool {
+    let path = store.lease_path(key);
+    store.has(key) && look(&path).is_some() && remove_any(&path).is_ok()
+}
+
 /// Removes stale leases and leftover takeover markers (or, with `dry_run`, counts them).
 /// A lease removed here while its stage is being taken over only lets the taker create it
 /// afresh.

@@ -96,6 +96,9 @@ pub enum Published {
 #[derive(Clone, Debug)]
 pub struct Store {
     root: PathBuf,
+    /// Opened by a command that only reads ([`Store::at`]): a corrupt object is reported
+    /// and left in place for the next run to remove and recompute, never removed here.
+    read_only: bool,
 }
 
 static UNIQUE: AtomicU64 = AtomicU64::new(0);
@@ -109,13 +112,19 @@ impl Store {
             let d = root.join(sub);
             fs::create_dir_all(&d).map_err(io_err(&d))?;
         }
-        Ok(Store { root: root.to_owned() })
+        Ok(Store {
+            root: root.to_owned(),
+            read_only: false,
+        })
     }
 
     /// The store at `root` as it is, creating nothing (for commands that only read): a
     /// missing store reads as empty.
     pub fn at(root: &Path) -> Store {
-        Store { root: root.to_owned() }
+        Store {
+            root: root.to_owned(),
+            read_only: true,
+        }
     }
 
     /// Whether a store exists at `root`.
@@ -173,6 +182,13 @@ impl Store {
         }
         match self.read_verified(key) {
             Ok(found) => Some(found),
+            Err(why) if self.read_only => {
+                eprintln!(
+                    "warning: stored object {} is corrupt ({why}); left in place (this command only reads): the next run removes and recomputes it",
+                    key.short()
+                );
+                None
+            }
             Err(why) => {
                 eprintln!(
                     "warning: stored object {} is corrupt ({why}); it is removed and will be recomputed",
@@ -205,6 +221,13 @@ impl Store {
     /// of jampipe with the same key: a stage version that should have been bumped), with
     /// a warning, so that it is recomputed.
     pub fn quarantine(&self, key: &Key, why: &str) {
+        if self.read_only {
+            eprintln!(
+                "warning: stored object {} is unreadable ({why}); left in place (this command only reads)",
+                key.short()
+            );
+            return;
+        }
         eprintln!(
             "warning: stored object {} is unreadable ({why}); it is removed and will be recomputed",
             key.short()

@@ -22,6 +22,69 @@ pub struct Row {
     pub regime: String,
     pub paper: f64,
     pub paper_regime: &'static str,
+    /// How the relaxations behind the number ended, where it rests on relaxations: so
+    /// that a reader sees what was left out where the number is.
+    pub relaxations: Option<Counts>,
+}
+
+/// The relaxations of the points a headline number rests on, by how they ended.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Counts {
+    pub count: usize,
+    /// With a tau_1 in the means (those unfinished at the last limit with their window
+    /// measured among them).
+    pub fitted: usize,
+    pub fitted_unfinished: usize,
+    /// Continued past their first time limit.
+    pub extended: usize,
+    /// Unfinished at the last limit without a fit of the window: in no mean.
+    pub censored: usize,
+    pub stuck: usize,
+    pub refused: usize,
+    pub jammed: usize,
+}
+
+impl Counts {
+    /// Summed over `points`.
+    pub fn of<'a>(points: impl Iterator<Item = &'a PointAnalysis>) -> Counts {
+        let mut c = Counts::default();
+        for p in points {
+            let s = &p.stats;
+            c.count += s.count;
+            c.fitted += s.fitted;
+            c.fitted_unfinished += s.fitted_unfinished;
+            c.extended += s.extended;
+            c.censored += s.unfinished;
+            c.stuck += s.stuck;
+            c.jammed += s.jammed;
+            c.refused += s.count - s.jammed - s.unfinished - s.stuck - s.fitted;
+        }
+        c
+    }
+
+    /// "105 of 108 fitted (2 unfinished); 4 extended, 2 refused": the categories that
+    /// are not empty.
+    pub fn describe(&self) -> String {
+        let mut text = format!("{} of {} fitted", self.fitted, self.count);
+        if self.fitted_unfinished > 0 {
+            text += &format!(" ({} unfinished)", self.fitted_unfinished);
+        }
+        let rest: Vec<String> = [
+            (self.extended, "extended"),
+            (self.censored, "censored"),
+            (self.stuck, "stuck"),
+            (self.refused, "refused"),
+            (self.jammed, "jammed"),
+        ]
+        .into_iter()
+        .filter(|(k, _)| *k > 0)
+        .map(|(k, what)| format!("{k} {what}"))
+        .collect();
+        if !rest.is_empty() {
+            text += &format!("; {}", rest.join(", "));
+        }
+        text
+    }
 }
 
 const PAPER_BETA_TAU: f64 = 2.71;
@@ -39,17 +102,17 @@ const PAPER_CD_OVER_RD_REGIME: &str = "N=65536, equal 4-z_1";
 pub fn rows(points: &[&PointAnalysis], fits: &Fits) -> Vec<Row> {
     let mut out = Vec::new();
     for model in [Model::Rd, Model::Cd] {
-        out.extend(beta_rows(fits, model));
+        out.extend(beta_rows(points, fits, model));
         out.extend(beta_over_uz(points, fits, model));
         out.extend(a_p(points, model));
     }
-    out.extend(cd_over_rd(fits));
+    out.extend(cd_over_rd(points, fits));
     out
 }
 
 /// beta from tau and from tau_diss, at the largest N and then the lowest rate that has a
 /// fit (the regime nearest the paper's).
-fn beta_rows(fits: &Fits, model: Model) -> Vec<Row> {
+fn beta_rows(points: &[&PointAnalysis], fits: &Fits, model: Model) -> Vec<Row> {
     let best = fits
         .tau_against_phi
         .iter()
@@ -66,6 +129,10 @@ fn beta_rows(fits: &Fits, model: Model) -> Vec<Row> {
             fits.phi_j
         )
     };
+    // The densities the fit entered, whose tau_a it rests on.
+    let entered = (points.iter().copied())
+        .filter(|p| p.id.model == model && p.id.n == f.n && p.id.gdot == f.gdot && f.entered.contains(&p.id.phi));
+    let relaxations = Some(Counts::of(entered));
     let mut out = Vec::new();
     for (quantity, law, paper) in [
         (name(model, "beta from tau"), f.tau.as_ref(), PAPER_BETA_TAU),
@@ -83,6 +150,7 @@ fn beta_rows(fits: &Fits, model: Model) -> Vec<Row> {
                 regime: regime(law),
                 paper,
                 paper_regime: PAPER_BETA_TAU_REGIME,
+                relaxations,
             });
         }
     }
@@ -111,6 +179,7 @@ fn beta_over_uz(points: &[&PointAnalysis], fits: &Fits, model: Model) -> Option<
         ),
         paper,
         paper_regime: PAPER_BETA_UZ_REGIME,
+        relaxations: Some(Counts::of(points.iter().copied().filter(|p| p.id.model == model))),
     })
 }
 
@@ -133,13 +202,14 @@ fn a_p(points: &[&PointAnalysis], model: Model) -> Option<Row> {
         regime: format!("N={}, phi={}, gdot={:e}", p.id.n, p.id.phi, p.id.gdot),
         paper: PAPER_A_P,
         paper_regime: PAPER_A_P_REGIME,
+        relaxations: Some(Counts::of(std::iter::once(p))),
     })
 }
 
 /// CD tau_1 over RD tau_1 at equal delta z_1: said so only where the two delta z_1
 /// ranges overlap; otherwise the ratio is the common power law's extrapolation between
 /// them, and the row says that and both ranges.
-fn cd_over_rd(fits: &Fits) -> Option<Row> {
+fn cd_over_rd(points: &[&PointAnalysis], fits: &Fits) -> Option<Row> {
     let c = fits.cd_over_rd_at_equal_dz1.as_ref()?;
     let [rd, cd] = c.x_ranges;
     let overlap = rd[0] <= cd[1] && cd[0] <= rd[1];
@@ -162,6 +232,7 @@ fn cd_over_rd(fits: &Fits) -> Option<Row> {
         ),
         paper: PAPER_CD_OVER_RD,
         paper_regime: PAPER_CD_OVER_RD_REGIME,
+        relaxations: Some(Counts::of(points.iter().copied())),
     })
 }
 
@@ -184,10 +255,18 @@ pub fn json(rows: &[Row]) -> Value {
     Value::Array(
         rows.iter()
             .map(|r| {
-                json!({
+                let mut v = json!({
                     "quantity": r.quantity, "value": r.value, "error": r.error, "regime": r.regime,
                     "paper": r.paper, "paper_regime": r.paper_regime,
-                })
+                });
+                if let Some(c) = r.relaxations {
+                    v["relaxations"] = json!({
+                        "count": c.count, "fitted": c.fitted, "fitted_unfinished": c.fitted_unfinished,
+                        "extended": c.extended, "censored": c.censored, "stuck": c.stuck,
+                        "refused": c.refused, "jammed": c.jammed,
+                    });
+                }
+                v
             })
             .collect(),
     )
@@ -207,8 +286,30 @@ pub fn lines(rows: &[Row]) -> Vec<String> {
         };
         out.push(format!("  {:<26} {:<16} paper {}", r.quantity, value, human(r.paper)));
         out.push(format!("      here:  {}", r.regime));
+        if let Some(c) = r.relaxations {
+            out.extend(wrapped(&format!("relaxations {}", c.describe()), &" ".repeat(13), 80));
+        }
         out.push(format!("      paper: {}", r.paper_regime));
     }
+    out
+}
+
+/// `text` after `lead`, broken at spaces into lines of at most `width` columns (the lines
+/// after the first indented as far as the lead).
+fn wrapped(text: &str, lead: &str, width: usize) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut line = lead.to_string();
+    for word in text.split(' ') {
+        if line.len() + word.len() + 1 > width && line.trim().len() > lead.trim().len() {
+            out.push(line);
+            line = " ".repeat(lead.len());
+        }
+        if !line.trim().is_empty() && !line.ends_with(' ') {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    out.push(line);
     out
 }
 

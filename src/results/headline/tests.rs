@@ -125,8 +125,61 @@ fn a_study_without_fits_has_no_headline_and_the_lines_fit_80_columns() {
     assert!(rows(&[], &fits(Vec::new(), None)).is_empty());
     let f = fits(vec![phi_fit(1024, 1e-7, 2.65)], Some(law(-1.57, 0.065, 0.298, 1625)));
     let lines = lines(&rows(&[], &f));
-    assert_eq!(lines.len(), 1 + 3 * 3);
+    // Each row: the numbers, both regimes, and the relaxations' endings it rests on.
+    assert_eq!(lines.len(), 1 + 3 * 4);
     for l in &lines {
         assert!(l.chars().count() <= 80, "{} columns: {l}", l.chars().count());
     }
+    // Every kind of ending said, and broken to fit.
+    let all = Counts {
+        count: 2719,
+        fitted: 1625,
+        fitted_unfinished: 12,
+        extended: 400,
+        censored: 30,
+        stuck: 20,
+        refused: 900,
+        jammed: 144,
+    };
+    assert_eq!(
+        all.describe(),
+        "1625 of 2719 fitted (12 unfinished); 400 extended, 30 censored, 20 stuck, 900 refused, 144 jammed"
+    );
+    let text = format!("relaxations {}", all.describe());
+    let broken = wrapped(&text, &" ".repeat(13), 80);
+    assert_eq!(broken.len(), 2, "{broken:?}");
+    assert!(broken.iter().all(|l| l.chars().count() <= 80), "{broken:?}");
+    assert_eq!(broken.join(" ").split_whitespace().collect::<Vec<_>>().join(" "), text);
+    // Only what is there.
+    let plain = Counts {
+        count: 28,
+        fitted: 26,
+        refused: 2,
+        ..Counts::default()
+    };
+    assert_eq!(plain.describe(), "26 of 28 fitted; 2 refused");
+}
+
+#[test]
+fn cd_over_rd_says_equal_only_where_the_ranges_overlap() {
+    let ratio = |rd: [f64; 2], cd: [f64; 2]| {
+        let mut f = fits(Vec::new(), None);
+        f.cd_over_rd_at_equal_dz1 = Some(crate::analysis::powerlaw::CommonExponent {
+            exponent: -2.0,
+            exponent_err: 0.3,
+            amplitude: 1.0,
+            ratio: 1.23,
+            ratio_err: 0.33,
+            points: [10, 6],
+            x_ranges: [rd, cd],
+            groups: Some(8),
+        });
+        rows(&[], &f).pop().unwrap()
+    };
+    let apart = ratio([0.064, 0.1], [0.12, 0.2]);
+    assert_eq!(apart.quantity, "CD/RD tau_1 (dz1 apart)");
+    assert_eq!(apart.regime, "10 RD, dz1 0.064-0.1; 6 CD, dz1 0.12-0.2: no overlap");
+    let equal = ratio([0.064, 0.15], [0.12, 0.2]);
+    assert_eq!(equal.quantity, "CD/RD tau_1 at equal dz1");
+    assert_eq!(equal.regime, "10 RD, dz1 0.064-0.15; 6 CD, dz1 0.12-0.2");
 }

@@ -367,12 +367,18 @@ fn a_lease_dated_in_the_future_does_not_block_its_stage_for_ever() {
         .unwrap()
         .set_modified(ahead)
         .unwrap();
-    // An unusable stale time (inf) falls back to the default instead of panicking.
+    // A stale time that is no duration (inf, above a year) is refused, not made 60 s.
+    for value in ["inf", "1e10"] {
+        let out = jampipe(dir.path(), &["run", "pipeline.yaml", "--store", "store"])
+            .env("JAMPIPE_LEASE_STALE_SECONDS", value)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{value}");
+    }
     let mut child = jampipe(
         dir.path(),
         &["run", "pipeline.yaml", "--store", "store", "--results", "r"],
     )
-    .env("JAMPIPE_LEASE_STALE_SECONDS", "inf")
     .stdout(Stdio::null())
     .spawn()
     .unwrap();

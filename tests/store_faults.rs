@@ -318,7 +318,7 @@ numerics: {segment_steps: 100}
 #[test]
 fn a_stale_time_below_the_heartbeat_is_refused_before_any_work() {
     let dir = setup(SMALL);
-    for value in ["0.5", "-3", "nan", "soon"] {
+    for value in ["0.5", "-3", "nan", "soon", "inf", "4e7"] {
         let out = jampipe(dir.path(), &["run", "pipeline.yaml", "--store", "store"])
             .env("JAMPIPE_LEASE_STALE_SECONDS", value)
             .output()
@@ -459,5 +459,28 @@ fn an_object_of_a_newer_format_is_left_in_place_and_stops_the_run() {
     assert_eq!(
         std::fs::read(object.join("payload.zst")).unwrap(),
         zstd::encode_all(&bytes[..], 3).unwrap()
+    );
+}
+
+#[test]
+fn a_file_where_the_results_go_is_refused_before_any_work() {
+    // Issue 44: every stage ran, then `R/small: File exists`, exit 1.
+    let dir = setup(SMALL);
+    std::fs::create_dir_all(dir.path().join("R")).unwrap();
+    std::fs::write(dir.path().join("R/small"), "not a directory").unwrap();
+    for command in ["run", "worker"] {
+        let out = jampipe(
+            dir.path(),
+            &[command, "pipeline.yaml", "--store", "store", "--results", "R"],
+        )
+        .output()
+        .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{command}: {err}");
+        assert!(err.contains("R/small") && err.contains("is a file"), "{err}");
+    }
+    assert!(
+        common::files_under(&dir.path().join("store/objects")).is_empty(),
+        "nothing computed"
     );
 }

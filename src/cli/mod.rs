@@ -135,11 +135,11 @@ impl StudyArgs {
     /// created.
     fn open_checked<T>(
         &self,
-        check: impl FnOnce() -> crate::Result<T>,
+        check: impl FnOnce(&crate::study::Pipeline) -> crate::Result<T>,
     ) -> crate::Result<(crate::study::Pipeline, crate::study::Graph, crate::engine::Store, T)> {
         let (pipeline, graph) = self.read()?;
         self.store.check_path()?;
-        let checked = check()?;
+        let checked = check(&pipeline)?;
         // Before any work or store: a stage too large for the memory here would be killed
         // (or abort) after its parents had run.
         memory::check_study(&graph.stages, memory::available())?;

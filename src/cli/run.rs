@@ -70,9 +70,10 @@ pub fn run(args: Args) -> Result<()> {
     crate::engine::lease::stale_setting()?;
     let started = Instant::now();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let (pipeline, graph, store, opts) = args
-        .study
-        .open_checked(|| options(&args.common, args.jobs.unwrap_or(cores), args.threads))?;
+    let (pipeline, graph, store, opts) = args.study.open_checked(|p| {
+        check_study_dir(&args.common, p)?;
+        options(&args.common, args.jobs.unwrap_or(cores), args.threads)
+    })?;
     let stop = sysinfo::stop_on_signals();
     if !opts.quiet {
         say!(
@@ -225,12 +226,30 @@ fn at_once(jobs: usize, threads: usize) -> usize {
 
 /// Writes results/<study>/ from the store and says which files; returns the number of
 /// branches left out because they are incomplete.
-pub(super) fn write_results(common: &Common, pipeline: &Pipeline, graph: &Graph, store: &Store) -> Result<usize> {
-    let dir = common
+/// Where the study's results go: <--results or results>/<study>.
+fn study_dir(common: &Common, pipeline: &Pipeline) -> PathBuf {
+    common
         .results
         .clone()
         .unwrap_or_else(|| PathBuf::from("results"))
-        .join(&pipeline.study.0);
+        .join(&pipeline.study.0)
+}
+
+/// Errors (exit 2, before any work): something that is no directory lies where the
+/// study's results go, so the run would compute everything and then fail to write them.
+pub(super) fn check_study_dir(common: &Common, pipeline: &Pipeline) -> Result<()> {
+    let dir = study_dir(common, pipeline);
+    match std::fs::metadata(&dir) {
+        Ok(m) if !m.is_dir() => Err(input_err!(
+            "{}: the study's results go there and it is a file; remove it or give --results another directory",
+            dir.display()
+        )),
+        _ => Ok(()),
+    }
+}
+
+pub(super) fn write_results(common: &Common, pipeline: &Pipeline, graph: &Graph, store: &Store) -> Result<usize> {
+    let dir = study_dir(common, pipeline);
     let written = match pipeline.targets {
         Some(_) => results::write_with_targets(
             graph,

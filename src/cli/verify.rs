@@ -45,7 +45,7 @@ pub struct Args {
 pub fn run(a: Args) -> Result<i32> {
     let published = read_digests(&a.digests)?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let (_, graph, store, ()) = a.study.open_checked(|| {
+    let (_, graph, store, ()) = a.study.open_checked(|_| {
         if let Some(t) = a.threads
             && !(1..=64 * cores).contains(&t)
         {

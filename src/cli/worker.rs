@@ -55,7 +55,8 @@ pub fn run(args: Args) -> Result<i32> {
             args.idle_exit
         ));
     }
-    let (pipeline, graph, store, (mut opts, threads)) = args.study.open_checked(|| {
+    let (pipeline, graph, store, (mut opts, threads)) = args.study.open_checked(|p| {
+        run::check_study_dir(&args.common, p)?;
         if args.threads == Some(0) {
             return Err(input_err!("--threads 0: use at least 1"));
         }

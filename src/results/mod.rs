@@ -99,12 +99,20 @@ pub fn write_with_targets(graph: &Graph, targets: &[PointTargets], store: &Store
     let figure_dir = dir.join("figures");
     std::fs::create_dir_all(&figure_dir).map_err(io_err(&figure_dir))?;
     let mut drawn = Vec::new();
+    let mut unfigured = Vec::new();
     for fig in &all {
-        files.extend(draw(fig, &figure_dir)?);
-        drawn.push(fig.name.clone());
+        // A figure that cannot be drawn is said, never the end of the results.
+        match draw(fig, &figure_dir) {
+            Ok(paths) => {
+                files.extend(paths);
+                drawn.push(fig.name.clone());
+            }
+            Err(e) => unfigured.push(format!("figure {} not drawn: {e}", fig.name)),
+        }
     }
     let path = dir.join("summary.json");
-    let warnings = summary::warnings(&points);
+    let mut warnings = summary::warnings(&points);
+    warnings.extend(unfigured);
     let analyses: Vec<&PointAnalysis> = points.iter().map(|p| &p.analysis).collect();
     let headline = headline::rows(&analyses, &fits);
     let mut json = summary::json(&fits, &drawn, &warnings);
@@ -160,7 +168,12 @@ fn remove_dead_temporaries(dir: &Path) {
         let Some((_, writer)) = name.rsplit_once(".tmp-") else {
             continue;
         };
-        // Without @<host> (before 0.1 of it): a write of this host.
+        // Without @<host> (before 0.1 of it): a write of this host. A figure's temporary
+        // keeps its extension after the host (the drawing backends go by it).
+        let writer = writer
+            .strip_suffix(".png")
+            .or_else(|| writer.strip_suffix(".svg"))
+            .unwrap_or(writer);
         let (pid, host) = writer.split_once('@').unwrap_or((writer, &here));
         let pid = pid.parse::<u32>().ok();
         if host == here && pid.is_some_and(|pid| !crate::engine::sysinfo::process_alive(pid)) {

@@ -134,8 +134,10 @@ checked!(SegmentSteps, u64, |v| SEGMENT_STEPS.contains(v), SEGMENT_STEPS.rule())
 checked!(
     ErrorTarget,
     f64,
-    |v| v > 0.0 && v <= 1.0,
-    "an error target must lie in (0, 1]"
+    // A subnormal target (below 2.2e-308) passes > 0 but is no error anything reaches:
+    // its figure and its arithmetic would be of denormals.
+    |v: f64| v.is_normal() && v > 0.0 && v <= 1.0,
+    "an error target must lie in (0, 1] and be at least 2.2e-308 (a normal number)"
 );
 checked!(
     SeedCap,

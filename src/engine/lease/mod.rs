@@ -127,6 +127,9 @@ pub enum Claim {
 /// of a study were computed two or three times).
 pub const STALE_MIN: Duration = Duration::from_secs(5);
 
+/// The longest stale time accepted: a year.
+const STALE_MAX_SECONDS: f64 = 3.2e7;
+
 /// The time after which an unrefreshed lease is stale.
 fn stale_after() -> Duration {
     stale_setting().unwrap_or(STALE_DEFAULT)
@@ -135,17 +138,16 @@ fn stale_after() -> Duration {
 /// JAMPIPE_LEASE_STALE_SECONDS, checked: the commands that take or judge leases call it
 /// first, so that a bad value is refused before any work.
 ///
-/// Errors: a value that is no number, or below [`STALE_MIN`].
+/// Errors: a value that is no number, below [`STALE_MIN`] or above a year.
 pub fn stale_setting() -> Result<Duration> {
     let Ok(text) = std::env::var("JAMPIPE_LEASE_STALE_SECONDS") else {
         return Ok(STALE_DEFAULT);
     };
     match text.trim().parse::<f64>() {
-        // A value that is no finite duration (inf, 1e300) keeps the default.
-        Ok(s) if s > 1e9 => Ok(STALE_DEFAULT),
-        Ok(s) if s >= STALE_MIN.as_secs_f64() => Ok(Duration::from_secs_f64(s)),
+        // Up to a year (what a Duration holds with room, and longer than any job).
+        Ok(s) if (STALE_MIN.as_secs_f64()..=STALE_MAX_SECONDS).contains(&s) => Ok(Duration::from_secs_f64(s)),
         _ => Err(crate::input_err!(
-            "JAMPIPE_LEASE_STALE_SECONDS = {text:?}: give a number of seconds of at least {} (the heartbeat is every {} s; the default is {})",
+            "JAMPIPE_LEASE_STALE_SECONDS = {text:?}: give a number of seconds of at least {} and at most {STALE_MAX_SECONDS:e} (the heartbeat is every {} s; the default is {})",
             STALE_MIN.as_secs(),
             REFRESH.as_secs(),
             STALE_DEFAULT.as_secs()

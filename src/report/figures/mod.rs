@@ -85,11 +85,31 @@ pub fn draw(fig: &Figure, dir: &Path) -> Result<Vec<PathBuf>> {
         source: std::io::Error::other(e),
     };
     let width = SIZE.0 + legend_width(fig);
-    render(SVGBackend::new(&svg, (width, SIZE.1)).into_drawing_area(), fig, 1).map_err(fail)?;
-    // Twice the pixel density: readable at a single column's width.
-    let big = (width * PNG_SCALE, SIZE.1 * PNG_SCALE);
-    render(BitMapBackend::new(&png, big).into_drawing_area(), fig, PNG_SCALE).map_err(fail)?;
+    // Drawn under temporary names and renamed, as the tables are written: a kill while
+    // drawing leaves no half figure under the final name.
+    let (svg_tmp, png_tmp) = (temporary(dir, &fig.name, "svg"), temporary(dir, &fig.name, "png"));
+    let drawn = render(SVGBackend::new(&svg_tmp, (width, SIZE.1)).into_drawing_area(), fig, 1).and_then(|()| {
+        // Twice the pixel density: readable at a single column's width.
+        let big = (width * PNG_SCALE, SIZE.1 * PNG_SCALE);
+        render(BitMapBackend::new(&png_tmp, big).into_drawing_area(), fig, PNG_SCALE)
+    });
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&svg_tmp);
+        let _ = std::fs::remove_file(&png_tmp);
+        return Err(fail(e));
+    }
+    for (tmp, path) in [(&svg_tmp, &svg), (&png_tmp, &png)] {
+        std::fs::rename(tmp, path).map_err(crate::error::io_err(path))?;
+    }
     Ok(vec![svg, png])
+}
+
+/// `<name>.tmp-<pid>@<host>.<ext>`: the extension last, which the backends go by; the
+/// writer in it, so that the results' cleanup knows a dead writer's leftovers.
+fn temporary(dir: &Path, name: &str, ext: &str) -> PathBuf {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_else(|_| "unknown".into());
+    let host = host.trim().replace(['/', '@'], "_");
+    dir.join(format!("{name}.tmp-{}@{host}.{ext}", std::process::id()))
 }
 
 /// Plotted coordinate of a value on a (maybe log) axis; None when it cannot be drawn.

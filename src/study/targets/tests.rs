@@ -118,6 +118,9 @@ fn the_section_is_checked() {
     assert!(bad("{eta_p: 0.05, max_seeds: 1, max_strain: 2}", false).contains("below the pilot's 2 seeds"));
     assert!(bad("{eta_p: 0.05, max_seeds: 4, max_strain: 0.5}", false).contains("below the pilot's shear.strain"));
     assert!(bad("{eta_p: 0, max_seeds: 4, max_strain: 2}", false).contains("(0, 1]"));
+    // A target below the normal numbers (issue 44: accepted, then every run failed on its
+    // figure).
+    assert!(bad("{tau_a: 1.0e-310, max_seeds: 4, max_strain: 2}", true).contains("normal number"));
     // Caps a machine cannot hold (issue 44: plan died building 1e5 seeds x 4e4 snapshots).
     let e = bad("{tau_a: 0.05, max_seeds: 100000, max_strain: 1.0e4}", true);
     assert!(

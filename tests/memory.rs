@@ -1,6 +1,7 @@
 //! Memory before work: a study (or a simulation) that cannot fit in the memory this
 //! process may use is refused before anything is computed or stored, under `ulimit -v`
-//! as under the machine's own limit, and `slurm` asks for the memory the study needs.
+//! as under the machine's own limit, and `slurm` asks for the memory the study needs (and
+//! refuses a path it cannot write into its script exactly).
 
 mod common;
 
@@ -71,4 +72,22 @@ fn slurm_asks_for_the_memory_of_the_largest_stage() {
         "{two}"
     );
     assert!(script(&["--mem", "64G"]).contains("#SBATCH --mem=64G\n"));
+}
+
+#[test]
+fn slurm_refuses_a_pipeline_path_that_is_not_utf8() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let name = std::ffi::OsStr::from_bytes(b"p\xff.yaml");
+    std::fs::write(dir.path().join(name), BIG).unwrap();
+    let store = dir.path().join("store");
+    let out = common::jampipe_in(dir.path(), &["slurm"])
+        .arg(name)
+        .args(["--workers", "2", "--dry-run", "--store"])
+        .arg(&store)
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{said}");
+    assert!(said.contains("not UTF-8"), "{said}");
 }

@@ -242,7 +242,9 @@ fn print_targets(
     let predictions: Vec<Option<(Size, (Size, bool))>> = (states.iter())
         .map(|s| {
             let from = s.measured_at().unwrap_or(s.size);
-            (!s.reached().is_empty()).then(|| (from, targets::predicted(t, pipeline, from, s.reached())))
+            // No prediction for a target that cannot be measured: nothing to scale.
+            let measurable = !s.reached().is_empty() && !s.reached().iter().any(|r| r.unmeasurable);
+            measurable.then(|| (from, targets::predicted(t, pipeline, from, s.reached())))
         })
         .collect();
     let pilot_graph = Graph::expand(pipeline);
@@ -256,6 +258,7 @@ fn print_targets(
             )
         };
         let prediction = match predictions[i] {
+            None if s.reached().iter().any(|r| r.unmeasurable) => "stopped: a target cannot be measured".to_string(),
             None => "no errors yet".to_string(),
             Some((_, (size, false))) => format!("predicted to meet them at {}", at(size)),
             Some((from, (size, true))) => {

@@ -194,21 +194,26 @@ impl Plan {
         let results = absolute(args.results.as_deref().unwrap_or(Path::new("results")))?;
         let name = format!("{study}-{}", stamp(&crate::engine::sysinfo::now_rfc3339()));
         let logs = store.join("slurm").join(&name);
-        for p in [&store, &logs, &results] {
+        let jampipe = std::env::current_exe().map_err(|e| Error::Input(format!("cannot find this program: {e}")))?;
+        // Every path the script names, the pipeline's and this program's too: written
+        // lossily, each array task would fail `no such file` after its wait in the queue.
+        for p in [&store, &logs, &results, &pipeline, &jampipe] {
             let Some(text) = p.to_str() else {
                 return Err(input_err!(
                     "{}: a path that is not UTF-8 cannot be written into the script exactly",
                     p.display()
                 ));
             };
-            if text.contains(|c: char| c.is_whitespace() || c == '\'' || c == '"') {
+            // The #SBATCH lines hold the first three, unquoted.
+            let in_sbatch = [&store, &logs, &results].contains(&p);
+            if in_sbatch && text.contains(|c: char| c.is_whitespace() || c == '\'' || c == '"') {
                 return Err(input_err!(
                     "{}: #SBATCH lines cannot hold paths with spaces or quotes",
                     p.display()
                 ));
             }
         }
-        let jampipe = std::env::current_exe().map_err(|e| Error::Input(format!("cannot find this program: {e}")))?;
+
         Ok(Plan {
             study,
             stages,

@@ -30,6 +30,10 @@ pub struct Reached {
     pub relative: bool,
     pub error: Option<f64>,
     pub target: f64,
+    /// The quantity has no value at all although the point has relaxations: none of them
+    /// gave a tau_1 (all stuck, jammed or refused). More of the same is no way to an
+    /// error, so the point stops there.
+    pub unmeasurable: bool,
 }
 
 impl Reached {
@@ -92,6 +96,10 @@ impl PointTargets {
             .filter(|r| !r.met())
             .map(|r| match r.error {
                 Some(e) => format!("{} {e:.2e} > {:.2e}", r.quantity, r.target),
+                None if r.unmeasurable => format!(
+                    "{} cannot be measured (no relaxation gave a tau_1: all stuck, jammed or refused)",
+                    r.quantity
+                ),
                 None => format!("{} no error", r.quantity),
             })
             .collect();
@@ -105,6 +113,9 @@ impl PointTargets {
                 s.snapshots,
                 missed.join(", ")
             ),
+            Status::Capped if self.reached().iter().any(|r| r.unmeasurable) => {
+                format!("stopped: {}", missed.join(", "))
+            }
             Status::Capped => format!("capped: {} (max_seeds and max_strain reached)", missed.join(", ")),
         }
     }
@@ -122,6 +133,7 @@ pub fn reached(t: &Targets, a: &PointAnalysis) -> Vec<Reached> {
                 "z1" => a.stats.z1_a,
                 _ => a.stats.dz_a,
             };
+            let unmeasurable = estimate.is_none() && a.stats.count > 0;
             let error = estimate.and_then(|e| match relative {
                 true => e.error.map(|x| x / e.value.abs()),
                 false => e.error,
@@ -131,6 +143,7 @@ pub fn reached(t: &Targets, a: &PointAnalysis) -> Vec<Reached> {
                 relative,
                 error: error.filter(|e| e.is_finite()),
                 target,
+                unmeasurable,
             }
         })
         .collect()
@@ -142,6 +155,9 @@ pub fn reached(t: &Targets, a: &PointAnalysis) -> Vec<Reached> {
 pub fn next(t: &Targets, p: &Pipeline, size: Size, reached: &[Reached]) -> Status {
     if reached.iter().all(Reached::met) {
         return Status::Met;
+    }
+    if reached.iter().any(|r| r.unmeasurable) {
+        return Status::Capped;
     }
     let grown = grow(t, p, size, factor(reached).min(MAX_GROWTH));
     if grown == size {

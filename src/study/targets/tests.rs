@@ -11,6 +11,7 @@ fn pipeline(targets: &str) -> Pipeline {
 
 fn reached(quantity: &'static str, error: Option<f64>, target: f64) -> Reached {
     Reached {
+        unmeasurable: false,
         quantity,
         relative: true,
         error,
@@ -134,4 +135,32 @@ fn the_section_is_checked() {
         Pipeline::parse(within, "t.yaml").is_ok(),
         "80000 snapshots per point are allowed"
     );
+}
+
+#[test]
+fn a_target_that_cannot_be_measured_stops_the_point() {
+    // Issue 44: every relaxation stuck, so tau_a has no value at all; the point grew to
+    // its caps (2 x 2 -> 3 x 8) with no error behind it. Without a value it stops.
+    let p = pipeline("{tau_a: 0.05, eta_p: 0.5, max_seeds: 8, max_strain: 4}");
+    let t = p.targets.unwrap();
+    let stuck = Reached {
+        unmeasurable: true,
+        ..reached("tau_a", None, 0.05)
+    };
+    let r = [stuck, reached("eta_p", Some(0.1), 0.5)];
+    assert_eq!(next(&t, &p, PILOT, &r), Status::Capped);
+    let state = PointTargets {
+        size: PILOT,
+        status: Status::Capped,
+        history: vec![(PILOT, r.to_vec())],
+        pilot_prediction: None,
+    };
+    assert!(
+        state.describe().starts_with("stopped: tau_a cannot be measured"),
+        "{}",
+        state.describe()
+    );
+    // Merely no error yet (one fitted relaxation): the point grows as before.
+    let r = [reached("tau_a", None, 0.05)];
+    assert!(matches!(next(&t, &p, PILOT, &r), Status::Extended(_)));
 }

@@ -367,6 +367,15 @@ fn a_lease_dated_in_the_future_does_not_block_its_stage_for_ever() {
         .unwrap()
         .set_modified(ahead)
         .unwrap();
+    // status says the heartbeat lies ahead, not "86400 s ago".
+    let status = jampipe(dir.path(), &["status", "pipeline.yaml", "--store", "store"])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        said.contains("s in the future (its clock is ahead of this one's)"),
+        "{said}"
+    );
     // A stale time that is no duration (inf, above a year) is refused, not made 60 s.
     for value in ["inf", "1e10"] {
         let out = jampipe(dir.path(), &["run", "pipeline.yaml", "--store", "store"])
@@ -638,14 +647,19 @@ fn a_signal_sets_the_exit_code_and_the_rerun_resumes() {
             text.contains("checkpoint at step") || text.contains("nothing to keep"),
             "{text}"
         );
-        // It says that the run stops, what it did, and how to resume; not "error".
+        // It says that the run stops, what it did, and how to resume (the command, with
+        // the store it was given); not "error".
         assert!(
             text.contains("stopped: the run stops")
                 && text.contains("before it this run finished")
-                && text.contains("resumes from them")
+                && text.contains("`jampipe run pipeline.yaml --store s` resumes from them")
                 && !text.contains("error:"),
             "{text}"
         );
+        // A stop within a stage says which step its checkpoint keeps.
+        if text.contains("stopped at step") {
+            assert!(text.contains("the checkpoint keeps"), "{text}");
+        }
         said.push_str(&text);
     }
     let out = run_to_end(dir.path(), "s");

@@ -484,3 +484,24 @@ fn a_file_where_the_results_go_is_refused_before_any_work() {
         "nothing computed"
     );
 }
+
+#[test]
+fn a_worker_blames_the_option_it_was_given() {
+    // Issue 44: `worker --threads 129` was reported as `--jobs 129` (its jobs default to
+    // its threads).
+    let dir = setup(SMALL);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = (64 * cores + 1).to_string();
+    let out = jampipe(
+        dir.path(),
+        &["worker", "pipeline.yaml", "--store", "store", "--threads", &threads],
+    )
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("--threads {threads}")) && !err.contains("--jobs"),
+        "{err}"
+    );
+}

@@ -84,7 +84,7 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let (graph, summary) = match rounds(&pipeline, graph, &store, &opts, stop) {
-        Err(Error::Interrupted(why)) => return Err(stopped(&why, &store, &args.study)),
+        Err(Error::Interrupted(why)) => return Err(stopped(&why, &store, &args.study, &args.common)),
         other => other?,
     };
     let missing = write_results(&args.common, &pipeline, &graph, &store)?;
@@ -139,11 +139,16 @@ pub(super) fn rounds(
 
 /// What a run stopped by a signal says: what it did, that the store keeps it, and the
 /// command that resumes.
-pub(super) fn stopped(why: &str, store: &Store, study: &StudyArgs) -> Error {
+pub(super) fn stopped(why: &str, store: &Store, study: &StudyArgs, common: &Common) -> Error {
+    let results = common
+        .results
+        .as_ref()
+        .map_or(String::new(), |r| format!(" --results {}", r.display()));
     Error::Interrupted(format!(
-        "the run stops ({why}). Finished stages and each running stage's last checkpoint stay in {}; `jampipe run {}` with the same options resumes from them",
+        "the run stops ({why}). Finished stages and each running stage's last checkpoint stay in {}; `jampipe run {} --store {}{results}` resumes from them",
         store.root().display(),
-        study.pipeline.display()
+        study.pipeline.display(),
+        store.root().display()
     ))
 }
 
@@ -193,7 +198,9 @@ pub(super) fn options(common: &Common, jobs: usize, threads: Option<usize>) -> R
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     // More stages or threads than a few per core only cost memory and switching.
     let most = MAX_PER_CORE * cores;
-    for (flag, value) in [("--jobs", Some(jobs)), ("--threads", threads)] {
+    // --threads first: a worker's --jobs defaults to its --threads, and the option to
+    // blame is the one given.
+    for (flag, value) in [("--threads", threads), ("--jobs", Some(jobs))] {
         match value {
             Some(0) => return Err(input_err!("{flag} 0: use at least 1")),
             Some(v) if v > most => {

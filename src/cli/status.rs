@@ -117,7 +117,7 @@ fn lease_json(stage: &Stage, found: &Found, store: &Store) -> serde_json::Value 
         "checkpoint_steps": done,
         "planned_steps": planned,
         "holder": found.what,
-        "seconds_since_heartbeat": found.since_heartbeat.as_secs_f64(),
+        "seconds_since_heartbeat": if found.ahead { -found.since_heartbeat.as_secs_f64() } else { found.since_heartbeat.as_secs_f64() },
         "stale": found.stale,
     })
 }
@@ -139,11 +139,17 @@ fn print_running(leases: &[(&Stage, Found)], stale: usize, store: &Store) {
         };
         let who = &found.what;
         let mark = if found.stale { ", STALE" } else { "" };
+        let when = match found.ahead {
+            true => format!(
+                "{:.0} s in the future (its clock is ahead of this one's)",
+                found.since_heartbeat.as_secs_f64()
+            ),
+            false => format!("{:.0} s ago", found.since_heartbeat.as_secs_f64()),
+        };
         println!(
-            "  {} [{}] {who}: checkpoint at {steps}, heartbeat {:.0} s ago{mark}",
+            "  {} [{}] {who}: checkpoint at {steps}, heartbeat {when}{mark}",
             stage.label,
-            stage.key.short(),
-            found.since_heartbeat.as_secs_f64()
+            stage.key.short()
         );
     }
 }

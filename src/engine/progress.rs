@@ -201,11 +201,12 @@ impl Tally {
             f if f >= 0.05 && elapsed >= 5.0 => format!(", about {} left", duration(elapsed * (1.0 - f) / f)),
             _ => String::new(),
         };
+        // Stages finished by other processes can outnumber what this one planned.
         format!(
             "study: {} of {} stages ({:.0} % of the work){left}",
-            self.done,
+            self.done.min(self.stages),
             self.stages,
-            100.0 * frac
+            100.0 * frac.min(1.0)
         )
     }
 }
@@ -245,6 +246,11 @@ mod tests {
         t.dropped(50.0);
         t.finished(25.0);
         assert_eq!(t.line(), "study: 2 of 3 stages (100 % of the work)");
+        // Finished by other processes beyond this one's plan: never past the total.
+        for _ in 0..3 {
+            t.finished(25.0);
+        }
+        assert_eq!(t.line(), "study: 3 of 3 stages (100 % of the work)");
         assert_eq!(duration(42.0), "42 s");
         assert_eq!(duration(600.0), "10 min");
         assert_eq!(duration(3.0 * 3600.0), "3.0 h");

@@ -173,7 +173,9 @@ fn controlled(
 /// Errors: `stop` was set (then nothing of the segment is kept).
 fn stopped(stop: &AtomicBool, k: u64) -> Result<()> {
     if stop.load(Ordering::Relaxed) {
-        return Err(Error::Interrupted(format!("stopped at step {k}")));
+        return Err(Error::Interrupted(format!(
+            "stopped at step {k}; the checkpoint keeps the last segment boundary, and the steps after it are done again on resume"
+        )));
     }
     Ok(())
 }

@@ -247,6 +247,12 @@ impl<'de> Deserialize<'de> for Seeds {
             fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Seeds, A::Error> {
                 let mut out = Vec::new();
                 while let Some(s) = seq.next_element::<u64>()? {
+                    // As many as a count may give.
+                    if out.len() == 100_000 {
+                        return Err(serde::de::Error::custom(
+                            "a list of more than 100000 seeds: at most 100000, as for a count",
+                        ));
+                    }
                     out.push(s);
                 }
                 Ok(Seeds(out))

@@ -301,6 +301,9 @@ pub struct Found {
     pub what: String,
     /// Time since the last heartbeat.
     pub since_heartbeat: Duration,
+    /// The last heartbeat lies in the future (the holder's clock is ahead of this one's):
+    /// `since_heartbeat` is then how far ahead.
+    pub ahead: bool,
     pub stale: bool,
 }
 
@@ -312,6 +315,9 @@ pub fn find(store: &Store, key: &Key) -> Option<Found> {
         holder: seen.holder(),
         what: seen.describe(),
         since_heartbeat: age(&path).unwrap_or_default(),
+        ahead: fs::symlink_metadata(&path)
+            .and_then(|m| m.modified())
+            .is_ok_and(|t| t > SystemTime::now()),
         stale: is_stale(&path, &seen),
     })
 }

@@ -204,7 +204,10 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
     let mut last = None;
     while k < end {
         if stop.load(Ordering::Relaxed) {
-            return Err(Error::Interrupted(format!("stopped at step {k}")));
+            return Err(Error::Interrupted(format!(
+                "stopped at step {k}; the checkpoint keeps step {}, the last segment boundary, and the steps after it are done again on resume",
+                at.done_steps
+            )));
         }
         let units = match s.integrator {
             Integrator::Rkc { max_step } => rkc::units(k, s.dt, max_step, end - k),

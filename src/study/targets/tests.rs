@@ -138,6 +138,21 @@ fn the_section_is_checked() {
 }
 
 #[test]
+fn a_seed_list_is_capped_as_a_count_is() {
+    let list = |k: usize| {
+        let seeds: Vec<String> = (0..k).map(|s| s.to_string()).collect();
+        format!(
+            "study: t\ngrid: {{n: [64], phi: [0.82], gdot: [1.0e-2]}}\nseeds: [{}]\n\
+             shear: {{start_strain: 0.5, strain: 1.0, snapshot_every: 0.25}}\n",
+            seeds.join(", ")
+        )
+    };
+    assert!(Pipeline::parse(&list(100_000), "t.yaml").is_ok());
+    let e = Pipeline::parse(&list(100_001), "t.yaml").unwrap_err().to_string();
+    assert!(e.contains("more than 100000 seeds"), "{e}");
+}
+
+#[test]
 fn a_target_that_cannot_be_measured_stops_the_point() {
     // Issue 44: every relaxation stuck, so tau_a has no value at all; the point grew to
     // its caps (2 x 2 -> 3 x 8) with no error behind it. Without a value it stops.

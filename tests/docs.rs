@@ -389,3 +389,34 @@ fn the_readme_is_a_front_page() {
         assert!(text.contains(command), "README.md lacks `{command}`");
     }
 }
+
+#[test]
+fn the_release_is_named_alike_everywhere() {
+    // Cargo.toml's version is the newest release in CHANGELOG.md and CITATION.cff's, and
+    // `jampipe --version` names it with the stage versions it computes.
+    let version = env!("CARGO_PKG_VERSION");
+    let changelog = std::fs::read_to_string(root().join("CHANGELOG.md")).unwrap();
+    let newest = changelog
+        .lines()
+        .filter_map(|l| l.strip_prefix("## "))
+        .find(|h| h.starts_with(|c: char| c.is_ascii_digit()) && h.contains(" ("))
+        .expect("a released version in CHANGELOG.md");
+    assert!(
+        newest.starts_with(&format!("{version} (")),
+        "{newest} against {version}"
+    );
+    let citation = std::fs::read_to_string(root().join("CITATION.cff")).unwrap();
+    assert!(citation.contains(&format!("\nversion: {version}\n")), "CITATION.cff");
+    let date = newest.trim_start_matches(|c: char| c != '(').trim_matches(['(', ')']);
+    assert!(citation.contains(&format!("\ndate-released: {date}\n")), "{date}");
+    assert!(root().join("LICENSE").exists());
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_jampipe"))
+        .arg("--version")
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(said.starts_with(&format!("jampipe {version} (commit ")), "{said}");
+    for kind in jampipe::study::Kind::ALL {
+        assert!(said.contains(&format!("{} {}", kind.name(), kind.version())), "{said}");
+    }
+}

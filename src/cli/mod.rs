@@ -53,9 +53,11 @@ fn version() -> &'static str {
     static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
     TEXT.get_or_init(|| {
         format!(
-            "{} (commit {})",
+            "{} (commit {}; stages {}; payload format {})",
             env!("CARGO_PKG_VERSION"),
-            crate::engine::sysinfo::git_commit()
+            crate::engine::sysinfo::git_commit(),
+            crate::study::stage::stage_versions(),
+            crate::study::payload::FORMAT
         )
     })
 }

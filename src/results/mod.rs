@@ -120,6 +120,12 @@ pub fn write_with_targets(graph: &Graph, targets: &[PointTargets], store: &Store
         json["targets"] = summary::targets(graph, targets);
     }
     json["headline"] = headline::json(&headline);
+    // What wrote it (not the commit, which would make every build's results differ).
+    json["jampipe"] = serde_json::json!({
+        "version": env!("CARGO_PKG_VERSION"),
+        "stages": crate::study::stage::stage_versions(),
+        "payload_format": crate::study::payload::FORMAT,
+    });
     let json = serde_json::to_string_pretty(&json).expect("json") + "\n";
     crate::report::write_atomic(&path, json.as_bytes())?;
     files.push(path);

@@ -22,6 +22,16 @@ pub enum Kind {
     Fit,
 }
 
+/// "init 1, equilibrate 1, snapshot 1, relax 6, analyze 12, fit 6": what this version
+/// computes (`--version`, summary.json), so a paper can name the stages behind its numbers.
+pub fn stage_versions() -> String {
+    let v: Vec<String> = Kind::ALL
+        .iter()
+        .map(|k| format!("{} {}", k.name(), k.version()))
+        .collect();
+    v.join(", ")
+}
+
 impl Kind {
     pub const ALL: [Kind; 6] = [
         Kind::Init,

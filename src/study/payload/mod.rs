@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 /// that reached its time limit unfinished keeps its progress there ([`Payload::Unfinished`],
 /// a variant after the others: objects and shear checkpoints of formats 7 and 8 read as
 /// they are).
-const FORMAT: u32 = 9;
+pub const FORMAT: u32 = 9;
 
 /// The result of a stage.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -192,9 +192,9 @@ fn deep_nesting_and_long_lists_are_answered_not_ground_through() {
     let deep = format!("study: s\ngrid: {}{}\n", "[".repeat(100_000), "]".repeat(100_000));
     let e = Pipeline::parse(&deep, "deep.yaml").unwrap_err().to_string();
     assert!(e.starts_with("deep.yaml:2: brackets nested more than 64"), "{e}");
-    // 100 000 seeds, the last repeating the first: the duplicate is found (by sorting,
-    // not by comparing every pair) and named.
-    let seeds: Vec<String> = (0..100_000).chain([0]).map(|s| s.to_string()).collect();
+    // 100 000 seeds (the most a list may hold), the last repeating the first: the
+    // duplicate is found (by sorting, not by comparing every pair) and named.
+    let seeds: Vec<String> = (0..99_999).chain([0]).map(|s| s.to_string()).collect();
     let text = YAML.replace("seeds: 2", &format!("seeds: [{}]", seeds.join(", ")));
     let e = Pipeline::parse(&text, "seeds.yaml").unwrap_err().to_string();
     assert!(e.contains("seeds: 0 is listed twice"), "{e}");

@@ -91,3 +91,27 @@ fn slurm_refuses_a_pipeline_path_that_is_not_utf8() {
     assert_eq!(out.status.code(), Some(2), "{said}");
     assert!(said.contains("not UTF-8"), "{said}");
 }
+
+#[test]
+fn plan_shows_each_stage_kinds_memory_and_the_peak() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("big.yaml"), BIG).unwrap();
+    let out = common::jampipe_in(dir.path(), &["plan", "big.yaml", "--store", "s"])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let line = said
+        .lines()
+        .find(|l| l.starts_with("memory per stage:"))
+        .expect("a memory line");
+    // 2^24 disks x 400 bytes = 6711 MB, for each simulation kind; the peak names its stage.
+    assert!(
+        line.contains("init 6711 MB (n=16777216)") && line.contains("snapshot 6711 MB"),
+        "{line}"
+    );
+    assert!(
+        line.contains("; peak 6711 MB (") && line.contains("available here"),
+        "{line}"
+    );
+}

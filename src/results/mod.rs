@@ -98,18 +98,8 @@ pub fn write_with_targets(graph: &Graph, targets: &[PointTargets], store: &Store
     }
     let figure_dir = dir.join("figures");
     std::fs::create_dir_all(&figure_dir).map_err(io_err(&figure_dir))?;
-    let mut drawn = Vec::new();
-    let mut unfigured = Vec::new();
-    for fig in &all {
-        // A figure that cannot be drawn is said, never the end of the results.
-        match draw(fig, &figure_dir) {
-            Ok(paths) => {
-                files.extend(paths);
-                drawn.push(fig.name.clone());
-            }
-            Err(e) => unfigured.push(format!("figure {} not drawn: {e}", fig.name)),
-        }
-    }
+    let (paths, drawn, unfigured) = draw_all(&all, &figure_dir);
+    files.extend(paths);
     let path = dir.join("summary.json");
     let mut warnings = summary::warnings(&points);
     warnings.extend(unfigured);
@@ -135,6 +125,22 @@ pub fn write_with_targets(graph: &Graph, targets: &[PointTargets], store: &Store
         warnings,
         headline,
     })
+}
+
+/// Draws `figures` into `dir`: the files, the names drawn, and a warning for each figure
+/// that could not be drawn (said, never the end of the results).
+fn draw_all(figures: &[crate::report::figures::Figure], dir: &Path) -> (Vec<PathBuf>, Vec<String>, Vec<String>) {
+    let (mut files, mut drawn, mut failed) = (Vec::new(), Vec::new(), Vec::new());
+    for fig in figures {
+        match draw(fig, dir) {
+            Ok(paths) => {
+                files.extend(paths);
+                drawn.push(fig.name.clone());
+            }
+            Err(e) => failed.push(format!("figure {} not drawn: {e}", fig.name)),
+        }
+    }
+    (files, drawn, failed)
 }
 
 /// Every point with at least one complete branch, in grid order, and the number of
@@ -185,5 +191,44 @@ fn remove_dead_temporaries(dir: &Path) {
         if host == here && pid.is_some_and(|pid| !crate::engine::sysinfo::process_alive(pid)) {
             let _ = std::fs::remove_file(e.path());
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::figures::{Figure, Series};
+
+    #[test]
+    fn a_figure_that_cannot_be_drawn_is_a_warning_and_the_others_are_drawn_whole() {
+        let figure = |name: &str, y: f64| Figure {
+            name: name.into(),
+            title: String::new(),
+            x_label: String::new(),
+            y_label: String::new(),
+            log_x: false,
+            log_y: true,
+            series: vec![Series {
+                label: "data".into(),
+                points: vec![(1.0, y, None), (2.0, 2.0 * y, None)],
+                ..Default::default()
+            }],
+            fits: vec![],
+            diagonal: false,
+        };
+        let dir = tempfile::tempdir().unwrap();
+        // Negative values on a log axis: no finite point to draw.
+        let (files, drawn, failed) = draw_all(&[figure("bad", -1.0), figure("good", 1.0)], dir.path());
+        assert_eq!(drawn, ["good"]);
+        assert_eq!(failed.len(), 1, "{failed:?}");
+        assert!(failed[0].starts_with("figure bad not drawn: "), "{failed:?}");
+        assert_eq!(files.len(), 2);
+        // Only final names remain: the temporaries were renamed or removed.
+        let mut names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["good.png", "good.svg"]);
     }
 }

@@ -108,12 +108,18 @@ pub fn text(s: &str) -> String {
 /// and host (`<stem>.tmp-<pid>@<host>`): workers of several hosts may write one results
 /// folder on a shared filesystem at once, with the same pids.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension(writer_tag());
+    std::fs::write(&tmp, bytes).map_err(io_err(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io_err(path))
+}
+
+/// `tmp-<pid>@<host>`: what a temporary file of this process is tagged with, so that a
+/// dead writer's leftovers can be told apart (see `results`).
+pub(crate) fn writer_tag() -> String {
     // The kernel's host name, as gethostname gives it (report sits below the engine).
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_else(|_| "unknown".into());
     let host = host.trim().replace(['/', '@'], "_");
-    let tmp = path.with_extension(format!("tmp-{}@{host}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(io_err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(io_err(path))
+    format!("tmp-{}@{host}", std::process::id())
 }
 
 #[cfg(test)]

@@ -107,9 +107,7 @@ pub fn draw(fig: &Figure, dir: &Path) -> Result<Vec<PathBuf>> {
 /// `<name>.tmp-<pid>@<host>.<ext>`: the extension last, which the backends go by; the
 /// writer in it, so that the results' cleanup knows a dead writer's leftovers.
 fn temporary(dir: &Path, name: &str, ext: &str) -> PathBuf {
-    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_else(|_| "unknown".into());
-    let host = host.trim().replace(['/', '@'], "_");
-    dir.join(format!("{name}.tmp-{}@{host}.{ext}", std::process::id()))
+    dir.join(format!("{name}.{}.{ext}", super::writer_tag()))
 }
 
 /// Plotted coordinate of a value on a (maybe log) axis; None when it cannot be drawn.

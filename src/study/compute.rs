@@ -135,37 +135,40 @@ impl Task for Stage {
 
 /// The state a child starts from: its one parent's.
 fn parent_state(parents: &Parents) -> Result<StateData> {
+    payload::decode_payload(&only_parent(parents)?)?
+        .into_state()
+        .ok_or_else(no_state)
+}
+
+/// The payload of a stage's one parent.
+///
+/// Errors: not exactly one parent, or it left the store.
+fn only_parent<'a>(parents: &'a Parents) -> Result<std::borrow::Cow<'a, [u8]>> {
     if parents.len() != 1 {
         return Err(Error::Corrupt(format!(
             "a stage needs one parent, given {}",
             parents.len()
         )));
     }
-    payload::decode_payload(&parents.get(0)?)?
-        .into_state()
-        .ok_or_else(|| Error::Corrupt("the parent stage holds no state to continue from".into()))
+    parents.get(0)
+}
+
+fn no_state() -> Error {
+    Error::Corrupt("the parent stage holds no state to continue from".into())
 }
 
 /// Where a relax stage starts: from its parent's state (a snapshot), or, extending a
 /// relaxation with a shorter limit, from that relaxation's progress at its limit; Err
 /// with the parent's payload when the relaxation it extends has ended before its limit.
 fn relax_start(parents: &Parents, s: &RelaxSettings) -> Result<std::result::Result<relax::Progress, Vec<u8>>> {
-    if parents.len() != 1 {
-        return Err(Error::Corrupt(format!(
-            "a stage needs one parent, given {}",
-            parents.len()
-        )));
-    }
-    let bytes = parents.get(0)?;
+    let bytes = only_parent(parents)?;
     match payload::decode_payload(&bytes)? {
         Payload::Unfinished { resume, .. } => Ok(Ok(*resume)),
         Payload::Relax(_) => Ok(Err(bytes.to_vec())),
-        other => match other.into_state() {
-            Some(state) => Ok(Ok(relax::start(&state.to_state()?, s))),
-            None => Err(Error::Corrupt(
-                "the parent stage holds no state to continue from".into(),
-            )),
-        },
+        other => {
+            let state = other.into_state().ok_or_else(no_state)?;
+            Ok(Ok(relax::start(&state.to_state()?, s)))
+        }
     }
 }
 

@@ -23,5 +23,5 @@ shear:
 # Those still above the floor at 1e6 are continued (to 1e7, then 1e8): the same results
 # as one long limit, without pricing every relaxation at it.
 relax: {floor: 1.0e-13, fit_max: 1.0e-7, time_limit: 1.0e6, extend_to: 1.0e8}
-numerics: {shear_integrator: rkc, shear_tolerance: 1.0e-6, integrator: rkc}
+numerics: {shear_integrator: rkc, shear_tolerance: 1.0e-2, integrator: rkc}
 analysis: {phi_j: 0.8433, dz_max: 0.08}

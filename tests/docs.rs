@@ -196,7 +196,7 @@ fn fields() -> Vec<(String, String, String, &'static str)> {
         (
             "numerics.shear_tolerance",
             limit(&SHEAR_TOLERANCE),
-            "RMS local error of an RKC shear step",
+            "largest disk error of an RKC shear step, a fraction of the RMS contact overlap",
         ),
         (
             "numerics.shear_max_step",

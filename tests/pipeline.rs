@@ -91,7 +91,7 @@ fn keys_of_every_kind_and_method_are_pinned() {
     add(&g, &[first, last, g.points[0].analysis, g.fits]);
     let rkc = with_relax.replace(
         "numerics: {segment_steps: 20}",
-        "numerics: {segment_steps: 20, integrator: rkc, shear_integrator: rkc, shear_tolerance: 1.0e-5}",
+        "numerics: {segment_steps: 20, integrator: rkc, shear_integrator: rkc, shear_tolerance: 3.0e-2}",
     );
     let g = graph(&rkc);
     let b = &g.branches[0];

@@ -30,7 +30,7 @@ grid: {n: [1024], phi: [0.80], gdot: [1.0e-4]}
 seeds: 1
 shear: {start_strain: 0.5, equilibrate_strain: 0.0, strain: 0.4, snapshot_every: 0.2, sample_every: 0.02}
 relax: {}
-numerics: {segment_steps: 100, shear_integrator: rkc, shear_tolerance: 1.0e-6, integrator: rkc}
+numerics: {segment_steps: 100, shear_integrator: rkc, shear_tolerance: 1.0e-2, integrator: rkc}
 ";
 
 /// Four independent branches for two processes to share.

@@ -90,7 +90,7 @@ fn rkc_shear_follows_the_continuous_trajectory_closer_at_a_tighter_tolerance() {
     let heun = at(Integrator::Heun, 0.2);
     let heun_error = distance(&heun.state, &reference.state);
     let mut runs = Vec::new();
-    for tolerance in [1e-4, 1e-5, 1e-6] {
+    for tolerance in [1e-1, 1e-2, 1e-3] {
         let r = at(rkc(tolerance), 0.2);
         assert_eq!(r.done_steps, steps);
         // The samples lie on Heun's grid, at Heun's strains (to the rounding of fewer,
@@ -108,15 +108,16 @@ fn rkc_shear_follows_the_continuous_trajectory_closer_at_a_tighter_tolerance() {
         runs.push((distance(&r.state, &reference.state), r.force_evaluations.unwrap()));
     }
     let evaluations = heun.force_evaluations.unwrap();
-    eprintln!("error and evaluations at tolerances 1e-4, 1e-5, 1e-6: {runs:?}; Heun {heun_error:e}, {evaluations}");
-    // Measured: the largest distance 8.0e-5, 9.8e-6, 2.0e-6 (Heun at 0.2: 7.1e-8), for
-    // 185, 297 and 650 evaluations (Heun: 1040). The tolerance bounds each step's RMS
-    // error; the largest disk's error over the stretch is of its size.
-    for (k, w) in runs.windows(2).enumerate() {
-        assert!(w[1].0 < w[0].0 / 3.0, "tolerance 1e-{}: {runs:?}", k + 5);
-    }
-    assert!(runs[0].0 < 2e-4 && runs[2].0 < 5e-6, "{runs:?}");
-    assert!(runs[1].1 * 2 < evaluations, "{runs:?} against {evaluations}");
+    eprintln!("error and evaluations at tolerances 1e-1, 1e-2, 1e-3: {runs:?}; Heun {heun_error:e}, {evaluations}");
+    // Measured: the largest distance 2.5e-5, 3.2e-6, 2.3e-6 (Heun at 0.2: 7.1e-8), for
+    // 265, 469 and 1517 evaluations (Heun: 1040). The tolerance bounds each step's
+    // largest disk error, as a fraction of the contacts' RMS overlap; below 1e-2 the
+    // distance over the stretch stops shrinking with it (a plastic event amplifies what
+    // is left), so a tighter tolerance buys little here.
+    assert!(runs[1].0 < runs[0].0 / 3.0, "{runs:?}");
+    assert!(runs[2].0 <= runs[1].0, "{runs:?}");
+    assert!(runs[0].0 < 1e-4 && runs[2].0 < 5e-6, "{runs:?}");
+    assert!(runs[0].1 * 3 < evaluations && runs[1].1 * 2 < evaluations, "{runs:?} against {evaluations}");
 }
 
 #[test]
@@ -160,7 +161,7 @@ fn rkc_shear_gives_the_same_bits_on_1_2_and_4_threads_and_across_segments() {
 #[test]
 fn rkc_shears_a_random_start_without_an_unstable_step() {
     let start = State::random(256, 0.85, 11).unwrap();
-    let p = plan(rkc(1e-6), 1e-3, 5000, 100, 10_000);
+    let p = plan(rkc(1e-2), 1e-3, 5000, 100, 10_000);
     let at = shear_all(&start, &p);
     assert!(
         at.samples
@@ -179,7 +180,7 @@ study: rkcshear
 grid: {n: [128], phi: [0.83], gdot: [1.0e-3]}
 seeds: 1
 shear: {start_strain: 0.3, equilibrate_strain: 0.1, strain: 0.2, snapshot_every: 0.1, sample_every: 0.02}
-numerics: {segment_steps: 300, shear_integrator: rkc, shear_tolerance: 1.0e-6}
+numerics: {segment_steps: 300, shear_integrator: rkc, shear_tolerance: 1.0e-2}
 ";
 
 fn graph(text: &str) -> Graph {
@@ -207,10 +208,10 @@ fn an_rkc_study_stores_the_same_objects_on_any_thread_count_and_names_its_method
     // Every shear stage is RKC's, with its evaluations counted; Heun's keys are unchanged
     // by naming heun, and differ from RKC's.
     let heun = STUDY.replace(
-        "shear_integrator: rkc, shear_tolerance: 1.0e-6",
+        "shear_integrator: rkc, shear_tolerance: 1.0e-2",
         "shear_integrator: heun",
     );
-    let plain = STUDY.replace(", shear_integrator: rkc, shear_tolerance: 1.0e-6", "");
+    let plain = STUDY.replace(", shear_integrator: rkc, shear_tolerance: 1.0e-2", "");
     let (g, h, p) = (graph(STUDY), graph(&heun), graph(&plain));
     let keys = |g: &Graph| g.stages.iter().map(|s| s.key).collect::<Vec<_>>();
     assert_eq!(keys(&h), keys(&p));
@@ -293,8 +294,10 @@ fn rkc_shear_is_refused_where_it_does_not_apply() {
         loose.contains("shear_tolerance") && loose.contains("shear_integrator: rkc"),
         "{loose}"
     );
-    let tight = refused(&STUDY.replace("1.0e-6}", "1.0e-13}"));
+    let tight = refused(&STUDY.replace("1.0e-2}", "1.0e-9}"));
     assert!(tight.contains("shear_tolerance"), "{tight}");
+    let loose = refused(&STUDY.replace("1.0e-2}", "2.0}"));
+    assert!(loose.contains("shear_tolerance"), "{loose}");
 }
 
 #[test]
@@ -348,7 +351,7 @@ fn a_plan_takes_heun_rates_from_other_stages_in_the_store_before_its_defaults() 
     use jampipe::engine::StageStatus;
     use jampipe::study::cost::{Costs, Method, Source};
     let heun = STUDY.replace(
-        "shear_integrator: rkc, shear_tolerance: 1.0e-6",
+        "shear_integrator: rkc, shear_tolerance: 1.0e-2",
         "shear_integrator: heun",
     ) + "relax: {floor: 1.0e-9}\n";
     let dir = tempfile::tempdir().unwrap();
@@ -373,4 +376,70 @@ fn a_plan_takes_heun_rates_from_other_stages_in_the_store_before_its_defaults() 
     }
     let cd = other.iter().find(|r| r.0 == Method::HeunCd).unwrap();
     assert_eq!(cd.2, Source::Default, "no CD stage stored");
+}
+
+/// A cluster of overlapping disks (seeded) in the middle of a box of `rows` x `rows`
+/// sites 3 d_s apart, the sites away from the cluster holding free disks that touch
+/// nothing: the same cluster whatever the number of free disks around it.
+fn cluster_among_free(rows: usize) -> State {
+    use jampipe::physics::state::bidisperse_radius;
+    let l = 3.0 * rows as f64;
+    let c = 0.5 * l;
+    let (mut x, mut y, mut radius) = (Vec::new(), Vec::new(), Vec::new());
+    // Eight disks on a ring of radius 0.9: each overlaps its neighbours on the ring.
+    for k in 0..8 {
+        let a = k as f64 * std::f64::consts::TAU / 8.0 + 0.05 * (k * k) as f64;
+        x.push(c + 0.9 * a.cos());
+        y.push(c + 0.9 * a.sin());
+        radius.push(bidisperse_radius(k));
+    }
+    for i in 0..rows {
+        for j in 0..rows {
+            let (px, py) = (1.5 + 3.0 * i as f64, 1.5 + 3.0 * j as f64);
+            if (px - c).hypot(py - c) > 4.5 {
+                x.push(px);
+                y.push(py);
+                radius.push(bidisperse_radius(x.len()));
+            }
+        }
+    }
+    State::new(l, 0.0, 0.0, x, y, radius).unwrap()
+}
+
+#[test]
+fn the_error_norm_holds_a_local_event_alike_however_many_disks_sit_around_it() {
+    use jampipe::physics::rkc::Rkc;
+    use jampipe::physics::rkc::control::Control;
+    // A cluster relaxing among free disks: 8 overlapping disks among 32, and among 1152.
+    // An RMS over all coordinates would let the larger system's steps err sqrt(1160 /
+    // 40) = 5.4 times more per disk, so take about 1.75 times fewer (the controller's
+    // cube root): 0.57 times the steps. The largest disk's error against the contacts'
+    // overlap scale takes the same steps while the stage counts agree; they differ
+    // later, since the stiffest rate is estimated by Lanczos over all 2N coordinates
+    // (measured: 169 and 194 steps, the same 145 first).
+    let c = Control {
+        tolerance: 1e-2,
+        dt: 0.2,
+        max_step: f64::INFINITY,
+    };
+    let run = |rows: usize| {
+        let state = cluster_among_free(rows);
+        let n = state.n();
+        let mut r = Rkc::with_positions(state, 0.3, 0.0, false).unwrap();
+        let (mut k, mut steps) = (0u64, Vec::new());
+        while k < 2000 {
+            let taken = r.controlled_step(&c, 2000 - k, |_| false).unwrap();
+            k += taken.units;
+            steps.push(taken.units);
+        }
+        (n, steps)
+    };
+    let (small, large) = (run(6), run(34));
+    assert_eq!((small.0, large.0), (40, 1160));
+    let ratio = large.1.len() as f64 / small.1.len() as f64;
+    eprintln!("{} and {} steps", small.1.len(), large.1.len());
+    assert!((0.8..=1.25).contains(&ratio), "{small:?} {large:?}");
+    assert_eq!(small.1[..100], large.1[..100]);
+    // The steps grew from one unit: the norm, not the first step's rule, set them.
+    assert!(small.1[..100].iter().any(|&u| u >= 2), "{small:?}");
 }

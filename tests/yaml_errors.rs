@@ -144,11 +144,11 @@ fn cases() -> Vec<(&'static str, String)> {
         ),
         (
             "shear tolerance without rkc shear",
-            format!("{GOOD}numerics: {{shear_tolerance: 1.0e-6}}\n"),
+            format!("{GOOD}numerics: {{shear_tolerance: 1.0e-2}}\n"),
         ),
         (
             "shear tolerance out of range",
-            format!("{GOOD}numerics: {{shear_integrator: rkc, shear_tolerance: 0.5}}\n"),
+            format!("{GOOD}numerics: {{shear_integrator: rkc, shear_tolerance: 2.0}}\n"),
         ),
         (
             "convergence sheared by rkc",

@@ -45,7 +45,7 @@ pub struct Args {
     /// How the timed shear is stepped: heun, or rkc (RD: error-controlled, --tolerance).
     #[arg(long, value_enum, default_value_t = super::IntegratorName::Heun)]
     integrator: super::IntegratorName,
-    /// RKC's error tolerance in d_s (with --integrator rkc).
+    /// RKC's error tolerance, a fraction of the RMS contact overlap (with --integrator rkc).
     #[arg(long, default_value_t = crate::protocol::defaults::SHEAR_TOLERANCE.default)]
     tolerance: f64,
     /// Print a JSON array, one object per row.

@@ -79,8 +79,9 @@ pub struct Args {
     /// longest step.
     #[arg(long, allow_hyphen_values = true)]
     max_step: Option<f64>,
-    /// RKC steps whose length follows the local error: the RMS error of a step's
-    /// positions, in d_s (with --integrator rkc; as shear_tolerance in a pipeline).
+    /// RKC steps whose length follows the local error: the largest error of a disk in a
+    /// step, as a fraction of the RMS overlap of the contacts (with --integrator rkc; as
+    /// shear_tolerance in a pipeline; 1e-2 is the pipelines' default).
     #[arg(long, allow_hyphen_values = true)]
     tolerance: Option<f64>,
     /// Neighbour-list skin in small diameters: speed only. Forces are exact with any skin,

@@ -58,20 +58,18 @@ pub const MAX_STEP: Limit = Limit {
     unit: " tau_0",
 };
 
-/// The error tolerance of RKC steps in shear (shear_integrator rkc): the RMS local error
-/// of a step's positions, in d_s (see `physics::rkc::adaptive`). 1e-6: in
-/// pipelines/rkc-shear-validation*.yaml (N = 1024, phi = 0.83 and 0.838) the steady-shear
-/// means at 1e-5 strayed by 2 to 3.3 combined standard errors at phi = 0.838 and gdot =
-/// 1e-7 (three seeds, both signs), those at 1e-6 within 1.8 there (two seeds within 0.55),
-/// for 15x fewer force evaluations at 1e-7, 6.7-9.3x at 1e-6 and 3.5-4.1x at 1e-5.
+/// The error tolerance of RKC steps in shear (shear_integrator rkc): the largest local
+/// error of any disk's position in a step, as a fraction of the RMS overlap of the
+/// state's contacts, sqrt(2E/N_c) (see `physics::rkc::adaptive`). The default and its measurements:
+/// docs/validation.md, "RKC shear: an error norm for every N".
 pub const SHEAR_TOLERANCE: Limit = Limit {
-    what: "a length",
-    default: 1e-6,
-    low: 1e-12,
+    what: "a fraction of the overlap scale",
+    default: 1e-2,
+    low: 1e-8,
     low_open: false,
-    high: 1e-2,
+    high: 1.0,
     high_open: false,
-    unit: " d_s",
+    unit: "",
 };
 
 /// Strain between samples of E, p, sigma and z during steady shear.

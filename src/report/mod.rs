@@ -28,6 +28,10 @@ impl Table {
         self.rows.push(row);
     }
 
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
     pub fn to_csv(&self) -> String {
         let mut out = self.header.join(",") + "\n";
         for r in &self.rows {

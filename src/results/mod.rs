@@ -91,10 +91,13 @@ pub fn write_with_targets(graph: &Graph, targets: &[PointTargets], store: &Store
     all.extend(targets::error_against_work(&points));
     all.extend(figures);
     if convergence::present(graph) {
-        let (runs, summary, work_precision) = convergence::tables(graph, store, &points)?;
-        table("convergence.csv", runs)?;
-        table("work_precision.csv", summary)?;
-        all.extend(work_precision);
+        let t = convergence::tables(graph, store, &points)?;
+        table("convergence.csv", t.runs)?;
+        table("work_precision.csv", t.summary)?;
+        if let Some(s) = t.statistics {
+            table("relax_statistics.csv", s)?;
+        }
+        all.extend(t.figures);
     }
     let figure_dir = dir.join("figures");
     std::fs::create_dir_all(&figure_dir).map_err(io_err(&figure_dir))?;

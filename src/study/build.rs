@@ -254,11 +254,17 @@ pub(super) fn with_shear_integrator(input: KeyInput, integrator: Integrator) -> 
     let Integrator::RkcControlled { tolerance, max_step } = integrator else {
         return input;
     };
-    use crate::physics::rkc::adaptive::{MAX_GROWTH, MIN_SHRINK, SAFETY, SUSPECT_ERROR};
+    use crate::physics::rkc::adaptive::{MAX_GROWTH, MIN_SHRINK, SAFETY, SCALE_FLOOR, SUSPECT_ERROR};
     use crate::physics::rkc::{RATE_CHECK_EVERY, RATE_CHECK_TIME, RATE_MARGIN, coefficients::DAMPING};
     let input = input
         .param("integrator", Param::Str("rkc2_error_controlled".into()))
         .param("tolerance", Param::F64(tolerance))
+        .param(
+            "error_norm",
+            Param::Str(format!(
+                "largest disk error over tolerance x sqrt(2E/N_c) (RMS contact overlap) at the step's start, at least {SCALE_FLOOR:e} d_s"
+            )),
+        )
         .param("rkc_damping", Param::F64(DAMPING))
         .param("rkc_rate_margin", Param::F64(RATE_MARGIN))
         .param(

@@ -290,7 +290,8 @@ impl Costs {
                 {
                     self.relaxations.push((model, phi, units * dt, None))
                 }
-                ("snapshot" | "equilibrate", Some("rkc2_error_controlled")) => {
+                // Only shears of today's error norm: an older key's tolerance meant another.
+                ("snapshot" | "equilibrate", Some("rkc2_error_controlled")) if m.params.contains_key("error_norm") => {
                     let (Some(gdot), Some(tolerance)) = (param("gdot"), param("tolerance")) else {
                         continue;
                     };

@@ -33,7 +33,8 @@ pub struct Numerics {
     /// error, see `physics::rkc::adaptive`). Part of the shear keys when rkc.
     #[serde(default)]
     pub shear_integrator: IntegratorName,
-    /// The RMS local error of a shear step's positions in d_s (shear_integrator rkc).
+    /// The largest local error of a disk in a shear step, as a fraction of the RMS overlap
+    /// of the contacts (shear_integrator rkc).
     pub shear_tolerance: Option<ShearTolerance>,
     /// Longest RKC shear step in tau_0 (shear_integrator rkc; default: no bound but the
     /// stage count's and the samples').

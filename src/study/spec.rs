@@ -368,10 +368,10 @@ impl Pipeline {
         distinct("convergence.dt", &c.dt.iter().map(|v| v.0).collect::<Vec<_>>(), |v| {
             v.to_bits()
         })?;
-        if c.dt.is_empty() && c.shear_rkc.is_empty() {
+        if c.dt.is_empty() && c.shear_rkc.is_empty() && c.rkc.is_empty() {
             return Err((
                 "convergence.dt",
-                "is empty and so is convergence.shear_rkc: give time steps, RKC shear tolerances or both".into(),
+                "is empty and so are convergence.rkc and convergence.shear_rkc: give time steps, RKC step bounds or RKC shear tolerances".into(),
             ));
         }
         if !c.dt.is_empty() && c.dt.len() < 3 {
@@ -389,10 +389,12 @@ impl Pipeline {
                 "a convergence study relaxes by Heun at each dt, its reference: keep integrator: heun and name RKC's step bounds in convergence.rkc".into(),
             ));
         }
-        if self.numerics.shear_integrator != IntegratorName::Heun {
+        // Shear by RKC is fine where no shear is compared: the relaxations' reference is
+        // Heun's relaxation of the same snapshot, however it was sheared.
+        if self.numerics.shear_integrator != IntegratorName::Heun && (c.shear || !c.shear_rkc.is_empty()) {
             return Err((
                 "numerics.shear_integrator",
-                "a convergence study shears by Heun, its reference: keep shear_integrator: heun and name RKC's tolerances in convergence.shear_rkc".into(),
+                "a convergence study that compares shears runs them by Heun, its reference: keep shear_integrator: heun and name RKC's tolerances in convergence.shear_rkc (or set convergence.shear: false)".into(),
             ));
         }
         distinct("convergence.rkc", &c.rkc.iter().map(|v| v.0).collect::<Vec<_>>(), |v| {

@@ -70,6 +70,8 @@ pub struct Sums {
     energy: f64,
     virial: f64,
     stress_xy: f64,
+    /// Touching pairs (each counted from both sides).
+    contacts: f64,
 }
 
 impl Sums {
@@ -78,7 +80,18 @@ impl Sums {
             energy: self.energy + o.energy,
             virial: self.virial + o.virial,
             stress_xy: self.stress_xy + o.stress_xy,
+            contacts: self.contacts + o.contacts,
         }
+    }
+
+    /// The number of touching pairs N_c (overlap > 0).
+    pub fn contacts(self) -> f64 {
+        0.5 * self.contacts
+    }
+
+    /// The energy E, from the sums over all particles.
+    pub fn energy(self) -> f64 {
+        0.5 * self.energy
     }
 
     /// E, p and sigma from the sums over all particles, in a box of side `l`.
@@ -102,6 +115,7 @@ struct ParticleSums {
     energy: f64,
     virial: f64,
     stress_xy: f64,
+    contacts: f64,
     /// Some listed pair has r = 0 exactly.
     coincident: bool,
 }
@@ -161,6 +175,7 @@ fn particle_scalar<const OBS: bool, const WRAP: bool, const FINE: bool>(
             acc.energy += 0.5 * (delta * delta);
             acc.virial += coef * r2;
             acc.stress_xy += coef * (dx * dy);
+            acc.contacts += if overlap > 0.0 { 1.0 } else { 0.0 };
         }
     }
     acc
@@ -207,7 +222,7 @@ fn particle_pair_sse2<const OBS: bool, const WRAP: bool, const FINE: bool>(
         let (zero, one, half) = (_mm_setzero_pd(), _mm_set1_pd(1.0), _mm_set1_pd(0.5));
         let all = _mm_castsi128_pd(_mm_set1_epi64x(-1));
         let (mut fx, mut fy) = (zero, zero);
-        let (mut en, mut vir, mut sxy) = (zero, zero, zero);
+        let (mut en, mut vir, mut sxy, mut touching) = (zero, zero, zero, zero);
         let mut coincident = zero;
         let mut add = |ja: usize, jb: usize, mask: __m128d| {
             let (xj, yj, rj) = (load2(p.x, ja, jb), load2(p.y, ja, jb), load2(p.radius, ja, jb));
@@ -254,6 +269,7 @@ fn particle_pair_sse2<const OBS: bool, const WRAP: bool, const FINE: bool>(
                 en = _mm_add_pd(en, _mm_mul_pd(half, _mm_mul_pd(delta, delta)));
                 vir = _mm_add_pd(vir, _mm_mul_pd(coef, r2));
                 sxy = _mm_add_pd(sxy, _mm_mul_pd(coef, _mm_mul_pd(dx, dy)));
+                touching = _mm_add_pd(touching, _mm_and_pd(_mm_cmpgt_pd(overlap, zero), one));
             }
         };
         // Both lists in lockstep, then the rest of the longer one with the other lane off.
@@ -275,6 +291,7 @@ fn particle_pair_sse2<const OBS: bool, const WRAP: bool, const FINE: bool>(
             out
         };
         let (fx, fy, en, vir, sxy) = (lanes(fx), lanes(fy), lanes(en), lanes(vir), lanes(sxy));
+        let touching = lanes(touching);
         let hit = _mm_movemask_pd(coincident);
         [0, 1].map(|k| ParticleSums {
             fx: fx[k],
@@ -282,6 +299,7 @@ fn particle_pair_sse2<const OBS: bool, const WRAP: bool, const FINE: bool>(
             energy: en[k],
             virial: vir[k],
             stress_xy: sxy[k],
+            contacts: touching[k],
             coincident: hit & (1 << k) != 0,
         })
     }
@@ -305,6 +323,7 @@ fn finish<const OBS: bool>(
             energy: acc.energy,
             virial: acc.virial,
             stress_xy: acc.stress_xy,
+            contacts: acc.contacts,
         }
     } else {
         Sums::default()

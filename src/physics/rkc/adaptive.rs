@@ -5,8 +5,13 @@
 //! The local error of a step y_n -> y_{n+1} of length h is estimated, with no extra force
 //! evaluation, from both ends and their rates:
 //!   est = (4/5) (y_n - y_{n+1}) + (2/5) h (F(y_n) + F(y_{n+1})),
-//! and F(y_{n+1}) is the next step's F(y_n) (first same as last). Its size is the RMS over
-//! the 2N coordinates, in d_s, against the tolerance: err = |est|_rms / tolerance. A step
+//! and F(y_{n+1}) is the next step's F(y_n) (first same as last). Its size is the largest
+//! over the disks, against the tolerance times the state's overlap scale:
+//! err = max_i |est_i| / (tolerance * sqrt(2E/N_c)), the RMS overlap of the contacts at
+//! the step's start (see [`super::control::overlap_scale`]). The largest disk, not the RMS over the
+//! 2N coordinates, so that a plastic event of a few dozen disks is held to the same
+//! accuracy at every N (an RMS dilutes it by sqrt(N_event / N)); relative to the overlaps,
+//! which set p and sigma, so that the tolerance tightens as they shrink with gdot. A step
 //! with err > 1 is rejected and made again shorter, and an accepted one sets the next
 //! length, both by h * 0.8 err^(-1/3) within a factor 0.1 to 10 (the elementary
 //! controller; the paper's predictive one, with (h / h_prev) err_prev^(1/3) / err^(2/3),
@@ -25,7 +30,7 @@
 use super::super::force::{CHUNK, Observables, Sums, chunk_forces};
 use super::super::integrator::{Largest, MAX_STEP_DISPLACEMENT};
 use super::coefficients::Coefficients;
-pub use super::control::{Control, MAX_GROWTH, MIN_SHRINK, Memory, SAFETY, SUSPECT_ERROR};
+pub use super::control::{Control, MAX_GROWTH, MIN_SHRINK, Memory, SAFETY, SCALE_FLOOR, SUSPECT_ERROR};
 use super::{K_D, Pair, Pass, RATE_CHECK_EVERY, RATE_CHECK_TIME, Rkc};
 use crate::Result;
 use rayon::prelude::*;
@@ -37,12 +42,13 @@ pub struct Taken {
     pub observables: Option<Observables>,
 }
 
-/// The end of an attempt: the rates there, the error sum and how far the disks are from
-/// the list's reference positions.
+/// The end of an attempt: the rates there, the largest error estimate of a disk and how
+/// far the disks are from the list's reference positions.
 #[derive(Clone, Copy, Default)]
 struct End {
     sums: Sums,
-    error_sq: f64,
+    /// Largest |est_i|^2 over the disks.
+    error_sq: Largest,
     /// Largest squared displacement of the step apart from the affine flow (see
     /// [`Rkc::nonaffine_step`]).
     step_sq: Largest,
@@ -69,8 +75,8 @@ impl Rkc {
         self.since_estimate = m.since_estimate;
     }
 
-    /// The rates F(y) at the current state into `f0` (one force evaluation); with
-    /// `record`, the observables there.
+    /// The rates F(y) at the current state into `f0` (one force evaluation) and its
+    /// overlap scale; with `record`, the observables there.
     ///
     /// Errors: a non-finite position.
     pub fn prime(&mut self, record: bool) -> Result<Option<Observables>> {
@@ -84,11 +90,8 @@ impl Rkc {
             .zip(self.f0.y.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(c, (f0x, f0y))| {
-                let sums = if record {
-                    chunk_forces::<true>(c, &g, &p, nl, f0x, f0y)
-                } else {
-                    chunk_forces::<false>(c, &g, &p, nl, f0x, f0y)
-                };
+                // The energy always: it sets the error scale of the next step.
+                let sums = chunk_forces::<true>(c, &g, &p, nl, f0x, f0y);
                 for k in 0..f0x.len() {
                     f0x[k] = f0x[k] / K_D + gdot * p.y[c * CHUNK + k];
                     f0y[k] /= K_D;
@@ -98,6 +101,7 @@ impl Rkc {
             .collect();
         self.f0_current = true;
         let sums = parts.into_iter().fold(Sums::default(), Sums::plus);
+        self.overlap_scale = super::control::overlap_scale(sums.energy(), sums.contacts());
         Ok(record.then(|| sums.observables(s.l)))
     }
 
@@ -128,10 +132,9 @@ impl Rkc {
             let h = units as f64 * c.dt;
             let (co, below) = self.coefficients_for(h)?;
             self.last_stages = co.stages;
-            let end = self.attempt(h, &co, observe_end(units))?;
+            let end = self.attempt(h, &co)?;
             self.coefficients = Some((co, below));
-            let n = self.core.state.n() as f64;
-            let err = (end.error_sq / (2.0 * n)).sqrt() / c.tolerance;
+            let err = end.error_sq.value().sqrt() / (c.tolerance * self.overlap_scale);
             if !(err <= 1.0) && units > 1 {
                 self.control.rejected += 1;
                 // A stage count too small for the network makes the stiffest mode grow
@@ -149,6 +152,7 @@ impl Rkc {
             }
             let next = c.after_accept(proposal, h, err, units < wanted);
             self.accept(&end, step, h);
+            self.overlap_scale = super::control::overlap_scale(end.sums.energy(), end.sums.contacts());
             self.control = Memory {
                 proposal: next,
                 accepted: self.control.accepted + 1,
@@ -163,18 +167,18 @@ impl Rkc {
 
     /// The stages of a step of h from the rates in `f0`, and the rates at its end into
     /// `f1` with the error estimate; the final displacement is left in `now`.
-    fn attempt(&mut self, h: f64, c: &Coefficients, record: bool) -> Result<End> {
-        let step = match self.try_attempt(h, c, record) {
+    fn attempt(&mut self, h: f64, c: &Coefficients) -> Result<End> {
+        let step = match self.try_attempt(h, c) {
             Ok(end) => return Ok(end),
             Err(super::LeftList { step }) => step,
         };
         // Rebuilt at the start positions without reordering, so f0 stays aligned.
         self.rebuild(false, self.skin.max(3.0 * step + 10.0 * h * self.gdot))?;
-        self.try_attempt(h, c, record)
+        self.try_attempt(h, c)
             .map_err(|_| self.unstable("a stage left the neighbour list's range right after a build"))
     }
 
-    fn try_attempt(&mut self, h: f64, c: &Coefficients, record: bool) -> std::result::Result<End, super::LeftList> {
+    fn try_attempt(&mut self, h: f64, c: &Coefficients) -> std::result::Result<End, super::LeftList> {
         let first = self.first_from_rates(h * c.mu_tilde[1]);
         self.within_list(&first, c.c[1] * h)?;
         for j in 2..=c.stages {
@@ -185,11 +189,7 @@ impl Rkc {
             self.within_list(&pass, c.c[j] * h)?;
         }
         self.core.evaluations += 1;
-        let end = if record {
-            self.end_rates::<true>(h)
-        } else {
-            self.end_rates::<false>(h)
-        };
+        let end = self.end_rates(h);
         if self
             .core
             .nl
@@ -271,9 +271,9 @@ impl Rkc {
         pass
     }
 
-    /// The rates at the step's end Y_s (in `now`) into `f1`, with the squared error
-    /// estimate summed over the disks (in chunk order: the same bits on any thread count).
-    fn end_rates<const OBS: bool>(&mut self, h: f64) -> End {
+    /// The rates at the step's end Y_s (in `now`) into `f1`, with the largest squared
+    /// error estimate of a disk and the energy there (the next step's error scale).
+    fn end_rates(&mut self, h: f64) -> End {
         let s = &self.core.state;
         let (nl, gdot) = (&self.core.nl, self.gdot);
         let g = super::super::geometry::LeesEdwards::new(s.l, s.gamma + gdot * h);
@@ -286,7 +286,7 @@ impl Rkc {
             .enumerate()
             .map(|(c, (f1x, f1y))| {
                 let mut out = End {
-                    sums: chunk_forces::<OBS>(c, &g, &seen, nl, f1x, f1y),
+                    sums: chunk_forces::<true>(c, &g, &seen, nl, f1x, f1y),
                     ..Default::default()
                 };
                 // The chunk's slices, and a loop per quantity, as in the stage passes.
@@ -303,11 +303,10 @@ impl Rkc {
                     f1x[k] = f1x[k] / K_D + gdot * (y0[k] + dy[k]);
                     f1y[k] /= K_D;
                 }
-                // Summed in order: the same bits whatever the loops compile to.
                 for k in 0..f1x.len() {
                     let ex = 0.4 * h * (f0x[k] + f1x[k]) - 0.8 * dx[k];
                     let ey = 0.4 * h * (f0y[k] + f1y[k]) - 0.8 * dy[k];
-                    out.error_sq += ex * ex + ey * ey;
+                    out.error_sq.see(ex * ex + ey * ey);
                 }
                 let shift = gdot * h;
                 for k in 0..f1x.len() {
@@ -323,7 +322,7 @@ impl Rkc {
             .collect();
         parts.into_iter().fold(End::default(), |a, b| End {
             sums: a.sums.plus(b.sums),
-            error_sq: a.error_sq + b.error_sq,
+            error_sq: a.error_sq.merge(b.error_sq),
             step_sq: a.step_sq.merge(b.step_sq),
             moved_sq: a.moved_sq.merge(b.moved_sq),
         })

@@ -14,10 +14,27 @@ pub const MIN_SHRINK: f64 = 0.1;
 /// A rejected step's error beyond which the stiffest rate is estimated again at once.
 pub const SUSPECT_ERROR: f64 = 10.0;
 
+/// The least overlap scale a tolerance is taken of (d_s): a state without overlaps
+/// (E = 0, the affine flow alone) is held to the round-off of positions in a box of tens
+/// of d_s, not to zero.
+pub const SCALE_FLOOR: f64 = 1e-12;
+
+/// The overlap scale of a state with elastic energy `energy` and `contacts` touching
+/// pairs: sqrt(2E / N_c), the RMS overlap of its contacts relative to their contact
+/// distance (about d_s), since E = (1/2) sum over contacts of overlap^2. Controlled steps
+/// hold each disk's error to a fraction of it: a scale of the contacts alone, so the same
+/// at any N and with any number of free disks, and one that follows the overlaps that p
+/// and sigma are made of as they shrink with gdot.
+pub fn overlap_scale(energy: f64, contacts: f64) -> f64 {
+    let scale = (2.0 * energy / contacts).sqrt();
+    if scale.is_finite() { scale.max(SCALE_FLOOR) } else { SCALE_FLOOR }
+}
+
 /// What a controlled run is asked for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Control {
-    /// The RMS local error of a step's positions, in small diameters d_s.
+    /// The largest local error of any disk's position in a step, as a fraction of the
+    /// state's overlap scale ([`overlap_scale`], at the step's start).
     pub tolerance: f64,
     /// The unit of the steps (tau_0): every step is a whole number of it.
     pub dt: f64,

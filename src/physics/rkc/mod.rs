@@ -80,6 +80,9 @@ pub struct Rkc {
     /// Largest squared distance of the disks from the list's reference positions (as the
     /// list measures it), at the current state (controlled steps).
     moved_sq: f64,
+    /// The overlap scale of the current state, which a controlled step's tolerance is a
+    /// fraction of (see [`control::overlap_scale`]; NaN until the rates are primed).
+    overlap_scale: f64,
 }
 
 /// An x and a y array.
@@ -208,6 +211,7 @@ impl Rkc {
             f1: Pair::default(),
             f0_current: false,
             moved_sq: 0.0,
+            overlap_scale: f64::NAN,
         })
     }
 

@@ -26,7 +26,6 @@ use crate::analysis::richardson::{HEUN_ORDER, Sequence};
 use crate::analysis::stats::mean;
 use crate::engine::store::Store;
 use crate::physics::dynamics::Integrator;
-use crate::protocol::shear::ShearMeans;
 use crate::protocol::summary::summarize;
 use crate::report::Table;
 use crate::report::figures::Figure;
@@ -36,11 +35,14 @@ use crate::study::payload::{self, Payload};
 mod figures;
 mod rows;
 mod sheared;
+mod shear_rows;
+mod statistics;
 mod status;
 
 use figures::Lines;
 use rows::{RUN_COLUMNS, SUMMARY_COLUMNS, run_row, summary_row};
-use status::{cost, relaxation_cost};
+use shear_rows::{per_point, shear_start};
+use status::relaxation_cost;
 
 /// The quantities of a relaxation and of a steady shear, in column order.
 const RELAX_QUANTITIES: [&str; 4] = ["tau1", "tau_spec", "z1", "rattlers"];
@@ -79,10 +81,21 @@ pub(super) fn present(graph: &Graph) -> bool {
     graph.branches.iter().any(|b| !b.convergence.is_empty())
 }
 
-/// convergence.csv, work_precision.csv and the two figures.
-pub(super) fn tables(graph: &Graph, store: &Store, points: &[PointResult]) -> Result<(Table, Table, Vec<Figure>)> {
+/// The tables of a convergence section (see the module's comment).
+pub(super) struct Tables {
+    pub runs: Table,
+    pub summary: Table,
+    /// relax_statistics.csv: RKC relaxations against Heun's as distributions; None
+    /// without RKC relaxations.
+    pub statistics: Option<Table>,
+    pub figures: Vec<Figure>,
+}
+
+/// convergence.csv, work_precision.csv, relax_statistics.csv and the two figures.
+pub(super) fn tables(graph: &Graph, store: &Store, points: &[PointResult]) -> Result<Tables> {
     let mut runs = Table::new(&RUN_COLUMNS);
     let mut summary = Table::new(&SUMMARY_COLUMNS);
+    let mut statistics = Table::new(&statistics::COLUMNS);
     let mut lines = Lines::default();
     for p in points {
         let window = match graph.get(&p.point.analysis).map(|s| &s.work) {
@@ -115,6 +128,7 @@ pub(super) fn tables(graph: &Graph, store: &Store, points: &[PointResult]) -> Re
             }
         }
         let dt = graph_dt(graph, p);
+        statistics::rows(&mut statistics, p, &relax_starts, dt, &rkc_bounds(&relax_starts));
         for (q, name) in SHEAR_QUANTITIES.iter().enumerate() {
             for row in per_point(&shear_starts, q, dt) {
                 lines.add(model, p.point.id.n, name, &row, false);
@@ -127,7 +141,13 @@ pub(super) fn tables(graph: &Graph, store: &Store, points: &[PointResult]) -> Re
             }
         }
     }
-    Ok((runs, summary, lines.figures()))
+    let statistics = (!statistics.is_empty()).then_some(statistics);
+    Ok(Tables {
+        runs,
+        summary,
+        statistics,
+        figures: lines.figures(),
+    })
 }
 
 /// The study's own dt: its relaxations' and, so, every point's.
@@ -178,67 +198,6 @@ fn rkc_shear(c: &DtRuns) -> bool {
     matches!(c.integrator, Integrator::RkcControlled { .. })
 }
 
-/// A branch's steady shear at every step and RKC tolerance: the means of its samples
-/// with blocking errors.
-fn shear_start<'g>(store: &Store, b: &'g Branch) -> Result<Start<'g>> {
-    let mut runs = Vec::new();
-    for c in b.convergence.iter().filter(|c| !c.shear.is_empty()) {
-        let mut run = Run {
-            dt: c.dt,
-            tolerance: match c.integrator {
-                Integrator::RkcControlled { tolerance, .. } => Some(tolerance),
-                _ => None,
-            },
-            status: "done",
-            particle_steps: Some(0.0),
-            cpu_seconds: Some(0.0),
-            force_evaluations: Some(0.0),
-            ..Default::default()
-        };
-        let mut samples = Vec::new();
-        let mut strain = 0.0;
-        for key in &c.shear {
-            let part = cost(store, key, c.dt);
-            run.cpu_seconds = run.cpu_seconds.zip(part.cpu_seconds).map(|(a, b)| a + b);
-            match payload::load(store, key)? {
-                Some(Payload::Shear {
-                    samples: s,
-                    steps,
-                    force_evaluations,
-                    ..
-                }) => {
-                    samples.extend(s);
-                    strain += steps as f64 * b.gdot * c.dt;
-                    run.particle_steps = run.particle_steps.map(|w| w + (steps * b.n as u64) as f64);
-                    let f = force_evaluations.map(|f| f as f64);
-                    run.force_evaluations = run.force_evaluations.zip(f).map(|(a, b)| a + b);
-                }
-                _ => (run.status, run.reason) = (part.status, part.reason),
-            }
-        }
-        if run.status == "done" {
-            let m = ShearMeans::of(&samples, strain);
-            let per = 1.0 / b.n as f64;
-            let fields = [
-                (m.energy.mean * per, m.energy.error.map(|e| e * per)),
-                (m.pressure.mean, m.pressure.error),
-                (m.shear_stress.mean, m.shear_stress.error),
-                (m.z.mean, m.z.error),
-            ];
-            for (i, (v, e)) in fields.into_iter().enumerate() {
-                run.values[i] = Some(v);
-                run.errors[i] = e;
-            }
-        }
-        runs.push(run);
-    }
-    Ok(Start {
-        branch: b,
-        snapshot: 0,
-        runs,
-    })
-}
-
 /// One row of work_precision.csv before its point's columns.
 #[derive(Clone, Debug, Default)]
 struct Row {
@@ -249,6 +208,11 @@ struct Row {
     tolerance: Option<f64>,
     /// An RKC shear's difference from Heun's in combined standard errors.
     deviation: Option<f64>,
+    /// An RKC shear's difference from Heun's taken seed by seed (both from the seed's one
+    /// state): the standard error of its mean from the seeds' scatter (at least 2 seeds),
+    /// and the mean over that error.
+    seed_error: Option<f64>,
+    seed_deviation: Option<f64>,
     /// Runs with a value (relaxations, or seeds for a steady shear).
     count: usize,
     value: Option<f64>,
@@ -353,76 +317,6 @@ fn rkc_bounds(starts: &[Start]) -> Vec<f64> {
     m.sort_by(f64::total_cmp);
     m.dedup();
     m
-}
-
-/// Rows of one steady-shear quantity: the seeds' means combined, then extrapolated; then
-/// one row per RKC tolerance, compared with Heun's at the study's dt (`study_dt`): an
-/// independent trajectory, so by the combined statistical error.
-fn per_point(starts: &[Start], q: usize, study_dt: f64) -> Vec<Row> {
-    let steps = steps_of(starts);
-    let mut rows: Vec<Row> = steps
-        .iter()
-        .map(|&dt| combined(starts, q, dt, |r| r.tolerance.is_none() && r.dt == dt))
-        .collect();
-    let seq = Sequence {
-        runs: rows.iter().filter_map(|r| Some((r.dt, r.value?))).collect(),
-    };
-    let (limit, order) = (seq.limit(HEUN_ORDER), seq.order());
-    for r in &mut rows {
-        r.limit = limit;
-        r.order = order;
-        r.bias = r.value.zip(limit).map(|(v, l)| v - l);
-        r.error = r.bias.map(f64::abs);
-    }
-    let reference = rows.iter().find(|r| r.dt == study_dt).cloned().unwrap_or_default();
-    for tolerance in tolerances(starts) {
-        let mut row = combined(starts, q, study_dt, |r| r.tolerance == Some(tolerance));
-        row.tolerance = Some(tolerance);
-        compare(&mut row, reference.value, reference.stat_error);
-        rows.push(row);
-    }
-    rows
-}
-
-/// A row over one run of each start (those `pick` takes): the mean of their values, the
-/// error of that mean from theirs (independent seeds), and their mean cost.
-fn combined(starts: &[Start], q: usize, dt: f64, pick: impl Fn(&Run) -> bool) -> Row {
-    let at: Vec<&Run> = starts.iter().filter_map(|s| s.runs.iter().find(|r| pick(r))).collect();
-    let values: Vec<f64> = at.iter().filter_map(|r| r.values[q]).collect();
-    let errors: Vec<f64> = at.iter().filter_map(|r| r.errors[q]).collect();
-    let k = values.len() as f64;
-    Row {
-        dt,
-        count: values.len(),
-        value: (!values.is_empty()).then(|| mean(&values)),
-        stat_error: (errors.len() == values.len() && !errors.is_empty())
-            .then(|| errors.iter().map(|e| e * e).sum::<f64>().sqrt() / k),
-        force_evaluations: mean_of(at.iter().map(|r| r.force_evaluations)),
-        particle_steps: mean_of(at.iter().map(|r| r.particle_steps)),
-        cpu_seconds: mean_of(at.iter().map(|r| r.cpu_seconds)),
-        ..Default::default()
-    }
-}
-
-/// Compares `row` with a reference value and its error: the difference, and the
-/// difference in combined standard errors.
-fn compare(row: &mut Row, reference: Option<f64>, reference_error: Option<f64>) {
-    row.limit = reference;
-    row.bias = row.value.zip(reference).map(|(v, l)| v - l);
-    row.error = row.bias.map(f64::abs);
-    let combined = row.stat_error.zip(reference_error).map(|(a, b)| a.hypot(b));
-    row.deviation = row.bias.zip(combined).filter(|(_, c)| *c > 0.0).map(|(b, c)| b / c);
-}
-
-/// The RKC shear tolerances of any start, increasing.
-fn tolerances(starts: &[Start]) -> Vec<f64> {
-    let mut t: Vec<f64> = starts
-        .iter()
-        .flat_map(|s| s.runs.iter().filter_map(|r| r.tolerance))
-        .collect();
-    t.sort_by(f64::total_cmp);
-    t.dedup();
-    t
 }
 
 /// The Heun steps of any start, increasing.

@@ -72,7 +72,7 @@ pub(super) fn run_row(s: &Start, r: &Run) -> Vec<String> {
     row
 }
 
-pub(super) const SUMMARY_COLUMNS: [&str; 23] = [
+pub(super) const SUMMARY_COLUMNS: [&str; 25] = [
     "model",
     "n",
     "phi",
@@ -92,6 +92,8 @@ pub(super) const SUMMARY_COLUMNS: [&str; 23] = [
     "order",
     "within_stat_error",
     "deviation",
+    "seed_error",
+    "seed_deviation",
     "network_changed",
     "force_evaluations",
     "particle_steps",
@@ -122,6 +124,8 @@ pub(super) fn summary_row(p: &PointResult, quantity: &str, r: &Row) -> Vec<Strin
         opt(r.order),
         within.map_or(String::new(), |w| w.to_string()),
         opt(r.deviation),
+        opt(r.seed_error),
+        opt(r.seed_deviation),
         r.network_changed.map_or(String::new(), |c| c.to_string()),
         opt(r.force_evaluations),
         opt(r.particle_steps),

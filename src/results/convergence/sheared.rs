@@ -2,7 +2,8 @@
 //! the mean tau_1 and z_1 over each shear's relaxations. The snapshots are different
 //! states, so the means compare by their combined standard errors, not one by one.
 
-use super::{Row, compare, mean_of, sem};
+use super::shear_rows::compare;
+use super::{Row, mean_of, sem};
 use crate::Result;
 use crate::analysis::fit::FitWindow;
 use crate::analysis::stats::mean;

@@ -56,7 +56,8 @@ fn nulls(v: &serde_json::Value, at: &str, found: &mut Vec<String>) {
     }
 }
 
-/// Fields a relaxation leaves undefined without a rigid core (at the start or the end).
+/// Fields a relaxation leaves undefined without a rigid core: at the end (the first three)
+/// or at the start (the last).
 const CORE: [&str; 4] = ["z1", "dz1", "dz1_paper", "z1_start"];
 /// Fields defined only for a fitted decay.
 const FIT: [&str; 7] = [
@@ -83,11 +84,17 @@ fn relax_json(file: &Path) -> serde_json::Value {
     let fitted = v["fit"] == "fitted";
     let jammed = v["jammed"] == true;
     let unstable = v["unstable_looks"].as_u64().unwrap() > 0;
+    // z_1 is undefined exactly where every disk is a rattler (no rigid core): a null z_1
+    // with a core is a NaN, and fails.
+    let n: u64 = std::fs::read_to_string(file).unwrap().lines().next().unwrap().trim().parse().unwrap();
+    let no_core_end = v["rattlers"].as_u64() == Some(n);
+    let no_core_start = v["rattlers_start"].as_u64() == Some(n);
     let mut found = Vec::new();
     nulls(&v, "", &mut found);
     found.retain(|k| {
         let k = k.as_str();
-        !(CORE.contains(&k)
+        !((no_core_end && CORE[..3].contains(&k))
+            || (no_core_start && k == CORE[3])
             || k == "cpu_seconds"
             || k == "stop_certificate"
             || k == "last_look"

@@ -383,6 +383,12 @@ fn gc_from_another_pid_namespace_leaves_live_writes_alone() {
         .stderr(Stdio::null())
         .status();
     if !probe.is_ok_and(|s| s.success()) {
+        // Required where CI runs as root (`.ci/run` sets it): there the skip would hide
+        // the test.
+        assert!(
+            std::env::var_os("JAMPIPE_REQUIRE_UNSHARE").is_none(),
+            "JAMPIPE_REQUIRE_UNSHARE is set but `unshare --pid --fork --mount-proc true` fails"
+        );
         eprintln!("skipped: `unshare --pid --fork --mount-proc` cannot run here (needs root or user namespaces)");
         return;
     }

@@ -74,18 +74,15 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
     let figures = summary["figures"].as_array().unwrap();
     assert!(figures.iter().any(|f| f == "targets_error_against_work"), "{figures:?}");
     assert_eq!(point["summary"].as_str().unwrap(), status.trim_matches('"'));
-    // Met, or stopped by the caps at their size, with the target missed named.
-    match point["status"].as_str() {
-        Some("met") => assert!(point["reached"].as_array().unwrap().iter().all(|r| r["met"] == true)),
-        Some("capped") => {
-            assert_eq!(
-                (point["seeds"].as_u64(), point["snapshots_per_seed"].as_u64()),
-                (Some(3), Some(8))
-            );
-            assert!(status.contains("capped: ") && status.contains(" > "), "{status}");
-        }
-        other => panic!("status {other:?}: {point}"),
-    }
+    // The fixture's targets are beyond its caps: stopped by them at their size, with the
+    // target missed named.
+    assert_eq!(point["status"].as_str(), Some("capped"), "{point}");
+    assert_eq!(
+        (point["seeds"].as_u64(), point["snapshots_per_seed"].as_u64()),
+        (Some(3), Some(8))
+    );
+    assert!(status.contains("capped: ") && status.contains(" > "), "{status}");
+    assert!(point["reached"].as_array().unwrap().iter().any(|r| r["met"] == false), "{point}");
     // plan says where the point stands; a rerun computes nothing.
     let plan = jampipe(dir.path(), &["plan", "p.yaml", "--store", "a"])
         .output()
@@ -197,7 +194,8 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
         "{a:?}"
     );
     assert_eq!(a, b, "the same stages with the same payloads");
-    common::assert_same_results(&dir.path().join("a-results"), &dir.path().join("b-results"));
+    let compared = common::assert_same_results(&dir.path().join("a-results"), &dir.path().join("b-results"));
+    assert!(compared >= 8, "{compared} result files compared");
     // Two runs at once on one store (as two workers) extend the same way.
     let args = [
         "run",

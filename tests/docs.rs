@@ -9,8 +9,8 @@
 use jampipe::physics::limits::{DT, Limit, MASS, SKIN, show};
 use jampipe::physics::state::{MAX_PARTICLES, MIN_PARTICLES};
 use jampipe::protocol::defaults::{
-    Count, DZ_MAX, FIT_MAX, FLOOR, MAX_STEP, MIN_POINTS, PHI_J, SAMPLE_EVERY, SEGMENT_STEPS, SHEAR_TOLERANCE,
-    STALL_TIME, TIME_LIMIT,
+    Count, DZ_MAX, FIT_MAX, FLOOR, MAX_STEP, MIN_POINTS, PHI_J, RELAX_TOLERANCE, SAMPLE_EVERY, SEGMENT_STEPS,
+    SHEAR_TOLERANCE, STALL_TIME, TIME_LIMIT,
 };
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -189,6 +189,11 @@ fn fields() -> Vec<(String, String, String, &'static str)> {
             "longest RKC step of a relaxation (rkc only)",
         ),
         (
+            "numerics.relax_tolerance",
+            given("none (the time schedule)", &limit(&RELAX_TOLERANCE).1),
+            "RKC relaxations by error control: largest disk error over the step's largest displacement (rkc only)",
+        ),
+        (
             "numerics.shear_integrator",
             given("heun", "heun or rkc (RD)"),
             "how shear stages are stepped",
@@ -217,6 +222,11 @@ fn fields() -> Vec<(String, String, String, &'static str)> {
             "convergence.rkc",
             given("none", &limit(&MAX_STEP).1),
             "RD snapshots also relaxed by RKC with these bounds",
+        ),
+        (
+            "convergence.rkc_tolerance",
+            given("none", &limit(&RELAX_TOLERANCE).1),
+            "RD snapshots also relaxed by error-controlled RKC with these tolerances",
         ),
         (
             "convergence.shear_rkc",

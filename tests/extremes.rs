@@ -86,7 +86,14 @@ fn relax_json(file: &Path) -> serde_json::Value {
     let unstable = v["unstable_looks"].as_u64().unwrap() > 0;
     // z_1 is undefined exactly where every disk is a rattler (no rigid core): a null z_1
     // with a core is a NaN, and fails.
-    let n: u64 = std::fs::read_to_string(file).unwrap().lines().next().unwrap().trim().parse().unwrap();
+    let n: u64 = std::fs::read_to_string(file)
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
     let no_core_end = v["rattlers"].as_u64() == Some(n);
     let no_core_start = v["rattlers_start"].as_u64() == Some(n);
     let mut found = Vec::new();

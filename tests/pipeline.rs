@@ -96,6 +96,14 @@ fn keys_of_every_kind_and_method_are_pinned() {
     let g = graph(&rkc);
     let b = &g.branches[0];
     add(&g, &[b.preparation[1], b.snapshots[0], b.relaxations[0]]);
+    // RKC relaxations by error control (numerics.relax_tolerance).
+    let controlled = with_relax.replace(
+        "numerics: {segment_steps: 20}",
+        "numerics: {segment_steps: 20, integrator: rkc, relax_tolerance: 0.3}",
+    );
+    let g = graph(&controlled);
+    let first = g.get(&g.branches[0].relaxations[0]).and_then(|s| s.extends()).unwrap();
+    add(&g, &[first]);
     let cd = with_relax.replace("study: tiny", "study: tiny\nmodel: cd");
     let g = graph(&cd);
     let b = &g.branches[0];

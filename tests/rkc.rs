@@ -201,3 +201,57 @@ fn rkc_at_the_default_bound_keeps_heuns_tau_and_network_for_the_measured_gain() 
     assert!(worst < 5e-3, "tau_1 or tau_spec off by {worst:.2e} (measured 2.2e-3)");
     assert!(gain > 5.0, "{gain:.2}x fewer evaluations (measured 6.95x)");
 }
+
+/// RKC relaxations stepped by error control against the step's displacement
+/// (`relax_tolerance`).
+const CONTROLLED: Integrator = Integrator::RkcRelative {
+    tolerance: 0.3,
+    max_step: f64::INFINITY,
+};
+
+#[test]
+fn error_controlled_rkc_relaxes_to_heuns_tau_and_network_and_the_same_bits_on_resume() {
+    let state = sheared_state(256, 0.82, 1e-3, 5000, 1);
+    let (rh, heun) = relax(&state, &settings(Integrator::Heun));
+    let (rc, controlled) = relax(&state, &settings(CONTROLLED));
+    assert_eq!((heun.ending, controlled.ending), (Ending::Floor, Ending::Floor));
+    eprintln!(
+        "tau_1 {:?} against {:?}, {} against {} force evaluations",
+        controlled.tau1,
+        heun.tau1,
+        rc.force_evaluations.unwrap(),
+        rh.force_evaluations.unwrap()
+    );
+    // Measured: tau_1 8.2e-3 above Heun's for 14.5x fewer evaluations. A tolerance
+    // against the step's displacement bounds the decay rate's error per step only to
+    // about the tolerance itself: looser than the schedule's 1e-3 (docs/methods.md, "RKC
+    // relaxations by error control").
+    assert!(
+        relative(controlled.tau1, heun.tau1) < 1.5e-2,
+        "{:?} {:?}",
+        controlled.tau1,
+        heun.tau1
+    );
+    assert_eq!((controlled.z1, controlled.rattlers), (heun.z1, heun.rattlers));
+    assert!(rc.force_evaluations.unwrap() * 4 < rh.force_evaluations.unwrap());
+    // Every segment starts the controller afresh from its canonical state, so a resume
+    // from the encoded progress takes the same steps, on any thread count.
+    let s = settings(CONTROLLED);
+    let stop = AtomicBool::new(false);
+    let segment = jampipe::protocol::defaults::SEGMENT_STEPS.default;
+    let resumed = on_threads(2, || {
+        let mut at = relax::start(&state, &s);
+        loop {
+            match relax::advance(at, segment, &s, &stop).unwrap() {
+                relax::Next::Continue(next) => {
+                    let bytes = jampipe::study::payload::encode(&*next);
+                    at = jampipe::study::payload::decode(&bytes).unwrap();
+                }
+                relax::Next::Done(r, ..) => return *r,
+            }
+        }
+    });
+    assert!(rc.steps > 2 * segment, "the relaxation must outlast two segments");
+    assert_eq!(rc, resumed);
+    assert_eq!(rc, on_threads(4, || relax(&state, &s).0));
+}

@@ -117,7 +117,10 @@ fn rkc_shear_follows_the_continuous_trajectory_closer_at_a_tighter_tolerance() {
     assert!(runs[1].0 < runs[0].0 / 3.0, "{runs:?}");
     assert!(runs[2].0 <= runs[1].0, "{runs:?}");
     assert!(runs[0].0 < 1e-4 && runs[2].0 < 5e-6, "{runs:?}");
-    assert!(runs[0].1 * 3 < evaluations && runs[1].1 * 2 < evaluations, "{runs:?} against {evaluations}");
+    assert!(
+        runs[0].1 * 3 < evaluations && runs[1].1 * 2 < evaluations,
+        "{runs:?} against {evaluations}"
+    );
 }
 
 #[test]
@@ -409,7 +412,7 @@ fn cluster_among_free(rows: usize) -> State {
 #[test]
 fn the_error_norm_holds_a_local_event_alike_however_many_disks_sit_around_it() {
     use jampipe::physics::rkc::Rkc;
-    use jampipe::physics::rkc::control::Control;
+    use jampipe::physics::rkc::control::{Control, Norm};
     // A cluster relaxing among free disks: 8 overlapping disks among 32, and among 1152.
     // An RMS over all coordinates would let the larger system's steps err sqrt(1160 /
     // 40) = 5.4 times more per disk, so take about 1.75 times fewer (the controller's
@@ -421,6 +424,7 @@ fn the_error_norm_holds_a_local_event_alike_however_many_disks_sit_around_it() {
         tolerance: 1e-2,
         dt: 0.2,
         max_step: f64::INFINITY,
+        norm: Norm::Overlap,
     };
     let run = |rows: usize| {
         let state = cluster_among_free(rows);

@@ -82,7 +82,10 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
         (Some(3), Some(8))
     );
     assert!(status.contains("capped: ") && status.contains(" > "), "{status}");
-    assert!(point["reached"].as_array().unwrap().iter().any(|r| r["met"] == false), "{point}");
+    assert!(
+        point["reached"].as_array().unwrap().iter().any(|r| r["met"] == false),
+        "{point}"
+    );
     // plan says where the point stands; a rerun computes nothing.
     let plan = jampipe(dir.path(), &["plan", "p.yaml", "--store", "a"])
         .output()

@@ -67,9 +67,14 @@ pub struct Args {
     /// 500 Heun steps before the final state is measured).
     #[arg(long, value_enum, default_value_t = IntegratorName::Heun)]
     integrator: IntegratorName,
-    /// Longest RKC step (tau_0; with --integrator rkc) [default: 5].
+    /// Longest RKC step (tau_0; with --integrator rkc) [default: 5; with --tolerance, none].
     #[arg(long, allow_hyphen_values = true)]
     max_step: Option<f64>,
+    /// RKC steps set by the local error instead of the time schedule: the largest error of
+    /// a disk in a step, as a fraction of the step's largest displacement (with
+    /// --integrator rkc; as relax_tolerance in a pipeline).
+    #[arg(long, allow_hyphen_values = true)]
+    tolerance: Option<f64>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -162,7 +167,13 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
     {
         return Err(input_err!("{}: {message}", flag(field)));
     }
-    let integrator = a.integrator.integrator(a.max_step)?;
+    let integrator = match (a.integrator.with_tolerance(a.max_step, a.tolerance)?, a.tolerance) {
+        (Integrator::RkcControlled { max_step, .. }, Some(t)) => {
+            crate::protocol::defaults::RELAX_TOLERANCE.check("--tolerance", t)?;
+            Integrator::RkcRelative { tolerance: t, max_step }
+        }
+        (i, _) => i,
+    };
     if integrator != Integrator::Heun && a.plain_positions {
         return Err(input_err!(
             "--plain-positions: integrator rkc keeps compensated positions (its stages are displacements on them)"

@@ -6,7 +6,7 @@ use super::State;
 use super::cd::{Cd, CdObservables, CdParams};
 use super::rd::{Rd, RdParams};
 use super::rkc::Rkc;
-use super::rkc::adaptive::Control;
+use super::rkc::adaptive::{Control, Norm};
 use crate::{Result, input_err};
 
 /// How the equations of motion are stepped.
@@ -22,13 +22,18 @@ pub enum Integrator {
     /// position error per step `tolerance` (d_s), steps of whole dt up to `max_step`
     /// (infinite: no bound but the stage count's). RD only (shear stages and `simulate`).
     RkcControlled { tolerance: f64, max_step: f64 },
+    /// Damped RKC2 relaxations with steps set by the local error against the step's own
+    /// displacement (`physics::rkc::control::Norm::Step`): the largest disk error per
+    /// step at most `tolerance` times the step's largest displacement, steps of whole dt
+    /// up to `max_step` (infinite: no bound but the stage count's). RD relaxations only.
+    RkcRelative { tolerance: f64, max_step: f64 },
 }
 
 impl Integrator {
     pub fn name(self) -> &'static str {
         match self {
             Integrator::Heun => "heun",
-            Integrator::Rkc { .. } | Integrator::RkcControlled { .. } => "rkc",
+            Integrator::Rkc { .. } | Integrator::RkcControlled { .. } | Integrator::RkcRelative { .. } => "rkc",
         }
     }
 
@@ -37,10 +42,10 @@ impl Integrator {
         let (max_step, bounded) = match self {
             Integrator::Heun => return None,
             Integrator::Rkc { max_step } => (max_step, true),
-            Integrator::RkcControlled { tolerance, max_step } => {
+            Integrator::RkcControlled { tolerance, max_step } | Integrator::RkcRelative { tolerance, max_step } => {
                 if !(tolerance.is_finite() && tolerance > 0.0) {
                     return Some(format!(
-                        "tolerance = {tolerance}: the RKC error tolerance must be a positive length in d_s"
+                        "tolerance = {tolerance}: the RKC error tolerance must be a positive fraction"
                     ));
                 }
                 (max_step, false)
@@ -117,8 +122,12 @@ impl Dynamics {
                     control: None,
                 });
             }
-            Integrator::RkcControlled { tolerance, max_step } => {
+            Integrator::RkcControlled { tolerance, max_step } | Integrator::RkcRelative { tolerance, max_step } => {
                 super::limits::DT.check("dt", s.dt)?;
+                let norm = match s.integrator {
+                    Integrator::RkcRelative { .. } => Norm::Step,
+                    _ => Norm::Overlap,
+                };
                 return Ok(Dynamics::Rkc {
                     run: Box::new(Rkc::with_positions(state, s.skin, s.gdot, s.compensated)?),
                     dt: s.dt,
@@ -126,6 +135,7 @@ impl Dynamics {
                         tolerance,
                         dt: s.dt,
                         max_step,
+                        norm,
                     }),
                 });
             }

@@ -72,6 +72,20 @@ pub const SHEAR_TOLERANCE: Limit = Limit {
     unit: "",
 };
 
+/// The error tolerance of RKC relaxations stepped by error control (`relax_tolerance`,
+/// integrator rkc): the largest local error of any disk's position in a step, as a
+/// fraction of the step's largest displacement (see `physics::rkc::control::Norm::Step`).
+/// No default: without it RKC relaxations step on their time schedule (`max_step`).
+pub const RELAX_TOLERANCE: Limit = Limit {
+    what: "a fraction of the step's displacement",
+    default: 1e-2,
+    low: 1e-8,
+    low_open: false,
+    high: 1.0,
+    high_open: false,
+    unit: "",
+};
+
 /// Strain between samples of E, p, sigma and z during steady shear.
 pub const SAMPLE_EVERY: Limit = Limit {
     what: "this strain",

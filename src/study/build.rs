@@ -179,6 +179,38 @@ fn relax_stage_until(
                 )),
             );
     }
+    if let Integrator::RkcRelative { tolerance, max_step } = settings.integrator {
+        use crate::physics::rkc::adaptive::{MAX_GROWTH, MIN_SHRINK, SAFETY, STEP_FLOOR, SUSPECT_ERROR};
+        use crate::physics::rkc::{RATE_CHECK_EVERY, RATE_CHECK_TIME, RATE_MARGIN, coefficients::DAMPING};
+        use crate::protocol::relax::rkc::TAIL_STEPS;
+        input = input
+            .param("integrator", Param::Str("rkc2_error_controlled_heun_tail".into()))
+            .param("tolerance", Param::F64(tolerance))
+            .param(
+                "error_norm",
+                Param::Str(format!(
+                    "largest disk error over tolerance x the step's largest displacement, at least {STEP_FLOOR:e} d_s; steps end on the curve grid; controller afresh each segment"
+                )),
+            )
+            .param("rkc_damping", Param::F64(DAMPING))
+            .param("rkc_rate_margin", Param::F64(RATE_MARGIN))
+            .param(
+                "rkc_rate_check",
+                Param::Str(format!(
+                    "{RATE_CHECK_EVERY} steps, {RATE_CHECK_TIME} tau_0, rejections above {SUSPECT_ERROR}"
+                )),
+            )
+            .param(
+                "rkc_controller",
+                Param::Str(format!(
+                    "elementary, safety {SAFETY}, factors {MIN_SHRINK} to {MAX_GROWTH}"
+                )),
+            )
+            .param("rkc_tail_steps", Param::U64(TAIL_STEPS));
+        if max_step.is_finite() {
+            input = input.param("max_step", Param::F64(max_step));
+        }
+    }
     if r.early_stop {
         input = input
             .param("early_stop", Param::Str("slowest_mode".into()))

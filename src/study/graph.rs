@@ -11,7 +11,7 @@ use super::build::{
     extension_limits, extension_stage, first_stop, fit_stage, fit_window, relax_stage, shear_input, shear_stage,
 };
 use super::point::{Method, PointId};
-use super::spec::{IntegratorName, MaxStep, Model, Numerics, Pipeline, Relax, ShearTolerance};
+use super::spec::{IntegratorName, MaxStep, Model, Numerics, Pipeline, Relax, RelaxTolerance, ShearTolerance};
 use crate::engine::key::{Key, KeyInput, Param};
 use crate::physics::dynamics::Integrator;
 use serde::{Deserialize, Serialize};
@@ -354,7 +354,10 @@ impl Graph {
         }
         if let (Some(r), Model::Rd) = (&p.relax, b.model) {
             for max_step in c.rkc.iter().map(|m| m.0) {
-                out.push(self.rkc_runs(p, r, b, max_step, tag));
+                out.push(self.rkc_runs(p, r, b, RkcRelax::Schedule(max_step), tag));
+            }
+            for tolerance in c.rkc_tolerance.iter().map(|t| t.0) {
+                out.push(self.rkc_runs(p, r, b, RkcRelax::Controlled(tolerance), tag));
             }
         }
         if b.model == Model::Rd {
@@ -406,11 +409,16 @@ impl Graph {
     }
 
     /// The branch's snapshots relaxed by RKC with steps up to `max_step`.
-    fn rkc_runs(&mut self, p: &Pipeline, r: &Relax, b: &Branch, max_step: f64, tag: &str) -> DtRuns {
+    fn rkc_runs(&mut self, p: &Pipeline, r: &Relax, b: &Branch, how: RkcRelax, tag: &str) -> DtRuns {
+        let (max_step, relax_tolerance, name) = match how {
+            RkcRelax::Schedule(m) => (Some(MaxStep(m)), None, format!("max_step={m}")),
+            RkcRelax::Controlled(t) => (None, Some(RelaxTolerance(t)), format!("tolerance={t:e}")),
+        };
         let at = Pipeline {
             numerics: Numerics {
                 integrator: IntegratorName::Rkc,
-                max_step: Some(MaxStep(max_step)),
+                max_step,
+                relax_tolerance,
                 ..p.numerics
             },
             ..p.clone()
@@ -418,7 +426,7 @@ impl Graph {
         let relaxations = (b.snapshots.iter().enumerate())
             .map(|(k, &snap)| {
                 let label = format!(
-                    "converge relax rkc max_step={max_step} snapshot {}/{} {tag}",
+                    "converge relax rkc {name} snapshot {}/{} {tag}",
                     k + 1,
                     b.snapshots.len()
                 );
@@ -434,6 +442,14 @@ impl Graph {
             relaxations,
         }
     }
+}
+
+/// How a convergence section's RKC relaxations step: on the time schedule up to a bound
+/// (tau_0), or by error control at a tolerance.
+#[derive(Clone, Copy)]
+enum RkcRelax {
+    Schedule(f64),
+    Controlled(f64),
 }
 
 /// The pipeline with its dt replaced by each convergence step other than its own.

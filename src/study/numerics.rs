@@ -1,6 +1,6 @@
 //! The pipeline's `numerics:` section: how the dynamics is discretised and stored.
 
-use super::values::{MaxStep, SegmentSteps, ShearTolerance, Skin};
+use super::values::{MaxStep, RelaxTolerance, SegmentSteps, ShearTolerance, Skin};
 use crate::physics::dynamics::Integrator;
 use crate::protocol::defaults::{MAX_STEP, SEGMENT_STEPS, SHEAR_TOLERANCE, SKIN};
 use serde::Deserialize;
@@ -28,6 +28,10 @@ pub struct Numerics {
     pub integrator: IntegratorName,
     /// Longest RKC step of a relaxation in tau_0 (integrator rkc only).
     pub max_step: Option<MaxStep>,
+    /// RKC relaxations stepped by error control: the largest local error of a disk in a
+    /// step as a fraction of the step's largest displacement (integrator rkc only;
+    /// without it, the time schedule). Part of the relax keys.
+    pub relax_tolerance: Option<RelaxTolerance>,
     /// How shear stages (equilibrate, snapshots) are stepped: `heun` (the default, the
     /// paper's protocol) or `rkc` (RD only: RKC steps whose length follows the local
     /// error, see `physics::rkc::adaptive`). Part of the shear keys when rkc.
@@ -55,8 +59,14 @@ impl Numerics {
     pub fn relax_integrator(&self) -> Integrator {
         match self.integrator {
             IntegratorName::Heun => Integrator::Heun,
-            IntegratorName::Rkc => Integrator::Rkc {
-                max_step: self.max_step.map_or(MAX_STEP.default, |m| m.0),
+            IntegratorName::Rkc => match self.relax_tolerance {
+                Some(t) => Integrator::RkcRelative {
+                    tolerance: t.0,
+                    max_step: self.max_step.map_or(f64::INFINITY, |m| m.0),
+                },
+                None => Integrator::Rkc {
+                    max_step: self.max_step.map_or(MAX_STEP.default, |m| m.0),
+                },
             },
         }
     }
@@ -92,6 +102,7 @@ impl Default for Numerics {
             positions: Positions::default(),
             integrator: IntegratorName::default(),
             max_step: None,
+            relax_tolerance: None,
             shear_integrator: IntegratorName::default(),
             shear_tolerance: None,
             shear_max_step: None,
@@ -117,9 +128,10 @@ impl Numerics {
     ) -> std::result::Result<(), (&'static str, String)> {
         let n = self;
         if n.integrator == IntegratorName::Heun {
-            return match n.max_step {
-                Some(_) => Err(("numerics.max_step", "is used only by integrator: rkc".into())),
-                None => Ok(()),
+            return match (n.max_step, n.relax_tolerance) {
+                (Some(_), _) => Err(("numerics.max_step", "is used only by integrator: rkc".into())),
+                (_, Some(_)) => Err(("numerics.relax_tolerance", "is used only by integrator: rkc".into())),
+                _ => Ok(()),
             };
         }
         if !relaxes {

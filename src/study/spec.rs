@@ -3,8 +3,8 @@
 
 pub use super::numerics::{IntegratorName, Numerics, Positions};
 pub use super::values::{
-    DeltaZ, Fraction, Mass, MaxStep, MinPoints, Model, Models, ParticleCount, PositiveStrain, Pressure, Rate, Seeds,
-    SegmentSteps, ShearTolerance, Skin, Strain, StudyName, Targets, Time, TimeStep, show_f64,
+    DeltaZ, Fraction, Mass, MaxStep, MinPoints, Model, Models, ParticleCount, PositiveStrain, Pressure, Rate,
+    RelaxTolerance, Seeds, SegmentSteps, ShearTolerance, Skin, Strain, StudyName, Targets, Time, TimeStep, show_f64,
 };
 use super::yaml;
 use crate::Result;
@@ -74,6 +74,10 @@ pub struct Convergence {
     /// the RKC line of the work-precision figure against the same Heun limit.
     #[serde(default)]
     pub rkc: Vec<MaxStep>,
+    /// RKC relaxation tolerances (`numerics.relax_tolerance`): every RD snapshot is also
+    /// relaxed by RKC stepped by error control with each, against the same Heun limit.
+    #[serde(default)]
+    pub rkc_tolerance: Vec<RelaxTolerance>,
     /// RKC shear tolerances (d_s): every RD branch's steady shear is also run by
     /// error-controlled RKC with each, from the same equilibrated state, with its own
     /// snapshots and their relaxations, against the Heun shear of the study's dt.
@@ -368,10 +372,10 @@ impl Pipeline {
         distinct("convergence.dt", &c.dt.iter().map(|v| v.0).collect::<Vec<_>>(), |v| {
             v.to_bits()
         })?;
-        if c.dt.is_empty() && c.shear_rkc.is_empty() && c.rkc.is_empty() {
+        if c.dt.is_empty() && c.shear_rkc.is_empty() && c.rkc.is_empty() && c.rkc_tolerance.is_empty() {
             return Err((
                 "convergence.dt",
-                "is empty and so are convergence.rkc and convergence.shear_rkc: give time steps, RKC step bounds or RKC shear tolerances".into(),
+                "is empty and so are convergence.rkc, rkc_tolerance and shear_rkc: give time steps, RKC step bounds or tolerances".into(),
             ));
         }
         if !c.dt.is_empty() && c.dt.len() < 3 {
@@ -411,7 +415,14 @@ impl Pipeline {
                 "RKC shears RD, and this study has no RD branch".into(),
             ));
         }
-        if !c.rkc.is_empty() && (self.relax.is_none() || !self.model.0.contains(&Model::Rd)) {
+        distinct(
+            "convergence.rkc_tolerance",
+            &c.rkc_tolerance.iter().map(|v| v.0).collect::<Vec<_>>(),
+            |v| v.to_bits(),
+        )?;
+        if !(c.rkc.is_empty() && c.rkc_tolerance.is_empty())
+            && (self.relax.is_none() || !self.model.0.contains(&Model::Rd))
+        {
             return Err((
                 "convergence.rkc",
                 "RKC relaxes RD snapshots, and this study has no RD relaxations".into(),

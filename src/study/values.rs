@@ -4,7 +4,8 @@
 
 use crate::physics::state::{MAX_PARTICLES, MIN_PARTICLES};
 use crate::protocol::defaults::{
-    self, DT, DZ_MAX, FLOOR, MASS, MAX_STEP, MIN_POINTS, SAMPLE_EVERY, SEGMENT_STEPS, SHEAR_TOLERANCE, SKIN, TIME_LIMIT,
+    self, DT, DZ_MAX, FLOOR, MASS, MAX_STEP, MIN_POINTS, RELAX_TOLERANCE, SAMPLE_EVERY, SEGMENT_STEPS, SHEAR_TOLERANCE,
+    SKIN, TIME_LIMIT,
 };
 use serde::Deserialize;
 use std::fmt;
@@ -126,6 +127,12 @@ checked!(
     f64,
     |v| SHEAR_TOLERANCE.contains(v),
     SHEAR_TOLERANCE.rule()
+);
+checked!(
+    RelaxTolerance,
+    f64,
+    |v| RELAX_TOLERANCE.contains(v),
+    RELAX_TOLERANCE.rule()
 );
 checked!(MinPoints, u64, |v| MIN_POINTS.contains(v), MIN_POINTS.rule());
 checked!(DeltaZ, f64, |v| DZ_MAX.contains(v), DZ_MAX.rule());

@@ -11,7 +11,10 @@
 //! the step's start (see [`super::control::overlap_scale`]). The largest disk, not the RMS over the
 //! 2N coordinates, so that a plastic event of a few dozen disks is held to the same
 //! accuracy at every N (an RMS dilutes it by sqrt(N_event / N)); relative to the overlaps,
-//! which set p and sigma, so that the tolerance tightens as they shrink with gdot. A step
+//! which set p and sigma, so that the tolerance tightens as they shrink with gdot. A
+//! relaxation ([`Norm::Step`]) measures it against the step's own largest displacement
+//! instead: err = max_i |est_i| / (tolerance * max_i |d_i|), so that the step grows as the
+//! decay slows (the late exponential near phi_J) and shrinks where contacts change. A step
 //! with err > 1 is rejected and made again shorter, and an accepted one sets the next
 //! length, both by h * 0.8 err^(-1/3) within a factor 0.1 to 10 (the elementary
 //! controller; the paper's predictive one, with (h / h_prev) err_prev^(1/3) / err^(2/3),
@@ -30,7 +33,9 @@
 use super::super::force::{CHUNK, Observables, Sums, chunk_forces};
 use super::super::integrator::{Largest, MAX_STEP_DISPLACEMENT};
 use super::coefficients::Coefficients;
-pub use super::control::{Control, MAX_GROWTH, MIN_SHRINK, Memory, SAFETY, SCALE_FLOOR, SUSPECT_ERROR};
+pub use super::control::{
+    Control, MAX_GROWTH, MIN_SHRINK, Memory, Norm, SAFETY, SCALE_FLOOR, STEP_FLOOR, SUSPECT_ERROR,
+};
 use super::{K_D, Pair, Pass, RATE_CHECK_EVERY, RATE_CHECK_TIME, Rkc};
 use crate::Result;
 use rayon::prelude::*;
@@ -134,7 +139,12 @@ impl Rkc {
             self.last_stages = co.stages;
             let end = self.attempt(h, &co)?;
             self.coefficients = Some((co, below));
-            let err = end.error_sq.value().sqrt() / (c.tolerance * self.overlap_scale);
+            let step = end.step_sq.value().sqrt();
+            let scale = match c.norm {
+                Norm::Overlap => self.overlap_scale,
+                Norm::Step => step.max(STEP_FLOOR),
+            };
+            let err = end.error_sq.value().sqrt() / (c.tolerance * scale);
             if !(err <= 1.0) && units > 1 {
                 self.control.rejected += 1;
                 // A stage count too small for the network makes the stiffest mode grow
@@ -146,7 +156,6 @@ impl Rkc {
                 proposal = Control::after_reject(h, if err.is_finite() { err } else { 1e30 });
                 continue;
             }
-            let step = end.step_sq.value().sqrt();
             if !(step <= MAX_STEP_DISPLACEMENT) {
                 return Err(self.unstable(&format!("a particle moved {step:.3} small diameters in one step")));
             }

@@ -27,7 +27,28 @@ pub const SCALE_FLOOR: f64 = 1e-12;
 /// and sigma are made of as they shrink with gdot.
 pub fn overlap_scale(energy: f64, contacts: f64) -> f64 {
     let scale = (2.0 * energy / contacts).sqrt();
-    if scale.is_finite() { scale.max(SCALE_FLOOR) } else { SCALE_FLOOR }
+    if scale.is_finite() {
+        scale.max(SCALE_FLOOR)
+    } else {
+        SCALE_FLOOR
+    }
+}
+
+/// The least step a relaxation's tolerance is taken of (d_s): far below any displacement
+/// a step near the pressure floor makes (1e-18 at p = 1e-13), so that it only keeps a
+/// step that moves nothing from dividing by zero.
+pub const STEP_FLOOR: f64 = 1e-24;
+
+/// What a controlled step's largest disk error is measured against.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Norm {
+    /// A fraction of the contacts' RMS overlap at the step's start ([`overlap_scale`]):
+    /// shear, whose overlaps set p and sigma.
+    Overlap,
+    /// A fraction of the step's own largest displacement of a disk (at least
+    /// [`STEP_FLOOR`]): relaxations, whose motion slows by orders of magnitude, so that
+    /// the step grows as the decay slows and shrinks where contacts change.
+    Step,
 }
 
 /// What a controlled run is asked for.
@@ -40,6 +61,8 @@ pub struct Control {
     pub dt: f64,
     /// The longest step (tau_0).
     pub max_step: f64,
+    /// What `tolerance` is a fraction of.
+    pub norm: Norm,
 }
 
 /// What a controlled run carries from one step to the next, also across the segments
@@ -93,6 +116,7 @@ mod tests {
         tolerance: 1e-6,
         dt: 0.2,
         max_step: 50.0,
+        norm: Norm::Overlap,
     };
 
     #[test]

@@ -202,6 +202,8 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
     let end = at.done_steps + len;
     let mut k = at.done_steps;
     let mut last = None;
+    // Controlled RKC: the observables where the last step ended, the next one's start.
+    let mut here = None;
     while k < end {
         if stop.load(Ordering::Relaxed) {
             return Err(Error::Interrupted(format!(
@@ -209,20 +211,32 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
                 at.done_steps
             )));
         }
-        let units = match s.integrator {
-            Integrator::Rkc { max_step } => rkc::units(k, s.dt, max_step, end - k),
-            Integrator::Heun => 1,
+        let on_grid = k >= grid_step(at.grid_index);
+        // An RKC step spans many units: every one is checked.
+        let record = on_grid || k.is_multiple_of(CHECK_EVERY) || sim.steps_freely();
+        let (units, observed) = match s.integrator {
+            Integrator::Rkc { max_step } => {
+                let units = rkc::units(k, s.dt, max_step, end - k);
+                (units, sim.step_units(units, record)?)
+            }
+            Integrator::Heun => (1, sim.step_units(1, record)?),
+            // The controller's memory starts afresh at every segment, as every segment
+            // starts from its canonical state: the same steps on resume.
+            Integrator::RkcRelative { .. } => {
+                // Steps end on every curve point's step, so the curve is Heun's grid.
+                let mut g = at.grid_index;
+                while grid_step(g) <= k {
+                    g += 1;
+                }
+                rkc::controlled_step(&mut sim, grid_step(g).min(end) - k, &mut here)?
+            }
             Integrator::RkcControlled { .. } => {
                 return Err(Error::Input(
-                    "relaxations are stepped by heun or by rkc on its time schedule (max_step), not by error control"
+                    "relaxations are stepped by heun, by rkc on its time schedule (max_step) or by rkc against the step's displacement (relax_tolerance), not against the overlaps"
                         .into(),
                 ));
             }
         };
-        let on_grid = k >= grid_step(at.grid_index);
-        // An RKC step spans many units: every one is checked.
-        let record = on_grid || k.is_multiple_of(CHECK_EVERY) || sim.steps_freely();
-        let observed = sim.step_units(units, record)?;
         let step = k;
         k += units;
         let Some(o) = observed else { continue };

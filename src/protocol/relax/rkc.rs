@@ -15,7 +15,8 @@
 
 use super::{CurvePoint, RelaxSettings};
 use crate::Result;
-use crate::physics::dynamics::{Dynamics, Integrator};
+use crate::physics::cd::CdObservables;
+use crate::physics::dynamics::{Dynamics, Integrator, from_rd};
 
 /// How fast the RKC step grows with the time relaxed: h = dt + GROWTH t. The decay
 /// slows as the fast modes die out, so the step can follow the time (2 % of it keeps
@@ -30,6 +31,28 @@ pub const TAIL_STEPS: u64 = 500;
 pub fn units(k: u64, dt: f64, max_step: f64, left: u64) -> u64 {
     let h = (dt + GROWTH * k as f64 * dt).min(max_step);
     ((h / dt).floor() as u64).clamp(1, left.max(1))
+}
+
+/// One error-controlled RKC step of at most `left` units (`Integrator::RkcRelative`):
+/// its units and the observables where it starts, as every other step reports them
+/// (every step is checked, as RKC's steps on the schedule are). `here` carries the
+/// observables where the last step ended (the force evaluation each step ends with);
+/// None at a segment's start, where they are taken with the first rates.
+///
+/// Errors: unstable dynamics.
+pub fn controlled_step(
+    sim: &mut Dynamics,
+    left: u64,
+    here: &mut Option<CdObservables>,
+) -> Result<(u64, Option<CdObservables>)> {
+    let (run, control) = sim.controlled().expect("a controlled integrator");
+    let start = match here.take() {
+        Some(o) => o,
+        None => from_rd(run.prime(true)?.expect("observables were asked for")),
+    };
+    let taken = run.controlled_step(&control, left, |_| true)?;
+    *here = taken.observables.map(from_rd);
+    Ok((taken.units, Some(start)))
 }
 
 /// Continues the relaxation of `sim`'s state by Heun at the relaxation's dt for

@@ -30,7 +30,12 @@ impl Lines {
         let (Some(cost), Some(e), Some(l)) = (work, r.error, r.limit) else {
             return;
         };
-        let method = if heun { "heun" } else { "rkc" };
+        // A relaxation's tolerance is error-controlled RKC's, a line apart from the schedule's.
+        let method = match (heun, relax && r.tolerance.is_some()) {
+            (true, _) => "heun",
+            (false, true) => "rkc controlled",
+            (false, false) => "rkc",
+        };
         let label = format!("{method} {model}: {}", symbol(quantity));
         let i = match self.lines.iter().position(|Line(k, _, _)| *k == label) {
             Some(i) => i,

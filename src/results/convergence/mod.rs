@@ -34,8 +34,8 @@ use crate::study::payload::{self, Payload};
 
 mod figures;
 mod rows;
-mod sheared;
 mod shear_rows;
+mod sheared;
 mod statistics;
 mod status;
 
@@ -128,7 +128,7 @@ pub(super) fn tables(graph: &Graph, store: &Store, points: &[PointResult]) -> Re
             }
         }
         let dt = graph_dt(graph, p);
-        statistics::rows(&mut statistics, p, &relax_starts, dt, &rkc_bounds(&relax_starts));
+        statistics::rows(&mut statistics, p, &relax_starts, dt, &Pick::rkc(&relax_starts));
         for (q, name) in SHEAR_QUANTITIES.iter().enumerate() {
             for row in per_point(&shear_starts, q, dt) {
                 lines.add(model, p.point.id.n, name, &row, false);
@@ -171,8 +171,10 @@ fn relax_start<'g>(
     for c in b.convergence.iter().filter(|c| !rkc_shear(c)) {
         let Some(key) = c.relaxations.get(k) else { continue };
         let mut run = relaxation_cost(graph, store, key, c.dt);
-        if let Integrator::Rkc { max_step } = c.integrator {
-            run.max_step = Some(max_step);
+        match c.integrator {
+            Integrator::Rkc { max_step } => run.max_step = Some(max_step),
+            Integrator::RkcRelative { tolerance, .. } => run.tolerance = Some(tolerance),
+            _ => {}
         }
         if let Some(r) = payload::load(store, key)?.and_then(Payload::into_relaxation) {
             // The work from the record, not the manifest (which no digest covers).
@@ -235,15 +237,30 @@ struct Row {
 #[derive(Clone, Copy, PartialEq)]
 enum Pick {
     Heun(f64),
+    /// RKC on its schedule with this step bound.
     Rkc(f64),
+    /// RKC by error control at this tolerance.
+    Controlled(f64),
 }
 
 impl Pick {
     fn run(self, runs: &[Run]) -> Option<&Run> {
         runs.iter().find(|r| match self {
-            Pick::Heun(dt) => r.max_step.is_none() && r.dt == dt,
+            Pick::Heun(dt) => r.max_step.is_none() && r.tolerance.is_none() && r.dt == dt,
             Pick::Rkc(m) => r.max_step == Some(m),
+            Pick::Controlled(t) => r.tolerance == Some(t),
         })
+    }
+
+    /// The RKC picks of the starts: every step bound, then every tolerance, increasing.
+    fn rkc(starts: &[Start]) -> Vec<Pick> {
+        let mut t: Vec<f64> = (starts.iter())
+            .flat_map(|s| s.runs.iter().filter_map(|r| r.tolerance))
+            .collect();
+        t.sort_by(f64::total_cmp);
+        t.dedup();
+        let bounds = rkc_bounds(starts).into_iter().map(Pick::Rkc);
+        bounds.chain(t.into_iter().map(Pick::Controlled)).collect()
     }
 }
 
@@ -265,10 +282,7 @@ fn per_start(starts: &[Start], q: usize) -> Vec<Row> {
         .iter()
         .map(|s| Pick::Heun(*steps.first()?).run(&s.runs)?.values[2])
         .collect();
-    let picks = steps
-        .iter()
-        .map(|&dt| Pick::Heun(dt))
-        .chain(rkc_bounds(starts).into_iter().map(Pick::Rkc));
+    let picks = steps.iter().map(|&dt| Pick::Heun(dt)).chain(Pick::rkc(starts));
     picks
         .map(|pick| {
             let at: Vec<(Option<f64>, &Run)> = starts
@@ -284,13 +298,16 @@ fn per_start(starts: &[Start], q: usize) -> Vec<Row> {
                 .filter_map(|(s, f)| Some((pick.run(&s.runs)?.values[2]?, (*f)?)))
                 .filter(|(z, f)| z != f)
                 .count();
-            let (dt, max_step, order) = match pick {
-                Pick::Heun(dt) => (dt, None, median(orders.clone())),
-                Pick::Rkc(m) => (at.first().map_or(0.0, |(_, r)| r.dt), Some(m), None),
+            let run_dt = at.first().map_or(0.0, |(_, r)| r.dt);
+            let (dt, max_step, tolerance, order) = match pick {
+                Pick::Heun(dt) => (dt, None, None, median(orders.clone())),
+                Pick::Rkc(m) => (run_dt, Some(m), None, None),
+                Pick::Controlled(t) => (run_dt, None, Some(t), None),
             };
             Row {
                 dt,
                 max_step,
+                tolerance,
                 count: values.len(),
                 value: (!values.is_empty()).then(|| mean(&values)),
                 stat_error: sem(&values),
@@ -347,7 +364,7 @@ fn sequence(s: &Start, q: usize) -> Sequence {
         runs: s
             .runs
             .iter()
-            .filter(|r| r.max_step.is_none())
+            .filter(|r| r.max_step.is_none() && r.tolerance.is_none())
             .filter_map(|r| Some((r.dt, r.values[q]?)))
             .collect(),
     }

@@ -160,4 +160,3 @@ fn tolerances(starts: &[Start]) -> Vec<f64> {
     t.dedup();
     t
 }
-

@@ -19,12 +19,13 @@ use crate::analysis::stats::{Estimate, grouped_jackknife, mean};
 use crate::report::{Table, num, opt};
 use crate::results::PointResult;
 
-pub(super) const COLUMNS: [&str; 24] = [
+pub(super) const COLUMNS: [&str; 25] = [
     "model",
     "n",
     "phi",
     "gdot",
     "max_step",
+    "tolerance",
     "relaxations",
     "groups",
     "tau_a_heun",
@@ -55,12 +56,12 @@ struct Pair {
     evaluations: (Option<f64>, Option<f64>),
 }
 
-/// The point's rows, one per RKC step bound.
-pub(super) fn rows(table: &mut Table, p: &PointResult, starts: &[Start], study_dt: f64, bounds: &[f64]) {
-    for &m in bounds {
+/// The point's rows, one per RKC step bound or tolerance.
+pub(super) fn rows(table: &mut Table, p: &PointResult, starts: &[Start], study_dt: f64, picks: &[Pick]) {
+    for &pick in picks {
         let pairs: Vec<Pair> = (starts.iter())
             .filter_map(|s| {
-                let (h, r) = (Pick::Heun(study_dt).run(&s.runs)?, Pick::Rkc(m).run(&s.runs)?);
+                let (h, r) = (Pick::Heun(study_dt).run(&s.runs)?, pick.run(&s.runs)?);
                 Some(Pair {
                     heun: (h.values[0], h.values[2]),
                     rkc: (r.values[0], r.values[2]),
@@ -70,12 +71,12 @@ pub(super) fn rows(table: &mut Table, p: &PointResult, starts: &[Start], study_d
             })
             .collect();
         if !pairs.is_empty() {
-            table.push(row(p, m, &pairs));
+            table.push(row(p, pick, &pairs));
         }
     }
 }
 
-fn row(p: &PointResult, max_step: f64, pairs: &[Pair]) -> Vec<String> {
+fn row(p: &PointResult, pick: Pick, pairs: &[Pair]) -> Vec<String> {
     let id = &p.point.id;
     let both = |f: fn(&Pair) -> (Option<f64>, Option<f64>)| -> (Vec<(f64, f64)>, Vec<usize>) {
         let kept: Vec<(f64, f64, usize)> = (pairs.iter())
@@ -84,7 +85,10 @@ fn row(p: &PointResult, max_step: f64, pairs: &[Pair]) -> Vec<String> {
                 Some((a?, b?, x.seed))
             })
             .collect();
-        (kept.iter().map(|k| (k.0, k.1)).collect(), kept.iter().map(|k| k.2).collect())
+        (
+            kept.iter().map(|k| (k.0, k.1)).collect(),
+            kept.iter().map(|k| k.2).collect(),
+        )
     };
     let (tau, tau_groups) = both(|x| (x.heun.0, x.rkc.0));
     let (z1, z1_groups) = both(|x| (x.heun.1, x.rkc.1));
@@ -123,7 +127,14 @@ fn row(p: &PointResult, max_step: f64, pairs: &[Pair]) -> Vec<String> {
         id.n.to_string(),
         num(id.phi),
         num(id.gdot),
-        num(max_step),
+        match pick {
+            Pick::Rkc(m) => num(m),
+            _ => String::new(),
+        },
+        match pick {
+            Pick::Controlled(t) => num(t),
+            _ => String::new(),
+        },
         pairs.len().to_string(),
         groups.to_string(),
         value(tau_heun),

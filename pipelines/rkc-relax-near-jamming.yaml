@@ -1,8 +1,9 @@
 # RKC relaxations against Heun's near phi_J, by statistics (issue 43): RD, N = 1024,
 # phi = 0.836 and 0.838, snapshots of a steady shear at gdot = 1e-5 (RKC shear at the
 # default tolerance), 6 seeds x 4 snapshots = 24 relaxations per point. Every snapshot is
-# relaxed by Heun at dt = 0.2 (the study's own, the paper's protocol) and by RKC on its
-# time schedule (max_step 5, the default). Near phi_J a relaxation that passes a saddle
+# relaxed by Heun at dt = 0.2 (the study's own, the paper's protocol), by RKC on its
+# time schedule (max_step 5, the default) and by RKC under error control at tolerances
+# 0.3 and 1 (`relax_tolerance`, docs/methods.md). Near phi_J a relaxation that passes a saddle
 # ends in a network that any perturbation may change, so the comparison is of
 # distributions: results/rkc-relax-near-jamming/work_precision.csv (per point: tau_a,
 # z1_a, the median tau_1 ratio, the networks changed, a two-sample test of delta z_1).
@@ -24,3 +25,4 @@ relax: {}
 convergence:
   shear: false
   rkc: [5]
+  rkc_tolerance: [0.3, 1.0]

@@ -38,18 +38,18 @@ pub const RKC_RD_RELAX_RATE: f64 = 3.9e7;
 pub const RKC_RELAX_PER_UNIT: f64 = 0.29;
 
 /// Evaluations per unit of dt of error-controlled RKC shear when no shear of the kind at
-/// the same rate and tolerance has finished: per tolerance (d_s), (gdot, evaluations per
-/// unit; Heun takes 2), the largest measured here in steady shear at phi = 0.83 and 0.838:
-/// at gdot = 1e-7 on N = 16384 (after a strain of 0.05 at 1e-7; N = 1024 took 0.048 and
-/// 0.084, pipelines/rkc-shear-validation.yaml), at 1e-6 on N = 16384 (after 0.05 at 1e-6;
-/// N = 1024 and 4096 took 0.114 to 0.154 and 0.21 to 0.30), at 1e-5 on N = 1024 (N = 4096
-/// alike). The cost per unit grows with N at the lowest rate (more plastic events at once
-/// in a larger system: 0.048 at N = 1024, 0.071 at 16384), so fss.yaml's N = 65536 may
-/// take more; its own finished stages then set the plan. Interpolated in log gdot (held at
-/// the ends) and in log tolerance (beyond the two, extrapolated along the same slope).
+/// the same rate and tolerance has finished: per tolerance (a fraction of the contacts'
+/// RMS overlap, the error norm of 0.3), (gdot, evaluations per unit; Heun takes 2),
+/// measured at N = 4096, phi = 0.838 with `jampipe simulate --integrator rkc --tolerance
+/// TOL` (2026-12-24): at 1e-7 over a strain of 0.01 after the steady state at 1e-6, at
+/// 1e-6 over 0.02 there, at 1e-5 over 0.05 in the steady state at 1e-5. N = 1024 took
+/// less (0.33 and 0.25 at 1e-7): the largest disk's error sees more plastic events at
+/// once in a larger system, so fss.yaml's N = 65536 may take more; its own finished
+/// stages then set the plan. Interpolated in log gdot (held at the ends) and in log
+/// tolerance (beyond the two, extrapolated along the same slope).
 pub const RKC_SHEAR_PER_UNIT: [(f64, [(f64, f64); 3]); 2] = [
-    (1e-6, [(1e-7, 0.131), (1e-6, 0.30), (1e-5, 0.57)]),
-    (1e-5, [(1e-7, 0.071), (1e-6, 0.166), (1e-5, 0.30)]),
+    (1e-2, [(1e-7, 0.44), (1e-6, 0.57), (1e-5, 0.79)]),
+    (3e-2, [(1e-7, 0.32), (1e-6, 0.41), (1e-5, 0.57)]),
 ];
 
 /// How a number was found.
@@ -493,6 +493,7 @@ mod tests {
         // Between the tolerances, between their values; a looser one costs less.
         let between = default_shear_per_unit(1e-7, (t0 * t1).sqrt());
         assert!(between < tight[0].1 && between > loose[0].1, "{between}");
-        assert!(default_shear_per_unit(1e-7, 1e-4) < loose[0].1);
+        assert!(default_shear_per_unit(1e-7, 0.1) < loose[0].1);
+        assert!(default_shear_per_unit(1e-7, 1e-3) > tight[0].1);
     }
 }

@@ -1,9 +1,11 @@
 # The paper's finite-size study: phi = 0.838, gdot = 1e-7, N = 1024, 4096, 65536, RD;
 # 40 relaxations per seed (one per 0.25 of strain over a steady shear of 10), reached
 # through the steady states at 1e-5 and 1e-6. Every shear stage by error-controlled RKC
-# (tolerance 1e-6 d_s, validated in rkc-shear-validation*.yaml) and every relaxation by
-# RKC (max_step 5, validated in rkc-validation.yaml). Cluster-sized: `jampipe plan`
-# shows its cost (README.md quotes it); nobody is expected to finish it on a laptop.
+# (each disk's error per step at most 1e-2 of the contacts' RMS overlap, validated in
+# rkc-shear-norm*.yaml) and every relaxation by RKC (max_step 5, validated in
+# rkc-validation.yaml and, near phi_J, rkc-relax-near-jamming.yaml). Cluster-sized:
+# `jampipe plan` prices it at about 460 core-hours on an empty store (2026-12-24);
+# nobody is expected to finish it on a laptop.
 study: fss
 model: rd
 grid:

@@ -180,36 +180,13 @@ fn relax_stage_until(
             );
     }
     if let Integrator::RkcRelative { tolerance, max_step } = settings.integrator {
-        use crate::physics::rkc::adaptive::{MAX_GROWTH, MIN_SHRINK, SAFETY, STEP_FLOOR, SUSPECT_ERROR};
-        use crate::physics::rkc::{RATE_CHECK_EVERY, RATE_CHECK_TIME, RATE_MARGIN, coefficients::DAMPING};
+        use crate::physics::rkc::adaptive::STEP_FLOOR;
         use crate::protocol::relax::rkc::TAIL_STEPS;
-        input = input
-            .param("integrator", Param::Str("rkc2_error_controlled_heun_tail".into()))
-            .param("tolerance", Param::F64(tolerance))
-            .param(
-                "error_norm",
-                Param::Str(format!(
-                    "largest disk error over tolerance x the step's largest displacement, at least {STEP_FLOOR:e} d_s; steps end on the curve grid; controller afresh each segment"
-                )),
-            )
-            .param("rkc_damping", Param::F64(DAMPING))
-            .param("rkc_rate_margin", Param::F64(RATE_MARGIN))
-            .param(
-                "rkc_rate_check",
-                Param::Str(format!(
-                    "{RATE_CHECK_EVERY} steps, {RATE_CHECK_TIME} tau_0, rejections above {SUSPECT_ERROR}"
-                )),
-            )
-            .param(
-                "rkc_controller",
-                Param::Str(format!(
-                    "elementary, safety {SAFETY}, factors {MIN_SHRINK} to {MAX_GROWTH}"
-                )),
-            )
+        let norm = format!(
+            "largest disk error over tolerance x the step's largest displacement, at least {STEP_FLOOR:e} d_s; steps end on the curve grid; controller afresh each segment"
+        );
+        input = controlled_rkc(input, "rkc2_error_controlled_heun_tail", tolerance, max_step, norm)
             .param("rkc_tail_steps", Param::U64(TAIL_STEPS));
-        if max_step.is_finite() {
-            input = input.param("max_step", Param::F64(max_step));
-        }
     }
     if r.early_stop {
         input = input
@@ -286,17 +263,24 @@ pub(super) fn with_shear_integrator(input: KeyInput, integrator: Integrator) -> 
     let Integrator::RkcControlled { tolerance, max_step } = integrator else {
         return input;
     };
-    use crate::physics::rkc::adaptive::{MAX_GROWTH, MIN_SHRINK, SAFETY, SCALE_FLOOR, SUSPECT_ERROR};
+    use crate::physics::rkc::adaptive::SCALE_FLOOR;
+    let norm = format!(
+        "largest disk error over tolerance x sqrt(2E/N_c) (RMS contact overlap) at the step's start, at least {SCALE_FLOOR:e} d_s"
+    );
+    controlled_rkc(input, "rkc2_error_controlled", tolerance, max_step, norm)
+        .param("positions", Param::Str("plain".into()))
+}
+
+/// The key parameters of error-controlled RKC, shear's and relaxations' alike: the
+/// method, the tolerance, what it is measured against (`norm`), every constant of the
+/// controller and of the stage count, and the step bound when there is one.
+fn controlled_rkc(input: KeyInput, method: &str, tolerance: f64, max_step: f64, norm: String) -> KeyInput {
+    use crate::physics::rkc::adaptive::{MAX_GROWTH, MIN_SHRINK, SAFETY, SUSPECT_ERROR};
     use crate::physics::rkc::{RATE_CHECK_EVERY, RATE_CHECK_TIME, RATE_MARGIN, coefficients::DAMPING};
     let input = input
-        .param("integrator", Param::Str("rkc2_error_controlled".into()))
+        .param("integrator", Param::Str(method.into()))
         .param("tolerance", Param::F64(tolerance))
-        .param(
-            "error_norm",
-            Param::Str(format!(
-                "largest disk error over tolerance x sqrt(2E/N_c) (RMS contact overlap) at the step's start, at least {SCALE_FLOOR:e} d_s"
-            )),
-        )
+        .param("error_norm", Param::Str(norm))
         .param("rkc_damping", Param::F64(DAMPING))
         .param("rkc_rate_margin", Param::F64(RATE_MARGIN))
         .param(
@@ -310,8 +294,7 @@ pub(super) fn with_shear_integrator(input: KeyInput, integrator: Integrator) -> 
             Param::Str(format!(
                 "elementary, safety {SAFETY}, factors {MIN_SHRINK} to {MAX_GROWTH}"
             )),
-        )
-        .param("positions", Param::Str("plain".into()));
+        );
     match max_step.is_finite() {
         true => input.param("max_step", Param::F64(max_step)),
         false => input,

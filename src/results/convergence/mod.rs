@@ -254,13 +254,9 @@ impl Pick {
 
     /// The RKC picks of the starts: every step bound, then every tolerance, increasing.
     fn rkc(starts: &[Start]) -> Vec<Pick> {
-        let mut t: Vec<f64> = (starts.iter())
-            .flat_map(|s| s.runs.iter().filter_map(|r| r.tolerance))
-            .collect();
-        t.sort_by(f64::total_cmp);
-        t.dedup();
         let bounds = rkc_bounds(starts).into_iter().map(Pick::Rkc);
-        bounds.chain(t.into_iter().map(Pick::Controlled)).collect()
+        let tolerances = distinct(starts, |r| r.tolerance).into_iter().map(Pick::Controlled);
+        bounds.chain(tolerances).collect()
     }
 }
 
@@ -327,25 +323,22 @@ fn per_start(starts: &[Start], q: usize) -> Vec<Row> {
 
 /// The RKC step bounds of any start, increasing.
 fn rkc_bounds(starts: &[Start]) -> Vec<f64> {
-    let mut m: Vec<f64> = starts
-        .iter()
-        .flat_map(|s| s.runs.iter().filter_map(|r| r.max_step))
-        .collect();
-    m.sort_by(f64::total_cmp);
-    m.dedup();
-    m
+    distinct(starts, |r| r.max_step)
+}
+
+/// The distinct values of `value` over every run of the starts, increasing.
+fn distinct(starts: &[Start], value: impl Fn(&Run) -> Option<f64>) -> Vec<f64> {
+    let mut v: Vec<f64> = starts.iter().flat_map(|s| s.runs.iter().filter_map(&value)).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
 }
 
 /// The Heun steps of any start, increasing.
 fn steps_of(starts: &[Start]) -> Vec<f64> {
-    let heun = |r: &&Run| r.max_step.is_none() && r.tolerance.is_none();
-    let mut steps: Vec<f64> = starts
-        .iter()
-        .flat_map(|s| s.runs.iter().filter(heun).map(|r| r.dt))
-        .collect();
-    steps.sort_by(f64::total_cmp);
-    steps.dedup();
-    steps
+    distinct(starts, |r| {
+        (r.max_step.is_none() && r.tolerance.is_none()).then_some(r.dt)
+    })
 }
 
 /// Whether a start ends with the same z_1 (or none) at the three finest Heun steps.

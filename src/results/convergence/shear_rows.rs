@@ -152,11 +152,5 @@ pub(super) fn compare(row: &mut Row, reference: Option<f64>, reference_error: Op
 
 /// The RKC shear tolerances of any start, increasing.
 fn tolerances(starts: &[Start]) -> Vec<f64> {
-    let mut t: Vec<f64> = starts
-        .iter()
-        .flat_map(|s| s.runs.iter().filter_map(|r| r.tolerance))
-        .collect();
-    t.sort_by(f64::total_cmp);
-    t.dedup();
-    t
+    super::distinct(starts, |r| r.tolerance)
 }

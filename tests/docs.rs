@@ -79,6 +79,11 @@ fn fields() -> Vec<(String, String, String, &'static str)> {
             "shear rates (a list)",
         ),
         (
+            "grid.extra",
+            given("none", "a list of {n, phi, gdot, seeds, strain}"),
+            "points beyond the product of the lists, optionally with fewer seeds (a count) or another steady strain",
+        ),
+        (
             "seeds",
             given("1", "a count (seeds 0..count) or a list"),
             "independent shear runs per point",

@@ -147,6 +147,29 @@ fn snapshot_keys_do_not_depend_on_the_shear_length() {
 }
 
 #[test]
+fn an_extra_point_has_its_own_seeds_and_snapshots_and_shares_the_ladder() {
+    let text = TINY
+        .replace("gdot: [1.0e-2]}", "gdot: [1.0e-2], extra: [{n: 64, phi: 0.82, gdot: 2.0e-3, seeds: 1, strain: 0.2}]}")
+        .replace("shear: {", "shear: {ladder: [1.0e-2], ");
+    let g = graph(text.as_str());
+    // The grid point's 2 seeds, then the extra point's one seed with 2 snapshots.
+    assert_eq!(g.points.len(), 2);
+    assert_eq!(g.branches.len(), 3);
+    let (grid, extra) = (&g.branches[0], &g.branches[2]);
+    assert_eq!((extra.gdot, extra.seed, extra.snapshots.len()), (2e-3, 0, 2));
+    assert_eq!(grid.snapshots.len(), 4);
+    // It branches from the steady state at 1e-2 that the grid point's seed 0 reached.
+    assert_eq!(extra.preparation[..2], grid.preparation[..2]);
+    let same = TINY
+        .replace("gdot: [1.0e-2]}", "gdot: [1.0e-2, 2.0e-3]}")
+        .replace("shear: {", "shear: {ladder: [1.0e-2], ");
+    // The same point in the lists has the same stages, its first two snapshots included.
+    let listed = &graph(same.as_str()).branches[2];
+    assert_eq!(extra.preparation, listed.preparation);
+    assert_eq!(extra.snapshots[..], listed.snapshots[..2]);
+}
+
+#[test]
 fn a_ladder_is_shared_and_recorded_in_the_keys() {
     let text = TINY
         .replace("gdot: [1.0e-2]", "gdot: [1.0e-2, 2.0e-3]")

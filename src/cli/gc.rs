@@ -71,9 +71,7 @@ fn refuse_underived(
     (path, pipeline, reached): (&PathBuf, &Pipeline, &HashSet<Key>),
 ) -> Result<()> {
     let Some(t) = &pipeline.targets else { return Ok(()) };
-    let points: Vec<(usize, f64)> = (pipeline.grid.n.iter())
-        .flat_map(|n| pipeline.grid.phi.iter().map(move |phi| (n.0 as usize, phi.0)))
-        .collect();
+    let points: Vec<(usize, f64)> = pipeline.grid.points().iter().map(|&(n, phi, _)| (n, phi)).collect();
     let max_seed = t.max_seeds.0 + pipeline.seeds.0.iter().copied().max().unwrap_or(0) + 1;
     // A random start of this study's grid with a seed its caps may reach.
     let own_start = |m: &crate::engine::store::Manifest| {

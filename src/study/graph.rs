@@ -105,8 +105,7 @@ impl Graph {
     /// Expands the grid (model x n x phi x gdot x seed, in that order), each point with
     /// the pipeline's seeds and snapshots.
     pub fn expand(p: &Pipeline) -> Graph {
-        let pilot = vec![Size::pilot(p); point_ids(p).len()];
-        Graph::expand_sized(p, &pilot)
+        Graph::expand_sized(p, &Size::pilots(p))
     }
 
     /// As [`Graph::expand`], point i (in grid order) with `sizes[i]` seeds and snapshots
@@ -320,6 +319,19 @@ impl Size {
         }
     }
 
+    /// Every point's own seeds and snapshots, in grid order: the pipeline's, or an extra
+    /// point's where it names them.
+    pub fn pilots(p: &Pipeline) -> Vec<Size> {
+        let pilot = Size::pilot(p);
+        let extra = p.grid.extra.iter().map(|e| Size {
+            seeds: e.seeds.map_or(pilot.seeds, |s| s.0 as usize),
+            snapshots: e.strain.map_or(pilot.snapshots, |s| p.snapshots_in(s.0)),
+        });
+        let product = vec![pilot; p.grid.points().len() - p.grid.extra.len()];
+        let one_model: Vec<Size> = product.into_iter().chain(extra).collect();
+        p.model.0.iter().flat_map(|_| one_model.iter().copied()).collect()
+    }
+
     /// The seed numbers: the pipeline's, then the smallest numbers not among them.
     pub fn seed_numbers(&self, p: &Pipeline) -> Vec<u64> {
         let mut out: Vec<u64> = p.seeds.0.iter().copied().take(self.seeds).collect();
@@ -338,22 +350,9 @@ impl Size {
     }
 }
 
-/// The grid's points in grid order (model x n x phi x gdot).
+/// The grid's points in grid order (model x (n x phi x gdot, then the extra points)).
 pub fn point_ids(p: &Pipeline) -> Vec<PointId> {
-    let mut out = Vec::new();
-    for &model in &p.model.0 {
-        for n in &p.grid.n {
-            for phi in &p.grid.phi {
-                for gdot in &p.grid.gdot {
-                    out.push(PointId {
-                        model,
-                        n: n.0 as usize,
-                        phi: phi.0,
-                        gdot: gdot.0,
-                    });
-                }
-            }
-        }
-    }
-    out
+    let points = p.grid.points();
+    let each_model = |&model: &Model| points.iter().map(move |&(n, phi, gdot)| PointId { model, n, phi, gdot });
+    p.model.0.iter().flat_map(each_model).collect()
 }

@@ -215,7 +215,7 @@ pub struct Expansion {
 ///
 /// Errors: a stored analysis that does not decode.
 pub fn expand(p: &Pipeline, store: &Store) -> Result<Expansion> {
-    let mut sizes = vec![Size::pilot(p); super::graph::point_ids(p).len()];
+    let mut sizes = Size::pilots(p);
     let mut superseded = Vec::new();
     let mut previous: Vec<PointTargets> = Vec::new();
     loop {

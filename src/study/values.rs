@@ -147,6 +147,12 @@ checked!(
     "an error target must lie in (0, 1] and be at least 2.2e-308 (a normal number)"
 );
 checked!(
+    SeedCount,
+    u64,
+    |v| (1..=100_000).contains(&v),
+    "a count of seeds must lie in [1, 100000]"
+);
+checked!(
     SeedCap,
     u64,
     |v| (1..=100_000).contains(&v),

@@ -83,14 +83,14 @@ impl Pipeline {
                     }
                 }
             }
-            for gdot in &self.grid.gdot {
-                if c.shear && self.shear.sample_every.0 < gdot.0 * dt.0 {
+            for gdot in self.grid.rates() {
+                if c.shear && self.shear.sample_every.0 < gdot * dt.0 {
                     return Err((
                         "convergence.dt",
                         format!(
                             "{}: one step's strain at gdot = {} exceeds shear.sample_every = {}",
                             show_f64(dt.0),
-                            show_f64(gdot.0),
+                            show_f64(gdot),
                             show_f64(self.shear.sample_every.0)
                         ),
                     ));

@@ -690,3 +690,23 @@ fn measure_stability_tells_a_minimum_from_a_sheared_state() {
         "{text}"
     );
 }
+
+#[test]
+fn relax_out_of_a_jammed_relaxation_is_a_minimum_that_measure_agrees_with() {
+    // N = 128 at phi = 0.840 (seed 3) jams; the written state's pressure, rattlers
+    // included, is the printed p_end (before the rattlers were settled it was 2.9e-4 above).
+    let (sheared, relaxed) = (scratch("jam-s.xyz"), scratch("jam-r.xyz"));
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let args = ["simulate", "--n", "128", "--phi", "0.840", "--gdot", "1e-4", "--strain", "1.0", "--seed", "3"];
+    let o = jampipe(&[&args[..], &["--out", &s(&sheared)]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = jampipe(&["relax", &s(&sheared), "--out", &s(&relaxed), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(summary["ending"], "jammed", "{summary}");
+    let o = jampipe(&["measure", &s(&relaxed), "--json"]);
+    let m: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let (p, p_end) = (m["pressure"].as_f64().unwrap(), summary["p_end"].as_f64().unwrap());
+    assert!((p / p_end - 1.0).abs() < 1e-6, "measure {p} against p_end {p_end}");
+    assert!(std::fs::read_to_string(&relaxed).unwrap().contains("rattlers_settled="));
+}

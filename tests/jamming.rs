@@ -186,3 +186,25 @@ fn a_look_gives_the_same_bits_on_any_thread_count() {
         );
     }
 }
+
+#[test]
+fn a_minimum_with_its_rattlers_settled_has_the_minimums_pressure_and_the_cores_positions() {
+    // The Newton balancing of the jamming test moves only the rattler-free core, so the
+    // state it ends in presses some rattlers: `measure` on it (what a user gets from
+    // `relax --out`) is above p_end. Settling the rattlers with the core fixed makes it
+    // a minimum of every disk.
+    let sheared = sheared_state(128, 0.840, 1e-4, 50_000, 3);
+    let (r, balanced) = relax(&sheared, &settings(1e6));
+    assert_eq!(r.ending, Ending::Jammed);
+    let before = measure(&balanced).pressure;
+    assert!(before / r.p_end - 1.0 > 1e-4, "the balanced state presses its rattlers: {before} vs {}", r.p_end);
+    let mut settled = balanced.clone();
+    let s = jampipe::protocol::jamming::settle_rattlers(&mut settled);
+    assert!(s.rattlers > 0 && s.largest_force <= 1e-6, "{s:?}");
+    let after = measure(&settled);
+    assert!((after.pressure / r.p_end - 1.0).abs() < 1e-6, "{} vs {}", after.pressure, r.p_end);
+    assert_eq!(after.rattlers, s.rattlers);
+    // Only rattlers moved: every disk that moved is one of them.
+    let moved = (0..128).filter(|&i| settled.x[i] != balanced.x[i] || settled.y[i] != balanced.y[i]).count();
+    assert!(moved > 0 && moved <= s.rattlers, "{moved} moved, {} rattlers", s.rattlers);
+}

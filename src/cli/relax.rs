@@ -5,6 +5,7 @@ use super::{IntegratorName, Model, with_threads};
 use crate::analysis::fit::FitWindow;
 use crate::io::xyz;
 use crate::physics::dynamics::Integrator;
+use crate::protocol::jamming;
 use crate::protocol::defaults::{self, DT, FIT_MAX, FLOOR, MASS, MIN_POINTS, SKIN, STALL_TIME, TIME_LIMIT};
 use crate::protocol::relax::{self, Ending, RelaxSettings};
 use crate::protocol::summary::{Summary, summarize};
@@ -82,7 +83,8 @@ pub struct Args {
     #[arg(long)]
     curve: Option<PathBuf>,
     /// Write the relaxed configuration (extended XYZ; CD with its velocities): for a
-    /// jammed relaxation its balanced minimum. A compensated relaxation's low parts are in
+    /// jammed relaxation the minimum, its core balanced and its rattlers settled out of
+    /// the core's way (so `measure` on it gives p_end). A compensated relaxation's low parts are in
     /// the `pos_low` column, so reading the file back gives the same contacts and z_1.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -117,7 +119,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     let stop = AtomicBool::new(false);
     let started = std::time::Instant::now();
-    let (r, relaxed) = with_threads(args.threads, || {
+    let (r, mut relaxed) = with_threads(args.threads, || {
         relax::run_to_end_with_state(&state, &settings, &stop, |done| {
             bar.set_message(format!("{done} steps"))
         })
@@ -135,6 +137,13 @@ pub fn run(args: Args) -> Result<()> {
         }
         extras.info.push(("relaxed_from".into(), args.config.clone()));
         extras.info.push(("ending".into(), s.ending.name().into()));
+        if r.minimum.is_some() {
+            // The balancing moved only the core: the rattlers it now presses go to their
+            // own minimum, so that the file is a minimum of every disk.
+            let settled = jamming::settle_rattlers(&mut relaxed);
+            extras.info.push(("rattlers_settled".into(), settled.rattlers.to_string()));
+            extras.info.push(("rattler_force_left".into(), format!("{:.1e}", settled.largest_force)));
+        }
         xyz::write_with(path, &relaxed, &extras)?;
     }
     if args.json {

@@ -284,5 +284,8 @@ fn descend(state: &State, core: &Core, dx: &[f64], residual: f64) -> Option<(Sta
     None
 }
 
+mod settle;
+pub use settle::{Settled, settle_rattlers};
+
 #[cfg(test)]
 mod tests;

@@ -724,6 +724,16 @@ fn every_column_is_documented(out: &Path) {
     );
 }
 
+/// The legend of tau_a against phi says, beside the points, how many relaxations the
+/// means rest on: "F of R fitted" summed over the points (one N and rate here).
+fn legends_count_the_relaxations(out: &Path, points: &str) {
+    let rows = csv_rows(points);
+    let sum = |column: &str| rows.iter().map(|r| r[column].parse::<usize>().unwrap()).sum::<usize>();
+    let want = format!("{} of {} fitted", sum("fitted"), sum("relaxations"));
+    let svg = std::fs::read_to_string(out.join("figures/tau_against_phi.svg")).unwrap();
+    assert!(svg.contains(&want), "tau_against_phi.svg does not say {want:?}");
+}
+
 #[test]
 fn the_analysis_of_a_small_study_is_pinned() {
     let dir = tempfile::tempdir().unwrap();
@@ -777,6 +787,7 @@ fn the_analysis_of_a_small_study_is_pinned() {
             assert!(std::fs::metadata(&f).unwrap().len() > 1000, "{}", f.display());
         }
     }
+    legends_count_the_relaxations(&out, &points);
     let summary = serde_json::to_string_pretty(&v).unwrap();
     let text = format!("{}\n{}", rounded(&points, 4), rounded(&summary, 4));
     insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false, omit_expression => true}, {

@@ -3,6 +3,7 @@
 //! means, z_1 against z_1^start, and the spreads against N. A figure whose data the study
 //! lacks is not drawn; summary.json lists the figures that were.
 
+use super::headline::Counts;
 use super::{PointResult, cost};
 use crate::analysis::powerlaw::PowerLaw;
 use crate::analysis::stats::Estimate;
@@ -101,7 +102,7 @@ fn fit_line(f: Option<&PowerLaw>, negate: bool, label: String, of_series: usize)
     }
     let shown = if negate { -f.exponent } else { f.exponent };
     Some(FitLine {
-        label: format!("{label} = {shown:.2} ± {:.2}", f.exponent_err),
+        label: format!("{label} = {shown:.2} ± {:.2} ({} points)", f.exponent_err, f.points),
         amplitude: f.amplitude,
         exponent: f.exponent,
         x_min: f.x_min,
@@ -136,8 +137,13 @@ fn tau_against_phi(points: &[&PointAnalysis], fits: &Fits, which: Which) -> Opti
             })
             .collect();
         let tag = tag(model, Some(n), None, Some(gdot));
+        let label = match which {
+            // tau_a is a mean over the fitted relaxations: say what was left out.
+            Which::Tau => format!("{tag}: {}", Counts::of(at.iter().copied()).describe()),
+            Which::TauDiss => tag.clone(),
+        };
         series.push(Series {
-            label: tag.clone(),
+            label,
             points: pts,
             line: false,
             ..Default::default()
@@ -209,18 +215,20 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
     let mut series = Vec::new();
     let mut lines = Vec::new();
     for (model, of_model) in groups(points, |p| p.id.model) {
-        // One series per N and phi (colour and marker), the model's fit in the first's colour.
+        // One series per N, phi and (where the model has several) rate, in colour and
+        // marker; the model's fit in the first's colour.
         let first = series.len();
-        for ((n, phi), at) in groups(&of_model, |p| (p.id.n, p.id.phi)) {
+        let rates = groups(&of_model, |p| p.id.gdot.to_bits()).len();
+        for ((n, phi, gdot), at) in groups(&of_model, |p| (p.id.n, p.id.phi, p.id.gdot.to_bits())) {
             let pts = at
                 .iter()
                 .flat_map(|p| p.measured())
                 .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, None)))
                 .collect();
             let colour = series.len();
-            let tag = tag(model, Some(n), Some(phi), None);
+            let tag = tag(model, Some(n), Some(phi), (rates > 1).then_some(f64::from_bits(gdot)));
             series.push(Series {
-                label: tag.clone(),
+                label: format!("{tag}: {}", Counts::of(at.iter().copied()).describe()),
                 points: pts,
                 line: false,
                 colour: Some(colour),

@@ -4,8 +4,8 @@
 # (each disk's error per step at most 1e-2 of the contacts' RMS overlap, validated in
 # rkc-shear-norm*.yaml) and every relaxation by RKC (max_step 5, validated in
 # rkc-validation.yaml and, near phi_J, rkc-relax-near-jamming.yaml). Cluster-sized:
-# `jampipe plan` prices it at about 460 core-hours on an empty store (2026-12-24);
-# nobody is expected to finish it on a laptop.
+# `jampipe plan` prices it at about 540 core-hours on an empty store (docs/cluster.md,
+# "What fss.yaml costs"); nobody is expected to finish it on a laptop.
 study: fss
 model: rd
 grid:

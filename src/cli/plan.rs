@@ -4,8 +4,7 @@ use super::StudyArgs;
 use crate::Result;
 use crate::engine::Key;
 use crate::engine::{StageStatus, Store};
-use crate::study::cost::{Costs, Method};
-use crate::study::graph::RELAX_TIME_GUESS;
+use crate::study::cost::{Costs, LengthSource, Method};
 use crate::study::targets::{self, Size};
 use crate::study::{Graph, Stage};
 
@@ -76,11 +75,16 @@ pub fn run(args: Args) -> Result<()> {
             println!("{:<12}  why: {why}", "");
         }
     }
-    let (from_store, from_default) = costs.relax_guesses.get();
-    if from_store + from_default > 0 {
-        println!(
-            "~ expected relaxation lengths: {from_store} from the finished relaxations at the nearest phi, {from_default} from the flat guess of {RELAX_TIME_GUESS:.0} tau_0"
-        );
+    let guesses = costs.relax_guesses.get();
+    if guesses.iter().sum::<usize>() > 0 {
+        let parts: Vec<String> = (LengthSource::ALL.iter().zip(guesses))
+            .filter(|(_, k)| *k > 0)
+            .map(|(s, k)| format!("{k} {}", s.describe()))
+            .collect();
+        println!("~ expected relaxation lengths: {}", parts.join("; "));
+        if guesses[LengthSource::Flat as usize] > 0 {
+            println!("~ nothing is known of some relaxations' lengths: the total below is a lower bound");
+        }
     }
     println!(
         "{} stages; work {:.3e} particle-steps in all, {:.3e} left: about {:.3e} force evaluations x N, {}",

@@ -8,9 +8,10 @@
 //!
 //! What an unfinished stage will take is also learnt from the store: an RKC shear's
 //! evaluations per unit of dt from finished RKC shears at the same rate and tolerance, a
-//! relaxation's length from the finished relaxations of its model at the nearest density,
-//! and an RKC relaxation's evaluations per unit from finished ones. Each falls back on a
-//! default, and the plan says which was used.
+//! relaxation's length from the finished relaxations of its model at the nearest N and
+//! density (scaled to its density as tau ~ (phi_J - phi)^-beta), and an RKC relaxation's
+//! evaluations per unit from finished ones. Each falls back on a default (for lengths,
+//! the shipped studies' table, then a flat guess), and the plan says which was used.
 
 use super::graph::{RELAX_TIME_GUESS, Stage, Work};
 use super::payload::{self, Payload};
@@ -159,12 +160,13 @@ pub struct StageCost {
 pub struct Costs {
     /// Per method: evaluations x N per core-second and where the rate came from.
     pub rates: Vec<(Method, f64, Source)>,
-    /// Finished relaxations: (model, phi, time in tau_0, evaluations per unit).
-    relaxations: Vec<(Model, f64, f64, Option<f64>)>,
+    /// Finished relaxations: (model, N, phi, time in tau_0, evaluations per unit).
+    relaxations: Vec<(Model, usize, f64, f64, Option<f64>)>,
     /// Finished RKC shears: (kind, N, gdot, tolerance, evaluations per unit).
     shears: Vec<(super::Kind, usize, f64, f64, f64)>,
-    /// How many relaxation lengths were guessed from the store, and from the default.
-    pub relax_guesses: std::cell::Cell<(usize, usize)>,
+    /// How many relaxation lengths were guessed from each source, in the order of
+    /// [`LengthSource::ALL`].
+    pub relax_guesses: std::cell::Cell<[usize; 4]>,
 }
 
 /// Stages read per method for their counted evaluations (a shear's payload holds its
@@ -209,6 +211,7 @@ impl Costs {
                 let per_unit = counted.filter(|_| extends.is_none()).map(|e| e / units.max(1.0));
                 costs.relaxations.push((
                     *model,
+                    s.n,
                     phi_of(s),
                     extends.unwrap_or(0.0) + units * settings.dt,
                     per_unit,
@@ -288,7 +291,7 @@ impl Costs {
                         && units > 0.0
                         && param("time_limit").is_none_or(|t| units * dt < t) =>
                 {
-                    self.relaxations.push((model, phi, units * dt, None))
+                    self.relaxations.push((model, n as usize, phi, units * dt, None))
                 }
                 // Only shears of today's error norm: an older key's tolerance meant another.
                 ("snapshot" | "equilibrate", Some("rkc2_error_controlled")) if m.params.contains_key("error_norm") => {
@@ -375,7 +378,7 @@ impl Costs {
                     ..
                 },
             ) => {
-                let time = self.relax_time(*model, phi_of(s)).min(settings.time_limit) - extends.unwrap_or(0.0);
+                let time = self.relax_time(*model, s.n, phi_of(s)).min(settings.time_limit) - extends.unwrap_or(0.0);
                 ((time.max(0.0) / settings.dt).floor(), false)
             }
             (None, _) => (s.steps() as f64, true),
@@ -387,28 +390,34 @@ impl Costs {
         c.method.map_or(0.0, |m| c.evaluations / self.rate(m))
     }
 
-    /// The expected length (tau_0) of a relaxation of `model` at `phi`: the mean of the
-    /// finished ones at the nearest density, else [`RELAX_TIME_GUESS`].
-    fn relax_time(&self, model: Model, phi: f64) -> f64 {
-        let same: Vec<&(Model, f64, f64, Option<f64>)> = self.relaxations.iter().filter(|r| r.0 == model).collect();
-        let nearest = same.iter().map(|r| (r.1 - phi).abs()).fold(f64::INFINITY, f64::min);
-        let times: Vec<f64> = same
-            .iter()
-            .filter(|r| (r.1 - phi).abs() == nearest)
-            .map(|r| r.2)
+    /// The expected length (tau_0) of a relaxation of `model` with `n` disks at `phi`: the
+    /// mean of the store's finished ones at the nearest N and there the nearest density,
+    /// else of [`RELAX_TIME_TABLE`]'s, scaled from that density to `phi` as the paper's
+    /// tau ~ (phi_J - phi)^-beta; else [`RELAX_TIME_GUESS`]. The source is counted in
+    /// `relax_guesses`.
+    fn relax_time(&self, model: Model, n: usize, phi: f64) -> f64 {
+        let stored: Vec<(usize, f64, f64)> = (self.relaxations.iter())
+            .filter(|r| r.0 == model)
+            .map(|r| (r.1, r.2, r.3))
             .collect();
-        let (store, default) = self.relax_guesses.get();
-        if times.is_empty() {
-            self.relax_guesses.set((store, default + 1));
-            RELAX_TIME_GUESS
-        } else {
-            self.relax_guesses.set((store + 1, default));
-            times.iter().sum::<f64>() / times.len() as f64
-        }
+        let table: Vec<(usize, f64, f64)> = (RELAX_TIME_TABLE.iter())
+            .filter(|r| r.0 == model || model == Model::Cd)
+            .map(|r| (r.1, r.2, r.3))
+            .collect();
+        let (time, source) = match (nearest_length(&stored, n, phi), nearest_length(&table, n, phi)) {
+            (Some((t, true)), _) => (t, LengthSource::Store),
+            (Some((t, false)), _) => (t, LengthSource::StoreOtherN),
+            (None, Some((t, _))) => (t, LengthSource::Table),
+            (None, None) => (RELAX_TIME_GUESS, LengthSource::Flat),
+        };
+        let mut counts = self.relax_guesses.get();
+        counts[source as usize] += 1;
+        self.relax_guesses.set(counts);
+        time
     }
 
     fn rkc_relax_per_unit(&self) -> f64 {
-        let counted: Vec<f64> = self.relaxations.iter().filter_map(|r| r.3).collect();
+        let counted: Vec<f64> = self.relaxations.iter().filter_map(|r| r.4).collect();
         match counted.is_empty() {
             true => RKC_RELAX_PER_UNIT,
             false => counted.iter().sum::<f64>() / counted.len() as f64,
@@ -459,6 +468,79 @@ fn at_rate(t: &[(f64, f64)], gdot: f64) -> f64 {
 
 /// The packing fraction of a stage, from its label's "phi=" (every simulation stage names
 /// its point there).
+/// Where a plan's expected relaxation length came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LengthSource {
+    /// The store's finished relaxations of the same N.
+    Store,
+    /// The store's finished relaxations of another N (the nearest): tau_1 near phi_J
+    /// depends on N, so this is rougher.
+    StoreOtherN,
+    /// [`RELAX_TIME_TABLE`], measured by the shipped studies.
+    Table,
+    /// [`RELAX_TIME_GUESS`]: nothing known, and near phi_J far too short.
+    Flat,
+}
+
+impl LengthSource {
+    pub const ALL: [LengthSource; 4] = [Self::Store, Self::StoreOtherN, Self::Table, Self::Flat];
+
+    pub fn describe(self) -> String {
+        match self {
+            Self::Store => "from the store's finished relaxations at this N".into(),
+            Self::StoreOtherN => "from the store's at another N".into(),
+            Self::Table => "from the lengths the shipped studies measured (RD's for CD)".into(),
+            Self::Flat => format!("from the flat guess of {RELAX_TIME_GUESS:.0} tau_0 (a lower bound near phi_J)"),
+        }
+    }
+}
+
+/// Mean relaxation lengths in tau_0 (from the steady state to p = 1e-13, extensions
+/// included) that the shipped studies measured on this machine, 2026-12-24: (model, N,
+/// phi, mean time, relaxations). quick.yaml (RD, gdot = 1e-4, RKC), near-jamming.yaml
+/// (gdot = 1e-4 and 1e-5, Heun) and rkc-relax-near-jamming-836.yaml (gdot = 1e-5, Heun):
+/// the length is the dynamics', whichever integrator took it. They span 5e3 to 7e5:
+/// a flat guess is off by a factor 20 near phi_J.
+pub const RELAX_TIME_TABLE: [(Model, usize, f64, f64, usize); 5] = [
+    (Model::Rd, 256, 0.81, 5.3e3, 36),
+    (Model::Rd, 256, 0.82, 1.14e4, 36),
+    (Model::Rd, 256, 0.83, 6.6e4, 36),
+    (Model::Rd, 1024, 0.836, 4.1e5, 24),
+    (Model::Rd, 1024, 0.838, 7.0e5, 12),
+];
+
+/// The paper's exponent and phi_J for scaling a relaxation length between densities,
+/// tau ~ (phi_J - phi)^-beta; a factor beyond [1/30, 30] is not trusted to hold.
+const SCALING_BETA: f64 = 2.7;
+const SCALING_PHI_J: f64 = 0.8433;
+const SCALING_CAP: f64 = 30.0;
+
+/// The mean length of `lengths` (N, phi, time) at the N nearest `n` (in ln N) and there
+/// the phi nearest `phi`, scaled to `phi`; with whether that N is `n` itself.
+fn nearest_length(lengths: &[(usize, f64, f64)], n: usize, phi: f64) -> Option<(f64, bool)> {
+    let ln_gap = |m: usize| ((m as f64) / (n as f64)).ln().abs();
+    let n_gap = lengths.iter().map(|r| ln_gap(r.0)).fold(f64::INFINITY, f64::min);
+    let at_n: Vec<&(usize, f64, f64)> = lengths.iter().filter(|r| ln_gap(r.0) == n_gap).collect();
+    let phi_gap = at_n.iter().map(|r| (r.1 - phi).abs()).fold(f64::INFINITY, f64::min);
+    let times: Vec<f64> = (at_n.iter()).filter(|r| (r.1 - phi).abs() == phi_gap).map(|r| r.2).collect();
+    if times.is_empty() {
+        return None;
+    }
+    let from = at_n.iter().find(|r| (r.1 - phi).abs() == phi_gap)?.1;
+    let mean = times.iter().sum::<f64>() / times.len() as f64;
+    Some((mean * density_factor(from, phi), n_gap == 0.0))
+}
+
+/// How much longer a relaxation at `to` is than at `from`: ((phi_J - to) / (phi_J -
+/// from))^-beta, within [1/cap, cap]; 1 at or above phi_J, where it does not hold.
+fn density_factor(from: f64, to: f64) -> f64 {
+    let (a, b) = (SCALING_PHI_J - from, SCALING_PHI_J - to);
+    if a <= 0.0 || b <= 0.0 {
+        return 1.0;
+    }
+    (b / a).powf(-SCALING_BETA).clamp(1.0 / SCALING_CAP, SCALING_CAP)
+}
+
 fn phi_of(s: &Stage) -> f64 {
     s.label
         .split_whitespace()
@@ -495,5 +577,38 @@ mod tests {
         assert!(between < tight[0].1 && between > loose[0].1, "{between}");
         assert!(default_shear_per_unit(1e-7, 0.1) < loose[0].1);
         assert!(default_shear_per_unit(1e-7, 1e-3) > tight[0].1);
+    }
+
+    #[test]
+    fn a_relaxation_length_comes_from_the_nearest_n_then_phi_scaled_to_its_density() {
+        let lengths = [(256, 0.81, 5e3), (256, 0.83, 6e4), (256, 0.83, 8e4), (1024, 0.838, 7e5)];
+        // The same N and phi: the mean of the relaxations there.
+        assert_eq!(nearest_length(&lengths, 256, 0.83), Some((7e4, true)));
+        // Another density of that N: the nearest one's, scaled as (phi_J - phi)^-2.7.
+        let (t, same_n) = nearest_length(&lengths, 256, 0.825).unwrap();
+        let factor = ((SCALING_PHI_J - 0.825) / (SCALING_PHI_J - 0.83)).powf(-SCALING_BETA);
+        assert!(same_n && (t / (7e4 * factor) - 1.0).abs() < 1e-12 && t < 7e4, "{t}");
+        // An N with no lengths: the nearest N's (in ln N), said to be another N's.
+        assert_eq!(nearest_length(&lengths, 4096, 0.838), Some((7e5, false)));
+        assert_eq!(nearest_length(&lengths, 128, 0.81), Some((5e3, false)));
+        // At or above phi_J the scaling does not hold: the nearest density's length; and
+        // a factor is held within the cap.
+        assert_eq!(nearest_length(&lengths, 1024, 0.85), Some((7e5, true)));
+        assert_eq!(density_factor(0.70, 0.843), SCALING_CAP);
+        assert!(nearest_length(&[], 256, 0.83).is_none());
+    }
+
+    #[test]
+    fn the_shipped_table_measured_what_the_flat_guess_misses_near_phi_j() {
+        // The table's lengths near phi_J are 10-20x the flat guess: the reason for it.
+        let near: Vec<f64> = (RELAX_TIME_TABLE.iter()).filter(|r| r.2 >= 0.836).map(|r| r.3).collect();
+        assert!(!near.is_empty() && near.iter().all(|&t| t > 10.0 * RELAX_TIME_GUESS), "{near:?}");
+        // Sorted by N, then phi, with the lengths growing toward phi_J at each N.
+        for w in RELAX_TIME_TABLE.windows(2) {
+            assert!((w[0].1, w[0].2) < (w[1].1, w[1].2));
+            if w[0].1 == w[1].1 {
+                assert!(w[0].3 < w[1].3);
+            }
+        }
     }
 }

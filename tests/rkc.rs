@@ -175,7 +175,7 @@ fn rkc_at_the_default_bound_keeps_heuns_tau_and_network_for_the_measured_gain() 
     let default = Integrator::Rkc {
         max_step: jampipe::protocol::defaults::MAX_STEP.default,
     };
-    let (mut heun_evals, mut rkc_evals, mut worst) = (0, 0, 0.0f64);
+    let (mut heun_evals, mut rkc_evals, mut offs) = (0, 0, Vec::new());
     for seed in [1, 2, 3] {
         let state = sheared_state(256, 0.83, 1e-3, 5000, seed);
         let (rh, heun) = relax(&state, &settings(Integrator::Heun));
@@ -190,16 +190,21 @@ fn rkc_at_the_default_bound_keeps_heuns_tau_and_network_for_the_measured_gain() 
             rr.force_evaluations.unwrap(),
             rh.force_evaluations.unwrap()
         );
-        worst = worst.max(off);
+        offs.push(off);
         heun_evals += rh.force_evaluations.unwrap();
         rkc_evals += rr.force_evaluations.unwrap();
     }
-    // Measured: tau_1 off by 3.2e-4, 2.2e-3 and 2.7e-4 (single relaxations; README's 1.4e-5
-    // is the median of 12 against the dt -> 0 limit), 6.95x fewer evaluations in all.
+    // Measured (2026-12-24): tau_1 off by 3.9e-4, 2.0e-3 and 2.8e-4 (single relaxations;
+    // README's 1.4e-5 is the median of 12 against the dt -> 0 limit), 6.74x fewer
+    // evaluations in all. The gain is bounded from both sides: a step bound twice the
+    // default gives 9.4x (and 4e-3 off), a looser control passes any one-sided check.
+    offs.sort_by(f64::total_cmp);
+    let (median, worst) = (offs[1], offs[2]);
     let gain = heun_evals as f64 / rkc_evals as f64;
-    eprintln!("worst {worst:.2e}, gain {gain:.2}");
-    assert!(worst < 5e-3, "tau_1 or tau_spec off by {worst:.2e} (measured 2.2e-3)");
-    assert!(gain > 5.0, "{gain:.2}x fewer evaluations (measured 6.95x)");
+    eprintln!("median {median:.2e}, worst {worst:.2e}, gain {gain:.2}");
+    assert!(median < 1e-3, "tau_1 or tau_spec off by {median:.2e} in the median (measured 3.9e-4)");
+    assert!(worst < 5e-3, "tau_1 or tau_spec off by {worst:.2e} (measured 2.0e-3)");
+    assert!(gain > 5.5 && gain < 8.5, "{gain:.2}x fewer evaluations (measured 6.74x)");
 }
 
 /// RKC relaxations stepped by error control against the step's displacement
@@ -233,7 +238,9 @@ fn error_controlled_rkc_relaxes_to_heuns_tau_and_network_and_the_same_bits_on_re
         heun.tau1
     );
     assert_eq!((controlled.z1, controlled.rattlers), (heun.z1, heun.rattlers));
-    assert!(rc.force_evaluations.unwrap() * 4 < rh.force_evaluations.unwrap());
+    // 14.5x fewer evaluations, bounded from both sides as the schedule's gain above.
+    let gain = rh.force_evaluations.unwrap() as f64 / rc.force_evaluations.unwrap() as f64;
+    assert!(gain > 10.0 && gain < 20.0, "{gain:.2}x fewer evaluations (measured 14.5x)");
     // Every segment starts the controller afresh from its canonical state, so a resume
     // from the encoded progress takes the same steps, on any thread count.
     let s = settings(CONTROLLED);

@@ -117,10 +117,11 @@ fn rkc_shear_follows_the_continuous_trajectory_closer_at_a_tighter_tolerance() {
     assert!(runs[1].0 < runs[0].0 / 3.0, "{runs:?}");
     assert!(runs[2].0 <= runs[1].0, "{runs:?}");
     assert!(runs[0].0 < 1e-4 && runs[2].0 < 5e-6, "{runs:?}");
-    assert!(
-        runs[0].1 * 3 < evaluations && runs[1].1 * 2 < evaluations,
-        "{runs:?} against {evaluations}"
-    );
+    // The gains bounded from both sides (3.9x and 2.2x measured): a control looser or
+    // tighter than it says fails one of them.
+    let gain = |k: usize| evaluations as f64 / runs[k].1 as f64;
+    assert!(gain(0) > 3.0 && gain(0) < 6.0, "{runs:?} against {evaluations}");
+    assert!(gain(1) > 1.6 && gain(1) < 3.2, "{runs:?} against {evaluations}");
 }
 
 #[test]

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::sheared_state;
+use common::{in_segments, sheared_state};
 use jampipe::physics::State;
 use jampipe::physics::dynamics::Integrator;
 use jampipe::physics::geometry::two_sum;
@@ -150,6 +150,13 @@ fn a_minimum_approached_with_rising_p_is_jammed_at_the_first_look() {
     );
     assert_eq!((back.end.z1, back.end.rattlers), (r.end.z1, r.end.rattlers));
     assert!(measure(&end).energy <= measure(&minimum).energy * (1.0 + 1e-9));
+    // While p rises a segment often ends between two curve points with the rise's top
+    // pending: resumed from its encoded progress at every segment end, the relaxation is
+    // the one run straight (a checkpoint without the pending peak loses curve points).
+    let (straight, pending) = in_segments(&start, &s, 1000, false);
+    let (resumed, _) = in_segments(&start, &s, 1000, true);
+    assert!(pending > 0, "no segment ended with a rise pending: the check tests nothing");
+    assert!(straight == resumed, "resumed at every segment end, the record differs");
 }
 
 #[test]

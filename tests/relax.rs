@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::sheared_state;
+use common::{in_segments, sheared_state};
 use jampipe::analysis::fit::FitWindow;
 use jampipe::physics::State;
 use jampipe::protocol::relax::{self, Ending, RelaxSettings};
@@ -278,4 +278,30 @@ fn a_relaxation_stopped_by_the_time_limit_is_unfinished_with_a_partial_tau_1() {
     assert!((partial / tau1 - 1.0).abs() < 0.02, "partial {partial} against {tau1}");
     assert!(s.fit_t_start.unwrap() >= 4000.0, "{s:?}");
     assert!(s.tau_spec.is_some(), "RD's spectral estimate of the current network");
+}
+
+#[test]
+fn rd_and_cd_relaxations_resumed_at_every_segment_end_are_the_ones_run_straight() {
+    // The progress encoded and decoded (what a checkpoint holds) after every segment,
+    // against the same segments run in one process: RD at phi = 0.82, and CD (a
+    // relaxation with inertia, its resume not tested elsewhere) from a CD steady state.
+    // tests/jamming.rs resumes one across pending peaks.
+    let rd = sheared_082();
+    let mut cd_settings = RelaxSettings::defaults(jampipe::physics::Model::Cd);
+    cd_settings.time_limit = 2e4;
+    let params = jampipe::physics::cd::CdParams {
+        gdot: 1e-3,
+        ..Default::default()
+    };
+    let mut sim = jampipe::physics::cd::Cd::new(rd.clone(), params).unwrap();
+    for _ in 0..2000 {
+        sim.step(false).unwrap();
+    }
+    let cd = sim.into_state();
+    for (name, state, s, len) in [("RD", &rd, settings(), 3000), ("CD", &cd, cd_settings, 500)] {
+        let (straight, _) = in_segments(state, &s, len, false);
+        let (resumed, _) = in_segments(state, &s, len, true);
+        assert!(straight == resumed, "{name}: resumed at every segment end, the record differs");
+        assert!(straight.curve.len() > 300 && straight.steps > 20 * len, "{name}: {straight:?}");
+    }
 }

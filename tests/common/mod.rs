@@ -146,3 +146,30 @@ pub fn run_to_end(dir: &std::path::Path, pipeline: &str, store: &str) -> std::pr
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     out
 }
+
+/// Runs the relaxation `s` from `state` in segments of `len` steps, its progress encoded
+/// and decoded (what a checkpoint holds) after every segment when `resume`: the record,
+/// and how many segment ends had a rise pending between two curve points.
+pub fn in_segments(
+    state: &State,
+    s: &jampipe::protocol::relax::RelaxSettings,
+    len: u64,
+    resume: bool,
+) -> (jampipe::protocol::relax::Relaxation, usize) {
+    use jampipe::protocol::relax::{self, Next};
+    use jampipe::study::payload;
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let (mut at, mut pending) = (relax::start(state, s), 0);
+    loop {
+        match relax::advance(at, len, s, &stop).unwrap() {
+            Next::Continue(next) => {
+                pending += usize::from(next.pending_peak());
+                at = match resume {
+                    true => payload::decode(&payload::encode(&*next)).unwrap(),
+                    false => *next,
+                };
+            }
+            Next::Done(r, ..) => return (*r, pending),
+        }
+    }
+}

@@ -164,6 +164,14 @@ pub struct Relaxation {
 }
 
 /// A relaxation about to start from `state`.
+impl Progress {
+    /// Whether a rise since the last curve point is held to enter the curve before the
+    /// next one (a checkpoint must keep it: tests resume across one).
+    pub fn pending_peak(&self) -> bool {
+        self.peak.is_some()
+    }
+}
+
 pub fn start(state: &State, s: &RelaxSettings) -> Progress {
     Progress {
         done_steps: 0,

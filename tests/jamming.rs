@@ -215,3 +215,41 @@ fn a_minimum_with_its_rattlers_settled_has_the_minimums_pressure_and_the_cores_p
     let moved = (0..128).filter(|&i| settled.x[i] != balanced.x[i] || settled.y[i] != balanced.y[i]).count();
     assert!(moved > 0 && moved <= s.rattlers, "{moved} moved, {} rattlers", s.rattlers);
 }
+
+#[test]
+fn a_force_balanced_saddle_is_rejected_by_the_hessian_alone() {
+    // The square lattice without its jiggle: every force balances by symmetry and every
+    // disk has four contacts, so the count holds and no Newton step is taken; only the
+    // lowest eigenvalue of the Hessian (negative: the lattice buckles under its pressure)
+    // says it is no minimum.
+    let mut lattice = perturbed_square_lattice();
+    let (k, a) = (8usize, 0.95);
+    for m in 0..k * k {
+        lattice.x[m] = ((m % k) as f64 + 0.5) * a;
+        lattice.y[m] = ((m / k) as f64 + 0.5) * a;
+    }
+    let m = measure(&lattice);
+    assert_eq!((m.contacts, m.rattlers), (2 * k * k, 0), "{m:?}");
+    let look = jampipe::protocol::jamming::look(&lattice);
+    match look.verdict {
+        jampipe::protocol::jamming::Verdict::Unstable { curvature } => assert!(curvature < 0.0, "{curvature}"),
+        v => panic!("a balanced saddle must be unstable by its Hessian, not {v:?}"),
+    }
+    assert!(look.products > 0, "the Lanczos products were counted");
+}
+
+#[test]
+fn a_hypostatic_network_at_the_floor_is_rejected_by_its_contact_count_alone() {
+    // An unjamming relaxation at the floor: its rattler-free core keeps contacts (every
+    // disk at least three), fewer than the 2 N' - 1 a rigid network needs. Only the count
+    // rejects it before any Newton step; without the count the Newton and Hessian tests
+    // would give another verdict.
+    let (r, end) = relax(&sheared_state(128, 0.82, 1e-3, 5000, 1), &settings(1e6));
+    assert_eq!(r.ending, Ending::Floor);
+    let m = measure(&end);
+    let core = (m.n - m.rattlers) as f64;
+    assert!(core >= 16.0 && m.z_no_rattlers < 4.0 - 2.0 / core, "{m:?}");
+    let look = jampipe::protocol::jamming::look(&end);
+    assert_eq!(look.verdict, jampipe::protocol::jamming::Verdict::Not("no rigid core"));
+    assert_eq!(look.products, 0, "rejected before any Hessian product");
+}

@@ -435,3 +435,51 @@ fn the_release_is_named_alike_everywhere() {
         assert!(said.contains(&format!("{} {}", kind.name(), kind.version())), "{said}");
     }
 }
+
+/// The long options of `jampipe <command> --help` (not --help itself).
+fn options_of(command: &str) -> Vec<String> {
+    let out = Command::new(env!("CARGO_BIN_EXE_jampipe")).args([command, "--help"]).output().unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut found: Vec<String> = text
+        .lines()
+        .filter_map(|l| {
+            let l = l.trim_start();
+            let l = l.strip_prefix("-").filter(|r| r.as_bytes().get(1) == Some(&b',')).map_or(l, |r| r[2..].trim_start());
+            let name = l.strip_prefix("--")?.split(|c: char| !(c.is_ascii_alphanumeric() || c == '-')).next()?;
+            (name != "help" && name != "version" && !name.is_empty()).then(|| format!("--{name}"))
+        })
+        .collect();
+    found.dedup();
+    found
+}
+
+#[test]
+fn the_command_reference_names_every_option_of_every_command() {
+    // Each command's entry in docs/commands.md (from its "- `jampipe <command>" line to the
+    // next entry) names every option its --help lists.
+    let docs = std::fs::read_to_string(root().join("docs/commands.md")).unwrap();
+    let commands = [
+        "run", "worker", "slurm", "plan", "status", "show", "export", "draw", "gc", "measure", "relax", "simulate",
+        "verify", "bench", "completions",
+    ];
+    let mut missing = Vec::new();
+    for command in commands {
+        let start = format!("- `jampipe {command}");
+        let Some(at) = docs.find(&start) else {
+            missing.push(format!("{command}: no entry"));
+            continue;
+        };
+        let rest = &docs[at + start.len()..];
+        let entry = &rest[..rest.find("\n- `jampipe ").unwrap_or(rest.len())];
+        for option in options_of(command) {
+            let named = entry.match_indices(&option).any(|(i, _)| {
+                let next = entry[i + option.len()..].chars().next();
+                !next.is_some_and(|c| c.is_ascii_alphanumeric() || c == '-')
+            });
+            if !named {
+                missing.push(format!("{command} {option}"));
+            }
+        }
+    }
+    assert!(missing.is_empty(), "docs/commands.md does not name: {missing:?}");
+}

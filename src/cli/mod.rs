@@ -241,9 +241,9 @@ impl Model {
 /// How a run is stepped (`--integrator`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum IntegratorName {
-    /// Heun at --dt (the paper's protocol; every model).
+    /// Heun at the time step dt (the paper's protocol; every model).
     Heun,
-    /// Damped Runge-Kutta-Chebyshev in steps of whole dt up to --max-step (RD only).
+    /// Damped Runge-Kutta-Chebyshev in steps of whole dt (RD only).
     Rkc,
 }
 

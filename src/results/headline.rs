@@ -103,7 +103,8 @@ pub fn rows(points: &[&PointAnalysis], fits: &Fits) -> Vec<Row> {
     let mut out = Vec::new();
     for model in [Model::Rd, Model::Cd] {
         out.extend(beta_rows(points, fits, model));
-        out.extend(beta_over_uz(points, fits, model));
+        out.extend(beta_over_uz(points, fits, model, false));
+        out.extend(beta_over_uz(points, fits, model, true));
         out.extend(a_p(points, model));
     }
     out.extend(cd_over_rd(points, fits));
@@ -157,9 +158,11 @@ fn beta_rows(points: &[&PointAnalysis], fits: &Fits, model: Model) -> Vec<Row> {
     out
 }
 
-/// beta/u_z from the individual relaxations with 0 < delta z_1 < dz_max.
-fn beta_over_uz(points: &[&PointAnalysis], fits: &Fits, model: Model) -> Option<Row> {
-    let law = fits.dz_fit(model)?.individual.as_ref()?;
+/// beta/u_z from the individual relaxations with 0 < delta z_1 < dz_max: the finite-N
+/// delta z_1, or (`paper_dz`) the paper's 4 - z_1, whose window holds other relaxations.
+fn beta_over_uz(points: &[&PointAnalysis], fits: &Fits, model: Model, paper_dz: bool) -> Option<Row> {
+    let fit = fits.dz_fit(model)?;
+    let law = if paper_dz { fit.paper.as_ref()? } else { fit.individual.as_ref()? };
     let ns = sizes(points, model);
     let paper = if model == Model::Rd {
         PAPER_BETA_UZ_RD
@@ -167,13 +170,14 @@ fn beta_over_uz(points: &[&PointAnalysis], fits: &Fits, model: Model) -> Option<
         PAPER_BETA_UZ_CD
     };
     Some(Row {
-        quantity: name(model, "beta/u_z"),
+        quantity: name(model, if paper_dz { "beta/u_z over 4-z_1" } else { "beta/u_z" }),
         value: -law.exponent,
         error: Some(law.exponent_err),
         regime: format!(
-            "N={ns}, {} relaxations{}, dz1=4-4/N'-z_1 in {}-{}",
+            "N={ns}, {} relaxations{}, {} in {}-{}",
             law.points,
             law.groups.map_or(String::new(), |g| format!(" in {g} groups")),
+            if paper_dz { "4-z_1" } else { "dz1=4-4/N'-z_1" },
             human(law.x_min),
             human(law.x_max)
         ),

@@ -152,6 +152,7 @@ pub(super) fn json(fits: &Fits, figures: &[String], warnings: &[String]) -> Valu
             json!({
                 "model": f.model.name(),
                 "individual": law(f.individual, "beta_over_uz", true, dz_note),
+                "individual_paper_dz1": law(f.paper, "beta_over_uz", true, "fewer than 3 relaxations with 0 < 4 - z1 < dz_max"),
                 "arithmetic_means": law(f.arithmetic_means, "beta_over_uz", true, dz_note),
                 "geometric_means": law(f.geometric_means, "beta_over_uz", true, dz_note),
             })

@@ -9,6 +9,7 @@ use crate::analysis::powerlaw::{
 };
 use crate::analysis::stats::{Estimate, geometric_mean, grouped_jackknife, jackknife, mean, spread};
 use crate::physics::Model;
+use crate::protocol::summary::Summary;
 use serde::{Deserialize, Serialize};
 
 /// tau = A (phi_J - phi)^-beta and the same for tau_diss, for one (model, n, gdot).
@@ -46,6 +47,10 @@ pub const FREE_PHI_J_SPAN: f64 = 0.05;
 pub struct DzFit {
     pub model: Model,
     pub individual: Option<PowerLaw>,
+    /// The same over 0 < 4 - z_1 < dz_max, as the paper defines delta z_1 (N -> infinity;
+    /// larger by 4/N' than the finite-N one), so that the two regimes can be compared.
+    #[serde(default)]
+    pub paper: Option<PowerLaw>,
     pub arithmetic_means: Option<PowerLaw>,
     pub geometric_means: Option<PowerLaw>,
 }
@@ -237,9 +242,11 @@ fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> Vec<DzFit> {
                 .unzip();
             fit_power_law(&x, &y, None)
         };
+        let (xp, yp, gp) = unzip3(grouped_pairs_by(&at, |s| s.dz1_paper).into_iter().filter(|(dz, ..)| *dz < dz_max));
         fits.push(DzFit {
             model,
             individual: fit_power_law_grouped(&x, &y, &g),
+            paper: fit_power_law_grouped(&xp, &yp, &gp),
             arithmetic_means: means(mean),
             geometric_means: means(geometric_mean),
         });
@@ -286,12 +293,17 @@ fn pairs(p: &PointAnalysis) -> impl Iterator<Item = (f64, f64)> + '_ {
 /// the group is the point's jackknife group of the relaxation, apart for each point
 /// (different points are independent runs).
 fn grouped_pairs(points: &[&PointAnalysis]) -> Vec<(f64, f64, usize)> {
+    grouped_pairs_by(points, |s| s.dz1)
+}
+
+/// As [`grouped_pairs`], with delta z_1 taken by `dz` (the finite-N one or the paper's).
+fn grouped_pairs_by(points: &[&PointAnalysis], dz: fn(&Summary) -> Option<f64>) -> Vec<(f64, f64, usize)> {
     points
         .iter()
         .enumerate()
         .flat_map(|(i, p)| {
             p.measured_in_groups()
-                .filter_map(move |(s, g)| Some((s.dz1.filter(|d| *d > 0.0)?, s.tau1?, (i << 48) | g)))
+                .filter_map(move |(s, g)| Some((dz(s).filter(|d| *d > 0.0)?, s.tau1?, (i << 48) | g)))
         })
         .collect()
 }

@@ -22,7 +22,7 @@ pub enum Kind {
     Fit,
 }
 
-/// "init 1, equilibrate 1, snapshot 1, relax 6, analyze 12, fit 6": what this version
+/// "init 1, equilibrate 1, snapshot 1, relax 6, analyze 12, fit 7": what this version
 /// computes (`--version`, summary.json), so a paper can name the stages behind its numbers.
 pub fn stage_versions() -> String {
     let v: Vec<String> = Kind::ALL
@@ -88,7 +88,8 @@ impl Kind {
             // 6: the fits over single relaxations (beta/u_z, f_tau, CD over RD) take their
             // errors from the jackknife over independent groups (seeds or decorrelated
             // blocks), and s[tau_1 / f_tau] is grouped as the other spreads.
-            Kind::Fit => 6,
+            // 7: beta/u_z also over the paper's delta z_1 = 4 - z_1 (`paper`).
+            Kind::Fit => 7,
             _ => 1,
         }
     }

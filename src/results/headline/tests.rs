@@ -59,6 +59,7 @@ fn fits(phi: Vec<PhiFit>, dz: Option<PowerLaw>) -> Fits {
         tau1_against_dz1: vec![DzFit {
             model: Model::Rd,
             individual: dz,
+            paper: None,
             arithmetic_means: None,
             geometric_means: None,
         }],

@@ -886,3 +886,31 @@ fn more_jobs_than_threads_are_cut_to_the_threads() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("note: --jobs 2 with 1 thread(s)"), "{err}");
 }
+
+#[test]
+fn relax_of_a_stored_snapshot_says_how_its_pipeline_relaxed_it() {
+    // The pipeline relaxed its snapshot by RKC; `relax KEY` steps by Heun unless told, and
+    // says which flags give the stage's own relaxation (numbers then as the stage's).
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(
+        dir.path(),
+        "study: note\ngrid: {n: [64], phi: [0.80], gdot: [1.0e-3]}\nshear: {start_strain: 0.2, strain: 0.1, snapshot_every: 0.1}\nrelax: {}\nnumerics: {integrator: rkc}\n",
+    );
+    assert!(run_to_end(dir.path(), "store").status.success());
+    let out = jampipe(dir.path(), &["plan", "pipeline.yaml", "--json", "--store", "store"]).output().unwrap();
+    let stages: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let snapshot = (stages.as_array().unwrap().iter())
+        .find(|s| s["kind"] == "snapshot")
+        .map(|s| s["key"].as_str().unwrap().to_string())
+        .unwrap();
+    let relax = |extra: &[&str]| {
+        let o = jampipe(dir.path(), &[&["relax", &snapshot[..12], "--store", "store"], extra].concat())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let note = relax(&[]);
+    assert!(note.contains("to relax it as the pipeline did, add --integrator rkc --max-step 5"), "{note}");
+    assert!(!relax(&["--integrator", "rkc"]).contains("note:"), "no note with the stage's settings");
+}

@@ -103,6 +103,9 @@ pub fn run(args: Args) -> Result<()> {
         min_points: args.min_points as usize,
     };
     let state = super::export::file_or_stored(&args.config, &args.store)?;
+    if let Some(note) = stage_settings_note(&args, &settings) {
+        eprintln!("{note}");
+    }
     // The outputs' paths are checked before the work, not after it.
     if let Some(out) = &args.out {
         super::simulate::writable("--out", out)?;
@@ -203,6 +206,51 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
         early_stop: a.early_stop,
         compensated: !a.plain_positions,
         integrator,
+    })
+}
+
+/// A note when the configuration is a stored state that a pipeline relaxed with other
+/// settings than these: `relax KEY` measures with its own flags (Heun by default), and the
+/// stage may have run by RKC or to another limit, so its numbers differ slightly.
+fn stage_settings_note(args: &Args, s: &RelaxSettings) -> Option<String> {
+    if std::path::Path::new(&args.config).is_file() {
+        return None;
+    }
+    let store = args.store.existing(true).ok()?;
+    let key = super::show::find_key(&store, &args.config).ok()?;
+    let stage = store.object_keys().into_iter().find_map(|k| {
+        let m = store.manifest(&k)?;
+        (m.kind == "relax" && m.parent.as_deref() == Some(key.hex().as_str())).then_some(m)
+    })?;
+    let param = |name: &str| stage.params.get(name);
+    let number = |name: &str| param(name).and_then(|v| v.as_f64());
+    let rkc = param("integrator").and_then(|v| v.as_str()).is_some_and(|i| i.starts_with("rkc"));
+    let mut flags = Vec::new();
+    if rkc != (s.integrator != Integrator::Heun) {
+        flags.push(if rkc { "--integrator rkc".to_string() } else { "--integrator heun".to_string() });
+    }
+    let ours = |flag: &str| match flag {
+        "dt" => Some(s.dt),
+        "floor" => Some(s.floor),
+        "time_limit" => Some(s.time_limit),
+        "stall_time" => Some(s.stall_time),
+        "max_step" => match s.integrator {
+            Integrator::Rkc { max_step } => Some(max_step),
+            _ => None,
+        },
+        _ => None,
+    };
+    for name in ["dt", "floor", "time_limit", "stall_time", "max_step"] {
+        if let Some(v) = number(name).filter(|v| ours(name).is_some_and(|o| o != *v) || (name == "max_step" && rkc && ours(name).is_none())) {
+            flags.push(format!("--{} {}", name.replace('_', "-"), crate::report::human(v)));
+        }
+    }
+    (!flags.is_empty()).then(|| {
+        format!(
+            "note: the store's relaxation of this state ({}) ran with other settings; to relax it as the pipeline did, add {}",
+            &stage.key[..12.min(stage.key.len())],
+            flags.join(" ")
+        )
     })
 }
 

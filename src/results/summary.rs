@@ -69,8 +69,14 @@ fn correlated(a: &PointAnalysis) -> Option<String> {
              (more than a twentieth of it), so snapshots {:.3} apart may be correlated ({lags}); {}",
             a.snapshot_strain,
             match a.seeds {
-                1 => "errors as if they were independent (one seed: no grouping is possible)".to_string(),
-                k => format!("errors jackknifed over the {k} seeds (never below the plain jackknife's)"),
+                1 => "errors as if they were independent (one seed: no grouping is possible; use more \
+                      seeds or a longer shear.strain for errors that allow for it)"
+                    .to_string(),
+                k => format!(
+                    "errors jackknifed over the {k} seeds (never below the plain jackknife's), so they \
+                     hold as they are; a longer shear.strain per seed would let them be grouped in \
+                     blocks of snapshots, more seeds would narrow them"
+                ),
             }
         ),
     })

@@ -39,16 +39,14 @@ pub struct PhiFit {
 /// How far above the densest fitted density a free phi_J is looked for.
 pub const FREE_PHI_J_SPAN: f64 = 0.05;
 
-/// tau_1 = A (delta z_1)^-(beta/u_z) for one model (delta z_1 = 4 - 4/N' - z_1, the
-/// finite-N one): over the individual relaxations with delta z_1 < dz_max, and over the
-/// points' arithmetic and geometric means (both means over the same relaxations of the
-/// point: those with a tau_1 and a rigid core, delta z_1 > 0).
+/// tau_1 = A (delta z_1)^-(beta/u_z) for one model (delta z_1 = 4 - 4/N' - z_1, finite N)
+/// over the relaxations with delta z_1 < dz_max, and over the points' arithmetic and
+/// geometric means (of the same relaxations: a tau_1, a rigid core, delta z_1 > 0).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DzFit {
     pub model: Model,
     pub individual: Option<PowerLaw>,
-    /// The same over 0 < 4 - z_1 < dz_max, as the paper defines delta z_1 (N -> infinity;
-    /// larger by 4/N' than the finite-N one), so that the two regimes can be compared.
+    /// The same over the paper's delta z_1, 0 < 4 - z_1 < dz_max (larger by 4/N').
     #[serde(default)]
     pub paper: Option<PowerLaw>,
     pub arithmetic_means: Option<PowerLaw>,

@@ -214,6 +214,7 @@ fn tau_and_eta_p(points: &[&PointAnalysis]) -> Option<Figure> {
 fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
     let mut series = Vec::new();
     let mut lines = Vec::new();
+    let mut unfitted = Vec::new();
     for (model, of_model) in groups(points, |p| p.id.model) {
         // One series per N, phi and (where the model has several) rate, in colour and
         // marker; the model's fit in the first's colour.
@@ -250,18 +251,26 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
                 });
             }
         }
-        if let Some(f) = fits.dz_fit(model) {
-            lines.extend(fit_line(
-                f.individual.as_ref(),
-                true,
-                format!("{}: β/u_z", tag(model, None, None, None)),
-                first,
-            ));
+        let line = fits.dz_fit(model).and_then(|f| {
+            fit_line(f.individual.as_ref(), true, format!("{}: β/u_z", tag(model, None, None, None)), first)
+        });
+        if line.is_none() {
+            unfitted.push(model.name().to_uppercase());
         }
+        lines.extend(line);
     }
+    // A figure without its line says why, where the reader looks for it.
+    let title = match unfitted.is_empty() {
+        true => "τ₁ against δz₁ = 4 − 4/N′ − z₁".to_string(),
+        false => format!(
+            "τ₁ against δz₁ = 4 − 4/N′ − z₁ (no fit for {}: fewer than 3 with δz₁ < {})",
+            unfitted.join(", "),
+            fits.dz_max
+        ),
+    };
     Some(Figure {
         name: "tau1_against_dz1".into(),
-        title: "τ₁ against δz₁ = 4 − 4/N′ − z₁".into(),
+        title,
         x_label: "δz₁".into(),
         y_label: "τ₁ / τ₀".into(),
         log_x: true,

@@ -119,17 +119,11 @@ fn shear_settings(model: Model, integrator: Integrator) -> Settings {
 /// `time_limit`: its record (curve, looks, ending) and last state, as bits.
 fn relax_on(threads: usize, state: &State, model: Model, integrator: Integrator, time_limit: f64) -> String {
     let s = RelaxSettings {
-        model,
         mass: if model == Model::Cd { 1.0 } else { 0.0 },
-        dt: 0.2,
-        skin: 0.3,
-        floor: 1e-13,
         time_limit,
-        stall_time: 1e5,
-        fit_max: 1e-7,
-        early_stop: false,
         compensated: model == Model::Rd,
         integrator,
+        ..RelaxSettings::defaults(model)
     };
     on_threads(threads, || {
         let (r, end) = relax::run_to_end_with_state(state, &s, &AtomicBool::new(false), |_| {}).unwrap();

@@ -10,14 +10,14 @@ use crate::physics::State;
 use crate::physics::measure::forces_and_observables_of;
 
 /// Descent step in tau_0 (RD's drag is 1): a rattler has at most a few contacts of
-/// stiffness about 1/d^2 < 1, so this step is stable and each contact's overlap falls by
-/// at least a fifth per step.
+/// stiffness 1/d^2 (0.5 to 1), so this step is stable and a lone contact's overlap falls
+/// by a tenth to a fifth per step.
 const STEP: f64 = 0.2;
 /// The descent stops once no rattler feels more than this share of the core's mean
 /// contact force (the force balance the jamming test itself asks of the core).
 const FORCE_TOL: f64 = super::RESIDUAL_TOL;
-/// Steps at most: from an overlap of 1e-2 d_s to round-off at a fifth per step is about
-/// 150; a rattler that slides along a wall of its cage may take longer.
+/// Steps at most: from an overlap of 1e-2 d_s to round-off at a tenth per step is about
+/// 300; a rattler that slides along a wall of its cage may take longer.
 const MAX_STEPS: usize = 100_000;
 
 /// What settling did: how many rattlers there were and the largest force one of them was

@@ -78,7 +78,6 @@ fn density_factor(from: f64, to: f64) -> f64 {
     (b / a).powf(-SCALING_BETA).clamp(1.0 / SCALING_CAP, SCALING_CAP)
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -914,3 +914,29 @@ fn relax_of_a_stored_snapshot_says_how_its_pipeline_relaxed_it() {
     assert!(note.contains("to relax it as the pipeline did, add --integrator rkc --max-step 5"), "{note}");
     assert!(!relax(&["--integrator", "rkc"]).contains("note:"), "no note with the stage's settings");
 }
+
+#[test]
+fn a_study_of_1024_disks_with_rkc_relaxations_is_the_same_on_1_2_and_4_threads() {
+    // N = 1024: four force chunks per thread on 4 threads, so every parallel sum of the
+    // RKC shear and relaxation is split differently; the stored objects and the result
+    // tables must not notice (tests/determinism.rs checks each integrator at N = 3000).
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(dir.path(), KILLABLE_RKC);
+    let mut digests = Vec::new();
+    for threads in ["1", "2", "4"] {
+        let store = format!("store-{threads}");
+        let results = format!("{store}-results");
+        let args = ["run", "pipeline.yaml", "--store", &store, "--results", &results, "--threads", threads];
+        let o = jampipe(dir.path(), &args).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        digests.push(plan(dir.path(), &store));
+    }
+    assert!(digests[0].iter().all(|(_, status, _)| status == "done"));
+    assert_eq!(digests[0], digests[1], "2 threads");
+    assert_eq!(digests[0], digests[2], "4 threads");
+    let files = common::assert_same_results(
+        &dir.path().join("store-1-results/killable"),
+        &dir.path().join("store-4-results/killable"),
+    );
+    assert!(files >= 8, "{files} files compared");
+}

@@ -697,7 +697,9 @@ fn relax_out_of_a_jammed_relaxation_is_a_minimum_that_measure_agrees_with() {
     // included, is the printed p_end (before the rattlers were settled it was 2.9e-4 above).
     let (sheared, relaxed) = (scratch("jam-s.xyz"), scratch("jam-r.xyz"));
     let s = |p: &Path| p.to_str().unwrap().to_string();
-    let args = ["simulate", "--n", "128", "--phi", "0.840", "--gdot", "1e-4", "--strain", "1.0", "--seed", "3"];
+    let args = [
+        "simulate", "--n", "128", "--phi", "0.840", "--gdot", "1e-4", "--strain", "1.0", "--seed", "3",
+    ];
     let o = jampipe(&[&args[..], &["--out", &s(&sheared)]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
     let o = jampipe(&["relax", &s(&sheared), "--out", &s(&relaxed), "--json"]);

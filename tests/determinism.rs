@@ -4,8 +4,8 @@ mod common;
 
 use common::{on_threads, sheared_state};
 use jampipe::io::xyz;
-use jampipe::physics::State;
 use jampipe::physics::Model;
+use jampipe::physics::State;
 use jampipe::physics::dynamics::{Integrator, Settings};
 use jampipe::physics::rd::{Rd, RdParams};
 use jampipe::protocol::canonical::StateData;
@@ -138,13 +138,31 @@ fn every_integrator_gives_the_same_bits_on_1_2_and_4_threads_at_n_3000() {
     // split between threads: a break that only RD's shear step would show passes here
     // for none of the others.
     let start = sheared_state(3000, 0.84, 1e-3, 400, 24);
-    let rkc_shear = Integrator::RkcControlled { tolerance: 1e-2, max_step: f64::INFINITY };
+    let rkc_shear = Integrator::RkcControlled {
+        tolerance: 1e-2,
+        max_step: f64::INFINITY,
+    };
     let runs: Vec<(&str, Box<dyn Fn(usize) -> String>)> = vec![
-        ("RKC shear", Box::new(|t| shear_on(t, &start, shear_settings(Model::Rd, rkc_shear), 5000))),
-        ("CD shear", Box::new(|t| shear_on(t, &start, shear_settings(Model::Cd, Integrator::Heun), 400))),
-        ("Heun relaxation", Box::new(|t| relax_on(t, &start, Model::Rd, Integrator::Heun, 100.0))),
-        ("RKC relaxation", Box::new(|t| relax_on(t, &start, Model::Rd, Integrator::Rkc { max_step: 5.0 }, 500.0))),
-        ("CD relaxation", Box::new(|t| relax_on(t, &start, Model::Cd, Integrator::Heun, 100.0))),
+        (
+            "RKC shear",
+            Box::new(|t| shear_on(t, &start, shear_settings(Model::Rd, rkc_shear), 5000)),
+        ),
+        (
+            "CD shear",
+            Box::new(|t| shear_on(t, &start, shear_settings(Model::Cd, Integrator::Heun), 400)),
+        ),
+        (
+            "Heun relaxation",
+            Box::new(|t| relax_on(t, &start, Model::Rd, Integrator::Heun, 100.0)),
+        ),
+        (
+            "RKC relaxation",
+            Box::new(|t| relax_on(t, &start, Model::Rd, Integrator::Rkc { max_step: 5.0 }, 500.0)),
+        ),
+        (
+            "CD relaxation",
+            Box::new(|t| relax_on(t, &start, Model::Cd, Integrator::Heun, 100.0)),
+        ),
     ];
     for (name, run) in &runs {
         let one = run(1);

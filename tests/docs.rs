@@ -438,14 +438,23 @@ fn the_release_is_named_alike_everywhere() {
 
 /// The long options of `jampipe <command> --help` (not --help itself).
 fn options_of(command: &str) -> Vec<String> {
-    let out = Command::new(env!("CARGO_BIN_EXE_jampipe")).args([command, "--help"]).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_jampipe"))
+        .args([command, "--help"])
+        .output()
+        .unwrap();
     let text = String::from_utf8(out.stdout).unwrap();
     let mut found: Vec<String> = text
         .lines()
         .filter_map(|l| {
             let l = l.trim_start();
-            let l = l.strip_prefix("-").filter(|r| r.as_bytes().get(1) == Some(&b',')).map_or(l, |r| r[2..].trim_start());
-            let name = l.strip_prefix("--")?.split(|c: char| !(c.is_ascii_alphanumeric() || c == '-')).next()?;
+            let l = l
+                .strip_prefix("-")
+                .filter(|r| r.as_bytes().get(1) == Some(&b','))
+                .map_or(l, |r| r[2..].trim_start());
+            let name = l
+                .strip_prefix("--")?
+                .split(|c: char| !(c.is_ascii_alphanumeric() || c == '-'))
+                .next()?;
             (name != "help" && name != "version" && !name.is_empty()).then(|| format!("--{name}"))
         })
         .collect();
@@ -459,8 +468,21 @@ fn the_command_reference_names_every_option_of_every_command() {
     // next entry) names every option its --help lists.
     let docs = std::fs::read_to_string(root().join("docs/commands.md")).unwrap();
     let commands = [
-        "run", "worker", "slurm", "plan", "status", "show", "export", "draw", "gc", "measure", "relax", "simulate",
-        "verify", "bench", "completions",
+        "run",
+        "worker",
+        "slurm",
+        "plan",
+        "status",
+        "show",
+        "export",
+        "draw",
+        "gc",
+        "measure",
+        "relax",
+        "simulate",
+        "verify",
+        "bench",
+        "completions",
     ];
     let mut missing = Vec::new();
     for command in commands {

@@ -155,7 +155,10 @@ fn a_minimum_approached_with_rising_p_is_jammed_at_the_first_look() {
     // the one run straight (a checkpoint without the pending peak loses curve points).
     let (straight, pending) = in_segments(&start, &s, 1000, false);
     let (resumed, _) = in_segments(&start, &s, 1000, true);
-    assert!(pending > 0, "no segment ended with a rise pending: the check tests nothing");
+    assert!(
+        pending > 0,
+        "no segment ended with a rise pending: the check tests nothing"
+    );
     assert!(straight == resumed, "resumed at every segment end, the record differs");
 }
 
@@ -204,16 +207,31 @@ fn a_minimum_with_its_rattlers_settled_has_the_minimums_pressure_and_the_cores_p
     let (r, balanced) = relax(&sheared, &settings(1e6));
     assert_eq!(r.ending, Ending::Jammed);
     let before = measure(&balanced).pressure;
-    assert!(before / r.p_end - 1.0 > 1e-4, "the balanced state presses its rattlers: {before} vs {}", r.p_end);
+    assert!(
+        before / r.p_end - 1.0 > 1e-4,
+        "the balanced state presses its rattlers: {before} vs {}",
+        r.p_end
+    );
     let mut settled = balanced.clone();
     let s = jampipe::protocol::jamming::settle_rattlers(&mut settled);
     assert!(s.rattlers > 0 && s.largest_force <= 1e-6, "{s:?}");
     let after = measure(&settled);
-    assert!((after.pressure / r.p_end - 1.0).abs() < 1e-6, "{} vs {}", after.pressure, r.p_end);
+    assert!(
+        (after.pressure / r.p_end - 1.0).abs() < 1e-6,
+        "{} vs {}",
+        after.pressure,
+        r.p_end
+    );
     assert_eq!(after.rattlers, s.rattlers);
     // Only rattlers moved: every disk that moved is one of them.
-    let moved = (0..128).filter(|&i| settled.x[i] != balanced.x[i] || settled.y[i] != balanced.y[i]).count();
-    assert!(moved > 0 && moved <= s.rattlers, "{moved} moved, {} rattlers", s.rattlers);
+    let moved = (0..128)
+        .filter(|&i| settled.x[i] != balanced.x[i] || settled.y[i] != balanced.y[i])
+        .count();
+    assert!(
+        moved > 0 && moved <= s.rattlers,
+        "{moved} moved, {} rattlers",
+        s.rattlers
+    );
 }
 
 #[test]

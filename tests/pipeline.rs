@@ -149,7 +149,10 @@ fn snapshot_keys_do_not_depend_on_the_shear_length() {
 #[test]
 fn an_extra_point_has_its_own_seeds_and_snapshots_and_shares_the_ladder() {
     let text = TINY
-        .replace("gdot: [1.0e-2]}", "gdot: [1.0e-2], extra: [{n: 64, phi: 0.82, gdot: 2.0e-3, seeds: 1, strain: 0.2}]}")
+        .replace(
+            "gdot: [1.0e-2]}",
+            "gdot: [1.0e-2], extra: [{n: 64, phi: 0.82, gdot: 2.0e-3, seeds: 1, strain: 0.2}]}",
+        )
         .replace("shear: {", "shear: {ladder: [1.0e-2], ");
     let g = graph(text.as_str());
     // The grid point's 2 seeds, then the extra point's one seed with 2 snapshots.

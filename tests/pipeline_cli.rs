@@ -897,22 +897,33 @@ fn relax_of_a_stored_snapshot_says_how_its_pipeline_relaxed_it() {
         "study: note\ngrid: {n: [64], phi: [0.80], gdot: [1.0e-3]}\nshear: {start_strain: 0.2, strain: 0.1, snapshot_every: 0.1}\nrelax: {}\nnumerics: {integrator: rkc}\n",
     );
     assert!(run_to_end(dir.path(), "store").status.success());
-    let out = jampipe(dir.path(), &["plan", "pipeline.yaml", "--json", "--store", "store"]).output().unwrap();
+    let out = jampipe(dir.path(), &["plan", "pipeline.yaml", "--json", "--store", "store"])
+        .output()
+        .unwrap();
     let stages: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let snapshot = (stages.as_array().unwrap().iter())
         .find(|s| s["kind"] == "snapshot")
         .map(|s| s["key"].as_str().unwrap().to_string())
         .unwrap();
     let relax = |extra: &[&str]| {
-        let o = jampipe(dir.path(), &[&["relax", &snapshot[..12], "--store", "store"], extra].concat())
-            .output()
-            .unwrap();
+        let o = jampipe(
+            dir.path(),
+            &[&["relax", &snapshot[..12], "--store", "store"], extra].concat(),
+        )
+        .output()
+        .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         String::from_utf8_lossy(&o.stderr).into_owned()
     };
     let note = relax(&[]);
-    assert!(note.contains("to relax it as the pipeline did, add --integrator rkc --max-step 5"), "{note}");
-    assert!(!relax(&["--integrator", "rkc"]).contains("note:"), "no note with the stage's settings");
+    assert!(
+        note.contains("to relax it as the pipeline did, add --integrator rkc --max-step 5"),
+        "{note}"
+    );
+    assert!(
+        !relax(&["--integrator", "rkc"]).contains("note:"),
+        "no note with the stage's settings"
+    );
 }
 
 #[test]
@@ -926,7 +937,16 @@ fn a_study_of_1024_disks_with_rkc_relaxations_is_the_same_on_1_2_and_4_threads()
     for threads in ["1", "2", "4"] {
         let store = format!("store-{threads}");
         let results = format!("{store}-results");
-        let args = ["run", "pipeline.yaml", "--store", &store, "--results", &results, "--threads", threads];
+        let args = [
+            "run",
+            "pipeline.yaml",
+            "--store",
+            &store,
+            "--results",
+            &results,
+            "--threads",
+            threads,
+        ];
         let o = jampipe(dir.path(), &args).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         digests.push(plan(dir.path(), &store));

@@ -301,7 +301,13 @@ fn rd_and_cd_relaxations_resumed_at_every_segment_end_are_the_ones_run_straight(
     for (name, state, s, len) in [("RD", &rd, settings(), 3000), ("CD", &cd, cd_settings, 500)] {
         let (straight, _) = in_segments(state, &s, len, false);
         let (resumed, _) = in_segments(state, &s, len, true);
-        assert!(straight == resumed, "{name}: resumed at every segment end, the record differs");
-        assert!(straight.curve.len() > 300 && straight.steps > 20 * len, "{name}: {straight:?}");
+        assert!(
+            straight == resumed,
+            "{name}: resumed at every segment end, the record differs"
+        );
+        assert!(
+            straight.curve.len() > 300 && straight.steps > 20 * len,
+            "{name}: {straight:?}"
+        );
     }
 }

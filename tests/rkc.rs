@@ -202,9 +202,15 @@ fn rkc_at_the_default_bound_keeps_heuns_tau_and_network_for_the_measured_gain() 
     let (median, worst) = (offs[1], offs[2]);
     let gain = heun_evals as f64 / rkc_evals as f64;
     eprintln!("median {median:.2e}, worst {worst:.2e}, gain {gain:.2}");
-    assert!(median < 1e-3, "tau_1 or tau_spec off by {median:.2e} in the median (measured 3.9e-4)");
+    assert!(
+        median < 1e-3,
+        "tau_1 or tau_spec off by {median:.2e} in the median (measured 3.9e-4)"
+    );
     assert!(worst < 5e-3, "tau_1 or tau_spec off by {worst:.2e} (measured 2.0e-3)");
-    assert!(gain > 5.5 && gain < 8.5, "{gain:.2}x fewer evaluations (measured 6.74x)");
+    assert!(
+        gain > 5.5 && gain < 8.5,
+        "{gain:.2}x fewer evaluations (measured 6.74x)"
+    );
 }
 
 /// RKC relaxations stepped by error control against the step's displacement
@@ -240,7 +246,10 @@ fn error_controlled_rkc_relaxes_to_heuns_tau_and_network_and_the_same_bits_on_re
     assert_eq!((controlled.z1, controlled.rattlers), (heun.z1, heun.rattlers));
     // 14.5x fewer evaluations, bounded from both sides as the schedule's gain above.
     let gain = rh.force_evaluations.unwrap() as f64 / rc.force_evaluations.unwrap() as f64;
-    assert!(gain > 10.0 && gain < 20.0, "{gain:.2}x fewer evaluations (measured 14.5x)");
+    assert!(
+        gain > 10.0 && gain < 20.0,
+        "{gain:.2}x fewer evaluations (measured 14.5x)"
+    );
     // Every segment starts the controller afresh from its canonical state, so a resume
     // from the encoded progress takes the same steps, on any thread count.
     let s = settings(CONTROLLED);

@@ -157,15 +157,24 @@ fn cases() -> Vec<(&'static str, String)> {
         ("empty convergence", format!("{GOOD}convergence: {{}}\n")),
         (
             "extra point already on the grid",
-            GOOD.replace("gdot: [1.0e-3]", "gdot: [1.0e-3]\n  extra: [{n: 256, phi: 0.83, gdot: 1.0e-3}]"),
+            GOOD.replace(
+                "gdot: [1.0e-3]",
+                "gdot: [1.0e-3]\n  extra: [{n: 256, phi: 0.83, gdot: 1.0e-3}]",
+            ),
         ),
         (
             "extra point's strain below one snapshot",
-            GOOD.replace("gdot: [1.0e-3]", "gdot: [1.0e-3]\n  extra: [{n: 256, phi: 0.83, gdot: 1.0e-4, strain: 0.2}]"),
+            GOOD.replace(
+                "gdot: [1.0e-3]",
+                "gdot: [1.0e-3]\n  extra: [{n: 256, phi: 0.83, gdot: 1.0e-4, strain: 0.2}]",
+            ),
         ),
         (
             "misspelt extra point field",
-            GOOD.replace("gdot: [1.0e-3]", "gdot: [1.0e-3]\n  extra: [{n: 256, phi: 0.83, gdot: 1.0e-4, seed: 1}]"),
+            GOOD.replace(
+                "gdot: [1.0e-3]",
+                "gdot: [1.0e-3]\n  extra: [{n: 256, phi: 0.83, gdot: 1.0e-4, seed: 1}]",
+            ),
         ),
     ]
 }

@@ -5,8 +5,8 @@ use super::{IntegratorName, Model, with_threads};
 use crate::analysis::fit::FitWindow;
 use crate::io::xyz;
 use crate::physics::dynamics::Integrator;
-use crate::protocol::jamming;
 use crate::protocol::defaults::{self, DT, FIT_MAX, FLOOR, MASS, MIN_POINTS, SKIN, STALL_TIME, TIME_LIMIT};
+use crate::protocol::jamming;
 use crate::protocol::relax::{self, Ending, RelaxSettings};
 use crate::protocol::summary::{Summary, summarize};
 use crate::results::curve_table;
@@ -144,8 +144,12 @@ pub fn run(args: Args) -> Result<()> {
             // The balancing moved only the core: the rattlers it now presses go to their
             // own minimum, so that the file is a minimum of every disk.
             let settled = jamming::settle_rattlers(&mut relaxed);
-            extras.info.push(("rattlers_settled".into(), settled.rattlers.to_string()));
-            extras.info.push(("rattler_force_left".into(), format!("{:.1e}", settled.largest_force)));
+            extras
+                .info
+                .push(("rattlers_settled".into(), settled.rattlers.to_string()));
+            extras
+                .info
+                .push(("rattler_force_left".into(), format!("{:.1e}", settled.largest_force)));
         }
         xyz::write_with(path, &relaxed, &extras)?;
     }
@@ -224,24 +228,26 @@ fn stage_settings_note(args: &Args, s: &RelaxSettings) -> Option<String> {
     })?;
     let param = |name: &str| stage.params.get(name);
     let number = |name: &str| param(name).and_then(|v| v.as_f64());
-    let rkc = param("integrator").and_then(|v| v.as_str()).is_some_and(|i| i.starts_with("rkc"));
+    let rkc = param("integrator")
+        .and_then(|v| v.as_str())
+        .is_some_and(|i| i.starts_with("rkc"));
     let mut flags = Vec::new();
     if rkc != (s.integrator != Integrator::Heun) {
-        flags.push(if rkc { "--integrator rkc".to_string() } else { "--integrator heun".to_string() });
+        flags.push(format!("--integrator {}", if rkc { "rkc" } else { "heun" }));
     }
-    let ours = |flag: &str| match flag {
-        "dt" => Some(s.dt),
-        "floor" => Some(s.floor),
-        "time_limit" => Some(s.time_limit),
-        "stall_time" => Some(s.stall_time),
-        "max_step" => match s.integrator {
-            Integrator::Rkc { max_step } => Some(max_step),
-            _ => None,
-        },
+    let max_step = match s.integrator {
+        Integrator::Rkc { max_step } => Some(max_step),
         _ => None,
     };
-    for name in ["dt", "floor", "time_limit", "stall_time", "max_step"] {
-        if let Some(v) = number(name).filter(|v| ours(name).is_some_and(|o| o != *v) || (name == "max_step" && rkc && ours(name).is_none())) {
+    let ours = [
+        ("dt", Some(s.dt)),
+        ("floor", Some(s.floor)),
+        ("time_limit", Some(s.time_limit)),
+        ("stall_time", Some(s.stall_time)),
+        ("max_step", max_step),
+    ];
+    for (name, mine) in ours {
+        if let Some(v) = number(name).filter(|v| mine != Some(*v)) {
             flags.push(format!("--{} {}", name.replace('_', "-"), crate::report::human(v)));
         }
     }

@@ -162,7 +162,11 @@ fn beta_rows(points: &[&PointAnalysis], fits: &Fits, model: Model) -> Vec<Row> {
 /// delta z_1, or (`paper_dz`) the paper's 4 - z_1, whose window holds other relaxations.
 fn beta_over_uz(points: &[&PointAnalysis], fits: &Fits, model: Model, paper_dz: bool) -> Option<Row> {
     let fit = fits.dz_fit(model)?;
-    let law = if paper_dz { fit.paper.as_ref()? } else { fit.individual.as_ref()? };
+    let law = if paper_dz {
+        fit.paper.as_ref()?
+    } else {
+        fit.individual.as_ref()?
+    };
     let ns = sizes(points, model);
     let paper = if model == Model::Rd {
         PAPER_BETA_UZ_RD

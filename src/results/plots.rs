@@ -252,7 +252,12 @@ fn tau1_against_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<Figure> {
             }
         }
         let line = fits.dz_fit(model).and_then(|f| {
-            fit_line(f.individual.as_ref(), true, format!("{}: β/u_z", tag(model, None, None, None)), first)
+            fit_line(
+                f.individual.as_ref(),
+                true,
+                format!("{}: β/u_z", tag(model, None, None, None)),
+                first,
+            )
         });
         if line.is_none() {
             unfitted.push(model.name().to_uppercase());

@@ -15,10 +15,10 @@
 
 mod lengths;
 mod shear_table;
+use lengths::nearest_length;
+pub use lengths::{LengthSource, RELAX_TIME_TABLE};
 pub use shear_table::RKC_SHEAR_PER_UNIT;
 use shear_table::default_shear_per_unit;
-pub use lengths::{LengthSource, RELAX_TIME_TABLE};
-use lengths::nearest_length;
 
 use super::graph::{RELAX_TIME_GUESS, Stage, Work};
 use super::payload::{self, Payload};

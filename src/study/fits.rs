@@ -227,7 +227,10 @@ fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> Vec<DzFit> {
     let mut fits = Vec::new();
     for model in models {
         let at: Vec<&PointAnalysis> = points.iter().filter(|p| p.id.model == model).collect();
-        let (x, y, g) = unzip3(grouped_pairs(&at).into_iter().filter(|(dz, ..)| *dz < dz_max));
+        let single = |dz: fn(&Summary) -> Option<f64>| {
+            let (x, y, g) = unzip3(grouped_pairs_by(&at, dz).into_iter().filter(|(d, ..)| *d < dz_max));
+            fit_power_law_grouped(&x, &y, &g)
+        };
         // A point's means of delta z_1 and tau_1 over one subset: its relaxations with both.
         let means = |average: fn(&[f64]) -> f64| {
             let (x, y): (Vec<f64>, Vec<f64>) = at
@@ -240,11 +243,10 @@ fn dz_fits(points: &[PointAnalysis], dz_max: f64) -> Vec<DzFit> {
                 .unzip();
             fit_power_law(&x, &y, None)
         };
-        let (xp, yp, gp) = unzip3(grouped_pairs_by(&at, |s| s.dz1_paper).into_iter().filter(|(dz, ..)| *dz < dz_max));
         fits.push(DzFit {
             model,
-            individual: fit_power_law_grouped(&x, &y, &g),
-            paper: fit_power_law_grouped(&xp, &yp, &gp),
+            individual: single(|s| s.dz1),
+            paper: single(|s| s.dz1_paper),
             arithmetic_means: means(mean),
             geometric_means: means(geometric_mean),
         });
@@ -289,12 +291,10 @@ fn pairs(p: &PointAnalysis) -> impl Iterator<Item = (f64, f64)> + '_ {
 
 /// (delta z_1, tau_1, group) of the points' measured relaxations with both, delta z_1 > 0:
 /// the group is the point's jackknife group of the relaxation, apart for each point
-/// (different points are independent runs).
+/// (different points are independent runs). `grouped_pairs_by` takes delta z_1 by `dz`.
 fn grouped_pairs(points: &[&PointAnalysis]) -> Vec<(f64, f64, usize)> {
     grouped_pairs_by(points, |s| s.dz1)
 }
-
-/// As [`grouped_pairs`], with delta z_1 taken by `dz` (the finite-N one or the paper's).
 fn grouped_pairs_by(points: &[&PointAnalysis], dz: fn(&Summary) -> Option<f64>) -> Vec<(f64, f64, usize)> {
     points
         .iter()

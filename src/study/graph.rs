@@ -353,6 +353,10 @@ impl Size {
 /// The grid's points in grid order (model x (n x phi x gdot, then the extra points)).
 pub fn point_ids(p: &Pipeline) -> Vec<PointId> {
     let points = p.grid.points();
-    let each_model = |&model: &Model| points.iter().map(move |&(n, phi, gdot)| PointId { model, n, phi, gdot });
+    let each_model = |&model: &Model| {
+        points
+            .iter()
+            .map(move |&(n, phi, gdot)| PointId { model, n, phi, gdot })
+    };
     p.model.0.iter().flat_map(each_model).collect()
 }

@@ -4,18 +4,19 @@
 pub use super::numerics::{IntegratorName, Numerics, Positions};
 pub use super::values::{
     DeltaZ, Fraction, Mass, MaxStep, MinPoints, Model, Models, ParticleCount, PositiveStrain, Pressure, Rate,
-    RelaxTolerance, SeedCount, Seeds, SegmentSteps, ShearTolerance, Skin, Strain, StudyName, Targets, Time, TimeStep, show_f64,
+    RelaxTolerance, SeedCount, Seeds, SegmentSteps, ShearTolerance, Skin, Strain, StudyName, Targets, Time, TimeStep,
+    show_f64,
 };
 use super::yaml;
 
 mod convergence;
 mod grid;
-pub use grid::{Grid, GridPoint};
 use crate::Result;
 use crate::physics::state::validate_n_phi;
 use crate::protocol::defaults::{
     self, DT, DZ_MAX, FIT_MAX, FLOOR, MIN_POINTS, PHI_J, SAMPLE_EVERY, STALL_TIME, TIME_LIMIT,
 };
+pub use grid::{Grid, GridPoint};
 use serde::Deserialize;
 use std::fmt;
 use std::path::Path;

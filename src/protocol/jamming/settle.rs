@@ -47,7 +47,11 @@ pub fn settle_rattlers(state: &mut State) -> Settled {
         let largest = rattlers.iter().map(|&i| fx[i].hypot(fy[i])).fold(0.0, f64::max);
         if largest <= FORCE_TOL * scale || steps == MAX_STEPS || rattlers.is_empty() {
             let largest_force = if scale > 0.0 { largest / scale } else { 0.0 };
-            return Settled { rattlers: rattlers.len(), steps, largest_force };
+            return Settled {
+                rattlers: rattlers.len(),
+                steps,
+                largest_force,
+            };
         }
         for &i in &rattlers {
             state.x[i] += STEP * fx[i];

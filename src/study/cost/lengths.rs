@@ -59,12 +59,9 @@ pub(super) fn nearest_length(lengths: &[(usize, f64, f64)], n: usize, phi: f64) 
     let n_gap = lengths.iter().map(|r| ln_gap(r.0)).fold(f64::INFINITY, f64::min);
     let at_n: Vec<&(usize, f64, f64)> = lengths.iter().filter(|r| ln_gap(r.0) == n_gap).collect();
     let phi_gap = at_n.iter().map(|r| (r.1 - phi).abs()).fold(f64::INFINITY, f64::min);
-    let times: Vec<f64> = (at_n.iter()).filter(|r| (r.1 - phi).abs() == phi_gap).map(|r| r.2).collect();
-    if times.is_empty() {
-        return None;
-    }
-    let from = at_n.iter().find(|r| (r.1 - phi).abs() == phi_gap)?.1;
-    let mean = times.iter().sum::<f64>() / times.len() as f64;
+    let nearest: Vec<&&(usize, f64, f64)> = at_n.iter().filter(|r| (r.1 - phi).abs() == phi_gap).collect();
+    let from = nearest.first()?.1;
+    let mean = nearest.iter().map(|r| r.2).sum::<f64>() / nearest.len() as f64;
     Some((mean * density_factor(from, phi), n_gap == 0.0))
 }
 
@@ -104,8 +101,14 @@ mod tests {
     #[test]
     fn the_shipped_table_measured_what_the_flat_guess_misses_near_phi_j() {
         // The table's lengths near phi_J are 10-20x the flat guess: the reason for it.
-        let near: Vec<f64> = (RELAX_TIME_TABLE.iter()).filter(|r| r.2 >= 0.836).map(|r| r.3).collect();
-        assert!(!near.is_empty() && near.iter().all(|&t| t > 10.0 * RELAX_TIME_GUESS), "{near:?}");
+        let near: Vec<f64> = (RELAX_TIME_TABLE.iter())
+            .filter(|r| r.2 >= 0.836)
+            .map(|r| r.3)
+            .collect();
+        assert!(
+            !near.is_empty() && near.iter().all(|&t| t > 10.0 * RELAX_TIME_GUESS),
+            "{near:?}"
+        );
         // Sorted by N, then phi, with the lengths growing toward phi_J at each N.
         for w in RELAX_TIME_TABLE.windows(2) {
             assert!((w[0].1, w[0].2) < (w[1].1, w[1].2));

@@ -84,19 +84,27 @@ impl Pipeline {
                 let seeds = e.seeds.map_or(self.seeds.0.len() as u64, |s| s.0);
                 let strain = e.strain.map_or(self.shear.strain.0, |s| s.0);
                 if seeds > t.max_seeds.0 || strain > t.max_strain.0 {
-                    let why = format!("n = {n}, phi = {}: its seeds and strain must lie within targets.max_seeds and max_strain", show_f64(phi));
+                    let why = format!(
+                        "n = {n}, phi = {}: its seeds and strain must lie within targets.max_seeds and max_strain",
+                        show_f64(phi)
+                    );
                     return Err(("grid.extra", why));
                 }
             }
-            let same = |&(m, q, r): &(usize, f64, f64)| m == n && q.to_bits() == phi.to_bits() && r.to_bits() == gdot.to_bits();
+            let same = |&(m, q, r): &(usize, f64, f64)| {
+                m == n && q.to_bits() == phi.to_bits() && r.to_bits() == gdot.to_bits()
+            };
             if points[..i].iter().any(same) {
                 return Err((
                     "grid.extra",
-                    format!("n = {n}, phi = {}, gdot = {} is already a point of the grid", show_f64(phi), show_f64(gdot)),
+                    format!(
+                        "n = {n}, phi = {}, gdot = {} is already a point of the grid",
+                        show_f64(phi),
+                        show_f64(gdot)
+                    ),
                 ));
             }
         }
         Ok(())
     }
-
 }

@@ -1,7 +1,8 @@
 //! Memory before work: a study (or a simulation) that cannot fit in the memory this
 //! process may use is refused before anything is computed or stored, under `ulimit -v`
 //! as under the machine's own limit, and `slurm` asks for the memory the study needs (and
-//! refuses a path it cannot write into its script exactly).
+//! refuses a path it cannot write into its script exactly). An analysis streams its
+//! parents: its peak memory does not grow with the number of snapshots it reads.
 
 mod common;
 
@@ -113,5 +114,62 @@ fn plan_shows_each_stage_kinds_memory_and_the_peak() {
     assert!(
         line.contains("; peak 6711 MB (") && line.contains("available here"),
         "{line}"
+    );
+}
+
+/// Sixteen snapshots of 65536 disks at a strain of 1e-5 each (one or two steps apiece), and
+/// no relaxations: the point's analyze stage has sixteen parents of about 2.2 MB decoded.
+const WIDE: &str = "study: wide
+model: rd
+grid: {n: [65536], phi: [0.80], gdot: [1.0e-5]}
+seeds: 1
+shear: {start_strain: 1.0e-5, equilibrate_strain: 1.0e-5, strain: 1.6e-4, snapshot_every: 1.0e-5, sample_every: 1.0e-5}
+";
+
+/// Runs `jampipe ARGS` in `dir` to its end; its exit code and peak resident memory (KB),
+/// from wait4, which reports this one child's peak (getrusage would give the largest of
+/// every child so far).
+fn peak_kb(dir: &std::path::Path, args: &[&str]) -> (i32, i64) {
+    let child = common::jampipe_in(dir, args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut status = 0;
+    // SAFETY: rusage is plain data, written by wait4 for the child spawned just above.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = unsafe { libc::wait4(child.id() as i32, &mut status, 0, &mut usage) };
+    assert_eq!(pid, child.id() as i32, "wait4");
+    (libc::WEXITSTATUS(status), usage.ru_maxrss)
+}
+
+#[test]
+fn an_analysis_holds_one_parent_at_a_time() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("wide.yaml"), WIDE).unwrap();
+    let run = ["run", "wide.yaml", "--store", "s", "--results", "r", "-q"];
+    assert_eq!(peak_kb(dir.path(), &run).0, 0, "the study runs");
+    // Remove the analyses, so that the next run computes them alone from the stored
+    // snapshots (and writes the results).
+    let out = common::jampipe_in(dir.path(), &["plan", "wide.yaml", "--json", "--store", "s"])
+        .output()
+        .unwrap();
+    let stages: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let analyses: Vec<&str> = (stages.as_array().unwrap().iter())
+        .filter(|s| s["kind"] == "analyze" || s["kind"] == "fit")
+        .map(|s| s["key"].as_str().unwrap())
+        .collect();
+    assert_eq!(analyses.len(), 2, "{stages}");
+    for key in analyses {
+        std::fs::remove_dir_all(dir.path().join(format!("s/objects/{}/{key}", &key[..2]))).unwrap();
+    }
+    let (code, kb) = peak_kb(dir.path(), &run);
+    assert_eq!(code, 0, "the analyses run");
+    // Measured: 17 MB streamed; 52 MB with the sixteen parents decoded at once (a break
+    // made on purpose in compute.rs). Sixteen states are 35 MB: the bound lets in about
+    // five.
+    assert!(
+        kb < 28_000,
+        "the analysis peaked at {kb} KB: are its parents held at once?"
     );
 }

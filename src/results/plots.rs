@@ -337,12 +337,9 @@ fn cd_against_rd_at_equal_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<
 }
 
 fn means(points: &[&PointAnalysis]) -> Option<Figure> {
-    let pts: Vec<(f64, f64, Option<f64>)> = points
+    let pairs: Vec<(Estimate, Estimate)> = points
         .iter()
-        .filter_map(|p| {
-            let (a, g) = (p.stats.tau_a?, p.stats.tau_g?);
-            Some((a.value, g.value, g.error))
-        })
+        .filter_map(|p| Some((p.stats.tau_a?, p.stats.tau_g?)))
         .collect();
     Some(Figure {
         name: "geometric_against_arithmetic_means".into(),
@@ -353,7 +350,8 @@ fn means(points: &[&PointAnalysis]) -> Option<Figure> {
         log_y: true,
         series: vec![Series {
             label: "points".into(),
-            points: pts,
+            points: pairs.iter().map(|(a, g)| (a.value, g.value, g.error)).collect(),
+            x_errors: pairs.iter().map(|(a, _)| a.error).collect(),
             line: false,
             ..Default::default()
         }],

@@ -90,6 +90,9 @@ pub(super) fn relaxations(
     let mut densities: Vec<f64> = points.iter().map(|p| p.analysis.id.phi).collect();
     densities.sort_by(f64::total_cmp);
     densities.dedup();
+    let mut rates: Vec<f64> = points.iter().map(|p| p.analysis.id.gdot).collect();
+    rates.sort_by(|a, b| b.total_cmp(a));
+    rates.dedup();
     for p in points {
         for (k, r) in p.analysis.relaxations.iter().enumerate() {
             let b = branch_of(graph, p.point, r.seed);
@@ -107,7 +110,7 @@ pub(super) fn relaxations(
             curve_table(&relaxation, dt).write(&curves.join(&name))?;
             written.insert(name);
             if k == 0 && shown.len() < CURVES_SHOWN {
-                shown.push(curve_series(b, &relaxation, dt, &densities));
+                shown.push(curve_series(b, &relaxation, dt, (&densities, &rates)));
             }
             let mut row = relax_row(b, r, relax_settings(graph, &key));
             row.extend(key_and_digest(store, &key));
@@ -120,7 +123,9 @@ pub(super) fn relaxations(
         title: "Pressure during relaxations".into(),
         x_label: "t / τ₀".into(),
         y_label: "p / (ε / d_s²)".into(),
-        log_x: false,
+        // Relaxations near phi_J last 10-100 times longer than the rest: on a linear axis
+        // most curves crowded into its first few per cent.
+        log_x: true,
         log_y: true,
         series: shown,
         fits: vec![],
@@ -158,18 +163,24 @@ fn stored_relaxation(graph: &Graph, store: &Store, key: &Key) -> Result<(Relaxat
     }
 }
 
-fn curve_series(b: &Branch, r: &Relaxation, dt: f64, densities: &[f64]) -> Series {
+/// A relaxation's curve: coloured by its density, dotted at the second shear rate (and
+/// dashed at a third, or for CD), its first point (t = 0) left off the log time axis.
+fn curve_series(b: &Branch, r: &Relaxation, dt: f64, (densities, rates): (&[f64], &[f64])) -> Series {
     let colour = densities.iter().position(|&phi| phi == b.phi);
+    let rate = rates.iter().position(|&g| g == b.gdot).unwrap_or(0);
     Series {
         label: format!(
             "{}, seed {}",
             super::plots::tag(b.model, Some(b.n), Some(b.phi), Some(b.gdot)),
             b.seed
         ),
-        points: r.curve.iter().map(|c| (c.step as f64 * dt, c.pressure, None)).collect(),
+        points: (r.curve.iter().filter(|c| c.step > 0))
+            .map(|c| (c.step as f64 * dt, c.pressure, None))
+            .collect(),
         line: true,
         colour,
-        dashed: b.model == crate::physics::Model::Cd,
+        dashed: b.model == crate::physics::Model::Cd || rate >= 2,
+        dotted: rate == 1,
         ..Default::default()
     }
 }

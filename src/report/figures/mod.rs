@@ -14,7 +14,7 @@ mod common;
 mod style;
 pub(super) use style::{FONT, register_fonts};
 mod text;
-use style::{Marker, colour, dashed_pass, draw_glyph, draw_tick_label, log_tick_label, log_ticks, marker};
+use style::{Marker, colour, dashed_pass, draw_glyph, draw_tick_label, log_tick_labels, log_ticks, marker};
 use text::Anchor;
 
 /// One set of points: (x, y, error of y).
@@ -35,6 +35,53 @@ pub struct Series {
     /// With `line`: dashed (a second family of curves in the same colours, e.g. CD beside
     /// RD).
     pub dashed: bool,
+    /// With `line` and not `dashed`: dotted (a third family, e.g. a second shear rate).
+    pub dotted: bool,
+    /// Errors of x, point by point (empty: none), drawn as horizontal bars.
+    pub x_errors: Vec<Option<f64>>,
+}
+
+impl Series {
+    /// How its line is drawn: dashed wins over dotted; past the palette's colours, dashed.
+    fn pattern(&self, n: usize) -> Pattern {
+        match (self.dashed || dashed_pass(self.colour.unwrap_or(n)), self.dotted) {
+            (true, _) => Pattern::Dashed,
+            (false, true) => Pattern::Dotted,
+            _ => Pattern::Solid,
+        }
+    }
+
+    /// The error of x at point `i`, when it has one to draw.
+    fn x_error(&self, i: usize) -> Option<f64> {
+        self.x_errors
+            .get(i)
+            .copied()
+            .flatten()
+            .filter(|e| e.is_finite() && *e > 0.0)
+    }
+}
+
+/// A line's pattern.
+#[derive(Clone, Copy, PartialEq)]
+enum Pattern {
+    Solid,
+    Dashed,
+    Dotted,
+}
+
+impl Pattern {
+    fn of(dashed: bool) -> Pattern {
+        if dashed { Pattern::Dashed } else { Pattern::Solid }
+    }
+
+    /// (dash, gap) in pixels at unit scale; None for a solid line.
+    fn dashes(self) -> Option<(u32, u32)> {
+        match self {
+            Pattern::Solid => None,
+            Pattern::Dashed => Some((8, 5)),
+            Pattern::Dotted => Some((2, 4)),
+        }
+    }
 }
 
 /// A fitted power law y = amplitude x^exponent drawn over [x_min, x_max].
@@ -147,27 +194,37 @@ fn fit_points(f: &FitLine, fig: &Figure) -> Vec<(f64, f64)> {
     let Some((_, (y0, y1))) = axis_ranges(fig) else {
         return Vec::new();
     };
-    let line: Vec<(f64, f64)> = (0..=50)
+    // On log-log axes a power law is a straight line: its two ends, so that the pixel
+    // rounding of intermediate samples puts no kinks in it.
+    let samples = if fig.log_x && fig.log_y { 1 } else { 50 };
+    let line: Vec<(f64, f64)> = (0..=samples)
         .filter_map(|i| {
-            let x = f.x_min * (f.x_max / f.x_min).powf(i as f64 / 50.0);
+            let x = f.x_min * (f.x_max / f.x_min).powf(i as f64 / samples as f64);
             Some((axis(x, fig.log_x)?, axis(f.amplitude * x.powf(f.exponent), fig.log_y)?))
         })
         .collect();
-    let inside = |y: f64| y >= y0 && y <= y1;
-    let mut out = Vec::new();
-    for (k, &(x, y)) in line.iter().enumerate() {
-        if k > 0 {
-            let (xp, yp) = line[k - 1];
-            // Entering or leaving: the point on the border between the two samples.
-            if inside(y) != inside(yp) {
-                let edge = if y.max(yp) > y1 { y1 } else { y0 };
-                let t = (edge - yp) / (y - yp);
-                out.push((xp + t * (x - xp), edge));
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for pair in line.windows(2) {
+        let ((xa, ya), (xb, yb)) = (pair[0], pair[1]);
+        // The part of the segment inside [y0, y1], as t from a (0) to b (1).
+        let d = yb - ya;
+        let (t0, t1) = if d == 0.0 {
+            if ya < y0 || ya > y1 {
+                continue;
             }
+            (0.0, 1.0)
+        } else {
+            let (ta, tb) = ((y0 - ya) / d, (y1 - ya) / d);
+            (ta.min(tb).max(0.0), ta.max(tb).min(1.0))
+        };
+        if t0 > t1 {
+            continue;
         }
-        if inside(y) {
-            out.push((x, y));
+        let at = |t: f64| (xa + t * (xb - xa), ya + t * (yb - ya));
+        if out.last() != Some(&at(t0)) {
+            out.push(at(t0));
         }
+        out.push(at(t1));
     }
     out
 }
@@ -176,16 +233,27 @@ fn fit_points(f: &FitLine, fig: &Figure) -> Vec<(f64, f64)> {
 /// padded by 5 %.
 fn axis_ranges(fig: &Figure) -> Option<((f64, f64), (f64, f64))> {
     let (lx, ly) = (fig.log_x, fig.log_y);
-    let points = || fig.series.iter().flat_map(|s| s.points.iter());
-    let xs = points().filter_map(|&(x, y, _)| axis(y, ly).and(axis(x, lx)));
-    let ys = points().flat_map(|&(x, y, err)| {
+    let points = || {
+        fig.series
+            .iter()
+            .flat_map(|s| s.points.iter().enumerate().map(move |(i, p)| (s, i, *p)))
+    };
+    // A bar reaching below 0 on a log axis is drawn to the axis's end instead.
+    let ends = |v: f64, e: Option<f64>, log: bool| {
+        let e = e.filter(|e| e.is_finite() && *e > 0.0);
+        e.map(|e| [axis(v - e, log), axis(v + e, log)]).unwrap_or([None, None])
+    };
+    let xs = points().flat_map(|(s, i, (x, y, _))| {
         let drawn = axis(x, lx).and(axis(y, ly));
-        let bar = err.filter(|e| e.is_finite() && *e > 0.0);
-        // A bar reaching below 0 on a log axis is drawn to the axis's bottom instead.
-        let ends = bar.map(|e| [axis(y - e, ly), axis(y + e, ly)]).unwrap_or([None, None]);
-        [drawn.and(axis(y, ly)), drawn.and(ends[0]), drawn.and(ends[1])]
+        let [a, b] = ends(x, s.x_error(i), lx);
+        [drawn.and(axis(x, lx)), drawn.and(a), drawn.and(b)]
     });
-    Some((range(xs)?, range(ys.flatten())?))
+    let ys = points().flat_map(|(_, _, (x, y, err))| {
+        let drawn = axis(x, lx).and(axis(y, ly));
+        let [a, b] = ends(y, err, ly);
+        [drawn.and(axis(y, ly)), drawn.and(a), drawn.and(b)]
+    });
+    Some((range(xs.flatten())?, range(ys.flatten())?))
 }
 
 /// One entry of the legend: a marker or a line sample, and its label.
@@ -196,7 +264,7 @@ struct Entry {
 
 enum Glyph {
     Marker(Marker, ShapeStyle),
-    Line(RGBAColor, bool),
+    Line(RGBAColor, Pattern),
 }
 
 /// Legend text size and row height (SVG units).
@@ -217,7 +285,7 @@ fn entries(fig: &Figure, k: u32) -> Vec<Entry> {
         }
         let color = colour(s.colour.unwrap_or(n)).to_rgba();
         let glyph = if s.line && !s.marked {
-            Glyph::Line(color, s.dashed || dashed_pass(s.colour.unwrap_or(n)))
+            Glyph::Line(color, s.pattern(n))
         } else {
             Glyph::Marker(marker(n), series_style(s, color, k))
         };
@@ -227,14 +295,14 @@ fn entries(fig: &Figure, k: u32) -> Vec<Entry> {
         });
     }
     for (n, f) in fig.fits.iter().enumerate().filter(|(_, f)| !f.label.is_empty()) {
-        let glyph = Glyph::Line(fit_colour(fig, f, n), f.dashed);
+        let glyph = Glyph::Line(fit_colour(fig, f, n), Pattern::of(f.dashed));
         out.push(Entry {
             label: f.label.clone(),
             glyph,
         });
     }
     if fig.diagonal {
-        let glyph = Glyph::Line(BLACK.mix(0.5), false);
+        let glyph = Glyph::Line(BLACK.mix(0.5), Pattern::Solid);
         out.push(Entry {
             label: "y = x".into(),
             glyph,
@@ -283,11 +351,15 @@ fn draw_legend<DB: DrawingBackend>(
         let x = left + px(8);
         match entry.glyph {
             Glyph::Marker(shape, style) => draw_glyph(root, shape, style, (x + px(10), y), px(4))?,
-            Glyph::Line(color, dashed) => {
-                let segments: Vec<(i32, i32)> = if dashed {
-                    vec![(x, x + px(8)), (x + px(12), x + px(20))]
-                } else {
-                    vec![(x, x + px(20))]
+            Glyph::Line(color, pattern) => {
+                // A 20-pixel sample of the line, its dashes as the plot draws them.
+                let segments: Vec<(i32, i32)> = match pattern.dashes() {
+                    None => vec![(x, x + px(20))],
+                    Some((dash, gap)) => (0..)
+                        .map(|i| x + i * px(dash + gap))
+                        .take_while(|&a| a < x + px(20))
+                        .map(|a| (a, (a + px(dash)).min(x + px(20))))
+                        .collect(),
                 };
                 for (a, b) in segments {
                     root.draw(&PathElement::new(vec![(a, y), (b, y)], color.stroke_width(2 * k)))
@@ -353,25 +425,27 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
     let grid = BLACK.mix(0.08);
     let mark = px(5) as i32;
     if lx {
-        for v in log_ticks(x0, x1) {
+        let ticks = log_ticks(x0, x1);
+        for (&v, label) in ticks.iter().zip(log_tick_labels(&ticks)) {
             chart
                 .draw_series(LineSeries::new(vec![(v, y0), (v, y1)], grid))
                 .map_err(e)?;
             let (x, y) = chart.backend_coord(&(v, y0));
             root.draw(&PathElement::new(vec![(x, y), (x, y + mark)], BLACK))
                 .map_err(e)?;
-            draw_tick_label(&root, log_tick_label(v), (x, y + 2 * mark), true, px(15))?;
+            draw_tick_label(&root, label, (x, y + 2 * mark), true, px(15))?;
         }
     }
     if ly {
-        for v in log_ticks(y0, y1) {
+        let ticks = log_ticks(y0, y1);
+        for (&v, label) in ticks.iter().zip(log_tick_labels(&ticks)) {
             chart
                 .draw_series(LineSeries::new(vec![(x0, v), (x1, v)], grid))
                 .map_err(e)?;
             let (x, y) = chart.backend_coord(&(x0, v));
             root.draw(&PathElement::new(vec![(x - mark, y), (x, y)], BLACK))
                 .map_err(e)?;
-            draw_tick_label(&root, log_tick_label(v), (x - 2 * mark, y), false, px(15))?;
+            draw_tick_label(&root, label, (x - 2 * mark, y), false, px(15))?;
         }
     }
     let r = px(4) as i32;
@@ -385,12 +459,12 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
             .iter()
             .filter_map(|&(x, y, _)| Some((axis(x, lx)?, axis(y, ly)?)))
             .collect();
-        if s.line && (s.dashed || dashed_pass(s.colour.unwrap_or(n))) {
+        if let (true, Some((dash, gap))) = (s.line, s.pattern(n).dashes()) {
             chart
                 .draw_series(DashedLineSeries::new(
                     xy.clone(),
-                    px(8),
-                    px(5),
+                    px(dash),
+                    px(gap),
                     color.stroke_width(px(2)),
                 ))
                 .map_err(e)?;
@@ -405,25 +479,31 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
         }
         // Bars with caps, drawn by hand: plotters' ErrorBar also rings the point with a
         // circle, which hides every marker shape but the disc.
-        for &(x, y, err) in &s.points {
-            let Some(err) = err.filter(|e| e.is_finite() && *e > 0.0) else {
+        let bar = |path: [(i32, i32); 2]| -> std::result::Result<(), String> {
+            root.draw(&PathElement::new(path.to_vec(), color.stroke_width(k)))
+                .map_err(e)
+        };
+        let cap = px(4) as i32;
+        for (i, &(x, y, err)) in s.points.iter().enumerate() {
+            let (Some(ax), Some(ay)) = (axis(x, lx), axis(y, ly)) else {
                 continue;
             };
-            let (Some(px_), Some(_), Some(hi)) = (axis(x, lx), axis(y, ly), axis(y + err, ly)) else {
-                continue;
-            };
-            let lo = axis(y - err, ly).unwrap_or(y0);
-            let (bx, top) = chart.backend_coord(&(px_, hi));
-            let bx = bx + shift;
-            let (_, bottom) = chart.backend_coord(&(px_, lo));
-            let cap = px(4) as i32;
-            let line = color.stroke_width(k);
-            for path in [
-                vec![(bx, top), (bx, bottom)],
-                vec![(bx - cap, top), (bx + cap, top)],
-                vec![(bx - cap, bottom), (bx + cap, bottom)],
-            ] {
-                root.draw(&PathElement::new(path, line)).map_err(e)?;
+            if let Some(hi) = err.filter(|e| e.is_finite() && *e > 0.0).and_then(|e| axis(y + e, ly)) {
+                let lo = axis(y - err.unwrap_or(0.0), ly).unwrap_or(y0);
+                let (bx, top) = chart.backend_coord(&(ax, hi));
+                let (bx, bottom) = (bx + shift, chart.backend_coord(&(ax, lo)).1);
+                bar([(bx, top), (bx, bottom)])?;
+                bar([(bx - cap, top), (bx + cap, top)])?;
+                bar([(bx - cap, bottom), (bx + cap, bottom)])?;
+            }
+            if let Some(hi) = s.x_error(i).and_then(|e| axis(x + e, lx)) {
+                let lo = axis(x - s.x_error(i).unwrap_or(0.0), lx).unwrap_or(x0);
+                let (right, by) = chart.backend_coord(&(hi, ay));
+                let left = chart.backend_coord(&(lo, ay)).0;
+                let (left, right) = (left + shift, right + shift);
+                bar([(left, by), (right, by)])?;
+                bar([(left, by - cap), (left, by + cap)])?;
+                bar([(right, by - cap), (right, by + cap)])?;
             }
         }
         for p in xy {

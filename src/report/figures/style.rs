@@ -58,7 +58,8 @@ pub(in crate::report) fn register_fonts() {
 }
 
 /// Tick positions (log10) on a log axis from lo to hi: 1, 2, 5 x 10^k, or only the
-/// decades when those are too many, or 1, 1.5, 2, 3 ... 9 x 10^k when they are too few.
+/// decades when those are too many, or 1, 1.5, 2, 3 ... 9 x 10^k when they are too few,
+/// or evenly spaced ones (a step of 1, 2 or 5 x 10^j) on an axis narrower than those.
 pub(super) fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let within = |mantissas: &[f64]| -> Vec<f64> {
         let mut out = Vec::new();
@@ -79,33 +80,66 @@ pub(super) fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
             return decades;
         }
     }
-    if ticks.len() < 3 {
-        return within(&[1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+    if ticks.len() >= 3 {
+        return ticks;
     }
-    ticks
+    let fine = within(&[1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]);
+    if fine.len() >= 3 {
+        return fine;
+    }
+    evenly_spaced(10f64.powf(lo), 10f64.powf(hi))
 }
 
-/// The label of a log tick at log10 value v, as its base and its exponent (drawn
-/// raised and smaller): 0.01 ... 1000 as plain numbers with the digits they need, else 10 or m×10 with the
-/// exponent k (the embedded font has superscript digits but no superscript minus).
-pub(super) fn log_tick_label(v: f64) -> (String, Option<String>) {
-    let k = v.floor() as i32;
-    let m = (10f64.powf(v - k as f64) * 1e6).round() / 1e6;
-    let (k, m) = if m >= 10.0 { (k + 1, m / 10.0) } else { (k, m) };
-    if (-2..=3).contains(&k) {
-        // As many decimals as the value needs: 0.015 is 1.5 x 10^-2, three of them.
-        let fractional = (m - m.round()).abs() > 1e-6;
-        let decimals = (fractional as i32 - k).max(0) as usize;
-        let x = m * 10f64.powi(k);
-        let t = format!("{x:.decimals$}");
-        return (t, None);
-    }
-    let exponent = Some(k.to_string().replace('-', "−"));
-    if (m - 1.0).abs() < 1e-9 {
-        ("10".into(), exponent)
-    } else {
-        (format!("{}×10", super::super::trim_zeros(format!("{m:.1}"))), exponent)
-    }
+/// Three or more ticks (log10) at multiples of the largest round step (1, 2 or 5 x 10^j)
+/// that puts three between a and b.
+fn evenly_spaced(a: f64, b: f64) -> Vec<f64> {
+    let j = ((b - a) / 3.0).log10().floor();
+    let at = |step: f64| -> Vec<f64> {
+        let first = (a / step).ceil() as i64;
+        (first..)
+            .map(|i| i as f64 * step)
+            .take_while(|&v| v <= b)
+            .map(f64::log10)
+            .collect()
+    };
+    [5.0, 2.0, 1.0, 0.5, 0.2, 0.1]
+        .into_iter()
+        .map(|m| at(m * 10f64.powf(j)))
+        .find(|t| t.len() >= 3)
+        .unwrap_or_default()
+}
+
+/// The labels of an axis's log ticks (log10 values), each as its base and its exponent
+/// (drawn raised and smaller), in one notation for the whole axis: plain numbers with the
+/// digits they need when every tick is within 0.01 ... 9999, else 10 or m×10 with the
+/// exponent k (the embedded font has superscript digits but no superscript minus), so that
+/// no axis reads 5000 beside 10^4 or 10^-3 beside 0.01.
+pub(super) fn log_tick_labels(ticks: &[f64]) -> Vec<(String, Option<String>)> {
+    let split = |v: f64| {
+        let k = v.floor() as i32;
+        let m = (10f64.powf(v - k as f64) * 1e6).round() / 1e6;
+        if m >= 10.0 { (k + 1, m / 10.0) } else { (k, m) }
+    };
+    let plain = ticks.iter().all(|&v| (-2..=3).contains(&split(v).0));
+    ticks
+        .iter()
+        .map(|&v| {
+            let (k, m) = split(v);
+            // The mantissa's decimals: 1.5 has one, 3.25 two (ticks of a narrow axis).
+            let digits = (0..3)
+                .find(|&d| (m * 10f64.powi(d) - (m * 10f64.powi(d)).round()).abs() < 1e-6)
+                .unwrap_or(3);
+            if plain {
+                let decimals = (digits - k).max(0) as usize;
+                return (format!("{:.decimals$}", m * 10f64.powi(k)), None);
+            }
+            let exponent = Some(k.to_string().replace('-', "−"));
+            match (m - 1.0).abs() < 1e-9 {
+                true => ("10".into(), exponent),
+                false => (format!("{m:.0$}×10", digits as usize), exponent),
+            }
+        })
+        .collect()
 }
 
 /// Draws a tick label with a raised exponent, anchored at `at`: horizontally centred

@@ -1,6 +1,6 @@
 //! Figures: legend placement, axis ranges, ticks, and a drawn figure.
 
-use super::style::{log_tick_label, log_ticks};
+use super::style::{log_tick_labels, log_ticks};
 use super::*;
 
 fn scatter(points: Vec<(f64, f64)>) -> Figure {
@@ -101,12 +101,25 @@ fn axis_ranges_hold_every_point_and_error_bar() {
             log_y,
             series: vec![Series {
                 points: points.clone(),
+                // x bars of 40 % on every third point.
+                x_errors: points
+                    .iter()
+                    .enumerate()
+                    .map(|(k, p)| (k % 3 == 0).then_some(0.4 * p.0))
+                    .collect(),
                 ..Default::default()
             }],
             ..scatter(vec![])
         };
         let ((x0, x1), (y0, y1)) = axis_ranges(&fig).unwrap();
         let inside = |v: Option<f64>, lo: f64, hi: f64| v.is_none_or(|v| v >= lo && v <= hi);
+        for (k, &(x, ..)) in points.iter().enumerate().filter(|(k, _)| k % 3 == 0) {
+            let bar = [axis(0.6 * x, log_x), axis(1.4 * x, log_x)];
+            assert!(
+                bar.iter().all(|&v| inside(v, x0, x1)),
+                "x bar {k} of {x} outside [{x0}, {x1}]"
+            );
+        }
         for (x, y, err) in points {
             assert!(
                 inside(axis(x, log_x), x0, x1) && inside(axis(y, log_y), y0, y1),
@@ -123,37 +136,61 @@ fn axis_ranges_hold_every_point_and_error_bar() {
     }
 }
 
-#[test]
-fn log_ticks_are_1_2_5_with_powers_of_ten() {
-    let text = |v: f64| match log_tick_label(v) {
-        (b, Some(x)) => format!("{b}^{x}"),
-        (b, None) => b,
+/// The labels of the ticks from 10^lo to 10^hi, exponents after `^`.
+fn tick_labels(lo: f64, hi: f64) -> Vec<String> {
+    let text = |(b, x): (String, Option<String>)| match x {
+        Some(x) => format!("{b}^{x}"),
+        None => b,
     };
-    let t: Vec<String> = log_ticks(-3.1, -0.9).into_iter().map(text).collect();
-    assert_eq!(t, ["10^−3", "2×10^−3", "5×10^−3", "0.01", "0.02", "0.05", "0.1"]);
-    let t: Vec<String> = log_ticks(1.69, 2.25).into_iter().map(text).collect();
-    assert_eq!(t, ["50", "60", "70", "80", "90", "100", "150"]);
+    log_tick_labels(&log_ticks(lo, hi)).into_iter().map(text).collect()
+}
+
+#[test]
+fn log_ticks_are_1_2_5_in_one_notation_per_axis() {
+    // An axis that leaves 0.01 ... 9999 has every label as a power of ten.
+    let t = tick_labels(-3.1, -0.9);
+    assert_eq!(
+        t,
+        ["10^−3", "2×10^−3", "5×10^−3", "10^−2", "2×10^−2", "5×10^−2", "10^−1"]
+    );
+    assert_eq!(tick_labels(3.6, 4.4), ["5×10^3", "10^4", "2×10^4"]);
+    assert_eq!(tick_labels(1.69, 2.25), ["50", "60", "70", "80", "90", "100", "150"]);
     // Many decades: only the decades.
     assert_eq!(log_ticks(0.0, 8.0).len(), 9);
-    assert_eq!(text(13.0f64.log10() + 5.0), "1.3×10^6");
+    assert_eq!(tick_labels(6.05, 6.2), ["1.2×10^6", "1.3×10^6", "1.4×10^6", "1.5×10^6"]);
     // Too few 1-2-5 ticks: the 1.5 x 10^k tick reads as what it is (it read 0.01).
-    let t: Vec<String> = log_ticks(0.0133f64.log10(), 0.0333f64.log10())
-        .into_iter()
-        .map(text)
-        .collect();
-    assert_eq!(t, ["0.015", "0.02", "0.03"]);
-    let t: Vec<String> = log_ticks(2.9, 3.4).into_iter().map(text).collect();
-    assert_eq!(t, ["800", "900", "1000", "1500", "2000"]);
+    assert_eq!(
+        tick_labels(0.0133f64.log10(), 0.0333f64.log10()),
+        ["0.015", "0.02", "0.03"]
+    );
+    assert_eq!(tick_labels(2.9, 3.4), ["800", "900", "1000", "1500", "2000"]);
+    // Narrower than one step of those: evenly spaced (the means figure's 3.0-3.9 x 10^4
+    // had one tick).
+    let t = tick_labels(2.98e4f64.log10(), 3.98e4f64.log10());
+    assert_eq!(t, ["3×10^4", "3.2×10^4", "3.4×10^4", "3.6×10^4", "3.8×10^4"]);
+    assert_eq!(
+        tick_labels(1.1f64.log10(), 1.2f64.log10()),
+        ["1.1", "1.12", "1.14", "1.16", "1.18", "1.2"]
+    );
     // Every label names its own tick: read back, it is the tick's value.
-    for lo in [-1.9, -1.2, -0.3, 0.2, 1.1, 2.5] {
-        for v in log_ticks(lo, lo + 0.4) {
-            let back: f64 = text(v).parse().unwrap();
-            assert!(
-                (back.log10() - v).abs() < 1e-9,
-                "tick {} labelled {}",
-                10f64.powf(v),
-                text(v)
-            );
+    for lo in [-1.9, -1.2, -0.3, 0.2, 1.1, 2.5, 4.1, 0.04, 2.01] {
+        for width in [0.02, 0.1, 0.4] {
+            let ticks = log_ticks(lo, lo + width);
+            assert!(ticks.len() >= 3, "{lo} + {width}: {ticks:?}");
+            for (v, (b, x)) in ticks.iter().zip(log_tick_labels(&ticks)) {
+                let back: f64 = match &x {
+                    Some(x) => {
+                        b.trim_end_matches("×10").parse::<f64>().unwrap_or(1.0)
+                            * 10f64.powf(x.replace('−', "-").parse().unwrap())
+                    }
+                    None => b.parse().unwrap(),
+                };
+                assert!(
+                    (back.log10() - v).abs() < 1e-9,
+                    "tick {} labelled {b} {x:?}",
+                    10f64.powf(*v)
+                );
+            }
         }
     }
 }
@@ -219,5 +256,15 @@ fn a_fit_line_stays_inside_the_axes_and_reaches_their_border() {
     fig.fits[0].amplitude = 100.0;
     fig.fits[0].exponent = -1.0;
     let line = fit_points(&fig.fits[0], &fig);
-    assert!(line[0].0.abs() < 1e-12 && line.len() == 51, "{:?}", &line[..2]);
+    // Straight on log-log axes: its two ends.
+    assert!(line[0].0.abs() < 1e-12 && line.len() == 2, "{line:?}");
+    // A line steeper than the axes are tall enters at the top and leaves at the bottom.
+    fig.fits[0].amplitude = 1e5;
+    fig.fits[0].exponent = -8.0;
+    let line = fit_points(&fig.fits[0], &fig);
+    assert_eq!(line.len(), 2, "{line:?}");
+    assert!(
+        (line[0].1 - y1).abs() < 1e-12 && (line[1].1 - y0).abs() < 1e-12,
+        "{line:?}"
+    );
 }

@@ -76,12 +76,41 @@ fn font(size: u32, rotated: bool) -> TextStyle<'static> {
     }
 }
 
+/// The combining dot above (γ̇): drawn by hand, since the rasteriser places a combining
+/// mark after its base instead of over it (the dot of γ̇= sat on the =).
+const COMBINING_DOT: char = '\u{307}';
+/// The spacing dot above, centred over the base in its place.
+const DOT: &str = "\u{2d9}";
+
+/// `s` in pieces, each with whether its last character carries a dot above.
+fn pieces(s: &str) -> Vec<(String, bool)> {
+    let mut out: Vec<(String, bool)> = vec![(String::new(), false)];
+    for c in s.chars() {
+        let last = out.last_mut().expect("never empty");
+        match c {
+            COMBINING_DOT => {
+                last.1 = true;
+                out.push((String::new(), false));
+            }
+            c => last.0.push(c),
+        }
+    }
+    out.retain(|(t, _)| !t.is_empty());
+    out
+}
+
+/// Width and height in pixels of the plain text `t` (no runs) at `size`.
+fn plain_size(t: &str, size: u32) -> (u32, u32) {
+    let t: String = t.chars().filter(|&c| c != COMBINING_DOT).collect();
+    // The embedded font always measures; a failure would leave the label unmeasured.
+    (FONT, size).into_font().box_size(&t).unwrap_or((0, 0))
+}
+
 /// Width and height in pixels of `s` drawn at `size`.
 pub(super) fn size(s: &str, size: u32) -> (u32, u32) {
     let (mut w, mut h) = (0, 0);
     for r in runs(s) {
-        // The embedded font always measures; a failure would leave the label unmeasured.
-        let (rw, rh) = (FONT, r.size(size)).into_font().box_size(&r.text).unwrap_or((0, 0));
+        let (rw, rh) = plain_size(&r.text, r.size(size));
         w += rw;
         h = h.max(rh);
     }
@@ -111,26 +140,37 @@ pub(super) fn draw<DB: DrawingBackend>(
     let (w, h) = size(s, size_px);
     let (w, h) = (w as i32, h as i32);
     let drop = size_px as i32 * 4 / 10;
+    let rotated = matches!(anchor, Anchor::Upwards);
+    // Where text `offset` pixels along the line and `shift` down from its top starts.
+    let pos = |offset: i32, shift: i32| match anchor {
+        Anchor::TopCentre => (at.0 - w / 2 + offset, at.1 + shift),
+        Anchor::LeftMiddle => (at.0 + offset, at.1 - h / 2 + shift),
+        // Rotated a quarter turn anticlockwise: the text runs up, its top to the left.
+        Anchor::Upwards => (at.0 + shift, at.1 + w / 2 - offset),
+    };
     let mut offset = 0;
     for r in runs(s) {
-        let rotated = matches!(anchor, Anchor::Upwards);
-        let style = font(r.size(size_px), rotated);
+        let size = r.size(size_px);
+        let style = font(size, rotated);
         // Pixels down (the upwards text: to the right) from the line's top.
         let shift = match r.place {
             Place::Line => 0,
             Place::Sub => drop,
             Place::Sup => -drop / 2,
         };
-        let pos = match anchor {
-            Anchor::TopCentre => (at.0 - w / 2 + offset, at.1 + shift),
-            Anchor::LeftMiddle => (at.0 + offset, at.1 - h / 2 + shift),
-            // Rotated a quarter turn anticlockwise: the text runs up, its top to the left.
-            Anchor::Upwards => (at.0 + shift, at.1 + w / 2 - offset),
-        };
-        // Measured unrotated: a rotated font's box is its height along x.
-        let rw = size(&r.text, r.size(size_px)).0 as i32;
-        root.draw(&Text::new(r.text, pos, style)).map_err(e)?;
-        offset += rw;
+        for (text, dotted) in pieces(&r.text) {
+            // Measured unrotated: a rotated font's box is its height along x.
+            let pw = plain_size(&text, size).0 as i32;
+            if dotted {
+                let last = text.chars().last().map(String::from).unwrap_or_default();
+                let (lw, dw) = (plain_size(&last, size).0 as i32, plain_size(DOT, size).0 as i32);
+                let dot_at = pos(offset + pw - lw + (lw - dw) / 2, shift);
+                root.draw(&Text::new(DOT, dot_at, style.clone())).map_err(e)?;
+            }
+            root.draw(&Text::new(text, pos(offset, shift), style.clone()))
+                .map_err(e)?;
+            offset += pw;
+        }
     }
     Ok(())
 }
@@ -174,5 +214,15 @@ mod tests {
         let (w_sub, _) = size("τ_{diss}", 20);
         let (w_line, _) = size("τdiss", 20);
         assert!(w_sub > 0 && w_sub < w_line, "{w_sub} {w_line}");
+    }
+
+    #[test]
+    fn a_dot_above_sits_over_its_letter_and_takes_no_width() {
+        super::super::style::register_fonts();
+        let p = |t: &str, dotted| (t.to_string(), dotted);
+        assert_eq!(pieces("γ̇=10"), vec![p("γ", true), p("=10", false)]);
+        assert_eq!(pieces("a γ̇ b γ̇"), vec![p("a γ", true), p(" b γ", true)]);
+        assert_eq!(pieces("plain"), vec![p("plain", false)]);
+        assert_eq!(size("γ̇=10^{−4}", 20), size("γ=10^{−4}", 20));
     }
 }

@@ -116,7 +116,7 @@ impl Lines {
                     marked: true,
                     colour: Some(colour),
                     hollow: method == "rkc",
-                    dashed: false,
+                    ..Default::default()
                 }
             })
             .collect()

@@ -1142,7 +1142,7 @@ fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     let out = dir.path().join("results");
     results::write(&g, &Store::open(dir.path()).unwrap(), &out).unwrap();
     let runs = std::fs::read_to_string(out.join("convergence.csv")).unwrap();
-    let failed = runs.lines().filter(|l| l.contains(",9e-1,,,failed,")).count();
+    let failed = runs.lines().filter(|l| l.contains(",0.9,,,failed,")).count();
     assert_eq!(failed, 1 + b.snapshots.len(), "{runs}");
     // tau_1 of RD: the error against the extrapolation shrinks from 0.2 to 0.05, and at
     // 0.2 it lies far inside the point's statistical error (single relaxations from a
@@ -1162,13 +1162,13 @@ fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     };
     let row = |quantity: &str, dt: &str| row_of(quantity, "heun", dt);
     let rel = |dt: &str| row("tau1", dt)[col("relative_error")].parse::<f64>().unwrap();
-    assert!(rel("5e-2") < rel("2e-1") && rel("2e-1") < 1e-3, "{table}");
-    assert_eq!(row("tau1", "2e-1")[col("within_stat_error")], "true", "{table}");
-    assert_eq!(row("tau1", "9e-1")[col("count")], "0");
+    assert!(rel("0.05") < rel("0.2") && rel("0.2") < 1e-3, "{table}");
+    assert_eq!(row("tau1", "0.2")[col("within_stat_error")], "true", "{table}");
+    assert_eq!(row("tau1", "0.9")[col("count")], "0");
     // Heun is second order: the steady shear's means (one trajectory per dt, differences
     // of 1e-9 to 1e-7 here) show it, measured 2.31 (energy), 1.57 (p), 1.93 (sigma).
     for q in ["energy_per_particle", "pressure", "shear_stress"] {
-        let order = row(q, "2e-1")[col("order")].parse::<f64>().unwrap();
+        let order = row(q, "0.2")[col("order")].parse::<f64>().unwrap();
         assert!((1.5..2.5).contains(&order), "{q}: observed order {order}");
     }
     // tau_1's is lower (0.94 and 1.71 for the two starts whose differences shrink, median
@@ -1176,24 +1176,24 @@ fn a_convergence_study_runs_every_step_and_reports_the_errors() {
     // whose times move with dt, so besides Heun's O(dt^2) it carries a jitter of the
     // window's placement that does not shrink smoothly (relative differences of 1e-5 to
     // 3e-4). It must still say that the error shrinks.
-    let order = row("tau1", "2e-1")[col("order")].parse::<f64>().unwrap();
+    let order = row("tau1", "0.2")[col("order")].parse::<f64>().unwrap();
     assert!((1.0..2.5).contains(&order), "tau_1's observed order {order}");
     // The steady shear's quantities at each stable step, with their errors.
-    assert!(!row("pressure", "1e-1")[col("stat_error")].is_empty(), "{table}");
+    assert!(!row("pressure", "0.1")[col("stat_error")].is_empty(), "{table}");
     // RKC against the same limit: within 2e-3 (median over the relaxations; at this
     // max_step of 10, twice the validated default, tau_1 drifts by 5e-4 to 4e-3, see
     // protocol::defaults::MAX_STEP; measured 5.9e-4 before the stage guard and 1.1e-3
     // with it, whose extra stages move the trajectory), for fewer evaluations; at N = 64 one start ends in another network already at Heun's 0.2
     // than at 0.05, and RKC changes no more networks than Heun at 0.2 does.
-    let rkc = row_of("tau1", "rkc", "2e-1");
-    assert_eq!(rkc[col("max_step")], "1e1");
+    let rkc = row_of("tau1", "rkc", "0.2");
+    assert_eq!(rkc[col("max_step")], "10");
     let rkc_error = rkc[col("relative_error")].parse::<f64>().unwrap();
     assert!(rkc_error < 2e-3, "{table}");
     let evaluations = |r: &[String]| r[col("force_evaluations")].parse::<f64>().unwrap();
-    assert!(evaluations(&rkc) < evaluations(&row("tau1", "2e-1")), "{table}");
+    assert!(evaluations(&rkc) < evaluations(&row("tau1", "0.2")), "{table}");
     let changed = |r: Vec<String>| r[col("network_changed")].parse::<usize>().unwrap();
     assert!(
-        changed(row_of("z1", "rkc", "2e-1")) <= changed(row("z1", "2e-1")),
+        changed(row_of("z1", "rkc", "0.2")) <= changed(row("z1", "0.2")),
         "{table}"
     );
     assert!(out.join("figures/work_precision_relax.svg").exists());

@@ -96,7 +96,7 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
             && plan.contains(" particle-steps), now "),
         "{plan}"
     );
-    assert!(plan.contains(" 0.000e0 left"), "{plan}");
+    assert!(plan.contains(" 0 left"), "{plan}");
     // The fixture ends capped at 3 x 8 (tau_a 1.03e-1 > 3.00e-2, the same bytes on every
     // run): plan says which targets the caps stop and the work they ask.
     assert!(
@@ -187,7 +187,7 @@ fn a_study_below_its_targets_extends_until_its_caps_and_says_so() {
     assert!(
         (predicted.starts_with("predicted to meet them at ") || predicted.starts_with("the caps stop short: "))
             && predicted.contains(" particle-steps (")
-            && !predicted.contains("(0.00e0 left"),
+            && !predicted.contains("(0 left"),
         "{line}"
     );
     run(dir.path(), "b");

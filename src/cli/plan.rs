@@ -4,6 +4,7 @@ use super::StudyArgs;
 use crate::Result;
 use crate::engine::Key;
 use crate::engine::{StageStatus, Store};
+use crate::report::human;
 use crate::study::cost::{Costs, LengthSource, Method};
 use crate::study::targets::{self, Size};
 use crate::study::{Graph, Stage};
@@ -87,11 +88,11 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     println!(
-        "{} stages; work {:.3e} particle-steps in all, {:.3e} left: about {:.3e} force evaluations x N, {}",
+        "{} stages; work {} particle-steps in all, {} left: about {} force evaluations x N, {}",
         rows.len(),
-        tally.total,
-        tally.left,
-        tally.evaluations_left,
+        human(tally.total),
+        human(tally.left),
+        human(tally.evaluations_left),
         core_hours(tally.seconds_left)
     );
     let used: Vec<Method> = Method::ALL
@@ -202,9 +203,9 @@ impl Tally {
     /// "1.2e10 particle-steps (3.4e9 left, about 2.1 core-hours)".
     fn describe(&self) -> String {
         format!(
-            "{:.2e} particle-steps ({:.2e} left, {})",
-            self.total,
-            self.left,
+            "{} particle-steps ({} left, {})",
+            human(self.total),
+            human(self.left),
             core_hours(self.seconds_left)
         )
     }
@@ -282,11 +283,11 @@ fn print_targets(
             }
         };
         println!(
-            "targets {}: pilot {} seeds x {} snapshots ({:.2e} particle-steps), now {} x {}: {}, {}; {prediction}",
+            "targets {}: pilot {} seeds x {} snapshots ({} particle-steps), now {} x {}: {}, {}; {prediction}",
             point.id,
             pilot.seeds,
             pilot.snapshots,
-            Tally::point(&pilot_graph, i, store, costs).total,
+            human(Tally::point(&pilot_graph, i, store, costs).total),
             s.size.seeds,
             s.size.snapshots,
             s.describe(),

@@ -297,8 +297,9 @@ pub(super) fn write_results(common: &Common, pipeline: &Pipeline, graph: &Graph,
 pub(super) fn report(s: &Summary, wall: f64) {
     let work: u64 = s.ran.iter().map(|(_, _, w)| w).sum();
     say!(
-        "ran {} stages ({work:.3e} particle-steps), reused {}, finished by other runs {}, failed {}, skipped {}; wall time {wall:.1} s",
+        "ran {} stages ({} particle-steps), reused {}, finished by other runs {}, failed {}, skipped {}; wall time {wall:.1} s",
         s.ran.len(),
+        crate::report::human(work as f64),
         s.reused,
         s.by_others,
         s.failed.len(),

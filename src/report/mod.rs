@@ -47,9 +47,15 @@ impl Table {
     }
 }
 
-/// A number cell: shortest round-trip exponent form; empty when undefined.
+/// A number cell: the shortest form that reads back to the same bits, as a plain decimal
+/// from 1e-4 to 1e7 (0.84, 30224.5, 1) and in exponent form outside (1e-13, 2.5e8); empty
+/// when undefined.
 pub fn num(v: f64) -> String {
-    if v.is_finite() { format!("{v:e}") } else { String::new() }
+    match v.abs() {
+        a if !a.is_finite() => String::new(),
+        a if a == 0.0 || (1e-4..1e7).contains(&a) => format!("{v}"),
+        _ => format!("{v:e}"),
+    }
 }
 
 /// A number for people: three significant digits (whole numbers up to 1e5 keep all of
@@ -63,6 +69,27 @@ pub fn human(v: f64) -> String {
 /// digits of the error), as [`human`] otherwise.
 pub fn human_err(v: f64) -> String {
     significant(v, 2, false)
+}
+
+/// A value and its error for people: the error to two significant digits, the value to
+/// the same decimal place (2.80 ± 0.30, 10700 ± 1000, 300000 ± 20000), as [`human`] and
+/// [`human_err`] when the error leaves 1e-3 ... 1e5, the value 1e-3 ... 1e7, or the error
+/// is not a positive number.
+pub fn with_error(v: f64, e: f64) -> String {
+    let plain = |x: f64| (1e-3..1e5).contains(&x.abs());
+    if !(e.is_finite() && e > 0.0 && plain(e) && (plain(v) || v == 0.0 || (1e5..1e7).contains(&v.abs()))) {
+        return format!("{} ± {}", human(v), human_err(e));
+    }
+    // The place of the error's second significant digit: 1 for 0.30 (hundredths), -2
+    // for 1000 (hundreds).
+    let place = 1 - e.log10().floor() as i32;
+    if place >= 0 {
+        let d = place as usize;
+        return format!("{v:.d$} ± {e:.d$}");
+    }
+    let unit = 10f64.powi(-place);
+    let round = |x: f64| format!("{:.0}", (x / unit).round() * unit);
+    format!("{} ± {}", round(v), round(e))
 }
 
 fn significant(v: f64, digits: i32, trim: bool) -> String {
@@ -152,6 +179,51 @@ mod tests {
         assert_eq!(super::human_err(1.5e-4), "1.5e-4");
         for (v, s) in cases {
             assert_eq!(human(v), s, "{v}");
+        }
+    }
+
+    #[test]
+    fn number_cells_read_back_to_the_same_bits() {
+        let cases = [
+            (0.84, "0.84"),
+            (2.0, "2"),
+            (1e-13, "1e-13"),
+            (2.5e8, "2.5e8"),
+            (-3.08e4, "-30800"),
+            (0.0, "0"),
+        ];
+        for (v, s) in cases {
+            assert_eq!(super::num(v), s);
+        }
+        for v in [
+            0.6000000000003185,
+            1.7499999999999531,
+            3.4e3,
+            9.99e-5,
+            1e7,
+            1.0 / 3.0,
+            -0.0,
+        ] {
+            assert_eq!(super::num(v).parse::<f64>().unwrap().to_bits(), v.to_bits(), "{v}");
+        }
+        assert_eq!(super::num(f64::NAN), "");
+    }
+
+    #[test]
+    fn a_value_has_the_digits_its_error_sets() {
+        let cases = [
+            ((2.8, 0.30), "2.80 ± 0.30"),
+            ((2.6519, 0.8412), "2.65 ± 0.84"),
+            ((1.07345e4, 1012.0), "10700 ± 1000"),
+            ((54.23, 9.6), "54.2 ± 9.6"),
+            ((118.4, 13.2), "118 ± 13"),
+            ((0.0, 0.05), "0.000 ± 0.050"),
+            ((3.0e5, 2.0e4), "300000 ± 20000"),
+            ((3.0e7, 2.0e6), "3e7 ± 2.0e6"),
+            ((1.5, f64::NAN), "1.5 ± NaN"),
+        ];
+        for ((v, e), s) in cases {
+            assert_eq!(super::with_error(v, e), s, "{v} {e}");
         }
     }
 }

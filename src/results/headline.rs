@@ -7,7 +7,7 @@
 use crate::analysis::powerlaw::PowerLaw;
 use crate::analysis::stats::Estimate;
 use crate::physics::Model;
-use crate::report::{human, human_err};
+use crate::report::{human, with_error};
 use crate::study::fits::Fits;
 use crate::study::point::PointAnalysis;
 use serde_json::{Value, json};
@@ -289,7 +289,7 @@ pub fn lines(rows: &[Row]) -> Vec<String> {
     let mut out = vec!["headline (this study beside the paper; the regimes differ unless they match):".to_string()];
     for r in rows {
         let value = match r.error {
-            Some(e) => format!("{} ± {}", human(r.value), human_err(e)),
+            Some(e) => with_error(r.value, e),
             None => human(r.value),
         };
         out.push(format!("  {:<26} {:<16} paper {}", r.quantity, value, human(r.paper)));

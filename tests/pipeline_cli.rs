@@ -888,9 +888,9 @@ fn more_jobs_than_threads_are_cut_to_the_threads() {
 }
 
 #[test]
-fn relax_of_a_stored_snapshot_says_how_its_pipeline_relaxed_it() {
-    // The pipeline relaxed its snapshot by RKC; `relax KEY` steps by Heun unless told, and
-    // says which flags give the stage's own relaxation (numbers then as the stage's).
+fn relax_of_a_stored_snapshot_relaxes_it_as_its_pipeline_did() {
+    // The pipeline relaxed its snapshot by RKC; `relax KEY` takes the stage's settings
+    // (and says so) unless a flag overrides one: its tau_1 is the stage's to the bit.
     let dir = tempfile::tempdir().unwrap();
     write_pipeline(
         dir.path(),
@@ -901,29 +901,39 @@ fn relax_of_a_stored_snapshot_says_how_its_pipeline_relaxed_it() {
         .output()
         .unwrap();
     let stages: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let snapshot = (stages.as_array().unwrap().iter())
-        .find(|s| s["kind"] == "snapshot")
-        .map(|s| s["key"].as_str().unwrap().to_string())
-        .unwrap();
-    let relax = |extra: &[&str]| {
-        let o = jampipe(
-            dir.path(),
-            &[&["relax", &snapshot[..12], "--store", "store"], extra].concat(),
-        )
-        .output()
-        .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        String::from_utf8_lossy(&o.stderr).into_owned()
+    let key_of = |kind: &str| {
+        (stages.as_array().unwrap().iter())
+            .find(|s| s["kind"] == kind)
+            .map(|s| s["key"].as_str().unwrap().to_string())
+            .unwrap()
     };
-    let note = relax(&[]);
+    let (snapshot, stage) = (key_of("snapshot"), key_of("relax"));
+    let relax = |extra: &[&str]| {
+        let args = [&["relax", &snapshot[..12], "--store", "store", "--json"], extra].concat();
+        let o = jampipe(dir.path(), &args).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (json, String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (json, note) = relax(&[]);
     assert!(
-        note.contains("to relax it as the pipeline did, add --integrator rkc --max-step 5"),
+        note.contains(&format!("relaxing as the pipeline's stage {} did", &stage[..12]))
+            && note.contains("--integrator rkc --max-step 5"),
         "{note}"
     );
-    assert!(
-        !relax(&["--integrator", "rkc"]).contains("note:"),
-        "no note with the stage's settings"
-    );
+    assert_eq!(json["integrator"], "rkc");
+    // The relaxation's row in relaxations.csv (the study's one; keyed by the stage that
+    // would extend it, which it ended before): the same tau_1, bit for bit.
+    let table = std::fs::read_to_string(dir.path().join("store-results/note/relaxations.csv")).unwrap();
+    let header: Vec<&str> = table.lines().next().unwrap().split(',').collect();
+    assert_eq!(table.lines().count(), 2, "{table}");
+    let row: Vec<&str> = table.lines().nth(1).unwrap().split(',').collect();
+    let tau1: f64 = row[header.iter().position(|h| *h == "tau1").unwrap()].parse().unwrap();
+    assert_eq!(json["tau1"].as_f64().unwrap().to_bits(), tau1.to_bits(), "{json}");
+    // A flag overrides the stage's integrator: Heun's tau_1 is another number.
+    let (heun, _) = relax(&["--integrator", "heun"]);
+    assert_eq!(heun["integrator"], "heun");
+    assert_ne!(heun["tau1"], json["tau1"], "{heun}");
 }
 
 #[test]

@@ -29,18 +29,20 @@ pub struct Args {
     /// The configuration: an extended XYZ file (as `simulate --out` writes), or a key
     /// prefix of a stored init, equilibrate or snapshot stage (as `show` lists them).
     config: String,
-    /// Dynamics: rd, or cd (velocities from the file; no tau_spec, no early stop).
-    #[arg(long, value_enum, default_value_t = Model::Rd)]
-    model: Model,
-    /// Disk mass of CD.
-    #[arg(long, default_value_t = MASS.default, allow_hyphen_values = true)]
-    mass: f64,
-    /// Time step in tau_0.
-    #[arg(long, default_value_t = DT.default, allow_hyphen_values = true)]
-    dt: f64,
-    /// Stop once p is below this.
-    #[arg(long, default_value_t = Sci(FLOOR.default), allow_hyphen_values = true)]
-    floor: Sci,
+    /// Dynamics: rd, or cd (velocities from the file; no tau_spec, no early stop)
+    /// [default: rd; for a stored state a pipeline relaxed, this and the settings below
+    /// default to its relax stage's].
+    #[arg(long, value_enum)]
+    model: Option<Model>,
+    /// Disk mass of CD [default: 1].
+    #[arg(long, allow_hyphen_values = true)]
+    mass: Option<f64>,
+    /// Time step in tau_0 [default: 0.2].
+    #[arg(long, allow_hyphen_values = true)]
+    dt: Option<f64>,
+    /// Stop once p is below this [default: 1e-13].
+    #[arg(long, allow_hyphen_values = true)]
+    floor: Option<Sci>,
     /// Top of the fit window.
     #[arg(long, default_value_t = Sci(FIT_MAX.default), allow_hyphen_values = true)]
     fit_max: Sci,
@@ -49,13 +51,13 @@ pub struct Args {
     min_points: u64,
     /// A relaxation still above the floor at this time (tau_0) ends unfinished, with
     /// tau1 fitted to the last half of its run (stuck, without tau1, if p fell by less
-    /// than a factor e over that half).
-    #[arg(long, default_value_t = Sci(TIME_LIMIT.default), allow_hyphen_values = true)]
-    time_limit: Sci,
+    /// than a factor e over that half) [default: 1e6].
+    #[arg(long, allow_hyphen_values = true)]
+    time_limit: Option<Sci>,
     /// The jamming test (force balance and the Hessian of the rigid core) is made once p
-    /// has not fallen by a decade for this long (tau_0).
-    #[arg(long, default_value_t = Sci(STALL_TIME.default), allow_hyphen_values = true)]
-    stall_time: Sci,
+    /// has not fallen by a decade for this long (tau_0) [default: 1e5].
+    #[arg(long, allow_hyphen_values = true)]
+    stall_time: Option<Sci>,
     /// Stop once the slowest mode provably dominates; tau_1 is then tau_spec.
     #[arg(long)]
     early_stop: bool,
@@ -65,9 +67,9 @@ pub struct Args {
     plain_positions: bool,
     /// How to step the relaxation: heun (at --dt, the paper's protocol) or rkc (RD only:
     /// damped Runge-Kutta-Chebyshev steps growing with the time, up to --max-step, then
-    /// 500 Heun steps before the final state is measured).
-    #[arg(long, value_enum, default_value_t = IntegratorName::Heun)]
-    integrator: IntegratorName,
+    /// 500 Heun steps before the final state is measured) [default: heun].
+    #[arg(long, value_enum)]
+    integrator: Option<IntegratorName>,
     /// Longest RKC step (tau_0; with --integrator rkc) [default: 5; with --tolerance, none].
     #[arg(long, allow_hyphen_values = true)]
     max_step: Option<f64>,
@@ -96,15 +98,17 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let settings = settings(&args)?;
+    let state = super::export::file_or_stored(&args.config, &args.store)?;
+    let stage = stored_stage(&args);
+    let settings = settings(&args, stage.as_ref().map(|s| &s.params))?;
+    let fit_max = args.fit_max.0;
     let window = FitWindow {
-        p_max: args.fit_max.0,
-        p_min: 10.0 * args.floor.0,
+        p_max: fit_max,
+        p_min: 10.0 * settings.floor,
         min_points: args.min_points as usize,
     };
-    let state = super::export::file_or_stored(&args.config, &args.store)?;
-    if let Some(note) = stage_settings_note(&args, &settings) {
-        eprintln!("{note}");
+    if let Some(stage) = &stage {
+        eprintln!("{}", stage_note(stage, &settings));
     }
     // The outputs' paths are checked before the work, not after it.
     if let Some(out) = &args.out {
@@ -129,9 +133,9 @@ pub fn run(args: Args) -> Result<()> {
     })??;
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
-    let s = summarize(&r, args.dt, &window, state.n());
+    let s = summarize(&r, settings.dt, &window, state.n());
     if let Some(path) = &args.curve {
-        curve_table(&r, args.dt).write(path)?;
+        curve_table(&r, settings.dt).write(path)?;
     }
     if let Some(path) = &args.out {
         let mut extras = xyz::Extras::default();
@@ -163,34 +167,106 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn settings(a: &Args) -> Result<RelaxSettings> {
-    DT.check("--dt", a.dt)?;
-    MASS.check("--mass", a.mass)?;
+/// The settings a stored relax stage ran with, as its key's parameters.
+type StageParams = std::collections::BTreeMap<String, serde_json::Value>;
+
+/// A pipeline's relax stage of the stored state `relax` was given: its key and settings.
+struct StoredStage {
+    key: String,
+    params: StageParams,
+}
+
+/// The store's relax stage whose parent is the given key (None for a file, a state no
+/// pipeline relaxed, or no store).
+fn stored_stage(args: &Args) -> Option<StoredStage> {
+    if std::path::Path::new(&args.config).is_file() {
+        return None;
+    }
+    let store = args.store.existing(true).ok()?;
+    let key = super::show::find_key(&store, &args.config).ok()?;
+    store.object_keys().into_iter().find_map(|k| {
+        let m = store.manifest(&k)?;
+        (m.kind == "relax" && m.parent.as_deref() == Some(key.hex().as_str())).then(|| StoredStage {
+            key: m.key[..12.min(m.key.len())].to_string(),
+            params: m.params.into_iter().collect(),
+        })
+    })
+}
+
+/// Says which stage's settings the relaxation takes (those not given as flags).
+fn stage_note(stage: &StoredStage, s: &RelaxSettings) -> String {
+    let max_step = match s.integrator {
+        Integrator::Rkc { max_step } => format!(" --max-step {}", crate::report::human(max_step)),
+        _ => String::new(),
+    };
+    format!(
+        "relaxing as the pipeline's stage {} did, but for the flags given: --model {} --integrator {}{max_step} --dt {} --time-limit {} (a flag overrides any of them)",
+        stage.key,
+        s.model.name(),
+        s.integrator.name(),
+        crate::report::human(s.dt),
+        crate::report::human(s.time_limit),
+    )
+}
+
+/// The relaxation's settings: each flag given, else the stored stage's, else the default.
+///
+/// Errors: a value out of its range, or settings that conflict.
+fn settings(a: &Args, stage: Option<&StageParams>) -> Result<RelaxSettings> {
+    let number = |name: &str| stage.and_then(|p| p.get(name)).and_then(|v| v.as_f64());
+    let text = |name: &str| {
+        stage
+            .and_then(|p| p.get(name))
+            .and_then(|v| v.as_str().map(String::from))
+    };
+    let pick = |flag: Option<f64>, name: &str, default: f64| flag.or_else(|| number(name)).unwrap_or(default);
+    let dt = pick(a.dt, "dt", DT.default);
+    let mass = pick(a.mass, "mass", MASS.default);
+    let floor = pick(a.floor.map(|v| v.0), "floor", FLOOR.default);
+    let time_limit = pick(a.time_limit.map(|v| v.0), "time_limit", TIME_LIMIT.default);
+    let stall_time = pick(a.stall_time.map(|v| v.0), "stall_time", STALL_TIME.default);
+    let model = match (a.model, text("model").as_deref()) {
+        (Some(m), _) => m.model(),
+        (None, Some("cd")) => crate::physics::Model::Cd,
+        _ => crate::physics::Model::Rd,
+    };
+    // The stage's integrator unless one is named: RKC on its schedule with its bound
+    // (an error-controlled stage has a tolerance, which is taken too).
+    let stage_rkc = text("integrator").is_some_and(|i| i.starts_with("rkc"));
+    let name = a.integrator.unwrap_or(if stage_rkc {
+        IntegratorName::Rkc
+    } else {
+        IntegratorName::Heun
+    });
+    let from_stage = a.integrator.is_none() && stage_rkc;
+    let max_step = a.max_step.or_else(|| number("max_step").filter(|_| from_stage));
+    let tolerance = a.tolerance.or_else(|| number("tolerance").filter(|_| from_stage));
+    DT.check("--dt", dt)?;
+    MASS.check("--mass", mass)?;
     for (name, limit, v) in [
-        ("--floor", FLOOR, a.floor.0),
+        ("--floor", FLOOR, floor),
         ("--fit-max", FIT_MAX, a.fit_max.0),
-        ("--time-limit", TIME_LIMIT, a.time_limit.0),
-        ("--stall-time", STALL_TIME, a.stall_time.0),
+        ("--time-limit", TIME_LIMIT, time_limit),
+        ("--stall-time", STALL_TIME, stall_time),
     ] {
         limit.check(name, v)?;
     }
     if !MIN_POINTS.contains(a.min_points) {
         return Err(input_err!("--min-points = {}: {}", a.min_points, MIN_POINTS.rule()));
     }
-    let model = a.model.model();
-    if let Some((field, message)) =
-        defaults::relax_conflict(model, a.dt, a.floor.0, a.fit_max.0, a.time_limit.0, a.early_stop)
-    {
+    let early_stop = a.early_stop || text("early_stop").is_some();
+    if let Some((field, message)) = defaults::relax_conflict(model, dt, floor, a.fit_max.0, time_limit, early_stop) {
         return Err(input_err!("{}: {message}", flag(field)));
     }
-    let integrator = match (a.integrator.with_tolerance(a.max_step, a.tolerance)?, a.tolerance) {
+    let integrator = match (name.with_tolerance(max_step, tolerance)?, tolerance) {
         (Integrator::RkcControlled { max_step, .. }, Some(t)) => {
             crate::protocol::defaults::RELAX_TOLERANCE.check("--tolerance", t)?;
             Integrator::RkcRelative { tolerance: t, max_step }
         }
         (i, _) => i,
     };
-    if integrator != Integrator::Heun && a.plain_positions {
+    let plain = a.plain_positions || text("positions").as_deref() == Some("plain");
+    if integrator != Integrator::Heun && plain {
         return Err(input_err!(
             "--plain-positions: integrator rkc keeps compensated positions (its stages are displacements on them)"
         ));
@@ -200,63 +276,16 @@ fn settings(a: &Args) -> Result<RelaxSettings> {
     }
     Ok(RelaxSettings {
         model,
-        mass: a.mass,
-        dt: a.dt,
+        mass,
+        dt,
         skin: SKIN.default,
-        floor: a.floor.0,
-        time_limit: a.time_limit.0,
-        stall_time: a.stall_time.0,
+        floor,
+        time_limit,
+        stall_time,
         fit_max: a.fit_max.0,
-        early_stop: a.early_stop,
-        compensated: !a.plain_positions,
+        early_stop,
+        compensated: !plain,
         integrator,
-    })
-}
-
-/// A note when the configuration is a stored state that a pipeline relaxed with other
-/// settings than these: `relax KEY` measures with its own flags (Heun by default), and the
-/// stage may have run by RKC or to another limit, so its numbers differ slightly.
-fn stage_settings_note(args: &Args, s: &RelaxSettings) -> Option<String> {
-    if std::path::Path::new(&args.config).is_file() {
-        return None;
-    }
-    let store = args.store.existing(true).ok()?;
-    let key = super::show::find_key(&store, &args.config).ok()?;
-    let stage = store.object_keys().into_iter().find_map(|k| {
-        let m = store.manifest(&k)?;
-        (m.kind == "relax" && m.parent.as_deref() == Some(key.hex().as_str())).then_some(m)
-    })?;
-    let param = |name: &str| stage.params.get(name);
-    let number = |name: &str| param(name).and_then(|v| v.as_f64());
-    let rkc = param("integrator")
-        .and_then(|v| v.as_str())
-        .is_some_and(|i| i.starts_with("rkc"));
-    let mut flags = Vec::new();
-    if rkc != (s.integrator != Integrator::Heun) {
-        flags.push(format!("--integrator {}", if rkc { "rkc" } else { "heun" }));
-    }
-    let max_step = match s.integrator {
-        Integrator::Rkc { max_step } => Some(max_step),
-        _ => None,
-    };
-    let ours = [
-        ("dt", Some(s.dt)),
-        ("floor", Some(s.floor)),
-        ("time_limit", Some(s.time_limit)),
-        ("stall_time", Some(s.stall_time)),
-        ("max_step", max_step),
-    ];
-    for (name, mine) in ours {
-        if let Some(v) = number(name).filter(|v| mine != Some(*v)) {
-            flags.push(format!("--{} {}", name.replace('_', "-"), crate::report::human(v)));
-        }
-    }
-    (!flags.is_empty()).then(|| {
-        format!(
-            "note: the store's relaxation of this state ({}) ran with other settings; to relax it as the pipeline did, add {}",
-            &stage.key[..12.min(stage.key.len())],
-            flags.join(" ")
-        )
     })
 }
 
@@ -317,5 +346,31 @@ fn print_looks(s: &Summary) {
         .map_or(String::new(), |w| format!("; last look: {w}"));
     if s.unstable_looks > 0 || !last.is_empty() {
         println!("looks       {} with negative curvature{over}{last}", s.unstable_looks);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Args as _;
+
+    #[test]
+    fn the_help_names_the_defaults_the_code_takes() {
+        let command = Args::augment_args(clap::Command::new("relax"));
+        let help = |id: &str| {
+            let arg = command.get_arguments().find(|a| a.get_id() == id).expect("an argument");
+            arg.get_help().map(|h| h.to_string()).unwrap_or_default()
+        };
+        let human = crate::report::human;
+        for (id, default) in [
+            ("dt", DT.default),
+            ("mass", MASS.default),
+            ("floor", FLOOR.default),
+            ("time_limit", TIME_LIMIT.default),
+            ("stall_time", STALL_TIME.default),
+        ] {
+            let text = help(id);
+            assert!(text.contains(&format!("[default: {}]", human(default))), "{id}: {text}");
+        }
     }
 }

@@ -107,6 +107,54 @@ fn simulate_writes_trace_and_state_that_measure_reads() {
         last[3]
     );
     assert!((v["phi"].as_f64().unwrap() - 0.85).abs() < 1e-12);
+    // Both numbers above come from one observables code: the file's energy and contacts
+    // by brute force over all pairs, from its own columns and sheared box.
+    let (energy, contacts) = energy_and_contacts(&std::fs::read_to_string(&out).unwrap());
+    assert_eq!(v["contacts"].as_f64().unwrap(), contacts as f64);
+    assert!((e - energy).abs() <= 1e-12 * energy, "measure {e} vs pairs {energy}");
+    assert_eq!(v["z"].as_f64().unwrap(), 2.0 * contacts as f64 / 64.0);
+}
+
+/// E = sum over pairs of (1 - r/d)^2 / 2 (eps = 1) and the number of overlapping pairs of
+/// an extended XYZ state, every pair by its nearest image in the Lees-Edwards box.
+fn energy_and_contacts(xyz: &str) -> (f64, usize) {
+    let mut lines = xyz.lines();
+    let n: usize = lines.next().unwrap().trim().parse().unwrap();
+    let header = lines.next().unwrap();
+    let lattice: Vec<f64> = header
+        .split('"')
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let (l, shift) = (lattice[0], lattice[3]);
+    let disks: Vec<(f64, f64, f64)> = (lines.take(n))
+        .map(|line| {
+            let c: Vec<f64> = line
+                .split_whitespace()
+                .skip(1)
+                .take(4)
+                .map(|v| v.parse().unwrap())
+                .collect();
+            (c[0], c[1], c[3])
+        })
+        .collect();
+    let (mut energy, mut contacts) = (0.0, 0);
+    for i in 0..n {
+        for j in i + 1..n {
+            let (mut dx, mut dy) = (disks[i].0 - disks[j].0, disks[i].1 - disks[j].1);
+            let k = (dy / l).round();
+            (dx, dy) = (dx - k * shift, dy - k * l);
+            dx -= (dx / l).round() * l;
+            let (r, d) = ((dx * dx + dy * dy).sqrt(), disks[i].2 + disks[j].2);
+            if r < d {
+                energy += 0.5 * (1.0 - r / d).powi(2);
+                contacts += 1;
+            }
+        }
+    }
+    (energy, contacts)
 }
 
 #[test]

@@ -771,6 +771,19 @@ fn the_analysis_of_a_small_study_is_pinned() {
             assert!((got - want).abs() <= 1e-9 * want.abs(), "{name} {key}: {got} vs {want}");
             fit[key] = serde_json::Value::String("checked".into());
         }
+        // The headline's row of this beta is the same fit (at N = 64 its numbers are
+        // noise, so the snapshot pins the row's form and these its arithmetic).
+        let quantity = format!("beta from {name} (RD)");
+        let rows = v["headline"].as_array_mut().unwrap();
+        let row = rows.iter_mut().find(|r| r["quantity"] == quantity.as_str()).unwrap();
+        for (key, want) in [("value", beta), ("error", beta_err)] {
+            let got = row[key].as_f64().unwrap();
+            assert!(
+                (got - want).abs() <= 1e-9 * want.abs(),
+                "{quantity} {key}: {got} vs {want}"
+            );
+            row[key] = serde_json::Value::String("checked".into());
+        }
     }
     // Each listed figure exists as SVG and PNG; one without data (no relaxation of this
     // small study has a rigid core at both ends) is skipped, not drawn empty.

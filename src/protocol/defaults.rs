@@ -61,7 +61,7 @@ pub const MAX_STEP: Limit = Limit {
 /// The error tolerance of RKC steps in shear (shear_integrator rkc): the largest local
 /// error of any disk's position in a step, as a fraction of the RMS overlap of the
 /// state's contacts, sqrt(2E/N_c) (see `physics::rkc::adaptive`). The default and its measurements:
-/// docs/validation.md, "RKC shear: an error norm for every N".
+/// docs/validation.md, "RKC shear with the error norm of 0.3, against Heun's seed by seed".
 pub const SHEAR_TOLERANCE: Limit = Limit {
     what: "a fraction of the overlap scale",
     default: 1e-2,

@@ -311,3 +311,40 @@ fn rd_and_cd_relaxations_resumed_at_every_segment_end_are_the_ones_run_straight(
         );
     }
 }
+
+#[test]
+fn a_cd_curve_has_a_point_per_tenth_of_ln_p_in_the_fit_window() {
+    // CD from a CD steady state of 128 disks, to the floor: below fit_max the curve takes
+    // a point whenever ln p fell by 0.1 (the log time grid alone left 2-4 points after a
+    // late collision); RD's curve of the same state stays on the time grid.
+    let rd_state = sheared_state(128, 0.82, 1e-3, 4000, 5);
+    let params = jampipe::physics::cd::CdParams {
+        gdot: 1e-3,
+        ..Default::default()
+    };
+    let mut sim = jampipe::physics::cd::Cd::new(rd_state.clone(), params).unwrap();
+    for _ in 0..2000 {
+        sim.step(false).unwrap();
+    }
+    let cd_state = sim.into_state();
+    let cd_settings = RelaxSettings::defaults(jampipe::physics::Model::Cd);
+    let (cd, _) = in_segments(&cd_state, &cd_settings, 100_000, false);
+    let (rd, _) = in_segments(&rd_state, &settings(), 100_000, false);
+    let window = |r: &jampipe::protocol::relax::Relaxation| -> Vec<f64> {
+        (r.curve.iter().map(|c| c.pressure))
+            .filter(|&p| p < cd_settings.fit_max && p > 10.0 * cd_settings.floor)
+            .collect()
+    };
+    let (cd_window, rd_window) = (window(&cd), window(&rd));
+    assert_eq!(cd.ending.name(), "floor", "{:?}", cd.ending);
+    // ln(1e-7 / 1e-12) = 11.5: at least 115 points on the way down.
+    assert!(cd_window.len() >= 115, "{} CD points in the window", cd_window.len());
+    // Nine in ten steps between points are 0.1 in ln p (observed every 10 steps); the
+    // others follow the tops of collisions, which p leaves faster.
+    let mut drops: Vec<f64> = cd_window.windows(2).map(|w| (w[0] / w[1]).ln().abs()).collect();
+    drops.sort_by(f64::total_cmp);
+    let p90 = drops[drops.len() * 9 / 10];
+    assert!(p90 < 0.12, "CD: 90 % of the steps in ln p below {p90}");
+    // RD: the grid's 100 points per decade of time, fewer in a decay this fast.
+    assert!(rd_window.len() < cd_window.len() / 2, "{} RD points", rd_window.len());
+}

@@ -193,6 +193,17 @@ fn relax_stage_until(
             .param("early_stop", Param::Str("slowest_mode".into()))
             .param("fit_max", Param::F64(settings.fit_max));
     }
+    // CD's curves are denser in the fit window (protocol::relax::curve); RD's keys stay.
+    if model == Model::Cd {
+        use crate::protocol::relax::curve::CD_WINDOW_LN_STEP;
+        input = input.param(
+            "curve_window",
+            Param::Str(format!("a point per {CD_WINDOW_LN_STEP} of ln p below fit_max")),
+        );
+        if !r.early_stop {
+            input = input.param("fit_max", Param::F64(settings.fit_max));
+        }
+    }
     Stage {
         kind: Kind::Relax,
         key: input.key(),

@@ -7,6 +7,22 @@ use serde::{Deserialize, Serialize};
 /// Points of the time grid per decade of steps.
 const GRID_PER_DECADE: f64 = 100.0;
 
+/// CD curves also take a point whenever p is below the fit window's top and ln p fell by
+/// this much since the last point: a late collision leaves a stretch too short in time
+/// for the log grid (2 to 4 points) but long in ln p, and the fit needs the points.
+pub const CD_WINDOW_LN_STEP: f64 = 0.1;
+
+/// Whether an observed point off the time grid joins the curve: a CD relaxation's in the
+/// fit window, once ln p fell by [`CD_WINDOW_LN_STEP`] since the last point.
+pub(super) fn dense_in_window(at: &Progress, point: &CurvePoint, s: &super::RelaxSettings) -> bool {
+    s.model == crate::physics::Model::Cd
+        && point.pressure < s.fit_max
+        && at
+            .curve
+            .last()
+            .is_some_and(|c| point.pressure < c.pressure * (-CD_WINDOW_LN_STEP).exp())
+}
+
 /// One point of p(t), E(t) (time = step * dt).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CurvePoint {

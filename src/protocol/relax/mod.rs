@@ -7,7 +7,7 @@
 //! The loop advances in segments from a canonical state (see `engine::exec`), so a
 //! [`Progress`] is also the checkpoint and resuming changes no bit.
 
-mod curve;
+pub mod curve;
 mod ending;
 mod limit;
 mod look;
@@ -261,6 +261,8 @@ pub fn advance(mut at: Progress, len: u64, s: &RelaxSettings, stop: &AtomicBool)
             while grid_step(at.grid_index) <= step {
                 at.grid_index += 1;
             }
+        } else if curve::dense_in_window(&at, &point, s) {
+            at.push(point);
         } else {
             at.note_peak(point);
         }

@@ -510,9 +510,12 @@ fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
     // The curve keeps the top of every rise between its grid points (relax version 5):
     // measured, 6 such tops here, 3 of them collisions (more than 2x) from or into the
     // window, the last 1 point before the window's end, so there is nothing left to fit
+    // (since CD's curves take a point per 0.1 of ln p in the window, plain positions see
+    // 4 collisions and 1 point after the last, compensated ones 3 and a stretch after
+    // it that spans less than a decade of p: `too_short`)
     // (with relax version 4, which saw one collision: `not_exponential` over 5 points
     // on plain positions, `too_few_points_4` compensated). Plain positions (CD's
-    // relaxations before they were compensated) and compensated ones agree on that;
+    // relaxations before they were compensated) and compensated ones agree on no tau_1;
     // floor after 75 201 and 74 781 steps.
     for plain in [true, false] {
         let mut args = vec!["relax", cd.to_str().unwrap(), "--model", "cd", "--json"];
@@ -525,8 +528,13 @@ fn a_cd_collision_is_cut_off_the_fit_and_not_called_jammed() {
             (Some("floor"), Some(false)),
             "{v}"
         );
-        assert_eq!(v["fit_jumps"].as_u64(), Some(3), "{v}");
-        assert_eq!(v["fit"], "too_few_points_1", "{v}");
+        let (jumps, fit) = if plain {
+            (4, "too_few_points_1")
+        } else {
+            (3, "too_short")
+        };
+        assert_eq!(v["fit_jumps"].as_u64(), Some(jumps), "{v}");
+        assert_eq!(v["fit"], fit, "{v}");
         assert!(v["tau1"].is_null(), "{v}");
         assert_eq!(v["steps"].as_u64(), Some(if plain { 75_201 } else { 74_781 }), "{v}");
     }

@@ -79,7 +79,7 @@ impl Kind {
             // the window is fitted there (`fitted_unfinished`) and enters the means; the
             // partial tau_1 of the rest is an estimate (`tau_partial`), no Kaplan-Meier
             // mean (it took the partial values for bounds); extended relaxations counted.
-            Kind::Analyze => 12,
+            Kind::Analyze => 13,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over
             // RD at equal delta z_1. 3: f_tau fitted over all relaxations with a rigid core.

@@ -17,6 +17,14 @@ pub const JUMP_FACTOR: f64 = 2.0;
 /// (near-jamming.yaml, N = 1024); CD fits spanning a collision by 1.6 to 7.1.
 pub const MAX_DEVIATION: f64 = 0.25;
 
+/// A fit over a stretch of the window cut by a collision or a rise needs p to fall by at
+/// least this factor within it: over less than a decade an exponential cannot be told
+/// from the fast decay that follows a collision.
+/// Measured (cd-vs-rd.yaml, N = 256, once CD's curves had a point per 0.1 of ln p): the
+/// stretches of 0.4 to 1.1 e-folds after late collisions gave tau_1 = 85 to 236 (one of
+/// them had decayed with tau = 900, then 300, before its last two collisions).
+pub const MIN_STRETCH_SPAN: f64 = 10.0;
+
 /// An unfinished relaxation whose partial tau_1 exceeds this fraction of its run is
 /// `stuck`: p fell by less than a factor e over the last half of the run (the partial fit
 /// spans that half), so the run does not resolve its decay, and its partial tau_1 is a fit
@@ -178,8 +186,15 @@ pub fn summarize(r: &Relaxation, dt: f64, window: &FitWindow, n: usize) -> Summa
     let in_window = || match fit_past_spikes(&t, &p, window, MAX_DEVIATION) {
         Some((d, _)) => Ok((d, "fitted_past_collisions")),
         None => fit_decay(&t[stretch.from..], &p[stretch.from..], window)
-            .map(|d| (d, stretch.label()))
-            .map_err(why),
+            .map_err(why)
+            .and_then(|d| {
+                // A window without a cut starts at its top: it spans what the run measured.
+                let cut = !matches!(stretch.cut, Cut::None);
+                match cut && span(&p[stretch.from..], window) < MIN_STRETCH_SPAN {
+                    true => Err("too_short".to_string()),
+                    false => Ok((d, stretch.label())),
+                }
+            }),
     };
     // An unfinished relaxation that measured its decay through the window has its tau_1
     // (the floor is only where the run may stop), and is then not unfinished for the fit.
@@ -295,6 +310,13 @@ impl Stretch {
             Cut::Rise => "fitted_after_rise",
         }
     }
+}
+
+/// How far p falls over the points of `p` in the window: the largest over the smallest.
+fn span(p: &[f64], w: &FitWindow) -> f64 {
+    let (lo, hi) =
+        (p.iter().filter(|&&x| w.contains(x))).fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+    hi / lo
 }
 
 fn stretch(p: &[f64], w: &FitWindow) -> Stretch {

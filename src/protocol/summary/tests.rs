@@ -190,3 +190,29 @@ fn delta_z1_counts_floppy_modes_at_finite_n() {
     assert!((s.dz1.unwrap() - 10.0 / 60.0).abs() < 1e-12, "{s:?}");
     assert!((s.dz1_paper.unwrap() - s.dz1.unwrap() - 4.0 / 60.0).abs() < 1e-12);
 }
+
+#[test]
+fn a_stretch_after_a_collision_must_span_a_decade_of_p() {
+    // tau 100, then a collision at t = 1500 lifts p to 1e-9 in a window that ends at
+    // 2e-10: 0.7 decades of decay after it, too short for a tau_1 however many points.
+    let p = |t: f64| {
+        if t < 1500.0 {
+            1e-6 * (-t / 100.0).exp()
+        } else {
+            1e-9 * (-(t - 1500.0) / 300.0).exp()
+        }
+    };
+    let w = FitWindow {
+        p_max: 1e-7,
+        p_min: 2e-10,
+        min_points: 5,
+    };
+    let s = summarize(&relaxation(p, 2100.0), 0.2, &w, 64);
+    assert_eq!((s.fit.as_str(), s.fit_jumps, s.tau1), ("too_short", 1, None), "{s:?}");
+    assert!(s.refused());
+    // The same curve with the window's bottom a decade lower: fitted after the jump.
+    let deeper = FitWindow { p_min: 2e-11, ..w };
+    let s = summarize(&relaxation(p, 2900.0), 0.2, &deeper, 64);
+    assert_eq!(s.fit.as_str(), "fitted_after_jump", "{s:?}");
+    assert!((s.tau1.unwrap() / 300.0 - 1.0).abs() < 1e-9, "{s:?}");
+}

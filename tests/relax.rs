@@ -280,6 +280,19 @@ fn a_relaxation_stopped_by_the_time_limit_is_unfinished_with_a_partial_tau_1() {
     assert!(s.tau_spec.is_some(), "RD's spectral estimate of the current network");
 }
 
+/// 2000 CD steps at gdot = 1e-3 from an RD state: a CD steady state, velocities and all.
+fn cd_steady_state(rd: &State) -> State {
+    let params = jampipe::physics::cd::CdParams {
+        gdot: 1e-3,
+        ..Default::default()
+    };
+    let mut sim = jampipe::physics::cd::Cd::new(rd.clone(), params).unwrap();
+    for _ in 0..2000 {
+        sim.step(false).unwrap();
+    }
+    sim.into_state()
+}
+
 #[test]
 fn rd_and_cd_relaxations_resumed_at_every_segment_end_are_the_ones_run_straight() {
     // The progress encoded and decoded (what a checkpoint holds) after every segment,
@@ -289,15 +302,7 @@ fn rd_and_cd_relaxations_resumed_at_every_segment_end_are_the_ones_run_straight(
     let rd = sheared_082();
     let mut cd_settings = RelaxSettings::defaults(jampipe::physics::Model::Cd);
     cd_settings.time_limit = 2e4;
-    let params = jampipe::physics::cd::CdParams {
-        gdot: 1e-3,
-        ..Default::default()
-    };
-    let mut sim = jampipe::physics::cd::Cd::new(rd.clone(), params).unwrap();
-    for _ in 0..2000 {
-        sim.step(false).unwrap();
-    }
-    let cd = sim.into_state();
+    let cd = cd_steady_state(&rd);
     for (name, state, s, len) in [("RD", &rd, settings(), 3000), ("CD", &cd, cd_settings, 500)] {
         let (straight, _) = in_segments(state, &s, len, false);
         let (resumed, _) = in_segments(state, &s, len, true);
@@ -318,15 +323,7 @@ fn a_cd_curve_has_a_point_per_tenth_of_ln_p_in_the_fit_window() {
     // a point whenever ln p fell by 0.1 (the log time grid alone left 2-4 points after a
     // late collision); RD's curve of the same state stays on the time grid.
     let rd_state = sheared_state(128, 0.82, 1e-3, 4000, 5);
-    let params = jampipe::physics::cd::CdParams {
-        gdot: 1e-3,
-        ..Default::default()
-    };
-    let mut sim = jampipe::physics::cd::Cd::new(rd_state.clone(), params).unwrap();
-    for _ in 0..2000 {
-        sim.step(false).unwrap();
-    }
-    let cd_state = sim.into_state();
+    let cd_state = cd_steady_state(&rd_state);
     let cd_settings = RelaxSettings::defaults(jampipe::physics::Model::Cd);
     let (cd, _) = in_segments(&cd_state, &cd_settings, 100_000, false);
     let (rd, _) = in_segments(&rd_state, &settings(), 100_000, false);

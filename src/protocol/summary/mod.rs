@@ -64,7 +64,8 @@ pub struct Summary {
     /// half of the run: an estimate, not a bound), stuck (no tau1; see
     /// [`STUCK_FRACTION`]), tau_spec (early stop),
     /// jammed, not_decaying, too_few_points_K
-    /// (K points in the stretch), or not_exponential (largest deviation above
+    /// (K points in the stretch), too_short (a stretch after a collision or rise over
+    /// which p fell by less than [`MIN_STRETCH_SPAN`]), or not_exponential (largest deviation above
     /// [`MAX_DEVIATION`]; tau1 is then None, the fit's other numbers are kept).
     pub fit: String,
     /// Collisions (rises of p by more than [`JUMP_FACTOR`]) from or to a point inside

@@ -254,11 +254,9 @@ fn a_relaxation_that_ends_without_contacts_reports_no_core() {
     let m = ok(&format!("measure {} --json", relaxed.display()));
     // What overlaps are left at the floor are a few e-14 deep and hold no rigid core.
     let v: serde_json::Value = serde_json::from_slice(&m.stdout).unwrap();
-    assert_eq!(
-        (v["rattlers"].as_u64(), v["z_no_rattlers"].as_f64()),
-        (Some(256), Some(0.0)),
-        "{v}"
-    );
+    // Every disk a rattler: z of the core is undefined, null (as the CSVs leave z_1 empty).
+    assert_eq!(v["rattlers"].as_u64(), Some(256), "{v}");
+    assert!(v["z_no_rattlers"].is_null(), "{v}");
     assert!(v["pressure"].as_f64().unwrap() < 1e-13, "{v}");
 }
 

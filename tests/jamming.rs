@@ -266,7 +266,7 @@ fn a_hypostatic_network_at_the_floor_is_rejected_by_its_contact_count_alone() {
     assert_eq!(r.ending, Ending::Floor);
     let m = measure(&end);
     let core = (m.n - m.rattlers) as f64;
-    assert!(core >= 16.0 && m.z_no_rattlers < 4.0 - 2.0 / core, "{m:?}");
+    assert!(core >= 16.0 && m.z_no_rattlers.unwrap() < 4.0 - 2.0 / core, "{m:?}");
     let look = jampipe::protocol::jamming::look(&end);
     assert_eq!(look.verdict, jampipe::protocol::jamming::Verdict::Not("no rigid core"));
     assert_eq!(look.products, 0, "rejected before any Hessian product");

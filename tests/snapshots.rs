@@ -25,7 +25,7 @@ fn sheared_rd_scene() {
         sig(m.shear_stress, 10),
         m.contacts,
         sig(m.z, 10),
-        sig(m.z_no_rattlers, 10),
+        sig(m.z_no_rattlers.unwrap(), 10),
         m.rattlers
     );
     insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false}, {

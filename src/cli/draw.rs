@@ -68,11 +68,9 @@ fn picture(state: &State) -> Packing {
     // Which disks to shade; the caption's numbers are `jampipe measure`'s.
     let (kept, _) = remove_rattlers(s.n(), &pairs);
     let m = crate::physics::measure::measure(&s);
-    let z1 = if m.rattlers < s.n() {
-        format!("{:.4}", m.z_no_rattlers)
-    } else {
-        "- (no rigid core)".into()
-    };
+    let z1 = m
+        .z_no_rattlers
+        .map_or("- (no rigid core)".into(), |z| format!("{z:.4}"));
     Packing {
         l: s.l,
         gamma: s.gamma,

@@ -77,7 +77,10 @@ pub fn run(args: Args) -> Result<()> {
         println!("shear_stress         {:.6e}", m.shear_stress);
         println!("contacts             {}", m.contacts);
         println!("z                    {:.6}", m.z);
-        println!("z_no_rattlers        {:.6}", m.z_no_rattlers);
+        match m.z_no_rattlers {
+            Some(z) => println!("z_no_rattlers        {z:.6}"),
+            None => println!("z_no_rattlers        none (every disk is a rattler)"),
+        }
         println!("rattlers             {}", m.rattlers);
         if let Some(cd) = m.cd {
             println!("pressure_el          {:.6e}", cd.pressure_el);

@@ -20,7 +20,8 @@ pub struct Measurement {
     pub shear_stress: f64,
     pub contacts: usize,
     pub z: f64,
-    pub z_no_rattlers: f64,
+    /// z of the rattler-free core; None (null in JSON) when every disk is a rattler.
+    pub z_no_rattlers: Option<f64>,
     pub rattlers: usize,
     /// CD's parts, for a state with velocities: `shear_stress` is then their sum.
     #[serde(flatten)]
@@ -107,7 +108,7 @@ pub fn measure(state: &State) -> Measurement {
         shear_stress: obs.shear_stress,
         contacts,
         z,
-        z_no_rattlers,
+        z_no_rattlers: (rattlers < state.n()).then_some(z_no_rattlers),
         rattlers,
         cd: None,
     }

@@ -101,9 +101,8 @@ pub fn run(args: Args) -> Result<()> {
     let state = super::export::file_or_stored(&args.config, &args.store)?;
     let stage = stored_stage(&args);
     let settings = settings(&args, stage.as_ref().map(|s| &s.params))?;
-    let fit_max = args.fit_max.0;
     let window = FitWindow {
-        p_max: fit_max,
+        p_max: settings.fit_max,
         p_min: 10.0 * settings.floor,
         min_points: args.min_points as usize,
     };

@@ -33,17 +33,21 @@ impl LengthSource {
 }
 
 /// Mean relaxation lengths in tau_0 (from the steady state to p = 1e-13, extensions
-/// included) that the shipped studies measured on this machine, 2026-12-24: (model, N,
-/// phi, mean time, relaxations). quick.yaml (RD, gdot = 1e-4, RKC), near-jamming.yaml
-/// (gdot = 1e-4 and 1e-5, Heun) and rkc-relax-near-jamming-836.yaml (gdot = 1e-5, Heun):
-/// the length is the dynamics', whichever integrator took it. They span 5e3 to 7e5:
-/// a flat guess is off by a factor 20 near phi_J.
-pub const RELAX_TIME_TABLE: [(Model, usize, f64, f64, usize); 5] = [
+/// included) that the shipped studies measured on this machine: (model, N, phi, mean
+/// time, relaxations). quick.yaml (RD, gdot = 1e-4, RKC), near-jamming.yaml (gdot = 1e-4
+/// and 1e-5, Heun) and rkc-relax-near-jamming-836.yaml (gdot = 1e-5, Heun), 2026-12-24;
+/// paper-4096.yaml at N = 4096 (gdot = 1e-6, RKC, relaxations.csv `steps` x dt),
+/// 2026-12-25: the length is the dynamics', whichever integrator took it. They span 5e3
+/// to 3e6: a flat guess is off by a factor 70 near phi_J.
+pub const RELAX_TIME_TABLE: [(Model, usize, f64, f64, usize); 8] = [
     (Model::Rd, 256, 0.81, 5.3e3, 36),
     (Model::Rd, 256, 0.82, 1.14e4, 36),
     (Model::Rd, 256, 0.83, 6.6e4, 36),
     (Model::Rd, 1024, 0.836, 4.1e5, 24),
     (Model::Rd, 1024, 0.838, 7.0e5, 12),
+    (Model::Rd, 4096, 0.836, 2.2e5, 15),
+    (Model::Rd, 4096, 0.838, 6.9e5, 15),
+    (Model::Rd, 4096, 0.840, 2.9e6, 15),
 ];
 
 /// The paper's exponent and phi_J for scaling a relaxation length between densities,
@@ -100,13 +104,13 @@ mod tests {
 
     #[test]
     fn the_shipped_table_measured_what_the_flat_guess_misses_near_phi_j() {
-        // The table's lengths near phi_J are 10-20x the flat guess: the reason for it.
+        // The table's lengths near phi_J are 5-70x the flat guess: the reason for it.
         let near: Vec<f64> = (RELAX_TIME_TABLE.iter())
             .filter(|r| r.2 >= 0.836)
             .map(|r| r.3)
             .collect();
         assert!(
-            !near.is_empty() && near.iter().all(|&t| t > 10.0 * RELAX_TIME_GUESS),
+            !near.is_empty() && near.iter().all(|&t| t > 5.0 * RELAX_TIME_GUESS),
             "{near:?}"
         );
         // Sorted by N, then phi, with the lengths growing toward phi_J at each N.

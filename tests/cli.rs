@@ -748,6 +748,44 @@ fn measure_stability_tells_a_minimum_from_a_sheared_state() {
 }
 
 #[test]
+fn measure_stability_names_a_hypostatic_core_apart_from_an_empty_one() {
+    // Relaxed below jamming, the rattler-free disks keep contacts but too few for a rigid
+    // network (the relaxation's z_1); far below, every disk is a rattler. The jamming
+    // test says "no rigid core" to both, and measure says which it is.
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let verdict = |phi: &str, name: &str| {
+        let (sheared, relaxed) = (scratch(&format!("{name}-s.xyz")), scratch(&format!("{name}-r.xyz")));
+        let args = [
+            "simulate", "--n", "64", "--phi", phi, "--gdot", "1e-3", "--steps", "2000", "--seed", "2",
+        ];
+        let o = jampipe(&[&args[..], &["--out", &s(&sheared)]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let r = jampipe(&["relax", &s(&sheared), "--json", "--out", &s(&relaxed)]);
+        assert!(r.status.success(), "{}", stderr(&r));
+        let r: serde_json::Value = serde_json::from_str(&stdout(&r)).unwrap();
+        let m = jampipe(&["measure", &s(&relaxed), "--stability", "--json"]);
+        assert!(m.status.success(), "{}", stderr(&m));
+        let m: serde_json::Value = serde_json::from_str(&stdout(&m)).unwrap();
+        (
+            r,
+            m["z_no_rattlers"].clone(),
+            m["stability"]["verdict"].as_str().unwrap().to_string(),
+        )
+    };
+    let (r, z, v) = verdict("0.80", "hypo");
+    assert_eq!(r["ending"], "floor", "{r}");
+    let z = z.as_f64().expect("a core is left");
+    assert!(z < 4.0 && r["z1"].as_f64() == Some(z), "{z} {r}");
+    assert!(
+        v.starts_with("not jammed: hypostatic core") && v.contains(&format!("{z:.4}")),
+        "{v}"
+    );
+    let (_, z, v) = verdict("0.50", "empty");
+    assert!(z.is_null(), "{z}");
+    assert_eq!(v, "not jammed: no rigid core (every disk is a rattler)");
+}
+
+#[test]
 fn relax_out_of_a_jammed_relaxation_is_a_minimum_that_measure_agrees_with() {
     // N = 128 at phi = 0.840 (seed 3) jams; the written state's pressure, rattlers
     // included, is the printed p_end (before the rattlers were settled it was 2.9e-4 above).

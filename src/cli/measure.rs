@@ -46,7 +46,9 @@ pub fn run(args: Args) -> Result<()> {
         measure(&state)
     };
     let stability = match args.stability {
-        true => Some(super::with_threads(args.threads, || stability(&state))?),
+        true => Some(super::with_threads(args.threads, || {
+            stability(&state, m.z_no_rattlers)
+        })?),
         false => None,
     };
     if args.json {
@@ -114,14 +116,14 @@ struct Stability {
     seconds: f64,
 }
 
-fn stability(state: &crate::physics::State) -> Stability {
+fn stability(state: &crate::physics::State, z_core: Option<f64>) -> Stability {
     let start = Instant::now();
     let Look { verdict, products } = jamming::look(state);
     let seconds = start.elapsed().as_secs_f64();
     let (verdict, minimum, curvature) = match verdict {
         Verdict::Jammed(_, min) => ("jammed".to_string(), Some(min), None),
         Verdict::Unstable { curvature } => ("unstable".to_string(), None, Some(curvature)),
-        Verdict::Not(why) => (format!("not jammed: {why}"), None, None),
+        Verdict::Not(why) => (format!("not jammed: {}", reason(why, z_core)), None, None),
     };
     Stability {
         verdict,
@@ -133,6 +135,18 @@ fn stability(state: &crate::physics::State) -> Stability {
         curvature,
         hessian_products: products,
         seconds,
+    }
+}
+
+/// The test's reason in words a reader can check against z_no_rattlers: "no rigid core"
+/// with disks left means they are hypostatic (z_1 below 4 - 2/N'), not that none are left.
+fn reason(why: &str, z_core: Option<f64>) -> String {
+    match (why == jamming::NO_RIGID_CORE, z_core) {
+        (true, Some(z)) => format!(
+            "hypostatic core (z_no_rattlers = {z:.4}: fewer contacts than the 2 per disk, less 1, of a rigid network)"
+        ),
+        (true, None) => "no rigid core (every disk is a rattler)".into(),
+        (false, _) => why.into(),
     }
 }
 

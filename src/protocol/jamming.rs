@@ -208,10 +208,15 @@ pub fn look(state: &State) -> Look {
     Look { verdict, products }
 }
 
+/// The verdict's reason when the rattler-free disks have fewer contacts than a rigid
+/// network needs (2 per disk, less 1): hypostatic, or no disk left at all. Stored in the
+/// relax payloads' `last_look`, so its words are part of their bytes.
+pub const NO_RIGID_CORE: &str = "no rigid core";
+
 fn test(state: &State, products: &mut u64) -> Verdict {
     let mut core = Core::of(state);
     if !enough_contacts(&core) {
-        return Verdict::Not("no rigid core");
+        return Verdict::Not(NO_RIGID_CORE);
     }
     let mean_force = core.network().mean_contact_force();
     let floor = RESOLUTION_ULPS * resolution(state.l, state.has_low_parts());

@@ -1,7 +1,7 @@
 //! The documentation cannot drift from the code: the field reference of docs/pipelines.md
 //! is generated from the limits the code checks, every YAML example in the docs goes
-//! through `jampipe plan`, every relative link points at a file, and README.md stays a
-//! front page.
+//! through `jampipe plan`, pipelines/README.md's stages and work are `plan`'s, every
+//! relative link points at a file, and README.md stays a front page.
 //!
 //! To regenerate the field table after changing a default or a range:
 //! `JAMPIPE_WRITE_DOCS=1 cargo test --release --test docs`.
@@ -504,4 +504,71 @@ fn the_command_reference_names_every_option_of_every_command() {
         }
     }
     assert!(missing.is_empty(), "docs/commands.md does not name: {missing:?}");
+}
+
+/// (stages, particle-steps, any relaxation length guessed) of `jampipe plan` of a
+/// pipeline on an empty store.
+fn planned(pipeline: &Path, store: &Path) -> (usize, f64, bool) {
+    let out = Command::new(env!("CARGO_BIN_EXE_jampipe"))
+        .arg("plan")
+        .arg(pipeline)
+        .arg("--json")
+        .arg("--store")
+        .arg(store)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stages: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    let work = stages.iter().map(|s| s["particle_steps"].as_f64().unwrap()).sum();
+    let guessed = stages.iter().any(|s| s["steps_guessed"] == true);
+    (stages.len(), work, guessed)
+}
+
+/// The first number in a table cell: `63 (the pilot)` -> 63, `2.2e12 ~` -> 2.2e12.
+fn leading_number(cell: &str) -> f64 {
+    let text: String = cell
+        .trim()
+        .chars()
+        .take_while(|c| c.is_ascii_digit() || ".e+-".contains(*c))
+        .collect();
+    text.parse().unwrap_or_else(|_| panic!("no number in {cell:?}"))
+}
+
+#[test]
+fn the_pipeline_tables_stages_and_work_are_plans() {
+    // pipelines/README.md's stages and work columns are `plan`'s on an empty store (to
+    // the two digits shown), with `~` exactly where plan guesses relaxation lengths: a
+    // change to a pipeline or to the stage graph that moves them fails here.
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root().join("pipelines/README.md")).unwrap();
+    let mut rows = 0;
+    for line in text.lines().filter(|l| l.starts_with("| `")) {
+        let cells: Vec<&str> = line.split(" | ").collect();
+        let name = cells[0].trim_start_matches("| `").split('`').next().unwrap();
+        let files: Vec<PathBuf> = match name.strip_suffix('/') {
+            Some(sub) => {
+                let mut f: Vec<PathBuf> = std::fs::read_dir(root().join("pipelines").join(sub))
+                    .unwrap()
+                    .map(|e| e.unwrap().path())
+                    .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+                    .collect();
+                f.sort();
+                f
+            }
+            None => vec![root().join("pipelines").join(name)],
+        };
+        assert!(!files.is_empty(), "{name}");
+        for file in files {
+            let (stages, work, guessed) = planned(&file, &dir.path().join("empty"));
+            assert_eq!(leading_number(cells[3]) as usize, stages, "{name}: stages");
+            let shown = leading_number(cells[4]);
+            assert!(
+                (shown / work - 1.0).abs() < 0.06,
+                "{name}: work {shown:e} against plan's {work:e}"
+            );
+            assert_eq!(cells[4].contains('~'), guessed, "{name}: the ~ of guessed lengths");
+        }
+        rows += 1;
+    }
+    assert!(rows >= 15, "only {rows} pipelines in the table");
 }

@@ -64,12 +64,12 @@ pub fn run(args: Args) -> Result<()> {
     for (st, s) in &rows {
         let (work, known) = tally.add(st, s, &store, &costs);
         println!(
-            "{:<12}  {:<11}  {:<13}  {}{:>14.3e}  {}",
+            "{:<12}  {:<11}  {:<13}  {}{:>14}  {}",
             s.key.short(),
             s.kind.name(),
             status_text(st, s),
             if known { " " } else { "~" },
-            work,
+            human(work),
             s.label
         );
         if let StageStatus::Failed(why) = st {

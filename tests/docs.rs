@@ -572,3 +572,68 @@ fn the_pipeline_tables_stages_and_work_are_plans() {
     }
     assert!(rows >= 15, "only {rows} pipelines in the table");
 }
+
+/// GitHub's anchors of a markdown file's headings: lower case, punctuation but `-` and `_`
+/// dropped, spaces as `-`, a repeated heading numbered `-1`, `-2`, ...
+fn anchors(text: &str) -> Vec<String> {
+    let (mut out, mut bases): (Vec<String>, Vec<String>) = (Vec::new(), Vec::new());
+    let mut fenced = false;
+    for line in text.lines() {
+        if line.starts_with("```") {
+            fenced = !fenced;
+        }
+        let Some(title) = line
+            .trim_start_matches('#')
+            .strip_prefix(' ')
+            .filter(|_| !fenced && line.starts_with('#'))
+        else {
+            continue;
+        };
+        let slug: String = (title.trim().to_lowercase().chars())
+            .filter(|c| c.is_alphanumeric() || " -_".contains(*c))
+            .map(|c| if c == ' ' { '-' } else { c })
+            .collect();
+        let repeats = bases.iter().filter(|b| **b == slug).count();
+        out.push(match repeats {
+            0 => slug.clone(),
+            k => format!("{slug}-{k}"),
+        });
+        bases.push(slug);
+    }
+    out
+}
+
+#[test]
+fn every_anchor_names_a_heading() {
+    // A link `file.md#anchor` (or `#anchor` within a page) lands on a heading: a renamed
+    // heading breaks its cross-references here, not for a reader.
+    let mut checked = 0;
+    for doc in documents() {
+        let text = std::fs::read_to_string(&doc).unwrap();
+        let mut rest = text.as_str();
+        while let Some(i) = rest.find("](") {
+            rest = &rest[i + 2..];
+            let Some(end) = rest.find(')') else { break };
+            let target = &rest[..end];
+            let Some((file, anchor)) = target.split_once('#').filter(|_| !target.contains("://")) else {
+                continue;
+            };
+            let page = match file {
+                "" => doc.clone(),
+                f => doc.parent().unwrap().join(f),
+            };
+            if page.extension().is_none_or(|x| x != "md") {
+                continue;
+            }
+            let headings = anchors(&std::fs::read_to_string(&page).unwrap());
+            assert!(
+                headings.iter().any(|h| h == anchor),
+                "{}: a link to {target}, but {} has no heading with that anchor",
+                doc.display(),
+                page.display()
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 10, "only {checked} anchored links");
+}

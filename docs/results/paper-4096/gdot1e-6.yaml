@@ -1,8 +1,6 @@
-# The gdot = 1e-6 part of pipelines/paper-4096.yaml (its stages, the same keys: N = 1024
-# and 4096 at phi = 0.836, 0.838 and 0.840, 3 seeds x 5 snapshots), analysed alone while
-# the gdot = 1e-7 point runs: `jampipe run` of this file on the study's store computes
-# only its analyses and fit, and `jampipe verify` of this file with the digests beside it
-# recomputes any of its stages.
+# pipelines/paper-4096.yaml cut to gdot = 1e-6 (both sizes, without the extra point at
+# 1e-7): the same stage keys, so `jampipe run` of this file on the study's store computes
+# only its analyses and fit. docs/validation.md's table of beta/u_z at gdot = 1e-6.
 study: paper-4096-gdot1e-6
 model: rd
 grid:

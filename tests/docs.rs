@@ -571,6 +571,12 @@ fn the_pipeline_tables_stages_and_work_are_plans() {
         rows += 1;
     }
     assert!(rows >= 15, "only {rows} pipelines in the table");
+    // The tutorial's count of the main job's stages is plan's too.
+    let (stages, _, _) = planned(&root().join("pipelines/quick.yaml"), &dir.path().join("empty"));
+    let tutorial = std::fs::read_to_string(root().join("docs/tutorial.md")).unwrap();
+    for said in [format!("builds {stages} stages"), format!("reused {stages}`")] {
+        assert!(tutorial.contains(&said), "docs/tutorial.md lacks `{said}`");
+    }
 }
 
 /// GitHub's anchors of a markdown file's headings: lower case, punctuation but `-` and `_`

@@ -361,10 +361,13 @@ fn means(points: &[&PointAnalysis]) -> Option<Figure> {
 }
 
 fn z1_against_start(points: &[&PointAnalysis]) -> Option<Figure> {
-    let series = groups(points, |p| (p.id.model, p.id.n, p.id.phi))
+    // A series per model, N, phi and (where the study has several) rate: states sheared
+    // at another rate start from other networks.
+    let rates = groups(points, |p| p.id.gdot.to_bits()).len();
+    let series = groups(points, |p| (p.id.model, p.id.n, p.id.phi, p.id.gdot.to_bits()))
         .into_iter()
-        .map(|((model, n, phi), at)| Series {
-            label: tag(model, Some(n), Some(phi), None),
+        .map(|((model, n, phi, gdot), at)| Series {
+            label: tag(model, Some(n), Some(phi), (rates > 1).then_some(f64::from_bits(gdot))),
             points: at
                 .iter()
                 .flat_map(|p| p.relaxations.iter().map(|r| &r.summary))

@@ -22,6 +22,32 @@ pub(super) fn tick(v: f64) -> String {
     if t == "-0" { "0".into() } else { t }
 }
 
+/// The ticks plotters draws on a linear axis over `lo..hi` with `labels` labels.
+pub(super) fn linear_ticks(lo: f64, hi: f64, labels: usize) -> Vec<f64> {
+    use plotters::coord::{ranged1d::Ranged, types::RangedCoordf64};
+    RangedCoordf64::from(lo..hi).key_points(labels)
+}
+
+/// Decimals that every tick of a linear axis shares: the most that any one needs (so
+/// 0.836 and 0.840 rather than 0.836 and 0.84).
+pub(super) fn shared_decimals(ticks: &[f64]) -> usize {
+    let decimals = |v: &f64| tick(*v).split_once('.').map_or(0, |(_, d)| d.len());
+    ticks.iter().filter(|v| !v.is_nan()).map(decimals).max().unwrap_or(0)
+}
+
+/// [`tick`] with `decimals` digits after the point (plain labels only; -0.000 reads 0.000).
+pub(super) fn tick_with(v: f64, decimals: usize) -> String {
+    let t = tick(v);
+    if t.contains('e') || decimals == 0 {
+        return t;
+    }
+    let s = format!("{v:.decimals$}");
+    match s.strip_prefix('-') {
+        Some(r) if r.chars().all(|c| c == '0' || c == '.') => r.to_string(),
+        _ => s,
+    }
+}
+
 /// The range covering `values`, padded by 5 %.
 fn range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));

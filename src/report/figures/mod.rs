@@ -11,7 +11,7 @@ use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
 mod axes;
-use axes::{axis, axis_ranges, fit_points, tick};
+use axes::{axis, axis_ranges, fit_points, linear_ticks, shared_decimals, tick_with};
 mod common;
 mod style;
 pub(super) use style::{FONT, register_fonts};
@@ -118,6 +118,8 @@ pub struct Figure {
 const SIZE: (u32, u32) = (800, 600);
 /// The PNG's pixels per SVG unit.
 const PNG_SCALE: u32 = 2;
+/// Labels plotters puts on a linear axis (at most).
+const LINEAR_LABELS: usize = 8;
 
 /// Writes `fig` as SVG and PNG into `dir`; returns the two paths.
 ///
@@ -315,14 +317,19 @@ fn render<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, fig: &Figure, k: u32
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e)?;
     // A log axis gets its own ticks (1, 2, 5 x 10^k, drawn below); a linear one plotters'.
+    let (xd, yd) = (
+        shared_decimals(&linear_ticks(x0, x1, LINEAR_LABELS)),
+        shared_decimals(&linear_ticks(y0, y1, LINEAR_LABELS)),
+    );
+    let (x_label, y_label) = (|v: &f64| tick_with(*v, xd), |v: &f64| tick_with(*v, yd));
     let mut mesh = chart.configure_mesh();
-    mesh.x_label_formatter(&|v| tick(*v))
-        .y_label_formatter(&|v| tick(*v))
+    mesh.x_label_formatter(&x_label)
+        .y_label_formatter(&y_label)
         .label_style((FONT, px(15)))
         .light_line_style(WHITE.mix(0.0))
         .bold_line_style(BLACK.mix(0.08))
-        .x_labels(if lx { 0 } else { 8 })
-        .y_labels(if ly { 0 } else { 8 });
+        .x_labels(if lx { 0 } else { LINEAR_LABELS })
+        .y_labels(if ly { 0 } else { LINEAR_LABELS });
     mesh.draw().map_err(e)?;
     draw_labels(&root, &chart, fig, k)?;
     let grid = BLACK.mix(0.08);

@@ -222,10 +222,23 @@ fn marker_series_at_the_same_x_are_dodged_and_lines_stay() {
 
 #[test]
 fn linear_ticks_print_the_digits_they_need() {
-    assert_eq!(super::tick(12000.000000001), "12000");
-    assert_eq!(super::tick(0.8250000001), "0.825");
-    assert_eq!(super::tick(-0.0), "0");
-    assert_eq!(super::tick(2.5e6), "2.50e6");
+    use super::axes::{linear_ticks, shared_decimals, tick, tick_with};
+    assert_eq!(tick(12000.000000001), "12000");
+    assert_eq!(tick(0.8250000001), "0.825");
+    assert_eq!(tick(-0.0), "0");
+    assert_eq!(tick(2.5e6), "2.50e6");
+    // One axis, one number of decimals: phi = 0.836 to 0.840 reads 0.840, not 0.84, at
+    // the ticks plotters draws there; -0.000 reads 0.000.
+    let ticks = linear_ticks(0.8358, 0.8402, 8);
+    let d = shared_decimals(&ticks);
+    let labels: Vec<String> = ticks.iter().map(|&v| tick_with(v, d)).collect();
+    assert!(d == 3 && labels.contains(&"0.840".to_string()), "{labels:?}");
+    assert!(labels.iter().all(|l| l.len() == 5), "{labels:?}");
+    for (l, v) in labels.iter().zip(&ticks) {
+        assert!((l.parse::<f64>().unwrap() - v).abs() < 1e-9, "{l} at {v}");
+    }
+    assert_eq!(tick_with(-0.0, 2), "0.00");
+    assert_eq!(tick_with(2.5e6, 3), "2.50e6");
 }
 
 #[test]

@@ -210,3 +210,29 @@ fn drop_keys(table: &str) -> String {
         .collect::<Vec<_>>()
         .join("\n")
 }
+
+#[test]
+fn a_plans_rkc_relax_rate_is_not_inflated_by_extension_stages() {
+    // An RKC extension's record counts the whole relaxation's evaluations but its own CPU
+    // time only: the rate plan learns must be the first stages' alone, with or without
+    // the extensions in view (with them it read 2.4x high on paper-4096's store).
+    use jampipe::engine::StageStatus;
+    use jampipe::study::cost::{Costs, Method, Source};
+    let text = study("{time_limit: 200.0, extend_to: 2.0e4, floor: 1.0e-12}") + "numerics: {integrator: rkc}\n";
+    let dir = tempfile::tempdir().unwrap();
+    run(&text, dir.path());
+    let store = Store::open(dir.path()).unwrap();
+    let g = graph(&text);
+    assert!(g.stages.iter().any(|s| s.extends().is_some()));
+    let rate = |all: bool| {
+        let rows: Vec<(StageStatus, &jampipe::study::Stage)> = (g.stages.iter())
+            .filter(|s| all || s.extends().is_none())
+            .map(|s| (StageStatus::of(&s.key, &store), s))
+            .collect();
+        let costs = Costs::learn(&rows, &store);
+        *costs.rates.iter().find(|r| r.0 == Method::RkcRdRelax).unwrap()
+    };
+    let (with, without) = (rate(true), rate(false));
+    assert_eq!((with.2, without.2), (Source::Store, Source::Store));
+    assert_eq!(with.1, without.1, "extensions moved the rate");
+}

@@ -214,10 +214,13 @@ impl Costs {
             {
                 costs.shears.push((s.kind, s.n, *gdot, *tolerance, e / units.max(1.0)));
             }
+            // An RKC extension's counted evaluations are the whole relaxation's, its CPU
+            // time only its own: it says nothing of the rate (it read 2.4x high).
+            let extension = matches!(s.work, Work::Relax { extends: Some(_), .. });
             let work = match (heun, counted) {
                 (true, _) => Some(2.0 * m.particle_steps as f64),
-                (false, Some(e)) => Some(e * s.n as f64),
-                (false, None) => None,
+                (false, Some(e)) if !extension => Some(e * s.n as f64),
+                (false, _) => None,
             };
             if let (Some(w), true) = (work, m.cpu_seconds > 0.0 && m.resumed_particle_steps == 0) {
                 timed.push((method, w, m.cpu_seconds));

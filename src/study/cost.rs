@@ -183,7 +183,11 @@ impl Costs {
             let units = m.particle_steps as f64 / s.n.max(1) as f64;
             let heun = method.heun();
             let sampled = timed.iter().filter(|t| t.0 == method).count() < SAMPLED;
-            let counted = if heun || !(sampled || matches!(s.work, Work::Relax { .. })) {
+            // An RKC extension's record counts the whole relaxation's evaluations, its CPU
+            // time only its own: it gives neither a rate (it read 2.4x high) nor a count
+            // per unit, so its payload is not read.
+            let extension = matches!(s.work, Work::Relax { extends: Some(_), .. });
+            let counted = if heun || extension || !(sampled || matches!(s.work, Work::Relax { .. })) {
                 None
             } else {
                 evaluations_of(store, s)
@@ -199,8 +203,8 @@ impl Costs {
                 && units > 0.0
                 && extends.unwrap_or(0.0) + units * settings.dt < settings.time_limit
             {
-                // An extension's record counts the evaluations of the whole relaxation.
-                let per_unit = counted.filter(|_| extends.is_none()).map(|e| e / units.max(1.0));
+                // None for an extension (its evaluations are not counted, above).
+                let per_unit = counted.map(|e| e / units.max(1.0));
                 costs.relaxations.push((
                     *model,
                     s.n,
@@ -214,13 +218,10 @@ impl Costs {
             {
                 costs.shears.push((s.kind, s.n, *gdot, *tolerance, e / units.max(1.0)));
             }
-            // An RKC extension's counted evaluations are the whole relaxation's, its CPU
-            // time only its own: it says nothing of the rate (it read 2.4x high).
-            let extension = matches!(s.work, Work::Relax { extends: Some(_), .. });
             let work = match (heun, counted) {
                 (true, _) => Some(2.0 * m.particle_steps as f64),
-                (false, Some(e)) if !extension => Some(e * s.n as f64),
-                (false, _) => None,
+                (false, Some(e)) => Some(e * s.n as f64),
+                (false, None) => None,
             };
             if let (Some(w), true) = (work, m.cpu_seconds > 0.0 && m.resumed_particle_steps == 0) {
                 timed.push((method, w, m.cpu_seconds));

@@ -79,6 +79,8 @@ impl Kind {
             // the window is fitted there (`fitted_unfinished`) and enters the means; the
             // partial tau_1 of the rest is an estimate (`tau_partial`), no Kaplan-Meier
             // mean (it took the partial values for bounds); extended relaxations counted.
+            // 13: a fit over a stretch cut by a collision or a rise needs p to fall by a
+            // decade within it, else `too_short`.
             Kind::Analyze => 13,
             // 2: the fits of the points' means take delta z_1 and tau_1 over one subset;
             // tau against phi_J - phi over rate-independent points (and a window); CD over

@@ -348,6 +348,23 @@ fn plans_learn_rkc_costs_and_rates_from_the_store() {
     // At gdot = 1e-3 a tolerance of 1e-6 takes more evaluations than Heun's two per dt
     // (2.78 here): RKC pays at slow shear.
     assert!(per_unit > 0.05 && per_unit < 10.0, "{per_unit}");
+    // A larger N of the same study learns from these, scaled by the measured growth with
+    // N (gdot = 1e-3 takes the 1e-5 row, N = 128 the smallest N's factor): not as equal.
+    let wider = graph(&STUDY.replace("n: [128]", "n: [128, 4096]"));
+    let rows: Vec<(StageStatus, &jampipe::study::Stage)> = (wider.stages.iter())
+        .map(|s| (StageStatus::of(&s.key, &store), s))
+        .collect();
+    let costs = Costs::learn(&rows, &store);
+    let big = (wider.stages.iter())
+        .find(|s| s.n == 4096 && s.kind == jampipe::study::Kind::Snapshot)
+        .unwrap();
+    let big_per_unit = costs.of(big, None).evaluations / (big.steps() as f64 * 4096.0);
+    let (_, row) = jampipe::study::cost::RKC_SHEAR_N_FACTOR[2];
+    let scaled = counted.0 / counted.1 * row[1].1 / row[0].1;
+    assert!(
+        (big_per_unit - scaled).abs() < 1e-12 * scaled,
+        "{big_per_unit} {scaled}"
+    );
 }
 
 #[test]

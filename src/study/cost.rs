@@ -17,8 +17,8 @@ mod lengths;
 mod shear_table;
 use lengths::nearest_length;
 pub use lengths::{LengthSource, RELAX_TIME_TABLE};
-pub use shear_table::RKC_SHEAR_PER_UNIT;
-use shear_table::default_shear_per_unit;
+pub use shear_table::{RKC_SHEAR_N_FACTOR, RKC_SHEAR_PER_UNIT};
+use shear_table::{default_shear_per_unit, n_factor};
 
 use super::graph::{RELAX_TIME_GUESS, Stage, Work};
 use super::payload::{self, Payload};
@@ -34,10 +34,15 @@ use crate::physics::dynamics::Integrator;
 /// of a state of N = 4096 at phi = 0.83 sheared at 1e-4 (floor 1e-13): Heun 4.65e7, RKC
 /// 3.9e7 (CPU time). The same machine has run 1.6x slower on other days (README,
 /// "Performance"), so these are the lower ends; a study's own finished stages replace them.
+/// RKC shear: 2.7e7 to 3.8e7 per user-second at N = 1024 to 65536, gdot = 1e-5 to 1e-7,
+/// measured beside three other runs on the 2 cores (the protocol of
+/// [`RKC_SHEAR_N_FACTOR`], 2026-12-25; 3.1e7 at N = 65536, 1e-6), and `plan` read 3.6e7
+/// and 3.7e7 from the stored shears of rkc-relax-near-jamming.yaml and
+/// rkc-shear-norm-16384.yaml: 3.5e7 (it was 4.0e7, from a quiet machine's bench).
 pub const HEUN_RD_RATE: f64 = 4.5e7;
 pub const HEUN_RD_RELAX_RATE: f64 = 4.5e7;
 pub const HEUN_CD_RATE: f64 = 2.2e7;
-pub const RKC_RD_RATE: f64 = 4.0e7;
+pub const RKC_RD_RATE: f64 = 3.5e7;
 pub const RKC_RD_RELAX_RATE: f64 = 3.9e7;
 
 /// Evaluations per unit of dt of an RKC relaxation (max_step 5) when none has finished:
@@ -421,22 +426,30 @@ impl Costs {
     }
 
     /// Evaluations per unit of an RKC shear stage of `kind` with `n` disks at `gdot` and
-    /// `tolerance`: as the finished ones of that N at both, of that kind (a steady shear's
-    /// snapshots are no equilibration's transient) or else of any, and otherwise the
-    /// default table (the cost grows with N: another N's would mislead).
+    /// `tolerance`: as the finished ones at both, of that kind (a steady shear's snapshots
+    /// are no equilibration's transient) or else of any, at that N, or else at the nearest
+    /// N (in log N) scaled to `n` by the measured growth with N ([`n_factor`]: the cost
+    /// grows with N, so another N's unscaled would mislead); otherwise the default table.
     pub fn rkc_shear_per_unit(&self, kind: super::Kind, n: usize, gdot: f64, tolerance: f64) -> f64 {
-        let at = |same_kind: bool| -> Vec<f64> {
-            (self.shears.iter())
-                .filter(|s| s.1 == n && s.2 == gdot && s.3 == tolerance && (!same_kind || s.0 == kind))
-                .map(|s| s.4)
-                .collect()
+        let like = |s: &&(super::Kind, usize, f64, f64, f64), same_kind: bool| {
+            s.2 == gdot && s.3 == tolerance && (!same_kind || s.0 == kind)
         };
-        for found in [at(true), at(false)] {
-            if !found.is_empty() {
-                return found.iter().sum::<f64>() / found.len() as f64;
-            }
+        for same_kind in [true, false] {
+            let gap = |m: usize| ((m as f64) / (n as f64)).ln().abs();
+            let Some(nearest) = (self.shears.iter().filter(|s| like(s, same_kind)))
+                .min_by(|a, b| gap(a.1).total_cmp(&gap(b.1)))
+                .map(|s| s.1)
+            else {
+                continue;
+            };
+            let found: Vec<f64> = (self.shears.iter())
+                .filter(|s| like(s, same_kind) && s.1 == nearest)
+                .map(|s| s.4)
+                .collect();
+            let mean = found.iter().sum::<f64>() / found.len() as f64;
+            return mean * n_factor(n, gdot) / n_factor(nearest, gdot);
         }
-        default_shear_per_unit(gdot, tolerance)
+        default_shear_per_unit(n, gdot, tolerance)
     }
 }
 

@@ -65,6 +65,17 @@ pub fn human(v: f64) -> String {
     significant(v, 3, true)
 }
 
+/// A packing fraction for a legend: at least three decimals (0.840 beside 0.836, 0.810
+/// beside 0.825), all of them where it has more (0.8365).
+pub fn density(phi: f64) -> String {
+    let s = phi.to_string();
+    match s.split_once('.') {
+        Some((_, d)) if d.len() >= 3 || s.contains('e') => s,
+        _ if phi.is_finite() => format!("{phi:.3}"),
+        _ => s,
+    }
+}
+
 /// An error for people: two significant digits, trailing zeros kept (0.20: they are
 /// digits of the error), as [`human`] otherwise.
 pub fn human_err(v: f64) -> String {
@@ -155,7 +166,16 @@ pub(crate) fn writer_tag() -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::human;
+    use super::{density, human};
+
+    #[test]
+    fn a_density_has_three_decimals_or_all_of_its_own() {
+        assert_eq!(density(0.84), "0.840");
+        assert_eq!(density(0.836), "0.836");
+        assert_eq!(density(0.8365), "0.8365");
+        assert_eq!(density(0.8), "0.800");
+        assert_eq!(density(f64::NAN), "NaN");
+    }
 
     #[test]
     fn numbers_for_people_have_three_significant_digits() {

@@ -62,7 +62,7 @@ pub(super) fn tag(model: Model, n: Option<usize>, phi: Option<f64>, gdot: Option
         out += &format!(" N={n}");
     }
     if let Some(phi) = phi {
-        out += &format!(" {PHI}={phi}");
+        out += &format!(" {PHI}={}", crate::report::density(phi));
     }
     if let Some(g) = gdot {
         out += &format!(" {}", rate(g));

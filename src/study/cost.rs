@@ -426,24 +426,25 @@ impl Costs {
     }
 
     /// Evaluations per unit of an RKC shear stage of `kind` with `n` disks at `gdot` and
-    /// `tolerance`: as the finished ones at both, of that kind (a steady shear's snapshots
-    /// are no equilibration's transient) or else of any, at that N, or else at the nearest
-    /// N (in log N) scaled to `n` by the measured growth with N ([`n_factor`]: the cost
-    /// grows with N, so another N's unscaled would mislead); otherwise the default table.
+    /// `tolerance`: the mean of the finished ones at both, first of that kind at that N,
+    /// then of any kind there (a steady shear's snapshots are no equilibration's
+    /// transient), then the same at the nearest N (in log N) scaled to `n` by the
+    /// measured growth with N ([`n_factor`]: another N's unscaled would mislead);
+    /// otherwise the default table.
     pub fn rkc_shear_per_unit(&self, kind: super::Kind, n: usize, gdot: f64, tolerance: f64) -> f64 {
-        let like = |s: &&(super::Kind, usize, f64, f64, f64), same_kind: bool| {
-            s.2 == gdot && s.3 == tolerance && (!same_kind || s.0 == kind)
-        };
-        for same_kind in [true, false] {
-            let gap = |m: usize| ((m as f64) / (n as f64)).ln().abs();
-            let Some(nearest) = (self.shears.iter().filter(|s| like(s, same_kind)))
+        let gap = |m: usize| ((m as f64) / (n as f64)).ln().abs();
+        for (same_n, same_kind) in [(true, true), (true, false), (false, true), (false, false)] {
+            let like = |s: &&(super::Kind, usize, f64, f64, f64)| {
+                s.2 == gdot && s.3 == tolerance && (!same_kind || s.0 == kind) && (!same_n || s.1 == n)
+            };
+            let Some(nearest) = (self.shears.iter().filter(like))
                 .min_by(|a, b| gap(a.1).total_cmp(&gap(b.1)))
                 .map(|s| s.1)
             else {
                 continue;
             };
-            let found: Vec<f64> = (self.shears.iter())
-                .filter(|s| like(s, same_kind) && s.1 == nearest)
+            let found: Vec<f64> = (self.shears.iter().filter(like))
+                .filter(|s| s.1 == nearest)
                 .map(|s| s.4)
                 .collect();
             let mean = found.iter().sum::<f64>() / found.len() as f64;

@@ -38,17 +38,23 @@ use crate::physics::dynamics::Integrator;
 /// measured beside three other runs on the 2 cores (the protocol of
 /// [`RKC_SHEAR_N_FACTOR`], 2026-12-25; 3.1e7 at N = 65536, 1e-6), and `plan` read 3.6e7
 /// and 3.7e7 from the stored shears of rkc-relax-near-jamming.yaml and
-/// rkc-shear-norm-16384.yaml: 3.5e7 (it was 4.0e7, from a quiet machine's bench).
+/// rkc-shear-norm-16384.yaml: 3.5e7 (it was 4.0e7, from a quiet machine's bench). RKC
+/// relaxations: `plan` read 2.8e7 from paper-4096.yaml's 96 (N = 1024 and 4096, phi =
+/// 0.836-0.840) and 3.0e7 from rkc-relax-near-jamming.yaml's (N = 1024): 3.0e7 (it was
+/// 3.9e7, one relaxation of N = 4096 at phi = 0.83).
 pub const HEUN_RD_RATE: f64 = 4.5e7;
 pub const HEUN_RD_RELAX_RATE: f64 = 4.5e7;
 pub const HEUN_CD_RATE: f64 = 2.2e7;
 pub const RKC_RD_RATE: f64 = 3.5e7;
-pub const RKC_RD_RELAX_RATE: f64 = 3.9e7;
+pub const RKC_RD_RELAX_RATE: f64 = 3.0e7;
 
 /// Evaluations per unit of dt of an RKC relaxation (max_step 5) when none has finished:
-/// pipelines/rkc-validation.yaml at phi = 0.83 took 99 676 where Heun took 688 785 over
-/// the same time (2 per step), so 0.29 per unit.
-pub const RKC_RELAX_PER_UNIT: f64 = 0.29;
+/// near phi_J, where the long relaxations are, paper-4096.yaml's took 0.29 to 0.35 per
+/// unit at N = 1024 (mean 0.31 at phi = 0.836-0.840, 45 relaxations) and 0.30 to 0.37 at
+/// N = 4096 (mean 0.33, 51; relaxations.csv `force_evaluations` over `particle_steps` /
+/// N): about the same at every N, so one number. Away from it less
+/// (pipelines/rkc-validation.yaml at phi = 0.83, N = 256: 0.29).
+pub const RKC_RELAX_PER_UNIT: f64 = 0.32;
 
 /// How a number was found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -888,6 +888,40 @@ fn more_jobs_than_threads_are_cut_to_the_threads() {
 }
 
 #[test]
+fn relax_of_a_snapshot_that_a_convergence_study_relaxed_takes_the_studys_own_settings() {
+    // Heun relaxes the snapshot for the study and RKC at three max_steps for its
+    // convergence section: `relax KEY` takes the study's relaxation, whatever the keys.
+    let dir = tempfile::tempdir().unwrap();
+    write_pipeline(
+        dir.path(),
+        "study: note\ngrid: {n: [64], phi: [0.80], gdot: [1.0e-3]}\nshear: {start_strain: 0.2, strain: 0.1, snapshot_every: 0.1}\nrelax: {}\nconvergence: {shear: false, rkc: [5, 10, 20]}\n",
+    );
+    assert!(run_to_end(dir.path(), "store").status.success());
+    let out = jampipe(dir.path(), &["plan", "pipeline.yaml", "--json", "--store", "store"])
+        .output()
+        .unwrap();
+    let stages: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stages = stages.as_array().unwrap();
+    let snapshot = (stages.iter().find(|s| s["kind"] == "snapshot")).unwrap()["key"]
+        .as_str()
+        .unwrap();
+    let own = (stages.iter())
+        .find(|s| s["kind"] == "relax" && s["label"].as_str().unwrap().starts_with("relax "))
+        .unwrap()["key"]
+        .as_str()
+        .unwrap();
+    let o = jampipe(dir.path(), &["relax", &snapshot[..12], "--store", "store", "--json"])
+        .output()
+        .unwrap();
+    let note = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{note}");
+    assert!(
+        note.contains(&format!("stage {} did", &own[..12])) && note.contains("--integrator heun"),
+        "{note}"
+    );
+}
+
+#[test]
 fn relax_of_a_stored_snapshot_relaxes_it_as_its_pipeline_did() {
     // The pipeline relaxed its snapshot by RKC; `relax KEY` takes the stage's settings
     // (and says so) unless a flag overrides one: its tau_1 is the stage's to the bit.

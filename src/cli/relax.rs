@@ -176,20 +176,23 @@ struct StoredStage {
 }
 
 /// The store's relax stage whose parent is the given key (None for a file, a state no
-/// pipeline relaxed, or no store).
+/// pipeline relaxed, or no store). Where a convergence study relaxed the state by other
+/// methods too, the study's own relaxation (not a `converge` stage), so that a flag
+/// changes the study's settings and nothing else; among equals the smallest key.
 fn stored_stage(args: &Args) -> Option<StoredStage> {
     if std::path::Path::new(&args.config).is_file() {
         return None;
     }
     let store = args.store.existing(true).ok()?;
     let key = super::show::find_key(&store, &args.config).ok()?;
-    store.object_keys().into_iter().find_map(|k| {
-        let m = store.manifest(&k)?;
-        (m.kind == "relax" && m.parent.as_deref() == Some(key.hex().as_str())).then(|| StoredStage {
+    (store.object_keys().into_iter())
+        .filter_map(|k| store.manifest(&k))
+        .filter(|m| m.kind == "relax" && m.parent.as_deref() == Some(key.hex().as_str()))
+        .min_by_key(|m| (m.label.starts_with("converge"), m.key.clone()))
+        .map(|m| StoredStage {
             key: m.key[..12.min(m.key.len())].to_string(),
             params: m.params.into_iter().collect(),
         })
-    })
 }
 
 /// Says which stage's settings the relaxation takes (those not given as flags).

@@ -35,7 +35,7 @@ impl LengthSource {
 /// Mean relaxation lengths in tau_0 (from the steady state to p = 1e-13, extensions
 /// included) that the shipped studies measured on this machine: (model, N, phi, mean
 /// time, relaxations). quick.yaml (RD, gdot = 1e-4, RKC), near-jamming.yaml (gdot = 1e-4
-/// and 1e-5, Heun) and rkc-relax-near-jamming-836.yaml (gdot = 1e-5, Heun), 2026-12-24;
+/// and 1e-5, Heun) and rkc-relax-near-jamming.yaml at phi = 0.836 (gdot = 1e-5, Heun), 2026-12-24;
 /// paper-4096.yaml at N = 4096 (gdot = 1e-6, RKC, relaxations.csv `steps` x dt),
 /// 2026-12-25: the length is the dynamics', whichever integrator took it. They span 5e3
 /// to 3e6: a flat guess is off by a factor 70 near phi_J.

@@ -887,20 +887,28 @@ fn more_jobs_than_threads_are_cut_to_the_threads() {
     assert!(err.contains("note: --jobs 2 with 1 thread(s)"), "{err}");
 }
 
+/// A one-snapshot study (N = 64) with `extra` appended, run into `dir/store`: its plan's
+/// stages as JSON.
+fn stored_note_study(dir: &Path, extra: &str) -> serde_json::Value {
+    write_pipeline(
+        dir,
+        &format!(
+            "study: note\ngrid: {{n: [64], phi: [0.80], gdot: [1.0e-3]}}\nshear: {{start_strain: 0.2, strain: 0.1, snapshot_every: 0.1}}\nrelax: {{}}\n{extra}\n"
+        ),
+    );
+    assert!(run_to_end(dir, "store").status.success());
+    let out = jampipe(dir, &["plan", "pipeline.yaml", "--json", "--store", "store"])
+        .output()
+        .unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 #[test]
 fn relax_of_a_snapshot_that_a_convergence_study_relaxed_takes_the_studys_own_settings() {
     // Heun relaxes the snapshot for the study and RKC at three max_steps for its
     // convergence section: `relax KEY` takes the study's relaxation, whatever the keys.
     let dir = tempfile::tempdir().unwrap();
-    write_pipeline(
-        dir.path(),
-        "study: note\ngrid: {n: [64], phi: [0.80], gdot: [1.0e-3]}\nshear: {start_strain: 0.2, strain: 0.1, snapshot_every: 0.1}\nrelax: {}\nconvergence: {shear: false, rkc: [5, 10, 20]}\n",
-    );
-    assert!(run_to_end(dir.path(), "store").status.success());
-    let out = jampipe(dir.path(), &["plan", "pipeline.yaml", "--json", "--store", "store"])
-        .output()
-        .unwrap();
-    let stages: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stages = stored_note_study(dir.path(), "convergence: {shear: false, rkc: [5, 10, 20]}");
     let stages = stages.as_array().unwrap();
     let snapshot = (stages.iter().find(|s| s["kind"] == "snapshot")).unwrap()["key"]
         .as_str()
@@ -926,15 +934,7 @@ fn relax_of_a_stored_snapshot_relaxes_it_as_its_pipeline_did() {
     // The pipeline relaxed its snapshot by RKC; `relax KEY` takes the stage's settings
     // (and says so) unless a flag overrides one: its tau_1 is the stage's to the bit.
     let dir = tempfile::tempdir().unwrap();
-    write_pipeline(
-        dir.path(),
-        "study: note\ngrid: {n: [64], phi: [0.80], gdot: [1.0e-3]}\nshear: {start_strain: 0.2, strain: 0.1, snapshot_every: 0.1}\nrelax: {}\nnumerics: {integrator: rkc}\n",
-    );
-    assert!(run_to_end(dir.path(), "store").status.success());
-    let out = jampipe(dir.path(), &["plan", "pipeline.yaml", "--json", "--store", "store"])
-        .output()
-        .unwrap();
-    let stages: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stages = stored_note_study(dir.path(), "numerics: {integrator: rkc}");
     let key_of = |kind: &str| {
         (stages.as_array().unwrap().iter())
             .find(|s| s["kind"] == kind)

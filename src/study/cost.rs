@@ -17,7 +17,7 @@ mod lengths;
 mod shear_table;
 use lengths::nearest_length;
 pub use lengths::{LengthSource, RELAX_TIME_TABLE};
-pub use shear_table::{RKC_SHEAR_N_FACTOR, RKC_SHEAR_PER_UNIT, TABLE_N as RKC_SHEAR_TABLE_N};
+pub use shear_table::{RKC_SHEAR_N_FACTOR, RKC_SHEAR_PER_UNIT};
 use shear_table::{default_shear_per_unit, n_factor};
 
 use super::graph::{RELAX_TIME_GUESS, Stage, Work};

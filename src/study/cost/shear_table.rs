@@ -40,10 +40,11 @@ pub(super) fn default_shear_per_unit(n: usize, gdot: f64, tolerance: f64) -> f64
     (a.ln() + f * (b.ln() - a.ln())).exp() * n_factor(n, gdot)
 }
 
-/// [`RKC_SHEAR_N_FACTOR`] at `n` disks and `gdot`.
+/// [`RKC_SHEAR_N_FACTOR`] at `n` disks and `gdot`, relative to [`TABLE_N`] (each row's
+/// 1.0 there, so the division only keeps the two constants from drifting apart).
 pub(super) fn n_factor(n: usize, gdot: f64) -> f64 {
     let rows: Vec<(f64, f64)> = (RKC_SHEAR_N_FACTOR.iter())
-        .map(|(g, row)| (*g, along_ln_n(row, n)))
+        .map(|(g, row)| (*g, along_ln_n(row, n) / along_ln_n(row, TABLE_N)))
         .collect();
     at_rate(&rows, gdot)
 }

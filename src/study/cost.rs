@@ -14,9 +14,11 @@
 //! the shipped studies' table, then a flat guess), and the plan says which was used.
 
 mod lengths;
+mod relax_rate;
 mod shear_table;
 use lengths::nearest_length;
 pub use lengths::{LengthSource, RELAX_TIME_TABLE};
+pub use relax_rate::{RKC_RELAX_PER_UNIT, RKC_RELAX_STEP_EXPONENT};
 pub use shear_table::{RKC_SHEAR_N_FACTOR, RKC_SHEAR_PER_UNIT};
 use shear_table::{default_shear_per_unit, n_factor};
 
@@ -47,14 +49,6 @@ pub const HEUN_RD_RELAX_RATE: f64 = 4.5e7;
 pub const HEUN_CD_RATE: f64 = 2.2e7;
 pub const RKC_RD_RATE: f64 = 3.5e7;
 pub const RKC_RD_RELAX_RATE: f64 = 3.0e7;
-
-/// Evaluations per unit of dt of an RKC relaxation (max_step 5) when none has finished:
-/// near phi_J, where the long relaxations are, paper-4096.yaml's took 0.29 to 0.35 per
-/// unit at N = 1024 (mean 0.31 at phi = 0.836-0.840, 45 relaxations) and 0.30 to 0.37 at
-/// N = 4096 (mean 0.33, 51; relaxations.csv `force_evaluations` over `particle_steps` /
-/// N): about the same at every N, so one number. Away from it less
-/// (pipelines/rkc-validation.yaml at phi = 0.83, N = 256: 0.29).
-pub const RKC_RELAX_PER_UNIT: f64 = 0.32;
 
 /// How a number was found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -163,8 +157,9 @@ pub struct StageCost {
 pub struct Costs {
     /// Per method: evaluations x N per core-second and where the rate came from.
     pub rates: Vec<(Method, f64, Source)>,
-    /// Finished relaxations: (model, N, phi, time in tau_0, evaluations per unit).
-    relaxations: Vec<(Model, usize, f64, f64, Option<f64>)>,
+    /// Finished relaxations: (model, N, phi, time in tau_0, how an RKC one stepped and
+    /// its evaluations per unit).
+    relaxations: Vec<(Model, usize, f64, f64, Option<(Integrator, f64)>)>,
     /// Finished RKC shears: (kind, N, gdot, tolerance, evaluations per unit).
     shears: Vec<(super::Kind, usize, f64, f64, f64)>,
     /// How many relaxation lengths were guessed from each source, in the order of
@@ -215,7 +210,7 @@ impl Costs {
                 && extends.unwrap_or(0.0) + units * settings.dt < settings.time_limit
             {
                 // None for an extension (its evaluations are not counted, above).
-                let per_unit = counted.map(|e| e / units.max(1.0));
+                let per_unit = counted.map(|e| (settings.integrator, e / units.max(1.0)));
                 costs.relaxations.push((
                     *model,
                     s.n,
@@ -349,7 +344,7 @@ impl Costs {
         let per_unit = match (&s.work, method) {
             (_, None) => 0.0,
             (_, Some(m)) if m.heun() => 2.0,
-            (Work::Relax { .. }, _) => self.rkc_relax_per_unit(),
+            (Work::Relax { settings, .. }, _) => self.rkc_relax_per_unit(settings.integrator),
             (
                 Work::Shear {
                     gdot,
@@ -423,12 +418,9 @@ impl Costs {
         time
     }
 
-    fn rkc_relax_per_unit(&self) -> f64 {
-        let counted: Vec<f64> = self.relaxations.iter().filter_map(|r| r.4).collect();
-        match counted.is_empty() {
-            true => RKC_RELAX_PER_UNIT,
-            false => counted.iter().sum::<f64>() / counted.len() as f64,
-        }
+    fn rkc_relax_per_unit(&self, integrator: Integrator) -> f64 {
+        let counted: Vec<(Integrator, f64)> = self.relaxations.iter().filter_map(|r| r.4).collect();
+        relax_rate::rkc_relax_per_unit(&counted, integrator)
     }
 
     /// Evaluations per unit of an RKC shear stage of `kind` with `n` disks at `gdot` and

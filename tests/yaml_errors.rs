@@ -274,3 +274,34 @@ fn equilibrate_strain_is_required_only_where_it_is_used() {
     );
     needs(unused.replace("model: rd", "model: cd"), "CD shears it");
 }
+
+/// RKC relaxations on the schedule beyond the density its default bound was checked at
+/// are warned about unless the bound is the one that kept Heun's networks there.
+#[test]
+fn a_long_rkc_bound_near_jamming_is_warned_about() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines");
+    // paper-4096.yaml relaxes at the default 5 up to phi = 0.840.
+    let paper = Pipeline::read(&dir.join("paper-4096.yaml")).unwrap().warnings();
+    assert_eq!(paper.len(), 1, "{paper:?}");
+    assert!(
+        paper[0].contains("max_step 5 at phi = 0.84") && paper[0].contains("max_step: 1"),
+        "{paper:?}"
+    );
+    // fss.yaml at max_step 1 is not; the same at 2 is.
+    let text = std::fs::read_to_string(dir.join("fss.yaml")).unwrap();
+    assert!(text.contains("max_step: 1}"));
+    let at_2 = Pipeline::parse(&text.replace("max_step: 1}", "max_step: 2}"), "fss-2").unwrap();
+    assert_eq!(at_2.warnings().len(), 1, "{:?}", at_2.warnings());
+    // Heun relaxations (near-jamming.yaml) and densities the default was checked at
+    // (phi = 0.836) are not.
+    assert!(
+        Pipeline::read(&dir.join("near-jamming.yaml"))
+            .unwrap()
+            .warnings()
+            .is_empty()
+    );
+    let at_836 = text
+        .replace("max_step: 1}", "max_step: 5}")
+        .replace("phi: [0.838]", "phi: [0.836]");
+    assert!(Pipeline::parse(&at_836, "fss-836").unwrap().warnings().is_empty());
+}

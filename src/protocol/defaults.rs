@@ -58,6 +58,16 @@ pub const MAX_STEP: Limit = Limit {
     unit: " tau_0",
 };
 
+/// The densest phi at which RKC relaxations at the default [`MAX_STEP`] were checked to
+/// end in Heun's networks (N = 1024: 3 of 24 changed at phi = 0.836, 9 of 24 at 0.838,
+/// pipelines/rkc-relax-near-jamming.yaml). A pipeline denser than this with a longer
+/// bound than [`NEAR_JAMMING_MAX_STEP`] is warned.
+pub const SCHEDULE_CHECKED_PHI: f64 = 0.836;
+
+/// The RKC step bound that kept Heun's networks at phi = 0.838 (N = 1024: 2 of 24
+/// changed, tau_a 1.005 +- 0.014 of Heun's; pipelines/rkc-relax-steps.yaml).
+pub const NEAR_JAMMING_MAX_STEP: f64 = 1.0;
+
 /// The error tolerance of RKC steps in shear (shear_integrator rkc): the largest local
 /// error of any disk's position in a step, as a fraction of the RMS overlap of the
 /// state's contacts, sqrt(2E/N_c) (see `physics::rkc::adaptive`). The default and its measurements:

@@ -12,9 +12,11 @@ use super::yaml;
 mod convergence;
 mod grid;
 use crate::Result;
+use crate::physics::dynamics::Integrator;
 use crate::physics::state::validate_n_phi;
 use crate::protocol::defaults::{
-    self, DT, DZ_MAX, FIT_MAX, FLOOR, MIN_POINTS, PHI_J, SAMPLE_EVERY, STALL_TIME, TIME_LIMIT,
+    self, DT, DZ_MAX, FIT_MAX, FLOOR, MIN_POINTS, NEAR_JAMMING_MAX_STEP, PHI_J, SAMPLE_EVERY, SCHEDULE_CHECKED_PHI,
+    STALL_TIME, TIME_LIMIT,
 };
 pub use grid::{Grid, GridPoint};
 use serde::Deserialize;
@@ -208,7 +210,7 @@ impl Pipeline {
     /// that read it): today, a relaxation floor below the positions' resolution.
     pub fn warnings(&self) -> Vec<String> {
         let Some(r) = &self.relax else { return Vec::new() };
-        let mut out = Vec::new();
+        let mut out: Vec<String> = self.schedule_warning().into_iter().collect();
         for &model in &self.model.0 {
             // Compensated positions resolve separations to ulp(d), far below any floor allowed.
             let fine = self.numerics.positions == Positions::Compensated;
@@ -232,6 +234,20 @@ impl Pipeline {
             }
         }
         out
+    }
+
+    /// RKC relaxations on the time schedule with a step bound above the one that kept
+    /// Heun's networks near phi_J, at a density beyond the one the default was checked at.
+    fn schedule_warning(&self) -> Option<String> {
+        let Integrator::Rkc { max_step } = self.numerics.relax_integrator() else {
+            return None;
+        };
+        let phi = self.grid.points().iter().map(|p| p.1).fold(0.0, f64::max);
+        (phi > SCHEDULE_CHECKED_PHI && max_step > NEAR_JAMMING_MAX_STEP).then(|| {
+            format!(
+                "numerics.max_step {max_step} at phi = {phi}: near phi_J RKC relaxations on the schedule end in another network than Heun's more often (N = 1024, phi = 0.838, 24 relaxations: 9 at max_step 5, 7 at 2, 2 at 1; tau_a 0.87 +- 0.10 of Heun's at 5) while Heun's networks hold at half its dt; max_step: {NEAR_JAMMING_MAX_STEP} (as fss.yaml) keeps them, at 2.6x the evaluations of 5 and 2.5x fewer than Heun's (docs/validation.md, \"RKC relaxations near phi_J, by statistics\")"
+            )
+        })
     }
 
     pub fn read(path: &Path) -> Result<Pipeline> {

@@ -20,7 +20,7 @@ const TABLE_MAX_STEP: f64 = 5.0;
 /// Heun tail and the early steps below the bound. Measured on the same 24 snapshots
 /// (pipelines/rkc-relax-steps.yaml, N = 1024, phi = 0.838, to the floor): 0.306, 0.510
 /// and 0.807 per unit at max_step 5, 2 and 1, exponents 0.56 and 0.60; 0.60, so that the
-/// bound fss.yaml uses (1) is priced to 1 % (2 then 4 % high).
+/// bound fss.yaml uses (1) is priced to 1 % (max_step 2 then 4 % high).
 pub const RKC_RELAX_STEP_EXPONENT: f64 = 0.6;
 
 /// The step bound of a relaxation on RKC's time schedule (None: Heun or error control).

@@ -18,7 +18,7 @@ mod relax_rate;
 mod shear_table;
 use lengths::nearest_length;
 pub use lengths::{LengthSource, RELAX_TIME_TABLE};
-pub use relax_rate::{RKC_RELAX_PER_UNIT, RKC_RELAX_STEP_EXPONENT};
+pub use relax_rate::RKC_RELAX_PER_UNIT;
 pub use shear_table::{RKC_SHEAR_N_FACTOR, RKC_SHEAR_PER_UNIT};
 use shear_table::{default_shear_per_unit, n_factor};
 

@@ -207,7 +207,8 @@ fn default_sample_every() -> PositiveStrain {
 impl Pipeline {
     /// Reads and checks a pipeline file.
     /// What the user should know before running this pipeline (printed by the commands
-    /// that read it): today, a relaxation floor below the positions' resolution.
+    /// that read it): RKC relaxations near phi_J with a step bound longer than the one
+    /// validated there, and a relaxation floor below the positions' resolution.
     pub fn warnings(&self) -> Vec<String> {
         let Some(r) = &self.relax else { return Vec::new() };
         let mut out: Vec<String> = self.schedule_warning().into_iter().collect();

@@ -236,3 +236,46 @@ fn a_plans_rkc_relax_rate_is_not_inflated_by_extension_stages() {
     assert_eq!((with.2, without.2), (Source::Store, Source::Store));
     assert_eq!(with.1, without.1, "extensions moved the rate");
 }
+
+#[test]
+fn a_plan_prices_a_rerun_under_new_relaxation_keys_from_the_old_runs_extensions() {
+    // A study whose relaxations all outlive their first limit, rerun with another RKC step
+    // bound (new relaxation keys, the same snapshots): its plan must expect the lengths
+    // the old relaxations took, extensions included. It had learnt only from relaxations
+    // that ended within their first limit, so near phi_J it priced paper-4096's rerun
+    // at 2.7x too little.
+    use jampipe::engine::StageStatus;
+    use jampipe::study::cost::Costs;
+    let relax = "{time_limit: 200.0, extend_to: 2.0e4, floor: 1.0e-12}";
+    let old = study(relax) + "numerics: {integrator: rkc}\n";
+    let new = study(relax) + "numerics: {integrator: rkc, max_step: 2}\n";
+    let dir = tempfile::tempdir().unwrap();
+    run(&old, dir.path());
+    let store = Store::open(dir.path()).unwrap();
+    let (g_old, g_new) = (graph(&old), graph(&new));
+    let last_keys = |g: &Graph| -> Vec<_> { g.branches.iter().flat_map(|b| b.relaxations.clone()).collect() };
+    // What the old relaxations took, to their ends (each beyond its first limit).
+    let times: Vec<f64> = (last_keys(&g_old).iter())
+        .map(|k| match payload::load(&store, k).unwrap() {
+            Some(Payload::Relax(r)) => r.steps as f64 * 0.2,
+            other => panic!("{other:?}"),
+        })
+        .collect();
+    assert!(times.iter().all(|&t| t > 200.0 && t < 2.0e4), "{times:?}");
+    let mean = times.iter().sum::<f64>() / times.len() as f64;
+    // The rerun's plan: every relaxation stage pending, its chain expected to the mean.
+    let rows: Vec<(StageStatus, &jampipe::study::Stage)> = (g_new.stages.iter())
+        .map(|s| (StageStatus::of(&s.key, &store), s))
+        .collect();
+    let costs = Costs::learn(&rows, &store);
+    for last in last_keys(&g_new) {
+        let chain = g_new.relaxation_stages(&last);
+        assert!(chain.iter().all(|k| !store.has(k)));
+        let units: f64 = (chain.iter()).map(|k| costs.units(g_new.get(k).unwrap(), None).0).sum();
+        assert!(
+            (units * 0.2 / mean - 1.0).abs() < 0.01,
+            "{} against {mean}",
+            units * 0.2
+        );
+    }
+}

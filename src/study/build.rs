@@ -14,7 +14,7 @@ use crate::protocol::relax::RelaxSettings;
 /// a key must never stand for results computed with another value.
 const KEYLESS_SKIN: f64 = 0.3;
 /// The segment length that stage keys leave out, frozen for the same reason.
-const KEYLESS_SEGMENT_STEPS: u64 = 10_000;
+pub(super) const KEYLESS_SEGMENT_STEPS: u64 = 10_000;
 
 /// The tau_1 fit window of a study's relaxations (None without a relax section).
 pub(super) fn fit_window(p: &Pipeline) -> Option<FitWindow> {

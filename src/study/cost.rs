@@ -22,10 +22,12 @@ pub use relax_rate::RKC_RELAX_PER_UNIT;
 pub use shear_table::{RKC_SHEAR_N_FACTOR, RKC_SHEAR_PER_UNIT};
 use shear_table::{default_shear_per_unit, n_factor};
 
+use super::build::KEYLESS_SEGMENT_STEPS;
 use super::graph::{RELAX_TIME_GUESS, Stage, Work};
 use super::payload::{self, Payload};
 use super::stage::EXTENDED;
-use crate::engine::{StageStatus, Store};
+use crate::engine::store::Manifest;
+use crate::engine::{Key, StageStatus, Store};
 use crate::physics::Model;
 use crate::physics::dynamics::Integrator;
 
@@ -200,24 +202,15 @@ impl Costs {
             };
             // A relaxation's length from the stage that ended it: not from one that only
             // took over a finished record (no steps), nor from one cut at its limit.
-            if let Work::Relax {
-                model,
-                settings,
-                extends,
-                ..
-            } = &s.work
-                && units > 0.0
-                && extends.unwrap_or(0.0) + units * settings.dt < settings.time_limit
-            {
-                // None for an extension (its evaluations are not counted, above).
-                let per_unit = counted.map(|e| (settings.integrator, e / units.max(1.0)));
-                costs.relaxations.push((
-                    *model,
-                    s.n,
-                    phi_of(s),
-                    extends.unwrap_or(0.0) + units * settings.dt,
-                    per_unit,
-                ));
+            if let Work::Relax { model, settings, .. } = &s.work {
+                let span =
+                    span_of(store, &m).filter(|&(start, stop)| units > 0.0 && start + units * settings.dt < stop);
+                if let Some((start, _)) = span {
+                    let time = start + units * settings.dt;
+                    // None for an extension (its evaluations are not counted, above).
+                    let per_unit = counted.map(|e| (settings.integrator, e / units.max(1.0)));
+                    costs.relaxations.push((*model, s.n, phi_of(s), time, per_unit));
+                }
             }
             if let (Work::Shear { gdot, integrator, .. }, Some(e)) = (&s.work, counted)
                 && let Integrator::RkcControlled { tolerance, .. } = integrator
@@ -286,14 +279,18 @@ impl Costs {
                 timed.push((method, 2.0 * m.particle_steps as f64, m.cpu_seconds));
             }
             match (m.kind.as_str(), rkc) {
-                // Whole relaxations only: not an extension (its own part), nor one cut at
-                // its limit.
-                ("relax", _)
-                    if !m.label.contains(EXTENDED)
-                        && units > 0.0
-                        && param("time_limit").is_none_or(|t| units * dt < t) =>
-                {
-                    self.relaxations.push((model, n as usize, phi, units * dt, None))
+                // Relaxations that ended, not cut at their limit; an extension's own part
+                // starts where its parent stopped. Without extensions a rerun of a study near
+                // phi_J under new relaxation keys (another step bound) was priced from
+                // the few that ended within the first limit: 2.7x short for paper-4096.
+                ("relax", _) if units > 0.0 => {
+                    let Some((start, stop)) = span_of(store, &m) else {
+                        continue;
+                    };
+                    let time = start + units * dt;
+                    if time < stop {
+                        self.relaxations.push((model, n as usize, phi, time, None))
+                    }
                 }
                 // Only shears of today's error norm: an older key's tolerance meant another.
                 ("snapshot" | "equilibrate", Some("rkc2_error_controlled")) if m.params.contains_key("error_norm") => {
@@ -450,6 +447,30 @@ impl Costs {
         }
         default_shear_per_unit(n, gdot, tolerance)
     }
+}
+
+/// Where a stored relaxation stage took its relaxation over and where it stops at its
+/// limit (tau_0): each stage of a chain stops at the first segment end at or past its
+/// limit and at least a segment past where it began (an extension begins where its parent
+/// stopped, a first stage at 0). The stage's own work is [start, end], end < stop unless
+/// the limit cut it.
+fn span_of(store: &Store, m: &Manifest) -> Option<(f64, f64)> {
+    let number = |m: &Manifest, name: &str| m.params.get(name).and_then(|v| v.as_f64());
+    let parent_of = |m: &Manifest| (m.parent.as_deref().and_then(Key::from_hex)).and_then(|k| store.manifest(&k));
+    let mut limits = vec![number(m, "time_limit")?];
+    let mut at = m.label.contains(EXTENDED).then(|| parent_of(m)).flatten();
+    while let Some(p) = at {
+        limits.push(number(&p, "time_limit")?);
+        at = p.label.contains(EXTENDED).then(|| parent_of(&p)).flatten();
+    }
+    let dt = number(m, "dt")?;
+    let segment = number(m, "segment_steps").map_or(KEYLESS_SEGMENT_STEPS, |s| s as u64);
+    let (mut start, mut stop) = (0, 0);
+    for &limit in limits.iter().rev() {
+        start = stop;
+        stop = crate::protocol::relax::limit_stop(limit, dt, segment).max(start + segment);
+    }
+    Some((start as f64 * dt, stop as f64 * dt))
 }
 
 /// The packing fraction of a stage, from its label's "phi=" (every simulation stage names

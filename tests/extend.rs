@@ -279,3 +279,62 @@ fn a_plan_prices_a_rerun_under_new_relaxation_keys_from_the_old_runs_extensions(
         );
     }
 }
+
+#[test]
+fn a_plan_expects_a_checkpointed_relaxation_to_go_on_as_it_decays() {
+    // A relaxation checkpointed past the mean length of the finished ones is still
+    // decaying: the plan extrapolates its own decay (as its progress bar does) instead of
+    // expecting the mean, which had left nothing of it.
+    use jampipe::engine::StageStatus;
+    use jampipe::study::cost::Costs;
+    use jampipe::study::stage::Work;
+    let relax = "{time_limit: 2.0e4, extend_to: 2.0e4, floor: 1.0e-12}";
+    let old = study(relax) + "numerics: {integrator: rkc}\n";
+    let new = study(relax) + "numerics: {integrator: rkc, max_step: 2}\n";
+    let dir = tempfile::tempdir().unwrap();
+    run(&old, dir.path());
+    let store = Store::open(dir.path()).unwrap();
+    let (g_old, g_new) = (graph(&old), graph(&new));
+    let time_of = |k| match payload::load(&store, k).unwrap() {
+        Some(Payload::Relax(r)) => r.steps as f64 * 0.2,
+        other => panic!("{other:?}"),
+    };
+    let keys = |g: &Graph| -> Vec<_> { g.branches.iter().flat_map(|b| b.relaxations.clone()).collect() };
+    let times: Vec<f64> = keys(&g_old).iter().map(time_of).collect();
+    let mean = times.iter().sum::<f64>() / times.len() as f64;
+    // The slowest snapshot, relaxed by the new settings to twice past the mean's length.
+    let slowest = (0..times.len()).max_by(|&a, &b| times[a].total_cmp(&times[b])).unwrap();
+    let stage = g_new.get(&keys(&g_new)[slowest]).unwrap();
+    let Work::Relax { settings, .. } = &stage.work else {
+        panic!()
+    };
+    let state = payload::load(&store, &stage.parent().unwrap())
+        .unwrap()
+        .unwrap()
+        .into_state()
+        .unwrap();
+    let mut at = relax::start(&state.to_state().unwrap(), settings);
+    let stop = AtomicBool::new(false);
+    while (at.done_steps as f64) * 0.2 < 1.2 * mean {
+        match relax::advance(at, SEGMENT, settings, &stop).unwrap() {
+            Next::Continue(next) => at = *next,
+            Next::Done(..) => panic!("the slowest relaxation ended before 1.2x the mean"),
+        }
+    }
+    store
+        .save_checkpoint(&stage.key, at.done_steps, &payload::encode(&at))
+        .unwrap();
+    let rows: Vec<(StageStatus, &jampipe::study::Stage)> = (g_new.stages.iter())
+        .map(|s| (StageStatus::of(&s.key, &store), s))
+        .collect();
+    assert!(matches!(
+        StageStatus::of(&stage.key, &store),
+        StageStatus::Partial { .. }
+    ));
+    let expected = Costs::learn(&rows, &store).units(stage, None).0 * 0.2;
+    // More than it has done, and near where the old run of the same snapshot ended.
+    let done = at.done_steps as f64 * 0.2;
+    assert!(expected > done, "{expected} after {done} done (mean {mean})");
+    let actual = times[slowest];
+    assert!((expected / actual - 1.0).abs() < 0.2, "{expected} against {actual}");
+}

@@ -294,7 +294,7 @@ impl Progress for RelaxRun {
 }
 
 /// Steps a relaxation will take if ln p keeps falling at its average rate so far.
-fn expected_relax_steps(at: &relax::Progress, s: &RelaxSettings) -> u64 {
+pub(super) fn expected_relax_steps(at: &relax::Progress, s: &RelaxSettings) -> u64 {
     let limit = (s.time_limit / s.dt) as u64;
     let (Some(first), Some(last)) = (at.curve.first(), at.curve.last()) else {
         return limit;

@@ -14,6 +14,7 @@
 //! the shipped studies' table, then a flat guess), and the plan says which was used.
 
 mod lengths;
+mod partial;
 mod relax_rate;
 mod shear_table;
 use lengths::nearest_length;
@@ -167,6 +168,8 @@ pub struct Costs {
     /// How many relaxation lengths were guessed from each source, in the order of
     /// [`LengthSource::ALL`].
     pub relax_guesses: std::cell::Cell<[usize; 4]>,
+    /// Checkpointed relaxations' own expected lengths (units of dt), from their decay.
+    partial: std::collections::HashMap<Key, f64>,
 }
 
 /// Stages read per method for their counted evaluations (a shear's payload holds its
@@ -181,6 +184,7 @@ impl Costs {
             relaxations: Vec::new(),
             shears: Vec::new(),
             relax_guesses: Default::default(),
+            partial: partial::partial_lengths(stages, store),
         };
         let mut timed: Vec<(Method, f64, f64)> = Vec::new();
         for (st, s) in stages {
@@ -364,10 +368,11 @@ impl Costs {
 
     /// A stage's length in units of dt (its steps, RKC's counted in units), and whether it
     /// is known: counted when it is finished (`done_units`), fixed for a shear, expected
-    /// from the store for a relaxation.
+    /// for a relaxation from its checkpoint's decay, else from the store's lengths.
     pub fn units(&self, s: &Stage, done_units: Option<f64>) -> (f64, bool) {
         match (done_units, &s.work) {
             (Some(u), _) => (u, true),
+            (None, Work::Relax { .. }) if self.partial.contains_key(&s.key) => (self.partial[&s.key], false),
             (
                 None,
                 Work::Relax {

@@ -298,8 +298,10 @@ fn cd_against_rd_at_equal_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<
             .filter_map(|s| Some((s.dz1.filter(|d| *d > 0.0 && *d < fits.dz_max)?, s.tau1?, None)))
             .collect()
     };
+    // Each model's counts beside its points: how many were fitted, extended, left out.
+    let counts = |m: Model| Counts::of(points.iter().copied().filter(|p| p.id.model == m)).describe();
     let series = [Model::Rd, Model::Cd].map(|m| Series {
-        label: format!("{} relaxations", tag(m, None, None, None)),
+        label: format!("{}: {}", tag(m, None, None, None), counts(m)),
         points: relaxations(m),
         ..Default::default()
     });
@@ -314,7 +316,7 @@ fn cd_against_rd_at_equal_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<
     };
     Some(Figure {
         name: "cd_against_rd_at_equal_dz1".into(),
-        title: "τ₁ against δz₁: RD's fit, and times CD/RD at equal δz₁".into(),
+        title: "τ₁ against δz₁: one exponent for both, CD/RD at equal δz₁".into(),
         x_label: "δz₁".into(),
         y_label: "τ₁ / τ₀".into(),
         log_x: true,
@@ -324,7 +326,8 @@ fn cd_against_rd_at_equal_dz1(points: &[&PointAnalysis], fits: &Fits) -> Option<
             line(
                 0,
                 f.amplitude,
-                format!("RD: β/u_z = {:.2} ± {:.2}", -f.exponent, f.exponent_err),
+                // The exponent is both models', not RD's alone (tau1_against_dz1 has that).
+                format!("common fit: β/u_z = {:.2} ± {:.2}", -f.exponent, f.exponent_err),
             ),
             line(
                 1,
@@ -489,3 +492,6 @@ fn error_against_work(points: &[PointResult], seconds: bool) -> Option<Figure> {
         diagonal: false,
     })
 }
+
+#[cfg(test)]
+mod tests;

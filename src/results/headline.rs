@@ -222,6 +222,24 @@ fn cd_over_rd(points: &[&PointAnalysis], fits: &Fits) -> Option<Row> {
     let [rd, cd] = c.x_ranges;
     let overlap = rd[0] <= cd[1] && cd[0] <= rd[1];
     let range = |r: [f64; 2]| format!("{}-{}", human(r[0]), human(r[1]));
+    // How many of each model lie where both have relaxations: the comparison at equal
+    // delta z_1 rests on those, the rest on the common exponent.
+    let common = [rd[0].max(cd[0]), rd[1].min(cd[1])];
+    let inside = |model: Model| {
+        (points.iter().filter(|p| p.id.model == model))
+            .flat_map(|p| p.measured())
+            .filter(|s| s.tau1.is_some() && s.dz1.is_some_and(|d| d >= common[0] && d <= common[1]))
+            .count()
+    };
+    let tail = match overlap {
+        true => format!(
+            "; overlap {}: {} RD, {} CD",
+            range(common),
+            inside(Model::Rd),
+            inside(Model::Cd)
+        ),
+        false => ": no overlap".into(),
+    };
     Some(Row {
         quantity: if overlap {
             "CD/RD tau_1 at equal dz1".into()
@@ -231,12 +249,11 @@ fn cd_over_rd(points: &[&PointAnalysis], fits: &Fits) -> Option<Row> {
         value: c.ratio,
         error: Some(c.ratio_err),
         regime: format!(
-            "{} RD, dz1 {}; {} CD, dz1 {}{}",
+            "{} RD, dz1 {}; {} CD, dz1 {}{tail}",
             c.points[0],
             range(rd),
             c.points[1],
-            range(cd),
-            if overlap { "" } else { ": no overlap" }
+            range(cd)
         ),
         paper: PAPER_CD_OVER_RD,
         paper_regime: PAPER_CD_OVER_RD_REGIME,
@@ -293,7 +310,7 @@ pub fn lines(rows: &[Row]) -> Vec<String> {
             None => human(r.value),
         };
         out.push(format!("  {:<26} {:<16} paper {}", r.quantity, value, human(r.paper)));
-        out.push(format!("      here:  {}", r.regime));
+        out.extend(wrapped(&r.regime, "      here:  ", 80));
         if let Some(c) = r.relaxations {
             out.extend(wrapped(&format!("relaxations {}", c.describe()), &" ".repeat(13), 80));
         }

@@ -182,5 +182,68 @@ fn cd_over_rd_says_equal_only_where_the_ranges_overlap() {
     assert_eq!(apart.regime, "10 RD, dz1 0.064-0.1; 6 CD, dz1 0.12-0.2: no overlap");
     let equal = ratio([0.064, 0.15], [0.12, 0.2]);
     assert_eq!(equal.quantity, "CD/RD tau_1 at equal dz1");
-    assert_eq!(equal.regime, "10 RD, dz1 0.064-0.15; 6 CD, dz1 0.12-0.2");
+    assert_eq!(
+        equal.regime,
+        "10 RD, dz1 0.064-0.15; 6 CD, dz1 0.12-0.2; overlap 0.12-0.15: 0 RD, 0 CD"
+    );
+}
+
+#[test]
+fn cd_over_rd_counts_the_relaxations_where_both_models_have_some() {
+    // RD at delta z_1 0.05-0.10, CD at 0.07-0.18: the comparison at equal delta z_1
+    // rests on the 2 RD and 1 CD relaxations in 0.07-0.10 (cd-vs-rd-dense.yaml: 1 CD).
+    use crate::protocol::summary::measured_for_tests;
+    use crate::study::point::RelaxRecord;
+    let point = |model, dz1s: &[f64]| {
+        let records = (dz1s.iter().enumerate())
+            .map(|(k, &d)| {
+                let mut summary = measured_for_tests(1e4 / d, 4.0 - d);
+                summary.dz1 = Some(d);
+                RelaxRecord {
+                    seed: 1 + k as u64 % 2,
+                    snapshot: 1 + k,
+                    strain: 0.1 * (1 + k) as f64,
+                    extended: false,
+                    summary,
+                }
+            })
+            .collect();
+        let id = PointId {
+            model,
+            n: 1024,
+            phi: 0.838,
+            gdot: 1e-4,
+        };
+        let method = Method {
+            snapshot_strain: 0.1,
+            dt: 0.2,
+            window: None,
+            first_stop: None,
+        };
+        let mut p = analyze(id, &method, Vec::new());
+        p.relaxations = records;
+        p
+    };
+    let rd = point(Model::Rd, &[0.05, 0.06, 0.08, 0.1]);
+    let cd = point(Model::Cd, &[0.07, 0.12, 0.15, 0.18]);
+    let mut f = fits(Vec::new(), None);
+    f.cd_over_rd_at_equal_dz1 = Some(crate::analysis::powerlaw::CommonExponent {
+        exponent: -2.0,
+        exponent_err: 0.3,
+        amplitude: 1.0,
+        ratio: 4.2,
+        ratio_err: 1.4,
+        points: [4, 4],
+        x_ranges: [[0.05, 0.1], [0.07, 0.18]],
+        groups: Some(4),
+    });
+    let row = rows(&[&rd, &cd], &f).pop().unwrap();
+    assert_eq!(
+        row.regime,
+        "4 RD, dz1 0.05-0.1; 4 CD, dz1 0.07-0.18; overlap 0.07-0.1: 2 RD, 1 CD"
+    );
+    // A regime longer than a line is broken to fit 80 columns.
+    for l in lines(&[row]) {
+        assert!(l.chars().count() <= 80, "{} columns: {l}", l.chars().count());
+    }
 }

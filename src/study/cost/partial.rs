@@ -20,10 +20,10 @@ pub(super) fn partial_lengths(stages: &[(StageStatus, &Stage)], store: &Store) -
         let Some((own_done, bytes)) = store.load_checkpoint(&s.key) else {
             continue;
         };
-        // (One at or past the limit is not this stage's: the estimate's range is empty.)
         let Ok(at) = payload::decode_relax_checkpoint(&bytes) else {
             continue;
         };
+        // One at or past the limit is not this stage's: the estimate's range is empty.
         if at.done_steps >= (settings.time_limit / settings.dt) as u64 {
             continue;
         }

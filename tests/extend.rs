@@ -237,41 +237,66 @@ fn a_plans_rkc_relax_rate_is_not_inflated_by_extension_stages() {
     assert_eq!(with.1, without.1, "extensions moved the rate");
 }
 
-#[test]
-fn a_plan_prices_a_rerun_under_new_relaxation_keys_from_the_old_runs_extensions() {
-    // A study whose relaxations all outlive their first limit, rerun with another RKC step
-    // bound (new relaxation keys, the same snapshots): its plan must expect the lengths
-    // the old relaxations took, extensions included. It had learnt only from relaxations
-    // that ended within their first limit, so near phi_J it priced paper-4096's rerun
-    // at 2.7x too little.
-    use jampipe::engine::StageStatus;
-    use jampipe::study::cost::Costs;
-    let relax = "{time_limit: 200.0, extend_to: 2.0e4, floor: 1.0e-12}";
+/// A study of RKC relaxations with `relax`, run, and the same study on another step bound
+/// (new relaxation keys, the same snapshots), nothing of it relaxed: the store, the new
+/// graph and the old relaxations' lengths (tau_0) in graph order.
+struct Rerun {
+    _dir: tempfile::TempDir,
+    store: Store,
+    new: Graph,
+    times: Vec<f64>,
+}
+
+fn rerun(relax: &str) -> Rerun {
     let old = study(relax) + "numerics: {integrator: rkc}\n";
     let new = study(relax) + "numerics: {integrator: rkc, max_step: 2}\n";
     let dir = tempfile::tempdir().unwrap();
     run(&old, dir.path());
     let store = Store::open(dir.path()).unwrap();
-    let (g_old, g_new) = (graph(&old), graph(&new));
-    let last_keys = |g: &Graph| -> Vec<_> { g.branches.iter().flat_map(|b| b.relaxations.clone()).collect() };
-    // What the old relaxations took, to their ends (each beyond its first limit).
-    let times: Vec<f64> = (last_keys(&g_old).iter())
+    let (old, new) = (graph(&old), graph(&new));
+    let times = (last_relax_keys(&old).iter())
         .map(|k| match payload::load(&store, k).unwrap() {
             Some(Payload::Relax(r)) => r.steps as f64 * 0.2,
             other => panic!("{other:?}"),
         })
         .collect();
-    assert!(times.iter().all(|&t| t > 200.0 && t < 2.0e4), "{times:?}");
-    let mean = times.iter().sum::<f64>() / times.len() as f64;
+    Rerun {
+        _dir: dir,
+        store,
+        new,
+        times,
+    }
+}
+
+/// The last stage of each relaxation of `g`, in graph order.
+fn last_relax_keys(g: &Graph) -> Vec<jampipe::engine::Key> {
+    g.branches.iter().flat_map(|b| b.relaxations.clone()).collect()
+}
+
+/// What a plan of `g` learns from `store`.
+fn costs_of(g: &Graph, store: &Store) -> jampipe::study::cost::Costs {
+    use jampipe::engine::StageStatus;
+    let rows: Vec<(StageStatus, &jampipe::study::Stage)> =
+        (g.stages.iter()).map(|s| (StageStatus::of(&s.key, store), s)).collect();
+    jampipe::study::cost::Costs::learn(&rows, store)
+}
+
+#[test]
+fn a_plan_prices_a_rerun_under_new_relaxation_keys_from_the_old_runs_extensions() {
+    // A study whose relaxations all outlive their first limit, rerun with another RKC step
+    // bound: its plan must expect the lengths the old relaxations took, extensions
+    // included. It had learnt only from relaxations that ended within their first
+    // limit, so near phi_J it priced paper-4096's rerun at 2.7x too little.
+    let r = rerun("{time_limit: 200.0, extend_to: 2.0e4, floor: 1.0e-12}");
+    // Each old relaxation went beyond its first limit and ended before the cap.
+    assert!(r.times.iter().all(|&t| t > 200.0 && t < 2.0e4), "{:?}", r.times);
+    let mean = r.times.iter().sum::<f64>() / r.times.len() as f64;
     // The rerun's plan: every relaxation stage pending, its chain expected to the mean.
-    let rows: Vec<(StageStatus, &jampipe::study::Stage)> = (g_new.stages.iter())
-        .map(|s| (StageStatus::of(&s.key, &store), s))
-        .collect();
-    let costs = Costs::learn(&rows, &store);
-    for last in last_keys(&g_new) {
-        let chain = g_new.relaxation_stages(&last);
-        assert!(chain.iter().all(|k| !store.has(k)));
-        let units: f64 = (chain.iter()).map(|k| costs.units(g_new.get(k).unwrap(), None).0).sum();
+    let costs = costs_of(&r.new, &r.store);
+    for last in last_relax_keys(&r.new) {
+        let chain = r.new.relaxation_stages(&last);
+        assert!(chain.iter().all(|k| !r.store.has(k)));
+        let units: f64 = (chain.iter()).map(|k| costs.units(r.new.get(k).unwrap(), None).0).sum();
         assert!(
             (units * 0.2 / mean - 1.0).abs() < 0.01,
             "{} against {mean}",
@@ -286,29 +311,17 @@ fn a_plan_expects_a_checkpointed_relaxation_to_go_on_as_it_decays() {
     // decaying: the plan extrapolates its own decay (as its progress bar does) instead of
     // expecting the mean, which had left nothing of it.
     use jampipe::engine::StageStatus;
-    use jampipe::study::cost::Costs;
     use jampipe::study::stage::Work;
-    let relax = "{time_limit: 2.0e4, extend_to: 2.0e4, floor: 1.0e-12}";
-    let old = study(relax) + "numerics: {integrator: rkc}\n";
-    let new = study(relax) + "numerics: {integrator: rkc, max_step: 2}\n";
-    let dir = tempfile::tempdir().unwrap();
-    run(&old, dir.path());
-    let store = Store::open(dir.path()).unwrap();
-    let (g_old, g_new) = (graph(&old), graph(&new));
-    let time_of = |k| match payload::load(&store, k).unwrap() {
-        Some(Payload::Relax(r)) => r.steps as f64 * 0.2,
-        other => panic!("{other:?}"),
-    };
-    let keys = |g: &Graph| -> Vec<_> { g.branches.iter().flat_map(|b| b.relaxations.clone()).collect() };
-    let times: Vec<f64> = keys(&g_old).iter().map(time_of).collect();
+    let r = rerun("{time_limit: 2.0e4, extend_to: 2.0e4, floor: 1.0e-12}");
+    let (store, times) = (&r.store, &r.times);
     let mean = times.iter().sum::<f64>() / times.len() as f64;
-    // The slowest snapshot, relaxed by the new settings to twice past the mean's length.
+    // The slowest snapshot, relaxed by the new settings to 1.2x the mean's length.
     let slowest = (0..times.len()).max_by(|&a, &b| times[a].total_cmp(&times[b])).unwrap();
-    let stage = g_new.get(&keys(&g_new)[slowest]).unwrap();
+    let stage = r.new.get(&last_relax_keys(&r.new)[slowest]).unwrap();
     let Work::Relax { settings, .. } = &stage.work else {
         panic!()
     };
-    let state = payload::load(&store, &stage.parent().unwrap())
+    let state = payload::load(store, &stage.parent().unwrap())
         .unwrap()
         .unwrap()
         .into_state()
@@ -324,14 +337,11 @@ fn a_plan_expects_a_checkpointed_relaxation_to_go_on_as_it_decays() {
     store
         .save_checkpoint(&stage.key, at.done_steps, &payload::encode(&at))
         .unwrap();
-    let rows: Vec<(StageStatus, &jampipe::study::Stage)> = (g_new.stages.iter())
-        .map(|s| (StageStatus::of(&s.key, &store), s))
-        .collect();
     assert!(matches!(
-        StageStatus::of(&stage.key, &store),
+        StageStatus::of(&stage.key, store),
         StageStatus::Partial { .. }
     ));
-    let expected = Costs::learn(&rows, &store).units(stage, None).0 * 0.2;
+    let expected = costs_of(&r.new, store).units(stage, None).0 * 0.2;
     // More than it has done, and near where the old run of the same snapshot ended.
     let done = at.done_steps as f64 * 0.2;
     assert!(expected > done, "{expected} after {done} done (mean {mean})");

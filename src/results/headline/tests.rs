@@ -29,6 +29,16 @@ fn phi_fit(n: usize, gdot: f64, beta: f64) -> PhiFit {
     }
 }
 
+/// How the test points are read (no stored inputs: their relaxations are set directly).
+fn method() -> Method {
+    Method {
+        snapshot_strain: 0.25,
+        dt: 0.2,
+        window: None,
+        first_stop: None,
+    }
+}
+
 fn point(n: usize, phi: f64, gdot: f64, tau_over_eta_p: f64) -> PointAnalysis {
     let id = PointId {
         model: Model::Rd,
@@ -36,13 +46,7 @@ fn point(n: usize, phi: f64, gdot: f64, tau_over_eta_p: f64) -> PointAnalysis {
         phi,
         gdot,
     };
-    let method = Method {
-        snapshot_strain: 0.25,
-        dt: 0.2,
-        window: None,
-        first_stop: None,
-    };
-    let mut p = analyze(id, &method, Vec::new());
+    let mut p = analyze(id, &method(), Vec::new());
     p.tau_over_eta_p = Some(Estimate {
         value: tau_over_eta_p,
         error: Some(1.0),
@@ -214,13 +218,7 @@ fn cd_over_rd_counts_the_relaxations_where_both_models_have_some() {
             phi: 0.838,
             gdot: 1e-4,
         };
-        let method = Method {
-            snapshot_strain: 0.1,
-            dt: 0.2,
-            window: None,
-            first_stop: None,
-        };
-        let mut p = analyze(id, &method, Vec::new());
+        let mut p = analyze(id, &method(), Vec::new());
         p.relaxations = records;
         p
     };
